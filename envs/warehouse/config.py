@@ -1,0 +1,124 @@
+"""Configuration of ``warehouse_v0``: one frozen dataclass, validated on construction."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+from marl import floorplan
+from marl.arena import AgentSpec
+from marl.floorplan import DROP, PICKUP, ROBOT_SPAWN, FloorPlan
+from marl.motion import DEFAULT_SLIP, check_slip
+
+RENDER_MODES = ("rgb_array",)
+
+
+def _check_number(name: str, value, low=-math.inf, high=math.inf, integer=False) -> None:
+    kind = "an integer" if integer else "a number"
+    ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
+    if isinstance(value, bool) or not ok_type or not math.isfinite(value):
+        raise ValueError(f"{name}: must be {kind} in [{low}, {high}], got {value!r}")
+    if not low <= value <= high:
+        raise ValueError(f"{name}: must lie in [{low}, {high}], got {value!r}")
+
+
+@dataclass(frozen=True)
+class WarehouseConfig:
+    """Everything that defines a ``warehouse_v0`` instance.
+
+    layout: a built-in layout name (``tiny``, ``garment``, ``large``), plan text, or a FloorPlan.
+    n_robots: fleet size, 1 .. number of free cells.
+    max_cycles: env steps per episode; reaching it is a truncation, never a termination.
+    slip: probability of a grid move veering to EACH side, in [0, 0.5) (discrete actions only).
+    continuous: if True, actions are ``Box(-1, 1, (2,))`` desired velocities (fraction of top speed).
+    delivery_reward: reward to a robot for each part it delivers to a Makeup (``M``) cell.
+    living_penalty: reward added to every robot every step (negative: time costs).
+    collision_penalty: reward per collision begun (robot-wall or robot-robot), usually <= 0.
+    n_rays: range-finder rays per robot, evenly spaced from east, counter-clockwise on the page.
+    ray_range: range-finder range in metres.
+    n_neighbours: how many nearest robots each observation lists.
+    render_mode: None or ``"rgb_array"``.
+    """
+
+    layout: str | list[str] | tuple[str, ...] | FloorPlan = "garment"
+    n_robots: int = 4
+    max_cycles: int = 500
+    slip: float = DEFAULT_SLIP
+    continuous: bool = False
+    delivery_reward: float = 1.0
+    living_penalty: float = -0.01
+    collision_penalty: float = -0.05
+    n_rays: int = 8
+    ray_range: float = 5.0
+    n_neighbours: int = 3
+    render_mode: str | None = None
+
+    #: Physics: substep length (s), substeps driving towards the target cell, substeps settling.
+    dt: float = 0.03
+    move_substeps: int = 10
+    settle_substeps: int = 6
+
+    #: How close (m) to the target cell's centre a robot must get for a move to count as made.
+    arrival_tolerance: float = 0.2
+
+    def __post_init__(self) -> None:
+        plan = self.plan  # raises for unknown layouts and malformed text
+        check_slip(self.slip)
+        _check_number("max_cycles", self.max_cycles, 1, 10**9, integer=True)
+        _check_number("n_robots", self.n_robots, 1, 10**6, integer=True)
+        free = len(plan.free_cells)
+        if self.n_robots > free:
+            raise ValueError(
+                f"n_robots: layout {plan.name!r} has {free} free cells, so n_robots must lie in "
+                f"[1, {free}], got {self.n_robots}"
+            )
+        for name in ("delivery_reward", "living_penalty", "collision_penalty"):
+            _check_number(name, getattr(self, name))
+        _check_number("n_rays", self.n_rays, 0, 360, integer=True)
+        _check_number("ray_range", self.ray_range, 0.1, 1000.0)
+        _check_number("n_neighbours", self.n_neighbours, 0, 64, integer=True)
+        if not isinstance(self.continuous, bool):
+            raise ValueError(f"continuous: must be True or False, got {self.continuous!r}")
+        if self.render_mode is not None and self.render_mode not in RENDER_MODES:
+            raise ValueError(
+                f"render_mode: must be None or one of {list(RENDER_MODES)}, got {self.render_mode!r}"
+            )
+        self._check_stations(plan)
+
+    @staticmethod
+    def _check_stations(plan: FloorPlan) -> None:
+        pickups, drops = plan.cells(PICKUP), plan.cells(DROP)
+        if not pickups or not drops:
+            missing = [n for n, cells in (("'C' (pickup)", pickups), ("'M' (drop)", drops)) if not cells]
+            raise ValueError(
+                f"layout: a warehouse plan needs at least one 'C' (pickup) and one 'M' (drop) "
+                f"cell; {plan.name!r} has no {' and no '.join(missing)} cell"
+            )
+        # Every free cell must reach a pickup and a drop station, or robots spawned
+        # there could never work; a wall-locked station is equally a plan error.
+        to_pickup, to_drop = plan.distance_map(pickups), plan.distance_map(drops)
+        for r, c in plan.free_cells:
+            if to_pickup[r, c] < 0 or to_drop[r, c] < 0:
+                which = "pickup ('C')" if to_pickup[r, c] < 0 else "drop ('M')"
+                raise ValueError(
+                    f"layout: cell (row {r}, column {c}) cannot reach any {which} station; every "
+                    f"free cell must be connected to both departments"
+                )
+
+    @cached_property
+    def plan(self) -> FloorPlan:
+        return floorplan.load(self.layout)
+
+    @property
+    def spawn_cells(self) -> list[tuple[int, int]]:
+        return self.plan.cells(ROBOT_SPAWN)
+
+    @property
+    def agent_spec(self) -> AgentSpec:
+        return AgentSpec()
+
+    @property
+    def step_seconds(self) -> float:
+        """Simulated time per env step."""
+        return self.dt * (self.move_substeps + self.settle_substeps)

@@ -1,0 +1,464 @@
+"""warehouse_v0: a fleet of robots carries garment parts from Cutting to Makeup.
+
+Description
+    A PettingZoo ``ParallelEnv`` on a Pymunk arena built from a text floor
+    plan. Robots are dynamic circles driven by a pivot joint; walls, racks and
+    other robots stop them by real collisions. An empty robot that *enters* a
+    Cutting cell (``C``) picks up a garment part; a loaded robot that enters a
+    Makeup cell (``M``) delivers it. The goal: as many deliveries as possible,
+    as fast as possible.
+
+Action Space
+    ``Discrete(5)`` (default): 0 stay, 1 north, 2 south, 3 west, 4 east. One
+    env step is one grid move executed by the physics: the shared motion model
+    (:mod:`marl.motion`) picks the actual direction (intended with probability
+    ``1 - 2*slip``, each side with ``slip``), the robot is driven to that
+    neighbour's centre for ``move_substeps`` substeps, and counts as having
+    moved only if it got within ``arrival_tolerance`` of it; then it settles
+    on its (new or old) cell's centre for ``settle_substeps``. A move into a
+    wall, a rack, or a robot that does not give way leaves it in its cell.
+
+    ``continuous=True``: ``Box(-1, 1, (2,))``, the desired velocity (x east,
+    y south) as a fraction of top speed, held for the whole env step.
+
+Observation Space
+    ``Box(float32, (obs_size,))``, the same for every robot, built from state:
+
+    ====================  ======  ====================================================
+    field                 size    meaning
+    ====================  ======  ====================================================
+    position              2       own centre, x / width and y / height, in [0, 1]
+    velocity              2       own velocity / top speed, clipped to [-2, 2]
+    loaded                1       1 when carrying a part
+    target vector         2       to the nearest target station's centre (Cutting
+                                  when empty, Makeup when loaded, nearest by path),
+                                  divided by max(width, height)
+    target path length    1       path length to it in cells / (width * height)
+    rays: static          n_rays  distance to the nearest wall/rack / ray_range
+    rays: robots          n_rays  distance to the nearest other robot / ray_range
+    neighbours            3 * k   k nearest other robots: dx, dy (divided by
+                                  max(width, height)) and 1 if present (else 0, 0, 0)
+    ====================  ======  ====================================================
+
+    Rays are cast from the robot's centre in world directions
+    ``2*pi*i/n_rays`` (0 = east, then towards north).
+
+Rewards
+    Per robot, per step: ``living_penalty`` + ``delivery_reward`` per part
+    delivered + ``collision_penalty`` per collision begun (robot-wall or
+    robot-robot).
+
+Episode End
+    No terminal state: the factory runs until ``max_cycles`` steps, which
+    truncates every robot at once.
+
+Arguments
+    See :class:`envs.warehouse.config.WarehouseConfig`; every field is a
+    keyword of :func:`parallel_env`.
+
+Version History
+    v0: initial release.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from marl import render as rendering
+from marl.arena import Arena, RayFan
+from marl.floorplan import DROP, PICKUP, cell_centre
+from marl.motion import OFFSET_ARRAY, sample_directions
+
+from envs.warehouse.config import RENDER_MODES, WarehouseConfig
+
+
+class WarehouseEnv(ParallelEnv):
+    """The garment-factory fleet. Build it with :func:`parallel_env` / :func:`env`."""
+
+    metadata = {
+        "name": "warehouse_v0",
+        "render_modes": list(RENDER_MODES),
+        "render_fps": 8,
+        "is_parallelizable": True,
+    }
+
+    def __init__(self, **kwargs):
+        self.config = WarehouseConfig(**kwargs)
+        cfg = self.config
+        self.plan = cfg.plan
+        self.render_mode = cfg.render_mode
+        self.possible_agents = [f"robot_{i}" for i in range(cfg.n_robots)]
+        self._agent_index = {name: i for i, name in enumerate(self.possible_agents)}
+        self.agents: list[str] = []
+        self._spec = cfg.agent_spec
+        self._scale_xy = np.array([self.plan.width, self.plan.height], dtype=np.float64)
+        self._span = float(max(self.plan.width, self.plan.height))
+        self._station_tables()
+        self._rays = RayFan(cfg.n_robots, cfg.n_rays, cfg.ray_range)
+        self._observation_space = self._build_observation_space()
+        if cfg.continuous:
+            self._action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        else:
+            self._action_space = spaces.Discrete(5)
+        self._floor_image = None
+        self.arena: Arena | None = None
+
+    # --- spaces ----------------------------------------------------------------------
+
+    @property
+    def obs_size(self) -> int:
+        cfg = self.config
+        return 8 + 2 * cfg.n_rays + 3 * cfg.n_neighbours
+
+    def _build_observation_space(self) -> spaces.Box:
+        cfg = self.config
+        low = np.concatenate(
+            [[0, 0], [-2, -2], [0], [-1, -1], [0], np.zeros(2 * cfg.n_rays), np.tile([-1, -1, 0], cfg.n_neighbours)]
+        ).astype(np.float32)
+        high = np.concatenate(
+            [[1, 1], [2, 2], [1], [1, 1], [1], np.ones(2 * cfg.n_rays), np.tile([1, 1, 1], cfg.n_neighbours)]
+        ).astype(np.float32)
+        return spaces.Box(low, high, dtype=np.float32)
+
+    def _check_agent(self, agent: str) -> int:
+        try:
+            return self._agent_index[agent]
+        except (KeyError, TypeError):
+            raise ValueError(
+                f"agent: unknown agent {agent!r}; agents are {self.possible_agents}"
+            ) from None
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._observation_space
+
+    def action_space(self, agent: str) -> spaces.Space:
+        self._check_agent(agent)
+        return self._action_space
+
+    # --- static tables -----------------------------------------------------------------
+
+    def _station_tables(self) -> None:
+        """Per cell: is it a pickup / drop cell, and where is the nearest of each (by path)."""
+        plan = self.plan
+        self._is_pickup = np.zeros((plan.height, plan.width), dtype=bool)
+        self._is_drop = np.zeros_like(self._is_pickup)
+        for cell in plan.cells(PICKUP):
+            self._is_pickup[cell] = True
+        for cell in plan.cells(DROP):
+            self._is_drop[cell] = True
+        # nearest[k][r, c] = (x, y, path length) of the nearest station of kind k (0 pickup, 1 drop).
+        self._nearest = np.zeros((2, plan.height, plan.width, 3))
+        for k, stations in enumerate((plan.cells(PICKUP), plan.cells(DROP))):
+            dist = np.stack([plan.distance_map([s]) for s in stations])  # (n_stations, H, W)
+            dist_for_min = np.where(dist < 0, np.iinfo(np.int64).max, dist)
+            best = dist_for_min.argmin(axis=0)
+            for r, c in plan.free_cells:
+                sr, sc = stations[best[r, c]]
+                self._nearest[k, r, c] = (sc + 0.5, sr + 0.5, dist[best[r, c], r, c])
+        self._path_norm = float(plan.width * plan.height)
+
+    # --- reset -------------------------------------------------------------------------
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        """Start a new episode.
+
+        ``options`` may hold ``"start_cells"`` (one (row, col) per robot) and
+        ``"loaded"`` (one bool per robot) to start from a chosen state, e.g. to
+        sample the dynamics of every state; otherwise robots start on the
+        plan's ``R`` cells (then other free cells) in a seeded random order, empty.
+        """
+        if seed is not None or not hasattr(self, "_rng"):
+            self._rng = np.random.default_rng(seed)
+        cfg = self.config
+        options = dict(options or {})
+        cells, loaded = self._start_state(options)
+        self.arena = Arena(self.plan, dt=cfg.dt)
+        for cell in cells:
+            self.arena.add_agent(cell_centre(cell), self._spec)
+        n = cfg.n_robots
+        self._cells = np.array(cells, dtype=np.int64).reshape(n, 2)
+        self._loaded = np.array(loaded, dtype=bool)
+        self._pickup_step = np.where(self._loaded, 0, -1)
+        self._deliveries = np.zeros(n, dtype=np.int64)
+        self._picked = np.zeros(n, dtype=np.int64)
+        self._delivery_times: list[int] = []
+        self._collisions = np.zeros(n, dtype=np.int64)
+        self._step_count = 0
+        self.agents = list(self.possible_agents)
+        self._positions = self.arena.positions()
+        self._velocities = np.zeros_like(self._positions)
+        observations = self._observe()
+        infos = self._infos()
+        return observations, infos
+
+    def _start_state(self, options: dict) -> tuple[list[tuple[int, int]], list[bool]]:
+        cfg, plan = self.config, self.plan
+        n = cfg.n_robots
+        unknown = set(options) - {"start_cells", "loaded"}
+        if unknown:
+            raise ValueError(
+                f"options: unknown keys {sorted(unknown)}; allowed keys are ['loaded', 'start_cells']"
+            )
+        if "start_cells" in options:
+            cells = [tuple(int(v) for v in cell) for cell in options["start_cells"]]
+            if len(cells) != n:
+                raise ValueError(f"options['start_cells']: need {n} cells (one per robot), got {len(cells)}")
+            for cell in cells:
+                if not plan.is_free(cell):
+                    raise ValueError(f"options['start_cells']: {cell} is not a free cell of {plan.name!r}")
+            if len(set(cells)) != n:
+                raise ValueError("options['start_cells']: two robots cannot start on the same cell")
+        else:
+            spawns = plan.cells("R")
+            others = [cell for cell in plan.free_cells if cell not in set(spawns)]
+            order = [spawns[i] for i in self._rng.permutation(len(spawns))]
+            if n > len(order):
+                order += [others[i] for i in self._rng.permutation(len(others))]
+            cells = order[:n]
+        loaded = options.get("loaded", [False] * n)
+        if len(loaded) != n or not all(isinstance(v, (bool, np.bool_)) for v in loaded):
+            raise ValueError(f"options['loaded']: need {n} booleans (one per robot), got {loaded!r}")
+        return cells, [bool(v) for v in loaded]
+
+    # --- step: a short pipeline of named steps -------------------------------------------
+
+    def step(self, actions: dict):
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        commands = self._parse_actions(actions)
+        collisions_before = self.arena.collisions_begun.copy()
+        self.arena.clear_events()
+        entered = self._apply_actions(commands)
+        self._step_count += 1
+        new_collisions = self.arena.collisions_begun - collisions_before
+        self._collisions += new_collisions
+        delivered = self._update_loads(entered)
+        rewards = self._rewards(delivered, new_collisions)
+        observations = self._observe()
+        terminations, truncations = self._dones()
+        infos = self._infos()
+        if self._step_count >= self.config.max_cycles:
+            self.agents = []
+        return observations, rewards, terminations, truncations, infos
+
+    def _parse_actions(self, actions: dict) -> np.ndarray:
+        """Validate the action dict and return one row per robot (in agent order)."""
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions: must be a dict from agent name to action, got {type(actions).__name__}")
+        for agent in actions:
+            self._check_agent(agent)
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"actions: missing an action for {missing}; every live agent must act")
+        if self.config.continuous:
+            commands = np.zeros((len(self.possible_agents), 2))
+            for agent, action in actions.items():
+                a = np.asarray(action, dtype=np.float64) if _is_numeric(action) else None
+                if a is None or a.shape != (2,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1.0):
+                    raise ValueError(
+                        f"actions[{agent!r}]: a continuous action must be 2 finite numbers in "
+                        f"[-1, 1] (desired velocity / top speed), got {action!r}"
+                    )
+                commands[self._agent_index[agent]] = a
+            return commands
+        commands = np.zeros(len(self.possible_agents), dtype=np.int64)
+        for agent, action in actions.items():
+            value = _as_discrete(action)
+            if value is None or not 0 <= value < 5:
+                raise ValueError(
+                    f"actions[{agent!r}]: must be an integer in {{0, 1, 2, 3, 4}} "
+                    f"(stay, north, south, west, east), got {action!r}"
+                )
+            commands[self._agent_index[agent]] = value
+        return commands
+
+    def _apply_actions(self, commands: np.ndarray) -> np.ndarray:
+        """Let the physics execute the commands; return, per robot, whether it entered a new cell."""
+        cfg, arena = self.config, self.arena
+        if cfg.continuous:
+            arena.drive_with_velocity(commands * self._spec.max_speed)
+            arena.step(cfg.move_substeps + cfg.settle_substeps)
+            self._positions = arena.positions()
+            new_cells = np.floor(self._positions[:, ::-1]).astype(np.int64)
+            new_cells[:, 0] = new_cells[:, 0].clip(0, self.plan.height - 1)
+            new_cells[:, 1] = new_cells[:, 1].clip(0, self.plan.width - 1)
+        else:
+            directions = sample_directions(commands, cfg.slip, self._rng)
+            targets = self._cells + OFFSET_ARRAY[directions]
+            target_points = targets[:, ::-1] + 0.5
+            arena.drive_to(target_points)
+            arena.step(cfg.move_substeps)
+            reached = np.linalg.norm(arena.positions() - target_points, axis=1) < cfg.arrival_tolerance
+            new_cells = np.where(reached[:, None], targets, self._cells)
+            arena.drive_to(new_cells[:, ::-1] + 0.5)
+            arena.step(cfg.settle_substeps)
+            self._positions = arena.positions()
+        self._velocities = arena.velocities()
+        entered = np.any(new_cells != self._cells, axis=1)
+        self._cells = new_cells
+        return entered
+
+    def _update_loads(self, entered: np.ndarray) -> np.ndarray:
+        """Pick up at Cutting, deliver at Makeup; return the robots that delivered this step."""
+        rows, cols = self._cells[:, 0], self._cells[:, 1]
+        picks = entered & ~self._loaded & self._is_pickup[rows, cols]
+        delivers = entered & self._loaded & self._is_drop[rows, cols]
+        for i in np.flatnonzero(delivers):
+            self._delivery_times.append(self._step_count - int(self._pickup_step[i]))
+        self._deliveries += delivers
+        self._picked += picks
+        self._pickup_step = np.where(picks, self._step_count, self._pickup_step)
+        self._loaded = (self._loaded | picks) & ~delivers
+        return delivers
+
+    def _rewards(self, delivered: np.ndarray, new_collisions: np.ndarray) -> dict[str, float]:
+        cfg = self.config
+        r = cfg.living_penalty + cfg.delivery_reward * delivered + cfg.collision_penalty * new_collisions
+        return {agent: float(r[i]) for i, agent in enumerate(self.possible_agents)}
+
+    def _dones(self) -> tuple[dict[str, bool], dict[str, bool]]:
+        truncated = self._step_count >= self.config.max_cycles
+        terminations = {agent: False for agent in self.possible_agents}
+        truncations = {agent: truncated for agent in self.possible_agents}
+        return terminations, truncations
+
+    # --- observations and infos ----------------------------------------------------------
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        cfg = self.config
+        pos, vel = self._positions, self._velocities
+        rows, cols = self._cells[:, 0], self._cells[:, 1]
+        nearest = self._nearest[self._loaded.astype(np.int64), rows, cols]  # (n, 3)
+        obs = np.empty((len(pos), self.obs_size), dtype=np.float32)
+        obs[:, 0:2] = pos / self._scale_xy
+        obs[:, 2:4] = np.clip(vel / self._spec.max_speed, -2.0, 2.0)
+        obs[:, 4] = self._loaded
+        obs[:, 5:7] = (nearest[:, :2] - pos) / self._span
+        obs[:, 7] = nearest[:, 2] / self._path_norm
+        k = 8
+        if cfg.n_rays:
+            static, robots = self._rays.cast(self.arena, pos, self.arena.radii)
+            obs[:, k : k + cfg.n_rays] = static / cfg.ray_range
+            obs[:, k + cfg.n_rays : k + 2 * cfg.n_rays] = robots / cfg.ray_range
+            k += 2 * cfg.n_rays
+        if cfg.n_neighbours:
+            obs[:, k:] = self._neighbour_features(pos)
+        return dict(zip(self.possible_agents, obs))
+
+    def _neighbour_features(self, pos: np.ndarray) -> np.ndarray:
+        k, n = self.config.n_neighbours, len(pos)
+        feats = np.zeros((n, k, 3))
+        if n > 1:
+            rel = pos[None, :, :] - pos[:, None, :]  # rel[i, j] = pos[j] - pos[i]
+            dist = np.einsum("ijk,ijk->ij", rel, rel)
+            np.fill_diagonal(dist, np.inf)
+            m = min(k, n - 1)
+            order = np.argsort(dist, axis=1, kind="stable")[:, :m]
+            chosen = np.take_along_axis(rel, order[:, :, None], axis=1)
+            feats[:, :m, :2] = np.clip(chosen / self._span, -1.0, 1.0)
+            feats[:, :m, 2] = 1.0
+        return feats.reshape(n, 3 * k)
+
+    def _infos(self) -> dict[str, dict]:
+        return {
+            agent: {
+                "deliveries": int(self._deliveries[i]),
+                "collisions": int(self._collisions[i]),
+                "loaded": bool(self._loaded[i]),
+                "cell": (int(self._cells[i, 0]), int(self._cells[i, 1])),
+            }
+            for i, agent in enumerate(self.possible_agents)
+        }
+
+    # --- state for planners, tests and KPIs -------------------------------------------
+
+    @property
+    def robot_cells(self) -> list[tuple[int, int]]:
+        """Each robot's current cell (row, col)."""
+        return [(int(r), int(c)) for r, c in self._cells]
+
+    @property
+    def robot_positions(self) -> np.ndarray:
+        """(N, 2) robot centres in metres, a copy."""
+        return self._positions.copy()
+
+    @property
+    def loaded(self) -> list[bool]:
+        return [bool(v) for v in self._loaded]
+
+    @property
+    def parts_picked(self) -> int:
+        return int(self._picked.sum())
+
+    def kpis(self) -> dict[str, float | int | None]:
+        """Fleet key figures so far this episode.
+
+        deliveries: parts delivered; deliveries_per_100_steps: throughput;
+        mean_delivery_time: mean env steps from pickup to delivery (None
+        before the first delivery); collisions: collisions begun (a
+        robot-robot collision counts once for each robot); steps: env steps taken.
+        """
+        deliveries = int(self._deliveries.sum())
+        return {
+            "deliveries": deliveries,
+            "deliveries_per_100_steps": 100.0 * deliveries / max(self._step_count, 1),
+            "mean_delivery_time": float(np.mean(self._delivery_times)) if self._delivery_times else None,
+            "collisions": int(self._collisions.sum()),
+            "steps": self._step_count,
+        }
+
+    # --- rendering -------------------------------------------------------------------
+
+    def render(self):
+        """An RGB array (H, W, 3) of the current state, drawn headless; None without a render mode."""
+        if self.render_mode is None:
+            return None
+        if self.arena is None:
+            raise RuntimeError("render() called before reset()")
+        if self._floor_image is None:
+            self._floor_image = rendering.draw_floor(self.plan)
+        return rendering.draw_agents(
+            self._floor_image, self._positions, self.arena.radii, self._loaded, self.arena.contact_points
+        )
+
+    def close(self) -> None:
+        self.arena = None
+
+
+def _is_numeric(action) -> bool:
+    try:
+        np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def _as_discrete(action) -> int | None:
+    """An int from an int-like action (Python or numpy integer, 0-d or 1-element array); else None."""
+    if isinstance(action, (bool, np.bool_)):
+        return None
+    if isinstance(action, (int, np.integer)):
+        return int(action)
+    if isinstance(action, np.ndarray) and action.size == 1 and np.issubdtype(action.dtype, np.integer):
+        return int(action.reshape(()))
+    if isinstance(action, (float, np.floating)) and math.isfinite(action) and float(action).is_integer():
+        return int(action)
+    return None
+
+
+def parallel_env(**kwargs) -> WarehouseEnv:
+    """The parallel (PettingZoo ``ParallelEnv``) warehouse; keywords as in WarehouseConfig."""
+    return WarehouseEnv(**kwargs)
+
+
+def env(**kwargs):
+    """The AEC version of the warehouse, through ``parallel_to_aec``."""
+    from pettingzoo.utils import parallel_to_aec
+
+    return parallel_to_aec(parallel_env(**kwargs))
+

@@ -1,0 +1,263 @@
+"""Text floor plans: one character a cell, shared by every env and the MDP layer.
+
+A floor plan is a list of equal-length rows, top row first. Characters:
+
+``.`` floor, ``#`` wall or rack (static obstacle), ``C`` pickup station
+(Cutting department), ``M`` drop station (Makeup department), ``R`` robot
+spawn, ``H`` / ``S`` hider / seeker spawn, ``B`` box. Grid-world specs add
+their own terminal characters (see :mod:`marl.gridworld`).
+
+Coordinates: a cell is ``(row, col)`` with row 0 at the top. In the world
+(metres, one cell = 1 m) the centre of cell ``(row, col)`` is
+``(col + 0.5, row + 0.5)``: x grows east, y grows *south* (image order), so
+"north" means decreasing row and decreasing y. The arena surrounds the plan
+with a boundary wall, so a plan need not draw its own border.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+WALL = "#"
+FLOOR = "."
+PICKUP = "C"
+DROP = "M"
+ROBOT_SPAWN = "R"
+HIDER_SPAWN = "H"
+SEEKER_SPAWN = "S"
+BOX = "B"
+
+#: Characters every plan may use.
+BASE_CHARS = frozenset({WALL, FLOOR, PICKUP, DROP, ROBOT_SPAWN, HIDER_SPAWN, SEEKER_SPAWN, BOX})
+
+#: The four grid neighbours as (d_row, d_col), in the order north, south, west, east.
+NEIGHBOUR_OFFSETS = ((-1, 0), (1, 0), (0, -1), (0, 1))
+
+Cell = tuple[int, int]
+
+
+@dataclass(frozen=True)
+class FloorPlan:
+    """A parsed, validated floor plan.
+
+    Build one with :func:`parse` (text) or :func:`builtin` (a named default);
+    the constructor validates ``rows`` itself, so a hand-built plan is checked too.
+    """
+
+    rows: tuple[str, ...]
+    name: str = "custom"
+    extra_chars: frozenset[str] = field(default_factory=frozenset)
+
+    def __post_init__(self) -> None:
+        if not self.rows:
+            raise ValueError("layout: a floor plan needs at least one row, got none")
+        width = len(self.rows[0])
+        if width == 0:
+            raise ValueError("layout: rows must not be empty")
+        allowed = BASE_CHARS | self.extra_chars
+        for r, row in enumerate(self.rows):
+            if len(row) != width:
+                raise ValueError(
+                    f"layout: every row must have the same length; row 0 has {width} "
+                    f"cells, row {r} has {len(row)}"
+                )
+            for c, ch in enumerate(row):
+                if ch not in allowed:
+                    raise ValueError(
+                        f"layout: unknown cell character {ch!r} at row {r}, column {c}; "
+                        f"allowed characters are {''.join(sorted(allowed))!r}"
+                    )
+
+    @property
+    def height(self) -> int:
+        return len(self.rows)
+
+    @property
+    def width(self) -> int:
+        return len(self.rows[0])
+
+    @cached_property
+    def walls(self) -> np.ndarray:
+        """Boolean (height, width) array, True where the cell is a wall or rack."""
+        return np.array([[ch == WALL for ch in row] for row in self.rows], dtype=bool)
+
+    def cells(self, chars: str) -> list[Cell]:
+        """All cells whose character is in ``chars``, in reading order."""
+        return [
+            (r, c)
+            for r, row in enumerate(self.rows)
+            for c, ch in enumerate(row)
+            if ch in chars
+        ]
+
+    @cached_property
+    def free_cells(self) -> list[Cell]:
+        """Every cell that is not a wall, in reading order."""
+        return [(r, c) for r in range(self.height) for c in range(self.width) if not self.walls[r, c]]
+
+    def char(self, cell: Cell) -> str:
+        return self.rows[cell[0]][cell[1]]
+
+    def in_bounds(self, cell: Cell) -> bool:
+        return 0 <= cell[0] < self.height and 0 <= cell[1] < self.width
+
+    def is_free(self, cell: Cell) -> bool:
+        """True if ``cell`` lies on the plan and is not a wall (the boundary counts as wall)."""
+        return self.in_bounds(cell) and not self.walls[cell]
+
+    def distance_map(self, targets: list[Cell]) -> np.ndarray:
+        """Shortest 4-connected path length from every cell to the nearest target.
+
+        Breadth-first search over free cells; walls and cells no target can
+        reach get ``-1``. Used for reachability checks and for the
+        "nearest station" observation.
+        """
+        dist = np.full((self.height, self.width), -1, dtype=np.int64)
+        queue: deque[Cell] = deque()
+        for cell in targets:
+            if self.is_free(cell) and dist[cell] < 0:
+                dist[cell] = 0
+                queue.append(cell)
+        while queue:
+            r, c = queue.popleft()
+            for dr, dc in NEIGHBOUR_OFFSETS:
+                nxt = (r + dr, c + dc)
+                if self.is_free(nxt) and dist[nxt] < 0:
+                    dist[nxt] = dist[r, c] + 1
+                    queue.append(nxt)
+        return dist
+
+    @cached_property
+    def wall_rectangles(self) -> np.ndarray:
+        """Wall cells merged into axis-aligned rectangles, as (K, 4) ``x0, y0, x1, y1``.
+
+        Runs of wall cells in a row are merged, then identical runs in
+        consecutive rows are merged, so a rack of 1 x 6 cells is one box.
+        Fewer shapes mean a cheaper Pymunk broad phase and cheaper batched ray casts.
+        """
+        runs: dict[tuple[int, int], int] = {}  # (c0, c1) -> row where the open rectangle started
+        rects: list[tuple[int, int, int, int]] = []
+        for r in range(self.height + 1):
+            row_runs = set()
+            if r < self.height:
+                c = 0
+                while c < self.width:
+                    if self.walls[r, c]:
+                        c0 = c
+                        while c < self.width and self.walls[r, c]:
+                            c += 1
+                        row_runs.add((c0, c))
+                    else:
+                        c += 1
+            for run in list(runs):
+                if run not in row_runs:
+                    rects.append((run[0], runs.pop(run), run[1], r))
+            for run in row_runs:
+                runs.setdefault(run, r)
+        rects.sort(key=lambda rect: (rect[1], rect[0]))
+        return np.array(rects, dtype=np.float64).reshape(-1, 4)
+
+
+def cell_centre(cell: Cell) -> tuple[float, float]:
+    """World coordinates (x, y) of a cell's centre."""
+    return (cell[1] + 0.5, cell[0] + 0.5)
+
+
+def cell_of(x: float, y: float) -> Cell:
+    """The cell containing world point (x, y)."""
+    return (int(np.floor(y)), int(np.floor(x)))
+
+
+def parse(text: str | list[str] | tuple[str, ...], name: str = "custom", extra_chars: str = "") -> FloorPlan:
+    """Parse a floor plan from text (newline-separated) or a list of rows.
+
+    Leading/trailing blank lines and surrounding whitespace on each line are
+    ignored, so plans can be written as indented triple-quoted strings.
+    """
+    if isinstance(text, str):
+        lines = [line.strip() for line in text.strip().splitlines()]
+    elif isinstance(text, (list, tuple)) and all(isinstance(row, str) for row in text):
+        lines = [row.strip() for row in text]
+    else:
+        raise ValueError(
+            f"layout: expected a built-in name, a newline-separated string or a list of row "
+            f"strings, got {type(text).__name__}"
+        )
+    lines = [line for line in lines if line]
+    return FloorPlan(tuple(lines), name=name, extra_chars=frozenset(extra_chars))
+
+
+# --- built-in layouts -------------------------------------------------------------
+
+_BUILTIN: dict[str, str] = {
+    # The teaching case: the course's 3 x 4 grid with one obstacle at (2, 2)
+    # (column 2, row 2 counted from the bottom left), Cutting top left,
+    # Makeup top right, one robot waking up bottom left.
+    "tiny": """
+        C..M
+        .#..
+        R...
+    """,
+    # The garment factory: Cutting on the west wall, Makeup on the east wall,
+    # four racks in between with aisles, eight spawn cells in the middle bay.
+    "garment": """
+        ....................
+        C..................M
+        C..######..######..M
+        C..................M
+        C..RRRR......RRRR..M
+        C..................M
+        C..######..######..M
+        C..................M
+        ....................
+    """,
+    # Room for scaling: 48 spawn cells, four departments, long racks.
+    "large": """
+        ..................................
+        C................................M
+        C..##########......##########....M
+        C................................M
+        C..RRRRRRRRRRRR....RRRRRRRRRRRR..M
+        C................................M
+        C..##########......##########....M
+        C................................M
+        C..RRRRRRRRRRRR....RRRRRRRRRRRR..M
+        C................................M
+        C..##########......##########....M
+        C................................M
+        ..................................
+    """,
+}
+
+
+def builtin_names() -> tuple[str, ...]:
+    """Names of the built-in layouts, sorted."""
+    return tuple(sorted(_BUILTIN))
+
+
+def register(name: str, text: str) -> None:
+    """Add a built-in layout (envs register their own defaults at import time)."""
+    if name in _BUILTIN and _BUILTIN[name] != text:
+        raise ValueError(f"layout: a different built-in layout named {name!r} exists already")
+    parse(text, name=name)  # validate now, not at first use
+    _BUILTIN[name] = text
+
+
+def builtin(name: str) -> FloorPlan:
+    """The built-in layout called ``name``; a clear error lists the known names."""
+    if name not in _BUILTIN:
+        raise ValueError(f"layout: unknown layout {name!r}; built-in layouts are {list(builtin_names())}")
+    return parse(_BUILTIN[name], name=name)
+
+
+def load(layout: str | list[str] | tuple[str, ...] | FloorPlan) -> FloorPlan:
+    """Resolve a ``layout`` argument: a FloorPlan, a built-in name, or plan text/rows."""
+    if isinstance(layout, FloorPlan):
+        return layout
+    if isinstance(layout, str) and "\n" not in layout.strip():
+        return builtin(layout)
+    return parse(layout)

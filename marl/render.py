@@ -1,0 +1,148 @@
+"""Headless rendering: arena state to RGB arrays, and frame dumps to PNG / GIF / MP4.
+
+Drawing uses Pillow on an in-memory image, so no display, X server or SDL
+driver is ever needed. Envs call :func:`draw_floor` once per reset (the
+static layer) and :func:`draw_agents` per frame on a copy of it.
+Files are written atomically: to a temporary name in the same folder, then
+renamed, so an interrupted dump never leaves a half-written frame behind.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from marl.floorplan import DROP, PICKUP, WALL, FloorPlan
+
+#: Pixels per metre (per cell) in rendered frames.
+DEFAULT_SCALE = 32
+
+FLOOR_RGB = (236, 236, 230)
+GRID_RGB = (214, 214, 206)
+WALL_RGB = (70, 72, 80)
+PICKUP_RGB = (120, 170, 235)  # Cutting department
+DROP_RGB = (130, 205, 140)  # Makeup department
+LOAD_RGB = (245, 190, 60)  # a garment part being carried
+CONTACT_RGB = (230, 40, 40)
+ROBOT_PALETTE = (
+    (52, 101, 164),
+    (204, 0, 0),
+    (78, 154, 6),
+    (117, 80, 123),
+    (206, 92, 0),
+    (32, 150, 160),
+    (193, 125, 17),
+    (90, 90, 90),
+)
+
+_CELL_COLOURS = {WALL: WALL_RGB, PICKUP: PICKUP_RGB, DROP: DROP_RGB}
+
+
+def draw_floor(plan: FloorPlan, scale: int = DEFAULT_SCALE) -> Image.Image:
+    """The static layer: floor, grid lines, walls/racks and stations."""
+    image = Image.new("RGB", (plan.width * scale, plan.height * scale), FLOOR_RGB)
+    draw = ImageDraw.Draw(image)
+    for r, row in enumerate(plan.rows):
+        for c, ch in enumerate(row):
+            box = (c * scale, r * scale, (c + 1) * scale - 1, (r + 1) * scale - 1)
+            draw.rectangle(box, fill=_CELL_COLOURS.get(ch, FLOOR_RGB), outline=GRID_RGB)
+    return image
+
+
+def robot_colour(index: int) -> tuple[int, int, int]:
+    return ROBOT_PALETTE[index % len(ROBOT_PALETTE)]
+
+
+def draw_agents(
+    floor: Image.Image,
+    positions: np.ndarray,
+    radii: np.ndarray,
+    loaded: Sequence[bool],
+    contacts: Iterable[tuple[float, float]] = (),
+    scale: int = DEFAULT_SCALE,
+) -> np.ndarray:
+    """Draw robots (coloured discs, a gold square when loaded) and contact points on a copy of ``floor``."""
+    image = floor.copy()
+    draw = ImageDraw.Draw(image)
+    for i, ((x, y), radius) in enumerate(zip(positions.tolist(), radii.tolist())):
+        cx, cy, r = x * scale, y * scale, radius * scale
+        draw.ellipse((cx - r, cy - r, cx + r, cy + r), fill=robot_colour(i), outline=(20, 20, 20))
+        if loaded[i]:
+            h = r * 0.5
+            draw.rectangle((cx - h, cy - h, cx + h, cy + h), fill=LOAD_RGB, outline=(90, 60, 0))
+    for x, y in contacts:
+        cx, cy, r = x * scale, y * scale, max(2.0, scale * 0.12)
+        draw.ellipse((cx - r, cy - r, cx + r, cy + r), fill=CONTACT_RGB)
+    return np.asarray(image, dtype=np.uint8)
+
+
+# --- atomic file output -----------------------------------------------------------------
+
+
+def _atomic_target(path: Path):
+    """A temporary file beside ``path`` (same filesystem, so the final rename is atomic)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    return Path(tmp)
+
+
+def write_atomic(path: str | os.PathLike, write) -> Path:
+    """Call ``write(tmp_path)`` then rename the result onto ``path``; clean up on failure."""
+    path = Path(path)
+    tmp = _atomic_target(path)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def save_png(frame: np.ndarray, path: str | os.PathLike) -> Path:
+    """Write one RGB frame as PNG, atomically."""
+    return write_atomic(path, lambda tmp: Image.fromarray(frame).save(tmp, format="PNG"))
+
+
+def save_gif(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: float) -> Path:
+    """Write frames as a looping animated GIF, atomically."""
+    if not frames:
+        raise ValueError("frames: need at least one frame to write a GIF")
+    images = [Image.fromarray(f) for f in frames]
+    duration_ms = max(20, int(round(1000.0 / fps)))
+
+    def write(tmp: Path) -> None:
+        images[0].save(
+            tmp, format="GIF", save_all=True, append_images=images[1:], duration=duration_ms, loop=0
+        )
+
+    return write_atomic(path, write)
+
+
+def mp4_available() -> bool:
+    """True when imageio with an ffmpeg backend is installed (the MP4 writer is optional)."""
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def save_mp4(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: float) -> Path:
+    """Write frames as H.264 MP4 through imageio-ffmpeg, atomically."""
+    import imageio.v2 as imageio
+
+    def write(tmp: Path) -> None:
+        # libx264 wants even dimensions; pad by one pixel where needed.
+        with imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", macro_block_size=1) as w:
+            for f in frames:
+                h, wd = f.shape[:2]
+                w.append_data(np.pad(f, ((0, h % 2), (0, wd % 2), (0, 0)), mode="edge"))
+
+    return write_atomic(path, write)
