@@ -1,0 +1,44 @@
+"""The ``marl`` command: ``marl render | solve | bench ...``.
+
+Each subcommand lives in its own module under :mod:`marl.commands` with an
+``add_arguments(parser)`` and a ``run(args) -> int``; modules are imported
+only when their command runs, so ``marl --help`` stays fast. Errors that a
+user caused (a :class:`ValueError` from argument checking) print one clear
+line and exit with status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+#: subcommand -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "render": ("marl.commands.render", "run an env headless and write PNG frames, a GIF (and MP4)"),
+    # Add new subcommands here, one line each: "name": ("marl.commands.name", "help").
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="marl", description="marl-arena: multi-agent RL in 2D physics")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (module, help_text) in COMMANDS.items():
+        command = sub.add_parser(name, help=help_text, description=help_text)
+        importlib.import_module(module).add_arguments(command)
+        command.set_defaults(_module=module)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(importlib.import_module(args._module).run(args) or 0)
+    except ValueError as error:
+        print(f"marl {args.command}: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

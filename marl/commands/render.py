@@ -1,0 +1,63 @@
+"""``marl render ENV``: run an env headless and dump its frames.
+
+Writes ``frame_0000.png ...`` (one per step, the reset state first), an
+animated ``episode.gif`` and, when an ffmpeg writer is installed,
+``episode.mp4`` into ``--out``. Agents act at random (seeded) unless a
+policy is given by the learners' commands.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from envs import registry
+from marl import render as rendering
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("env", choices=sorted(registry.ENVS), help="which env to run")
+    parser.add_argument("--steps", type=int, default=200, help="env steps to run (default 200)")
+    parser.add_argument("--out", default="frames", help="output folder (default ./frames)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the env and the random actions")
+    parser.add_argument("--fps", type=float, default=None, help="GIF/MP4 frame rate (default: the env's)")
+    parser.add_argument("--no-mp4", action="store_true", help="skip the MP4 even if ffmpeg is available")
+    # Every env's options are accepted; those of other envs are ignored.
+    for entry in registry.ENVS.values():
+        entry.add_options(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.steps < 1:
+        raise ValueError(f"--steps: must be a positive integer, got {args.steps}")
+    entry = registry.get(args.env)
+    env = entry.load().parallel_env(render_mode="rgb_array", **entry.kwargs(args))
+    frames = record_random_episode(env, args.steps, args.seed)
+    out = Path(args.out)
+    fps = args.fps or env.metadata["render_fps"]
+    for i, frame in enumerate(tqdm(frames, desc="writing PNGs", unit="frame")):
+        rendering.save_png(frame, out / f"frame_{i:04d}.png")
+    written = [rendering.save_gif(frames, out / "episode.gif", fps)]
+    if not args.no_mp4 and rendering.mp4_available():
+        written.append(rendering.save_mp4(frames, out / "episode.mp4", fps))
+    print(f"wrote {len(frames)} PNG frames and {', '.join(p.name for p in written)} to {out}/")
+    return 0
+
+
+def record_random_episode(env, steps: int, seed: int) -> list[np.ndarray]:
+    """Frames of ``steps`` env steps under seeded random actions (resetting when an episode ends)."""
+    env.reset(seed=seed)
+    for i, agent in enumerate(env.possible_agents):
+        env.action_space(agent).seed(seed + i)
+    frames = [env.render()]
+    for _ in tqdm(range(steps), desc=f"simulating {env.metadata['name']}", unit="step"):
+        if not env.agents:
+            env.reset()
+        actions = {agent: env.action_space(agent).sample() for agent in env.agents}
+        env.step(actions)
+        frames.append(env.render())
+    env.close()
+    return frames
