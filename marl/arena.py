@@ -56,8 +56,10 @@ class AgentSpec:
 class Arena:
     """A Pymunk space with static walls from ``plan`` and round, joint-driven agents."""
 
-    def __init__(self, plan: FloorPlan, dt: float = 0.05):
+    def __init__(self, plan: FloorPlan, dt: float = 0.05, record_contacts: bool = False):
         self.plan = plan
+        #: Keep the contact point of every collision begun (costs time; renderers want it).
+        self.record_contacts = record_contacts
         self.dt = float(dt)
         self.space = pymunk.Space()
         self.space.collision_slop = 0.005
@@ -118,6 +120,8 @@ class Arena:
     # --- collision bookkeeping -------------------------------------------------------
 
     def _record_contact(self, arbiter: pymunk.Arbiter) -> None:
+        if not self.record_contacts:
+            return
         points = arbiter.contact_point_set.points
         if points:
             p = points[0].point_a
@@ -170,6 +174,13 @@ class Arena:
         for _ in range(substeps):
             step(dt)
 
+    def positions_and_velocities(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 2) centres and (N, 2) velocities, read in one pass."""
+        state = np.array(
+            [(*b.position, *b.velocity) for b in self.bodies], dtype=np.float64
+        ).reshape(-1, 4)
+        return state[:, :2], state[:, 2:]
+
     def positions(self) -> np.ndarray:
         """(N, 2) agent centres."""
         return np.array([tuple(b.position) for b in self.bodies], dtype=np.float64).reshape(-1, 2)
@@ -219,6 +230,7 @@ class RayFan:
         angles = 2.0 * np.pi * np.arange(n_rays) / max(n_rays, 1)
         # Angles turn from east towards north; y grows south, hence the minus.
         self.directions = np.tile(np.stack([np.cos(angles), -np.sin(angles)], axis=1), (n_agents, 1))
+        self.inverse = inverse_directions(self.directions)
         self.n_agents, self.n_rays, self.max_range = n_agents, n_rays, float(max_range)
         owner = np.repeat(np.arange(n_agents), n_rays)
         self.skip_own = owner[:, None] == np.arange(n_agents)[None, :]
@@ -226,7 +238,7 @@ class RayFan:
     def cast(self, arena: Arena, centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n_agents, n_rays) distances to the nearest static box and to the nearest other agent."""
         origins = np.repeat(centres, self.n_rays, axis=0)
-        static = ray_box_distances(origins, self.directions, arena.static_boxes, self.max_range)
+        static = ray_box_distances(origins, self.directions, arena.static_boxes, self.max_range, self.inverse)
         agents = ray_circle_distances(
             origins, self.directions, centres, radii, self.max_range, self.skip_own
         )
@@ -234,21 +246,30 @@ class RayFan:
         return static.reshape(shape), agents.reshape(shape)
 
 
+def inverse_directions(directions: np.ndarray) -> np.ndarray:
+    """1 / direction per component, with exact zeros nudged so the slab test needs no special case."""
+    return 1.0 / np.where(np.abs(directions) < 1e-12, 1e-12, directions)
+
+
 def ray_box_distances(
-    origins: np.ndarray, directions: np.ndarray, boxes: np.ndarray, max_range: float
+    origins: np.ndarray,
+    directions: np.ndarray,
+    boxes: np.ndarray,
+    max_range: float,
+    inverse: np.ndarray | None = None,
 ) -> np.ndarray:
     """Distance along each ray to the nearest axis-aligned box (slab method), capped at ``max_range``.
 
-    ``boxes`` is (K, 4) ``x0, y0, x1, y1``. A ray starting inside a box reports 0.
+    ``boxes`` is (K, 4) ``x0, y0, x1, y1``; ``inverse`` may pass precomputed
+    :func:`inverse_directions`. A ray starting inside a box reports 0.
     """
-    d = np.where(np.abs(directions) < 1e-12, 1e-12, directions)
-    inv = 1.0 / d  # (M, 2)
-    # Entry/exit parameters of both slabs at once: (M, 2 axes, 2 faces, K).
-    faces = boxes.T.reshape(2, 2, -1).transpose(1, 0, 2)  # [axis][face] -> (K,)
-    t = (faces[None] - origins[:, :, None, None]) * inv[:, :, None, None]
-    t_lo, t_hi = np.minimum(t[:, :, 0], t[:, :, 1]), np.maximum(t[:, :, 0], t[:, :, 1])
-    t_near = np.maximum(t_lo.max(axis=1), 0.0)
-    t_far = t_hi.min(axis=1)
+    inv = inverse_directions(directions) if inverse is None else inverse
+    tx0 = (boxes[:, 0] - origins[:, 0:1]) * inv[:, 0:1]  # (M, K) each
+    tx1 = (boxes[:, 2] - origins[:, 0:1]) * inv[:, 0:1]
+    ty0 = (boxes[:, 1] - origins[:, 1:2]) * inv[:, 1:2]
+    ty1 = (boxes[:, 3] - origins[:, 1:2]) * inv[:, 1:2]
+    t_near = np.maximum(np.maximum(np.minimum(tx0, tx1), np.minimum(ty0, ty1)), 0.0)
+    t_far = np.minimum(np.maximum(tx0, tx1), np.maximum(ty0, ty1))
     t_near[t_far < t_near] = np.inf
     return np.minimum(t_near.min(axis=1), max_range)
 

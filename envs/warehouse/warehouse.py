@@ -177,7 +177,7 @@ class WarehouseEnv(ParallelEnv):
         cfg = self.config
         options = dict(options or {})
         cells, loaded = self._start_state(options)
-        self.arena = Arena(self.plan, dt=cfg.dt)
+        self.arena = Arena(self.plan, dt=cfg.dt, record_contacts=self.render_mode is not None)
         for cell in cells:
             self.arena.add_agent(cell_centre(cell), self._spec)
         n = cfg.n_robots
@@ -283,7 +283,7 @@ class WarehouseEnv(ParallelEnv):
         if cfg.continuous:
             arena.drive_with_velocity(commands * self._spec.max_speed)
             arena.step(cfg.move_substeps + cfg.settle_substeps)
-            self._positions = arena.positions()
+            self._positions, self._velocities = arena.positions_and_velocities()
             new_cells = np.floor(self._positions[:, ::-1]).astype(np.int64)
             new_cells[:, 0] = new_cells[:, 0].clip(0, self.plan.height - 1)
             new_cells[:, 1] = new_cells[:, 1].clip(0, self.plan.width - 1)
@@ -293,18 +293,20 @@ class WarehouseEnv(ParallelEnv):
             target_points = targets[:, ::-1] + 0.5
             arena.drive_to(target_points)
             arena.step(cfg.move_substeps)
-            reached = np.linalg.norm(arena.positions() - target_points, axis=1) < cfg.arrival_tolerance
+            miss = arena.positions() - target_points
+            reached = np.einsum("ij,ij->i", miss, miss) < cfg.arrival_tolerance**2
             new_cells = np.where(reached[:, None], targets, self._cells)
             arena.drive_to(new_cells[:, ::-1] + 0.5)
             arena.step(cfg.settle_substeps)
-            self._positions = arena.positions()
-        self._velocities = arena.velocities()
+            self._positions, self._velocities = arena.positions_and_velocities()
         entered = np.any(new_cells != self._cells, axis=1)
         self._cells = new_cells
         return entered
 
     def _update_loads(self, entered: np.ndarray) -> np.ndarray:
         """Pick up at Cutting, deliver at Makeup; return the robots that delivered this step."""
+        if not entered.any():
+            return entered  # nobody moved: nothing to pick up or deliver
         rows, cols = self._cells[:, 0], self._cells[:, 1]
         picks = entered & ~self._loaded & self._is_pickup[rows, cols]
         delivers = entered & self._loaded & self._is_drop[rows, cols]
@@ -359,7 +361,7 @@ class WarehouseEnv(ParallelEnv):
             np.fill_diagonal(dist, np.inf)
             m = min(k, n - 1)
             order = np.argsort(dist, axis=1, kind="stable")[:, :m]
-            chosen = np.take_along_axis(rel, order[:, :, None], axis=1)
+            chosen = rel[np.arange(n)[:, None], order]
             feats[:, :m, :2] = np.clip(chosen / self._span, -1.0, 1.0)
             feats[:, :m, 2] = 1.0
         return feats.reshape(n, 3 * k)

@@ -1,0 +1,140 @@
+"""Env throughput against the bare-Pymunk limit, in one run.
+
+For each case: the full env (actions parsed, physics, rewards, all
+observations) under seeded random actions, and a bare loop over the *same*
+Pymunk bodies with the same substeps per env step and the least Python a
+controller needs (read positions, move the control bodies, step). Reports
+env-steps per second, agent-steps per CPU-second (``time.process_time``)
+and the env / bare ratio; prints a table and writes JSON.
+
+    python benchmarks/throughput.py [--steps 5000] [--out benchmarks/results/throughput.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from marl.render import write_atomic
+
+
+@dataclass
+class Measurement:
+    case: str
+    loop: str  # "env" or "bare pymunk"
+    agents: int
+    steps: int
+    wall_s: float
+    cpu_s: float
+
+    @property
+    def env_steps_per_s(self) -> float:
+        return self.steps / self.wall_s
+
+    @property
+    def agent_steps_per_cpu_s(self) -> float:
+        return self.agents * self.steps / self.cpu_s
+
+
+def timed(case: str, loop: str, agents: int, steps: int, body: Callable[[], None]) -> Measurement:
+    wall, cpu = time.perf_counter(), time.process_time()
+    body()
+    return Measurement(case, loop, agents, steps, time.perf_counter() - wall, time.process_time() - cpu)
+
+
+# --- warehouse_v0 --------------------------------------------------------------------------
+
+
+def warehouse_case(steps: int, n_robots: int = 8, layout: str = "garment") -> list[Measurement]:
+    from envs import warehouse_v0
+
+    case = f"warehouse_v0 {layout}, {n_robots} robots"
+    env = warehouse_v0.parallel_env(layout=layout, n_robots=n_robots, max_cycles=steps + 1)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    action_rows = rng.integers(0, 5, size=(steps, n_robots))
+    action_dicts = [dict(zip(env.possible_agents, row.tolist())) for row in action_rows]
+
+    def run_env() -> None:
+        for actions in tqdm(action_dicts, desc=case, unit="step", leave=False):
+            env.step(actions)
+
+    env_m = timed(case, "env", n_robots, steps, run_env)
+
+    # The bare loop: same arena (static boxes, bodies, joints), same substeps.
+    env.reset(seed=0)
+    arena, cfg = env.arena, env.config
+    space, dt = arena.space, arena.dt
+    bodies, controls = arena.bodies, arena.controls
+    substeps = cfg.move_substeps + cfg.settle_substeps
+    offsets = np.array([(0, 0), (0, -1), (0, 1), (-1, 0), (1, 0)], dtype=np.float64)
+
+    def run_bare() -> None:
+        for row in tqdm(action_rows, desc=f"{case} (bare)", unit="step", leave=False):
+            centres = np.floor([tuple(b.position) for b in bodies]) + 0.5
+            for control, target in zip(controls, (centres + offsets[row]).tolist()):
+                control.position = target
+            for _ in range(substeps):
+                space.step(dt)
+
+    bare_m = timed(case, "bare pymunk", n_robots, steps, run_bare)
+    return [env_m, bare_m]
+
+
+#: Every case the benchmark runs; each returns [env measurement, bare measurement].
+CASES: dict[str, Callable[[int], list[Measurement]]] = {
+    "warehouse": warehouse_case,
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=5000, help="env steps per measurement")
+    parser.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
+    parser.add_argument("--out", default="benchmarks/results/throughput.json")
+    args = parser.parse_args(argv)
+
+    rows = []
+    for name in args.cases:
+        env_m, bare_m = CASES[name](args.steps)
+        ratio = env_m.agent_steps_per_cpu_s / bare_m.agent_steps_per_cpu_s
+        for m in (env_m, bare_m):
+            rows.append(
+                {
+                    **asdict(m),
+                    "env_steps_per_s": m.env_steps_per_s,
+                    "agent_steps_per_cpu_s": m.agent_steps_per_cpu_s,
+                    "env_over_bare": ratio if m is env_m else 1.0,
+                }
+            )
+
+    header = f"{'case':<34} {'loop':<12} {'env-steps/s':>12} {'agent-steps/CPU-s':>18} {'env/bare':>9}"
+    print(header)
+    print("-" * len(header))
+    for r in rows:
+        print(
+            f"{r['case']:<34} {r['loop']:<12} {r['env_steps_per_s']:>12,.0f} "
+            f"{r['agent_steps_per_cpu_s']:>18,.0f} {r['env_over_bare']:>9.2f}"
+        )
+    result = {
+        "benchmark": "throughput",
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "steps": args.steps,
+        "rows": rows,
+    }
+    write_atomic(args.out, lambda tmp: Path(tmp).write_text(json.dumps(result, indent=2) + "\n"))
+    print(f"\nwrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
