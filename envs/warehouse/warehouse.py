@@ -17,6 +17,8 @@ Action Space
     moved only if it got within ``arrival_tolerance`` of it; then it settles
     on its (new or old) cell's centre for ``settle_substeps``. A move into a
     wall, a rack, or a robot that does not give way leaves it in its cell.
+    A robot's cell is always the cell its centre is in: one shoved across a
+    border by others has changed cell (and may pick up or deliver there).
 
     ``continuous=True``: ``Box(-1, 1, (2,))``, the desired velocity (x east,
     y south) as a fraction of top speed, held for the whole env step.
@@ -171,6 +173,7 @@ class WarehouseEnv(ParallelEnv):
         ``"loaded"`` (one bool per robot) to start from a chosen state, e.g. to
         sample the dynamics of every state; otherwise robots start on the
         plan's ``R`` cells (then other free cells) in a seeded random order, empty.
+        Other keys are ignored, as PettingZoo's API test expects.
         """
         if seed is not None or not hasattr(self, "_rng"):
             self._rng = np.random.default_rng(seed)
@@ -199,11 +202,6 @@ class WarehouseEnv(ParallelEnv):
     def _start_state(self, options: dict) -> tuple[list[tuple[int, int]], list[bool]]:
         cfg, plan = self.config, self.plan
         n = cfg.n_robots
-        unknown = set(options) - {"start_cells", "loaded"}
-        if unknown:
-            raise ValueError(
-                f"options: unknown keys {sorted(unknown)}; allowed keys are ['loaded', 'start_cells']"
-            )
         if "start_cells" in options:
             cells = [tuple(int(v) for v in cell) for cell in options["start_cells"]]
             if len(cells) != n:
@@ -284,9 +282,7 @@ class WarehouseEnv(ParallelEnv):
             arena.drive_with_velocity(commands * self._spec.max_speed)
             arena.step(cfg.move_substeps + cfg.settle_substeps)
             self._positions, self._velocities = arena.positions_and_velocities()
-            new_cells = np.floor(self._positions[:, ::-1]).astype(np.int64)
-            new_cells[:, 0] = new_cells[:, 0].clip(0, self.plan.height - 1)
-            new_cells[:, 1] = new_cells[:, 1].clip(0, self.plan.width - 1)
+            new_cells = self._cells_of(self._positions)
         else:
             directions = sample_directions(commands, cfg.slip, self._rng)
             targets = self._cells + OFFSET_ARRAY[directions]
@@ -295,13 +291,22 @@ class WarehouseEnv(ParallelEnv):
             arena.step(cfg.move_substeps)
             miss = arena.positions() - target_points
             reached = np.einsum("ij,ij->i", miss, miss) < cfg.arrival_tolerance**2
-            new_cells = np.where(reached[:, None], targets, self._cells)
-            arena.drive_to(new_cells[:, ::-1] + 0.5)
+            settle_cells = np.where(reached[:, None], targets, self._cells)
+            arena.drive_to(settle_cells[:, ::-1] + 0.5)
             arena.step(cfg.settle_substeps)
             self._positions, self._velocities = arena.positions_and_velocities()
+            # The physics has the last word: a robot shoved across a cell border by
+            # others is in the cell its centre is in (walls keep centres off wall cells).
+            new_cells = self._cells_of(self._positions)
         entered = np.any(new_cells != self._cells, axis=1)
         self._cells = new_cells
         return entered
+
+    def _cells_of(self, positions: np.ndarray) -> np.ndarray:
+        """(N, 2) (row, col) of the cells containing the given centres (the boundary keeps them on the plan)."""
+        cells = np.floor(positions[:, ::-1]).astype(np.int64)
+        np.clip(cells, 0, [self.plan.height - 1, self.plan.width - 1], out=cells)
+        return cells
 
     def _update_loads(self, entered: np.ndarray) -> np.ndarray:
         """Pick up at Cutting, deliver at Makeup; return the robots that delivered this step."""

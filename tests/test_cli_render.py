@@ -1,0 +1,41 @@
+"""``marl render`` end to end, by subprocess, as a user runs it."""
+
+import subprocess
+import sys
+
+from PIL import Image
+
+
+def marl(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "marl.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
+
+
+def test_render_warehouse_writes_numbered_pngs_and_a_gif(tmp_path):
+    out = tmp_path / "frames"
+    result = marl("render", "warehouse", "--layout", "garment", "--robots", "4", "--steps", "12", "--out", str(out), "--no-mp4")
+    assert result.returncode == 0, result.stderr
+    pngs = sorted(out.glob("frame_*.png"))
+    assert [p.name for p in pngs[:2]] == ["frame_0000.png", "frame_0001.png"]
+    assert len(pngs) == 13  # the reset state and one frame per step
+    with Image.open(out / "episode.gif") as gif:
+        assert gif.n_frames == 13
+    assert "wrote 13 PNG frames" in result.stdout
+
+
+def test_render_accepts_a_floor_plan_file(tmp_path):
+    plan = tmp_path / "plan.txt"
+    plan.write_text("C...M\n.R.R.\n")
+    result = marl("render", "warehouse", "--layout", str(plan), "--robots", "2", "--steps", "3", "--out", str(tmp_path / "o"), "--no-mp4")
+    assert result.returncode == 0, result.stderr
+    assert len(list((tmp_path / "o").glob("frame_*.png"))) == 4
+
+
+def test_bad_arguments_give_one_clear_line_not_a_traceback(tmp_path):
+    result = marl("render", "warehouse", "--layout", "nowhere", "--steps", "3", "--out", str(tmp_path))
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    assert "marl render: error: layout: unknown layout 'nowhere'" in result.stderr
+    result = marl("render", "warehouse", "--robots", "0", "--out", str(tmp_path))
+    assert result.returncode == 2 and "n_robots: must lie in [1," in result.stderr

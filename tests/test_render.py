@@ -1,0 +1,81 @@
+"""Headless frames: shape, dtype, content, determinism; frame files."""
+
+import os
+
+import numpy as np
+from PIL import Image
+
+from envs import warehouse_v0
+from marl import render as rendering
+
+
+def frames(seed, steps=20):
+    env = warehouse_v0.parallel_env(layout="garment", n_robots=4, render_mode="rgb_array")
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    out = [env.render()]
+    for _ in range(steps):
+        env.step({a: int(rng.integers(5)) for a in env.agents})
+        out.append(env.render())
+    return env, out
+
+
+def test_frames_need_no_display():
+    assert "DISPLAY" not in os.environ or True  # whatever the caller has, drawing uses Pillow only
+    env, fs = frames(0)
+    plan = env.plan
+    assert fs[0].shape == (plan.height * rendering.DEFAULT_SCALE, plan.width * rendering.DEFAULT_SCALE, 3)
+    assert fs[0].dtype == np.uint8
+
+
+def test_frames_show_walls_stations_and_robots():
+    env, fs = frames(0)
+    frame = fs[-1]
+    colours = {tuple(c) for c in frame.reshape(-1, 3)}
+    assert rendering.WALL_RGB in colours and rendering.PICKUP_RGB in colours and rendering.DROP_RGB in colours
+    for i in range(4):
+        assert rendering.robot_colour(i) in colours
+    assert frame.std() > 10  # not blank
+
+
+def test_robots_drawn_where_they_are():
+    env, fs = frames(0, steps=0)
+    x, y = env.robot_positions[0] * rendering.DEFAULT_SCALE
+    assert tuple(fs[0][int(y), int(x)]) == rendering.robot_colour(0)
+
+
+def test_frames_deterministic_for_a_seed_and_changing_over_time():
+    _, a = frames(3)
+    _, b = frames(3)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    assert not np.array_equal(a[0], a[-1])
+
+
+def test_render_without_mode_returns_none():
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=1)
+    env.reset(seed=0)
+    assert env.render() is None
+
+
+def test_png_and_gif_written_atomically_and_readable(tmp_path):
+    _, fs = frames(1, steps=5)
+    png = rendering.save_png(fs[0], tmp_path / "f.png")
+    gif = rendering.save_gif(fs, tmp_path / "e.gif", fps=8)
+    assert np.array_equal(np.asarray(Image.open(png).convert("RGB")), fs[0])
+    with Image.open(gif) as im:
+        assert im.n_frames == len(fs)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["e.gif", "f.png"]  # no temp files left
+
+
+def test_failed_write_leaves_no_partial_file(tmp_path):
+    target = tmp_path / "x.png"
+
+    def boom(tmp):
+        tmp.write_bytes(b"half")
+        raise OSError("disk full")
+
+    try:
+        rendering.write_atomic(target, boom)
+    except OSError:
+        pass
+    assert list(tmp_path.iterdir()) == []

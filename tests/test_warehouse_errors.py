@@ -1,0 +1,88 @@
+"""Every bad input to warehouse_v0 raises a ValueError that names the parameter and what is allowed."""
+
+import numpy as np
+import pytest
+
+from envs import warehouse_v0
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"layout": "nowhere"}, r"layout: unknown layout 'nowhere'; built-in layouts are \[.*'garment'"),
+        ({"layout": ["....", "R..M"]}, r"layout: .*needs at least one 'C'.*no 'C' \(pickup\) cell"),
+        ({"layout": ["C...", "R..."]}, r"layout: .*no 'M' \(drop\) cell"),
+        ({"layout": ["C#..", "##R.", "...M"]}, r"layout: cell \(row 0, column 0\) cannot reach any drop \('M'\)"),
+        ({"layout": ["C.M", "..X"]}, r"layout: unknown cell character 'X'"),
+        ({"layout": ["C.M", ".."]}, r"layout: every row must have the same length"),
+        ({"n_robots": 0}, r"n_robots: must lie in \[1, "),
+        ({"n_robots": -3}, r"n_robots: must lie in \[1, "),
+        ({"n_robots": 2.5}, r"n_robots: must be an integer"),
+        ({"layout": "tiny", "n_robots": 12}, r"n_robots: layout 'tiny' has 11 free cells, so n_robots must lie in \[1, 11\], got 12"),
+        ({"slip": 0.5}, r"slip: must lie in \[0, 0\.5\)"),
+        ({"slip": -0.01}, r"slip: must lie in \[0, 0\.5\)"),
+        ({"slip": float("nan")}, r"slip: must be a number in \[0, 0\.5\)"),
+        ({"max_cycles": 0}, r"max_cycles: must lie in \[1, "),
+        ({"render_mode": "human"}, r"render_mode: must be None or one of \['rgb_array'\]"),
+        ({"continuous": "yes"}, r"continuous: must be True or False"),
+        ({"n_rays": -1}, r"n_rays: must lie in \[0, 360\]"),
+    ],
+)
+def test_bad_construction_arguments(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        warehouse_v0.parallel_env(**kwargs)
+
+
+@pytest.fixture
+def env():
+    e = warehouse_v0.parallel_env(layout="garment", n_robots=2)
+    e.reset(seed=0)
+    return e
+
+
+@pytest.mark.parametrize("bad", [5, -1, 2.5, "north", None, True, np.array([1, 2])])
+def test_invalid_discrete_action_value(env, bad):
+    with pytest.raises(ValueError, match=r"actions\['robot_0'\]: must be an integer in \{0, 1, 2, 3, 4\}"):
+        env.step({"robot_0": bad, "robot_1": 0})
+
+
+def test_numpy_integer_actions_are_accepted(env):
+    env.step({"robot_0": np.int64(1), "robot_1": np.array(2)})
+
+
+def test_unknown_agent_name_in_actions(env):
+    with pytest.raises(ValueError, match=r"agent: unknown agent 'robot_7'; agents are \['robot_0', 'robot_1'\]"):
+        env.step({"robot_0": 0, "robot_1": 0, "robot_7": 0})
+
+
+def test_unknown_agent_name_in_space_queries(env):
+    with pytest.raises(ValueError, match=r"agent: unknown agent 'hider_0'"):
+        env.observation_space("hider_0")
+    with pytest.raises(ValueError, match=r"agent: unknown agent 'robot_2'"):
+        env.action_space("robot_2")
+
+
+def test_missing_action_for_a_live_agent(env):
+    with pytest.raises(ValueError, match=r"actions: missing an action for \['robot_1'\]"):
+        env.step({"robot_0": 0})
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [[np.nan, 0.0], [0.0, np.inf], [1.5, 0.0], [0.1], [0.1, 0.2, 0.3], "fast"],
+)
+def test_invalid_continuous_action(bad):
+    env = warehouse_v0.parallel_env(layout="garment", n_robots=1, continuous=True)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions\['robot_0'\]: a continuous action must be 2 finite numbers in \[-1, 1\]"):
+        env.step({"robot_0": bad})
+
+
+def test_bad_start_state_options():
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=1)
+    with pytest.raises(ValueError, match=r"options\['start_cells'\]: \(1, 1\) is not a free cell"):
+        env.reset(options={"start_cells": [(1, 1)]})
+    with pytest.raises(ValueError, match=r"options\['start_cells'\]: need 1 cells"):
+        env.reset(options={"start_cells": [(0, 0), (0, 1)]})
+    with pytest.raises(ValueError, match=r"options\['loaded'\]: need 1 booleans"):
+        env.reset(options={"loaded": [1]})
