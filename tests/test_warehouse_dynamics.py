@@ -129,3 +129,19 @@ def test_observation_fields_for_a_known_state():
     assert o[8:12] == pytest.approx(np.array([3.5, 2.5, 0.5, 0.5]) / 5.0)
     assert o[12:16] == pytest.approx([1, 1, 1, 1])  # no other robot
     assert o[16:19] == pytest.approx([0, 0, 0])  # neighbour slot empty
+
+
+def test_potential_shaping_rewards_progress_towards_the_current_target():
+    env = make(shaping=0.1, shaping_gamma=0.9)
+    env.reset(seed=0)  # at (2, 0): 2 cells from Cutting
+    _, r, _, _, _ = env.step({"robot_0": int(N)})  # now 1 cell away
+    assert r["robot_0"] == pytest.approx(-0.01 + 0.1 * (0.9 * -1 - (-2)))
+    _, r, _, _, _ = env.step({"robot_0": int(S)})  # back: 2 cells away again
+    assert r["robot_0"] == pytest.approx(-0.01 + 0.1 * (0.9 * -2 - (-1)))
+    assert env.kpis()["deliveries"] == 0
+
+
+def test_shaping_is_off_by_default_and_validated():
+    assert warehouse_v0.parallel_env().config.shaping == 0.0
+    with pytest.raises(ValueError, match=r"shaping: must lie in \[0.0, 10.0\]"):
+        make(shaping=-1.0)

@@ -35,6 +35,12 @@ class WarehouseConfig:
     delivery_reward: reward to a robot for each part it delivers to a Makeup (``M``) cell.
     living_penalty: reward added to every robot every step (negative: time costs).
     collision_penalty: reward per collision begun (robot-wall or robot-robot), usually <= 0.
+    shaping: opt-in potential-based shaping (Ng, Harada & Russell 1999) for learners: adds
+        ``shaping * (shaping_gamma * phi(s') - phi(s))`` with ``phi = -(path length to the
+        current target station)``, so a step towards the target earns about ``+shaping``.
+        It leaves the optimal policy unchanged (for a learner discounting by ``shaping_gamma``)
+        and is 0 by default: the KPIs never include it.
+    shaping_gamma: the discount used in the shaping term, in [0, 1].
     n_rays: range-finder rays per robot, evenly spaced from east, counter-clockwise on the page.
     ray_range: range-finder range in metres.
     n_neighbours: how many nearest robots each observation lists.
@@ -49,6 +55,8 @@ class WarehouseConfig:
     delivery_reward: float = 1.0
     living_penalty: float = -0.01
     collision_penalty: float = -0.05
+    shaping: float = 0.0
+    shaping_gamma: float = 0.99
     n_rays: int = 8
     ray_range: float = 5.0
     n_neighbours: int = 3
@@ -75,6 +83,8 @@ class WarehouseConfig:
             )
         for name in ("delivery_reward", "living_penalty", "collision_penalty"):
             _check_number(name, getattr(self, name))
+        _check_number("shaping", self.shaping, 0.0, 10.0)
+        _check_number("shaping_gamma", self.shaping_gamma, 0.0, 1.0)
         _check_number("n_rays", self.n_rays, 0, 360, integer=True)
         _check_number("ray_range", self.ray_range, 0.1, 1000.0)
         _check_number("n_neighbours", self.n_neighbours, 0, 64, integer=True)

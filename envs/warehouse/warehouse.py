@@ -48,7 +48,8 @@ Observation Space
 Rewards
     Per robot, per step: ``living_penalty`` + ``delivery_reward`` per part
     delivered + ``collision_penalty`` per collision begun (robot-wall or
-    robot-robot).
+    robot-robot). Learners may opt in to potential-based ``shaping``
+    (0 by default; see the config).
 
 Episode End
     No terminal state: the factory runs until ``max_cycles`` steps, which
@@ -231,12 +232,13 @@ class WarehouseEnv(ParallelEnv):
         commands = self._parse_actions(actions)
         collisions_before = self.arena.collisions_begun.copy()
         self.arena.clear_events()
+        potential_before = self._potential() if self.config.shaping else None
         entered = self._apply_actions(commands)
         self._step_count += 1
         new_collisions = self.arena.collisions_begun - collisions_before
         self._collisions += new_collisions
         delivered = self._update_loads(entered)
-        rewards = self._rewards(delivered, new_collisions)
+        rewards = self._rewards(delivered, new_collisions, potential_before)
         observations = self._observe()
         terminations, truncations = self._dones()
         infos = self._infos()
@@ -323,9 +325,16 @@ class WarehouseEnv(ParallelEnv):
         self._loaded = (self._loaded | picks) & ~delivers
         return delivers
 
-    def _rewards(self, delivered: np.ndarray, new_collisions: np.ndarray) -> dict[str, float]:
+    def _potential(self) -> np.ndarray:
+        """phi(s) = -(path length from each robot's cell to its current target station)."""
+        rows, cols = self._cells[:, 0], self._cells[:, 1]
+        return -self._nearest[self._loaded.astype(np.int64), rows, cols, 2]
+
+    def _rewards(self, delivered, new_collisions, potential_before=None) -> dict[str, float]:
         cfg = self.config
         r = cfg.living_penalty + cfg.delivery_reward * delivered + cfg.collision_penalty * new_collisions
+        if potential_before is not None:
+            r = r + cfg.shaping * (cfg.shaping_gamma * self._potential() - potential_before)
         return {agent: float(r[i]) for i, agent in enumerate(self.possible_agents)}
 
     def _dones(self) -> tuple[dict[str, bool], dict[str, bool]]:
