@@ -28,6 +28,7 @@ from marl.floorplan import FloorPlan
 #: Pymunk collision types.
 WALL_TYPE = 1
 AGENT_TYPE = 2
+BOX_TYPE = 3
 
 #: Thickness of the boundary wall drawn around the plan (metres).
 BOUNDARY = 1.0
@@ -53,6 +54,29 @@ class AgentSpec:
     max_force: float = 200.0
 
 
+@dataclass(frozen=True)
+class BoxSpec:
+    """Physical parameters of one movable rectangular box, seen from above.
+
+    width, height: side lengths in metres (along the body's x and y axes at angle 0).
+    mass: kg.
+    friction_force: the floor's sliding friction in N (the largest force the
+        box's friction pivot joint to the static body applies): a box pushed
+        with less does not move, and a box no longer pushed stops.
+    friction_torque: the floor's turning friction in N m (the gear joint's ``max_force``).
+    """
+
+    width: float = 0.9
+    height: float = 0.9
+    mass: float = 4.0
+    friction_force: float = 20.0
+    friction_torque: float = 5.0
+
+
+#: Speed (m/s and rad/s) at which a frozen box is pulled back to where it was frozen.
+FREEZE_BIAS = 1.0
+
+
 class Arena:
     """A Pymunk space with static walls from ``plan`` and round, joint-driven agents."""
 
@@ -67,6 +91,13 @@ class Arena:
         self.bodies: list[pymunk.Body] = []
         self.shapes: list[pymunk.Circle] = []
         self.controls: list[pymunk.Body] = []
+        #: Each agent's drive (the pivot joint to its control body), e.g. to pin it with ``max_force = inf``.
+        self.drives: list[pymunk.PivotJoint] = []
+        #: Movable boxes (see :meth:`add_box`): bodies, their floor-friction joints, half extents.
+        self.box_bodies: list[pymunk.Body] = []
+        self.box_frictions: list[tuple[pymunk.PivotJoint, pymunk.GearJoint]] = []
+        self.box_specs: list[BoxSpec] = []
+        self.box_half_extents = np.zeros((0, 2))
         self.radii = np.zeros(0)
         self._controls_moving = False  # True once drive_with_velocity gave control bodies a velocity
         self.static_boxes = self._static_boxes(plan)
@@ -110,6 +141,7 @@ class Arena:
         joint.max_force = spec.max_force
         joint.error_bias = ERROR_BIAS  # fix position error quickly; max_bias caps the speed
         self.space.add(body, shape, control, joint)
+        self.drives.append(joint)
         self.bodies.append(body)
         self.shapes.append(shape)
         self.controls.append(control)
@@ -167,6 +199,91 @@ class Arena:
         control.position = position
         control.velocity = (0.0, 0.0)
         self.space.reindex_shapes_for_body(body)
+
+    # --- movable boxes ---------------------------------------------------------------
+
+    def add_box(self, position: tuple[float, float], spec: BoxSpec, angle: float = 0.0) -> int:
+        """Add a heavy dynamic rectangle with top-down floor friction; returns its box index.
+
+        Floor friction is Pymunk's top-down idiom: a pivot joint and a gear joint
+        to the static body with ``max_bias = 0`` (they only ever brake, never
+        pull back) whose ``max_force`` is the friction force and torque.
+        """
+        index = len(self.box_bodies)
+        size = (spec.width, spec.height)
+        body = pymunk.Body(spec.mass, pymunk.moment_for_box(spec.mass, size))
+        body.position = position
+        body.angle = angle
+        shape = pymunk.Poly.create_box(body, size)
+        shape.collision_type = BOX_TYPE
+        shape.friction = 0.0
+        shape.elasticity = 0.0
+        shape.box_index = index
+        static = self.space.static_body
+        pivot = pymunk.PivotJoint(static, body, (0.0, 0.0), (0.0, 0.0))
+        pivot.max_bias = 0.0
+        pivot.max_force = spec.friction_force
+        gear = pymunk.GearJoint(static, body, 0.0, 1.0)
+        gear.max_bias = 0.0
+        gear.max_force = spec.friction_torque
+        self.space.add(body, shape, pivot, gear)
+        self.box_bodies.append(body)
+        self.box_frictions.append((pivot, gear))
+        self.box_specs.append(spec)
+        self.box_half_extents = np.vstack([self.box_half_extents, [0.5 * spec.width, 0.5 * spec.height]])
+        return index
+
+    def freeze_box(self, index: int) -> None:
+        """Hold box ``index`` where it is: its friction joints become unbreakable and pull it back."""
+        body = self.box_bodies[index]
+        pivot, gear = self.box_frictions[index]
+        body.velocity = (0.0, 0.0)
+        body.angular_velocity = 0.0
+        pivot.anchor_a = tuple(body.position)  # the static body sits at the origin: local = world
+        pivot.anchor_b = (0.0, 0.0)
+        gear.phase = body.angle
+        for joint in (pivot, gear):
+            joint.max_force = math.inf
+            joint.max_bias = FREEZE_BIAS
+
+    def unfreeze_box(self, index: int) -> None:
+        """Give box ``index`` its ordinary floor friction back."""
+        pivot, gear = self.box_frictions[index]
+        spec = self.box_specs[index]
+        pivot.max_force, gear.max_force = spec.friction_force, spec.friction_torque
+        pivot.max_bias = gear.max_bias = 0.0
+
+    def join_agent_to_box(self, agent: int, box: int, max_force: float) -> pymunk.PivotJoint:
+        """Pin agent ``agent`` to box ``box`` where they are now (a pivot at the agent's centre).
+
+        The box may still turn about that point; ``max_force`` caps the joint's pull.
+        Remove the joint with :meth:`remove_joint`.
+        """
+        a, b = self.bodies[agent], self.box_bodies[box]
+        joint = pymunk.PivotJoint(a, b, tuple(a.position))
+        joint.max_force = max_force
+        joint.collide_bodies = True
+        self.space.add(joint)
+        return joint
+
+    def remove_joint(self, joint: pymunk.Constraint) -> None:
+        self.space.remove(joint)
+
+    def place_box(self, index: int, position: tuple[float, float], angle: float = 0.0) -> None:
+        """Put box ``index`` at ``position`` and ``angle``, at rest."""
+        body = self.box_bodies[index]
+        body.position = position
+        body.angle = angle
+        body.velocity = (0.0, 0.0)
+        body.angular_velocity = 0.0
+        self.space.reindex_shapes_for_body(body)
+
+    def box_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(B, 2) box centres, (B, 2) velocities and (B,) angles, read in one pass."""
+        state = np.array(
+            [(*b.position, *b.velocity, b.angle) for b in self.box_bodies], dtype=np.float64
+        ).reshape(-1, 5)
+        return state[:, :2], state[:, 2:4], state[:, 4]
 
     def step(self, substeps: int) -> None:
         """Advance the physics by ``substeps`` fixed steps of ``dt``, back to back."""
@@ -298,3 +415,265 @@ def ray_circle_distances(
         miss |= skip
     t[miss] = np.inf
     return np.minimum(t.min(axis=1), max_range)
+
+
+# --- rotated rectangles, segments, line of sight and vision cones ---------------------------
+
+#: Corners of the unit square in the order they are joined into edges.
+_UNIT_CORNERS = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+_NEXT_CORNER = np.array([1, 2, 3, 0])
+
+
+def heading_vectors(headings: np.ndarray) -> np.ndarray:
+    """Unit vectors (N, 2) of headings in radians, measured from east towards north on the page.
+
+    The world's y grows south, so the vector of angle ``a`` is ``(cos a, -sin a)``
+    (the convention :class:`RayFan` uses too).
+    """
+    headings = np.asarray(headings, dtype=np.float64)
+    return np.stack([np.cos(headings), -np.sin(headings)], axis=-1)
+
+
+def rectangle_corners(centres: np.ndarray, angles: np.ndarray, half_extents: np.ndarray) -> np.ndarray:
+    """(K, 4, 2) world corners of K rectangles rotated by Pymunk body ``angles``."""
+    local = _UNIT_CORNERS[None, :, :] * np.asarray(half_extents, dtype=np.float64)[:, None, :]
+    c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    x = local[..., 0] * c - local[..., 1] * s + centres[:, None, 0]
+    y = local[..., 0] * s + local[..., 1] * c + centres[:, None, 1]
+    return np.stack([x, y], axis=-1)
+
+
+def rectangle_edges(
+    centres: np.ndarray, angles: np.ndarray, half_extents: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The 4K edges of K rotated rectangles as (4K, 2) starts and ends; edges 4k..4k+3 belong to box k."""
+    corners = rectangle_corners(centres, angles, half_extents)
+    return corners.reshape(-1, 2), corners[:, _NEXT_CORNER].reshape(-1, 2)
+
+
+def point_rectangle_distances(
+    points: np.ndarray, centres: np.ndarray, angles: np.ndarray, half_extents: np.ndarray
+) -> np.ndarray:
+    """(P, K) distance from each point to each rotated rectangle's boundary (0 inside)."""
+    dx = points[:, None, 0] - centres[None, :, 0]
+    dy = points[:, None, 1] - centres[None, :, 1]
+    c, s = np.cos(angles)[None, :], np.sin(angles)[None, :]
+    qx = np.abs(dx * c + dy * s) - half_extents[None, :, 0]  # into each box's own frame
+    qy = np.abs(-dx * s + dy * c) - half_extents[None, :, 1]
+    return np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0))
+
+
+def ray_segment_distances(
+    origins: np.ndarray,
+    directions: np.ndarray,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    max_range: float | np.ndarray,
+    skip: np.ndarray | None = None,
+) -> np.ndarray:
+    """Distance along each of M rays to the nearest of K segments it crosses, capped at ``max_range``.
+
+    Vectorised over all (M, K) ray-segment pairs; ``skip`` is an optional (M, K)
+    mask of pairs to ignore. A ray parallel to a segment never hits it.
+    """
+    if len(starts) == 0:
+        return np.minimum(np.full(len(origins), np.inf), max_range)
+    ex = (ends[:, 0] - starts[:, 0])[None, :]  # (1, K)
+    ey = (ends[:, 1] - starts[:, 1])[None, :]
+    dx, dy = directions[:, 0:1], directions[:, 1:2]  # (M, 1)
+    wx = starts[None, :, 0] - origins[:, 0:1]  # (M, K)
+    wy = starts[None, :, 1] - origins[:, 1:2]
+    denom = dx * ey - dy * ex
+    parallel = np.abs(denom) < 1e-12
+    denom = np.where(parallel, 1.0, denom)
+    t = (wx * ey - wy * ex) / denom
+    u = (wx * dy - wy * dx) / denom
+    miss = parallel | (t < 0.0) | (u < 0.0) | (u > 1.0)
+    if skip is not None:
+        miss |= skip
+    t[miss] = np.inf
+    return np.minimum(t.min(axis=1), max_range)
+
+
+def line_of_sight(
+    origins: np.ndarray,
+    targets: np.ndarray,
+    static_boxes: np.ndarray,
+    starts: np.ndarray | None = None,
+    ends: np.ndarray | None = None,
+    skip: np.ndarray | None = None,
+) -> np.ndarray:
+    """(M,) True where the segment origin -> target crosses no static box and no segment.
+
+    ``starts``/``ends`` are extra occluding segments (e.g. :func:`rectangle_edges`
+    of movable boxes); ``skip`` (M, K) ignores some of them per pair (the target's own edges).
+    """
+    delta = targets - origins
+    dist = np.hypot(delta[:, 0], delta[:, 1])
+    safe = np.where(dist > 1e-12, dist, 1.0)[:, None]
+    directions = np.where(dist[:, None] > 1e-12, delta / safe, np.array([1.0, 0.0]))
+    blocked = ray_box_distances(origins, directions, static_boxes, np.inf)
+    if starts is not None and len(starts):
+        blocked = np.minimum(blocked, ray_segment_distances(origins, directions, starts, ends, np.inf, skip))
+    return blocked >= dist - 1e-9
+
+
+def in_cone(
+    origins: np.ndarray, headings: np.ndarray, targets: np.ndarray, half_angle: float, max_range: float = math.inf
+) -> np.ndarray:
+    """(M,) True where each target lies within ``half_angle`` of its origin's heading and within range."""
+    delta = targets - origins
+    dist = np.hypot(delta[:, 0], delta[:, 1])
+    forward = heading_vectors(headings)
+    along = np.einsum("ij,ij->i", delta, forward)
+    return ((along >= math.cos(half_angle) * dist) | (dist < 1e-12)) & (dist <= max_range)
+
+
+def _slab_hits(boxes: np.ndarray, ox, oy, inv_x, inv_y) -> np.ndarray:
+    """(M,) distance along each ray to the nearest axis-aligned box; arrays laid out (K, M) so reductions are fast.
+
+    ``inv_x``, ``inv_y`` come from :func:`inverse_directions` (no exact zeros).
+    """
+    tx0 = (boxes[:, 0:1] - ox) * inv_x
+    tx1 = (boxes[:, 2:3] - ox) * inv_x
+    ty0 = (boxes[:, 1:2] - oy) * inv_y
+    ty1 = (boxes[:, 3:4] - oy) * inv_y
+    near = np.maximum(np.maximum(np.minimum(tx0, tx1), np.minimum(ty0, ty1)), 0.0)
+    far = np.minimum(np.maximum(tx0, tx1), np.maximum(ty0, ty1))
+    return np.where(far >= near, near, np.inf).min(axis=0)
+
+
+def _segment_hits(sx, sy, ex, ey, ox, oy, dx, dy, mask=None) -> np.ndarray:
+    """(M,) distance along each ray to the nearest of K segments ``s + u e``.
+
+    (K, 1) segment and (M,) ray arrays broadcast to a (K, M) layout; parallel
+    pairs miss; ``mask`` (K, M), where given, is False for pairs to ignore.
+    """
+    wx = sx - ox
+    wy = sy - oy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / (dx * ey - dy * ex)
+        t = (wx * ey - wy * ex) * inv
+        u = (wx * dy - wy * dx) * inv
+    hit = (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
+    if mask is not None:
+        hit &= mask
+    return np.where(hit, t, np.inf).min(axis=0)
+
+
+class Senses:
+    """Everything agents with a heading perceive, cast in ONE numpy batch per call.
+
+    Per agent: ``n_rays`` range-finder rays spread evenly around its heading
+    (ray 0 straight ahead, then counter-clockwise on the page), stopped by
+    static boxes, movable rotated boxes and other agents; and vision: agent i
+    sees agent j (or box b) when the target's centre lies within
+    ``half_angle`` of i's heading, within ``vision_range``, and the segment
+    between the centres crosses no wall and no box (a box never hides its own
+    centre; agents never block sight). All range rays and all sight lines go
+    through the same two vectorised casts (slab test against the static
+    boxes, ray-segment test against the movable boxes' edges), laid out
+    (obstacles, rays) so numpy reduces along the fast axis; a call costs a
+    few dozen numpy operations whatever the agent count.
+    """
+
+    def __init__(
+        self,
+        n_agents: int,
+        n_boxes: int,
+        n_rays: int,
+        ray_range: float,
+        half_angle: float,
+        vision_range: float = math.inf,
+    ):
+        self.n_agents, self.n_boxes, self.n_rays = n_agents, n_boxes, n_rays
+        self.ray_range, self.half_angle, self.vision_range = float(ray_range), float(half_angle), float(vision_range)
+        n, b, r = n_agents, n_boxes, n_rays
+        self._ray_offsets = np.tile(2.0 * np.pi * np.arange(r) / max(r, 1), n)  # (n*r,)
+        self._ray_owner = np.repeat(np.arange(n), r)
+        pairs = [(i, j) for i in range(n) for j in range(n) if i != j]
+        self._pair_i = np.array([i for i, _ in pairs], dtype=np.int64)
+        self._pair_j = np.array([j for _, j in pairs], dtype=np.int64)
+        self._box_i = np.repeat(np.arange(n), b)
+        self._box_b = np.tile(np.arange(b), n)
+        self._owner = np.concatenate([self._ray_owner, self._pair_i, self._box_i])
+        self._sight_owner = self._owner[n * r :]
+        self._target = np.concatenate([self._pair_j, n + self._box_b])  # into [agents..., boxes...]
+        self._next_edge = (np.arange(4 * b) // 4) * 4 + (np.arange(4 * b) + 1) % 4
+        self._radii_cache = None
+        self._n_pairs = len(pairs)
+        rows = n * r + len(pairs) + n * b
+        # (4B, rows): a sight line to box k is not stopped by box k's own edges (4k .. 4k+3).
+        edge_box = np.repeat(np.arange(b), 4)
+        self._may_block = np.ones((4 * b, rows), dtype=bool)
+        self._may_block[:, n * r + len(pairs) :] = edge_box[:, None] != self._box_b[None, :]
+        self._skip_own = self._ray_owner[None, :] == np.arange(n)[:, None]  # (n, n*r)
+        self._cos_half = math.cos(self.half_angle)
+
+    def sense(
+        self,
+        static_boxes: np.ndarray,
+        positions: np.ndarray,
+        radii: np.ndarray,
+        headings: np.ndarray,
+        box_centres: np.ndarray,
+        box_angles: np.ndarray,
+        box_half_extents: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Returns ``(rays (N, n_rays) distances, sees_agents (N, N) bool, sees_boxes (N, B) bool)``."""
+        n, b, r = self.n_agents, self.n_boxes, self.n_rays
+        nr = n * r
+        # Rows: range rays, then sight lines to other agents, then to boxes; 1-D coordinate arrays.
+        x = np.concatenate([positions[:, 0], box_centres[:, 0]])
+        y = np.concatenate([positions[:, 1], box_centres[:, 1]])
+        ox, oy = x[self._owner], y[self._owner]
+        sx = x[self._target] - ox[nr:]
+        sy = y[self._target] - oy[nr:]
+        dist = np.hypot(sx, sy)
+        scale = 1.0 / np.maximum(dist, 1e-12)  # a zero-length sight line gets direction (0, 0)
+        sx *= scale
+        sy *= scale
+        angles = headings[self._ray_owner] + self._ray_offsets
+        dx = np.concatenate([np.cos(angles), sx])
+        dy = np.concatenate([np.sin(angles), sy])
+        dy[:nr] *= -1.0  # angles turn from east towards north; y grows south
+        inv_x = 1.0 / np.where(dx == 0.0, 1e-12, dx)
+        inv_y = 1.0 / np.where(dy == 0.0, 1e-12, dy)
+        hit = _slab_hits(static_boxes, ox, oy, inv_x, inv_y)
+        if b:
+            # Edges of the rotated boxes, corner k to corner k+1, as (4B, 1) columns.
+            c, s = np.cos(box_angles)[:, None], np.sin(box_angles)[:, None]
+            lx = _UNIT_CORNERS[None, :, 0] * box_half_extents[:, 0:1]  # (B, 4)
+            ly = _UNIT_CORNERS[None, :, 1] * box_half_extents[:, 1:2]
+            px = (lx * c - ly * s + box_centres[:, 0:1]).reshape(-1, 1)
+            py = (lx * s + ly * c + box_centres[:, 1:2]).reshape(-1, 1)
+            ex = px[self._next_edge] - px
+            ey = py[self._next_edge] - py
+            hit = np.minimum(hit, _segment_hits(px, py, ex, ey, ox, oy, dx, dy, self._may_block))
+        rays = hit[:nr]
+        if r:
+            # Range-finder rays also stop at other agents: the first entry into a circle; the
+            # ray's own agent is never hit (its origin is inside, so the entry lies behind).
+            cx = positions[:, 0:1] - ox[:nr]  # (n, n*r)
+            cy = positions[:, 1:2] - oy[:nr]
+            along = cx * dx[:nr] + cy * dy[:nr]
+            with np.errstate(invalid="ignore"):
+                t = along - np.sqrt(along * along - cx * cx - cy * cy + self._radii_sq(radii))
+            rays = np.minimum(rays, np.where(t >= 0.0, t, np.inf).min(axis=0))
+            rays = np.minimum(rays, self.ray_range)
+        # Vision: a clear line, within range, within the cone (a target at the eye counts as seen).
+        dist_pairs = dist
+        seen = hit[nr:] >= dist_pairs - 1e-9
+        if self.vision_range < math.inf:
+            seen &= dist_pairs <= self.vision_range
+        h = headings[self._sight_owner]
+        along = sx * np.cos(h) - sy * np.sin(h)
+        seen &= (along >= self._cos_half) | (dist_pairs <= 1e-12)
+        sees_agents = np.zeros((n, n), dtype=bool)
+        sees_agents[self._pair_i, self._pair_j] = seen[: self._n_pairs]
+        return rays.reshape(n, r), sees_agents, seen[self._n_pairs :].reshape(n, b)
+
+    def _radii_sq(self, radii: np.ndarray) -> np.ndarray:
+        if self._radii_cache is None or not np.array_equal(self._radii_cache[0], radii):
+            self._radii_cache = (np.array(radii, dtype=np.float64), (np.asarray(radii, dtype=np.float64) ** 2)[:, None])
+        return self._radii_cache[1]

@@ -149,3 +149,71 @@ def save_mp4(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: float) 
                 w.append_data(np.pad(f, ((0, h % 2), (0, wd % 2), (0, 0)), mode="edge"))
 
     return write_atomic(path, write)
+
+
+# --- shapes for envs with headings, boxes and vision -------------------------------------
+
+
+def draw_translucent_polygons(
+    image: Image.Image,
+    polygons: Iterable[np.ndarray],
+    colours: Iterable[tuple[int, int, int]],
+    alpha: int = 60,
+    scale: int = DEFAULT_SCALE,
+) -> Image.Image:
+    """Blend filled polygons (each (k, 2) in metres) over ``image``; returns a new RGB image.
+
+    For vision cones and other areas that must not hide what lies beneath them.
+    """
+    overlay = Image.new("RGBA", image.size, (0, 0, 0, 0))
+    draw = ImageDraw.Draw(overlay)
+    for polygon, colour in zip(polygons, colours):
+        points = [(x * scale, y * scale) for x, y in np.asarray(polygon).tolist()]
+        if len(points) >= 3:
+            draw.polygon(points, fill=(*colour, alpha))
+    return Image.alpha_composite(image.convert("RGBA"), overlay).convert("RGB")
+
+
+def draw_polygons(
+    image: Image.Image,
+    polygons: Iterable[np.ndarray],
+    fills: Iterable[tuple[int, int, int]],
+    outline: tuple[int, int, int] = (30, 30, 30),
+    scale: int = DEFAULT_SCALE,
+) -> None:
+    """Draw filled, outlined polygons (each (k, 2) in metres) on ``image`` in place (e.g. rotated boxes)."""
+    draw = ImageDraw.Draw(image)
+    for polygon, fill in zip(polygons, fills):
+        draw.polygon([(x * scale, y * scale) for x, y in np.asarray(polygon).tolist()], fill=fill, outline=outline)
+
+
+def draw_segments(
+    image: Image.Image,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    colours: Iterable[tuple[int, int, int]],
+    width: int = 2,
+    scale: int = DEFAULT_SCALE,
+) -> None:
+    """Draw line segments (metres) on ``image`` in place (sight lines, joints)."""
+    draw = ImageDraw.Draw(image)
+    for (x0, y0), (x1, y1), colour in zip(np.asarray(starts).tolist(), np.asarray(ends).tolist(), colours):
+        draw.line((x0 * scale, y0 * scale, x1 * scale, y1 * scale), fill=colour, width=width)
+
+
+def draw_headed_discs(
+    image: Image.Image,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    headings: np.ndarray,
+    fills: Iterable[tuple[int, int, int]],
+    scale: int = DEFAULT_SCALE,
+) -> None:
+    """Draw agents as discs with a white tick from the centre along the heading (from east towards north)."""
+    draw = ImageDraw.Draw(image)
+    for (x, y), radius, heading, fill in zip(np.asarray(centres).tolist(), np.asarray(radii).tolist(),
+                                             np.asarray(headings).tolist(), fills):
+        cx, cy, r = x * scale, y * scale, radius * scale
+        draw.ellipse((cx - r, cy - r, cx + r, cy + r), fill=fill, outline=(20, 20, 20))
+        tip = (cx + r * np.cos(heading), cy - r * np.sin(heading))
+        draw.line((cx, cy, *tip), fill=(255, 255, 255), width=max(1, int(scale * 0.08)))

@@ -1,0 +1,97 @@
+"""Frames of ``hide_and_seek_v0``: vision cones cut by line of sight, sight lines, boxes by lock state, a phase bar.
+
+Hiders are blue, seekers red. Each agent's cone is drawn translucent in its
+team colour and stops at walls and boxes (a fan of rays cast with the same
+batched geometry the env uses); a line joins every agent to each agent it
+sees. Boxes are tan when free, blue when locked by hiders, red when locked by
+seekers; a dark line marks a grab joint. The bar along the top edge shows the
+episode's progress: grey while in preparation, green once play has started.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from marl import render as rendering
+from marl.arena import heading_vectors, ray_box_distances, ray_segment_distances, rectangle_corners, rectangle_edges
+from marl.floorplan import FloorPlan
+
+HIDER_RGB = (40, 110, 220)
+SEEKER_RGB = (215, 50, 40)
+BOX_RGB = (196, 156, 98)
+HIDER_LOCK_RGB = (120, 160, 235)
+SEEKER_LOCK_RGB = (235, 130, 120)
+JOINT_RGB = (40, 30, 20)
+PREP_RGB = (150, 150, 150)
+PLAY_RGB = (60, 170, 80)
+#: Rays per vision cone drawn.
+CONE_RAYS = 41
+
+
+def floor(plan: FloorPlan) -> Image.Image:
+    return rendering.draw_floor(plan)
+
+
+def team_colours(is_hider: np.ndarray) -> list[tuple[int, int, int]]:
+    return [HIDER_RGB if h else SEEKER_RGB for h in is_hider.tolist()]
+
+
+def _cones(env) -> list[np.ndarray]:
+    """One visibility polygon per agent: its centre, then where each cone ray stops."""
+    cfg, arena = env.config, env.arena
+    n = len(env.possible_agents)
+    reach = min(cfg.vision_range, math.hypot(env.plan.width, env.plan.height))
+    spread = np.linspace(-cfg.vision_half_angle, cfg.vision_half_angle, CONE_RAYS)
+    angles = (env._headings[:, None] + spread[None, :]).reshape(-1)
+    directions = heading_vectors(angles)
+    origins = np.repeat(env._positions, CONE_RAYS, axis=0)
+    dist = ray_box_distances(origins, directions, arena.static_boxes, reach)
+    if cfg.n_boxes:
+        starts, ends = rectangle_edges(env._box_pos, env._box_angle, arena.box_half_extents)
+        dist = np.minimum(dist, ray_segment_distances(origins, directions, starts, ends, reach))
+    hits = (origins + directions * dist[:, None]).reshape(n, CONE_RAYS, 2)
+    return [np.vstack([env._positions[i], hits[i]]) for i in range(n)]
+
+
+def frame(env, floor_image: Image.Image) -> np.ndarray:
+    """The RGB frame of ``env``'s current state over its pre-drawn floor."""
+    colours = team_colours(env._is_hider)
+    image = rendering.draw_translucent_polygons(floor_image, _cones(env), colours, alpha=55)
+    if env.config.n_boxes:
+        corners = rectangle_corners(env._box_pos, env._box_angle, env.arena.box_half_extents)
+        fills = [
+            {-1: BOX_RGB, 0: HIDER_LOCK_RGB, 1: SEEKER_LOCK_RGB}[t] for t in env._lock_team.tolist()
+        ]
+        rendering.draw_polygons(image, corners, fills)
+        draw = ImageDraw.Draw(image)
+        s = rendering.DEFAULT_SCALE
+        for (x, y), team in zip(env._box_pos.tolist(), env._lock_team.tolist()):
+            if team >= 0:  # a padlock mark: a small dark square
+                draw.rectangle((x * s - 3, y * s - 3, x * s + 3, y * s + 3), fill=(30, 30, 30))
+    seer, seen = np.nonzero(env._sees_agents)
+    rendering.draw_segments(
+        image, env._positions[seer], env._positions[seen], [colours[i] for i in seer.tolist()], width=1
+    )
+    holders = np.flatnonzero(env._holding >= 0)
+    rendering.draw_segments(
+        image, env._positions[holders], env._box_pos[env._holding[holders]], [JOINT_RGB] * len(holders), width=3
+    )
+    rendering.draw_headed_discs(image, env._positions, env.arena.radii, env._headings, colours)
+    _phase_bar(image, env)
+    return np.asarray(image, dtype=np.uint8)
+
+
+def _phase_bar(image: Image.Image, env) -> None:
+    cfg = env.config
+    width = image.size[0]
+    draw = ImageDraw.Draw(image)
+    done = int(round(width * env._step_count / cfg.max_cycles))
+    prep_end = int(round(width * env._prep_steps / cfg.max_cycles))
+    draw.rectangle((0, 0, width - 1, 3), fill=(210, 210, 210))
+    if done:
+        draw.rectangle((0, 0, min(done, prep_end) - 1, 3), fill=PREP_RGB) if min(done, prep_end) else None
+        if done > prep_end:
+            draw.rectangle((prep_end, 0, done - 1, 3), fill=PLAY_RGB)

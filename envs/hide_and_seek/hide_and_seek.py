@@ -1,0 +1,652 @@
+"""hide_and_seek_v0: hiders and seekers, boxes that can be grabbed and locked, a preparation phase, line of sight.
+
+Description
+    A 2D, CPU-only PettingZoo ``ParallelEnv`` after OpenAI's multi-agent
+    hide-and-seek ("Emergent Tool Use From Multi-Agent Autocurricula",
+    mae_envs). Two teams, hiders (``hider_0 ..``) and seekers
+    (``seeker_0 ..``), move on a Pymunk arena built from a text floor plan.
+    Agents are dynamic circles with a heading; boxes are heavy dynamic
+    squares with top-down floor friction (they stop when nobody pushes them);
+    walls are static. An agent can *grab* a box it sees within reach (a Pymunk
+    pivot joint pins the box to it until released) and *lock* it (the box is
+    frozen in place; only the team that locked it can unlock it). Seekers are
+    frozen during the preparation phase, the first ``prep_fraction`` of the
+    episode, which hiders may use to build a shelter; afterwards hiders are
+    rewarded for staying out of every seeker's sight.
+
+Action Space
+    ``MultiDiscrete([3, 3, 3, 2, 2])`` per agent:
+
+    ======  =======  ========================================================
+    index   values   meaning
+    ======  =======  ========================================================
+    0       0, 1, 2  drive along x: west, none, east
+    1       0, 1, 2  drive along y: north, none, south
+    2       0, 1, 2  turn: clockwise, none, counter-clockwise (on the page),
+                     by ``turn_step`` radians
+    3       0, 1     grab: 1 grabs the nearest box it sees within
+                     ``grab_reach`` (if not locked) and holds it while 1;
+                     0 releases it
+    4       0, 1     lock: a press (1 after 0) toggles the lock of the nearest
+                     box it sees within reach: an unlocked box is locked for
+                     the agent's team; a box its own team locked is unlocked;
+                     a box the other team locked is left alone
+    ======  =======  ========================================================
+
+    The drive is force-limited: for the whole env step a pivot joint pulls the
+    agent towards the commanded velocity (the direction of components 0-1,
+    scaled to ``max_speed``; none = brake) with at most ``drive_force``, so
+    walls, boxes and other agents resist it by real collisions, and pushing a
+    box (``box_friction``) slows an agent down. A box grabbed or locked must
+    be *seen* (see Vision) when the action is taken, i.e. in the observation
+    the agent acted on. When several agents press lock on one box in one step
+    it changes state once: locked for the team of the lowest-numbered presser.
+    During preparation every seeker's action is ignored and seekers are
+    pinned in place.
+
+Vision
+    Agent i sees agent j (or a box) when the target's centre lies within
+    ``vision_half_angle`` (default 3/8 pi) of i's heading, within
+    ``vision_range``, and the segment between the centres crosses no wall and
+    no box (a box never hides its own centre; agents do not block sight).
+    All sight lines and range-finder rays are cast in one numpy batch
+    (:class:`marl.arena.Senses`).
+
+Observation Space
+    ``Box(float32, (obs_size,))``, the same for every agent, built from state.
+    ``span = max(width, height)`` of the plan; "rel" means target minus self;
+    headings are unit vectors ``(cos a, sin a)`` of the angle from east
+    towards north on the page.
+
+    =================  =========  ===============================================
+    field              size       meaning
+    =================  =========  ===============================================
+    team               1          1 for a hider, 0 for a seeker
+    preparation        1          1 while the next step is in the preparation phase
+    time               1          steps taken / max_cycles, in [0, 1]
+    position           2          own centre x / width, y / height (clipped to [-0.5, 1.5])
+    velocity           2          own velocity / max_speed (clipped to [-2, 2])
+    heading            2          own heading (cos a, sin a)
+    holding            1          1 while holding a box
+    lock pressed       1          own lock action of the last step (a press needs 0 first)
+    agents             6 * (N-1)  one slot per other agent in agent order:
+                                  team (1 hider, 0 seeker), visible, rel x, rel y
+                                  (/ span, clipped to [-1, 1]), rel velocity
+                                  (/ max_speed, clipped to [-2, 2]); all but the
+                                  team are 0 when not seen
+    boxes              9 * B      one slot per box: visible, rel x, rel y (/ span),
+                                  rel velocity (/ max_speed), orientation
+                                  (cos 4b, sin 4b: a square looks the same every
+                                  quarter turn), locked by own team, locked by the
+                                  other team; all 0 when not seen
+    rays               n_rays     range-finder distance / ray_range, ray k at the
+                                  heading + 2 pi k / n_rays, stopped by walls,
+                                  boxes and other agents
+    =================  =========  ===============================================
+
+Rewards
+    Zero-sum by team after the preparation phase: each hider gets +1 per step
+    if no hider is seen by any seeker, else -1; each seeker the opposite. An
+    agent whose centre is outside the plan rectangle (the play area: only a
+    physics glitch or a hand-placed start gets it there) gets an extra
+    ``out_of_area_penalty`` (-10) per step. During preparation every reward is 0.
+
+Episode End
+    No terminal state: the game runs for ``max_cycles`` steps, which truncates
+    every agent at once.
+
+Infos
+    Every agent's info carries the emergence statistics of the episode so far
+    (the same for all agents) and a few of its own: ``team``; ``preparation``
+    (the step just taken was in preparation); ``hider_seen`` (some seeker sees
+    some hider now); ``hidden_fraction`` (share of the play-phase steps so
+    far in which no hider was seen; 0.0 before play starts); ``play_steps``;
+    ``box_movement_prep`` (metres all boxes travelled during preparation);
+    ``grabs`` and ``locks`` (``{"hider": n, "seeker": n}``: grabs made and
+    locks set per team); ``locked_boxes`` (boxes each team holds locked now);
+    ``seen`` (a hider: seen by some seeker; a seeker: sees some hider);
+    ``holding`` (index of the box held, -1 for none); ``out_of_play_area``.
+
+Arguments
+    See :class:`envs.hide_and_seek.config.HideAndSeekConfig`; every field is a
+    keyword of :func:`parallel_env`. ``reset(options=...)`` may place the
+    scene by hand: ``agent_positions`` / ``agent_headings`` (dicts from agent
+    name to (x, y) / radians), ``box_positions`` / ``box_angles`` (one entry
+    per box); unnamed things keep their seeded random start.
+
+Version History
+    v0: initial release.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from marl.arena import Arena, Senses, point_rectangle_distances
+from marl.floorplan import BOX, HIDER_SPAWN, SEEKER_SPAWN, cell_centre
+
+from envs.hide_and_seek.config import RENDER_MODES, HideAndSeekConfig
+
+#: Observation block sizes.
+SELF_SIZE = 11
+AGENT_SLOT = 6
+BOX_SLOT = 9
+#: The action that does nothing: no drive, no turn, no grab, no lock.
+IDLE = np.array([1, 1, 1, 0, 0], dtype=np.int64)
+ACTION_NVEC = np.array([3, 3, 3, 2, 2], dtype=np.int64)
+TEAMS = ("hider", "seeker")
+HIDER, SEEKER = 0, 1
+
+
+class HideAndSeekEnv(ParallelEnv):
+    """Hiders vs seekers. Build it with :func:`parallel_env` / :func:`env`."""
+
+    metadata = {
+        "name": "hide_and_seek_v0",
+        "render_modes": list(RENDER_MODES),
+        "render_fps": 10,
+        "is_parallelizable": True,
+    }
+
+    def __init__(self, **kwargs):
+        self.config = HideAndSeekConfig(**kwargs)
+        cfg = self.config
+        self.plan = cfg.plan
+        self.render_mode = cfg.render_mode
+        nh, ns, nb = cfg.n_hiders, cfg.n_seekers, cfg.n_boxes
+        self.possible_agents = [f"hider_{i}" for i in range(nh)] + [f"seeker_{i}" for i in range(ns)]
+        self._agent_index = {name: i for i, name in enumerate(self.possible_agents)}
+        self.agents: list[str] = []
+        n = cfg.n_agents
+        self._team = np.array([HIDER] * nh + [SEEKER] * ns, dtype=np.int64)
+        self._is_hider = self._team == HIDER
+        self._team_names = [TEAMS[t] for t in self._team.tolist()]
+        self._others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64).reshape(n, n - 1)
+        self._spec, self._box_spec = cfg.agent_spec, cfg.box_spec
+        self._prep_steps = cfg.prep_steps
+        self._scale_xy = np.array([self.plan.width, self.plan.height], dtype=np.float64)
+        self._span = float(max(self.plan.width, self.plan.height))
+        self._senses = Senses(n, nb, cfg.n_rays, cfg.ray_range, cfg.vision_half_angle, cfg.vision_range)
+        self._observation_space = self._build_observation_space()
+        self._obs_low = self._observation_space.low.astype(np.float64)
+        self._obs_high = self._observation_space.high.astype(np.float64)
+        self._rows = np.arange(n)[:, None]
+        self._action_space = spaces.MultiDiscrete(ACTION_NVEC)
+        self._floor_cache: tuple | None = None
+        self.arena: Arena | None = None
+
+    # --- spaces ----------------------------------------------------------------------
+
+    @property
+    def obs_size(self) -> int:
+        cfg = self.config
+        return SELF_SIZE + AGENT_SLOT * (cfg.n_agents - 1) + BOX_SLOT * cfg.n_boxes + cfg.n_rays
+
+    def _build_observation_space(self) -> spaces.Box:
+        cfg = self.config
+        low = np.concatenate(
+            [
+                [0, 0, 0, -0.5, -0.5, -2, -2, -1, -1, 0, 0],
+                np.tile([0, 0, -1, -1, -2, -2], cfg.n_agents - 1),
+                np.tile([0, -1, -1, -2, -2, -1, -1, 0, 0], cfg.n_boxes),
+                np.zeros(cfg.n_rays),
+            ]
+        ).astype(np.float32)
+        high = np.concatenate(
+            [
+                [1, 1, 1, 1.5, 1.5, 2, 2, 1, 1, 1, 1],
+                np.tile([1, 1, 1, 1, 2, 2], cfg.n_agents - 1),
+                np.tile([1, 1, 1, 2, 2, 1, 1, 1, 1], cfg.n_boxes),
+                np.ones(cfg.n_rays),
+            ]
+        ).astype(np.float32)
+        return spaces.Box(low, high, dtype=np.float32)
+
+    def _check_agent(self, agent: str) -> int:
+        try:
+            return self._agent_index[agent]
+        except (KeyError, TypeError):
+            raise ValueError(f"agent: unknown agent {agent!r}; agents are {self.possible_agents}") from None
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._observation_space
+
+    def action_space(self, agent: str) -> spaces.MultiDiscrete:
+        self._check_agent(agent)
+        return self._action_space
+
+    # --- reset -------------------------------------------------------------------------
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        """Start a new episode (a fresh plan for ``layout="rooms"``); see the module docstring for ``options``."""
+        if seed is not None or not hasattr(self, "_rng"):
+            self._rng = np.random.default_rng(seed)
+        cfg = self.config
+        options = self._check_options(options)
+        self.plan = cfg.make_plan(self._rng)
+        agent_xy, box_xy = self._spawn_positions()
+        headings = self._rng.uniform(0.0, 2.0 * math.pi, cfg.n_agents)
+        box_angles = np.zeros(cfg.n_boxes)
+        for name, xy in options.get("agent_positions", {}).items():
+            agent_xy[self._agent_index[name]] = xy
+        for name, angle in options.get("agent_headings", {}).items():
+            headings[self._agent_index[name]] = angle
+        if "box_positions" in options:
+            box_xy[:] = options["box_positions"]
+        if "box_angles" in options:
+            box_angles[:] = options["box_angles"]
+
+        self.arena = Arena(self.plan, dt=cfg.dt)
+        for xy in agent_xy.tolist():
+            self.arena.add_agent(tuple(xy), self._spec)
+        for xy, angle in zip(box_xy.tolist(), box_angles.tolist()):
+            self.arena.add_box(tuple(xy), self._box_spec, angle)
+        n, nb = cfg.n_agents, cfg.n_boxes
+        self._headings = np.mod(headings, 2.0 * math.pi)
+        self._holding = np.full(n, -1, dtype=np.int64)
+        self._grab_joints: list = [None] * n
+        self._lock_team = np.full(nb, -1, dtype=np.int64)
+        self._lock_pressed = np.zeros(n, dtype=bool)
+        self._step_count = 0
+        self._play_steps = 0
+        self._hidden_steps = 0
+        self._box_movement_prep = 0.0
+        self._grabs = [0, 0]
+        self._locks = [0, 0]
+        self._pin_seekers(self._prep_steps > 0)
+        self.agents = list(self.possible_agents)
+        self._read_state()
+        self._sense()
+        self._last_prep = self._prep_steps > 0
+        return self._observe(), self._infos()
+
+    def _check_options(self, options: dict | None) -> dict:
+        options = dict(options or {})
+        cfg = self.config
+        allowed = ["agent_headings", "agent_positions", "box_angles", "box_positions"]
+        unknown = set(options) - set(allowed)
+        if unknown:
+            raise ValueError(f"options: unknown keys {sorted(unknown)}; allowed keys are {allowed}")
+        for key, width in (("agent_positions", 2), ("agent_headings", 0)):
+            if key in options:
+                value = options[key]
+                if not isinstance(value, dict):
+                    raise ValueError(f"options[{key!r}]: must be a dict from agent name to a value, got {value!r}")
+                for name, v in value.items():
+                    if name not in self._agent_index:
+                        raise ValueError(f"options[{key!r}]: unknown agent {name!r}; agents are {self.possible_agents}")
+                    _check_finite(f"options[{key!r}][{name!r}]", v, width)
+        for key, width in (("box_positions", 2), ("box_angles", 0)):
+            if key in options:
+                value = options[key]
+                shape = (cfg.n_boxes, width) if width else (cfg.n_boxes,)
+                _check_finite(f"options[{key!r}]", value, shape)
+        return options
+
+    def _spawn_positions(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cell centres for hiders, seekers and boxes: each role on its own plan cells, else on free ones."""
+        cfg, plan, rng = self.config, self.plan, self._rng
+        roles = ((HIDER_SPAWN, cfg.n_hiders), (SEEKER_SPAWN, cfg.n_seekers), (BOX, cfg.n_boxes))
+        chosen: dict[str, list] = {}
+        used: set = set()
+        for char, count in roles:  # roles with their own cells first
+            cells = plan.cells(char)
+            if cells:
+                chosen[char] = [cells[i] for i in rng.permutation(len(cells))[:count]]
+                used.update(chosen[char])
+        free = [cell for cell in plan.free_cells if cell not in used]
+        order = [free[i] for i in rng.permutation(len(free))]
+        for char, count in roles:  # then the others, from the free cells left
+            if char not in chosen:
+                chosen[char], order = order[:count], order[count:]
+        agents = chosen[HIDER_SPAWN] + chosen[SEEKER_SPAWN]
+        agent_xy = np.array([cell_centre(c) for c in agents], dtype=np.float64).reshape(-1, 2)
+        box_xy = np.array([cell_centre(c) for c in chosen[BOX]], dtype=np.float64).reshape(-1, 2)
+        return agent_xy, box_xy
+
+    # --- step: a short pipeline of named steps -------------------------------------------
+
+    def step(self, actions: dict):
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        commands = self._parse_actions(actions)
+        prep = self._step_count < self._prep_steps
+        if prep:
+            commands[~self._is_hider] = IDLE  # frozen seekers: their actions have no effect
+        self._apply_actions(commands)
+        self.arena.step(self.config.substeps)
+        box_before = self._box_pos
+        self._read_state()
+        self._step_count += 1
+        if prep:
+            self._box_movement_prep += float(np.hypot(*(self._box_pos - box_before).T).sum())
+            if self._step_count == self._prep_steps:
+                self._pin_seekers(False)
+        self._sense()
+        rewards = self._rewards(prep)
+        self._last_prep = prep
+        observations = self._observe()
+        terminations, truncations = self._dones()
+        infos = self._infos()
+        if self._step_count >= self.config.max_cycles:
+            self.agents = []
+        return observations, rewards, terminations, truncations, infos
+
+    def _parse_actions(self, actions: dict) -> np.ndarray:
+        """Validate the action dict; one row of 5 integers per agent (in agent order)."""
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions: must be a dict from agent name to action, got {type(actions).__name__}")
+        if len(actions) == len(self.possible_agents):
+            # Fast path: every agent acts with an integer array, as sampled from the action space.
+            try:
+                commands = np.array([actions[agent] for agent in self.possible_agents])
+            except (KeyError, ValueError, TypeError):
+                commands = None
+            if (
+                commands is not None
+                and commands.shape == (len(self.possible_agents), 5)
+                and commands.dtype.kind in "iu"
+                and ((commands >= 0) & (commands < ACTION_NVEC)).all()
+            ):
+                return commands.astype(np.int64)
+        for agent in actions:
+            self._check_agent(agent)
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"actions: missing an action for {missing}; every live agent must act")
+        commands = np.empty((len(self.possible_agents), 5), dtype=np.int64)
+        for agent, action in actions.items():
+            row = _as_action(action)
+            if row is None:
+                raise ValueError(
+                    f"actions[{agent!r}]: must be 5 integers in MultiDiscrete([3, 3, 3, 2, 2]) "
+                    f"(drive x, drive y, turn, grab, lock), got {action!r}"
+                )
+            commands[self._agent_index[agent]] = row
+        return commands
+
+    def _apply_actions(self, commands: np.ndarray) -> None:
+        """Turn, lock, grab, then set every drive for the coming physics step."""
+        self._headings = np.mod(self._headings + (commands[:, 2] - 1) * self.config.turn_step, 2.0 * math.pi)
+        near = self._reachable_boxes()
+        self._lock(commands[:, 4] == 1, near)
+        self._grab(commands[:, 3] == 1, near)
+        direction = (commands[:, :2] - 1).astype(np.float64)
+        norm = np.maximum(1.0, np.hypot(direction[:, 0], direction[:, 1]))
+        self.arena.drive_with_velocity(direction / norm[:, None] * self._spec.max_speed)
+
+    def _reachable_boxes(self) -> np.ndarray:
+        """(N, B) gap from each agent's surface to each box, +inf where the agent does not see the box."""
+        if self.config.n_boxes == 0:
+            return np.zeros((self.config.n_agents, 0))
+        gap = point_rectangle_distances(
+            self._positions, self._box_pos, self._box_angle, self.arena.box_half_extents
+        ) - self._spec.radius
+        return np.where(self._sees_boxes & (gap <= self.config.grab_reach), gap, np.inf)
+
+    def _lock(self, pressed: np.ndarray, near: np.ndarray) -> None:
+        """Lock presses (1 after 0): each box changes state at most once per step."""
+        presses = pressed & ~self._lock_pressed
+        self._lock_pressed = pressed
+        changed = np.zeros(self.config.n_boxes, dtype=bool)
+        for i in np.flatnonzero(presses):
+            if not np.isfinite(near[i]).any():
+                continue
+            box, team = int(np.argmin(near[i])), int(self._team[i])
+            if changed[box]:
+                continue
+            if self._lock_team[box] < 0:
+                self._lock_team[box] = team
+                self._locks[team] += 1
+                self.arena.freeze_box(box)
+                for j in np.flatnonzero(self._holding == box):
+                    self._release(j)
+                changed[box] = True
+            elif self._lock_team[box] == team:
+                self._lock_team[box] = -1
+                self.arena.unfreeze_box(box)
+                changed[box] = True
+
+    def _grab(self, grab: np.ndarray, near: np.ndarray) -> None:
+        """Grab 1 takes (or keeps) hold of the nearest unlocked box seen within reach; 0 lets go."""
+        for i in np.flatnonzero(~grab & (self._holding >= 0)):
+            self._release(i)
+        candidates = np.where(self._lock_team[None, :] < 0, near, np.inf)
+        for i in np.flatnonzero(grab & (self._holding < 0)):
+            if np.isfinite(candidates[i]).any():
+                box = int(np.argmin(candidates[i]))
+                self._grab_joints[i] = self.arena.join_agent_to_box(int(i), box, self.config.grab_force)
+                self._holding[i] = box
+                self._grabs[int(self._team[i])] += 1
+
+    def _release(self, i: int) -> None:
+        self.arena.remove_joint(self._grab_joints[i])
+        self._grab_joints[i] = None
+        self._holding[i] = -1
+
+    def _pin_seekers(self, pinned: bool) -> None:
+        """Pin seekers to their control bodies (an unbreakable drive) during preparation, or let them go."""
+        force = math.inf if pinned else self._spec.max_force
+        for i in np.flatnonzero(~self._is_hider):
+            self.arena.drives[i].max_force = force
+
+    def _read_state(self) -> None:
+        self._positions, self._velocities = self.arena.positions_and_velocities()
+        self._box_pos, self._box_vel, self._box_angle = self.arena.box_states()
+
+    def _sense(self) -> None:
+        self._rays, self._sees_agents, self._sees_boxes = self._senses.sense(
+            self.arena.static_boxes,
+            self._positions,
+            self.arena.radii,
+            self._headings,
+            self._box_pos,
+            self._box_angle,
+            self.arena.box_half_extents,
+        )
+        self._hider_seen = bool(self._sees_agents[~self._is_hider][:, self._is_hider].any())
+        pos = self._positions
+        self._outside = (pos[:, 0] < 0) | (pos[:, 1] < 0) | (pos[:, 0] > self._scale_xy[0]) | (pos[:, 1] > self._scale_xy[1])
+
+    def _rewards(self, prep: bool) -> dict[str, float]:
+        if prep:
+            return {agent: 0.0 for agent in self.possible_agents}
+        self._play_steps += 1
+        self._hidden_steps += not self._hider_seen
+        hider = -1.0 if self._hider_seen else 1.0
+        r = np.where(self._is_hider, hider, -hider) + self.config.out_of_area_penalty * self._outside
+        return dict(zip(self.possible_agents, r.tolist()))
+
+    def _dones(self) -> tuple[dict[str, bool], dict[str, bool]]:
+        truncated = self._step_count >= self.config.max_cycles
+        return (
+            {agent: False for agent in self.possible_agents},
+            {agent: truncated for agent in self.possible_agents},
+        )
+
+    # --- observations and infos ----------------------------------------------------------
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        cfg = self.config
+        n, nb = cfg.n_agents, cfg.n_boxes
+        pos, vel = self._positions, self._velocities
+        inv_top, inv_span = 1.0 / self._spec.max_speed, 1.0 / self._span
+        obs = np.empty((n, self.obs_size))
+        obs[:, 0] = self._is_hider
+        obs[:, 1] = self._step_count < self._prep_steps
+        obs[:, 2] = self._step_count / cfg.max_cycles
+        obs[:, 3:5] = pos / self._scale_xy
+        obs[:, 5:7] = vel * inv_top
+        obs[:, 7] = np.cos(self._headings)
+        obs[:, 8] = np.sin(self._headings)
+        obs[:, 9] = self._holding >= 0
+        obs[:, 10] = self._lock_pressed
+        k = SELF_SIZE
+        if n > 1:
+            idx = self._others
+            seen = self._sees_agents[self._rows, idx]  # (n, n-1)
+            slots = obs[:, k : k + AGENT_SLOT * (n - 1)].reshape(n, n - 1, AGENT_SLOT)
+            slots[..., 0] = self._is_hider[idx]
+            slots[..., 1] = seen
+            slots[..., 2:4] = (pos[idx] - pos[:, None]) * inv_span
+            slots[..., 4:6] = (vel[idx] - vel[:, None]) * inv_top
+            slots[..., 2:] *= seen[..., None]
+            k += AGENT_SLOT * (n - 1)
+        if nb:
+            seen = self._sees_boxes
+            slots = obs[:, k : k + BOX_SLOT * nb].reshape(n, nb, BOX_SLOT)
+            slots[..., 0] = seen
+            slots[..., 1:3] = (self._box_pos[None] - pos[:, None]) * inv_span
+            slots[..., 3:5] = (self._box_vel[None] - vel[:, None]) * inv_top
+            slots[..., 5] = np.cos(4.0 * self._box_angle)
+            slots[..., 6] = np.sin(4.0 * self._box_angle)
+            locked = self._lock_team >= 0
+            own = self._lock_team[None, :] == self._team[:, None]
+            slots[..., 7] = own
+            slots[..., 8] = locked & ~own
+            slots[..., 1:] *= seen[..., None]
+            k += BOX_SLOT * nb
+        if cfg.n_rays:
+            obs[:, k:] = self._rays / cfg.ray_range
+        # One clip to the space's bounds does every field's clipping at once.
+        obs = np.clip(obs, self._obs_low, self._obs_high).astype(np.float32)
+        return dict(zip(self.possible_agents, obs))
+
+    def _infos(self) -> dict[str, dict]:
+        hidden = self._hidden_steps / self._play_steps if self._play_steps else 0.0
+        locked = self._lock_team.tolist()
+        seekers = ~self._is_hider
+        seen = np.where(
+            self._is_hider, self._sees_agents[seekers].any(axis=0), self._sees_agents[:, self._is_hider].any(axis=1)
+        ).tolist()
+        holding, outside = self._holding.tolist(), self._outside.tolist()
+        grabs, locks = self._grabs, self._locks
+        infos = {}
+        for i, agent in enumerate(self.possible_agents):
+            infos[agent] = {
+                "team": self._team_names[i],
+                "preparation": self._last_prep,
+                "hider_seen": self._hider_seen,
+                "hidden_fraction": hidden,
+                "play_steps": self._play_steps,
+                "box_movement_prep": self._box_movement_prep,
+                "grabs": {"hider": grabs[HIDER], "seeker": grabs[SEEKER]},
+                "locks": {"hider": locks[HIDER], "seeker": locks[SEEKER]},
+                "locked_boxes": {"hider": locked.count(HIDER), "seeker": locked.count(SEEKER)},
+                "seen": seen[i],
+                "holding": holding[i],
+                "out_of_play_area": outside[i],
+            }
+        return infos
+
+    # --- state for tests, analysis and rendering ----------------------------------------
+
+    @property
+    def agent_positions(self) -> np.ndarray:
+        """(N, 2) agent centres in metres, a copy."""
+        return self._positions.copy()
+
+    @property
+    def agent_headings(self) -> np.ndarray:
+        """(N,) headings in radians (from east towards north on the page), a copy."""
+        return self._headings.copy()
+
+    @property
+    def box_positions(self) -> np.ndarray:
+        """(B, 2) box centres in metres, a copy."""
+        return self._box_pos.copy()
+
+    @property
+    def box_locks(self) -> list[str | None]:
+        """Per box: the team that locked it (``"hider"`` / ``"seeker"``) or None."""
+        return [TEAMS[t] if t >= 0 else None for t in self._lock_team.tolist()]
+
+    @property
+    def holding(self) -> dict[str, int]:
+        """Per agent: the index of the box it holds, -1 for none."""
+        return dict(zip(self.possible_agents, self._holding.tolist()))
+
+    @property
+    def sees_agents(self) -> np.ndarray:
+        """(N, N) bool: ``[i, j]`` is True when agent i sees agent j now, a copy."""
+        return self._sees_agents.copy()
+
+    @property
+    def sees_boxes(self) -> np.ndarray:
+        """(N, B) bool: ``[i, b]`` is True when agent i sees box b now, a copy."""
+        return self._sees_boxes.copy()
+
+    @property
+    def in_preparation(self) -> bool:
+        """True while the next step is in the preparation phase."""
+        return self._step_count < self._prep_steps
+
+    # --- rendering -------------------------------------------------------------------
+
+    def render(self):
+        """An RGB array (H, W, 3) of the current state, drawn headless; None without a render mode."""
+        if self.render_mode is None:
+            return None
+        if self.arena is None:
+            raise RuntimeError("render() called before reset()")
+        from envs.hide_and_seek import drawing
+
+        if self._floor_cache is None or self._floor_cache[0] != self.plan.rows:
+            self._floor_cache = (self.plan.rows, drawing.floor(self.plan))
+        return drawing.frame(self, self._floor_cache[1])
+
+    def close(self) -> None:
+        self.arena = None
+
+
+def _check_finite(name: str, value, shape) -> None:
+    """Raise unless ``value`` is a finite number (shape 0), a finite (x, y) (shape 2) or an array of ``shape``."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        array = None
+    want = () if shape == 0 else (2,) if shape == 2 else tuple(shape)
+    if array is None or array.shape != want or not np.all(np.isfinite(array)) or isinstance(value, bool):
+        what = {(): "a finite number", (2,): "a finite (x, y) pair"}.get(want, f"finite numbers of shape {want}")
+        raise ValueError(f"{name}: must be {what}, got {value!r}")
+
+
+def _as_action(action) -> np.ndarray | None:
+    """The 5 integers of a MultiDiscrete([3, 3, 3, 2, 2]) action, or None when ``action`` is not one."""
+    if isinstance(action, np.ndarray):
+        array = action
+    elif isinstance(action, (list, tuple)):
+        try:
+            array = np.asarray(action)
+        except (TypeError, ValueError):
+            return None
+    else:
+        return None
+    if array.shape != (5,):
+        return None
+    if array.dtype == np.bool_ or not (np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)):
+        return None
+    if np.issubdtype(array.dtype, np.floating):
+        if not np.all(np.isfinite(array)) or not np.all(array == np.round(array)):
+            return None
+    row = array.astype(np.int64)
+    if (row < 0).any() or (row >= ACTION_NVEC).any():
+        return None
+    return row
+
+
+def parallel_env(**kwargs) -> HideAndSeekEnv:
+    """The parallel (PettingZoo ``ParallelEnv``) hide-and-seek; keywords as in HideAndSeekConfig."""
+    return HideAndSeekEnv(**kwargs)
+
+
+def env(**kwargs):
+    """The AEC version of hide-and-seek, through ``parallel_to_aec``."""
+    from pettingzoo.utils import parallel_to_aec
+
+    return parallel_to_aec(parallel_env(**kwargs))
