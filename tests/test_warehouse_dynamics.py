@@ -17,7 +17,7 @@ def make(layout="tiny", n_robots=1, **kwargs):
 def test_tiny_delivery_cycle_rewards_and_kpis():
     env = make()
     _, infos = env.reset(seed=0)
-    assert infos["robot_0"]["cell"] == (2, 0)  # the R cell, bottom left
+    assert infos["robot_0"] == {"start_cell": (2, 0)}  # the R cell, bottom left
     rewards = []
     for action in (N, N, E, E, E):  # up to Cutting, then along the top row to Makeup
         _, r, _, _, infos = env.step({"robot_0": int(action)})

@@ -197,7 +197,9 @@ class WarehouseEnv(ParallelEnv):
         self._positions = self.arena.positions()
         self._velocities = np.zeros_like(self._positions)
         observations = self._observe()
-        infos = self._infos()
+        # Reset infos carry only the start cell: keys shared with step infos would
+        # overwrite a finished episode's totals in auto-resetting vector wrappers.
+        infos = {agent: {"start_cell": cell} for agent, cell in zip(self.possible_agents, self.robot_cells)}
         return observations, infos
 
     def _start_state(self, options: dict) -> tuple[list[tuple[int, int]], list[bool]]:
