@@ -1,0 +1,1 @@
+"""Example grid worlds from the course, as TOML specs (read by :mod:`marl.gridworld`)."""
