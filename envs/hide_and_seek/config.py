@@ -89,11 +89,11 @@ class HideAndSeekConfig:
         _check_number("n_seekers", self.n_seekers, 1, 10**4, integer=True)
         _check_number("n_boxes", self.n_boxes, 0, 10**4, integer=True)
         _check_number("max_cycles", self.max_cycles, 1, 10**9, integer=True)
-        _check_number("prep_fraction", self.prep_fraction, 0.0, 1.0)
-        if self.prep_fraction >= 1.0:
-            raise ValueError(
-                f"prep_fraction: must lie in [0, 1) (seekers need some time to play), got {self.prep_fraction!r}"
-            )
+        p = self.prep_fraction
+        if isinstance(p, bool) or not isinstance(p, (int, float)) or not math.isfinite(p):
+            raise ValueError(f"prep_fraction: must be a number in [0, 1), got {p!r}")
+        if not 0.0 <= p < 1.0:
+            raise ValueError(f"prep_fraction: must lie in [0, 1) (seekers need some time to play), got {p!r}")
         _check_number("n_rays", self.n_rays, 0, 360, integer=True)
         _check_number("ray_range", self.ray_range, 0.1, 1000.0)
         _check_number("vision_half_angle", self.vision_half_angle, 1e-6, math.pi)

@@ -112,7 +112,7 @@ Arguments
     keyword of :func:`parallel_env`. ``reset(options=...)`` may place the
     scene by hand: ``agent_positions`` / ``agent_headings`` (dicts from agent
     name to (x, y) / radians), ``box_positions`` / ``box_angles`` (one entry
-    per box); unnamed things keep their seeded random start.
+    per box); unnamed things keep their seeded random start; other keys are ignored.
 
 Version History
     v0: initial release.
@@ -266,13 +266,10 @@ class HideAndSeekEnv(ParallelEnv):
         return self._observe(), self._infos()
 
     def _check_options(self, options: dict | None) -> dict:
+        # Other keys are ignored (PettingZoo's API tests pass one of their own).
         options = dict(options or {})
         cfg = self.config
-        allowed = ["agent_headings", "agent_positions", "box_angles", "box_positions"]
-        unknown = set(options) - set(allowed)
-        if unknown:
-            raise ValueError(f"options: unknown keys {sorted(unknown)}; allowed keys are {allowed}")
-        for key, width in (("agent_positions", 2), ("agent_headings", 0)):
+        for key, shape, what in (("agent_positions", (2,), "a finite (x, y) pair"), ("agent_headings", (), "a finite number")):
             if key in options:
                 value = options[key]
                 if not isinstance(value, dict):
@@ -280,12 +277,10 @@ class HideAndSeekEnv(ParallelEnv):
                 for name, v in value.items():
                     if name not in self._agent_index:
                         raise ValueError(f"options[{key!r}]: unknown agent {name!r}; agents are {self.possible_agents}")
-                    _check_finite(f"options[{key!r}][{name!r}]", v, width)
-        for key, width in (("box_positions", 2), ("box_angles", 0)):
+                    _check_finite(f"options[{key!r}][{name!r}]", v, shape, what)
+        for key, shape in (("box_positions", (cfg.n_boxes, 2)), ("box_angles", (cfg.n_boxes,))):
             if key in options:
-                value = options[key]
-                shape = (cfg.n_boxes, width) if width else (cfg.n_boxes,)
-                _check_finite(f"options[{key!r}]", value, shape)
+                _check_finite(f"options[{key!r}]", options[key], shape, f"finite numbers of shape {shape}")
         return options
 
     def _spawn_positions(self) -> tuple[np.ndarray, np.ndarray]:
@@ -343,17 +338,11 @@ class HideAndSeekEnv(ParallelEnv):
             raise ValueError(f"actions: must be a dict from agent name to action, got {type(actions).__name__}")
         if len(actions) == len(self.possible_agents):
             # Fast path: every agent acts with an integer array, as sampled from the action space.
-            try:
-                commands = np.array([actions[agent] for agent in self.possible_agents])
-            except (KeyError, ValueError, TypeError):
-                commands = None
-            if (
-                commands is not None
-                and commands.shape == (len(self.possible_agents), 5)
-                and commands.dtype.kind in "iu"
-                and ((commands >= 0) & (commands < ACTION_NVEC)).all()
-            ):
-                return commands.astype(np.int64)
+            rows = [actions.get(agent) for agent in self.possible_agents]
+            if all(isinstance(row, np.ndarray) and row.dtype.kind in "iu" and row.shape == (5,) for row in rows):
+                commands = np.stack(rows).astype(np.int64, copy=False)
+                if ((commands >= 0) & (commands < ACTION_NVEC)).all():
+                    return commands
         for agent in actions:
             self._check_agent(agent)
         missing = [a for a in self.agents if a not in actions]
@@ -379,6 +368,10 @@ class HideAndSeekEnv(ParallelEnv):
         direction = (commands[:, :2] - 1).astype(np.float64)
         norm = np.maximum(1.0, np.hypot(direction[:, 0], direction[:, 1]))
         self.arena.drive_with_velocity(direction / norm[:, None] * self._spec.max_speed)
+        if self._pins is not None:  # preparation: pinned seekers' control bodies stay put, so nothing drifts
+            for i, xy in self._pins:
+                self.arena.controls[i].position = xy
+                self.arena.controls[i].velocity = (0.0, 0.0)
 
     def _reachable_boxes(self) -> np.ndarray:
         """(N, B) gap from each agent's surface to each box, +inf where the agent does not see the box."""
@@ -430,10 +423,12 @@ class HideAndSeekEnv(ParallelEnv):
         self._holding[i] = -1
 
     def _pin_seekers(self, pinned: bool) -> None:
-        """Pin seekers to their control bodies (an unbreakable drive) during preparation, or let them go."""
+        """Pin seekers where they stand (an unbreakable drive to a parked control body) during preparation, or let them go."""
         force = math.inf if pinned else self._spec.max_force
-        for i in np.flatnonzero(~self._is_hider):
+        seekers = np.flatnonzero(~self._is_hider).tolist()
+        for i in seekers:
             self.arena.drives[i].max_force = force
+        self._pins = [(i, tuple(self.arena.bodies[i].position)) for i in seekers] if pinned else None
 
     def _read_state(self) -> None:
         self._positions, self._velocities = self.arena.positions_and_velocities()
@@ -604,15 +599,13 @@ class HideAndSeekEnv(ParallelEnv):
         self.arena = None
 
 
-def _check_finite(name: str, value, shape) -> None:
-    """Raise unless ``value`` is a finite number (shape 0), a finite (x, y) (shape 2) or an array of ``shape``."""
+def _check_finite(name: str, value, shape: tuple, what: str) -> None:
+    """Raise unless ``value`` is an array-like of finite numbers with ``shape``."""
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         array = None
-    want = () if shape == 0 else (2,) if shape == 2 else tuple(shape)
-    if array is None or array.shape != want or not np.all(np.isfinite(array)) or isinstance(value, bool):
-        what = {(): "a finite number", (2,): "a finite (x, y) pair"}.get(want, f"finite numbers of shape {want}")
+    if array is None or array.shape != shape or not np.all(np.isfinite(array)) or isinstance(value, bool):
         raise ValueError(f"{name}: must be {what}, got {value!r}")
 
 
