@@ -1,0 +1,78 @@
+"""hide_and_seek_v0 frames (headless) and ``marl render hide_and_seek`` end to end, by subprocess."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+from PIL import Image
+
+from envs import hide_and_seek_v0
+from envs.hide_and_seek import drawing
+from marl import render as rendering
+
+IDLE = np.array([1, 1, 1, 0, 0])
+
+
+def test_frames_show_teams_boxes_by_lock_state_and_the_phase_bar():
+    env = hide_and_seek_v0.parallel_env(
+        layout=["........", "........", "........", "........"], n_boxes=2, prep_fraction=0.0, max_cycles=4,
+        render_mode="rgb_array",
+    )
+    env.reset(
+        seed=0,
+        options={
+            "agent_positions": {"hider_0": (1.0, 1.5), "hider_1": (1.0, 3.0), "seeker_0": (7.0, 1.5), "seeker_1": (7.0, 3.0)},
+            "agent_headings": {"hider_0": 0.0, "hider_1": math.pi / 2, "seeker_0": math.pi, "seeker_1": -math.pi / 2},
+            "box_positions": [(2.0, 1.5), (5.0, 3.5)],
+        },
+    )
+    env.step({"hider_0": np.array([1, 1, 1, 0, 1]), "hider_1": IDLE, "seeker_0": IDLE, "seeker_1": IDLE})
+    assert env.box_locks == ["hider", None]
+    frame = env.render()
+    s = rendering.DEFAULT_SCALE
+    assert frame.shape == (4 * s, 8 * s, 3) and frame.dtype == np.uint8
+    def pixel(x, y):
+        return tuple(frame[int(y * s), int(x * s)])
+    # Box 0 locked by hiders (pixel off its centre, clear of the padlock mark), box 1 free.
+    assert pixel(2.3, 1.5) == drawing.HIDER_LOCK_RGB
+    assert pixel(5.3, 3.3) == drawing.BOX_RGB
+    # Agents in their team colours, next to their centres (the heading tick runs through the centre).
+    assert pixel(1.0, 1.5 + 0.15) == drawing.HIDER_RGB
+    assert pixel(7.0, 1.5 + 0.15) == drawing.SEEKER_RGB
+    # One of four steps taken, all of them play: the first quarter of the phase bar is green.
+    assert tuple(frame[1, 3]) == drawing.PLAY_RGB and tuple(frame[1, 8 * s - 3]) != drawing.PLAY_RGB
+    # A translucent seeker cone tints the floor in front of seeker_1 (facing south).
+    below = pixel(7.0, 3.8)
+    assert below != rendering.FLOOR_RGB and below[0] > below[2]
+
+
+def test_render_without_mode_returns_none_and_rooms_frames_change_with_the_plan():
+    assert hide_and_seek_v0.parallel_env().render() is None
+    env = hide_and_seek_v0.parallel_env(layout="rooms", render_mode="rgb_array")
+    env.reset(seed=0)
+    a = env.render()
+    plans = {env.plan.rows}
+    seed = 1
+    while env.plan.rows in plans:
+        env.reset(seed=seed)
+        seed += 1
+    assert a.shape == env.render().shape and not np.array_equal(a, env.render())
+
+
+def test_marl_render_hide_and_seek_writes_pngs_and_a_gif(tmp_path):
+    out = tmp_path / "frames"
+    result = subprocess.run(
+        [sys.executable, "-m", "marl.cli", "render", "hide_and_seek", "--steps", "12", "--max-cycles", "10",
+         "--hiders", "1", "--seekers", "2", "--boxes", "1", "--out", str(out), "--no-mp4"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert len(list(out.glob("frame_*.png"))) == 13  # the reset state, 12 steps (a reset after 10)
+    with Image.open(out / "episode.gif") as gif:
+        assert gif.n_frames == 13
+    bad = subprocess.run(
+        [sys.executable, "-m", "marl.cli", "render", "hide_and_seek", "--hiders", "0", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert bad.returncode == 2 and "n_hiders: must lie in [1," in bad.stderr and "Traceback" not in bad.stderr
