@@ -16,6 +16,8 @@ import sys
 #: subcommand -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "render": ("marl.commands.render", "run an env headless and write PNG frames, a GIF (and MP4)"),
+    "train": ("marl.commands.train", "train agents (shared PPO or independent Q-learners) and write a run folder"),
+    "eval": ("marl.commands.eval", "evaluate a trained run against random play and the upper reference"),
     # Add new subcommands here, one line each: "name": ("marl.commands.name", "help").
 }
 

@@ -1,0 +1,106 @@
+"""The layout of a training run folder, and reading/writing its files atomically.
+
+``marl train`` writes, and ``marl eval`` / ``marl render --policy`` read::
+
+    runs/NAME/
+      run.json            what was trained: env, env options, algo, hyper-parameters, seed, budget
+      checkpoint/         the latest checkpoint: policy.zip + progress.json (curve so far)
+      policy.zip          the final policy
+      metrics.json        learning curve, evaluation, timings
+      learning_curve.png  return and deliveries (or hidden fraction) over agent-steps
+      evaluation.md       the evaluation table
+      episode.gif         the trained agents, one episode
+      tb/                 TensorBoard logs
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from marl.render import write_atomic
+
+
+def write_json(path: str | os.PathLike, data: Any) -> Path:
+    """Write ``data`` as indented JSON, atomically."""
+    text = json.dumps(data, indent=2, default=_json_default) + "\n"
+    return write_atomic(path, lambda tmp: Path(tmp).write_text(text))
+
+
+def _json_default(value):
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, tuple):
+        return list(value)
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def read_json(path: Path, what: str) -> dict:
+    """Read a JSON file; a clear ValueError when it is missing or damaged."""
+    if not path.is_file():
+        raise ValueError(f"{what}: no file at {str(path)!r}")
+    try:
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise ValueError(f"{what}: {str(path)!r} is not valid JSON ({error})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{what}: {str(path)!r} does not hold a JSON object")
+    return data
+
+
+@dataclass(frozen=True)
+class RunDir:
+    """Paths of one run folder."""
+
+    root: Path
+
+    @property
+    def run_json(self) -> Path:
+        return self.root / "run.json"
+
+    @property
+    def checkpoint_dir(self) -> Path:
+        return self.root / "checkpoint"
+
+    @property
+    def checkpoint_policy(self) -> Path:
+        return self.checkpoint_dir / "policy.zip"
+
+    @property
+    def checkpoint_progress(self) -> Path:
+        return self.checkpoint_dir / "progress.json"
+
+    @property
+    def policy(self) -> Path:
+        return self.root / "policy.zip"
+
+    @property
+    def metrics(self) -> Path:
+        return self.root / "metrics.json"
+
+    @property
+    def curve_png(self) -> Path:
+        return self.root / "learning_curve.png"
+
+    @property
+    def evaluation_md(self) -> Path:
+        return self.root / "evaluation.md"
+
+    @property
+    def gif(self) -> Path:
+        return self.root / "episode.gif"
+
+    @property
+    def tensorboard(self) -> Path:
+        return self.root / "tb"
+
+    def read_run(self) -> dict:
+        if not self.root.is_dir():
+            raise ValueError(f"run: no run folder at {str(self.root)!r}")
+        return read_json(self.run_json, "run")
+
+    def read_progress(self) -> dict:
+        return read_json(self.checkpoint_progress, "checkpoint")

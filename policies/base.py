@@ -1,0 +1,42 @@
+"""The one small interface every acting policy shares.
+
+A policy acts for *all* agents of an env at once — ``act(observations)``
+takes the env's observation dict and returns an action dict — and can be
+saved to and loaded from one file. The training and evaluation code, the
+``marl`` command and the benchmarks only ever talk to this interface.
+"""
+
+from __future__ import annotations
+
+import os
+from abc import ABC, abstractmethod
+from pathlib import Path
+from typing import Any
+
+
+class Policy(ABC):
+    """Acts for every agent of an env; saves to / loads from one file."""
+
+    #: Short name written into run folders (``"ppo"``, ``"iql"``, ...).
+    algo: str = "policy"
+
+    @abstractmethod
+    def act(self, observations: dict[str, Any], deterministic: bool = True) -> dict[str, Any]:
+        """Actions for the agents in ``observations`` (the keys of the result match)."""
+
+    @abstractmethod
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the policy to ``path`` atomically; return the path written."""
+
+    @classmethod
+    @abstractmethod
+    def load(cls, path: str | os.PathLike, **kwargs) -> "Policy":
+        """Read a policy written by :meth:`save`; a clear ValueError if the file is missing or corrupt."""
+
+
+def check_policy_file(path: str | os.PathLike, what: str) -> Path:
+    """The path of an existing file, or a ValueError saying what was expected there."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{what}: no file at {str(path)!r}")
+    return path

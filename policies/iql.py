@@ -1,0 +1,246 @@
+"""Independent tabular Q-learners: one Q table per agent, the textbook exploration strategies.
+
+Each agent keeps its own table ``Q[s, a]`` over a discrete state read from
+its observation (:mod:`policies.encoders`) and learns by Q-learning, TD(0)::
+
+    Q(s, a) <- Q(s, a) + alpha * (r + gamma * max_a' Q(s', a') - Q(s, a))
+
+(the bootstrap term is dropped when the agent *terminates*; a truncation
+keeps it, since the state still has a future). The other agents are part
+of each learner's environment: that is what "independent" means.
+
+Exploration, chosen by ``exploration``:
+
+- ``"epsilon"``: epsilon-greedy, epsilon decaying linearly from
+  ``epsilon_start`` to ``epsilon_end`` over ``epsilon_decay_steps`` agent-steps.
+- ``"optimistic"``: greedy on a table initialised to ``optimistic_value``
+  (above any achievable value), so untried actions look best until tried.
+- ``"ucb"``: greedy on ``Q(s, a) + ucb_c * sqrt(ln N(s) / N(s, a))``, the
+  confidence bound growing for rarely tried actions (untried ones first).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import zipfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from marl.render import write_atomic
+from policies.base import Policy, check_policy_file
+from policies.encoders import encoder_for_env, encoder_from_dict
+
+EXPLORATIONS = ("epsilon", "optimistic", "ucb")
+
+
+@dataclass(frozen=True)
+class IQLConfig:
+    """Hyper-parameters of the independent Q-learners.
+
+    alpha: learning rate in (0, 1].
+    gamma: discount in [0, 1].
+    exploration: one of ``epsilon``, ``optimistic``, ``ucb``.
+    epsilon_start, epsilon_end: the epsilon-greedy schedule's ends, in [0, 1].
+    epsilon_decay_steps: agent-steps over which epsilon decays linearly (>= 1).
+    optimistic_value: initial Q value for ``optimistic`` (0 is used otherwise).
+    ucb_c: width of the confidence bonus for ``ucb`` (> 0).
+    """
+
+    alpha: float = 0.1
+    gamma: float = 0.95
+    exploration: str = "epsilon"
+    epsilon_start: float = 1.0
+    epsilon_end: float = 0.05
+    epsilon_decay_steps: int = 50_000
+    optimistic_value: float = 5.0
+    ucb_c: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.exploration not in EXPLORATIONS:
+            raise ValueError(f"exploration: must be one of {list(EXPLORATIONS)}, got {self.exploration!r}")
+        for name, low, high in (
+            ("alpha", 1e-9, 1.0),
+            ("gamma", 0.0, 1.0),
+            ("epsilon_start", 0.0, 1.0),
+            ("epsilon_end", 0.0, 1.0),
+        ):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not low <= value <= high:
+                raise ValueError(f"{name}: must lie in [{low:g}, {high:g}], got {value!r}")
+        if not isinstance(self.epsilon_decay_steps, int) or self.epsilon_decay_steps < 1:
+            raise ValueError(f"epsilon_decay_steps: must be an integer >= 1, got {self.epsilon_decay_steps!r}")
+        if not self.ucb_c > 0:
+            raise ValueError(f"ucb_c: must be > 0, got {self.ucb_c!r}")
+
+    def epsilon(self, step: int) -> float:
+        frac = min(step / self.epsilon_decay_steps, 1.0)
+        return self.epsilon_start + frac * (self.epsilon_end - self.epsilon_start)
+
+
+class IndependentQ(Policy):
+    """One tabular Q-learner per agent of a discrete-action env."""
+
+    algo = "iql"
+
+    def __init__(self, agents: list[str], encoder, n_actions: int, config: IQLConfig | None = None, seed: int = 0):
+        self.agents = list(agents)
+        self.encoder = encoder
+        self.n_actions = int(n_actions)
+        self.config = config or IQLConfig()
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        initial = self.config.optimistic_value if self.config.exploration == "optimistic" else 0.0
+        shape = (len(self.agents), encoder.n_states, self.n_actions)
+        self.q = np.full(shape, initial, dtype=np.float64)
+        self.counts = np.zeros(shape, dtype=np.int64)
+        self.steps = 0  # agent-steps learned from, drives the epsilon schedule
+        self._row = {agent: i for i, agent in enumerate(self.agents)}
+
+    @classmethod
+    def for_env(cls, env, config: IQLConfig | None = None, seed: int = 0, **encoder_kwargs) -> "IndependentQ":
+        space = env.action_space(env.possible_agents[0])
+        if not hasattr(space, "n"):
+            raise ValueError(f"env: IndependentQ needs Discrete actions, the env has {space}")
+        return cls(env.possible_agents, encoder_for_env(env, **encoder_kwargs), space.n, config, seed)
+
+    # --- acting -------------------------------------------------------------------------
+
+    def _states(self, observations: dict) -> tuple[np.ndarray, np.ndarray]:
+        names = list(observations)
+        rows = np.array([self._row[a] for a in names])
+        states = self.encoder.encode(np.stack([observations[a] for a in names]))
+        return rows, states
+
+    def act(self, observations, deterministic: bool = True):
+        """Greedy actions (ties to the lowest action index); ``deterministic=False`` explores."""
+        rows, states = self._states(observations)
+        if deterministic:
+            actions = self.q[rows, states].argmax(axis=1)
+        else:
+            actions = self._explore(rows, states)
+        return {agent: int(a) for agent, a in zip(observations, actions)}
+
+    def _greedy_random_ties(self, values: np.ndarray) -> np.ndarray:
+        best = values >= values.max(axis=1, keepdims=True) - 1e-12
+        noise = self.rng.random(values.shape)
+        return np.where(best, noise, -1.0).argmax(axis=1)
+
+    def _explore(self, rows: np.ndarray, states: np.ndarray) -> np.ndarray:
+        cfg = self.config
+        q = self.q[rows, states]
+        if cfg.exploration == "epsilon":
+            greedy = self._greedy_random_ties(q)
+            explore = self.rng.random(len(rows)) < cfg.epsilon(self.steps)
+            return np.where(explore, self.rng.integers(0, self.n_actions, len(rows)), greedy)
+        if cfg.exploration == "optimistic":
+            return self._greedy_random_ties(q)
+        n_sa = self.counts[rows, states]
+        n_s = n_sa.sum(axis=1, keepdims=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bonus = cfg.ucb_c * np.sqrt(np.log(np.maximum(n_s, 1)) / n_sa)
+        bonus[n_sa == 0] = np.inf  # every action once before any is repeated
+        return self._greedy_random_ties(q + bonus)
+
+    # --- learning -------------------------------------------------------------------------
+
+    def update(self, observations, actions, rewards, next_observations, terminations) -> None:
+        """One Q-learning step for every agent that acted."""
+        rows, states = self._states(observations)
+        names = list(observations)
+        a = np.array([int(actions[n]) for n in names])
+        r = np.array([float(rewards[n]) for n in names])
+        next_states = self.encoder.encode(np.stack([next_observations[n] for n in names]))
+        alive = 1.0 - np.array([float(terminations[n]) for n in names])
+        target = r + self.config.gamma * alive * self.q[rows, next_states].max(axis=1)
+        self.q[rows, states, a] += self.config.alpha * (target - self.q[rows, states, a])
+        self.counts[rows, states, a] += 1
+        self.steps += len(names)
+
+    def learn(self, env, agent_steps: int, seed: int | None = None, progress: bool = True, on_episode=None) -> list[dict]:
+        """Train on ``env`` for ``agent_steps`` more agent-steps; returns one record per finished episode.
+
+        An episode left unfinished by one call continues in the next call on the
+        same env (so training in chunks equals one long call); ``seed`` forces a
+        fresh, seeded reset. ``on_episode(record)`` is called after each episode.
+        """
+        records: list[dict] = []
+        target = self.steps + agent_steps
+        bar = tqdm(total=agent_steps, desc="iql", unit="agent-step", disable=not progress)
+        carry = getattr(self, "_carry", None)
+        if seed is not None or carry is None or carry[0] is not env or not env.agents:
+            observations, _ = env.reset(seed=seed)
+            episode_return, episode_len = 0.0, 0
+        else:
+            _, observations, episode_return, episode_len = carry
+        while self.steps < target:
+            actions = self.act(observations, deterministic=False)
+            next_obs, rewards, terms, truncs, infos = env.step(actions)
+            self.update(observations, actions, rewards, next_obs, terms)
+            bar.update(len(actions))
+            episode_return += sum(rewards.values()) / len(rewards)
+            episode_len += 1
+            observations = next_obs
+            if not env.agents:
+                record = {"agent_steps": self.steps, "episode_return": episode_return, "episode_length": episode_len, "final_infos": infos}
+                if hasattr(env, "kpis"):
+                    record.update(env.kpis())
+                records.append(record)
+                bar.set_postfix(ret=f"{episode_return:.2f}")
+                if on_episode is not None:
+                    on_episode(record)
+                observations, _ = env.reset()
+                episode_return, episode_len = 0.0, 0
+        self._carry = (env, observations, episode_return, episode_len)
+        bar.close()
+        return records
+
+    def greedy_actions(self, agent: str | None = None) -> np.ndarray:
+        """The greedy action of every state for one agent (default: the first)."""
+        return self.q[self._row[agent or self.agents[0]]].argmax(axis=1)
+
+    # --- persistence --------------------------------------------------------------------
+
+    def save(self, path: str | os.PathLike) -> Path:
+        meta = {
+            "algo": self.algo,
+            "agents": self.agents,
+            "n_actions": self.n_actions,
+            "config": asdict(self.config),
+            "encoder": self.encoder.to_dict(),
+            "seed": self.seed,
+            "steps": self.steps,
+            "rng_state": self.rng.bit_generator.state,
+        }
+
+        def write(tmp: Path) -> None:
+            with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
+                z.writestr("meta.json", json.dumps(meta, indent=2))
+                for name, array in (("q.npy", self.q), ("counts.npy", self.counts)):
+                    buf = io.BytesIO()
+                    np.save(buf, array)
+                    z.writestr(name, buf.getvalue())
+
+        return write_atomic(path, write)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, **kwargs) -> "IndependentQ":
+        path = check_policy_file(path, "policy")
+        try:
+            with zipfile.ZipFile(path) as z:
+                meta = json.loads(z.read("meta.json"))
+                q = np.load(io.BytesIO(z.read("q.npy")))
+                counts = np.load(io.BytesIO(z.read("counts.npy")))
+        except (zipfile.BadZipFile, KeyError, ValueError, OSError) as error:
+            raise ValueError(f"policy: {str(path)!r} is not a readable IndependentQ file ({error})") from None
+        policy = cls(meta["agents"], encoder_from_dict(meta["encoder"]), meta["n_actions"], IQLConfig(**meta["config"]), meta["seed"])
+        if q.shape != policy.q.shape or counts.shape != policy.q.shape:
+            raise ValueError(f"policy: {str(path)!r} holds tables of shape {q.shape}, expected {policy.q.shape}")
+        policy.q, policy.counts, policy.steps = q, counts, int(meta["steps"])
+        policy.rng.bit_generator.state = meta["rng_state"]  # resume explores exactly as it would have
+        return policy

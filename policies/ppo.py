@@ -1,0 +1,178 @@
+"""Shared-policy PPO: one stable-baselines3 network plays every agent (parameter sharing).
+
+SuperSuit turns the PettingZoo ``ParallelEnv`` into a vector env with one
+slot per agent (``pettingzoo_env_to_vec_env_v1``) and stacks copies of it
+(``concat_vec_envs_v1``), so SB3's PPO sees ``n_envs * n_agents`` parallel
+single-agent envs whose experience all trains the same network. Every agent
+of our envs has the same spaces, and role or team is an observation feature,
+so nothing needs padding. ``agent_steps`` counts one step of one agent, which
+is exactly what SB3's ``num_timesteps`` counts here.
+
+torch is set to one thread: on two shared cores two threads made updates
+many times slower.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from marl.render import write_atomic
+from policies.base import Policy, check_policy_file
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyper-parameters (SB3 names), sized for a 2-core CPU.
+
+    n_envs: copies of the env stepped together (each contributes one slot per agent).
+    n_steps: env steps per copy per rollout; the rollout holds n_steps * n_envs * n_agents samples.
+    batch_size: minibatch size; n_epochs: passes over each rollout.
+    learning_rate, gamma, gae_lambda, clip_range, ent_coef, vf_coef: as in SB3's PPO.
+    net_arch: hidden layer sizes of the policy and value networks.
+    """
+
+    n_envs: int = 2
+    n_steps: int = 512
+    batch_size: int = 512
+    n_epochs: int = 5
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.01
+    vf_coef: float = 0.5
+    net_arch: tuple[int, ...] = (64, 64)
+
+    def __post_init__(self) -> None:
+        for name in ("n_envs", "n_steps", "batch_size", "n_epochs"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"gamma: must lie in [0, 1], got {self.gamma!r}")
+
+
+def make_vec_env(env_fn, n_envs: int, seed: int):
+    """SB3 vector env over ``n_envs`` copies of ``env_fn()``, one slot per agent, seeded at its first reset."""
+    import supersuit as ss
+    from stable_baselines3.common.vec_env import VecMonitor
+    from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
+
+    class SeededSB3VecEnv(SB3VecEnvWrapper):
+        """SuperSuit's SB3 wrapper, able to take SB3's ``seed()`` call.
+
+        ``ConcatVecEnv`` has no ``seed()`` (SB3 calls it when PPO gets a seed), and the
+        wrapper's ``reset()`` drops the seed; this keeps it for the next reset, where
+        ``ConcatVecEnv`` seeds copy ``i`` with ``seed + i``.
+        """
+
+        def __init__(self, concat):
+            super().__init__(concat.venv)
+            self._pending_seed = None
+
+        def seed(self, seed=None):
+            self._pending_seed = seed
+            return [seed] * self.num_envs
+
+        def get_attr(self, attr_name, indices=None):
+            # SuperSuit's vector env cannot answer get_attr("render_mode"), which SB3's
+            # wrappers ask for at construction; the value is known here.
+            if attr_name == "render_mode":
+                return [self.render_mode] * self.num_envs
+            return super().get_attr(attr_name, indices)
+
+        def reset(self, seed=None, options=None):
+            seed = self._pending_seed if seed is None else seed
+            self._pending_seed = None
+            observations, self.reset_infos = self.venv.reset(seed=seed, options=options)
+            return observations
+
+    vec = ss.pettingzoo_env_to_vec_env_v1(env_fn())
+    vec = ss.concat_vec_envs_v1(vec, n_envs, num_cpus=0, base_class="stable_baselines3")
+    vec = SeededSB3VecEnv(vec)
+    vec.seed(seed)
+    return VecMonitor(vec)
+
+
+class SharedPPO(Policy):
+    """SB3 PPO with one network for all agents; ``act`` batches every agent's observation."""
+
+    algo = "ppo"
+
+    def __init__(self, model):
+        self.model = model
+
+    @classmethod
+    def create(cls, env_fn, config: PPOConfig | None = None, seed: int = 0, tensorboard_log: str | None = None) -> "SharedPPO":
+        import torch
+        from stable_baselines3 import PPO
+
+        torch.set_num_threads(1)
+        config = config or PPOConfig()
+        vec = make_vec_env(env_fn, config.n_envs, seed)
+        params = asdict(config)
+        params.pop("n_envs")
+        net_arch = list(params.pop("net_arch"))
+        model = PPO(
+            "MlpPolicy",
+            vec,
+            seed=seed,
+            policy_kwargs={"net_arch": net_arch},
+            tensorboard_log=tensorboard_log,
+            verbose=0,
+            device="cpu",
+            **params,
+        )
+        return cls(model)
+
+    @property
+    def agent_steps(self) -> int:
+        return int(self.model.num_timesteps)
+
+    def learn(self, agent_steps: int, callback=None, tb_log_name: str = "ppo"):
+        """Train for ``agent_steps`` more agent-steps (rounded up to whole rollouts by SB3)."""
+        import torch
+
+        torch.set_num_threads(1)
+        self.model.learn(agent_steps, callback=callback, reset_num_timesteps=False, tb_log_name=tb_log_name)
+        return self
+
+    def act(self, observations, deterministic: bool = True):
+        names = list(observations)
+        if not names:
+            return {}
+        batch = np.stack([observations[a] for a in names])
+        actions, _ = self.model.predict(batch, deterministic=deterministic)
+        return {a: (int(x) if np.ndim(x) == 0 else np.asarray(x)) for a, x in zip(names, actions)}
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """SB3's zip, written to a temporary file and renamed (SB3 itself writes in place)."""
+        path = Path(path)
+
+        def write(tmp: Path) -> None:
+            self.model.save(tmp)
+            saved = tmp if tmp.suffix == ".zip" else tmp.with_suffix(tmp.suffix + ".zip")
+            if saved != tmp:
+                shutil.move(saved, tmp)
+
+        return write_atomic(path, write)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, env_fn=None, config: PPOConfig | None = None, seed: int = 0, **kwargs) -> "SharedPPO":
+        """Load a saved model; pass ``env_fn`` to continue training it (acting needs no env)."""
+        import torch
+        from stable_baselines3 import PPO
+
+        torch.set_num_threads(1)
+        path = check_policy_file(path, "policy")
+        env = make_vec_env(env_fn, (config or PPOConfig()).n_envs, seed) if env_fn is not None else None
+        try:
+            model = PPO.load(path, env=env, device="cpu", **kwargs)
+        except Exception as error:  # SB3 raises many kinds for a damaged zip
+            raise ValueError(f"policy: {str(path)!r} is not a readable PPO model ({type(error).__name__}: {error})") from None
+        return cls(model)
