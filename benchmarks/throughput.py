@@ -89,9 +89,56 @@ def warehouse_case(steps: int, n_robots: int = 8, layout: str = "garment") -> li
     return [env_m, bare_m]
 
 
+# --- hide_and_seek_v0 ------------------------------------------------------------------------
+
+
+def hide_and_seek_case(steps: int, layout: str = "quadrant") -> list[Measurement]:
+    """2 hiders + 2 seekers, 2 boxes, 30 rays each, line of sight on, no preparation phase.
+
+    The bare loop steps the same Pymunk bodies (agents, boxes, their joints) with
+    the same substeps and reads agent and box states, with no sensing at all.
+    """
+    from envs import hide_and_seek_v0
+
+    n_agents = 4
+    case = f"hide_and_seek_v0 {layout}, 2v2"
+    env = hide_and_seek_v0.parallel_env(
+        layout=layout, n_hiders=2, n_seekers=2, n_boxes=2, n_rays=30, prep_fraction=0.0, max_cycles=steps + 1
+    )
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    action_rows = rng.integers(0, [3, 3, 3, 2, 2], size=(steps, n_agents, 5))
+    action_dicts = [dict(zip(env.possible_agents, rows)) for rows in action_rows]
+
+    def run_env() -> None:
+        for actions in tqdm(action_dicts, desc=case, unit="step", leave=False):
+            env.step(actions)
+
+    env_m = timed(case, "env", n_agents, steps, run_env)
+
+    env.reset(seed=0)
+    arena, cfg = env.arena, env.config
+    space, dt = arena.space, arena.dt
+    bodies, controls, boxes = arena.bodies, arena.controls, arena.box_bodies
+    velocities = ((action_rows[:, :, :2] - 1) * cfg.max_speed).tolist()
+
+    def run_bare() -> None:
+        for row in tqdm(velocities, desc=f"{case} (bare)", unit="step", leave=False):
+            [tuple(b.position) for b in boxes]
+            for body, control, v in zip(bodies, controls, row):
+                control.position = body.position
+                control.velocity = v
+            for _ in range(cfg.substeps):
+                space.step(dt)
+
+    bare_m = timed(case, "bare pymunk", n_agents, steps, run_bare)
+    return [env_m, bare_m]
+
+
 #: Every case the benchmark runs; each returns [env measurement, bare measurement].
 CASES: dict[str, Callable[[int], list[Measurement]]] = {
     "warehouse": warehouse_case,
+    "hide_and_seek": hide_and_seek_case,
 }
 
 
