@@ -422,6 +422,8 @@ def ray_circle_distances(
 #: Corners of the unit square in the order they are joined into edges.
 _UNIT_CORNERS = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
 _NEXT_CORNER = np.array([1, 2, 3, 0])
+#: Edge k of a rectangle (corner k to k+1) as multiples of its half axes u (row 0) and v (row 1).
+_EDGE_UV = np.array([[2.0, 0.0, -2.0, 0.0], [0.0, 2.0, 0.0, -2.0]])
 
 
 def heading_vectors(headings: np.ndarray) -> np.ndarray:
@@ -561,6 +563,36 @@ def _segment_hits(sx, sy, ex, ey, ox, oy, dx, dy, mask=None) -> np.ndarray:
     return np.where(hit, t, np.inf).min(axis=0)
 
 
+def _box_edge_columns(centres: np.ndarray, angles: np.ndarray, half_extents: np.ndarray):
+    """Edges of rotated rectangles as four (4B, 1) columns: start x, start y, edge vector x, y.
+
+    With a box's half axes u = hx (cos a, sin a) and v = hy (-sin a, cos a),
+    corner k is ``c + su_k u + sv_k v`` (the :data:`_UNIT_CORNERS` signs) and
+    edge k runs from corner k along +2u, +2v, -2u, -2v. For the few boxes of
+    an env, plain Python floats beat numpy's per-call overhead on 8-element arrays.
+    """
+    if len(centres) > 8:
+        c, s = np.cos(angles), np.sin(angles)
+        hx, hy = half_extents[:, 0], half_extents[:, 1]
+        ax = np.stack([c * hx, -s * hy], axis=1)  # x components of u and v
+        ay = np.stack([s * hx, c * hy], axis=1)
+        px = (ax @ _UNIT_CORNERS.T + centres[:, 0:1]).reshape(-1, 1)
+        py = (ay @ _UNIT_CORNERS.T + centres[:, 1:2]).reshape(-1, 1)
+        return px, py, (ax @ _EDGE_UV).reshape(-1, 1), (ay @ _EDGE_UV).reshape(-1, 1)
+    rows = []
+    for (cx, cy), a, (hx, hy) in zip(centres.tolist(), angles.tolist(), half_extents.tolist()):
+        c, s = math.cos(a), math.sin(a)
+        ux, uy, vx, vy = c * hx, s * hx, -s * hy, c * hy
+        rows += (
+            (cx - ux - vx, cy - uy - vy, 2 * ux, 2 * uy),
+            (cx + ux - vx, cy + uy - vy, 2 * vx, 2 * vy),
+            (cx + ux + vx, cy + uy + vy, -2 * ux, -2 * uy),
+            (cx - ux + vx, cy - uy + vy, -2 * vx, -2 * vy),
+        )
+    edges = np.array(rows, dtype=np.float64).reshape(-1, 4)
+    return edges[:, 0:1], edges[:, 1:2], edges[:, 2:3], edges[:, 3:4]
+
+
 class Senses:
     """Everything agents with a heading perceive, cast in ONE numpy batch per call.
 
@@ -641,14 +673,7 @@ class Senses:
         inv_y = 1.0 / np.where(dy == 0.0, 1e-12, dy)
         hit = _slab_hits(static_boxes, ox, oy, inv_x, inv_y)
         if b:
-            # Edges of the rotated boxes, corner k to corner k+1, as (4B, 1) columns.
-            c, s = np.cos(box_angles)[:, None], np.sin(box_angles)[:, None]
-            lx = _UNIT_CORNERS[None, :, 0] * box_half_extents[:, 0:1]  # (B, 4)
-            ly = _UNIT_CORNERS[None, :, 1] * box_half_extents[:, 1:2]
-            px = (lx * c - ly * s + box_centres[:, 0:1]).reshape(-1, 1)
-            py = (lx * s + ly * c + box_centres[:, 1:2]).reshape(-1, 1)
-            ex = px[self._next_edge] - px
-            ey = py[self._next_edge] - py
+            px, py, ex, ey = _box_edge_columns(box_centres, box_angles, box_half_extents)
             hit = np.minimum(hit, _segment_hits(px, py, ex, ey, ox, oy, dx, dy, self._may_block))
         rays = hit[:nr]
         if r:

@@ -175,6 +175,13 @@ class HideAndSeekEnv(ParallelEnv):
         self._obs_low = self._observation_space.low.astype(np.float64)
         self._obs_high = self._observation_space.high.astype(np.float64)
         self._rows = np.arange(n)[:, None]
+        self._seeker_hider = np.ix_(~self._is_hider, self._is_hider)
+        # Observation parts that never change: team flags (own and per other-agent slot).
+        self._obs_template = np.zeros((n, self.obs_size))
+        self._obs_template[:, 0] = self._is_hider
+        if n > 1:
+            self._obs_template[:, SELF_SIZE : SELF_SIZE + AGENT_SLOT * (n - 1) : AGENT_SLOT] = self._is_hider[self._others]
+        self._state_scale = np.array([1.0 / self._span] * 2 + [1.0 / self._spec.max_speed] * 2)
         self._action_space = spaces.MultiDiscrete(ACTION_NVEC)
         self._floor_cache: tuple | None = None
         self.arena: Arena | None = None
@@ -361,10 +368,15 @@ class HideAndSeekEnv(ParallelEnv):
 
     def _apply_actions(self, commands: np.ndarray) -> None:
         """Turn, lock, grab, then set every drive for the coming physics step."""
-        self._headings = np.mod(self._headings + (commands[:, 2] - 1) * self.config.turn_step, 2.0 * math.pi)
-        near = self._reachable_boxes()
-        self._lock(commands[:, 4] == 1, near)
-        self._grab(commands[:, 3] == 1, near)
+        turn = commands[:, 2] - 1
+        if turn.any():
+            self._headings = np.mod(self._headings + turn * self.config.turn_step, 2.0 * math.pi)
+        lock, grab = commands[:, 4] == 1, commands[:, 3] == 1
+        presses = lock & ~self._lock_pressed
+        wants = grab & (self._holding < 0)
+        near = self._reachable_boxes() if (presses.any() or wants.any()) else None
+        self._lock(lock, presses, near)
+        self._grab(grab, wants, near)
         direction = (commands[:, :2] - 1).astype(np.float64)
         norm = np.maximum(1.0, np.hypot(direction[:, 0], direction[:, 1]))
         self.arena.drive_with_velocity(direction / norm[:, None] * self._spec.max_speed)
@@ -382,10 +394,11 @@ class HideAndSeekEnv(ParallelEnv):
         ) - self._spec.radius
         return np.where(self._sees_boxes & (gap <= self.config.grab_reach), gap, np.inf)
 
-    def _lock(self, pressed: np.ndarray, near: np.ndarray) -> None:
+    def _lock(self, pressed: np.ndarray, presses: np.ndarray, near: np.ndarray | None) -> None:
         """Lock presses (1 after 0): each box changes state at most once per step."""
-        presses = pressed & ~self._lock_pressed
         self._lock_pressed = pressed
+        if near is None or not presses.any():
+            return
         changed = np.zeros(self.config.n_boxes, dtype=bool)
         for i in np.flatnonzero(presses):
             if not np.isfinite(near[i]).any():
@@ -405,12 +418,14 @@ class HideAndSeekEnv(ParallelEnv):
                 self.arena.unfreeze_box(box)
                 changed[box] = True
 
-    def _grab(self, grab: np.ndarray, near: np.ndarray) -> None:
+    def _grab(self, grab: np.ndarray, wants: np.ndarray, near: np.ndarray | None) -> None:
         """Grab 1 takes (or keeps) hold of the nearest unlocked box seen within reach; 0 lets go."""
         for i in np.flatnonzero(~grab & (self._holding >= 0)):
             self._release(i)
+        if near is None or not wants.any():
+            return
         candidates = np.where(self._lock_team[None, :] < 0, near, np.inf)
-        for i in np.flatnonzero(grab & (self._holding < 0)):
+        for i in np.flatnonzero(wants & (self._holding < 0)):
             if np.isfinite(candidates[i]).any():
                 box = int(np.argmin(candidates[i]))
                 self._grab_joints[i] = self.arena.join_agent_to_box(int(i), box, self.config.grab_force)
@@ -431,8 +446,15 @@ class HideAndSeekEnv(ParallelEnv):
         self._pins = [(i, tuple(self.arena.bodies[i].position)) for i in seekers] if pinned else None
 
     def _read_state(self) -> None:
-        self._positions, self._velocities = self.arena.positions_and_velocities()
-        self._box_pos, self._box_vel, self._box_angle = self.arena.box_states()
+        """Agent (x, y, vx, vy) rows and box (x, y, vx, vy, angle) rows, each read in one pass."""
+        self._agent_state = np.array(
+            [(*b.position, *b.velocity) for b in self.arena.bodies], dtype=np.float64
+        ).reshape(-1, 4)
+        self._box_state = np.array(
+            [(*b.position, *b.velocity, b.angle) for b in self.arena.box_bodies], dtype=np.float64
+        ).reshape(-1, 5)
+        self._positions, self._velocities = self._agent_state[:, :2], self._agent_state[:, 2:]
+        self._box_pos, self._box_vel, self._box_angle = self._box_state[:, :2], self._box_state[:, 2:4], self._box_state[:, 4]
 
     def _sense(self) -> None:
         self._rays, self._sees_agents, self._sees_boxes = self._senses.sense(
@@ -444,9 +466,9 @@ class HideAndSeekEnv(ParallelEnv):
             self._box_angle,
             self.arena.box_half_extents,
         )
-        self._hider_seen = bool(self._sees_agents[~self._is_hider][:, self._is_hider].any())
+        self._hider_seen = bool(self._sees_agents[self._seeker_hider].any())
         pos = self._positions
-        self._outside = (pos[:, 0] < 0) | (pos[:, 1] < 0) | (pos[:, 0] > self._scale_xy[0]) | (pos[:, 1] > self._scale_xy[1])
+        self._outside = ((pos < 0.0) | (pos > self._scale_xy)).any(axis=1)
 
     def _rewards(self, prep: bool) -> dict[str, float]:
         if prep:
@@ -469,45 +491,39 @@ class HideAndSeekEnv(ParallelEnv):
     def _observe(self) -> dict[str, np.ndarray]:
         cfg = self.config
         n, nb = cfg.n_agents, cfg.n_boxes
-        pos, vel = self._positions, self._velocities
-        inv_top, inv_span = 1.0 / self._spec.max_speed, 1.0 / self._span
-        obs = np.empty((n, self.obs_size))
-        obs[:, 0] = self._is_hider
+        state = self._agent_state  # (n, 4): x, y, vx, vy
+        obs = self._obs_template.copy()
         obs[:, 1] = self._step_count < self._prep_steps
         obs[:, 2] = self._step_count / cfg.max_cycles
-        obs[:, 3:5] = pos / self._scale_xy
-        obs[:, 5:7] = vel * inv_top
+        obs[:, 3:5] = self._positions / self._scale_xy
+        obs[:, 5:7] = self._velocities * self._state_scale[2]
         obs[:, 7] = np.cos(self._headings)
         obs[:, 8] = np.sin(self._headings)
         obs[:, 9] = self._holding >= 0
         obs[:, 10] = self._lock_pressed
         k = SELF_SIZE
         if n > 1:
-            idx = self._others
-            seen = self._sees_agents[self._rows, idx]  # (n, n-1)
+            seen = self._sees_agents[self._rows, self._others]  # (n, n-1)
             slots = obs[:, k : k + AGENT_SLOT * (n - 1)].reshape(n, n - 1, AGENT_SLOT)
-            slots[..., 0] = self._is_hider[idx]
             slots[..., 1] = seen
-            slots[..., 2:4] = (pos[idx] - pos[:, None]) * inv_span
-            slots[..., 4:6] = (vel[idx] - vel[:, None]) * inv_top
-            slots[..., 2:] *= seen[..., None]
+            slots[..., 2:] = (state[self._others] - state[:, None]) * self._state_scale * seen[..., None]
             k += AGENT_SLOT * (n - 1)
         if nb:
-            seen = self._sees_boxes
+            seen = self._sees_boxes[..., None]  # (n, nb, 1)
             slots = obs[:, k : k + BOX_SLOT * nb].reshape(n, nb, BOX_SLOT)
-            slots[..., 0] = seen
-            slots[..., 1:3] = (self._box_pos[None] - pos[:, None]) * inv_span
-            slots[..., 3:5] = (self._box_vel[None] - vel[:, None]) * inv_top
-            slots[..., 5] = np.cos(4.0 * self._box_angle)
-            slots[..., 6] = np.sin(4.0 * self._box_angle)
+            slots[..., 0:1] = seen
+            slots[..., 1:5] = (self._box_state[None, :, :4] - state[:, None]) * self._state_scale * seen
+            turn = 4.0 * self._box_angle
             locked = self._lock_team >= 0
             own = self._lock_team[None, :] == self._team[:, None]
+            slots[..., 5] = np.cos(turn)
+            slots[..., 6] = np.sin(turn)
             slots[..., 7] = own
             slots[..., 8] = locked & ~own
-            slots[..., 1:] *= seen[..., None]
+            slots[..., 5:] *= seen
             k += BOX_SLOT * nb
         if cfg.n_rays:
-            obs[:, k:] = self._rays / cfg.ray_range
+            obs[:, k:] = self._rays * (1.0 / cfg.ray_range)
         # One clip to the space's bounds does every field's clipping at once.
         obs = np.clip(obs, self._obs_low, self._obs_high).astype(np.float32)
         return dict(zip(self.possible_agents, obs))
