@@ -18,6 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "render": ("marl.commands.render", "run an env headless and write PNG frames, a GIF (and MP4)"),
     "train": ("marl.commands.train", "train agents (shared PPO or independent Q-learners) and write a run folder"),
     "eval": ("marl.commands.eval", "evaluate a trained run against random play and the upper reference"),
+    "solve": ("marl.commands.solve", "solve a grid world (TOML spec or shipped name) or the one-robot warehouse exactly"),
     # Add new subcommands here, one line each: "name": ("marl.commands.name", "help").
 }
 
