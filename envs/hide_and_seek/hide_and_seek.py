@@ -258,7 +258,7 @@ class HideAndSeekEnv(ParallelEnv):
         self._holding = np.full(n, -1, dtype=np.int64)
         self._grab_joints: list = [None] * n
         self._lock_team = np.full(nb, -1, dtype=np.int64)
-        self._lock_pressed = np.zeros(n, dtype=bool)
+        self._lock_pressed = [False] * n
         self._step_count = 0
         self._play_steps = 0
         self._hidden_steps = 0
@@ -346,9 +346,12 @@ class HideAndSeekEnv(ParallelEnv):
         if len(actions) == len(self.possible_agents):
             # Fast path: every agent acts with an integer array, as sampled from the action space.
             rows = [actions.get(agent) for agent in self.possible_agents]
-            if all(isinstance(row, np.ndarray) and row.dtype.kind in "iu" and row.shape == (5,) for row in rows):
-                commands = np.stack(rows).astype(np.int64, copy=False)
-                if ((commands >= 0) & (commands < ACTION_NVEC)).all():
+            for row in rows:
+                if type(row) is not np.ndarray or row.dtype.kind not in "iu" or row.shape != (5,):
+                    break
+            else:
+                commands = np.array(rows, dtype=np.int64)
+                if not np.count_nonzero((commands < 0) | (commands >= ACTION_NVEC)):
                     return commands
         for agent in actions:
             self._check_agent(agent)
@@ -367,68 +370,80 @@ class HideAndSeekEnv(ParallelEnv):
         return commands
 
     def _apply_actions(self, commands: np.ndarray) -> None:
-        """Turn, lock, grab, then set every drive for the coming physics step."""
+        """Turn, lock, grab, then set every drive for the coming physics step.
+
+        The per-agent rules run on plain Python lists: with a handful of agents
+        that is cheaper than numpy's per-call overhead.
+        """
         turn = commands[:, 2] - 1
-        if turn.any():
+        if np.count_nonzero(turn):
             self._headings = np.mod(self._headings + turn * self.config.turn_step, 2.0 * math.pi)
-        lock, grab = commands[:, 4] == 1, commands[:, 3] == 1
-        presses = lock & ~self._lock_pressed
-        wants = grab & (self._holding < 0)
-        near = self._reachable_boxes() if (presses.any() or wants.any()) else None
-        self._lock(lock, presses, near)
+        lock, grab = (commands[:, 4] == 1).tolist(), (commands[:, 3] == 1).tolist()
+        presses = [now and not before for now, before in zip(lock, self._lock_pressed)]
+        self._lock_pressed = lock
+        wants = [g and h < 0 for g, h in zip(grab, self._holding.tolist())]
+        near = self._reachable_boxes() if (True in presses or True in wants) else None
+        if near is not None and True in presses:
+            self._lock(presses, near)
         self._grab(grab, wants, near)
         direction = (commands[:, :2] - 1).astype(np.float64)
-        norm = np.maximum(1.0, np.hypot(direction[:, 0], direction[:, 1]))
-        self.arena.drive_with_velocity(direction / norm[:, None] * self._spec.max_speed)
+        if np.count_nonzero(direction[:, 0] * direction[:, 1]):  # diagonal: the same top speed
+            direction /= np.maximum(1.0, np.hypot(direction[:, 0], direction[:, 1]))[:, None]
+        self.arena.drive_with_velocity(direction * self._spec.max_speed)
         if self._pins is not None:  # preparation: pinned seekers' control bodies stay put, so nothing drifts
             for i, xy in self._pins:
                 self.arena.controls[i].position = xy
                 self.arena.controls[i].velocity = (0.0, 0.0)
 
-    def _reachable_boxes(self) -> np.ndarray:
-        """(N, B) gap from each agent's surface to each box, +inf where the agent does not see the box."""
+    def _reachable_boxes(self) -> list[list[float]]:
+        """Per agent, per box: the gap from the agent's surface to the box, +inf where it does not see it or is out of reach."""
         if self.config.n_boxes == 0:
-            return np.zeros((self.config.n_agents, 0))
+            return [[] for _ in range(self.config.n_agents)]
         gap = point_rectangle_distances(
             self._positions, self._box_pos, self._box_angle, self.arena.box_half_extents
         ) - self._spec.radius
-        return np.where(self._sees_boxes & (gap <= self.config.grab_reach), gap, np.inf)
+        return np.where(self._sees_boxes & (gap <= self.config.grab_reach), gap, np.inf).tolist()
 
-    def _lock(self, pressed: np.ndarray, presses: np.ndarray, near: np.ndarray | None) -> None:
+    def _lock(self, presses: list[bool], near: list[list[float]]) -> None:
         """Lock presses (1 after 0): each box changes state at most once per step."""
-        self._lock_pressed = pressed
-        if near is None or not presses.any():
-            return
-        changed = np.zeros(self.config.n_boxes, dtype=bool)
-        for i in np.flatnonzero(presses):
-            if not np.isfinite(near[i]).any():
+        changed = set()
+        for i, pressed in enumerate(presses):
+            if not pressed or not near[i]:
                 continue
-            box, team = int(np.argmin(near[i])), int(self._team[i])
-            if changed[box]:
+            row = near[i]
+            box = min(range(len(row)), key=row.__getitem__)
+            if row[box] == math.inf or box in changed:
                 continue
+            team = int(self._team[i])
             if self._lock_team[box] < 0:
                 self._lock_team[box] = team
                 self._locks[team] += 1
                 self.arena.freeze_box(box)
-                for j in np.flatnonzero(self._holding == box):
+                for j in np.flatnonzero(self._holding == box).tolist():
                     self._release(j)
-                changed[box] = True
+                changed.add(box)
             elif self._lock_team[box] == team:
                 self._lock_team[box] = -1
                 self.arena.unfreeze_box(box)
-                changed[box] = True
+                changed.add(box)
 
-    def _grab(self, grab: np.ndarray, wants: np.ndarray, near: np.ndarray | None) -> None:
+    def _grab(self, grab: list[bool], wants: list[bool], near: list[list[float]] | None) -> None:
         """Grab 1 takes (or keeps) hold of the nearest unlocked box seen within reach; 0 lets go."""
-        for i in np.flatnonzero(~grab & (self._holding >= 0)):
-            self._release(i)
-        if near is None or not wants.any():
+        for i, (g, held) in enumerate(zip(grab, self._holding.tolist())):
+            if held >= 0 and not g:
+                self._release(i)
+        if near is None or True not in wants:
             return
-        candidates = np.where(self._lock_team[None, :] < 0, near, np.inf)
-        for i in np.flatnonzero(wants & (self._holding < 0)):
-            if np.isfinite(candidates[i]).any():
-                box = int(np.argmin(candidates[i]))
-                self._grab_joints[i] = self.arena.join_agent_to_box(int(i), box, self.config.grab_force)
+        free = (self._lock_team < 0).tolist()
+        for i, want in enumerate(wants):
+            if not want or self._holding[i] >= 0:
+                continue
+            row = [gap if ok else math.inf for gap, ok in zip(near[i], free)]
+            if not row:
+                continue
+            box = min(range(len(row)), key=row.__getitem__)
+            if row[box] < math.inf:
+                self._grab_joints[i] = self.arena.join_agent_to_box(i, box, self.config.grab_force)
                 self._holding[i] = box
                 self._grabs[int(self._team[i])] += 1
 
@@ -466,7 +481,7 @@ class HideAndSeekEnv(ParallelEnv):
             self._box_angle,
             self.arena.box_half_extents,
         )
-        self._hider_seen = bool(self._sees_agents[self._seeker_hider].any())
+        self._hider_seen = bool(np.count_nonzero(self._sees_agents[self._seeker_hider]))
         pos = self._positions
         self._outside = ((pos < 0.0) | (pos > self._scale_xy)).any(axis=1)
 
