@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from pettingzoo.test import api_test, parallel_api_test
+from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 from envs import hide_and_seek_v0
 
@@ -18,6 +18,7 @@ ENV_KWARGS = [
     pytest.param({"layout": "rooms", "max_cycles": 60}, id="rooms-2v2"),
     pytest.param({"layout": OPEN_PLAN, "n_hiders": 1, "n_seekers": 2, "n_boxes": 1, "max_cycles": 40}, id="text-plan-1v2"),
     pytest.param({"layout": "garment", "n_hiders": 3, "n_seekers": 2, "n_boxes": 0, "n_rays": 8, "max_cycles": 40}, id="garment-3v2-no-boxes"),
+    pytest.param({"n_hiders": 1, "n_seekers": 1, "n_rays": 0, "vision_range": 3.0, "max_cycles": 30}, id="1v1-no-rays-short-sight"),
 ]
 
 
@@ -31,6 +32,11 @@ def test_parallel_api(kwargs):
 @pytest.mark.filterwarnings("ignore:Action space for each agent probably:UserWarning")
 def test_aec_api(kwargs):
     api_test(hide_and_seek_v0.env(**kwargs), num_cycles=40)
+
+
+@pytest.mark.parametrize("layout", ["quadrant", "rooms"])
+def test_pettingzoo_seed_test(layout):
+    parallel_seed_test(lambda: hide_and_seek_v0.parallel_env(layout=layout, max_cycles=50), num_cycles=50)
 
 
 def test_metadata_agents_and_spaces():
