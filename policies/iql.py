@@ -43,7 +43,11 @@ EXPLORATIONS = ("epsilon", "optimistic", "ucb")
 class IQLConfig:
     """Hyper-parameters of the independent Q-learners.
 
-    alpha: learning rate in (0, 1].
+    alpha: learning rate in (0, 1]; with ``alpha_schedule="visits"`` the floor of the schedule.
+    alpha_schedule: ``"constant"`` (always ``alpha``) or ``"visits"``: ``max(alpha,
+        N(s, a) ** -alpha_power)`` after the N-th visit of (s, a), a Robbins-Monro
+        step that averages noisy slip outcomes early and settles at ``alpha``.
+    alpha_power: exponent of the visits schedule, in (0.5, 1].
     gamma: discount in [0, 1].
     exploration: one of ``epsilon``, ``optimistic``, ``ucb``.
     epsilon_start, epsilon_end: the epsilon-greedy schedule's ends, in [0, 1].
@@ -52,16 +56,22 @@ class IQLConfig:
     ucb_c: width of the confidence bonus for ``ucb`` (> 0).
     """
 
-    alpha: float = 0.1
+    alpha: float = 0.05
+    alpha_schedule: str = "visits"
+    alpha_power: float = 0.7
     gamma: float = 0.95
     exploration: str = "epsilon"
     epsilon_start: float = 1.0
     epsilon_end: float = 0.05
     epsilon_decay_steps: int = 50_000
-    optimistic_value: float = 5.0
-    ucb_c: float = 1.0
+    optimistic_value: float = 2.0
+    ucb_c: float = 0.3
 
     def __post_init__(self) -> None:
+        if self.alpha_schedule not in ("constant", "visits"):
+            raise ValueError(f"alpha_schedule: must be 'constant' or 'visits', got {self.alpha_schedule!r}")
+        if not 0.5 < self.alpha_power <= 1.0:
+            raise ValueError(f"alpha_power: must lie in (0.5, 1], got {self.alpha_power!r}")
         if self.exploration not in EXPLORATIONS:
             raise ValueError(f"exploration: must be one of {list(EXPLORATIONS)}, got {self.exploration!r}")
         for name, low, high in (
@@ -158,8 +168,11 @@ class IndependentQ(Policy):
         next_states = self.encoder.encode(np.stack([next_observations[n] for n in names]))
         alive = 1.0 - np.array([float(terminations[n]) for n in names])
         target = r + self.config.gamma * alive * self.q[rows, next_states].max(axis=1)
-        self.q[rows, states, a] += self.config.alpha * (target - self.q[rows, states, a])
         self.counts[rows, states, a] += 1
+        alpha = self.config.alpha
+        if self.config.alpha_schedule == "visits":
+            alpha = np.maximum(alpha, self.counts[rows, states, a] ** -self.config.alpha_power)
+        self.q[rows, states, a] += alpha * (target - self.q[rows, states, a])
         self.steps += len(names)
 
     def learn(self, env, agent_steps: int, seed: int | None = None, progress: bool = True, on_episode=None) -> list[dict]:

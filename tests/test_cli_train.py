@@ -1,0 +1,96 @@
+"""``marl train`` / ``marl eval`` end to end by subprocess, checkpoints, resume, and their errors."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+TINY = ["--layout", "tiny", "--robots", "1", "--max-cycles", "100", "--no-progress"]
+
+
+def marl(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "marl.cli", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_train_iql_then_eval(tmp_path):
+    out = tmp_path / "run"
+    result = marl("train", "warehouse", "--algo", "iql", "--steps", "3000", "--out", str(out), "--eval-episodes", "2", "--gif-steps", "20", *TINY)
+    assert result.returncode == 0, result.stderr
+    for name in ("run.json", "policy.zip", "metrics.json", "learning_curve.png", "evaluation.md", "episode.gif", "checkpoint/policy.zip"):
+        assert (out / name).is_file(), name
+    assert any((out / "tb").rglob("events.out.tfevents*"))
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["agent_steps"] == 3000
+    rows = metrics["evaluation"]["rows"]
+    assert set(rows) == {"trained (iql)", "random"}
+    assert metrics["evaluation"]["upper_reference"]["deliveries_per_episode"] > 0
+    assert "upper reference" in result.stdout
+
+    result = marl("eval", str(out), "--episodes", "2")
+    assert result.returncode == 0, result.stderr
+    assert "| trained (iql) |" in result.stdout and "| random |" in result.stdout
+    result = marl("eval", str(out), "--episodes", "2", "--json")
+    assert json.loads(result.stdout)["rows"]["trained (iql)"]["episodes"] == 2
+
+
+def test_train_ppo_tiny_budget(tmp_path):
+    out = tmp_path / "ppo"
+    result = marl("train", "warehouse", "--algo", "ppo", "--steps", "1500", "--out", str(out), "--eval-episodes", "1", "--gif-steps", "5", *TINY)
+    assert result.returncode == 0, result.stderr
+    assert json.loads((out / "metrics.json").read_text())["agent_steps"] >= 1500
+    assert marl("eval", str(out), "--episodes", "1").returncode == 0
+
+
+def test_existing_run_needs_resume_and_missing_checkpoint_is_explained(tmp_path):
+    out = tmp_path / "run"
+    assert marl("train", "warehouse", "--algo", "iql", "--steps", "500", "--out", str(out), "--eval-episodes", "1", "--gif-steps", "2", *TINY).returncode == 0
+    result = marl("train", "warehouse", "--algo", "iql", "--steps", "500", "--out", str(out), *TINY)
+    assert result.returncode == 2 and "already holds a run; pass --resume" in result.stderr
+    (out / "checkpoint" / "policy.zip").unlink()
+    result = marl("train", "warehouse", "--algo", "iql", "--steps", "900", "--out", str(out), "--resume", *TINY)
+    assert result.returncode == 2 and "--resume: no checkpoint in" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_corrupted_checkpoint_gives_a_clear_error(tmp_path):
+    out = tmp_path / "run"
+    assert marl("train", "warehouse", "--algo", "iql", "--steps", "500", "--out", str(out), "--eval-episodes", "1", "--gif-steps", "2", *TINY).returncode == 0
+    (out / "checkpoint" / "policy.zip").write_bytes(b"\x00garbage")
+    result = marl("train", "warehouse", "--algo", "iql", "--steps", "900", "--out", str(out), "--resume", *TINY)
+    assert result.returncode == 2
+    assert "is not a readable IndependentQ file" in result.stderr and "Traceback" not in result.stderr
+    result = marl("eval", str(tmp_path / "nowhere"))
+    assert result.returncode == 2 and "run: no run folder at" in result.stderr
+
+
+def test_interrupted_run_resumes_from_its_checkpoint(tmp_path):
+    out = tmp_path / "run"
+    args = [sys.executable, "-m", "marl.cli", "train", "warehouse", "--algo", "iql", "--steps", "400000",
+            "--checkpoint-every", "1000", "--out", str(out), *TINY]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    progress = out / "checkpoint" / "progress.json"
+    deadline = time.monotonic() + 120
+    try:
+        while not progress.exists():
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "no checkpoint within 120 s"
+            time.sleep(0.05)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    checkpointed = json.loads(progress.read_text())["agent_steps"]
+    assert 1000 <= checkpointed < 400000
+    assert not (out / "metrics.json").exists()  # it really died mid-run
+
+    result = marl("train", "warehouse", "--algo", "iql", "--steps", str(checkpointed + 2000), "--out", str(out),
+                  "--resume", "--eval-episodes", "1", "--gif-steps", "2", *TINY)
+    assert result.returncode == 0, result.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["resumed_from_agent_steps"] == checkpointed
+    assert metrics["agent_steps"] == checkpointed + 2000
+    # The curve carries on from the checkpoint's records.
+    assert metrics["curve"][0]["agent_steps"] <= checkpointed < metrics["curve"][-1]["agent_steps"]

@@ -1,0 +1,100 @@
+"""Independent Q-learners: convergence to the exact optimum on the teaching layout, and persistence."""
+
+import numpy as np
+import pytest
+
+from envs import warehouse_v0
+from marl import extract
+from marl.mdp import evaluate_policy, value_iteration
+from policies.encoders import WarehouseStateEncoder
+from policies.iql import IndependentQ, IQLConfig
+
+GAMMA = 0.95
+
+
+@pytest.fixture(scope="module")
+def tiny_mdp():
+    wmdp = extract.extract(gamma=GAMMA, layout="tiny")
+    return wmdp, value_iteration(wmdp.mdp, tol=1e-10).V
+
+
+def exact_value_of_greedy(policy: IndependentQ, wmdp) -> np.ndarray:
+    """The greedy policy's exact values on the extracted MDP (its states mapped to the encoder's)."""
+    enc, greedy = policy.encoder, policy.greedy_actions()
+    actions = []
+    for s in range(wmdp.mdp.n_states):
+        (row, col), loaded = wmdp.label(s)
+        actions.append(greedy[(row * enc.width + col) * 2 + int(loaded)])
+    return evaluate_policy(wmdp.mdp, np.array(actions))
+
+
+@pytest.mark.parametrize("exploration", ["epsilon", "optimistic", "ucb"])
+def test_greedy_policy_within_2_percent_of_the_optimum_on_tiny(exploration, tiny_mdp):
+    wmdp, v_star = tiny_mdp
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=1, max_cycles=200)
+    config = IQLConfig(
+        exploration=exploration, gamma=GAMMA, alpha=0.02, alpha_schedule="visits",
+        epsilon_decay_steps=15_000, optimistic_value=2.0, ucb_c=0.3,
+    )
+    learner = IndependentQ.for_env(env, config, seed=0)
+    untrained = exact_value_of_greedy(learner, wmdp)[wmdp.start_state]
+    learner.learn(env, 30_000, seed=0, progress=False)
+    start = wmdp.start_state
+    value = exact_value_of_greedy(learner, wmdp)[start]
+    assert untrained < 0.5 * v_star[start]  # the budget, not the initial table, does the work
+    assert value >= v_star[start] - 0.02 * abs(v_star[start]), (value, v_star[start])
+
+
+def test_exploration_strategies_differ_in_what_they_try():
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=1, max_cycles=50)
+    counts = {}
+    for exploration in ("epsilon", "optimistic", "ucb"):
+        learner = IndependentQ.for_env(env, IQLConfig(exploration=exploration, epsilon_decay_steps=10**6), seed=0)
+        learner.learn(env, 200, seed=0, progress=False)
+        counts[exploration] = learner.counts[0]
+    # UCB tries every action of a state once before repeating any.
+    start = WarehouseStateEncoder.for_env(env).encode(env.reset(seed=0)[0]["robot_0"][None])[0]
+    assert counts["ucb"][start].min() >= 1
+    assert not np.array_equal(counts["epsilon"], counts["ucb"])
+
+
+def test_occupancy_bits_see_a_neighbour():
+    env = warehouse_v0.parallel_env(layout=["C...M"], n_robots=2)
+    obs, _ = env.reset(seed=0, options={"start_cells": [(0, 1), (0, 2)]})
+    enc = WarehouseStateEncoder.for_env(env, occupancy_bits=True)
+    states = enc.encode(np.stack([obs["robot_0"], obs["robot_1"]]))
+    assert states % 16 == pytest.approx([1, 4])  # robot_0 sees one east (bit 1), robot_1 one west (bit 4)
+    assert [enc.cell_load(s) for s in states] == [((0, 1), False), ((0, 2), False)]
+
+
+def test_save_load_round_trip_and_corrupt_file(tmp_path):
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=1, max_cycles=50)
+    learner = IndependentQ.for_env(env, IQLConfig(exploration="ucb"), seed=3)
+    learner.learn(env, 500, seed=0, progress=False)
+    path = learner.save(tmp_path / "q.zip")
+    again = IndependentQ.load(path)
+    assert np.array_equal(again.q, learner.q) and again.config == learner.config and again.steps == learner.steps
+    obs, _ = env.reset(seed=1)
+    assert again.act(obs) == learner.act(obs)
+    # Resuming explores exactly as the original would have.
+    assert again.act(obs, deterministic=False) == learner.act(obs, deterministic=False)
+    (tmp_path / "bad.zip").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a readable IndependentQ file"):
+        IndependentQ.load(tmp_path / "bad.zip")
+    with pytest.raises(ValueError, match="policy: no file at"):
+        IndependentQ.load(tmp_path / "missing.zip")
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"exploration": "boltzmann"}, r"exploration: must be one of \['epsilon', 'optimistic', 'ucb'\]"),
+        ({"alpha": 0.0}, r"alpha: must lie in"),
+        ({"gamma": 1.5}, r"gamma: must lie in \[0, 1\]"),
+        ({"alpha_schedule": "cosine"}, r"alpha_schedule: must be 'constant' or 'visits'"),
+        ({"epsilon_decay_steps": 0}, r"epsilon_decay_steps: must be an integer >= 1"),
+    ],
+)
+def test_bad_hyper_parameters(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        IQLConfig(**kwargs)

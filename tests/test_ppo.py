@@ -1,0 +1,55 @@
+"""Shared-policy PPO (SB3 + SuperSuit): trains on both envs; save -> load gives identical actions."""
+
+from functools import partial
+
+import numpy as np
+import pytest
+
+from envs import hide_and_seek_v0, warehouse_v0
+from policies.ppo import PPOConfig, SharedPPO
+
+SMALL = PPOConfig(n_envs=1, n_steps=128, batch_size=128, n_epochs=2, net_arch=(32, 32))
+
+ENVS = {
+    "warehouse": partial(warehouse_v0.parallel_env, layout="garment", n_robots=4, max_cycles=100, shaping=0.02),
+    "hide_and_seek": partial(hide_and_seek_v0.parallel_env, max_cycles=60),
+}
+
+
+@pytest.mark.parametrize("name", sorted(ENVS))
+def test_smoke_train_save_load_identical_actions(name, tmp_path):
+    env_fn = ENVS[name]
+    policy = SharedPPO.create(env_fn, SMALL, seed=0)
+    before = [p.detach().clone() for p in policy.model.policy.parameters()]
+    policy.learn(2_000)
+    assert policy.agent_steps >= 2_000
+    assert any(not (a == b.detach()).all() for a, b in zip(before, policy.model.policy.parameters()))  # it learned something
+
+    env = env_fn()
+    observations, _ = env.reset(seed=4)
+    path = policy.save(tmp_path / "ppo.zip")
+    loaded = SharedPPO.load(path)
+    for _ in range(5):
+        a, b = policy.act(observations), loaded.act(observations)
+        assert a.keys() == b.keys() == set(env.agents)
+        for agent in a:
+            assert np.array_equal(a[agent], b[agent])
+        observations, *_ = env.step(a)
+
+
+def test_same_seed_same_training():
+    runs = []
+    for _ in range(2):
+        policy = SharedPPO.create(ENVS["warehouse"], SMALL, seed=7)
+        policy.learn(1_000)
+        runs.append(np.concatenate([p.detach().numpy().ravel() for p in policy.model.policy.parameters()]))
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_corrupt_model_file_gives_a_clear_error(tmp_path):
+    bad = tmp_path / "bad.zip"
+    bad.write_bytes(b"garbage")
+    with pytest.raises(ValueError, match="is not a readable PPO model"):
+        SharedPPO.load(bad)
+    with pytest.raises(ValueError, match="policy: no file at"):
+        SharedPPO.load(tmp_path / "nothing.zip")
