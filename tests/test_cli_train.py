@@ -94,3 +94,14 @@ def test_interrupted_run_resumes_from_its_checkpoint(tmp_path):
     assert metrics["agent_steps"] == checkpointed + 2000
     # The curve carries on from the checkpoint's records.
     assert metrics["curve"][0]["agent_steps"] <= checkpointed < metrics["curve"][-1]["agent_steps"]
+
+
+def test_render_with_a_trained_policy(tmp_path):
+    out = tmp_path / "run"
+    assert marl("train", "warehouse", "--algo", "iql", "--steps", "500", "--out", str(out), "--eval-episodes", "1", "--gif-steps", "2", *TINY).returncode == 0
+    frames = tmp_path / "frames"
+    result = marl("render", "warehouse", "--policy", str(out), "--steps", "4", "--out", str(frames), "--no-mp4")
+    assert result.returncode == 0, result.stderr
+    assert len(list(frames.glob("frame_*.png"))) == 5
+    result = marl("render", "hide_and_seek", "--policy", str(out), "--steps", "4", "--out", str(frames))
+    assert result.returncode == 2 and "was trained on 'warehouse'" in result.stderr

@@ -2,8 +2,8 @@
 
 Writes ``frame_0000.png ...`` (one per step, the reset state first), an
 animated ``episode.gif`` and, when an ffmpeg writer is installed,
-``episode.mp4`` into ``--out``. Agents act at random (seeded) unless a
-policy is given by the learners' commands.
+``episode.mp4`` into ``--out``. Agents act at random (seeded), or with
+``--policy runs/NAME`` as the policy that run trained (on the run's env options).
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the env and the random actions")
     parser.add_argument("--fps", type=float, default=None, help="GIF/MP4 frame rate (default: the env's)")
     parser.add_argument("--no-mp4", action="store_true", help="skip the MP4 even if ffmpeg is available")
+    parser.add_argument("--policy", default=None, metavar="RUN", help="act with the policy of a marl train run folder")
     # Every env's options are accepted; those of other envs are ignored.
     for entry in registry.ENVS.values():
         entry.add_options(parser)
@@ -34,8 +35,15 @@ def run(args: argparse.Namespace) -> int:
     if args.steps < 1:
         raise ValueError(f"--steps: must be a positive integer, got {args.steps}")
     entry = registry.get(args.env)
-    env = entry.load().parallel_env(render_mode="rgb_array", **entry.kwargs(args))
-    frames = record_random_episode(env, args.steps, args.seed)
+    policy = None
+    env_kwargs = entry.kwargs(args)
+    if args.policy is not None:
+        policy, spec = _run_policy(args.policy)
+        if spec.env != args.env:
+            raise ValueError(f"--policy: {args.policy!r} was trained on {spec.env!r}, not {args.env!r}")
+        env_kwargs = spec.env_kwargs
+    env = entry.load().parallel_env(render_mode="rgb_array", **env_kwargs)
+    frames = record_episode(env, args.steps, args.seed, policy)
     out = Path(args.out)
     fps = args.fps or env.metadata["render_fps"]
     for i, frame in enumerate(tqdm(frames, desc="writing PNGs", unit="frame")):
@@ -47,17 +55,27 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def record_random_episode(env, steps: int, seed: int) -> list[np.ndarray]:
-    """Frames of ``steps`` env steps under seeded random actions (resetting when an episode ends)."""
-    env.reset(seed=seed)
-    for i, agent in enumerate(env.possible_agents):
-        env.action_space(agent).seed(seed + i)
+def _run_policy(folder: str):
+    from marl.runs import RunDir
+    from marl.training import TrainSpec, load_policy
+
+    run = RunDir(Path(folder))
+    spec = TrainSpec(**run.read_run()["spec"])
+    path = run.policy if run.policy.is_file() else run.checkpoint_policy
+    return load_policy(spec.algo, path), spec
+
+
+def record_episode(env, steps: int, seed: int, policy=None) -> list[np.ndarray]:
+    """Frames of ``steps`` env steps (resetting when an episode ends); seeded random actions without a policy."""
+    from policies.random_policy import RandomPolicy
+
+    policy = policy or RandomPolicy(env, seed=seed)
+    observations, _ = env.reset(seed=seed)
     frames = [env.render()]
     for _ in tqdm(range(steps), desc=f"simulating {env.metadata['name']}", unit="step"):
         if not env.agents:
-            env.reset()
-        actions = {agent: env.action_space(agent).sample() for agent in env.agents}
-        env.step(actions)
+            observations, _ = env.reset()
+        observations, *_ = env.step(policy.act(observations))
         frames.append(env.render())
     env.close()
     return frames
