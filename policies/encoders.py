@@ -76,7 +76,56 @@ class WarehouseStateEncoder:
         return {"kind": self.kind, **asdict(self)}
 
 
-ENCODERS = {WarehouseStateEncoder.kind: WarehouseStateEncoder}
+@dataclass(frozen=True)
+class HideAndSeekStateEncoder:
+    """A coarse state of a ``hide_and_seek_v0`` agent, for tabular learners.
+
+    State = (team, preparation phase, own position on a ``grid`` x ``grid`` coarse grid,
+    heading quadrant, holding a box, sees an opponent, sees a box): 2 * 2 * grid^2 * 4 * 2 * 2 * 2
+    states. n_agents: agents in the env (slots in the observation). Reads the fields
+    of the env's observation table: team 0, preparation 1, position 3-4, heading
+    7-8, holding 9, then one 6-wide slot per other agent (team, visible, ...) and
+    one 9-wide slot per box (visible, ...).
+    """
+
+    n_agents: int
+    n_boxes: int
+    grid: int = 4
+
+    kind = "hide_and_seek"
+
+    @classmethod
+    def for_env(cls, env, grid: int = 4) -> "HideAndSeekStateEncoder":
+        return cls(len(env.possible_agents), env.config.n_boxes, grid)
+
+    @property
+    def n_states(self) -> int:
+        return 2 * 2 * self.grid * self.grid * 4 * 2 * 2 * 2
+
+    def encode(self, observations: np.ndarray) -> np.ndarray:
+        obs = np.atleast_2d(observations)
+        team = (obs[:, 0] > 0.5).astype(np.int64)
+        prep = (obs[:, 1] > 0.5).astype(np.int64)
+        gx = np.clip((obs[:, 3] * self.grid).astype(np.int64), 0, self.grid - 1)
+        gy = np.clip((obs[:, 4] * self.grid).astype(np.int64), 0, self.grid - 1)
+        quadrant = ((np.arctan2(obs[:, 8], obs[:, 7]) % (2 * np.pi)) // (np.pi / 2)).astype(np.int64) % 4
+        holding = (obs[:, 9] > 0.5).astype(np.int64)
+        slots = obs[:, 11 : 11 + 6 * (self.n_agents - 1)].reshape(len(obs), -1, 6)
+        opponent = (slots[:, :, 0] > 0.5) != (team[:, None] == 1)
+        sees_opponent = ((slots[:, :, 1] > 0.5) & opponent).any(axis=1).astype(np.int64)
+        box_start = 11 + 6 * (self.n_agents - 1)
+        boxes = obs[:, box_start : box_start + 9 * self.n_boxes].reshape(len(obs), -1, 9)
+        sees_box = (boxes[:, :, 0] > 0.5).any(axis=1).astype(np.int64) if self.n_boxes else np.zeros_like(team)
+        index = team
+        for value, size in ((prep, 2), (gy, self.grid), (gx, self.grid), (quadrant, 4), (holding, 2), (sees_opponent, 2), (sees_box, 2)):
+            index = index * size + value
+        return index
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, **asdict(self)}
+
+
+ENCODERS = {WarehouseStateEncoder.kind: WarehouseStateEncoder, HideAndSeekStateEncoder.kind: HideAndSeekStateEncoder}
 
 
 def encoder_from_dict(data: dict):
@@ -93,4 +142,6 @@ def encoder_for_env(env, **kwargs):
     name = env.metadata["name"]
     if name.startswith("warehouse"):
         return WarehouseStateEncoder.for_env(env, **kwargs)
+    if name.startswith("hide_and_seek"):
+        return HideAndSeekStateEncoder.for_env(env, **kwargs)
     raise ValueError(f"env: no tabular state encoder for {name!r}; encoders exist for {sorted(ENCODERS)}")

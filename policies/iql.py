@@ -98,10 +98,13 @@ class IndependentQ(Policy):
 
     algo = "iql"
 
-    def __init__(self, agents: list[str], encoder, n_actions: int, config: IQLConfig | None = None, seed: int = 0):
+    def __init__(self, agents: list[str], encoder, action_shape, config: IQLConfig | None = None, seed: int = 0):
+        """``action_shape``: n for ``Discrete(n)``, or the ``nvec`` of a ``MultiDiscrete``
+        (its joint actions are numbered in C order, one table column each)."""
         self.agents = list(agents)
         self.encoder = encoder
-        self.n_actions = int(n_actions)
+        self.action_shape = tuple(int(n) for n in np.atleast_1d(action_shape))
+        self.n_actions = int(np.prod(self.action_shape))
         self.config = config or IQLConfig()
         self.seed = seed
         self.rng = np.random.default_rng(seed)
@@ -115,9 +118,10 @@ class IndependentQ(Policy):
     @classmethod
     def for_env(cls, env, config: IQLConfig | None = None, seed: int = 0, **encoder_kwargs) -> "IndependentQ":
         space = env.action_space(env.possible_agents[0])
-        if not hasattr(space, "n"):
-            raise ValueError(f"env: IndependentQ needs Discrete actions, the env has {space}")
-        return cls(env.possible_agents, encoder_for_env(env, **encoder_kwargs), space.n, config, seed)
+        shape = getattr(space, "nvec", getattr(space, "n", None))
+        if shape is None:
+            raise ValueError(f"env: IndependentQ needs Discrete or MultiDiscrete actions, the env has {space}")
+        return cls(env.possible_agents, encoder_for_env(env, **encoder_kwargs), shape, config, seed)
 
     # --- acting -------------------------------------------------------------------------
 
@@ -134,7 +138,17 @@ class IndependentQ(Policy):
             actions = self.q[rows, states].argmax(axis=1)
         else:
             actions = self._explore(rows, states)
-        return {agent: int(a) for agent, a in zip(observations, actions)}
+        return {agent: self._to_env_action(a) for agent, a in zip(observations, actions)}
+
+    def _to_env_action(self, index: int):
+        if len(self.action_shape) == 1:
+            return int(index)
+        return np.array(np.unravel_index(int(index), self.action_shape), dtype=np.int64)
+
+    def _to_index(self, action) -> int:
+        if len(self.action_shape) == 1:
+            return int(action)
+        return int(np.ravel_multi_index(tuple(int(v) for v in np.asarray(action)), self.action_shape))
 
     def _greedy_random_ties(self, values: np.ndarray) -> np.ndarray:
         best = values >= values.max(axis=1, keepdims=True) - 1e-12
@@ -163,7 +177,7 @@ class IndependentQ(Policy):
         """One Q-learning step for every agent that acted."""
         rows, states = self._states(observations)
         names = list(observations)
-        a = np.array([int(actions[n]) for n in names])
+        a = np.array([self._to_index(actions[n]) for n in names])
         r = np.array([float(rewards[n]) for n in names])
         next_states = self.encoder.encode(np.stack([next_observations[n] for n in names]))
         alive = 1.0 - np.array([float(terminations[n]) for n in names])
@@ -223,7 +237,7 @@ class IndependentQ(Policy):
         meta = {
             "algo": self.algo,
             "agents": self.agents,
-            "n_actions": self.n_actions,
+            "action_shape": list(self.action_shape),
             "config": asdict(self.config),
             "encoder": self.encoder.to_dict(),
             "seed": self.seed,
@@ -251,7 +265,7 @@ class IndependentQ(Policy):
                 counts = np.load(io.BytesIO(z.read("counts.npy")))
         except (zipfile.BadZipFile, KeyError, ValueError, OSError) as error:
             raise ValueError(f"policy: {str(path)!r} is not a readable IndependentQ file ({error})") from None
-        policy = cls(meta["agents"], encoder_from_dict(meta["encoder"]), meta["n_actions"], IQLConfig(**meta["config"]), meta["seed"])
+        policy = cls(meta["agents"], encoder_from_dict(meta["encoder"]), meta["action_shape"], IQLConfig(**meta["config"]), meta["seed"])
         if q.shape != policy.q.shape or counts.shape != policy.q.shape:
             raise ValueError(f"policy: {str(path)!r} holds tables of shape {q.shape}, expected {policy.q.shape}")
         policy.q, policy.counts, policy.steps = q, counts, int(meta["steps"])

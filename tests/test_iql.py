@@ -98,3 +98,22 @@ def test_save_load_round_trip_and_corrupt_file(tmp_path):
 def test_bad_hyper_parameters(kwargs, message):
     with pytest.raises(ValueError, match=message):
         IQLConfig(**kwargs)
+
+
+def test_iql_plays_hide_and_seek_with_multidiscrete_actions(tmp_path):
+    from envs import hide_and_seek_v0
+
+    env = hide_and_seek_v0.parallel_env(max_cycles=40)
+    learner = IndependentQ.for_env(env, IQLConfig(epsilon_decay_steps=500), seed=0)
+    assert learner.n_actions == 3 * 3 * 3 * 2 * 2
+    records = learner.learn(env, 400, seed=0, progress=False)
+    assert records and learner.counts.sum() == 400
+    obs, _ = env.reset(seed=1)
+    actions = learner.act(obs)
+    assert all(env.action_space(a).contains(actions[a]) for a in actions)
+    again = IndependentQ.load(learner.save(tmp_path / "hs.zip"))
+    assert {a: v.tolist() for a, v in again.act(obs).items()} == {a: v.tolist() for a, v in actions.items()}
+    # The coarse state tells the teams apart.
+    states = learner.encoder.encode(np.stack([obs[a] for a in env.possible_agents]))
+    teams = [a.startswith("hider") for a in env.possible_agents]
+    assert len({s for s, t in zip(states, teams) if t} & {s for s, t in zip(states, teams) if not t}) == 0
