@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pymunk
+import pymunk.batch
 
 from marl.floorplan import FloorPlan
 
@@ -73,6 +74,10 @@ class BoxSpec:
     friction_torque: float = 5.0
 
 
+#: What :meth:`Arena.body_states` reads per body (packed as id | angle, x, y, vx, vy) and its column order.
+_BATCH_FIELDS = pymunk.batch.BodyFields.BODY_ID | pymunk.batch.BodyFields.ANGLE | pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY
+_BATCH_COLUMNS = np.array([1, 2, 3, 4, 0])
+
 #: Speed (m/s and rad/s) at which a frozen box is pulled back to where it was frozen.
 FREEZE_BIAS = 1.0
 
@@ -98,6 +103,8 @@ class Arena:
         self.box_frictions: list[tuple[pymunk.PivotJoint, pymunk.GearJoint]] = []
         self.box_specs: list[BoxSpec] = []
         self.box_half_extents = np.zeros((0, 2))
+        self._batch_buffer = pymunk.batch.Buffer()
+        self._batch_rows: tuple | None = None
         self.radii = np.zeros(0)
         self._controls_moving = False  # True once drive_with_velocity gave control bodies a velocity
         self.static_boxes = self._static_boxes(plan)
@@ -277,6 +284,29 @@ class Arena:
         body.velocity = (0.0, 0.0)
         body.angular_velocity = 0.0
         self.space.reindex_shapes_for_body(body)
+
+    def body_states(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 5) agent rows and (B, 5) box rows of ``x, y, vx, vy, angle``, read in ONE Pymunk batch call.
+
+        ``pymunk.batch`` copies every body's state into one buffer in C, so the
+        cost hardly grows with the body count (a Python loop over bodies costs
+        about a microsecond per body). Rows come back in agent / box index order
+        whatever order Pymunk keeps its bodies in (checked by body id each call).
+        """
+        buf = self._batch_buffer
+        buf.clear()
+        pymunk.batch.get_space_bodies(self.space, _BATCH_FIELDS, buf)
+        ids = bytes(buf.int_buf())
+        n_agents = len(self.bodies)
+        if self._batch_rows is None or self._batch_rows[0] != ids or self._batch_rows[2] != n_agents:
+            order = np.frombuffer(ids, dtype=np.int64).tolist()
+            where = {body_id: k for k, body_id in enumerate(order)}
+            rows = np.array([where[b.id] for b in self.bodies + self.box_bodies], dtype=np.int64)
+            # Packed per body: angle, x, y, vx, vy; take x, y, vx, vy, angle of our bodies in one gather.
+            self._batch_rows = (ids, (rows[:, None] * 5 + _BATCH_COLUMNS[None, :]).reshape(-1), n_agents)
+        _, take, n_agents = self._batch_rows
+        data = np.frombuffer(buf.float_buf(), dtype=np.float64).take(take).reshape(-1, 5)
+        return data[:n_agents], data[n_agents:]
 
     def box_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(B, 2) box centres, (B, 2) velocities and (B,) angles, read in one pass."""

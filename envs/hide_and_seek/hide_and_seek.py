@@ -126,7 +126,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from marl.arena import Arena, Senses, point_rectangle_distances
+from marl.arena import Arena, Senses
 from marl.floorplan import BOX, HIDER_SPAWN, SEEKER_SPAWN, cell_centre
 
 from envs.hide_and_seek.config import RENDER_MODES, HideAndSeekConfig
@@ -382,7 +382,8 @@ class HideAndSeekEnv(ParallelEnv):
         presses = [now and not before for now, before in zip(lock, self._lock_pressed)]
         self._lock_pressed = lock
         wants = [g and h < 0 for g, h in zip(grab, self._holding.tolist())]
-        near = self._reachable_boxes() if (True in presses or True in wants) else None
+        asking = [p or w for p, w in zip(presses, wants)]
+        near = self._reachable_boxes(asking) if True in asking else None
         if near is not None and True in presses:
             self._lock(presses, near)
         self._grab(grab, wants, near)
@@ -395,14 +396,31 @@ class HideAndSeekEnv(ParallelEnv):
                 self.arena.controls[i].position = xy
                 self.arena.controls[i].velocity = (0.0, 0.0)
 
-    def _reachable_boxes(self) -> list[list[float]]:
-        """Per agent, per box: the gap from the agent's surface to the box, +inf where it does not see it or is out of reach."""
-        if self.config.n_boxes == 0:
-            return [[] for _ in range(self.config.n_agents)]
-        gap = point_rectangle_distances(
-            self._positions, self._box_pos, self._box_angle, self.arena.box_half_extents
-        ) - self._spec.radius
-        return np.where(self._sees_boxes & (gap <= self.config.grab_reach), gap, np.inf).tolist()
+    def _reachable_boxes(self, who: list[bool]) -> list[list[float]]:
+        """For the agents in ``who``: per box, the gap from the agent's surface to the box's
+        boundary, +inf where the agent does not see the box or it is beyond ``grab_reach``.
+
+        Plain floats: only a few agent-box pairs are ever asked about in one step.
+        """
+        reach, radius = self.config.grab_reach, self._spec.radius
+        boxes = self._box_state.tolist()
+        half = self.arena.box_half_extents.tolist()
+        sees = self._sees_boxes.tolist()
+        out: list[list[float]] = []
+        for i, (x, y) in enumerate(self._positions.tolist()):
+            row = [math.inf] * len(boxes)
+            if who[i]:
+                for k, ((bx, by, _, _, angle), (hx, hy)) in enumerate(zip(boxes, half)):
+                    if sees[i][k]:
+                        c, s = math.cos(angle), math.sin(angle)
+                        dx, dy = x - bx, y - by
+                        qx = abs(dx * c + dy * s) - hx  # into the box's frame
+                        qy = abs(-dx * s + dy * c) - hy
+                        gap = math.hypot(max(qx, 0.0), max(qy, 0.0)) - radius
+                        if gap <= reach:
+                            row[k] = gap
+            out.append(row)
+        return out
 
     def _lock(self, presses: list[bool], near: list[list[float]]) -> None:
         """Lock presses (1 after 0): each box changes state at most once per step."""
@@ -461,14 +479,9 @@ class HideAndSeekEnv(ParallelEnv):
         self._pins = [(i, tuple(self.arena.bodies[i].position)) for i in seekers] if pinned else None
 
     def _read_state(self) -> None:
-        """Agent (x, y, vx, vy) rows and box (x, y, vx, vy, angle) rows, each read in one pass."""
-        self._agent_state = np.array(
-            [(*b.position, *b.velocity) for b in self.arena.bodies], dtype=np.float64
-        ).reshape(-1, 4)
-        self._box_state = np.array(
-            [(*b.position, *b.velocity, b.angle) for b in self.arena.box_bodies], dtype=np.float64
-        ).reshape(-1, 5)
-        self._positions, self._velocities = self._agent_state[:, :2], self._agent_state[:, 2:]
+        """Agent (x, y, vx, vy, angle) and box (x, y, vx, vy, angle) rows, from one batched read."""
+        self._agent_state, self._box_state = self.arena.body_states()
+        self._positions, self._velocities = self._agent_state[:, :2], self._agent_state[:, 2:4]
         self._box_pos, self._box_vel, self._box_angle = self._box_state[:, :2], self._box_state[:, 2:4], self._box_state[:, 4]
 
     def _sense(self) -> None:
@@ -506,7 +519,7 @@ class HideAndSeekEnv(ParallelEnv):
     def _observe(self) -> dict[str, np.ndarray]:
         cfg = self.config
         n, nb = cfg.n_agents, cfg.n_boxes
-        state = self._agent_state  # (n, 4): x, y, vx, vy
+        state = self._agent_state[:, :4]  # (n, 4): x, y, vx, vy
         obs = self._obs_template.copy()
         obs[:, 1] = self._step_count < self._prep_steps
         obs[:, 2] = self._step_count / cfg.max_cycles
