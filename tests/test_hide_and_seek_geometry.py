@@ -102,3 +102,14 @@ def test_many_rotated_boxes_rays_match_pymunk(n_boxes):
             hits = [h.alpha for h in env.arena.space.segment_query(tuple(pos[i]), tuple(end), 0.0, pymunk.ShapeFilter())
                     if h.shape is not env.arena.shapes[i]]
             assert rays[i, k] == pytest.approx(8.0 * min(hits, default=1.0), abs=1e-6)
+
+
+def test_body_states_batch_read_matches_per_body_reads():
+    env = hide_and_seek_v0.parallel_env(prep_fraction=0.0)
+    env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    for _ in range(15):
+        env.step({a: rng.integers(0, [3, 3, 3, 2, 2]) for a in env.agents})
+        agents, boxes = env.arena.body_states()
+        assert agents.tolist() == [[*b.position, *b.velocity, b.angle] for b in env.arena.bodies]
+        assert boxes.tolist() == [[*b.position, *b.velocity, b.angle] for b in env.arena.box_bodies]
