@@ -13,6 +13,13 @@ other agents stop it by real collisions; ``max_bias`` caps its speed.
 The arena also counts collisions begun (agent-wall and agent-agent) and casts
 batched range-finder rays in numpy against the same geometry, which is far
 cheaper than one Pymunk segment query per ray.
+
+Envs with tools add movable boxes (:meth:`Arena.add_box`: heavy rectangles
+with top-down floor friction, which can be frozen in place and pinned to an
+agent by a joint) and perceive through :class:`Senses`: rays around each
+agent's heading plus line of sight and vision cones between agents and boxes,
+blocked by walls and by the (rotated) boxes, all in one numpy batch.
+:meth:`Arena.body_states` reads every body's state in one ``pymunk.batch`` call.
 """
 
 from __future__ import annotations
