@@ -79,7 +79,7 @@ def warehouse_case(steps: int, n_robots: int = 8, layout: str = "garment") -> li
 
     def run_bare() -> None:
         for row in tqdm(action_rows, desc=f"{case} (bare)", unit="step", leave=False):
-            centres = np.floor([tuple(b.position) for b in bodies]) + 0.5
+            centres = np.floor(arena.body_states()[0][:, :2]) + 0.5  # one batch read, as the env does
             for control, target in zip(controls, (centres + offsets[row]).tolist()):
                 control.position = target
             for _ in range(substeps):

@@ -285,7 +285,7 @@ class WarehouseEnv(ParallelEnv):
         if cfg.continuous:
             arena.drive_with_velocity(commands * self._spec.max_speed)
             arena.step(cfg.move_substeps + cfg.settle_substeps)
-            self._positions, self._velocities = arena.positions_and_velocities()
+            self._read_state()
             new_cells = self._cells_of(self._positions)
         else:
             directions = sample_directions(commands, cfg.slip, self._rng)
@@ -293,18 +293,23 @@ class WarehouseEnv(ParallelEnv):
             target_points = targets[:, ::-1] + 0.5
             arena.drive_to(target_points)
             arena.step(cfg.move_substeps)
-            miss = arena.positions() - target_points
+            miss = arena.body_states()[0][:, :2] - target_points
             reached = np.einsum("ij,ij->i", miss, miss) < cfg.arrival_tolerance**2
             settle_cells = np.where(reached[:, None], targets, self._cells)
             arena.drive_to(settle_cells[:, ::-1] + 0.5)
             arena.step(cfg.settle_substeps)
-            self._positions, self._velocities = arena.positions_and_velocities()
+            self._read_state()
             # The physics has the last word: a robot shoved across a cell border by
             # others is in the cell its centre is in (walls keep centres off wall cells).
             new_cells = self._cells_of(self._positions)
         entered = np.any(new_cells != self._cells, axis=1)
         self._cells = new_cells
         return entered
+
+    def _read_state(self) -> None:
+        """Robot centres and velocities, in one Pymunk batch read."""
+        agents, _ = self.arena.body_states()
+        self._positions, self._velocities = agents[:, 0:2], agents[:, 2:4]
 
     def _cells_of(self, positions: np.ndarray) -> np.ndarray:
         """(N, 2) (row, col) of the cells containing the given centres (the boundary keeps them on the plan)."""
