@@ -32,7 +32,7 @@ from marl import plots
 from marl import render as rendering
 from marl.runs import RunDir, write_json
 
-ALGOS = ("ppo", "iql")
+ALGOS = ("ppo", "iql", "rllib-ppo")  # rllib-ppo: `marl train --backend rllib` (policies.rllib_backend)
 
 
 @dataclass
@@ -42,7 +42,8 @@ class TrainSpec:
     env: registry name (``warehouse``, ``hide_and_seek``).
     env_kwargs: the env as evaluated (``parallel_env`` keywords).
     train_overrides: extra keywords for the training env only (e.g. reward shaping).
-    algo: ``ppo`` or ``iql``; algo_config: its hyper-parameters (PPOConfig / IQLConfig fields).
+    algo: ``ppo`` or ``iql`` (SB3 / our own), or ``rllib-ppo`` (Ray RLlib); algo_config: its
+    hyper-parameters (PPOConfig / IQLConfig fields; rllib-ppo adds ``env_runners``, ``envs_per_runner``).
     steps: total agent-steps; checkpoint_every: agent-steps per chunk.
     eval_episodes: episodes per evaluated policy; gif_steps: env steps in the GIF.
     """
@@ -212,7 +213,13 @@ def _tensorboard_writer(folder: Path):
     return write
 
 
-LEARNERS = {"iql": IQLLearner, "ppo": PPOLearner}
+def _rllib_learner(spec: TrainSpec, run: RunDir, checkpoint: Path | None, **options):
+    from policies.rllib_backend import RLlibLearner  # Ray is imported only inside the backend
+
+    return RLlibLearner(spec, run, checkpoint, **options)
+
+
+LEARNERS = {"iql": IQLLearner, "ppo": PPOLearner, "rllib-ppo": _rllib_learner}
 
 
 def load_policy(algo: str, path: Path):
@@ -225,13 +232,19 @@ def load_policy(algo: str, path: Path):
         from policies.ppo import SharedPPO
 
         return SharedPPO.load(path)
+    if algo == "rllib-ppo":
+        from policies.rllib_backend import RLlibPPO
+
+        return RLlibPPO.load(path)
     raise ValueError(f"run: unknown algo {algo!r} in run.json; known algos are {list(ALGOS)}")
 
 
 # --- the run ----------------------------------------------------------------------------------
 
 
-def train(spec: TrainSpec, folder: str | Path, resume: bool = False, progress: bool = True) -> dict:
+def train(spec: TrainSpec, folder: str | Path, resume: bool = False, progress: bool = True, learner_options: dict | None = None) -> dict:
+    """``learner_options``: run-time keywords for the learner that run.json does not record
+    (rllib-ppo: ``address`` of a Ray cluster to join)."""
     run = RunDir(Path(folder))
     checkpoint, curve_records = None, []
     if resume:
@@ -247,7 +260,7 @@ def train(spec: TrainSpec, folder: str | Path, resume: bool = False, progress: b
     run.root.mkdir(parents=True, exist_ok=True)
     write_json(run.run_json, {"spec": asdict(spec), "created": datetime.now(timezone.utc).isoformat(), "version": _version()})
 
-    learner = LEARNERS[spec.algo](spec, run, checkpoint)
+    learner = LEARNERS[spec.algo](spec, run, checkpoint, **(learner_options or {}))
     curve = _Curve(spec.env, curve_records, getattr(learner, "writer", None))
     start_steps = learner.agent_steps
     bar = tqdm(total=spec.steps, initial=min(start_steps, spec.steps), desc=f"train {spec.algo} on {spec.env}", unit="agent-step", disable=not progress)

@@ -1,20 +1,35 @@
 """``marl train ENV --algo ppo|iql --steps N --out runs/NAME``: train, checkpoint, evaluate, draw.
 
-``--steps`` counts agent-steps (one step of one agent) on every algorithm.
+``--steps`` counts agent-steps (one step of one agent) on every algorithm and backend.
+``--backend rllib`` trains the shared PPO policy on Ray RLlib instead of SB3, on a local Ray
+or, with ``--address HOST:PORT``, on a running cluster (see docs/distributed.md); it needs
+the optional extra ``marl-arena[distributed]``.
 See :mod:`marl.training` for what the run folder holds afterwards.
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from envs import registry
-from marl.training import ALGOS, TrainSpec, train
+from marl.runs import RunDir
+from marl.training import TrainSpec, train
+
+BACKENDS = ("sb3", "rllib")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("env", choices=sorted(registry.ENVS), help="which env to train on")
-    parser.add_argument("--algo", choices=ALGOS, default="ppo", help="shared-policy PPO (default) or independent Q-learners")
+    parser.add_argument("--algo", choices=("ppo", "iql"), default="ppo", help="shared-policy PPO (default) or independent Q-learners")
+    parser.add_argument(
+        "--backend", choices=BACKENDS, default="sb3",
+        help="sb3: stable-baselines3 / our own learners on this machine (default); rllib: Ray RLlib, one machine to a cluster (ppo only)",
+    )
+    group = parser.add_argument_group("rllib backend (--backend rllib)")
+    group.add_argument("--address", default=None, metavar="HOST:PORT", help="join the running Ray cluster there (default: start a local Ray on 127.0.0.1)")
+    group.add_argument("--env-runners", type=int, default=None, help="RLlib env runners, one CPU each (default 1; 0 = sample in the driver)")
+    group.add_argument("--envs-per-runner", type=int, default=None, help="env copies each env runner steps together (default 2)")
     parser.add_argument("--steps", type=int, default=300_000, help="agent-steps to train (default 300,000)")
     parser.add_argument("--out", default=None, help="run folder (default runs/ENV-ALGO)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the env, the learner and the evaluation")
@@ -29,14 +44,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         entry.add_options(parser)
 
 
+def _rllib_options(args: argparse.Namespace) -> dict:
+    """``env_runners`` / ``envs_per_runner`` for --backend rllib; an error if given to sb3."""
+    given = [name for name in ("address", "env_runners", "envs_per_runner") if getattr(args, name, None) is not None]
+    if args.backend != "rllib":
+        if given:
+            raise ValueError(f"--{given[0].replace('_', '-')}: only with --backend rllib")
+        return {}
+    if args.algo != "ppo":
+        raise ValueError(f"--algo: --backend rllib trains ppo only, got {args.algo!r}")
+    env_runners = 1 if args.env_runners is None else args.env_runners
+    envs_per_runner = 2 if args.envs_per_runner is None else args.envs_per_runner
+    if env_runners < 0:
+        raise ValueError(f"--env-runners: must be >= 0, got {env_runners}")
+    if envs_per_runner < 1:
+        raise ValueError(f"--envs-per-runner: must be >= 1, got {envs_per_runner}")
+    if args.address is not None and not args.address.strip():
+        raise ValueError("--address: must be HOST:PORT of a running Ray head, got an empty string")
+    return {"env_runners": env_runners, "envs_per_runner": envs_per_runner}
+
+
 def spec_from_args(args: argparse.Namespace) -> TrainSpec:
     entry = registry.get(args.env)
     overrides = {"shaping": args.shaping} if args.env == "warehouse" and args.shaping else {}
     algo_config = {"exploration": args.exploration} if args.algo == "iql" else {}
+    backend = getattr(args, "backend", "sb3")
+    if backend == "rllib":
+        algo_config = _rllib_options(args)
     return TrainSpec(
         env=args.env,
         env_kwargs=entry.kwargs(args),
-        algo=args.algo,
+        algo="rllib-ppo" if backend == "rllib" else args.algo,
         seed=args.seed,
         steps=args.steps,
         train_overrides=overrides,
@@ -48,8 +86,20 @@ def spec_from_args(args: argparse.Namespace) -> TrainSpec:
 
 
 def run(args: argparse.Namespace) -> int:
-    out = args.out or f"runs/{args.env}-{args.algo}"
-    metrics = train(spec_from_args(args), out, resume=args.resume, progress=not args.no_progress)
+    _rllib_options(args)
+    spec = spec_from_args(args)
+    out = args.out or f"runs/{args.env}-{spec.algo}"
+    learner_options = {}
+    if args.backend == "rllib":
+        from policies import rllib_backend  # imports Ray only when it is installed
+
+        rllib_backend.require_ray()  # the install command, before anything is written
+        if args.resume or not RunDir(Path(out)).run_json.exists():  # (else train() explains at once)
+            # Join the cluster (or start the local Ray) before run.json is written, so a wrong
+            # --address leaves no half-made run folder behind.
+            rllib_backend.start_ray(args.address, spec.algo_config["env_runners"])
+        learner_options = {"address": args.address}
+    metrics = train(spec, out, resume=args.resume, progress=not args.no_progress, learner_options=learner_options)
     evaluation = metrics["evaluation"]
     print(f"\ntrained {metrics['agent_steps']:,} agent-steps in {metrics['train_seconds']:.0f} s; run folder: {out}/")
     print(evaluation["table"])
