@@ -37,10 +37,11 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import breadth_first_order
 
 from marl import motion
 from marl.floorplan import DROP, PICKUP, ROBOT_SPAWN, Cell, FloorPlan
-from marl.mdp import MDP
+from marl.mdp import MDP, reaching
 
 ACTION_NAMES: tuple[str, ...] = tuple(a.name.lower() for a in motion.Action)
 
@@ -199,7 +200,7 @@ def delivery_cycle(wmdp: WarehouseMDP, policy, start: int | None = None) -> Deli
     idx = np.flatnonzero(visited)
     system = (sp.identity(idx.size, format="csc") - N[idx][:, idx].tocsc())
     d_any = np.asarray(D[idx].sum(axis=1)).ravel() > 0
-    if not d_any.any() or not _reaches_csr(N[idx][:, idx], d_any).all():
+    if not d_any.any() or not reaching(sp.csr_array(N[idx][:, idx]), d_any).all():
         raise ValueError("policy: from some state it visits, the policy never delivers a part")
     h = spla.spsolve(system, np.ones(idx.size))
     B = spla.spsolve(system, D[idx][:, idx].toarray())
@@ -220,18 +221,11 @@ def delivery_cycle(wmdp: WarehouseMDP, policy, start: int | None = None) -> Deli
 
 
 def _reachable(graph: sp.csr_array, start: int) -> np.ndarray:
-    from scipy.sparse.csgraph import breadth_first_order
-
+    """Bool (S,): the states a path in ``graph`` from ``start`` visits."""
     order = breadth_first_order(graph, start, directed=True, return_predecessors=False)
     out = np.zeros(graph.shape[0], dtype=bool)
     out[order] = True
     return out
-
-
-def _reaches_csr(graph, targets: np.ndarray) -> np.ndarray:
-    from marl.mdp import _reaches
-
-    return _reaches(sp.csr_array(graph), targets)
 
 
 # --- the empirical check against the physics ---------------------------------------------------------

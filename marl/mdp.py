@@ -178,7 +178,7 @@ class MDP:
 
     def states_reaching_exit(self, graph: sp.csr_array | None = None) -> np.ndarray:
         """Bool (S,): True where some policy reaches a terminal state with positive probability."""
-        return _reaches(graph if graph is not None else self.state_graph(), self.terminal)
+        return reaching(graph if graph is not None else self.state_graph(), self.terminal)
 
     def episodic_constants(self) -> tuple[float, float]:
         """``(c, Rmax)`` of the gamma = 1 bound, after checking the MDP is a well-posed episodic one.
@@ -234,7 +234,7 @@ def _row_sums(P: sp.csr_array) -> np.ndarray:
     return sums
 
 
-def _reaches(graph: sp.csr_array, targets: np.ndarray) -> np.ndarray:
+def reaching(graph: sp.csr_array, targets: np.ndarray) -> np.ndarray:
     """Bool (S,): True where a path in ``graph`` leads to a target (one breadth-first search)."""
     S = graph.shape[0]
     if not targets.any():
@@ -413,7 +413,7 @@ def evaluate_policy(mdp: MDP, policy, method: str = "auto", tol: float = 1e-12) 
     P_pi = mdp.policy_matrix(policy)
     R_pi = mdp.R[np.arange(S), policy]
     if mdp.gamma == 1.0:
-        reach = _reaches(P_pi, mdp.terminal)
+        reach = reaching(P_pi, mdp.terminal)
         if not reach.all():
             s = int(np.flatnonzero(~reach)[0])
             raise ValueError(

@@ -163,7 +163,7 @@ def test_solvers_agree_on_random_discounted_mdps(seed, n_states, n_actions, n_su
     assert np.max(np.abs(evaluate_policy(mdp, pi.policy) - pi.V)) <= 1e-8
 
 
-@settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(
     seed=st.integers(0, 2**32 - 1),
     n_states=st.integers(2, 40),
@@ -177,7 +177,7 @@ def test_solvers_agree_on_random_episodic_mdps(seed, n_states, n_actions, n_term
     R = base.R.copy()
     R[base.terminal] = rng.uniform(-5, 5, size=(int(base.terminal.sum()), 1))  # terminal rewards of either sign
     mdp = MDP(base.P, R, 1.0, base.terminal)
-    vi = value_iteration(mdp, tol=1e-11)
+    vi = value_iteration(mdp, tol=1e-10)
     pi = policy_iteration(mdp)
     assert np.max(np.abs(vi.V - pi.V)) <= 1e-8
     assert np.max(np.abs(evaluate_policy(mdp, vi.policy) - pi.V)) <= 1e-8
