@@ -226,3 +226,14 @@ def test_discounted_world_needs_no_terminal():
 def test_unknown_method():
     with pytest.raises(ValueError, match="method: must be 'vi'"):
         gridworld.shipped("classic").solve("mc")
+
+
+@pytest.mark.parametrize("name", gridworld.shipped_names())
+@pytest.mark.parametrize("tol", [1e-2, 1e-4, 1e-7])
+def test_value_iteration_tolerance_is_a_guarantee_on_shipped_worlds(name, tol):
+    # Includes the undiscounted classic world, where the stopping rule is the episodic bound.
+    world = gridworld.shipped(name)
+    exact = policy_iteration(world.mdp).V
+    result = value_iteration(world.mdp, tol=tol)
+    assert np.max(np.abs(result.V - exact)) <= tol
+    assert result.error_bound <= tol
