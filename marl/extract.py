@@ -40,7 +40,7 @@ import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import breadth_first_order
 
 from marl import motion
-from marl.floorplan import DROP, PICKUP, ROBOT_SPAWN, Cell, FloorPlan
+from marl.floorplan import DROP, PICKUP, ROBOT_SPAWN, Cell, FloorPlan, delivery_potential
 from marl.mdp import MDP, reaching
 
 ACTION_NAMES: tuple[str, ...] = tuple(a.name.lower() for a in motion.Action)
@@ -102,11 +102,9 @@ def _warehouse_config(config=None, **kwargs):
 
 
 def potential(plan: FloorPlan) -> np.ndarray:
-    """The env's shaping potential per (cell, load): ``-(path length to the target station)``.
-
-    Shape (2, H, W): index 0 empty (target: nearest Cutting cell), 1 loaded (nearest Makeup cell).
-    """
-    return -np.stack([plan.distance_map(plan.cells(PICKUP)), plan.distance_map(plan.cells(DROP))]).astype(np.float64)
+    """The env's shaping potential per (load, cell), shape (2, H, W): the env's own definition,
+    :func:`marl.floorplan.delivery_potential` (minus the path left in the delivery cycle)."""
+    return delivery_potential(plan)
 
 
 def extract(config=None, gamma: float = DEFAULT_GAMMA, **config_kwargs) -> WarehouseMDP:

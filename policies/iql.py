@@ -48,7 +48,8 @@ class IQLConfig:
         N(s, a) ** -alpha_power)`` after the N-th visit of (s, a), a Robbins-Monro
         step that averages noisy slip outcomes early and settles at ``alpha``.
     alpha_power: exponent of the visits schedule, in (0.5, 1].
-    gamma: discount in [0, 1].
+    gamma: discount in [0, 1]. The default 0.99 matters on big floors: at 0.95 a delivery
+        50 steps away is worth barely more than standing still, and the greedy policy stalls.
     exploration: one of ``epsilon``, ``optimistic``, ``ucb``.
     epsilon_start, epsilon_end: the epsilon-greedy schedule's ends, in [0, 1].
     epsilon_decay_steps: agent-steps over which epsilon decays linearly (>= 1).
@@ -59,7 +60,7 @@ class IQLConfig:
     alpha: float = 0.05
     alpha_schedule: str = "visits"
     alpha_power: float = 0.7
-    gamma: float = 0.95
+    gamma: float = 0.99
     exploration: str = "epsilon"
     epsilon_start: float = 1.0
     epsilon_end: float = 0.05

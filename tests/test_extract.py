@@ -83,12 +83,15 @@ def test_rewards_follow_the_config():
 
 
 def test_shaping_term_is_included():
-    # phi = -(path length to the target station). Empty at (2,0) moving north (slip 0) lands on (1,0):
-    # phi goes from -2 to -1, so the shaping reward is shaping * (0.99 * -1 - -2).
+    # phi = -(path left in the delivery cycle); on tiny the shortest Cutting -> Makeup path is 3.
+    # Empty at (2,0) moving north (slip 0) lands on (1,0): phi goes from -(2+3) to -(1+3).
     base = extract(layout="tiny", slip=0.0)
     shaped = extract(layout="tiny", slip=0.0, shaping=0.5)
     gain = reward(shaped, (2, 0), False, NORTH) - reward(base, (2, 0), False, NORTH)
-    assert gain == pytest.approx(0.5 * (0.99 * -1.0 + 2.0))
+    assert gain == pytest.approx(0.5 * (0.99 * -4.0 + 5.0))
+    # Picking up at (0,0) from (1,0) costs no potential: -(1+3) -> -3 (3 left to Makeup).
+    gain = reward(shaped, (1, 0), False, NORTH) - reward(base, (1, 0), False, NORTH)
+    assert gain == pytest.approx(0.5 * (0.99 * -3.0 + 4.0))
 
 
 def test_bad_arguments():

@@ -131,13 +131,17 @@ def test_observation_fields_for_a_known_state():
     assert o[16:19] == pytest.approx([0, 0, 0])  # neighbour slot empty
 
 
-def test_potential_shaping_rewards_progress_towards_the_current_target():
+def test_potential_shaping_rewards_progress_through_the_delivery_cycle():
     env = make(shaping=0.1, shaping_gamma=0.9)
-    env.reset(seed=0)  # at (2, 0): 2 cells from Cutting
-    _, r, _, _, _ = env.step({"robot_0": int(N)})  # now 1 cell away
-    assert r["robot_0"] == pytest.approx(-0.01 + 0.1 * (0.9 * -1 - (-2)))
-    _, r, _, _, _ = env.step({"robot_0": int(S)})  # back: 2 cells away again
-    assert r["robot_0"] == pytest.approx(-0.01 + 0.1 * (0.9 * -2 - (-1)))
+    env.reset(seed=0)  # at (2, 0): 2 cells from Cutting, then 3 from Cutting to Makeup
+    _, r, _, _, _ = env.step({"robot_0": int(N)})  # 1 + 3 left
+    assert r["robot_0"] == pytest.approx(-0.01 + 0.1 * (0.9 * -4 - (-5)))
+    _, r, _, _, _ = env.step({"robot_0": int(S)})  # back: 2 + 3 left again
+    assert r["robot_0"] == pytest.approx(-0.01 + 0.1 * (0.9 * -5 - (-4)))
+    env.step({"robot_0": int(N)})
+    _, r, _, _, _ = env.step({"robot_0": int(N)})  # picks up: 3 left, no drop in potential
+    assert env.loaded == [True]
+    assert r["robot_0"] == pytest.approx(-0.01 + 0.1 * (0.9 * -3 - (-4)))
     assert env.kpis()["deliveries"] == 0
 
 

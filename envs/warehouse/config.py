@@ -36,8 +36,9 @@ class WarehouseConfig:
     living_penalty: reward added to every robot every step (negative: time costs).
     collision_penalty: reward per collision begun (robot-wall or robot-robot), usually <= 0.
     shaping: opt-in potential-based shaping (Ng, Harada & Russell 1999) for learners: adds
-        ``shaping * (shaping_gamma * phi(s') - phi(s))`` with ``phi = -(path length to the
-        current target station)``, so a step towards the target earns about ``+shaping``.
+        ``shaping * (shaping_gamma * phi(s') - phi(s))`` with ``phi`` = minus the path left in
+        the robot's delivery cycle (:func:`marl.floorplan.delivery_potential`), so a step towards
+        the current target earns about ``+shaping`` and the drop falls on the delivery step.
         It leaves the optimal policy unchanged (for a learner discounting by ``shaping_gamma``)
         and is 0 by default: the KPIs never include it.
     shaping_gamma: the discount used in the shaping term, in [0, 1].

@@ -73,7 +73,7 @@ from pettingzoo import ParallelEnv
 
 from marl import render as rendering
 from marl.arena import Arena, RayFan
-from marl.floorplan import DROP, PICKUP, cell_centre
+from marl.floorplan import DROP, PICKUP, cell_centre, delivery_potential
 from marl.motion import OFFSET_ARRAY, sample_directions
 
 from envs.warehouse.config import RENDER_MODES, WarehouseConfig
@@ -164,6 +164,7 @@ class WarehouseEnv(ParallelEnv):
                 sr, sc = stations[best[r, c]]
                 self._nearest[k, r, c] = (sc + 0.5, sr + 0.5, dist[best[r, c], r, c])
         self._path_norm = float(plan.width * plan.height)
+        self._shaping_potential = delivery_potential(plan)
 
     # --- reset -------------------------------------------------------------------------
 
@@ -333,9 +334,9 @@ class WarehouseEnv(ParallelEnv):
         return delivers
 
     def _potential(self) -> np.ndarray:
-        """phi(s) = -(path length from each robot's cell to its current target station)."""
+        """phi(s): minus the path left in each robot's delivery cycle (:func:`marl.floorplan.delivery_potential`)."""
         rows, cols = self._cells[:, 0], self._cells[:, 1]
-        return -self._nearest[self._loaded.astype(np.int64), rows, cols, 2]
+        return self._shaping_potential[self._loaded.astype(np.int64), rows, cols]
 
     def _rewards(self, delivered, new_collisions, potential_before=None) -> dict[str, float]:
         cfg = self.config
