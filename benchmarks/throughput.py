@@ -73,7 +73,7 @@ def warehouse_case(steps: int, n_robots: int = 8, layout: str = "garment") -> li
     env.reset(seed=0)
     arena, cfg = env.arena, env.config
     space, dt = arena.space, arena.dt
-    bodies, controls = arena.bodies, arena.controls
+    controls = arena.controls
     substeps = cfg.move_substeps + cfg.settle_substeps
     offsets = np.array([(0, 0), (0, -1), (0, 1), (-1, 0), (1, 0)], dtype=np.float64)
 

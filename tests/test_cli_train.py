@@ -1,13 +1,11 @@
 """``marl train`` / ``marl eval`` end to end by subprocess, checkpoints, resume, and their errors."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
 import time
 
-import pytest
 
 TINY = ["--layout", "tiny", "--robots", "1", "--max-cycles", "100", "--no-progress"]
 

@@ -8,22 +8,13 @@ from functools import cached_property
 
 import numpy as np
 
+from marl.validation import check_number
 from marl.arena import AgentSpec, BoxSpec
 from marl.floorplan import BOX, HIDER_SPAWN, SEEKER_SPAWN, FloorPlan
 
 from envs.hide_and_seek import layouts
 
 RENDER_MODES = ("rgb_array",)
-
-
-def _check_number(name: str, value, low=-math.inf, high=math.inf, integer=False, allow_inf=False) -> None:
-    kind = "an integer" if integer else "a number"
-    ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
-    finite = ok_type and (math.isfinite(value) or (allow_inf and value == math.inf))
-    if isinstance(value, bool) or not ok_type or not finite:
-        raise ValueError(f"{name}: must be {kind} in [{low}, {high}], got {value!r}")
-    if not low <= value <= high:
-        raise ValueError(f"{name}: must lie in [{low}, {high}], got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -85,29 +76,29 @@ class HideAndSeekConfig:
 
     def __post_init__(self) -> None:
         plan = self.plan  # raises for unknown layouts and malformed text
-        _check_number("n_hiders", self.n_hiders, 1, 10**4, integer=True)
-        _check_number("n_seekers", self.n_seekers, 1, 10**4, integer=True)
-        _check_number("n_boxes", self.n_boxes, 0, 10**4, integer=True)
-        _check_number("max_cycles", self.max_cycles, 1, 10**9, integer=True)
+        check_number("n_hiders", self.n_hiders, 1, 10**4, integer=True)
+        check_number("n_seekers", self.n_seekers, 1, 10**4, integer=True)
+        check_number("n_boxes", self.n_boxes, 0, 10**4, integer=True)
+        check_number("max_cycles", self.max_cycles, 1, 10**9, integer=True)
         p = self.prep_fraction
         if isinstance(p, bool) or not isinstance(p, (int, float)) or not math.isfinite(p):
             raise ValueError(f"prep_fraction: must be a number in [0, 1), got {p!r}")
         if not 0.0 <= p < 1.0:
             raise ValueError(f"prep_fraction: must lie in [0, 1) (seekers need some time to play), got {p!r}")
-        _check_number("n_rays", self.n_rays, 0, 360, integer=True)
-        _check_number("ray_range", self.ray_range, 0.1, 1000.0)
-        _check_number("vision_half_angle", self.vision_half_angle, 1e-6, math.pi)
-        _check_number("vision_range", self.vision_range, 1e-3, math.inf, allow_inf=True)
-        _check_number("out_of_area_penalty", self.out_of_area_penalty)
+        check_number("n_rays", self.n_rays, 0, 360, integer=True)
+        check_number("ray_range", self.ray_range, 0.1, 1000.0)
+        check_number("vision_half_angle", self.vision_half_angle, 1e-6, math.pi)
+        check_number("vision_range", self.vision_range, 1e-3, math.inf, allow_inf=True)
+        check_number("out_of_area_penalty", self.out_of_area_penalty)
         for name in ("dt", "agent_radius", "agent_mass", "max_speed", "drive_force", "box_size", "box_mass"):
-            _check_number(name, getattr(self, name), 1e-6, 1e6)
+            check_number(name, getattr(self, name), 1e-6, 1e6)
         if self.agent_radius >= 0.5:
             raise ValueError(f"agent_radius: must lie in (0, 0.5) so an agent fits a cell, got {self.agent_radius!r}")
         if self.box_size >= 1.0:
             raise ValueError(f"box_size: must lie in (0, 1) so a box fits a cell, got {self.box_size!r}")
-        _check_number("substeps", self.substeps, 1, 1000, integer=True)
+        check_number("substeps", self.substeps, 1, 1000, integer=True)
         for name in ("turn_step", "box_friction", "box_friction_torque", "grab_reach", "grab_force"):
-            _check_number(name, getattr(self, name), 0.0, 1e6)
+            check_number(name, getattr(self, name), 0.0, 1e6)
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ValueError(
                 f"render_mode: must be None or one of {list(RENDER_MODES)}, got {self.render_mode!r}"

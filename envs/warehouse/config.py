@@ -2,25 +2,16 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import cached_property
 
 from marl import floorplan
+from marl.validation import check_number
 from marl.arena import AgentSpec
 from marl.floorplan import DROP, PICKUP, ROBOT_SPAWN, FloorPlan
 from marl.motion import DEFAULT_SLIP, check_slip
 
 RENDER_MODES = ("rgb_array",)
-
-
-def _check_number(name: str, value, low=-math.inf, high=math.inf, integer=False) -> None:
-    kind = "an integer" if integer else "a number"
-    ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
-    if isinstance(value, bool) or not ok_type or not math.isfinite(value):
-        raise ValueError(f"{name}: must be {kind} in [{low}, {high}], got {value!r}")
-    if not low <= value <= high:
-        raise ValueError(f"{name}: must lie in [{low}, {high}], got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -74,8 +65,8 @@ class WarehouseConfig:
     def __post_init__(self) -> None:
         plan = self.plan  # raises for unknown layouts and malformed text
         check_slip(self.slip)
-        _check_number("max_cycles", self.max_cycles, 1, 10**9, integer=True)
-        _check_number("n_robots", self.n_robots, 1, 10**6, integer=True)
+        check_number("max_cycles", self.max_cycles, 1, 10**9, integer=True)
+        check_number("n_robots", self.n_robots, 1, 10**6, integer=True)
         free = len(plan.free_cells)
         if self.n_robots > free:
             raise ValueError(
@@ -83,12 +74,12 @@ class WarehouseConfig:
                 f"[1, {free}], got {self.n_robots}"
             )
         for name in ("delivery_reward", "living_penalty", "collision_penalty"):
-            _check_number(name, getattr(self, name))
-        _check_number("shaping", self.shaping, 0.0, 10.0)
-        _check_number("shaping_gamma", self.shaping_gamma, 0.0, 1.0)
-        _check_number("n_rays", self.n_rays, 0, 360, integer=True)
-        _check_number("ray_range", self.ray_range, 0.1, 1000.0)
-        _check_number("n_neighbours", self.n_neighbours, 0, 64, integer=True)
+            check_number(name, getattr(self, name))
+        check_number("shaping", self.shaping, 0.0, 10.0)
+        check_number("shaping_gamma", self.shaping_gamma, 0.0, 1.0)
+        check_number("n_rays", self.n_rays, 0, 360, integer=True)
+        check_number("ray_range", self.ray_range, 0.1, 1000.0)
+        check_number("n_neighbours", self.n_neighbours, 0, 64, integer=True)
         if not isinstance(self.continuous, bool):
             raise ValueError(f"continuous: must be True or False, got {self.continuous!r}")
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
