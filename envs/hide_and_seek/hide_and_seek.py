@@ -124,11 +124,11 @@ import math
 
 import numpy as np
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
 
 from marl.arena import Arena, Senses
 from marl.floorplan import BOX, HIDER_SPAWN, SEEKER_SPAWN, cell_centre
 
+from envs.base import SharedSpacesEnv, aec
 from envs.hide_and_seek.config import RENDER_MODES, HideAndSeekConfig
 
 #: Observation block sizes.
@@ -142,7 +142,7 @@ TEAMS = ("hider", "seeker")
 HIDER, SEEKER = 0, 1
 
 
-class HideAndSeekEnv(ParallelEnv):
+class HideAndSeekEnv(SharedSpacesEnv):
     """Hiders vs seekers. Build it with :func:`parallel_env` / :func:`env`."""
 
     metadata = {
@@ -158,9 +158,7 @@ class HideAndSeekEnv(ParallelEnv):
         self.plan = cfg.plan
         self.render_mode = cfg.render_mode
         nh, ns, nb = cfg.n_hiders, cfg.n_seekers, cfg.n_boxes
-        self.possible_agents = [f"hider_{i}" for i in range(nh)] + [f"seeker_{i}" for i in range(ns)]
-        self._agent_index = {name: i for i, name in enumerate(self.possible_agents)}
-        self.agents: list[str] = []
+        self._set_agents([f"hider_{i}" for i in range(nh)] + [f"seeker_{i}" for i in range(ns)])
         n = cfg.n_agents
         self._team = np.array([HIDER] * nh + [SEEKER] * ns, dtype=np.int64)
         self._is_hider = self._team == HIDER
@@ -212,20 +210,6 @@ class HideAndSeekEnv(ParallelEnv):
             ]
         ).astype(np.float32)
         return spaces.Box(low, high, dtype=np.float32)
-
-    def _check_agent(self, agent: str) -> int:
-        try:
-            return self._agent_index[agent]
-        except (KeyError, TypeError):
-            raise ValueError(f"agent: unknown agent {agent!r}; agents are {self.possible_agents}") from None
-
-    def observation_space(self, agent: str) -> spaces.Box:
-        self._check_agent(agent)
-        return self._observation_space
-
-    def action_space(self, agent: str) -> spaces.MultiDiscrete:
-        self._check_agent(agent)
-        return self._action_space
 
     # --- reset -------------------------------------------------------------------------
 
@@ -684,6 +668,4 @@ def parallel_env(**kwargs) -> HideAndSeekEnv:
 
 def env(**kwargs):
     """The AEC version of hide-and-seek, through ``parallel_to_aec``."""
-    from pettingzoo.utils import parallel_to_aec
-
-    return parallel_to_aec(parallel_env(**kwargs))
+    return aec(parallel_env, **kwargs)

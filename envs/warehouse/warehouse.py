@@ -69,17 +69,17 @@ import math
 
 import numpy as np
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
 
 from marl import render as rendering
 from marl.arena import Arena, RayFan
 from marl.floorplan import DROP, PICKUP, cell_centre, delivery_potential
 from marl.motion import OFFSET_ARRAY, sample_directions
 
+from envs.base import SharedSpacesEnv, aec
 from envs.warehouse.config import RENDER_MODES, WarehouseConfig
 
 
-class WarehouseEnv(ParallelEnv):
+class WarehouseEnv(SharedSpacesEnv):
     """The garment-factory fleet. Build it with :func:`parallel_env` / :func:`env`."""
 
     metadata = {
@@ -94,9 +94,7 @@ class WarehouseEnv(ParallelEnv):
         cfg = self.config
         self.plan = cfg.plan
         self.render_mode = cfg.render_mode
-        self.possible_agents = [f"robot_{i}" for i in range(cfg.n_robots)]
-        self._agent_index = {name: i for i, name in enumerate(self.possible_agents)}
-        self.agents: list[str] = []
+        self._set_agents([f"robot_{i}" for i in range(cfg.n_robots)])
         self._spec = cfg.agent_spec
         self._scale_xy = np.array([self.plan.width, self.plan.height], dtype=np.float64)
         self._span = float(max(self.plan.width, self.plan.height))
@@ -126,22 +124,6 @@ class WarehouseEnv(ParallelEnv):
             [[1, 1], [2, 2], [1], [1, 1], [1], np.ones(2 * cfg.n_rays), np.tile([1, 1, 1], cfg.n_neighbours)]
         ).astype(np.float32)
         return spaces.Box(low, high, dtype=np.float32)
-
-    def _check_agent(self, agent: str) -> int:
-        try:
-            return self._agent_index[agent]
-        except (KeyError, TypeError):
-            raise ValueError(
-                f"agent: unknown agent {agent!r}; agents are {self.possible_agents}"
-            ) from None
-
-    def observation_space(self, agent: str) -> spaces.Box:
-        self._check_agent(agent)
-        return self._observation_space
-
-    def action_space(self, agent: str) -> spaces.Space:
-        self._check_agent(agent)
-        return self._action_space
 
     # --- static tables -----------------------------------------------------------------
 
@@ -482,7 +464,5 @@ def parallel_env(**kwargs) -> WarehouseEnv:
 
 def env(**kwargs):
     """The AEC version of the warehouse, through ``parallel_to_aec``."""
-    from pettingzoo.utils import parallel_to_aec
-
-    return parallel_to_aec(parallel_env(**kwargs))
+    return aec(parallel_env, **kwargs)
 
