@@ -57,6 +57,24 @@ class PPOConfig:
             raise ValueError(f"gamma: must lie in [0, 1], got {self.gamma!r}")
 
 
+def _FinalInfosKept(env):
+    """The env with empty reset infos, so a finished episode's final infos survive SuperSuit.
+
+    SuperSuit's auto-reset merges the new episode's reset infos over the final
+    step's infos (``{**final, **reset}``); an env whose reset infos share keys
+    with its step infos (hide-and-seek's hidden fraction, say) would report the
+    fresh episode's zeros as the finished episode's totals.
+    """
+    from pettingzoo.utils.wrappers import BaseParallelWrapper
+
+    class FinalInfosKept(BaseParallelWrapper):
+        def reset(self, seed=None, options=None):
+            observations, _ = self.env.reset(seed=seed, options=options)
+            return observations, {agent: {} for agent in self.env.agents}
+
+    return FinalInfosKept(env)
+
+
 def make_vec_env(env_fn, n_envs: int, seed: int):
     """SB3 vector env over ``n_envs`` copies of ``env_fn()``, one slot per agent, seeded at its first reset."""
     import supersuit as ss
@@ -92,7 +110,7 @@ def make_vec_env(env_fn, n_envs: int, seed: int):
             observations, self.reset_infos = self.venv.reset(seed=seed, options=options)
             return observations
 
-    vec = ss.pettingzoo_env_to_vec_env_v1(env_fn())
+    vec = ss.pettingzoo_env_to_vec_env_v1(_FinalInfosKept(env_fn()))
     vec = ss.concat_vec_envs_v1(vec, n_envs, num_cpus=0, base_class="stable_baselines3")
     vec = SeededSB3VecEnv(vec)
     vec.seed(seed)

@@ -53,3 +53,15 @@ def test_corrupt_model_file_gives_a_clear_error(tmp_path):
         SharedPPO.load(bad)
     with pytest.raises(ValueError, match="policy: no file at"):
         SharedPPO.load(tmp_path / "nothing.zip")
+
+
+def test_finished_episodes_report_their_own_final_infos_through_supersuit():
+    from policies.ppo import make_vec_env
+
+    vec = make_vec_env(partial(hide_and_seek_v0.parallel_env, max_cycles=10, prep_fraction=0.4), n_envs=1, seed=0)
+    vec.reset()
+    for _ in range(10):
+        _, _, dones, infos = vec.step(np.array([vec.action_space.sample() for _ in range(vec.num_envs)]))
+    assert dones.all()
+    # The final step's totals, not the next episode's reset infos (6 play steps after 4 of preparation).
+    assert all(info["play_steps"] == 6 for info in infos)
