@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from marl import plots
-from marl.runs import write_json
+from marl.files import write_json
 from marl.training import TrainSpec, train
 
 WAREHOUSE = {"layout": "garment", "n_robots": 4, "max_cycles": 500, "slip": 0.1}
@@ -154,7 +154,7 @@ def _replace_section(docs: Path, section: str) -> None:
     text = docs.read_text() if docs.exists() else "# Benchmarks\n"
     pattern = re.compile(re.escape(SECTION_START) + ".*?" + re.escape(SECTION_END), re.S)
     text = pattern.sub(lambda _: section, text) if pattern.search(text) else text.rstrip() + "\n\n" + section + "\n"
-    from marl.render import write_atomic
+    from marl.files import write_atomic
 
     write_atomic(docs, lambda tmp: Path(tmp).write_text(text))
 

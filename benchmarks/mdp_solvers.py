@@ -162,7 +162,7 @@ def main(argv=None) -> int:
         "cases": cases,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    from marl.render import write_atomic
+    from marl.files import write_atomic
 
     write_atomic(args.out, lambda tmp: Path(tmp).write_text(json.dumps(report, indent=2)))
     print(f"\nwrote {args.out}")

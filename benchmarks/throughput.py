@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from marl.render import write_atomic
+from marl.files import write_atomic
 
 
 @dataclass

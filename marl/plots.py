@@ -6,7 +6,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from marl.render import write_atomic
+from marl.files import write_atomic
 
 
 def learning_curve(

@@ -3,20 +3,20 @@
 Drawing uses Pillow on an in-memory image, so no display, X server or SDL
 driver is ever needed. Envs call :func:`draw_floor` once per reset (the
 static layer) and :func:`draw_agents` per frame on a copy of it.
-Files are written atomically: to a temporary name in the same folder, then
-renamed, so an interrupted dump never leaves a half-written frame behind.
+Files are written atomically (:func:`marl.files.write_atomic`), so an
+interrupted dump never leaves a half-written frame behind.
 """
 
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw
 
+from marl.files import write_atomic
 from marl.floorplan import DROP, PICKUP, WALL, FloorPlan
 
 #: Pixels per metre (per cell) in rendered frames.
@@ -79,33 +79,6 @@ def draw_agents(
         cx, cy, r = x * scale, y * scale, max(2.0, scale * 0.12)
         draw.ellipse((cx - r, cy - r, cx + r, cy + r), fill=CONTACT_RGB)
     return np.asarray(image, dtype=np.uint8)
-
-
-# --- atomic file output -----------------------------------------------------------------
-
-
-def _atomic_target(path: Path):
-    """A temporary file beside ``path`` (same filesystem, so the final rename is atomic)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file ordinary permissions
-    return Path(tmp)
-
-
-def write_atomic(path: str | os.PathLike, write) -> Path:
-    """Call ``write(tmp_path)`` then rename the result onto ``path``; clean up on failure."""
-    path = Path(path)
-    tmp = _atomic_target(path)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
 
 
 def save_png(frame: np.ndarray, path: str | os.PathLike) -> Path:

@@ -15,40 +15,10 @@
 
 from __future__ import annotations
 
-import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-from marl.render import write_atomic
-
-
-def write_json(path: str | os.PathLike, data: Any) -> Path:
-    """Write ``data`` as indented JSON, atomically."""
-    text = json.dumps(data, indent=2, default=_json_default) + "\n"
-    return write_atomic(path, lambda tmp: Path(tmp).write_text(text))
-
-
-def _json_default(value):
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    if isinstance(value, tuple):
-        return list(value)
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
-
-
-def read_json(path: Path, what: str) -> dict:
-    """Read a JSON file; a clear ValueError when it is missing or damaged."""
-    if not path.is_file():
-        raise ValueError(f"{what}: no file at {str(path)!r}")
-    try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise ValueError(f"{what}: {str(path)!r} is not valid JSON ({error})") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"{what}: {str(path)!r} does not hold a JSON object")
-    return data
+from marl.files import read_json
 
 
 @dataclass(frozen=True)

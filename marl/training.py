@@ -30,7 +30,8 @@ from envs import registry
 from marl import evaluate as ev
 from marl import plots
 from marl import render as rendering
-from marl.runs import RunDir, write_json
+from marl.files import write_json, write_text
+from marl.runs import RunDir
 
 ALGOS = ("ppo", "iql", "rllib-ppo")  # rllib-ppo: `marl train --backend rllib` (policies.rllib_backend)
 
@@ -284,7 +285,7 @@ def train(spec: TrainSpec, folder: str | Path, resume: bool = False, progress: b
         "evaluation": evaluation,
     }
     write_json(run.metrics, metrics)
-    rendering.write_atomic(run.evaluation_md, lambda tmp: Path(tmp).write_text(evaluation["table"] + "\n"))
+    write_text(run.evaluation_md, evaluation["table"] + "\n")
     _plot_curve(spec, curve.records, evaluation, run.curve_png)
     write_gif(spec, learner.policy, run.gif)
     return metrics

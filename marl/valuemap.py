@@ -16,7 +16,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from marl.floorplan import DROP, PICKUP, WALL, FloorPlan
-from marl.render import write_atomic
+from marl.files import write_atomic
 
 #: Anchors of a viridis-like ramp, low to high.
 RAMP = np.array([(68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253, 231, 37)], dtype=np.float64)

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from marl.render import write_atomic
+from marl.files import write_atomic
 from policies.base import Policy, check_policy_file
 from policies.encoders import encoder_for_env, encoder_from_dict
 

@@ -29,7 +29,7 @@ from marl import motion
 from marl.extract import DEFAULT_GAMMA, WarehouseMDP, extract
 from marl.floorplan import DROP, PICKUP
 from marl.mdp import SolveResult, policy_iteration, value_iteration
-from marl.render import write_atomic
+from marl.files import write_atomic
 from policies.base import Policy, check_policy_file
 
 FORMAT = "marl-arena value-iteration policy v1"

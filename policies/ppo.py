@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from marl.render import write_atomic
+from marl.files import write_atomic
 from policies.base import Policy, check_policy_file
 
 

@@ -6,7 +6,7 @@ import json
 import os
 from pathlib import Path
 
-from marl.render import write_atomic
+from marl.files import write_atomic
 from policies.base import Policy, check_policy_file
 
 

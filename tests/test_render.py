@@ -7,6 +7,7 @@ from PIL import Image
 
 from envs import warehouse_v0
 from marl import render as rendering
+from marl.files import write_atomic
 
 
 def frames(seed, steps=20):
@@ -75,7 +76,7 @@ def test_failed_write_leaves_no_partial_file(tmp_path):
         raise OSError("disk full")
 
     try:
-        rendering.write_atomic(target, boom)
+        write_atomic(target, boom)
     except OSError:
         pass
     assert list(tmp_path.iterdir()) == []
