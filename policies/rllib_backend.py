@@ -27,6 +27,7 @@ every worker (on two shared cores more threads made an update 20x slower).
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import shutil
@@ -49,15 +50,18 @@ INSTALL_HINT = (
     "so give it a venv of its own"
 )
 _ZIP_MODULE_DIR = "rl_module"
+_SINGLE_NODE_SWITCH = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
 
 
 def require_ray() -> None:
     """A ValueError with the install command when Ray RLlib is not importable."""
-    try:
-        import ray  # noqa: F401
-        import ray.rllib  # noqa: F401
-    except ImportError as error:
-        raise ValueError(f"{INSTALL_HINT} ({error})") from None
+    import importlib.util
+
+    # Looked up, not imported: Ray reads some switches at import (see start_ray).
+    spec = importlib.util.find_spec("ray")
+    found = spec is not None and any((Path(p) / "rllib").is_dir() for p in (spec.submodule_search_locations or []))
+    if not found:
+        raise ValueError(INSTALL_HINT)
 
 
 def _one_thread() -> None:
@@ -156,24 +160,55 @@ def start_ray(address: str | None, env_runners: int = 1) -> None:
     """Join the cluster at ``address`` (HOST:PORT), or start a local Ray bound to 127.0.0.1.
 
     The local Ray gets ``max(cpu_count, env_runners + 1)`` CPUs (one for the driver's learner,
-    one per env runner) and no dashboard. Workers get ``OMP_NUM_THREADS=1``; usage stats are off
-    unless the user opted in (``RAY_USAGE_STATS_ENABLED=1``). A no-op when Ray is already up.
+    one per env runner) and no dashboard, and every one of its servers listens on 127.0.0.1
+    only: on Linux Ray turns a loopback ``node_ip_address`` into the machine's network address
+    unless ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0`` (Ray's switch for single-node clusters, read
+    when ``ray`` is imported), which is set here for the local case unless the user set it.
+    Workers get ``OMP_NUM_THREADS=1``; usage stats are off unless the user opted in
+    (``RAY_USAGE_STATS_ENABLED=1``). A no-op when Ray is already up.
     """
-    num_cpus = max(os.cpu_count() or 1, env_runners + 1)
+    if not address:
+        os.environ.setdefault(_SINGLE_NODE_SWITCH, "0")
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     import ray
 
     if ray.is_initialized():
         return
-    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    logging.getLogger("ray.rllib").setLevel(logging.ERROR)  # RLlib's start-up notices; our bar reports progress
     runtime_env = {"env_vars": {"OMP_NUM_THREADS": "1", "RAY_USAGE_STATS_ENABLED": os.environ["RAY_USAGE_STATS_ENABLED"]}}
-    common = {"runtime_env": runtime_env, "log_to_driver": False, "logging_level": "ERROR", "configure_logging": True}
+    common = {"runtime_env": runtime_env, "log_to_driver": False, "logging_level": logging.ERROR}
     if address:
+        _probe(address)
         try:
             ray.init(address=address, **common)
         except Exception as error:  # ConnectionError, AuthenticationError, RuntimeError ...
             raise ValueError(f"--address: cannot join the Ray cluster at {address!r} ({type(error).__name__}: {error})") from None
         return
-    ray.init(num_cpus=num_cpus, include_dashboard=False, _node_ip_address="127.0.0.1", **common)
+    from ray._private import ray_constants
+
+    if os.environ[_SINGLE_NODE_SWITCH] == "0":
+        # ray may have been imported before the switch was set (RLlibPPO.load, a notebook):
+        # its constant is read at call time, and the processes Ray starts inherit the variable.
+        ray_constants.ENABLE_RAY_CLUSTER = False
+    num_cpus = max(os.cpu_count() or 1, env_runners + 1)
+    ray.init(num_cpus=num_cpus, include_dashboard=False, **common)
+
+
+def _probe(address: str, timeout: float = 5.0) -> None:
+    """A clear error at once when nothing listens at HOST:PORT (``ray.init`` would retry for minutes).
+    Other address forms (``auto``, ``ray://...``) go to Ray as they are."""
+    import socket
+
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit() or "/" in address:
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as error:
+        raise ValueError(
+            f"--address: cannot join the Ray cluster at {address!r}: nothing answers there ({error}); "
+            "start the head first with `ray start --head --port=PORT` (see docs/distributed.md)"
+        ) from None
 
 
 def stop_ray() -> None:
@@ -215,6 +250,7 @@ class RLlibLearner:
         self.policy = RLlibPPO.from_algorithm_checkpoint(self.algorithm_checkpoint) if checkpoint is not None else None
         self.first_iteration_seconds: float | None = None
         self.iterations = 0
+        self.writer = _tensorboard_writer(run.tensorboard / ALGO)  # marl.training's curve writes episode/*
 
     @property
     def agent_steps(self) -> int:
@@ -238,14 +274,36 @@ class RLlibLearner:
                 curve.add(steps, record["episode_return"], record["final_infos"])
             bar.update(steps - self._agent_steps)
             self._agent_steps = steps
+            if self.writer is not None:
+                stats = result.get("learners", {}).get(MODULE_ID, {})
+                for key in ("policy_loss", "vf_loss", "entropy", "total_loss", "vf_explained_var"):
+                    if isinstance(stats.get(key), (int, float)):
+                        self.writer(f"train/{key}", float(stats[key]), steps)
             bar.set_postfix(curve.postfix())
         self.algorithm_checkpoint.parent.mkdir(parents=True, exist_ok=True)
         self.algo.save_to_path(str(self.algorithm_checkpoint.resolve()))
         self.policy = RLlibPPO.from_algorithm_checkpoint(self.algorithm_checkpoint)
 
     def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
         self.algo.stop()
         stop_ray()
+
+
+def _tensorboard_writer(folder: Path):
+    """A ``writer(tag, value, step)`` into TensorBoard files, or None if TensorBoard is not installed."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        return None
+    writer = SummaryWriter(str(folder))
+
+    def write(tag, value, step):
+        writer.add_scalar(tag, value, step)
+
+    write.close = writer.close
+    return write
 
 
 def _lifetime_agent_steps(runner_metrics: dict, default: int) -> int:
