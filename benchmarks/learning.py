@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from marl import plots
-from marl.files import write_json
+from marl.files import read_json, write_json
 from marl.training import TrainSpec, train
 
 WAREHOUSE = {"layout": "garment", "n_robots": 4, "max_cycles": 500, "slip": 0.1}
@@ -77,9 +77,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="benchmarks/results/learning")
     parser.add_argument("--docs", default="docs/benchmarks.md")
     parser.add_argument("--skip-hide-and-seek", action="store_true")
+    parser.add_argument("--from-json", action="store_true", help="redraw the picture and the docs section from --out/learning.json, no training")
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.from_json:
+        results = read_json(out / "learning.json", "--from-json")
+        _plot(results, out / "learning_curves.png")
+        _replace_section(Path(args.docs), _markdown(results, args))
+        return 0
 
     results: dict = {"python": platform.python_version(), "machine": platform.machine(), "runs": {}}
     for algo in ("iql", "ppo"):
@@ -141,10 +147,9 @@ def _markdown(results: dict, args) -> str:
         for name, s in hs["evaluation"]["rows"].items():
             lines.append(f"| {name} | {s['hidden_fraction']:.2f} | {s['box_movement_prep']:.2f} | {s['grabs_hider']:.1f} / {s['grabs_seeker']:.1f} | {s['locks_hider']:.1f} / {s['locks_seeker']:.1f} |")
         curve = [r["hidden_fraction"] for r in hs["curve"]]
-        if curve:
-            k = max(1, len(curve) // 5)
-            marks = ", ".join(f"{np.mean(curve[i:i + k]):.2f}" for i in range(0, len(curve), k))
-            lines += ["", f"Hidden fraction over training (means of consecutive fifths of the episodes): {marks}."]
+        if len(curve) >= 5:
+            marks = ", ".join(f"{np.mean(part):.2f}" for part in np.array_split(np.array(curve), 5))
+            lines += ["", f"Hidden fraction over training (means of consecutive fifths of the training episodes): {marks}."]
         lines.append("")
     lines.append(SECTION_END)
     return "\n".join(lines)

@@ -18,7 +18,7 @@ def learning_curve(
 ) -> Path:
     """One panel per series (x values, y values); optional horizontal reference lines by panel name.
 
-    ``references`` maps ``"panel: label"`` to a y value drawn as a dashed line in that panel.
+    ``references`` maps ``"panel: label"`` (split at the last ": ") to a y value drawn as a dashed line in that panel.
     """
     import matplotlib
 
@@ -34,7 +34,7 @@ def learning_curve(
             smooth = [sum(ys[max(0, i - k) : i + 1]) / len(ys[max(0, i - k) : i + 1]) for i in range(len(ys))]
             ax.plot(xs, smooth, color="#204a87", lw=2.0, label="moving mean")
         for key, value in references.items():
-            panel, _, label = key.partition(": ")
+            panel, _, label = key.rpartition(": ")
             if panel == name:
                 ax.axhline(value, ls="--", lw=1.2, color="#cc0000" if "random" not in label else "#888888", label=label)
         ax.set_ylabel(name)
