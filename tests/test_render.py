@@ -80,3 +80,18 @@ def test_failed_write_leaves_no_partial_file(tmp_path):
     except OSError:
         pass
     assert list(tmp_path.iterdir()) == []
+
+
+def test_mp4_written_when_an_ffmpeg_writer_is_installed(tmp_path):
+    import pytest
+
+    pytest.importorskip("imageio_ffmpeg", reason="MP4 needs the video extra")
+    import imageio.v2 as imageio
+
+    _, fs = frames(2, steps=7)
+    path = rendering.save_mp4(fs, tmp_path / "e.mp4", fps=8)
+    reader = imageio.get_reader(path)
+    assert reader.count_frames() == len(fs)
+    h, w = fs[0].shape[:2]
+    assert reader.get_meta_data()["size"] == (w + w % 2, h + h % 2)
+    assert [p.name for p in tmp_path.iterdir()] == ["e.mp4"]
