@@ -2,10 +2,10 @@
 
 ``marl train ENV --backend rllib`` trains here. The pieces, top to bottom:
 
-- :class:`ArenaMultiAgentEnv`, our own thin RLlib ``MultiAgentEnv`` over one
-  of our PettingZoo ``ParallelEnv``\\ s. It lives in this installed module, so
-  every Ray worker imports the same class by name. Unlike RLlib's
-  ``ParallelPettingZooEnv`` it keeps the env's own agent order
+- :class:`policies.rllib_env.ArenaMultiAgentEnv`, our own thin RLlib
+  ``MultiAgentEnv`` over one of our PettingZoo ``ParallelEnv``\\ s, in the
+  installed package so every Ray worker imports the same class by name.
+  Unlike RLlib's ``ParallelPettingZooEnv`` it keeps the env's own agent order
   (``possible_agents``, not a set), lets ``agents`` shrink when an episode
   ends, and renders.
 - :func:`build_config`: a ``PPOConfig`` with one RLModule (``shared``) that
@@ -20,8 +20,8 @@
   trained RLModule only (no Ray cluster needed to act) and saves to one zip
   holding RLlib's own RLModule checkpoint.
 
-Ray is imported only inside this module, and only when it is used, so the
-base install never needs it. torch runs one thread in the driver and in
+Ray is imported only inside this module (in its functions) and by
+:mod:`policies.rllib_env`, so the base install never needs it. torch runs one thread in the driver and in
 every worker (on two shared cores more threads made an update 20x slower).
 """
 
@@ -236,20 +236,20 @@ class RLlibLearner:
         env_runners = int(spec.algo_config.get("env_runners", 1))
         envs_per_runner = int(spec.algo_config.get("envs_per_runner", 2))
         start_ray(address, env_runners)
-        self.n_agents = len(make_parallel_env(spec.env, spec.env_kwargs).possible_agents)
         config = build_config(spec, env_runners, envs_per_runner)
         self.algo = config.build_algo()
         self._agent_steps = 0
         self.algorithm_checkpoint = run.checkpoint_dir / "rllib"
         if checkpoint is not None:
+            interrupted_swap = self.algorithm_checkpoint.with_name(self.algorithm_checkpoint.name + ".old")
+            if not self.algorithm_checkpoint.is_dir() and interrupted_swap.is_dir():
+                interrupted_swap.rename(self.algorithm_checkpoint)
             if not self.algorithm_checkpoint.is_dir():
                 raise ValueError(f"--resume: no RLlib checkpoint in {str(self.algorithm_checkpoint)!r}")
             self.algo.restore_from_path(str(self.algorithm_checkpoint.resolve()))
             self._agent_steps = _lifetime_agent_steps(self.algo.metrics.peek("env_runners", default={}), 0)
         # The acting policy, read back from the latest Algorithm checkpoint (none before the first chunk).
         self.policy = RLlibPPO.from_algorithm_checkpoint(self.algorithm_checkpoint) if checkpoint is not None else None
-        self.first_iteration_seconds: float | None = None
-        self.iterations = 0
         self.writer = _tensorboard_writer(run.tensorboard / ALGO)  # marl.training's curve writes episode/*
 
     @property
@@ -257,17 +257,11 @@ class RLlibLearner:
         return self._agent_steps
 
     def train_chunk(self, agent_steps: int, curve, bar) -> None:
-        import time
-
         from policies.rllib_env import EPISODES_KEY
 
         target = self._agent_steps + agent_steps
         while self._agent_steps < target:
-            t0 = time.perf_counter()
             result = self.algo.train()
-            if self.first_iteration_seconds is None:
-                self.first_iteration_seconds = time.perf_counter() - t0
-            self.iterations += 1
             runners = result.get("env_runners", {})
             steps = _lifetime_agent_steps(runners, self._agent_steps)
             for record in runners.get(EPISODES_KEY, []) or []:
@@ -280,9 +274,22 @@ class RLlibLearner:
                     if isinstance(stats.get(key), (int, float)):
                         self.writer(f"train/{key}", float(stats[key]), steps)
             bar.set_postfix(curve.postfix())
-        self.algorithm_checkpoint.parent.mkdir(parents=True, exist_ok=True)
-        self.algo.save_to_path(str(self.algorithm_checkpoint.resolve()))
+        self._save_algorithm()
         self.policy = RLlibPPO.from_algorithm_checkpoint(self.algorithm_checkpoint)
+
+    def _save_algorithm(self) -> None:
+        """RLlib's checkpoint folder, written next to the old one and swapped in by renames, so an
+        interrupted save leaves the previous checkpoint whole."""
+        final = self.algorithm_checkpoint
+        partial, old = final.with_name(final.name + ".partial"), final.with_name(final.name + ".old")
+        final.parent.mkdir(parents=True, exist_ok=True)
+        for leftover in (partial, old):
+            shutil.rmtree(leftover, ignore_errors=True)
+        self.algo.save_to_path(str(partial.resolve()))
+        if final.exists():
+            final.rename(old)
+        partial.rename(final)
+        shutil.rmtree(old, ignore_errors=True)
 
     def close(self) -> None:
         if self.writer is not None:
