@@ -17,6 +17,7 @@ the last checkpoint to the same (or a new) ``steps`` target.
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
@@ -64,12 +65,29 @@ class TrainSpec:
         if self.algo not in ALGOS:
             raise ValueError(f"--algo: must be one of {list(ALGOS)}, got {self.algo!r}")
         registry.get(self.env)
-        if not isinstance(self.steps, int) or self.steps < 1:
-            raise ValueError(f"--steps: must be a positive number of agent-steps, got {self.steps!r}")
-        if self.checkpoint_every <= 0:
-            self.checkpoint_every = max(1, self.steps // 10)
-        if self.eval_episodes < 1:
-            raise ValueError(f"--eval-episodes: must be >= 1, got {self.eval_episodes}")
+        for name, value, low in (
+            ("--steps", self.steps, 1),
+            ("--seed", self.seed, 0),
+            ("--checkpoint-every", self.checkpoint_every, 0),
+            ("--eval-episodes", self.eval_episodes, 1),
+            ("--gif-steps", self.gif_steps, 0),
+        ):
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ValueError(f"{name}: must be an integer >= {low}, got {value!r}")
+
+    @property
+    def chunk(self) -> int:
+        """Agent-steps between checkpoints: ``checkpoint_every``, or a tenth of the budget when 0."""
+        return self.checkpoint_every or max(1, self.steps // 10)
+
+    @classmethod
+    def from_run(cls, run: RunDir) -> "TrainSpec":
+        """The spec a run folder's run.json records; a clear error if it is damaged."""
+        data = run.read_run()
+        try:
+            return cls(**data["spec"])
+        except (KeyError, TypeError) as error:
+            raise ValueError(f"run: {str(run.run_json)!r} does not hold a valid run spec ({error})") from None
 
     def env_fn(self, train: bool = False, **extra):
         module = registry.get(self.env).load()
@@ -134,10 +152,13 @@ class IQLLearner:
             curve.add(record["agent_steps"], record["episode_return"], record["final_infos"])
             bar.set_postfix(curve.postfix())
 
-        before = self.policy.steps
-        self.policy.learn(self.env, agent_steps, seed=self._seed, progress=False, on_episode=on_episode)
-        self._seed = None
-        bar.update(self.policy.steps - before)
+        target = self.policy.steps + agent_steps
+        while self.policy.steps < target:  # small pieces, so the bar moves smoothly
+            before = self.policy.steps
+            piece = min(2_000, target - self.policy.steps)
+            self.policy.learn(self.env, piece, seed=self._seed, progress=False, on_episode=on_episode)
+            self._seed = None
+            bar.update(self.policy.steps - before)
 
     def close(self) -> None:
         if self.writer is not None:
@@ -243,31 +264,50 @@ def load_policy(algo: str, path: Path):
 # --- the run ----------------------------------------------------------------------------------
 
 
-def train(spec: TrainSpec, folder: str | Path, resume: bool = False, progress: bool = True, learner_options: dict | None = None) -> dict:
-    """``learner_options``: run-time keywords for the learner that run.json does not record
-    (rllib-ppo: ``address`` of a Ray cluster to join)."""
+def train(
+    spec: TrainSpec,
+    folder: str | Path,
+    resume: bool = False,
+    progress: bool = True,
+    learner_options: dict | None = None,
+    resume_steps: int | None = None,
+) -> dict:
+    """Run (or with ``resume``, continue) the training ``spec`` describes into ``folder``.
+
+    A resumed run takes everything from its run.json except the budget, which
+    ``resume_steps`` may change (None keeps the saved one). ``learner_options``:
+    run-time keywords for the learner that run.json does not record (rllib-ppo:
+    ``address`` of a Ray cluster to join)."""
     run = RunDir(Path(folder))
     checkpoint, curve_records = None, []
     if resume:
-        saved = TrainSpec(**run.read_run()["spec"])
-        saved.steps = spec.steps  # a resumed run may extend its budget
+        saved = TrainSpec.from_run(run)
+        print(
+            f"resuming {run.root}: {saved.algo} on {saved.env} {saved.env_kwargs} (the saved options; "
+            "command-line env and algo options are not used)",
+            file=sys.stderr,
+        )
+        if resume_steps is not None:
+            saved.steps = resume_steps  # a resumed run may change its budget; otherwise it keeps its own
+            saved.__post_init__()
         spec = saved
         if not run.checkpoint_policy.is_file():
             raise ValueError(f"--resume: no checkpoint in {str(run.checkpoint_dir)!r}; start the run without --resume")
         curve_records = run.read_progress()["curve"]
         checkpoint = run.checkpoint_policy
-    elif run.run_json.exists():
+    elif run.run_json.exists() and (run.checkpoint_policy.exists() or run.policy.exists()):
         raise ValueError(f"--out: {str(run.root)!r} already holds a run; pass --resume to continue it or choose another --out")
-    run.root.mkdir(parents=True, exist_ok=True)
-    write_json(run.run_json, {"spec": asdict(spec), "created": datetime.now(timezone.utc).isoformat(), "version": _version()})
+    # (a run.json without any policy is a start that failed before its first checkpoint: start afresh)
 
     learner = LEARNERS[spec.algo](spec, run, checkpoint, **(learner_options or {}))
+    run.root.mkdir(parents=True, exist_ok=True)
+    write_json(run.run_json, {"spec": asdict(spec), "created": datetime.now(timezone.utc).isoformat(), "version": _version()})
     curve = _Curve(spec.env, curve_records, getattr(learner, "writer", None))
     start_steps = learner.agent_steps
     bar = tqdm(total=spec.steps, initial=min(start_steps, spec.steps), desc=f"train {spec.algo} on {spec.env}", unit="agent-step", disable=not progress)
     t0 = time.perf_counter()
     while learner.agent_steps < spec.steps:
-        learner.train_chunk(min(spec.checkpoint_every, spec.steps - learner.agent_steps), curve, bar)
+        learner.train_chunk(min(spec.chunk, spec.steps - learner.agent_steps), curve, bar)
         learner.policy.save(run.checkpoint_policy)
         write_json(run.checkpoint_progress, {"agent_steps": learner.agent_steps, "curve": curve.records})
     train_seconds = time.perf_counter() - t0

@@ -103,3 +103,33 @@ def test_render_with_a_trained_policy(tmp_path):
     assert len(list(frames.glob("frame_*.png"))) == 5
     result = marl("render", "hide_and_seek", "--policy", str(out), "--steps", "4", "--out", str(frames))
     assert result.returncode == 2 and "was trained on 'warehouse'" in result.stderr
+
+
+def test_resume_without_steps_keeps_the_runs_own_budget(tmp_path):
+    out = tmp_path / "run"
+    args = ["train", "warehouse", "--algo", "iql", "--out", str(out), "--eval-episodes", "1", "--gif-steps", "2", *TINY]
+    assert marl(*args, "--steps", "600").returncode == 0
+    result = marl(*args, "--resume")
+    assert result.returncode == 0, result.stderr
+    assert "resuming" in result.stdout or "resuming" in result.stderr
+    assert json.loads((out / "metrics.json").read_text())["agent_steps"] == 600
+    assert json.loads((out / "run.json").read_text())["spec"]["steps"] == 600
+
+
+def test_bad_seed_is_named_and_leaves_no_stuck_folder(tmp_path):
+    out = tmp_path / "run"
+    result = marl("train", "warehouse", "--algo", "iql", "--steps", "300", "--seed", "-1", "--out", str(out), *TINY)
+    assert result.returncode == 2 and "--seed: must be an integer >= 0, got -1" in result.stderr
+    # A start that failed before its first checkpoint does not block a fresh start.
+    (out).mkdir()
+    (out / "run.json").write_text('{"spec": {}}')
+    result = marl("train", "warehouse", "--algo", "iql", "--steps", "300", "--out", str(out), "--eval-episodes", "1", "--gif-steps", "2", *TINY)
+    assert result.returncode == 0, result.stderr
+
+
+def test_damaged_run_json_gives_a_clear_error(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "run.json").write_text('{"spec": {"env": "warehouse"}}')
+    result = marl("eval", str(out))
+    assert result.returncode == 2 and "does not hold a valid run spec" in result.stderr

@@ -18,7 +18,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     folder = RunDir(Path(args.run))
-    spec = TrainSpec(**folder.read_run()["spec"])
+    spec = TrainSpec.from_run(folder)
     policy_path = folder.policy if folder.policy.is_file() else folder.checkpoint_policy
     if not policy_path.is_file():
         raise ValueError(f"run: {args.run!r} holds no policy yet (neither policy.zip nor a checkpoint)")

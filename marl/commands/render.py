@@ -60,7 +60,7 @@ def _run_policy(folder: str):
     from marl.training import TrainSpec, load_policy
 
     run = RunDir(Path(folder))
-    spec = TrainSpec(**run.read_run()["spec"])
+    spec = TrainSpec.from_run(run)
     path = run.policy if run.policy.is_file() else run.checkpoint_policy
     return load_policy(spec.algo, path), spec
 

@@ -17,6 +17,7 @@ from marl.runs import RunDir
 from marl.training import TrainSpec, train
 
 BACKENDS = ("sb3", "rllib")
+DEFAULT_STEPS = 300_000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--address", default=None, metavar="HOST:PORT", help="join the running Ray cluster there (default: start a local Ray on 127.0.0.1)")
     group.add_argument("--env-runners", type=int, default=None, help="RLlib env runners, one CPU each (default 1; 0 = sample in the driver)")
     group.add_argument("--envs-per-runner", type=int, default=None, help="env copies each env runner steps together (default 2)")
-    parser.add_argument("--steps", type=int, default=300_000, help="agent-steps to train (default 300,000)")
+    parser.add_argument("--steps", type=int, default=None, help=f"agent-steps to train (default {DEFAULT_STEPS:,}; with --resume: the run's own budget)")
     parser.add_argument("--out", default=None, help="run folder (default runs/ENV-ALGO)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the env, the learner and the evaluation")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
@@ -76,7 +77,7 @@ def spec_from_args(args: argparse.Namespace) -> TrainSpec:
         env_kwargs=entry.kwargs(args),
         algo="rllib-ppo" if backend == "rllib" else args.algo,
         seed=args.seed,
-        steps=args.steps,
+        steps=DEFAULT_STEPS if args.steps is None else args.steps,
         train_overrides=overrides,
         algo_config=algo_config,
         checkpoint_every=args.checkpoint_every,
@@ -99,7 +100,10 @@ def run(args: argparse.Namespace) -> int:
             # --address leaves no half-made run folder behind.
             rllib_backend.start_ray(args.address, spec.algo_config["env_runners"])
         learner_options = {"address": args.address}
-    metrics = train(spec, out, resume=args.resume, progress=not args.no_progress, learner_options=learner_options)
+    metrics = train(
+        spec, out, resume=args.resume, progress=not args.no_progress, learner_options=learner_options,
+        resume_steps=args.steps,
+    )
     evaluation = metrics["evaluation"]
     print(f"\ntrained {metrics['agent_steps']:,} agent-steps in {metrics['train_seconds']:.0f} s; run folder: {out}/")
     print(evaluation["table"])
