@@ -8,8 +8,13 @@ per-agent queries, refusing unknown agent names with a clear ValueError.
 
 from __future__ import annotations
 
+import dataclasses
+
+import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
+
+from marl.validation import check_seed
 
 
 class SharedSpacesEnv(ParallelEnv):
@@ -17,6 +22,21 @@ class SharedSpacesEnv(ParallelEnv):
 
     _observation_space: spaces.Space
     _action_space: spaces.Space
+
+    @staticmethod
+    def _build_config(config_class, kwargs: dict):
+        """``config_class(**kwargs)``, with a clear ValueError for an unknown keyword."""
+        known = [f.name for f in dataclasses.fields(config_class)]
+        unknown = sorted(set(kwargs) - set(known))
+        if unknown:
+            raise ValueError(f"{unknown[0]}: not a keyword of this env; its keywords are {known}")
+        return config_class(**kwargs)
+
+    def _seed_rng(self, seed) -> None:
+        """Start the env's one random stream from ``seed``, or keep it going when ``seed`` is None."""
+        seed = check_seed(seed)
+        if seed is not None or not hasattr(self, "_rng"):
+            self._rng = np.random.default_rng(seed)
 
     def _set_agents(self, names: list[str]) -> None:
         self.possible_agents = list(names)

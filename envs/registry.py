@@ -53,14 +53,24 @@ def _warehouse_options(parser: argparse.ArgumentParser) -> None:
 
 
 def layout_argument(value: str):
-    """A built-in layout name, or the path of a text file holding a floor plan."""
+    """A built-in layout name, or the path of a text file holding a floor plan (returned as its rows).
+
+    Rows, not text, so that a one-row plan is never mistaken for a layout name
+    and run.json can record the plan itself.
+    """
     from pathlib import Path
+
+    from marl import floorplan
 
     path = Path(value)
     if path.suffix == ".txt" or path.is_file():
         if not path.is_file():
             raise ValueError(f"--layout: no such floor-plan file {value!r}")
-        return path.read_text()
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as error:
+            raise ValueError(f"--layout: cannot read floor-plan file {value!r} ({error})") from None
+        return list(floorplan.parse(text, name=path.stem, extra_chars="").rows)
     return value
 
 

@@ -272,9 +272,15 @@ def builtin(name: str) -> FloorPlan:
 
 
 def load(layout: str | list[str] | tuple[str, ...] | FloorPlan) -> FloorPlan:
-    """Resolve a ``layout`` argument: a FloorPlan, a built-in name, or plan text/rows."""
+    """Resolve a ``layout`` argument: a FloorPlan, a built-in name, or plan text/rows.
+
+    A one-line string is a built-in name unless it is made only of plan
+    characters (``"C..M"`` is a one-row plan; ``"garmnet"`` an unknown name).
+    """
     if isinstance(layout, FloorPlan):
         return layout
     if isinstance(layout, str) and "\n" not in layout.strip():
-        return builtin(layout)
+        text = layout.strip()
+        if text in _BUILTIN or not text or not set(text) <= BASE_CHARS:
+            return builtin(text)
     return parse(layout)

@@ -17,6 +17,7 @@ from enum import IntEnum
 import numpy as np
 
 from marl.floorplan import Cell, FloorPlan
+from marl.validation import is_number
 
 DEFAULT_SLIP = 0.1
 
@@ -57,7 +58,7 @@ OFFSET_ARRAY = np.array([OFFSETS[a] for a in Action], dtype=np.int64)
 
 def check_slip(slip: float, name: str = "slip") -> float:
     """Validate a slip probability: each side gets ``slip``, so it must lie in [0, 0.5)."""
-    if not isinstance(slip, (int, float)) or isinstance(slip, bool) or not math.isfinite(slip):
+    if not is_number(slip) or not math.isfinite(slip):
         raise ValueError(f"{name}: must be a number in [0, 0.5), got {slip!r}")
     if not 0.0 <= slip < 0.5:
         raise ValueError(

@@ -3,18 +3,37 @@
 from __future__ import annotations
 
 import math
+import numbers
+
+import numpy as np
+
+
+def is_number(value, integer: bool = False) -> bool:
+    """True for Python and numpy numbers (integers only if ``integer``), never for booleans."""
+    if isinstance(value, (bool, np.bool_)):
+        return False
+    return isinstance(value, numbers.Integral if integer else numbers.Real)
 
 
 def check_number(name: str, value, low=-math.inf, high=math.inf, integer: bool = False, allow_inf: bool = False) -> None:
     """Raise ``ValueError("name: ...")`` unless ``value`` is a number (an int if ``integer``) in [low, high].
 
-    Booleans are refused (``True`` is an int to Python, never a count or a rate to us);
-    NaN always, infinity unless ``allow_inf``.
+    numpy numbers count as numbers; booleans are refused (``True`` is an int to
+    Python, never a count or a rate to us); NaN always, infinity unless ``allow_inf``.
     """
     kind = "an integer" if integer else "a number"
-    ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
+    ok_type = is_number(value, integer)
     finite = ok_type and (math.isfinite(value) or (allow_inf and value == math.inf))
-    if isinstance(value, bool) or not ok_type or not finite:
+    if not ok_type or not finite:
         raise ValueError(f"{name}: must be {kind} in [{low}, {high}], got {value!r}")
     if not low <= value <= high:
         raise ValueError(f"{name}: must lie in [{low}, {high}], got {value!r}")
+
+
+def check_seed(seed, name: str = "seed") -> int | None:
+    """``None`` or a non-negative integer (what ``numpy.random.default_rng`` accepts), as an int."""
+    if seed is None:
+        return None
+    if not is_number(seed, integer=True) or seed < 0:
+        raise ValueError(f"{name}: must be None or an integer >= 0, got {seed!r}")
+    return int(seed)

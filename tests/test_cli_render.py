@@ -39,3 +39,10 @@ def test_bad_arguments_give_one_clear_line_not_a_traceback(tmp_path):
     assert "marl render: error: layout: unknown layout 'nowhere'" in result.stderr
     result = marl("render", "warehouse", "--robots", "0", "--out", str(tmp_path))
     assert result.returncode == 2 and "n_robots: must lie in [1," in result.stderr
+
+
+def test_render_accepts_a_one_row_floor_plan_file(tmp_path):
+    plan = tmp_path / "row.txt"
+    plan.write_text("C.R.M\n")
+    result = marl("render", "warehouse", "--layout", str(plan), "--robots", "1", "--steps", "2", "--out", str(tmp_path / "o"), "--no-mp4")
+    assert result.returncode == 0, result.stderr

@@ -92,3 +92,10 @@ def test_delivery_potential_counts_the_path_left_in_the_cycle():
     assert empty[2, 0] == -(2 + 3) and empty[0, 0] == -3
     assert loaded[0, 0] == -3 and loaded[0, 3] == 0 and loaded[2, 3] == -2
     assert empty[1, 1] == 0 and loaded[1, 1] == 0  # the obstacle
+
+
+def test_load_tells_one_row_plans_from_layout_names():
+    assert fp.load("C..M").rows == ("C..M",)
+    assert fp.load("tiny").name == "tiny"
+    with pytest.raises(ValueError, match="unknown layout 'garmnet'"):
+        fp.load("garmnet")

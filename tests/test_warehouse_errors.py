@@ -86,3 +86,30 @@ def test_bad_start_state_options():
         env.reset(options={"start_cells": [(0, 0), (0, 1)]})
     with pytest.raises(ValueError, match=r"options\['loaded'\]: need 1 booleans"):
         env.reset(options={"loaded": [1]})
+
+
+def test_numpy_numbers_are_accepted_as_config_values():
+    env = warehouse_v0.parallel_env(n_robots=np.int64(3), slip=np.float32(0.1), max_cycles=np.int32(10))
+    assert len(env.possible_agents) == 3
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"robots": 4}, r"robots: not a keyword of this env; its keywords are \['layout', 'n_robots'"),
+        ({"dt": -1.0}, r"dt: must lie in"),
+        ({"move_substeps": 0}, r"move_substeps: must lie in \[1, 1000\]"),
+        ({"arrival_tolerance": -5}, r"arrival_tolerance: must lie in"),
+    ],
+)
+def test_unknown_keywords_and_bad_physics_settings(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        warehouse_v0.parallel_env(**kwargs)
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "7", True])
+def test_bad_seed_names_the_parameter(seed):
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=1)
+    with pytest.raises(ValueError, match=r"seed: must be None or an integer >= 0"):
+        env.reset(seed=seed)
+    env.reset(seed=np.int64(3))  # numpy integers are fine

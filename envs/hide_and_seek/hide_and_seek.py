@@ -153,7 +153,7 @@ class HideAndSeekEnv(SharedSpacesEnv):
     }
 
     def __init__(self, **kwargs):
-        self.config = HideAndSeekConfig(**kwargs)
+        self.config = self._build_config(HideAndSeekConfig, kwargs)
         cfg = self.config
         self.plan = cfg.plan
         self.render_mode = cfg.render_mode
@@ -215,8 +215,7 @@ class HideAndSeekEnv(SharedSpacesEnv):
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         """Start a new episode (a fresh plan for ``layout="rooms"``); see the module docstring for ``options``."""
-        if seed is not None or not hasattr(self, "_rng"):
-            self._rng = np.random.default_rng(seed)
+        self._seed_rng(seed)
         cfg = self.config
         options = self._check_options(options)
         self.plan = cfg.make_plan(self._rng)

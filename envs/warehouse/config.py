@@ -80,6 +80,10 @@ class WarehouseConfig:
         check_number("n_rays", self.n_rays, 0, 360, integer=True)
         check_number("ray_range", self.ray_range, 0.1, 1000.0)
         check_number("n_neighbours", self.n_neighbours, 0, 64, integer=True)
+        check_number("dt", self.dt, 1e-4, 0.1)
+        check_number("move_substeps", self.move_substeps, 1, 1000, integer=True)
+        check_number("settle_substeps", self.settle_substeps, 0, 1000, integer=True)
+        check_number("arrival_tolerance", self.arrival_tolerance, 0.01, 0.5)
         if not isinstance(self.continuous, bool):
             raise ValueError(f"continuous: must be True or False, got {self.continuous!r}")
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:

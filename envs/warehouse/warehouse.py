@@ -90,7 +90,7 @@ class WarehouseEnv(SharedSpacesEnv):
     }
 
     def __init__(self, **kwargs):
-        self.config = WarehouseConfig(**kwargs)
+        self.config = self._build_config(WarehouseConfig, kwargs)
         cfg = self.config
         self.plan = cfg.plan
         self.render_mode = cfg.render_mode
@@ -159,8 +159,7 @@ class WarehouseEnv(SharedSpacesEnv):
         plan's ``R`` cells (then other free cells) in a seeded random order, empty.
         Other keys are ignored, as PettingZoo's API test expects.
         """
-        if seed is not None or not hasattr(self, "_rng"):
-            self._rng = np.random.default_rng(seed)
+        self._seed_rng(seed)
         cfg = self.config
         options = dict(options or {})
         cells, loaded = self._start_state(options)
