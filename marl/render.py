@@ -104,8 +104,13 @@ def save_gif(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: float) 
 def mp4_available() -> bool:
     """True when imageio with an ffmpeg backend is installed (the MP4 writer is optional)."""
     try:
-        import imageio_ffmpeg  # noqa: F401
+        import imageio  # noqa: F401
+        import imageio_ffmpeg
     except ImportError:
+        return False
+    try:
+        imageio_ffmpeg.get_ffmpeg_exe()  # the binary, not just the package
+    except (RuntimeError, OSError):
         return False
     return True
 

@@ -46,3 +46,24 @@ def test_render_accepts_a_one_row_floor_plan_file(tmp_path):
     plan.write_text("C.R.M\n")
     result = marl("render", "warehouse", "--layout", str(plan), "--robots", "1", "--steps", "2", "--out", str(tmp_path / "o"), "--no-mp4")
     assert result.returncode == 0, result.stderr
+
+
+def test_a_shorter_render_removes_the_stale_frames_of_a_longer_one(tmp_path):
+    out = tmp_path / "f"
+    assert marl("render", "warehouse", "--steps", "6", "--out", str(out), "--no-mp4").returncode == 0
+    assert marl("render", "warehouse", "--steps", "2", "--out", str(out), "--no-mp4").returncode == 0
+    assert sorted(p.name for p in out.glob("frame_*.png")) == ["frame_0000.png", "frame_0001.png", "frame_0002.png"]
+
+
+def test_bad_render_options_fail_before_simulating(tmp_path):
+    not_a_folder = tmp_path / "file"
+    not_a_folder.write_text("x")
+    for args, message in (
+        (["--fps", "0"], "--fps: must be a frame rate in (0, 100]"),
+        (["--fps", "nan"], "--fps: must be a frame rate in (0, 100]"),
+        (["--seed", "-1"], "--seed: must be None or an integer >= 0"),
+        (["--out", str(not_a_folder)], "exists and is not a folder"),
+    ):
+        result = marl("render", "warehouse", "--steps", "2", *args)
+        assert result.returncode == 2 and message in result.stderr, (args, result.stderr)
+        assert "Traceback" not in result.stderr

@@ -1,6 +1,7 @@
 """``marl render ENV``: run an env headless and dump its frames.
 
-Writes ``frame_0000.png ...`` (one per step, the reset state first), an
+Writes ``frame_0000.png ...`` (one per step, the reset state first; stale
+``frame_*.png`` of a longer earlier render in the same folder are removed), an
 animated ``episode.gif`` and, when an ffmpeg writer is installed,
 ``episode.mp4`` into ``--out``. Agents act at random (seeded), or with
 ``--policy runs/NAME`` as the policy that run trained (on the run's env options).
@@ -9,13 +10,16 @@ animated ``episode.gif`` and, when an ffmpeg writer is installed,
 from __future__ import annotations
 
 import argparse
+import math
+import warnings
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
 from envs import registry
 from marl import render as rendering
+from marl.validation import check_seed
+from marl.warnings import MarlWarning
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -34,6 +38,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.steps < 1:
         raise ValueError(f"--steps: must be a positive integer, got {args.steps}")
+    if args.fps is not None and not (math.isfinite(args.fps) and 0 < args.fps <= 100):
+        raise ValueError(f"--fps: must be a frame rate in (0, 100], got {args.fps}")
+    check_seed(args.seed, "--seed")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out: {args.out!r} exists and is not a folder")
     entry = registry.get(args.env)
     policy = None
     env_kwargs = entry.kwargs(args)
@@ -43,16 +53,28 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--policy: {args.policy!r} was trained on {spec.env!r}, not {args.env!r}")
         env_kwargs = spec.env_kwargs
     env = entry.load().parallel_env(render_mode="rgb_array", **env_kwargs)
-    frames = record_episode(env, args.steps, args.seed, policy)
-    out = Path(args.out)
     fps = args.fps or env.metadata["render_fps"]
-    for i, frame in enumerate(tqdm(frames, desc="writing PNGs", unit="frame")):
-        rendering.save_png(frame, out / f"frame_{i:04d}.png")
+    frames = []
+    for i, frame in enumerate(record_episode(env, args.steps, args.seed, policy)):
+        rendering.save_png(frame, out / f"frame_{i:04d}.png")  # written as they come
+        frames.append(frame)
+    _remove_stale_frames(out, len(frames))
     written = [rendering.save_gif(frames, out / "episode.gif", fps)]
     if not args.no_mp4 and rendering.mp4_available():
-        written.append(rendering.save_mp4(frames, out / "episode.mp4", fps))
+        try:
+            written.append(rendering.save_mp4(frames, out / "episode.mp4", fps))
+        except Exception as error:  # ffmpeg's failures are many; the PNGs and the GIF stand
+            warnings.warn(f"episode.mp4 not written: {error}", MarlWarning, stacklevel=1)
     print(f"wrote {len(frames)} PNG frames and {', '.join(p.name for p in written)} to {out}/")
     return 0
+
+
+def _remove_stale_frames(out: Path, count: int) -> None:
+    """Delete ``frame_NNNN.png`` files a longer earlier render left beyond this one's ``count`` frames."""
+    for path in out.glob("frame_*.png"):
+        stem = path.stem.removeprefix("frame_")
+        if stem.isdigit() and int(stem) >= count:
+            path.unlink()
 
 
 def _run_policy(folder: str):
@@ -65,17 +87,19 @@ def _run_policy(folder: str):
     return load_policy(spec.algo, path), spec
 
 
-def record_episode(env, steps: int, seed: int, policy=None) -> list[np.ndarray]:
-    """Frames of ``steps`` env steps (resetting when an episode ends); seeded random actions without a policy."""
+def record_episode(env, steps: int, seed: int, policy=None):
+    """Yield the frames of ``steps`` env steps (the reset state first; resetting when an episode ends).
+
+    Seeded random actions when no policy is given.
+    """
     from policies.random_policy import RandomPolicy
 
     policy = policy or RandomPolicy(env, seed=seed)
     observations, _ = env.reset(seed=seed)
-    frames = [env.render()]
+    yield env.render()
     for _ in tqdm(range(steps), desc=f"simulating {env.metadata['name']}", unit="step"):
         if not env.agents:
             observations, _ = env.reset()
         observations, *_ = env.step(policy.act(observations))
-        frames.append(env.render())
+        yield env.render()
     env.close()
-    return frames
