@@ -263,11 +263,12 @@ class IndependentQ(Policy):
                 meta = json.loads(z.read("meta.json"))
                 q = np.load(io.BytesIO(z.read("q.npy")))
                 counts = np.load(io.BytesIO(z.read("counts.npy")))
-        except (zipfile.BadZipFile, KeyError, ValueError, OSError) as error:
-            raise ValueError(f"policy: {str(path)!r} is not a readable IndependentQ file ({error})") from None
-        policy = cls(meta["agents"], encoder_from_dict(meta["encoder"]), meta["action_shape"], IQLConfig(**meta["config"]), meta["seed"])
+            policy = cls(meta["agents"], encoder_from_dict(meta["encoder"]), meta["action_shape"], IQLConfig(**meta["config"]), meta["seed"])
+            rng_state, steps = meta["rng_state"], int(meta["steps"])
+        except (zipfile.BadZipFile, KeyError, TypeError, ValueError, OSError) as error:
+            raise ValueError(f"policy: {str(path)!r} is not a readable IndependentQ file ({type(error).__name__}: {error})") from None
         if q.shape != policy.q.shape or counts.shape != policy.q.shape:
             raise ValueError(f"policy: {str(path)!r} holds tables of shape {q.shape}, expected {policy.q.shape}")
-        policy.q, policy.counts, policy.steps = q, counts, int(meta["steps"])
-        policy.rng.bit_generator.state = meta["rng_state"]  # resume explores exactly as it would have
+        policy.q, policy.counts, policy.steps = q, counts, steps
+        policy.rng.bit_generator.state = rng_state  # resume explores exactly as it would have
         return policy

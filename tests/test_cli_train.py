@@ -133,3 +133,15 @@ def test_damaged_run_json_gives_a_clear_error(tmp_path):
     (out / "run.json").write_text('{"spec": {"env": "warehouse"}}')
     result = marl("eval", str(out))
     assert result.returncode == 2 and "does not hold a valid run spec" in result.stderr
+
+
+def test_train_and_eval_hide_and_seek(tmp_path):
+    out = tmp_path / "hs"
+    result = marl("train", "hide_and_seek", "--algo", "ppo", "--steps", "1200", "--out", str(out), "--max-cycles", "40",
+                  "--eval-episodes", "1", "--gif-steps", "3", "--no-progress")
+    assert result.returncode == 0, result.stderr
+    rows = json.loads((out / "metrics.json").read_text())["evaluation"]["rows"]
+    assert set(rows) == {"trained vs trained", "trained hiders vs random seekers", "random hiders vs trained seekers", "random vs random"}
+    assert all(0.0 <= r["hidden_fraction"] <= 1.0 for r in rows.values())
+    result = marl("eval", str(out), "--episodes", "1")
+    assert result.returncode == 0 and "| random vs random |" in result.stdout

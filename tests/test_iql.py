@@ -117,3 +117,16 @@ def test_iql_plays_hide_and_seek_with_multidiscrete_actions(tmp_path):
     states = learner.encoder.encode(np.stack([obs[a] for a in env.possible_agents]))
     teams = [a.startswith("hider") for a in env.possible_agents]
     assert len({s for s, t in zip(states, teams) if t} & {s for s, t in zip(states, teams) if not t}) == 0
+
+
+def test_policy_file_with_damaged_metadata_gives_a_clear_error(tmp_path):
+    import zipfile
+
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=1, max_cycles=20)
+    path = IndependentQ.for_env(env).save(tmp_path / "q.zip")
+    damaged = tmp_path / "damaged.zip"
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(damaged, "w") as dst:
+        for name in src.namelist():
+            dst.writestr(name, b'{"algo": "iql"}' if name == "meta.json" else src.read(name))
+    with pytest.raises(ValueError, match="is not a readable IndependentQ file"):
+        IndependentQ.load(damaged)

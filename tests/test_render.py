@@ -22,11 +22,20 @@ def frames(seed, steps=20):
 
 
 def test_frames_need_no_display():
-    assert "DISPLAY" not in os.environ or True  # whatever the caller has, drawing uses Pillow only
-    env, fs = frames(0)
-    plan = env.plan
-    assert fs[0].shape == (plan.height * rendering.DEFAULT_SCALE, plan.width * rendering.DEFAULT_SCALE, 3)
-    assert fs[0].dtype == np.uint8
+    # A fresh interpreter with no display and no SDL driver set: drawing must still work.
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
+    code = (
+        "from envs import warehouse_v0\n"
+        "e = warehouse_v0.parallel_env(render_mode='rgb_array'); e.reset(seed=0)\n"
+        "f = e.render(); print(f.shape, f.dtype)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    plan = warehouse_v0.parallel_env().plan
+    assert result.stdout.strip() == f"({plan.height * rendering.DEFAULT_SCALE}, {plan.width * rendering.DEFAULT_SCALE}, 3) uint8"
 
 
 def test_frames_show_walls_stations_and_robots():

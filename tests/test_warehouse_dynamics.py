@@ -149,3 +149,11 @@ def test_shaping_is_off_by_default_and_validated():
     assert warehouse_v0.parallel_env().config.shaping == 0.0
     with pytest.raises(ValueError, match=r"shaping: must lie in \[0.0, 10.0\]"):
         make(shaping=-1.0)
+
+
+def test_parts_are_conserved_when_robots_start_loaded():
+    env = make(layout=["C...M"], n_robots=2)
+    env.reset(seed=0, options={"start_cells": [(0, 3), (0, 1)], "loaded": [True, False]})
+    env.step({"robot_0": int(E), "robot_1": int(STAY)})  # robot_0 delivers the part it started with
+    assert env.kpis()["deliveries"] == 1
+    assert env.parts_picked == env.kpis()["deliveries"] + sum(env.loaded)

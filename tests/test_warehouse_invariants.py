@@ -9,7 +9,7 @@ def test_ten_thousand_random_steps_on_garment_with_8_robots():
     env = warehouse_v0.parallel_env(layout="garment", n_robots=8, max_cycles=2_500)
     plan = env.plan
     rng = np.random.default_rng(2026)
-    steps = deliveries_seen = 0
+    steps = most_picked = 0
     env.reset(seed=2026)
     while steps < 10_000:
         if not env.agents:
@@ -25,5 +25,6 @@ def test_ten_thousand_random_steps_on_garment_with_8_robots():
         delivered = sum(info["deliveries"] for info in infos.values())
         carried = sum(env.loaded)
         assert env.parts_picked == delivered + carried
-        deliveries_seen += delivered if not env.agents else 0
+        most_picked = max(most_picked, env.parts_picked)
     assert env.kpis()["collisions"] > 0  # the fleet was busy enough to bump into things
+    assert most_picked > 0  # and to pick parts up, so conservation was really checked

@@ -171,7 +171,7 @@ class WarehouseEnv(SharedSpacesEnv):
         self._loaded = np.array(loaded, dtype=bool)
         self._pickup_step = np.where(self._loaded, 0, -1)
         self._deliveries = np.zeros(n, dtype=np.int64)
-        self._picked = np.zeros(n, dtype=np.int64)
+        self._picked = self._loaded.astype(np.int64)  # a robot that starts loaded holds a part it "picked"
         self._delivery_times: list[int] = []
         self._collisions = np.zeros(n, dtype=np.int64)
         self._step_count = 0
@@ -398,6 +398,7 @@ class WarehouseEnv(SharedSpacesEnv):
 
     @property
     def parts_picked(self) -> int:
+        """Parts picked up this episode (robots that started loaded count theirs): always delivered + carried."""
         return int(self._picked.sum())
 
     def kpis(self) -> dict[str, float | int | None]:
