@@ -37,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the result as JSON instead of tables")
     parser.add_argument("--plot", metavar="FILE.png", default=None, help="write a value heat map with policy arrows")
     warehouse = parser.add_argument_group("warehouse only")
-    warehouse.add_argument("--layout", default=None, help="warehouse layout: a built-in name (default garment)")
+    warehouse.add_argument("--layout", default=None, help="warehouse layout: a built-in name (default garment) or a floor-plan file")
     warehouse.add_argument("--gamma", type=float, default=None, help="warehouse discount in [0, 1) (default 0.99)")
     warehouse.add_argument("--slip", type=float, default=None, help="warehouse slip to each side (default: the env's 0.1)")
     warehouse.add_argument("--no-plot", action="store_true", help="warehouse: do not write the value map")
@@ -106,7 +106,9 @@ def _run_warehouse(args: argparse.Namespace) -> int:
     from marl.mdp import policy_iteration, value_iteration
 
     gamma = extract.DEFAULT_GAMMA if args.gamma is None else args.gamma
-    kwargs = {"layout": args.layout or "garment"}
+    from envs.registry import layout_argument
+
+    kwargs = {"layout": layout_argument(args.layout or "garment")}  # a built-in name or a plan file
     if args.slip is not None:
         kwargs["slip"] = args.slip
     if args.check < 0:
