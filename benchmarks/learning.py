@@ -137,8 +137,14 @@ def _markdown(results: dict, args) -> str:
             row = m["evaluation"]["rows"][f"trained ({name.split('-')[1]})"]
             lines.append(f"| {name.split('-')[1]} | {m['agent_steps']:,} | {row['deliveries_per_episode']:.1f} | {100 * row['deliveries_per_episode'] / ref:.0f}% | "
                          f"{row['collisions_per_1000_steps']:.0f} | {m['agent_steps_per_second']:,.0f} | {100 * m['env_share_of_cpu']:.0f}% |")
-        lines += [f"| upper reference (4 x single-robot optimum) | - | {ref:.1f} | 100% | - | - | - |", "",
-                  "Targets (issue 5): PPO >= 50%, IQL >= 30% of the upper reference, both far above random.", ""]
+        lines += [f"| upper reference (4 x single-robot optimum) | - | {ref:.1f} | 100% | - | - | - |", ""]
+        verdicts = []
+        for name, target in (("ppo", 50), ("iql", 30)):
+            m = wh.get(f"warehouse-{name}")
+            if m:
+                share = 100 * m["evaluation"]["rows"][f"trained ({name})"]["deliveries_per_episode"] / ref
+                verdicts.append(f"{name.upper()} {share:.0f}% (target >= {target}%: {'met' if share >= target else 'NOT met'})")
+        lines += [f"Targets (issue 5): {'; '.join(verdicts)}; random {100 * random_row['deliveries_per_episode'] / ref:.0f}%.", ""]
     hs = results["runs"].get("hide_and_seek-ppo")
     if hs:
         lines += ["### Hide-and-seek `quadrant`, 2 v 2, PPO self-play", "",
@@ -146,6 +152,15 @@ def _markdown(results: dict, args) -> str:
                   "| hiders vs seekers | hidden fraction | box movement in prep (m) | grabs H / S | locks H / S |", "| --- | --- | --- | --- | --- |"]
         for name, s in hs["evaluation"]["rows"].items():
             lines.append(f"| {name} | {s['hidden_fraction']:.2f} | {s['box_movement_prep']:.2f} | {s['grabs_hider']:.1f} / {s['grabs_seeker']:.1f} | {s['locks_hider']:.1f} / {s['locks_seeker']:.1f} |")
+        rows = hs["evaluation"]["rows"]
+        base = rows["random vs random"]["hidden_fraction"]
+        hiders = rows["trained hiders vs random seekers"]["hidden_fraction"]
+        seekers = rows["random hiders vs trained seekers"]["hidden_fraction"]
+        lines += ["", f"Against random opponents ({hs['evaluation']['rows']['random vs random']['episodes']} episodes each): trained hiders "
+                  f"keep the hiders hidden {hiders:.2f} of the play phase against {base:.2f} for random hiders "
+                  f"({hiders - base:+.2f}); trained seekers cut it to {seekers:.2f} ({seekers - base:+.2f}). "
+                  "Random seekers rarely find anyone in this room, so the hiders' margin is small by construction; "
+                  "the trained agents use boxes little (grabs and locks above)."]
         curve = [r["hidden_fraction"] for r in hs["curve"]]
         if len(curve) >= 5:
             marks = ", ".join(f"{np.mean(part):.2f}" for part in np.array_split(np.array(curve), 5))

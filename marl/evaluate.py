@@ -95,7 +95,10 @@ def warehouse_upper_reference(env_kwargs: dict, gamma: float = 0.99) -> dict:
     Exact, from the extracted single-robot MDP: solve it by value iteration,
     then push the start state's distribution through the optimal policy's
     chain for ``max_cycles`` steps, summing the probability of a delivery at
-    each step. Other robots are ignored, so no real fleet can beat it.
+    each step. Other robots are ignored (no congestion), so a real fleet should
+    not beat it; the policy is gamma-discounted optimal, within a fraction of a
+    percent of the exact finite-horizon maximum (10.10 vs 10.12 per robot on
+    garment), and an evaluation over a few episodes carries noise of its own.
     """
     from marl import extract
     from marl.mdp import value_iteration
