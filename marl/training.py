@@ -140,7 +140,8 @@ class IQLLearner:
             self.policy = IndependentQ.load(checkpoint)
         else:
             self.policy = IndependentQ.for_env(self.env, IQLConfig(**spec.algo_config), seed=spec.seed)
-        self._seed = None if checkpoint is not None else spec.seed
+        # A resumed run reseeds its env from the seed and the steps done, so it is reproducible too.
+        self._seed = spec.seed if checkpoint is None else spec.seed + self.policy.steps
         self.writer = _tensorboard_writer(run.tensorboard)
 
     @property
@@ -302,6 +303,9 @@ def train(
     learner = LEARNERS[spec.algo](spec, run, checkpoint, **(learner_options or {}))
     run.root.mkdir(parents=True, exist_ok=True)
     write_json(run.run_json, {"spec": asdict(spec), "created": datetime.now(timezone.utc).isoformat(), "version": _version()})
+    # The checkpoint is two files (policy, then progress); should a crash fall between the
+    # two writes, keep only the curve the saved policy has actually trained through.
+    curve_records = [r for r in curve_records if r["agent_steps"] <= learner.agent_steps]
     curve = _Curve(spec.env, curve_records, getattr(learner, "writer", None))
     start_steps = learner.agent_steps
     bar = tqdm(total=spec.steps, initial=min(start_steps, spec.steps), desc=f"train {spec.algo} on {spec.env}", unit="agent-step", disable=not progress)
