@@ -6,6 +6,7 @@ authenticates with a token of the test's own (nothing is written to ~/.ray), and
 usage stats. Training runs go through the ``marl`` command in a subprocess, like a user's.
 """
 
+import importlib.util
 import json
 import os
 import secrets
@@ -32,7 +33,8 @@ RAY_ENV = {
     # Ray's single-node switch: node address 127.0.0.1, every server bound to loopback.
     "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
 }
-os.environ.update(RAY_ENV)
+if importlib.util.find_spec("ray") is not None:  # (looked up, not imported)
+    os.environ.update(RAY_ENV)
 
 pytest.importorskip("ray.rllib", reason="Ray RLlib is the optional extra marl-arena[distributed]")
 
@@ -81,9 +83,10 @@ def test_multi_agent_env_keeps_agent_order_shrinks_agents_and_renders(name, kwar
     parallel = make_parallel_env(name, kwargs)
     assert env.possible_agents == list(parallel.possible_agents)  # the env's order, not a set's
     assert ArenaMultiAgentEnv({"env": name, "env_kwargs": kwargs}).possible_agents == env.possible_agents
-    agent = env.possible_agents[0]
-    assert env.observation_spaces[agent] is parallel.observation_space(agent) or env.observation_spaces[agent] == parallel.observation_space(agent)
-    check_multiagent_environments(env)
+    for agent in env.possible_agents:
+        assert env.observation_spaces[agent] == parallel.observation_space(agent)
+        assert env.action_spaces[agent] == parallel.action_space(agent)
+    check_multiagent_environments(env)  # RLlib's own checks of a MultiAgentEnv
 
     observations, infos = env.reset(seed=3)
     assert list(observations) == env.agents == env.possible_agents and set(infos) <= set(observations)
@@ -93,7 +96,6 @@ def test_multi_agent_env_keeps_agent_order_shrinks_agents_and_renders(name, kwar
     frame = env.render()
     assert frame.ndim == 3 and frame.shape[2] == 3
 
-    rng = np.random.default_rng(0)
     steps = 0
     while env.agents:
         actions = {a: env.action_spaces[a].sample() for a in env.agents}
@@ -102,7 +104,6 @@ def test_multi_agent_env_keeps_agent_order_shrinks_agents_and_renders(name, kwar
         assert set(rewards) == set(actions)
         if env.agents:
             assert not terminations["__all__"] and not truncations["__all__"]
-        rng.random()
     assert steps == kwargs["max_cycles"]
     assert env.agents == []  # shrinks at the end of the episode
     assert truncations["__all__"] and not terminations["__all__"]  # a time limit is a truncation
