@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from marl.render import write_atomic
+from marl.files import write_atomic
 from policies.base import Policy, check_policy_file
 
 ALGO = "rllib-ppo"
