@@ -50,6 +50,7 @@ def _warehouse_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("warehouse options")
     group.add_argument("--robots", type=int, default=4, help="fleet size (default 4)")
     group.add_argument("--slip", type=float, default=0.1, help="probability of veering to each side (default 0.1)")
+    group.add_argument("--agent-id", action="store_true", help="observations end with a one-hot robot id (for a shared policy)")
 
 
 def layout_argument(value: str):
@@ -80,6 +81,7 @@ def _warehouse_kwargs(args: argparse.Namespace) -> dict:
         "n_robots": args.robots,
         "max_cycles": _or(args.max_cycles, 500),
         "slip": args.slip,
+        **({"agent_id": True} if getattr(args, "agent_id", False) else {}),
     }
 
 

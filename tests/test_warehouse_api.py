@@ -11,6 +11,7 @@ ENV_KWARGS = [
     pytest.param({"layout": "garment"}, id="garment-4"),
     pytest.param({"layout": "large", "n_robots": 32, "max_cycles": 60}, id="large-32"),
     pytest.param({"layout": "garment", "n_robots": 3, "continuous": True}, id="garment-continuous"),
+    pytest.param({"layout": "garment", "n_robots": 3, "agent_id": True}, id="garment-agent-id"),
 ]
 
 
@@ -61,3 +62,14 @@ def test_observations_lie_in_the_space_over_a_busy_episode():
         for o in obs.values():
             assert space.contains(o)
         obs, *_ = env.step({a: int(rng.integers(5)) for a in env.agents})
+
+
+def test_agent_id_appends_a_one_hot_robot_index():
+    plain = warehouse_v0.parallel_env(n_robots=3)
+    env = warehouse_v0.parallel_env(n_robots=3, agent_id=True)
+    obs, _ = env.reset(seed=0)
+    base, _ = plain.reset(seed=0)
+    assert env.observation_space("robot_0").shape == (plain.obs_size + 3,)
+    for i, agent in enumerate(env.possible_agents):
+        assert obs[agent][-3:].tolist() == [float(j == i) for j in range(3)]
+        assert np.array_equal(obs[agent][:-3], base[agent])  # nothing else changes

@@ -36,6 +36,8 @@ class WarehouseConfig:
     n_rays: range-finder rays per robot, evenly spaced from east, counter-clockwise on the page.
     ray_range: range-finder range in metres.
     n_neighbours: how many nearest robots each observation lists.
+    agent_id: if True, observations end with a one-hot of the robot's index (identity for a
+        shared policy); off by default, since the robots are identical and interchangeable.
     render_mode: None or ``"rgb_array"``.
     """
 
@@ -52,6 +54,7 @@ class WarehouseConfig:
     n_rays: int = 8
     ray_range: float = 5.0
     n_neighbours: int = 3
+    agent_id: bool = False
     render_mode: str | None = None
 
     #: Physics: substep length (s), substeps driving towards the target cell, substeps settling.
@@ -84,8 +87,9 @@ class WarehouseConfig:
         check_number("move_substeps", self.move_substeps, 1, 1000, integer=True)
         check_number("settle_substeps", self.settle_substeps, 0, 1000, integer=True)
         check_number("arrival_tolerance", self.arrival_tolerance, 0.01, 0.5)
-        if not isinstance(self.continuous, bool):
-            raise ValueError(f"continuous: must be True or False, got {self.continuous!r}")
+        for name in ("continuous", "agent_id"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}: must be True or False, got {getattr(self, name)!r}")
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ValueError(
                 f"render_mode: must be None or one of {list(RENDER_MODES)}, got {self.render_mode!r}"

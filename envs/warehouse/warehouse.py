@@ -40,6 +40,8 @@ Observation Space
     rays: robots          n_rays  distance to the nearest other robot / ray_range
     neighbours            3 * k   k nearest other robots: dx, dy (divided by
                                   max(width, height)) and 1 if present (else 0, 0, 0)
+    robot id              N       only with ``agent_id=True``: one-hot of the robot's
+                                  index, so one shared network can tell robots apart
     ====================  ======  ====================================================
 
     Rays are cast from the robot's centre in world directions
@@ -113,15 +115,16 @@ class WarehouseEnv(SharedSpacesEnv):
     @property
     def obs_size(self) -> int:
         cfg = self.config
-        return 8 + 2 * cfg.n_rays + 3 * cfg.n_neighbours
+        return 8 + 2 * cfg.n_rays + 3 * cfg.n_neighbours + (cfg.n_robots if cfg.agent_id else 0)
 
     def _build_observation_space(self) -> spaces.Box:
         cfg = self.config
+        ids = cfg.n_robots if cfg.agent_id else 0
         low = np.concatenate(
-            [[0, 0], [-2, -2], [0], [-1, -1], [0], np.zeros(2 * cfg.n_rays), np.tile([-1, -1, 0], cfg.n_neighbours)]
+            [[0, 0], [-2, -2], [0], [-1, -1], [0], np.zeros(2 * cfg.n_rays), np.tile([-1, -1, 0], cfg.n_neighbours), np.zeros(ids)]
         ).astype(np.float32)
         high = np.concatenate(
-            [[1, 1], [2, 2], [1], [1, 1], [1], np.ones(2 * cfg.n_rays), np.tile([1, 1, 1], cfg.n_neighbours)]
+            [[1, 1], [2, 2], [1], [1, 1], [1], np.ones(2 * cfg.n_rays), np.tile([1, 1, 1], cfg.n_neighbours), np.ones(ids)]
         ).astype(np.float32)
         return spaces.Box(low, high, dtype=np.float32)
 
@@ -352,7 +355,10 @@ class WarehouseEnv(SharedSpacesEnv):
             obs[:, k + cfg.n_rays : k + 2 * cfg.n_rays] = robots / cfg.ray_range
             k += 2 * cfg.n_rays
         if cfg.n_neighbours:
-            obs[:, k:] = self._neighbour_features(pos)
+            obs[:, k : k + 3 * cfg.n_neighbours] = self._neighbour_features(pos)
+            k += 3 * cfg.n_neighbours
+        if cfg.agent_id:
+            obs[:, k:] = np.eye(len(pos), dtype=np.float32)
         return dict(zip(self.possible_agents, obs))
 
     def _neighbour_features(self, pos: np.ndarray) -> np.ndarray:
