@@ -35,10 +35,16 @@ class TeamPolicy:
 
 
 def run_episodes(policy, env_fn: Callable, episodes: int, seed: int = 0, deterministic: bool = True, desc: str | None = None) -> list[dict]:
-    """Play ``episodes`` seeded episodes; one record per episode (final infos, KPIs, return per agent)."""
+    """Play ``episodes`` seeded episodes; one record per episode (final infos, KPIs, return per agent).
+
+    ``policy`` is a policy, or a function ``env -> policy`` for policies that read
+    the state of the env they act in (the value-iteration planner).
+    """
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
     env = env_fn()
+    if isinstance(policy, type) or not hasattr(policy, "act"):
+        policy = policy(env)
     records = []
     for k in tqdm(range(episodes), desc=desc or "evaluating", unit="episode", leave=False, disable=desc is None):
         observations, infos = env.reset(seed=seed + k)

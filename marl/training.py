@@ -349,6 +349,13 @@ def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True) 
             f"trained ({spec.algo})": ev.summarise_warehouse(ev.run_episodes(policy, env_fn, episodes, seed, desc=desc("trained"))),
             "random": ev.summarise_warehouse(ev.run_episodes(random_policy, env_fn, episodes, seed, desc=desc("random"))),
         }
+        if not probe.config.continuous:
+            from policies.planner import ValueIterationPolicy
+
+            # Each robot follows the exact single-robot optimum and ignores the others: the cost of congestion.
+            rows["value iteration (each robot alone)"] = ev.summarise_warehouse(
+                ev.run_episodes(ValueIterationPolicy, env_fn, episodes, seed, desc=desc("value iteration"))
+            )
         reference = ev.warehouse_upper_reference(spec.env_kwargs)
         return {"rows": rows, "upper_reference": reference, "table": ev.warehouse_table(rows, reference)}
     hiders = [a for a in probe.possible_agents if a.startswith("hider")]
