@@ -98,12 +98,18 @@ class TrainSpec:
 # --- learners behind one chunked interface ----------------------------------------------------
 
 
+#: Per env: the headline figure of an episode (curve key, axis label) and how to read it
+#: from the agents' final infos.
+HEADLINES = {
+    "warehouse": ("deliveries", "deliveries / episode", lambda infos: float(sum(i["deliveries"] for i in infos))),
+    "hide_and_seek": ("hidden_fraction", "hidden fraction", lambda infos: float(infos[0]["hidden_fraction"])),
+}
+
+
 def _episode_figures(env_name: str, final_infos: dict) -> dict:
-    """The headline figures of one finished episode, from its agents' final infos."""
-    infos = list(final_infos.values())
-    if env_name == "warehouse":
-        return {"deliveries": float(sum(i["deliveries"] for i in infos))}
-    return {"hidden_fraction": float(infos[0]["hidden_fraction"])}
+    """The headline figure of one finished episode, from its agents' final infos."""
+    key, _, read = HEADLINES[env_name]
+    return {key: read(list(final_infos.values()))}
 
 
 class _Curve:
@@ -126,7 +132,7 @@ class _Curve:
         if not recent:
             return {}
         out = {"return": f"{np.mean([r['episode_return'] for r in recent]):.2f}"}
-        key = "deliveries" if self.env_name == "warehouse" else "hidden_fraction"
+        key = HEADLINES[self.env_name][0]
         out[key] = f"{np.mean([r[key] for r in recent]):.2f}"
         return out
 
@@ -373,7 +379,7 @@ def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True) 
 
 def _plot_curve(spec: TrainSpec, records: list[dict], evaluation: dict, path: Path) -> None:
     xs = [r["agent_steps"] for r in records]
-    key, label = ("deliveries", "deliveries / episode") if spec.env == "warehouse" else ("hidden_fraction", "hidden fraction")
+    key, label, _ = HEADLINES[spec.env]
     series = {"return / agent": (xs, [r["episode_return"] for r in records]), label: (xs, [r[key] for r in records])}
     references = {}
     if spec.env == "warehouse":
