@@ -137,6 +137,10 @@ def _markdown(results: dict, args) -> str:
             row = m["evaluation"]["rows"][f"trained ({name.split('-')[1]})"]
             lines.append(f"| {name.split('-')[1]} | {m['agent_steps']:,} | {row['deliveries_per_episode']:.1f} | {100 * row['deliveries_per_episode'] / ref:.0f}% | "
                          f"{row['collisions_per_1000_steps']:.0f} | {m['agent_steps_per_second']:,.0f} | {100 * m['env_share_of_cpu']:.0f}% |")
+        planner = any_run["evaluation"]["rows"].get("value iteration (each robot alone)")
+        if planner:
+            lines.append(f"| value iteration (each robot alone, no congestion model) | - | {planner['deliveries_per_episode']:.1f} | "
+                         f"{100 * planner['deliveries_per_episode'] / ref:.0f}% | {planner['collisions_per_1000_steps']:.0f} | - | - |")
         lines += [f"| upper reference (4 x single-robot optimum) | - | {ref:.1f} | 100% | - | - | - |", ""]
         verdicts = []
         for name, target in (("ppo", 50), ("iql", 30)):
@@ -159,7 +163,7 @@ def _markdown(results: dict, args) -> str:
         lines += ["", f"Against random opponents ({hs['evaluation']['rows']['random vs random']['episodes']} episodes each): trained hiders "
                   f"keep the hiders hidden {hiders:.2f} of the play phase against {base:.2f} for random hiders "
                   f"({hiders - base:+.2f}); trained seekers cut it to {seekers:.2f} ({seekers - base:+.2f}). "
-                  "Random seekers rarely find anyone in this room, so the hiders' margin is small by construction; "
+                  "Random seekers rarely find anyone in this room, which caps the margin trained hiders can show; "
                   "the trained agents use boxes little (grabs and locks above)."]
         curve = [r["hidden_fraction"] for r in hs["curve"]]
         if len(curve) >= 5:
