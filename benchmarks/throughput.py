@@ -50,6 +50,16 @@ def timed(case: str, loop: str, agents: int, steps: int, body: Callable[[], None
     return Measurement(case, loop, agents, steps, time.perf_counter() - wall, time.process_time() - cpu)
 
 
+def time_env(case: str, env, action_dicts: list[dict]) -> Measurement:
+    """Time ``env.step`` over the prepared action dicts (the env is reset by the caller)."""
+
+    def run_env() -> None:
+        for actions in tqdm(action_dicts, desc=case, unit="step", leave=False):
+            env.step(actions)
+
+    return timed(case, "env", len(env.possible_agents), len(action_dicts), run_env)
+
+
 # --- warehouse_v0 --------------------------------------------------------------------------
 
 
@@ -63,11 +73,7 @@ def warehouse_case(steps: int, n_robots: int = 8, layout: str = "garment") -> li
     action_rows = rng.integers(0, 5, size=(steps, n_robots))
     action_dicts = [dict(zip(env.possible_agents, row.tolist())) for row in action_rows]
 
-    def run_env() -> None:
-        for actions in tqdm(action_dicts, desc=case, unit="step", leave=False):
-            env.step(actions)
-
-    env_m = timed(case, "env", n_robots, steps, run_env)
+    env_m = time_env(case, env, action_dicts)
 
     # The bare loop: same arena (static boxes, bodies, joints), same substeps.
     env.reset(seed=0)
@@ -110,11 +116,7 @@ def hide_and_seek_case(steps: int, layout: str = "quadrant") -> list[Measurement
     action_rows = rng.integers(0, [3, 3, 3, 2, 2], size=(steps, n_agents, 5))
     action_dicts = [dict(zip(env.possible_agents, rows)) for rows in action_rows]
 
-    def run_env() -> None:
-        for actions in tqdm(action_dicts, desc=case, unit="step", leave=False):
-            env.step(actions)
-
-    env_m = timed(case, "env", n_agents, steps, run_env)
+    env_m = time_env(case, env, action_dicts)
 
     env.reset(seed=0)
     arena, cfg = env.arena, env.config
