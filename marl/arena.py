@@ -31,6 +31,7 @@ import numpy as np
 import pymunk
 import pymunk.batch
 
+from marl import fastrays
 from marl.floorplan import FloorPlan
 
 #: Pymunk collision types.
@@ -388,9 +389,20 @@ class RayFan:
         self.n_agents, self.n_rays, self.max_range = n_agents, n_rays, float(max_range)
         owner = np.repeat(np.arange(n_agents), n_rays)
         self.skip_own = owner[:, None] == np.arange(n_agents)[None, :]
+        #: Use the compiled kernel when numba is installed (tests switch it off to compare).
+        self.use_compiled = True
 
     def cast(self, arena: Arena, centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(n_agents, n_rays) distances to the nearest static box and to the nearest other agent."""
+        """(n_agents, n_rays) distances to the nearest static box and to the nearest other agent.
+
+        Runs the compiled kernel of :mod:`marl.fastrays` when numba is installed, else numpy.
+        """
+        if fastrays.available() and self.use_compiled:
+            return fastrays.cast(centres, radii, self.directions, self.inverse, arena.static_boxes, self.n_rays, self.max_range)
+        return self.cast_numpy(arena, centres, radii)
+
+    def cast_numpy(self, arena: Arena, centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The numpy path of :meth:`cast` (always available; the reference the kernel is tested against)."""
         origins = np.repeat(centres, self.n_rays, axis=0)
         static = ray_box_distances(origins, self.directions, arena.static_boxes, self.max_range, self.inverse)
         agents = ray_circle_distances(

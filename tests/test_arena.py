@@ -96,3 +96,22 @@ def test_ray_fan_matches_single_ray_geometry_in_a_corridor():
     # It sees agent 1 to the east (3.0 between centres minus a radius), not itself.
     assert agents[0].tolist() == pytest.approx([3.0 - 0.35, 10.0, 10.0, 10.0])
     assert agents[1].tolist() == pytest.approx([10.0, 10.0, 3.0 - 0.35, 10.0])
+
+
+def test_compiled_ray_kernel_matches_numpy_when_installed():
+    pytest.importorskip("numba", reason="the compiled kernel is the optional 'fast' extra")
+    from marl import fastrays
+
+    plan = fp.builtin("garment")
+    arena = Arena(plan, dt=0.03)
+    rng = np.random.default_rng(11)
+    cells = [plan.free_cells[i] for i in rng.choice(len(plan.free_cells), 8, replace=False)]
+    for r, c in cells:
+        arena.add_agent((c + rng.uniform(0.2, 0.8), r + rng.uniform(0.2, 0.8)), AgentSpec())
+    fan = RayFan(n_agents=8, n_rays=12, max_range=6.0)
+    compiled = fan.cast(arena, arena.positions(), arena.radii)
+    reference = fan.cast_numpy(arena, arena.positions(), arena.radii)
+    assert fastrays.available()
+    for a, b in zip(compiled, reference):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    assert (reference[1] < 6.0).any() and (reference[0] < 6.0).any()  # the scene has hits of both kinds
