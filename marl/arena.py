@@ -31,7 +31,7 @@ import numpy as np
 import pymunk
 import pymunk.batch
 
-from marl import fastrays
+from marl import kernels
 from marl.floorplan import FloorPlan
 
 #: Pymunk collision types.
@@ -395,10 +395,10 @@ class RayFan:
     def cast(self, arena: Arena, centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n_agents, n_rays) distances to the nearest static box and to the nearest other agent.
 
-        Runs the compiled kernel of :mod:`marl.fastrays` when numba is installed, else numpy.
+        Runs the compiled kernel of :mod:`marl.kernels` when numba is installed, else numpy.
         """
-        if fastrays.available() and self.use_compiled:
-            return fastrays.cast(centres, radii, self.directions, self.inverse, arena.static_boxes, self.n_rays, self.max_range)
+        if kernels.available() and self.use_compiled:
+            return kernels.cast_rays(centres, radii, self.directions, self.inverse, arena.static_boxes, self.n_rays, self.max_range)
         return self.cast_numpy(arena, centres, radii)
 
     def cast_numpy(self, arena: Arena, centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

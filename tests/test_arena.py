@@ -100,7 +100,7 @@ def test_ray_fan_matches_single_ray_geometry_in_a_corridor():
 
 def test_compiled_ray_kernel_matches_numpy_when_installed():
     pytest.importorskip("numba", reason="the compiled kernel is the optional 'fast' extra")
-    from marl import fastrays
+    from marl import kernels
 
     plan = fp.builtin("garment")
     arena = Arena(plan, dt=0.03)
@@ -111,7 +111,7 @@ def test_compiled_ray_kernel_matches_numpy_when_installed():
     fan = RayFan(n_agents=8, n_rays=12, max_range=6.0)
     compiled = fan.cast(arena, arena.positions(), arena.radii)
     reference = fan.cast_numpy(arena, arena.positions(), arena.radii)
-    assert fastrays.available()
+    assert kernels.available()
     for a, b in zip(compiled, reference):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
     assert (reference[1] < 6.0).any() and (reference[0] < 6.0).any()  # the scene has hits of both kinds

@@ -157,3 +157,17 @@ def test_parts_are_conserved_when_robots_start_loaded():
     env.step({"robot_0": int(E), "robot_1": int(STAY)})  # robot_0 delivers the part it started with
     assert env.kpis()["deliveries"] == 1
     assert env.parts_picked == env.kpis()["deliveries"] + sum(env.loaded)
+
+
+def test_compiled_neighbour_features_match_numpy_when_installed():
+    pytest.importorskip("numba", reason="the compiled kernels are the optional 'fast' extra")
+    env = warehouse_v0.parallel_env(layout="garment", n_robots=8, n_neighbours=3)
+    env.reset(seed=4)
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        env.step({a: int(rng.integers(5)) for a in env.agents})
+        pos = env.robot_positions
+        np.testing.assert_array_equal(env._neighbour_features(pos), env._neighbour_features_numpy(pos))
+    # Ties go to the lower index in both (robots on a perfect grid are equidistant).
+    tied = np.array([[1.5, 1.5], [2.5, 1.5], [0.5, 1.5], [1.5, 2.5]])
+    np.testing.assert_array_equal(env._neighbour_features(np.vstack([tied, tied + 10])), env._neighbour_features_numpy(np.vstack([tied, tied + 10])))

@@ -72,6 +72,7 @@ import math
 import numpy as np
 from gymnasium import spaces
 
+from marl import kernels
 from marl import render as rendering
 from marl.arena import Arena, RayFan
 from marl.floorplan import DROP, PICKUP, cell_centre, delivery_potential
@@ -362,6 +363,12 @@ class WarehouseEnv(SharedSpacesEnv):
         return dict(zip(self.possible_agents, obs))
 
     def _neighbour_features(self, pos: np.ndarray) -> np.ndarray:
+        """(N, 3k): dx, dy (/ span, clipped) and 1 of each robot's k nearest others; compiled when numba is there."""
+        if kernels.available():
+            return kernels.nearest_neighbours(pos, self.config.n_neighbours, self._span)
+        return self._neighbour_features_numpy(pos)
+
+    def _neighbour_features_numpy(self, pos: np.ndarray) -> np.ndarray:
         k, n = self.config.n_neighbours, len(pos)
         feats = np.zeros((n, k, 3))
         if n > 1:

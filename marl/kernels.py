@@ -1,10 +1,10 @@
-"""A compiled kernel for :class:`marl.arena.RayFan`, used when numba is installed (the ``fast`` extra).
+"""Compiled kernels for the per-step observation work, used when numba is installed (the ``fast`` extra).
 
-The numpy ray casts are exact but pay numpy's per-call overhead about thirty
-times a step on arrays of a few hundred numbers; this kernel does the same
-slab and circle tests in one compiled loop. It computes the same distances
-(up to floating-point rounding), so it is a drop-in; without numba the numpy
-path runs unchanged.
+The numpy versions (:meth:`marl.arena.RayFan.cast_numpy`, the warehouse's
+nearest-neighbour features) are exact but pay numpy's per-call overhead a few
+dozen times a step on arrays of a few hundred numbers; these kernels do the
+same arithmetic in one compiled loop each and give the same numbers. Without
+numba the numpy paths run unchanged.
 """
 
 from __future__ import annotations
@@ -59,15 +59,50 @@ def _cast_fan(centres, radii, directions, inverse, boxes, n_rays, max_range, sta
             agents[i, k] = min(best, max_range)
 
 
-#: The compiled kernel, or None without numba.
+def _nearest_neighbours(pos, k, span, out):
+    """``out[i]`` = (dx, dy, 1) of robot i's k nearest others (by distance, ties to the lower index), zeros after."""
+    n = pos.shape[0]
+    m = min(k, n - 1)
+    taken = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        out[i, :] = 0.0
+        taken[:] = False
+        taken[i] = True
+        for slot in range(m):
+            best_j = -1
+            best_d = math.inf
+            for j in range(n):
+                if taken[j]:
+                    continue
+                dx = pos[j, 0] - pos[i, 0]
+                dy = pos[j, 1] - pos[i, 1]
+                d = dx * dx + dy * dy
+                if d < best_d:
+                    best_d = d
+                    best_j = j
+            taken[best_j] = True
+            out[i, 3 * slot] = min(max((pos[best_j, 0] - pos[i, 0]) / span, -1.0), 1.0)
+            out[i, 3 * slot + 1] = min(max((pos[best_j, 1] - pos[i, 1]) / span, -1.0), 1.0)
+            out[i, 3 * slot + 2] = 1.0
+
+
+#: The compiled kernels, or None without numba.
 cast_fan = njit(cache=True, nogil=True)(_cast_fan) if njit is not None else None
+nearest_neighbours_kernel = njit(cache=True, nogil=True)(_nearest_neighbours) if njit is not None else None
 
 
 def available() -> bool:
     return cast_fan is not None
 
 
-def cast(centres: np.ndarray, radii: np.ndarray, directions: np.ndarray, inverse: np.ndarray, boxes: np.ndarray, n_rays: int, max_range: float):
+def nearest_neighbours(pos: np.ndarray, k: int, span: float) -> np.ndarray:
+    """(N, 3k) nearest-neighbour features through the compiled kernel."""
+    out = np.empty((pos.shape[0], 3 * k))
+    nearest_neighbours_kernel(np.ascontiguousarray(pos, dtype=np.float64), k, float(span), out)
+    return out
+
+
+def cast_rays(centres: np.ndarray, radii: np.ndarray, directions: np.ndarray, inverse: np.ndarray, boxes: np.ndarray, n_rays: int, max_range: float):
     """(n_agents, n_rays) static and agent distances through the compiled kernel."""
     n = centres.shape[0]
     static = np.empty((n, n_rays))
