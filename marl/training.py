@@ -32,6 +32,7 @@ from marl import evaluate as ev
 from marl import plots
 from marl import render as rendering
 from marl.files import write_json, write_text
+from marl.validation import check_integer_at_least
 from marl.runs import RunDir
 
 ALGOS = ("ppo", "iql", "rllib-ppo")  # rllib-ppo: `marl train --backend rllib` (policies.rllib_backend)
@@ -72,8 +73,7 @@ class TrainSpec:
             ("--eval-episodes", self.eval_episodes, 1),
             ("--gif-steps", self.gif_steps, 0),
         ):
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ValueError(f"{name}: must be an integer >= {low}, got {value!r}")
+            check_integer_at_least(name, value, low)
 
     @property
     def chunk(self) -> int:

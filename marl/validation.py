@@ -30,6 +30,12 @@ def check_number(name: str, value, low=-math.inf, high=math.inf, integer: bool =
         raise ValueError(f"{name}: must lie in [{low}, {high}], got {value!r}")
 
 
+def check_integer_at_least(name: str, value, low: int) -> None:
+    """Raise ``ValueError("name: must be an integer >= low, got ...")`` unless ``value`` is such an integer."""
+    if not is_number(value, integer=True) or value < low:
+        raise ValueError(f"{name}: must be an integer >= {low}, got {value!r}")
+
+
 def check_seed(seed, name: str = "seed") -> int | None:
     """``None`` or a non-negative integer (what ``numpy.random.default_rng`` accepts), as an int."""
     if seed is None:

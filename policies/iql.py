@@ -32,6 +32,7 @@ import numpy as np
 from tqdm import tqdm
 
 from marl.files import write_atomic
+from marl.validation import check_integer_at_least, check_number
 from policies.base import Policy, check_policy_file
 from policies.encoders import encoder_for_env, encoder_from_dict
 
@@ -74,17 +75,9 @@ class IQLConfig:
             raise ValueError(f"alpha_power: must lie in (0.5, 1], got {self.alpha_power!r}")
         if self.exploration not in EXPLORATIONS:
             raise ValueError(f"exploration: must be one of {list(EXPLORATIONS)}, got {self.exploration!r}")
-        for name, low, high in (
-            ("alpha", 1e-9, 1.0),
-            ("gamma", 0.0, 1.0),
-            ("epsilon_start", 0.0, 1.0),
-            ("epsilon_end", 0.0, 1.0),
-        ):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not low <= value <= high:
-                raise ValueError(f"{name}: must lie in [{low:g}, {high:g}], got {value!r}")
-        if not isinstance(self.epsilon_decay_steps, int) or self.epsilon_decay_steps < 1:
-            raise ValueError(f"epsilon_decay_steps: must be an integer >= 1, got {self.epsilon_decay_steps!r}")
+        for name, low, high in (("alpha", 1e-9, 1), ("gamma", 0, 1), ("epsilon_start", 0, 1), ("epsilon_end", 0, 1)):
+            check_number(name, getattr(self, name), low, high)
+        check_integer_at_least("epsilon_decay_steps", self.epsilon_decay_steps, 1)
         if not self.ucb_c > 0:
             raise ValueError(f"ucb_c: must be > 0, got {self.ucb_c!r}")
 

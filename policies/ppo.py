@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from marl.files import write_atomic
+from marl.validation import check_integer_at_least
 from policies.base import Policy, check_policy_file
 
 
@@ -50,9 +51,7 @@ class PPOConfig:
 
     def __post_init__(self) -> None:
         for name in ("n_envs", "n_steps", "batch_size", "n_epochs"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
+            check_integer_at_least(name, getattr(self, name), 1)
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma: must lie in [0, 1], got {self.gamma!r}")
 
