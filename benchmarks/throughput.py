@@ -3,7 +3,9 @@
 For each case: the full env (actions parsed, physics, rewards, all
 observations) under seeded random actions, and a bare loop over the *same*
 Pymunk bodies with the same substeps per env step and the least Python a
-controller needs (read positions, move the control bodies, step). Reports
+controller needs (read positions, move the control bodies, step). The
+warehouse runs twice: with its compiled step kernels (when numba, the
+``fast`` extra, is installed) and through the numpy reference. Reports
 env-steps per second, agent-steps per CPU-second (``time.process_time``)
 and the env / bare ratio; prints a table and writes JSON.
 
@@ -29,7 +31,7 @@ from marl.files import write_atomic
 @dataclass
 class Measurement:
     case: str
-    loop: str  # "env" or "bare pymunk"
+    loop: str  # "env", "env, numpy only" or "bare pymunk"
     agents: int
     steps: int
     wall_s: float
@@ -50,14 +52,14 @@ def timed(case: str, loop: str, agents: int, steps: int, body: Callable[[], None
     return Measurement(case, loop, agents, steps, time.perf_counter() - wall, time.process_time() - cpu)
 
 
-def time_env(case: str, env, action_dicts: list[dict]) -> Measurement:
+def time_env(case: str, env, action_dicts: list[dict], loop: str = "env") -> Measurement:
     """Time ``env.step`` over the prepared action dicts (the env is reset by the caller)."""
 
     def run_env() -> None:
-        for actions in tqdm(action_dicts, desc=case, unit="step", leave=False):
+        for actions in tqdm(action_dicts, desc=f"{case} ({loop})", unit="step", leave=False):
             env.step(actions)
 
-    return timed(case, "env", len(env.possible_agents), len(action_dicts), run_env)
+    return timed(case, loop, len(env.possible_agents), len(action_dicts), run_env)
 
 
 # --- warehouse_v0 --------------------------------------------------------------------------
@@ -73,7 +75,12 @@ def warehouse_case(steps: int, n_robots: int = 8, layout: str = "garment") -> li
     action_rows = rng.integers(0, 5, size=(steps, n_robots))
     action_dicts = [dict(zip(env.possible_agents, row.tolist())) for row in action_rows]
 
-    env_m = time_env(case, env, action_dicts)
+    measurements = []
+    if env.use_compiled:
+        measurements.append(time_env(case, env, action_dicts))
+        env.use_compiled = False
+        env.reset(seed=0)
+    measurements.append(time_env(case, env, action_dicts, "env, numpy only"))
 
     # The bare loop: same arena (static boxes, bodies, joints), same substeps.
     env.reset(seed=0)
@@ -91,8 +98,7 @@ def warehouse_case(steps: int, n_robots: int = 8, layout: str = "garment") -> li
             for _ in range(substeps):
                 space.step(dt)
 
-    bare_m = timed(case, "bare pymunk", n_robots, steps, run_bare)
-    return [env_m, bare_m]
+    return measurements + [timed(case, "bare pymunk", n_robots, steps, run_bare)]
 
 
 # --- hide_and_seek_v0 ------------------------------------------------------------------------
@@ -137,7 +143,7 @@ def hide_and_seek_case(steps: int, layout: str = "quadrant") -> list[Measurement
     return [env_m, bare_m]
 
 
-#: Every case the benchmark runs; each returns [env measurement, bare measurement].
+#: Every case the benchmark runs; each returns its env measurements, then the bare one.
 CASES: dict[str, Callable[[int], list[Measurement]]] = {
     "warehouse": warehouse_case,
     "hide_and_seek": hide_and_seek_case,
@@ -153,24 +159,23 @@ def main(argv: list[str] | None = None) -> int:
 
     rows = []
     for name in args.cases:
-        env_m, bare_m = CASES[name](args.steps)
-        ratio = env_m.agent_steps_per_cpu_s / bare_m.agent_steps_per_cpu_s
-        for m in (env_m, bare_m):
+        *env_ms, bare_m = CASES[name](args.steps)
+        for m in (*env_ms, bare_m):
             rows.append(
                 {
                     **asdict(m),
                     "env_steps_per_s": m.env_steps_per_s,
                     "agent_steps_per_cpu_s": m.agent_steps_per_cpu_s,
-                    "env_over_bare": ratio if m is env_m else 1.0,
+                    "env_over_bare": m.agent_steps_per_cpu_s / bare_m.agent_steps_per_cpu_s,
                 }
             )
 
-    header = f"{'case':<34} {'loop':<12} {'env-steps/s':>12} {'agent-steps/CPU-s':>18} {'env/bare':>9}"
+    header = f"{'case':<34} {'loop':<16} {'env-steps/s':>12} {'agent-steps/CPU-s':>18} {'env/bare':>9}"
     print(header)
     print("-" * len(header))
     for r in rows:
         print(
-            f"{r['case']:<34} {r['loop']:<12} {r['env_steps_per_s']:>12,.0f} "
+            f"{r['case']:<34} {r['loop']:<16} {r['env_steps_per_s']:>12,.0f} "
             f"{r['agent_steps_per_cpu_s']:>18,.0f} {r['env_over_bare']:>9.2f}"
         )
     result = {

@@ -1,5 +1,8 @@
 """Compiled kernels for the per-step observation work, used when numba is installed (the ``fast`` extra).
 
+:func:`compiled` is the one switch: envs compile their own kernels with it
+(:mod:`envs.warehouse.kernels`).
+
 The numpy versions (:meth:`marl.arena.RayFan.cast_numpy`, the warehouse's
 nearest-neighbour features) are exact but pay numpy's per-call overhead a few
 dozen times a step on arrays of a few hundred numbers; these kernels do the
@@ -86,9 +89,14 @@ def _nearest_neighbours(pos, k, span, out):
             out[i, 3 * slot + 2] = 1.0
 
 
+def compiled(kernel):
+    """``kernel`` compiled by numba (cached on disk), or None without numba."""
+    return njit(cache=True, nogil=True)(kernel) if njit is not None else None
+
+
 #: The compiled kernels, or None without numba.
-cast_fan = njit(cache=True, nogil=True)(_cast_fan) if njit is not None else None
-nearest_neighbours_kernel = njit(cache=True, nogil=True)(_nearest_neighbours) if njit is not None else None
+cast_fan = compiled(_cast_fan)
+nearest_neighbours_kernel = compiled(_nearest_neighbours)
 
 
 def available() -> bool:

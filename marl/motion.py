@@ -54,6 +54,8 @@ _INTENDED = np.array([int(a) for a in Action], dtype=np.int64)
 _LEFT = np.array([0] + [int(SIDES[a][0]) for a in list(Action)[1:]], dtype=np.int64)
 _RIGHT = np.array([0] + [int(SIDES[a][1]) for a in list(Action)[1:]], dtype=np.int64)
 OFFSET_ARRAY = np.array([OFFSETS[a] for a in Action], dtype=np.int64)
+#: The same offsets as world (dx, dy) in metres per cell (x east, y south), for driving to cell centres.
+OFFSET_XY = OFFSET_ARRAY[:, ::-1].astype(np.float64)
 
 
 def check_slip(slip: float, name: str = "slip") -> float:

@@ -161,13 +161,19 @@ def test_parts_are_conserved_when_robots_start_loaded():
 
 def test_compiled_neighbour_features_match_numpy_when_installed():
     pytest.importorskip("numba", reason="the compiled kernels are the optional 'fast' extra")
+    from marl import kernels
+
     env = warehouse_v0.parallel_env(layout="garment", n_robots=8, n_neighbours=3)
     env.reset(seed=4)
     rng = np.random.default_rng(4)
+
+    def compiled(pos):
+        return kernels.nearest_neighbours(pos, env.config.n_neighbours, env._span)
+
     for _ in range(30):
         env.step({a: int(rng.integers(5)) for a in env.agents})
         pos = env.robot_positions
-        np.testing.assert_array_equal(env._neighbour_features(pos), env._neighbour_features_numpy(pos))
+        np.testing.assert_array_equal(compiled(pos), env._neighbour_features_numpy(pos))
     # Ties go to the lower index in both (robots on a perfect grid are equidistant).
     tied = np.array([[1.5, 1.5], [2.5, 1.5], [0.5, 1.5], [1.5, 2.5]])
-    np.testing.assert_array_equal(env._neighbour_features(np.vstack([tied, tied + 10])), env._neighbour_features_numpy(np.vstack([tied, tied + 10])))
+    np.testing.assert_array_equal(compiled(np.vstack([tied, tied + 10])), env._neighbour_features_numpy(np.vstack([tied, tied + 10])))

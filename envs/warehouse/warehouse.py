@@ -72,13 +72,13 @@ import math
 import numpy as np
 from gymnasium import spaces
 
-from marl import kernels
 from marl import render as rendering
 from marl.arena import Arena, RayFan
 from marl.floorplan import DROP, PICKUP, cell_centre, delivery_potential
-from marl.motion import OFFSET_ARRAY, sample_directions
+from marl.motion import OFFSET_XY, sample_directions
 
 from envs.base import SharedSpacesEnv, aec
+from envs.warehouse import kernels as compiled
 from envs.warehouse.config import RENDER_MODES, WarehouseConfig
 
 
@@ -103,6 +103,9 @@ class WarehouseEnv(SharedSpacesEnv):
         self._span = float(max(self.plan.width, self.plan.height))
         self._station_tables()
         self._rays = RayFan(cfg.n_robots, cfg.n_rays, cfg.ray_range)
+        #: Run the step's bookkeeping and observations as compiled kernels (numba installed);
+        #: the numpy twins are the reference (tests switch this off to compare).
+        self.use_compiled = compiled.arrivals is not None
         self._observation_space = self._build_observation_space()
         if cfg.continuous:
             self._action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
@@ -132,14 +135,14 @@ class WarehouseEnv(SharedSpacesEnv):
     # --- static tables -----------------------------------------------------------------
 
     def _station_tables(self) -> None:
-        """Per cell: is it a pickup / drop cell, and where is the nearest of each (by path)."""
+        """Per cell: which station it is (if any), and where the nearest of each kind is (by path)."""
         plan = self.plan
-        self._is_pickup = np.zeros((plan.height, plan.width), dtype=bool)
-        self._is_drop = np.zeros_like(self._is_pickup)
+        self._station = np.full((plan.height, plan.width), compiled.NO_STATION, dtype=np.int64)
         for cell in plan.cells(PICKUP):
-            self._is_pickup[cell] = True
+            self._station[cell] = compiled.PICKUP_STATION
         for cell in plan.cells(DROP):
-            self._is_drop[cell] = True
+            self._station[cell] = compiled.DROP_STATION
+        self._cell_limits = np.array([plan.height - 1, plan.width - 1])
         # nearest[k][r, c] = (x, y, path length) of the nearest station of kind k (0 pickup, 1 drop).
         self._nearest = np.zeros((2, plan.height, plan.width, 3))
         for k, stations in enumerate((plan.cells(PICKUP), plan.cells(DROP))):
@@ -178,6 +181,10 @@ class WarehouseEnv(SharedSpacesEnv):
         self._picked = self._loaded.astype(np.int64)  # a robot that starts loaded holds a part it "picked"
         self._delivery_times: list[int] = []
         self._collisions = np.zeros(n, dtype=np.int64)
+        self._delivered = np.zeros(n, dtype=bool)  # scratch for the compiled kernels, refilled every step
+        self._delivery_times_scratch = np.zeros(n, dtype=np.int64)
+        self._ray_scratch = np.zeros((2, n, cfg.n_rays))
+        self._neighbour_scratch = np.zeros((n, 3 * cfg.n_neighbours))
         self._step_count = 0
         self.agents = list(self.possible_agents)
         self._positions = self.arena.positions()
@@ -221,11 +228,11 @@ class WarehouseEnv(SharedSpacesEnv):
         collisions_before = self.arena.collisions_begun.copy()
         self.arena.clear_events()
         potential_before = self._potential() if self.config.shaping else None
-        entered = self._apply_actions(commands)
+        self._apply_actions(commands)
         self._step_count += 1
         new_collisions = self.arena.collisions_begun - collisions_before
         self._collisions += new_collisions
-        delivered = self._update_loads(entered)
+        delivered = self._arrive()
         rewards = self._rewards(delivered, new_collisions, potential_before)
         observations = self._observe()
         terminations, truncations = self._dones()
@@ -265,51 +272,56 @@ class WarehouseEnv(SharedSpacesEnv):
             commands[self._agent_index[agent]] = value
         return commands
 
-    def _apply_actions(self, commands: np.ndarray) -> np.ndarray:
-        """Let the physics execute the commands; return, per robot, whether it entered a new cell."""
+    def _apply_actions(self, commands: np.ndarray) -> None:
+        """Let the physics execute the commands, then read where every robot got to."""
         cfg, arena = self.config, self.arena
         if cfg.continuous:
             arena.drive_with_velocity(commands * self._spec.max_speed)
             arena.step(cfg.move_substeps + cfg.settle_substeps)
-            self._read_state()
-            new_cells = self._cells_of(self._positions)
         else:
             directions = sample_directions(commands, cfg.slip, self._rng)
-            targets = self._cells + OFFSET_ARRAY[directions]
-            target_points = targets[:, ::-1] + 0.5
-            arena.drive_to(target_points)
+            targets = self._cells[:, ::-1] + OFFSET_XY[directions] + 0.5  # (x, y) of the cells aimed at
+            arena.drive_to(targets)
             arena.step(cfg.move_substeps)
-            miss = arena.body_states()[0][:, :2] - target_points
+            miss = arena.body_states()[0][:, :2] - targets
             reached = np.einsum("ij,ij->i", miss, miss) < cfg.arrival_tolerance**2
-            settle_cells = np.where(reached[:, None], targets, self._cells)
-            arena.drive_to(settle_cells[:, ::-1] + 0.5)
+            # Settle on the cell aimed at if reached, else back on the cell left.
+            arena.drive_to(np.where(reached[:, None], targets, self._cells[:, ::-1] + 0.5))
             arena.step(cfg.settle_substeps)
-            self._read_state()
-            # The physics has the last word: a robot shoved across a cell border by
-            # others is in the cell its centre is in (walls keep centres off wall cells).
-            new_cells = self._cells_of(self._positions)
-        entered = np.any(new_cells != self._cells, axis=1)
-        self._cells = new_cells
-        return entered
+        self._read_state()
 
     def _read_state(self) -> None:
         """Robot centres and velocities, in one Pymunk batch read."""
         agents, _ = self.arena.body_states()
         self._positions, self._velocities = agents[:, 0:2], agents[:, 2:4]
 
-    def _cells_of(self, positions: np.ndarray) -> np.ndarray:
-        """(N, 2) (row, col) of the cells containing the given centres (the boundary keeps them on the plan)."""
-        cells = np.floor(positions[:, ::-1]).astype(np.int64)
-        np.clip(cells, 0, [self.plan.height - 1, self.plan.width - 1], out=cells)
-        return cells
+    def _arrive(self) -> np.ndarray:
+        """Put every robot in the cell its centre is in; pick up / deliver on entering; return who delivered.
 
-    def _update_loads(self, entered: np.ndarray) -> np.ndarray:
-        """Pick up at Cutting, deliver at Makeup; return the robots that delivered this step."""
+        The physics has the last word: a robot shoved across a cell border by
+        others is in the cell its centre is in (walls keep centres off wall cells).
+        """
+        if not self.use_compiled:
+            return self._arrive_numpy()
+        count = compiled.arrivals(
+            self._positions, self._cells, self._loaded, self._station, self._step_count,
+            self._pickup_step, self._deliveries, self._picked, self._delivered, self._delivery_times_scratch,
+        )  # fmt: skip
+        if count:
+            self._delivery_times.extend(self._delivery_times_scratch[:count].tolist())
+        return self._delivered.copy()
+
+    def _arrive_numpy(self) -> np.ndarray:
+        """The numpy twin of :data:`envs.warehouse.kernels.arrivals`."""
+        new_cells = np.floor(self._positions[:, ::-1]).astype(np.int64)
+        np.clip(new_cells, 0, self._cell_limits, out=new_cells)  # the boundary keeps them on the plan
+        entered = np.any(new_cells != self._cells, axis=1)
+        self._cells = new_cells
         if not entered.any():
             return entered  # nobody moved: nothing to pick up or deliver
-        rows, cols = self._cells[:, 0], self._cells[:, 1]
-        picks = entered & ~self._loaded & self._is_pickup[rows, cols]
-        delivers = entered & self._loaded & self._is_drop[rows, cols]
+        station = self._station[new_cells[:, 0], new_cells[:, 1]]
+        picks = entered & ~self._loaded & (station == compiled.PICKUP_STATION)
+        delivers = entered & self._loaded & (station == compiled.DROP_STATION)
         for i in np.flatnonzero(delivers):
             self._delivery_times.append(self._step_count - int(self._pickup_step[i]))
         self._deliveries += delivers
@@ -339,11 +351,27 @@ class WarehouseEnv(SharedSpacesEnv):
     # --- observations and infos ----------------------------------------------------------
 
     def _observe(self) -> dict[str, np.ndarray]:
+        obs = np.empty((len(self._positions), self.obs_size), dtype=np.float32)
+        if self.use_compiled:
+            cfg, arena = self.config, self.arena
+            static, robots = self._ray_scratch
+            compiled.observations(
+                self._positions, self._velocities, self._loaded, self._cells, self._nearest,
+                self._scale_xy[0], self._scale_xy[1], self._span, self._path_norm, self._spec.max_speed,
+                self._rays.directions, self._rays.inverse, arena.static_boxes, arena.radii,
+                cfg.n_rays, self._rays.max_range, cfg.n_neighbours, cfg.agent_id,
+                static, robots, self._neighbour_scratch, obs,
+            )  # fmt: skip
+        else:
+            self._observe_numpy(obs)
+        return dict(zip(self.possible_agents, obs))
+
+    def _observe_numpy(self, obs: np.ndarray) -> None:
+        """The numpy twin of :data:`envs.warehouse.kernels.observations`: fill ``obs`` field by field."""
         cfg = self.config
         pos, vel = self._positions, self._velocities
         rows, cols = self._cells[:, 0], self._cells[:, 1]
         nearest = self._nearest[self._loaded.astype(np.int64), rows, cols]  # (n, 3)
-        obs = np.empty((len(pos), self.obs_size), dtype=np.float32)
         obs[:, 0:2] = pos / self._scale_xy
         obs[:, 2:4] = np.clip(vel / self._spec.max_speed, -2.0, 2.0)
         obs[:, 4] = self._loaded
@@ -351,24 +379,18 @@ class WarehouseEnv(SharedSpacesEnv):
         obs[:, 7] = nearest[:, 2] / self._path_norm
         k = 8
         if cfg.n_rays:
-            static, robots = self._rays.cast(self.arena, pos, self.arena.radii)
+            static, robots = self._rays.cast_numpy(self.arena, pos, self.arena.radii)
             obs[:, k : k + cfg.n_rays] = static / cfg.ray_range
             obs[:, k + cfg.n_rays : k + 2 * cfg.n_rays] = robots / cfg.ray_range
             k += 2 * cfg.n_rays
         if cfg.n_neighbours:
-            obs[:, k : k + 3 * cfg.n_neighbours] = self._neighbour_features(pos)
+            obs[:, k : k + 3 * cfg.n_neighbours] = self._neighbour_features_numpy(pos)
             k += 3 * cfg.n_neighbours
         if cfg.agent_id:
             obs[:, k:] = np.eye(len(pos), dtype=np.float32)
-        return dict(zip(self.possible_agents, obs))
-
-    def _neighbour_features(self, pos: np.ndarray) -> np.ndarray:
-        """(N, 3k): dx, dy (/ span, clipped) and 1 of each robot's k nearest others; compiled when numba is there."""
-        if kernels.available():
-            return kernels.nearest_neighbours(pos, self.config.n_neighbours, self._span)
-        return self._neighbour_features_numpy(pos)
 
     def _neighbour_features_numpy(self, pos: np.ndarray) -> np.ndarray:
+        """(N, 3k): dx, dy (/ span, clipped) and 1 of each robot's k nearest others (ties to the lower index)."""
         k, n = self.config.n_neighbours, len(pos)
         feats = np.zeros((n, k, 3))
         if n > 1:
