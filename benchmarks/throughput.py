@@ -4,8 +4,8 @@ For each case: the full env (actions parsed, physics, rewards, all
 observations) under seeded random actions, and a bare loop over the *same*
 Pymunk bodies with the same substeps per env step and the least Python a
 controller needs (read positions, move the control bodies, step). The
-warehouse runs twice: with its compiled step kernels (when numba, the
-``fast`` extra, is installed) and through the numpy reference. Reports
+warehouse runs twice: with its compiled step kernels (numba) and through
+the numpy reference that runs where numba cannot be imported. Reports
 env-steps per second, agent-steps per CPU-second (``time.process_time``)
 and the env / bare ratio; prints a table and writes JSON.
 

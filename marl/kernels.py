@@ -1,13 +1,13 @@
-"""Compiled kernels for the per-step observation work, used when numba is installed (the ``fast`` extra).
-
-:func:`compiled` is the one switch: envs compile their own kernels with it
-(:mod:`envs.warehouse.kernels`).
+"""Compiled kernels for the per-step observation work (numba, a dependency).
 
 The numpy versions (:meth:`marl.arena.RayFan.cast_numpy`, the warehouse's
 nearest-neighbour features) are exact but pay numpy's per-call overhead a few
 dozen times a step on arrays of a few hundred numbers; these kernels do the
-same arithmetic in one compiled loop each and give the same numbers. Without
-numba the numpy paths run unchanged.
+same arithmetic in one compiled loop each and give the same numbers.
+
+:func:`compiled` is the one switch, and envs compile their own kernels with
+it (:mod:`envs.warehouse.kernels`): where numba cannot be imported it gives
+None and the numpy twins run instead, unchanged.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 
 try:
     from numba import njit
-except ImportError:  # the optional accelerator is absent: RayFan keeps its numpy path
+except ImportError:  # numba missing or broken on this platform: every caller keeps its numpy path
     njit = None
 
 

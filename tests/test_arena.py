@@ -98,8 +98,7 @@ def test_ray_fan_matches_single_ray_geometry_in_a_corridor():
     assert agents[1].tolist() == pytest.approx([10.0, 10.0, 3.0 - 0.35, 10.0])
 
 
-def test_compiled_ray_kernel_matches_numpy_when_installed():
-    pytest.importorskip("numba", reason="the compiled kernel is the optional 'fast' extra")
+def test_compiled_ray_kernel_matches_numpy():
     from marl import kernels
 
     plan = fp.builtin("garment")

@@ -159,10 +159,10 @@ def test_parts_are_conserved_when_robots_start_loaded():
     assert env.parts_picked == env.kpis()["deliveries"] + sum(env.loaded)
 
 
-def test_compiled_neighbour_features_match_numpy_when_installed():
-    pytest.importorskip("numba", reason="the compiled kernels are the optional 'fast' extra")
+def test_compiled_neighbour_features_match_numpy():
     from marl import kernels
 
+    assert kernels.available()
     env = warehouse_v0.parallel_env(layout="garment", n_robots=8, n_neighbours=3)
     env.reset(seed=4)
     rng = np.random.default_rng(4)

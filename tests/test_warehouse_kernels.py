@@ -1,4 +1,4 @@
-"""The compiled step kernels (the optional 'fast' extra) give the numpy twins' trajectories.
+"""The compiled step kernels give the numpy twins' trajectories.
 
 Each case runs one episode twice from the same seed with the same actions,
 once through :mod:`envs.warehouse.kernels` and once through the numpy
@@ -12,9 +12,8 @@ import numpy as np
 import pytest
 
 from envs import warehouse_v0
+from envs.warehouse import kernels
 from policies.planner import NearestStationPolicy
-
-pytest.importorskip("numba", reason="the compiled kernels are the optional 'fast' extra")
 
 CASES = {
     "garment, 8 robots": dict(layout="garment", n_robots=8),
@@ -47,6 +46,7 @@ def episode(kwargs: dict, use_compiled: bool, steps: int = 250):
 
 @pytest.mark.parametrize("kwargs", CASES.values(), ids=CASES.keys())
 def test_compiled_step_matches_the_numpy_twin(kwargs):
+    assert kernels.arrivals is not None, "numba is a dependency: the compiled kernels must be there"
     (fast, fast_kpis), (reference, reference_kpis) = episode(kwargs, True), episode(kwargs, False)
     assert fast_kpis == reference_kpis
     assert fast_kpis["deliveries"] > 0  # the delivery bookkeeping was exercised

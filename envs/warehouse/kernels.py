@@ -1,4 +1,4 @@
-"""Compiled per-step bookkeeping of ``warehouse_v0``, used when numba is installed (the ``fast`` extra).
+"""Compiled per-step bookkeeping and observations of ``warehouse_v0`` (numba, through :func:`marl.kernels.compiled`).
 
 One env step of a fleet of a few robots is a few hundred numbers of
 arithmetic, but done in numpy it is a hundred small calls of about a

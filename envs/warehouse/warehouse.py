@@ -103,8 +103,8 @@ class WarehouseEnv(SharedSpacesEnv):
         self._span = float(max(self.plan.width, self.plan.height))
         self._station_tables()
         self._rays = RayFan(cfg.n_robots, cfg.n_rays, cfg.ray_range)
-        #: Run the step's bookkeeping and observations as compiled kernels (numba installed);
-        #: the numpy twins are the reference (tests switch this off to compare).
+        #: Run the step's bookkeeping and observations as compiled kernels (when numba imports);
+        #: the numpy twins are the reference (tests and the benchmark switch this off to compare).
         self.use_compiled = compiled.arrivals is not None
         self._observation_space = self._build_observation_space()
         if cfg.continuous:
