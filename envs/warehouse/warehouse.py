@@ -340,7 +340,7 @@ class WarehouseEnv(SharedSpacesEnv):
         r = cfg.living_penalty + cfg.delivery_reward * delivered + cfg.collision_penalty * new_collisions
         if potential_before is not None:
             r = r + cfg.shaping * (cfg.shaping_gamma * self._potential() - potential_before)
-        return {agent: float(r[i]) for i, agent in enumerate(self.possible_agents)}
+        return dict(zip(self.possible_agents, r.astype(np.float64, copy=False).tolist()))  # floats even for int weights
 
     def _dones(self) -> tuple[dict[str, bool], dict[str, bool]]:
         truncated = self._step_count >= self.config.max_cycles
@@ -405,14 +405,11 @@ class WarehouseEnv(SharedSpacesEnv):
         return feats.reshape(n, 3 * k)
 
     def _infos(self) -> dict[str, dict]:
+        # tolist() turns whole arrays into Python ints and bools at once.
+        rows = zip(self._deliveries.tolist(), self._collisions.tolist(), self._loaded.tolist(), self._cells.tolist())
         return {
-            agent: {
-                "deliveries": int(self._deliveries[i]),
-                "collisions": int(self._collisions[i]),
-                "loaded": bool(self._loaded[i]),
-                "cell": (int(self._cells[i, 0]), int(self._cells[i, 1])),
-            }
-            for i, agent in enumerate(self.possible_agents)
+            agent: {"deliveries": deliveries, "collisions": collisions, "loaded": loaded, "cell": (row, col)}
+            for agent, (deliveries, collisions, loaded, (row, col)) in zip(self.possible_agents, rows)
         }
 
     # --- state for planners, tests and KPIs -------------------------------------------
