@@ -9,15 +9,19 @@ available; tests hold the two together):
 
 - :data:`arrivals`: every robot moves to the cell its centre is in, and
   picks up or delivers on entering a station (twin: ``_arrive_numpy``);
-- :data:`observations`: the whole observation array, rays and neighbours
-  included (twin: ``_observe_numpy``).
+- :data:`observations`: the whole observation array, from the ray and
+  neighbour results of :mod:`marl.kernels` (twin: ``_observe_numpy``).
+
+The env calls the :mod:`marl.kernels` kernels itself rather than from inside
+these: numba's on-disk cache does not notice when a kernel *called* from
+another file changes, so a cached caller would keep running the old code.
 """
 
 from __future__ import annotations
 
 import math
 
-from marl.kernels import cast_fan, compiled, nearest_neighbours_kernel
+from marl.kernels import compiled
 
 #: Station kinds in the per-cell table the arrivals kernel reads.
 NO_STATION, PICKUP_STATION, DROP_STATION = 0, 1, 2
@@ -58,19 +62,17 @@ def _arrivals(positions, cells, loaded, station, step, pickup_step, deliveries, 
 
 def _observations(
     pos, vel, loaded, cells, nearest, scale_x, scale_y, span, path_norm, max_speed,
-    ray_directions, ray_inverse, boxes, radii, n_rays, ray_range, n_neighbours, agent_id,
-    static, robots, neighbours, obs,
+    static, robots, ray_range, neighbours, agent_id, obs,
 ):  # fmt: skip
     """Fill ``obs`` (n, obs_size) field by field as the warehouse docstring lays it out.
 
-    ``static``, ``robots`` (n, n_rays) and ``neighbours`` (n, 3 * n_neighbours)
-    are scratch arrays for the ray and neighbour kernels.
+    ``static``, ``robots`` (n, n_rays) are the range-finder distances and
+    ``neighbours`` (n, 3 * n_neighbours) the neighbour features, as the
+    :mod:`marl.kernels` kernels computed them.
     """
     n = pos.shape[0]
-    if n_rays > 0:
-        cast_fan(pos, radii, ray_directions, ray_inverse, boxes, n_rays, ray_range, static, robots)
-    if n_neighbours > 0:
-        nearest_neighbours_kernel(pos, n_neighbours, span, neighbours)
+    n_rays = static.shape[1]
+    n_neighbour_features = neighbours.shape[1]
     for i in range(n):
         kind = 1 if loaded[i] else 0
         target = nearest[kind, cells[i, 0], cells[i, 1]]
@@ -87,9 +89,9 @@ def _observations(
             obs[i, k + j] = static[i, j] / ray_range
             obs[i, k + n_rays + j] = robots[i, j] / ray_range
         k += 2 * n_rays
-        for j in range(3 * n_neighbours):
+        for j in range(n_neighbour_features):
             obs[i, k + j] = neighbours[i, j]
-        k += 3 * n_neighbours
+        k += n_neighbour_features
         if agent_id:
             for j in range(n):
                 obs[i, k + j] = 1.0 if j == i else 0.0

@@ -72,6 +72,7 @@ import math
 import numpy as np
 from gymnasium import spaces
 
+from marl import kernels
 from marl import render as rendering
 from marl.arena import Arena, RayFan
 from marl.floorplan import DROP, PICKUP, cell_centre, delivery_potential
@@ -353,14 +354,16 @@ class WarehouseEnv(SharedSpacesEnv):
     def _observe(self) -> dict[str, np.ndarray]:
         obs = np.empty((len(self._positions), self.obs_size), dtype=np.float32)
         if self.use_compiled:
-            cfg, arena = self.config, self.arena
+            cfg, pos, rays = self.config, self._positions, self._rays
             static, robots = self._ray_scratch
+            if cfg.n_rays:
+                kernels.cast_fan(pos, self.arena.radii, rays.directions, rays.inverse, self.arena.static_boxes, cfg.n_rays, rays.max_range, static, robots)
+            if cfg.n_neighbours:
+                kernels.nearest_neighbours_kernel(pos, cfg.n_neighbours, self._span, self._neighbour_scratch)
             compiled.observations(
-                self._positions, self._velocities, self._loaded, self._cells, self._nearest,
+                pos, self._velocities, self._loaded, self._cells, self._nearest,
                 self._scale_xy[0], self._scale_xy[1], self._span, self._path_norm, self._spec.max_speed,
-                self._rays.directions, self._rays.inverse, arena.static_boxes, arena.radii,
-                cfg.n_rays, self._rays.max_range, cfg.n_neighbours, cfg.agent_id,
-                static, robots, self._neighbour_scratch, obs,
+                static, robots, rays.max_range, self._neighbour_scratch, cfg.agent_id, obs,
             )  # fmt: skip
         else:
             self._observe_numpy(obs)
