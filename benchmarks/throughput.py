@@ -52,8 +52,14 @@ def timed(case: str, loop: str, agents: int, steps: int, body: Callable[[], None
     return Measurement(case, loop, agents, steps, time.perf_counter() - wall, time.process_time() - cpu)
 
 
-def time_env(case: str, env, action_dicts: list[dict], loop: str = "env") -> Measurement:
-    """Time ``env.step`` over the prepared action dicts (the env is reset by the caller)."""
+def time_env(case: str, env, action_dicts: list[dict], loop: str = "env", seed: int = 0) -> Measurement:
+    """Time ``env.step`` over the prepared action dicts from ``reset(seed)``.
+
+    One untimed reset and step first, so loading (or compiling) kernels is not timed.
+    """
+    env.reset(seed=seed)
+    env.step(action_dicts[0])
+    env.reset(seed=seed)
 
     def run_env() -> None:
         for actions in tqdm(action_dicts, desc=f"{case} ({loop})", unit="step", leave=False):
@@ -79,7 +85,6 @@ def warehouse_case(steps: int, n_robots: int = 8, layout: str = "garment") -> li
     if env.use_compiled:
         measurements.append(time_env(case, env, action_dicts))
         env.use_compiled = False
-        env.reset(seed=0)
     measurements.append(time_env(case, env, action_dicts, "env, numpy only"))
 
     # The bare loop: same arena (static boxes, bodies, joints), same substeps.

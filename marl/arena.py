@@ -389,15 +389,13 @@ class RayFan:
         self.n_agents, self.n_rays, self.max_range = n_agents, n_rays, float(max_range)
         owner = np.repeat(np.arange(n_agents), n_rays)
         self.skip_own = owner[:, None] == np.arange(n_agents)[None, :]
-        #: Use the compiled kernel when numba is installed (tests switch it off to compare).
-        self.use_compiled = True
 
     def cast(self, arena: Arena, centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n_agents, n_rays) distances to the nearest static box and to the nearest other agent.
 
-        Runs the compiled kernel of :mod:`marl.kernels` when numba is installed, else numpy.
+        Runs the compiled kernel of :mod:`marl.kernels`, or numpy where numba cannot be imported.
         """
-        if kernels.available() and self.use_compiled:
+        if kernels.available():
             return kernels.cast_rays(centres, radii, self.directions, self.inverse, arena.static_boxes, self.n_rays, self.max_range)
         return self.cast_numpy(arena, centres, radii)
 

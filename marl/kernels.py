@@ -3,7 +3,8 @@
 The numpy versions (:meth:`marl.arena.RayFan.cast_numpy`, the warehouse's
 nearest-neighbour features) are exact but pay numpy's per-call overhead a few
 dozen times a step on arrays of a few hundred numbers; these kernels do the
-same arithmetic in one compiled loop each and give the same numbers.
+same arithmetic in one compiled loop each and give the same numbers (up to
+rounding: about 1e-12 m on the ray distances).
 
 :func:`compiled` is the one switch, and envs compile their own kernels with
 it (:mod:`envs.warehouse.kernels`): where numba cannot be imported it gives

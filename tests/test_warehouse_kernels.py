@@ -25,15 +25,18 @@ CASES = {
     "ids, 12 rays, 4 neighbours": dict(layout="garment", n_robots=5, agent_id=True, n_rays=12, n_neighbours=4),
     "no rays, no neighbours": dict(layout="large", n_robots=32, n_rays=0, n_neighbours=0),
     "continuous": dict(layout="garment", n_robots=4, continuous=True),
+    "shaping, half the fleet starts loaded": dict(layout="garment", n_robots=4, shaping=0.5),
 }
+#: Reset options per case (default: none).
+START = {"shaping, half the fleet starts loaded": {"loaded": [True, False, True, False]}}
 
 
-def episode(kwargs: dict, use_compiled: bool, steps: int = 250):
-    env = warehouse_v0.parallel_env(max_cycles=steps, **kwargs)
+def episode(name: str, use_compiled: bool, steps: int = 250):
+    env = warehouse_v0.parallel_env(max_cycles=steps, **CASES[name])
     env.use_compiled = use_compiled
     heuristic = NearestStationPolicy(env)
     rng = np.random.default_rng(3)
-    trace = [env.reset(seed=5)]
+    trace = [env.reset(seed=5, options=START.get(name))]
     while env.agents:
         planned = heuristic.act(env.agents)
         actions = {}
@@ -45,15 +48,16 @@ def episode(kwargs: dict, use_compiled: bool, steps: int = 250):
             else:
                 actions[agent] = int(rng.integers(5)) if explore else planned[agent]
         trace.append(env.step(actions))
-    return trace, env.kpis()
+    totals = {**env.kpis(), "parts_picked": env.parts_picked, "delivery_times": list(env._delivery_times)}
+    return trace, totals
 
 
-@pytest.mark.parametrize("kwargs", CASES.values(), ids=CASES.keys())
-def test_compiled_step_matches_the_numpy_twin(kwargs):
+@pytest.mark.parametrize("name", CASES)
+def test_compiled_step_matches_the_numpy_twin(name):
     assert kernels.arrivals is not None, "numba is a dependency: the compiled kernels must be there"
-    (fast, fast_kpis), (reference, reference_kpis) = episode(kwargs, True), episode(kwargs, False)
-    assert fast_kpis == reference_kpis
-    assert fast_kpis["deliveries"] > 0  # the delivery bookkeeping was exercised
+    (fast, fast_totals), (reference, reference_totals) = episode(name, True), episode(name, False)
+    assert fast_totals == reference_totals  # KPIs, parts picked, every delivery time in order
+    assert fast_totals["deliveries"] > 0  # the delivery bookkeeping was exercised
     assert len(fast) == len(reference)
     for step_fast, step_reference in zip(fast, reference):
         obs_fast, obs_reference = step_fast[0], step_reference[0]
@@ -85,3 +89,47 @@ def test_without_numba_the_numpy_twins_run():
     )  # fmt: skip
     assert compiled.returncode == 0, compiled.stderr
     assert fallback.stdout == compiled.stdout
+
+
+def test_arrivals_kernel_matches_the_twin_on_cell_borders_and_off_the_plan():
+    """Centres exactly on borders, a hair short of one, and outside the plan (clamped to the edge cells)."""
+    env = warehouse_v0.parallel_env(layout=["C...M", "....."], n_robots=8)
+    start = {"start_cells": [(0, 1), (0, 2), (0, 3), (1, 0), (1, 1), (1, 2), (1, 3), (1, 4)],
+             "loaded": [False, False, True, True, False, False, True, True]}  # fmt: skip
+    centres = np.array(
+        [
+            [1.0, 0.5],  # on the border of its own cell: stays in (0, 1)
+            [0.9999999999999999, 0.5],  # a hair west of the border: Cutting, picks up
+            [4.0, 0.5],  # on the border, east side: Makeup, delivers
+            [0.5, 1.0],  # on the border of its own cell: stays in (1, 0)
+            [-0.0, 1.5],  # negative zero: (1, 0), no station
+            [-0.2, 0.5],  # off the plan to the west: clamped into Cutting, picks up
+            [5.3, -0.1],  # off the plan north-east: clamped into Makeup, delivers
+            [4.5, 2.7],  # off the plan to the south: clamped back into (1, 4)
+        ]
+    )
+    outcomes = {}
+    for use_compiled in (True, False):
+        env.reset(seed=0, options=start)
+        env.use_compiled = use_compiled
+        env._step_count = 7
+        env._positions = centres.copy()
+        delivered = env._arrive()
+        outcomes[use_compiled] = (env.robot_cells, env.loaded, delivered.tolist(), env.parts_picked, list(env._delivery_times))
+    assert outcomes[True] == outcomes[False]
+    cells, loaded, delivered, picked, times = outcomes[True]
+    assert cells == [(0, 1), (0, 0), (0, 4), (1, 0), (1, 0), (0, 0), (0, 4), (1, 4)]
+    assert loaded == [False, True, False, True, False, True, False, True]
+    assert delivered == [False, False, True, False, False, False, True, False]
+    assert picked == 4 + 2  # the four parts the fleet started with, and two pickups
+    assert times == [7, 7]  # parts held from the start count from step 0
+
+
+def test_use_compiled_takes_only_booleans_and_needs_numba(monkeypatch):
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=1)
+    with pytest.raises(ValueError, match="use_compiled: must be True or False"):
+        env.use_compiled = 1
+    monkeypatch.setattr(kernels, "arrivals", None)  # as if numba could not be imported
+    env.use_compiled = False
+    with pytest.raises(ValueError, match="use_compiled: the compiled kernels need numba"):
+        env.use_compiled = True

@@ -79,7 +79,7 @@ from marl.floorplan import DROP, PICKUP, cell_centre, delivery_potential
 from marl.motion import OFFSET_XY, sample_directions
 
 from envs.base import SharedSpacesEnv, aec
-from envs.warehouse import kernels as compiled
+from envs.warehouse import kernels as step_kernels
 from envs.warehouse.config import RENDER_MODES, WarehouseConfig
 
 
@@ -104,9 +104,7 @@ class WarehouseEnv(SharedSpacesEnv):
         self._span = float(max(self.plan.width, self.plan.height))
         self._station_tables()
         self._rays = RayFan(cfg.n_robots, cfg.n_rays, cfg.ray_range)
-        #: Run the step's bookkeeping and observations as compiled kernels (when numba imports);
-        #: the numpy twins are the reference (tests and the benchmark switch this off to compare).
-        self.use_compiled = compiled.arrivals is not None
+        self._use_compiled = step_kernels.arrivals is not None
         self._observation_space = self._build_observation_space()
         if cfg.continuous:
             self._action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
@@ -114,6 +112,23 @@ class WarehouseEnv(SharedSpacesEnv):
             self._action_space = spaces.Discrete(5)
         self._floor_image = None
         self.arena: Arena | None = None
+
+    @property
+    def use_compiled(self) -> bool:
+        """Run the step's bookkeeping and observations as compiled kernels (on whenever numba imports).
+
+        The numpy twins are the reference: tests and the benchmark switch this
+        off to compare. It cannot be switched on without numba.
+        """
+        return self._use_compiled
+
+    @use_compiled.setter
+    def use_compiled(self, value: bool) -> None:
+        if not isinstance(value, bool):
+            raise ValueError(f"use_compiled: must be True or False, got {value!r}")
+        if value and step_kernels.arrivals is None:
+            raise ValueError("use_compiled: the compiled kernels need numba, which cannot be imported here")
+        self._use_compiled = value
 
     # --- spaces ----------------------------------------------------------------------
 
@@ -138,11 +153,11 @@ class WarehouseEnv(SharedSpacesEnv):
     def _station_tables(self) -> None:
         """Per cell: which station it is (if any), and where the nearest of each kind is (by path)."""
         plan = self.plan
-        self._station = np.full((plan.height, plan.width), compiled.NO_STATION, dtype=np.int64)
+        self._station = np.full((plan.height, plan.width), step_kernels.NO_STATION, dtype=np.int64)
         for cell in plan.cells(PICKUP):
-            self._station[cell] = compiled.PICKUP_STATION
+            self._station[cell] = step_kernels.PICKUP_STATION
         for cell in plan.cells(DROP):
-            self._station[cell] = compiled.DROP_STATION
+            self._station[cell] = step_kernels.DROP_STATION
         self._cell_limits = np.array([plan.height - 1, plan.width - 1])
         # nearest[k][r, c] = (x, y, path length) of the nearest station of kind k (0 pickup, 1 drop).
         self._nearest = np.zeros((2, plan.height, plan.width, 3))
@@ -182,14 +197,11 @@ class WarehouseEnv(SharedSpacesEnv):
         self._picked = self._loaded.astype(np.int64)  # a robot that starts loaded holds a part it "picked"
         self._delivery_times: list[int] = []
         self._collisions = np.zeros(n, dtype=np.int64)
-        self._delivered = np.zeros(n, dtype=bool)  # scratch for the compiled kernels, refilled every step
+        self._delivered = np.zeros(n, dtype=bool)  # scratch for the arrivals kernel, refilled every step
         self._delivery_times_scratch = np.zeros(n, dtype=np.int64)
-        self._ray_scratch = np.zeros((2, n, cfg.n_rays))
-        self._neighbour_scratch = np.zeros((n, 3 * cfg.n_neighbours))
         self._step_count = 0
         self.agents = list(self.possible_agents)
-        self._positions = self.arena.positions()
-        self._velocities = np.zeros_like(self._positions)
+        self._read_state()  # the same array layout as after a step, so the kernels compile once
         observations = self._observe()
         # Reset infos carry only the start cell: keys shared with step infos would
         # overwrite a finished episode's totals in auto-resetting vector wrappers.
@@ -304,7 +316,7 @@ class WarehouseEnv(SharedSpacesEnv):
         """
         if not self.use_compiled:
             return self._arrive_numpy()
-        count = compiled.arrivals(
+        count = step_kernels.arrivals(
             self._positions, self._cells, self._loaded, self._station, self._step_count,
             self._pickup_step, self._deliveries, self._picked, self._delivered, self._delivery_times_scratch,
         )  # fmt: skip
@@ -321,8 +333,8 @@ class WarehouseEnv(SharedSpacesEnv):
         if not entered.any():
             return entered  # nobody moved: nothing to pick up or deliver
         station = self._station[new_cells[:, 0], new_cells[:, 1]]
-        picks = entered & ~self._loaded & (station == compiled.PICKUP_STATION)
-        delivers = entered & self._loaded & (station == compiled.DROP_STATION)
+        picks = entered & ~self._loaded & (station == step_kernels.PICKUP_STATION)
+        delivers = entered & self._loaded & (station == step_kernels.DROP_STATION)
         for i in np.flatnonzero(delivers):
             self._delivery_times.append(self._step_count - int(self._pickup_step[i]))
         self._deliveries += delivers
@@ -354,16 +366,13 @@ class WarehouseEnv(SharedSpacesEnv):
     def _observe(self) -> dict[str, np.ndarray]:
         obs = np.empty((len(self._positions), self.obs_size), dtype=np.float32)
         if self.use_compiled:
-            cfg, pos, rays = self.config, self._positions, self._rays
-            static, robots = self._ray_scratch
-            if cfg.n_rays:
-                kernels.cast_fan(pos, self.arena.radii, rays.directions, rays.inverse, self.arena.static_boxes, cfg.n_rays, rays.max_range, static, robots)
-            if cfg.n_neighbours:
-                kernels.nearest_neighbours_kernel(pos, cfg.n_neighbours, self._span, self._neighbour_scratch)
-            compiled.observations(
+            cfg, pos = self.config, self._positions
+            static, robots = self._rays.cast(self.arena, pos, self.arena.radii)
+            neighbours = kernels.nearest_neighbours(pos, cfg.n_neighbours, self._span)
+            step_kernels.observations(
                 pos, self._velocities, self._loaded, self._cells, self._nearest,
                 self._scale_xy[0], self._scale_xy[1], self._span, self._path_norm, self._spec.max_speed,
-                static, robots, rays.max_range, self._neighbour_scratch, cfg.agent_id, obs,
+                static, robots, self._rays.max_range, neighbours, cfg.agent_id, obs,
             )  # fmt: skip
         else:
             self._observe_numpy(obs)
