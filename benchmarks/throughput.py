@@ -5,11 +5,14 @@ observations) under seeded random actions, and a bare loop over the *same*
 Pymunk bodies with the same substeps per env step and the least Python a
 controller needs (read positions, move the control bodies, step). The
 warehouse runs twice: with its compiled step kernels (numba) and through
-the numpy reference that runs where numba cannot be imported. Reports
+the numpy reference that runs where numba cannot be imported. Each case runs ``--repeats`` times
+in a row and every loop keeps its fastest run (least CPU time), so a burst
+of other work on a shared machine does not decide the ratio. Reports
 env-steps per second, agent-steps per CPU-second (``time.process_time``)
-and the env / bare ratio; prints a table and writes JSON.
+and the env / bare ratio; prints a table and writes JSON (with every run's
+CPU seconds).
 
-    python benchmarks/throughput.py [--steps 5000] [--out benchmarks/results/throughput.json]
+    python benchmarks/throughput.py [--steps 5000] [--repeats 3] [--out benchmarks/results/throughput.json]
 """
 
 from __future__ import annotations
@@ -158,20 +161,26 @@ CASES: dict[str, Callable[[int], list[Measurement]]] = {
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=5000, help="env steps per measurement")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each case; each loop keeps its fastest")
     parser.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
     parser.add_argument("--out", default="benchmarks/results/throughput.json")
     args = parser.parse_args(argv)
+    if args.repeats < 1:
+        parser.error(f"--repeats: must be at least 1, got {args.repeats}")
 
     rows = []
     for name in args.cases:
-        *env_ms, bare_m = CASES[name](args.steps)
-        for m in (*env_ms, bare_m):
+        runs = [CASES[name](args.steps) for _ in range(args.repeats)]
+        per_loop = list(zip(*runs))  # per loop, its measurement in every run
+        *env_ms, bare_m = (min(ms, key=lambda m: m.cpu_s) for ms in per_loop)
+        for m, all_runs in zip((*env_ms, bare_m), per_loop):
             rows.append(
                 {
                     **asdict(m),
                     "env_steps_per_s": m.env_steps_per_s,
                     "agent_steps_per_cpu_s": m.agent_steps_per_cpu_s,
                     "env_over_bare": m.agent_steps_per_cpu_s / bare_m.agent_steps_per_cpu_s,
+                    "cpu_s_of_every_run": [r.cpu_s for r in all_runs],
                 }
             )
 
@@ -188,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
         "python": platform.python_version(),
         "machine": platform.machine(),
         "steps": args.steps,
+        "repeats": args.repeats,
         "rows": rows,
     }
     write_atomic(args.out, lambda tmp: Path(tmp).write_text(json.dumps(result, indent=2) + "\n"))
