@@ -5,7 +5,8 @@ arithmetic, but done in numpy it is a hundred small calls of about a
 microsecond each, several times the physics. Each kernel here does one
 stage of the step in one compiled loop and gives the same numbers as its
 numpy twin in :mod:`envs.warehouse.warehouse` (the reference, always
-available; tests hold the two together):
+available; tests hold the two together, the observations to the rays'
+rounding of about 1e-12):
 
 - :data:`arrivals`: every robot moves to the cell its centre is in, and
   picks up or delivers on entering a station (twin: ``_arrive_numpy``);
