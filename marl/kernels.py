@@ -1,6 +1,6 @@
 """Compiled kernels for the per-step observation work (numba, a dependency).
 
-The numpy versions (:meth:`marl.arena.RayFan.cast_numpy`, the warehouse's
+The numpy versions (:meth:`marl.sensing.RayFan.cast_numpy`, the warehouse's
 nearest-neighbour features) are exact but pay numpy's per-call overhead a few
 dozen times a step on arrays of a few hundred numbers; these kernels do the
 same arithmetic in one compiled loop each and give the same numbers (up to

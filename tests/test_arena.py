@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from marl import floorplan as fp
-from marl.arena import AgentSpec, Arena, RayFan, ray_box_distances, ray_circle_distances
+from marl.arena import AgentSpec, Arena
+from marl.geometry import ray_box_distances, ray_circle_distances
+from marl.sensing import RayFan
 
 
 def test_agent_driven_to_a_free_point_arrives_and_stops():
@@ -12,7 +14,8 @@ def test_agent_driven_to_a_free_point_arrives_and_stops():
     arena.add_agent((0.5, 0.5), AgentSpec())
     arena.drive_to(np.array([[3.5, 0.5]]))
     arena.step(40)
-    pos, vel = arena.positions_and_velocities()
+    agents, _ = arena.body_states()
+    pos, vel = agents[:, 0:2], agents[:, 2:4]
     assert pos[0] == pytest.approx([3.5, 0.5], abs=1e-3)
     assert np.abs(vel).max() < 1e-2
     assert arena.collisions_begun.tolist() == [0]

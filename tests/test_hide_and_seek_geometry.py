@@ -7,10 +7,8 @@ import pymunk
 import pytest
 
 from marl import floorplan as fp
-from marl.arena import (
-    AgentSpec,
-    Arena,
-    BoxSpec,
+from marl.arena import AgentSpec, Arena, BoxSpec
+from marl.geometry import (
     in_cone,
     line_of_sight,
     point_rectangle_distances,

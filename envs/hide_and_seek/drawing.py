@@ -16,7 +16,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from marl import render as rendering
-from marl.arena import heading_vectors, ray_box_distances, ray_segment_distances, rectangle_corners, rectangle_edges
+from marl.geometry import heading_vectors, ray_box_distances, ray_segment_distances, rectangle_corners, rectangle_edges
 from marl.floorplan import FloorPlan
 
 HIDER_RGB = (40, 110, 220)

@@ -50,7 +50,7 @@ Vision
     ``vision_range``, and the segment between the centres crosses no wall and
     no box (a box never hides its own centre; agents do not block sight).
     All sight lines and range-finder rays are cast in one numpy batch
-    (:class:`marl.arena.Senses`).
+    (:class:`marl.sensing.Senses`).
 
 Observation Space
     ``Box(float32, (obs_size,))``, the same for every agent, built from state.
@@ -125,7 +125,8 @@ import math
 import numpy as np
 from gymnasium import spaces
 
-from marl.arena import Arena, Senses
+from marl.arena import Arena
+from marl.sensing import Senses
 from marl.floorplan import BOX, HIDER_SPAWN, SEEKER_SPAWN, cell_centre
 
 from envs.base import SharedSpacesEnv, aec
@@ -373,11 +374,7 @@ class HideAndSeekEnv(SharedSpacesEnv):
         direction = (commands[:, :2] - 1).astype(np.float64)
         if np.count_nonzero(direction[:, 0] * direction[:, 1]):  # diagonal: the same top speed
             direction /= np.maximum(1.0, np.hypot(direction[:, 0], direction[:, 1]))[:, None]
-        self.arena.drive_with_velocity(direction * self._spec.max_speed)
-        if self._pins is not None:  # preparation: pinned seekers' control bodies stay put, so nothing drifts
-            for i, xy in self._pins:
-                self.arena.controls[i].position = xy
-                self.arena.controls[i].velocity = (0.0, 0.0)
+        self.arena.drive_with_velocity(direction * self._spec.max_speed)  # pinned seekers stay put
 
     def _reachable_boxes(self, who: list[bool]) -> list[list[float]]:
         """For the agents in ``who``: per box, the gap from the agent's surface to the box's
@@ -454,12 +451,11 @@ class HideAndSeekEnv(SharedSpacesEnv):
         self._holding[i] = -1
 
     def _pin_seekers(self, pinned: bool) -> None:
-        """Pin seekers where they stand (an unbreakable drive to a parked control body) during preparation, or let them go."""
-        force = math.inf if pinned else self._spec.max_force
-        seekers = np.flatnonzero(~self._is_hider).tolist()
-        for i in seekers:
-            self.arena.drives[i].max_force = force
-        self._pins = [(i, tuple(self.arena.bodies[i].position)) for i in seekers] if pinned else None
+        """Pin seekers where they stand during preparation (:meth:`marl.arena.Arena.pin_agents`), or let them go."""
+        if pinned:
+            self.arena.pin_agents(np.flatnonzero(~self._is_hider).tolist())
+        else:
+            self.arena.unpin_agents()
 
     def _read_state(self) -> None:
         """Agent (x, y, vx, vy, angle) and box (x, y, vx, vy, angle) rows, from one batched read."""

@@ -74,7 +74,8 @@ from gymnasium import spaces
 
 from marl import kernels
 from marl import render as rendering
-from marl.arena import Arena, RayFan
+from marl.arena import Arena
+from marl.sensing import RayFan
 from marl.floorplan import DROP, PICKUP, cell_centre, delivery_potential
 from marl.motion import OFFSET_XY, sample_directions
 
