@@ -1,9 +1,21 @@
-"""What every marl-arena ParallelEnv shares: named agents with one cached pair of spaces.
+"""What every marl-arena ParallelEnv shares: named agents with one cached pair of spaces, and one step skeleton.
 
 Every agent of our envs has the same observation and action space (role or
 team is an observation feature), so a subclass builds ``_observation_space``
-and ``_action_space`` once in ``__init__`` and this base answers the
-per-agent queries, refusing unknown agent names with a clear ValueError.
+and ``_action_space`` once in ``__init__`` and :class:`SharedSpacesEnv`
+answers the per-agent queries, refusing unknown agent names with a clear ValueError.
+
+:class:`ArenaEnv` writes ``step`` / ``render`` / ``close`` once (the idea of
+MPE2's ``SimpleEnv``): the guards (no step before ``reset`` or after ``close``,
+none on a finished episode, an action dict from live agents), the truncation at
+``max_cycles`` and the end of the agent list. Each env supplies only its own parts::
+
+    _parse_actions(actions) -> commands     # validate the dict's values (see _check_action_dict)
+    _advance(commands) -> rewards            # actions -> physics -> bookkeeping; counts the step
+    _observe() -> observations
+    _infos() -> infos
+    _terminated() -> bool                    # optional: the whole episode ends by termination
+    _draw() -> RGB array                     # render(), once the guards have passed
 """
 
 from __future__ import annotations
@@ -57,6 +69,77 @@ class SharedSpacesEnv(ParallelEnv):
     def action_space(self, agent: str) -> spaces.Space:
         self._check_agent(agent)
         return self._action_space
+
+
+class ArenaEnv(SharedSpacesEnv):
+    """The step skeleton of an env on a :class:`marl.arena.Arena` (see the module docstring).
+
+    A subclass sets ``config`` (with ``max_cycles`` and ``render_mode``), ``arena``
+    (None until ``reset``) and ``_step_count`` (env steps taken this episode, which its
+    ``_advance`` increments).
+    """
+
+    arena = None
+    render_mode: str | None = None
+    _step_count: int = 0
+
+    def step(self, actions: dict):
+        if self.arena is None:
+            raise RuntimeError("step() called before reset() (or after close()); call reset() first")
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions: must be a dict from agent name to action, got {type(actions).__name__}")
+        rewards = self._advance(self._parse_actions(actions))
+        observations = self._observe()
+        terminated = self._terminated()
+        truncated = self._step_count >= self.config.max_cycles
+        terminations = dict.fromkeys(self.possible_agents, terminated)
+        truncations = dict.fromkeys(self.possible_agents, truncated)
+        infos = self._infos()
+        if terminated or truncated:
+            self.agents = []
+        return observations, rewards, terminations, truncations, infos
+
+    def _check_action_dict(self, actions: dict) -> None:
+        """Every key an agent of this env, every live agent present: a ValueError naming the offender."""
+        for agent in actions:
+            self._check_agent(agent)
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"actions: missing an action for {missing}; every live agent must act")
+
+    def _terminated(self) -> bool:
+        """True when the step just taken ended the episode by termination (default: never)."""
+        return False
+
+    def render(self):
+        """An RGB array (H, W, 3) of the current state, drawn headless; None without a render mode."""
+        if self.render_mode is None:
+            return None
+        if self.arena is None:
+            raise RuntimeError("render() called before reset() (or after close()); call reset() first")
+        return self._draw()
+
+    def close(self) -> None:
+        self.arena = None
+
+    # --- what each env supplies ---------------------------------------------------------
+
+    def _parse_actions(self, actions: dict):
+        raise NotImplementedError
+
+    def _advance(self, commands) -> dict[str, float]:
+        raise NotImplementedError
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        raise NotImplementedError
+
+    def _infos(self) -> dict[str, dict]:
+        raise NotImplementedError
+
+    def _draw(self) -> np.ndarray:
+        raise NotImplementedError
 
 
 def aec(parallel_env_fn, **kwargs):

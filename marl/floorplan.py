@@ -256,14 +256,6 @@ def builtin_names() -> tuple[str, ...]:
     return tuple(sorted(_BUILTIN))
 
 
-def register(name: str, text: str) -> None:
-    """Add a built-in layout (envs register their own defaults at import time)."""
-    if name in _BUILTIN and _BUILTIN[name] != text:
-        raise ValueError(f"layout: a different built-in layout named {name!r} exists already")
-    parse(text, name=name)  # validate now, not at first use
-    _BUILTIN[name] = text
-
-
 def builtin(name: str) -> FloorPlan:
     """The built-in layout called ``name``; a clear error lists the known names."""
     if name not in _BUILTIN:

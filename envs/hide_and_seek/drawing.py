@@ -27,6 +27,8 @@ SEEKER_LOCK_RGB = (235, 130, 120)
 JOINT_RGB = (40, 30, 20)
 PREP_RGB = (150, 150, 150)
 PLAY_RGB = (60, 170, 80)
+#: Box fill by the team that locked it (None: free).
+LOCK_FILLS = {None: BOX_RGB, "hider": HIDER_LOCK_RGB, "seeker": SEEKER_LOCK_RGB}
 #: Rays per vision cone drawn.
 CONE_RAYS = 41
 
@@ -41,45 +43,44 @@ def team_colours(is_hider: np.ndarray) -> list[tuple[int, int, int]]:
 
 def _cones(env) -> list[np.ndarray]:
     """One visibility polygon per agent: its centre, then where each cone ray stops."""
-    cfg, arena = env.config, env.arena
-    n = len(env.possible_agents)
+    cfg = env.config
+    positions = env.agent_positions
+    n = len(positions)
     reach = min(cfg.vision_range, math.hypot(env.plan.width, env.plan.height))
     spread = np.linspace(-cfg.vision_half_angle, cfg.vision_half_angle, CONE_RAYS)
-    angles = (env._headings[:, None] + spread[None, :]).reshape(-1)
+    angles = (env.agent_headings[:, None] + spread[None, :]).reshape(-1)
     directions = heading_vectors(angles)
-    origins = np.repeat(env._positions, CONE_RAYS, axis=0)
-    dist = ray_box_distances(origins, directions, arena.static_boxes, reach)
+    origins = np.repeat(positions, CONE_RAYS, axis=0)
+    dist = ray_box_distances(origins, directions, env.arena.static_boxes, reach)
     if cfg.n_boxes:
-        starts, ends = rectangle_edges(env._box_pos, env._box_angle, arena.box_half_extents)
+        starts, ends = rectangle_edges(env.box_positions, env.box_angles, env.box_half_extents)
         dist = np.minimum(dist, ray_segment_distances(origins, directions, starts, ends, reach))
     hits = (origins + directions * dist[:, None]).reshape(n, CONE_RAYS, 2)
-    return [np.vstack([env._positions[i], hits[i]]) for i in range(n)]
+    return [np.vstack([positions[i], hits[i]]) for i in range(n)]
 
 
 def frame(env, floor_image: Image.Image) -> np.ndarray:
     """The RGB frame of ``env``'s current state over its pre-drawn floor."""
-    colours = team_colours(env._is_hider)
+    colours = team_colours(env.is_hider)
+    positions, box_positions = env.agent_positions, env.box_positions
     image = rendering.draw_translucent_polygons(floor_image, _cones(env), colours, alpha=55)
     if env.config.n_boxes:
-        corners = rectangle_corners(env._box_pos, env._box_angle, env.arena.box_half_extents)
-        fills = [
-            {-1: BOX_RGB, 0: HIDER_LOCK_RGB, 1: SEEKER_LOCK_RGB}[t] for t in env._lock_team.tolist()
-        ]
-        rendering.draw_polygons(image, corners, fills)
+        corners = rectangle_corners(box_positions, env.box_angles, env.box_half_extents)
+        locks = env.box_locks
+        rendering.draw_polygons(image, corners, [LOCK_FILLS[team] for team in locks])
         draw = ImageDraw.Draw(image)
         s = rendering.DEFAULT_SCALE
-        for (x, y), team in zip(env._box_pos.tolist(), env._lock_team.tolist()):
-            if team >= 0:  # a padlock mark: a small dark square
+        for (x, y), team in zip(box_positions.tolist(), locks):
+            if team is not None:  # a padlock mark: a small dark square
                 draw.rectangle((x * s - 3, y * s - 3, x * s + 3, y * s + 3), fill=(30, 30, 30))
-    seer, seen = np.nonzero(env._sees_agents)
+    seer, seen = np.nonzero(env.sees_agents)
+    rendering.draw_segments(image, positions[seer], positions[seen], [colours[i] for i in seer.tolist()], width=1)
+    holding = np.array(list(env.holding.values()), dtype=np.int64)
+    holders = np.flatnonzero(holding >= 0)
     rendering.draw_segments(
-        image, env._positions[seer], env._positions[seen], [colours[i] for i in seer.tolist()], width=1
+        image, positions[holders], box_positions[holding[holders]], [JOINT_RGB] * len(holders), width=3
     )
-    holders = np.flatnonzero(env._holding >= 0)
-    rendering.draw_segments(
-        image, env._positions[holders], env._box_pos[env._holding[holders]], [JOINT_RGB] * len(holders), width=3
-    )
-    rendering.draw_headed_discs(image, env._positions, env.arena.radii, env._headings, colours)
+    rendering.draw_headed_discs(image, positions, env.arena.radii, env.agent_headings, colours)
     _phase_bar(image, env)
     return np.asarray(image, dtype=np.uint8)
 
@@ -88,8 +89,8 @@ def _phase_bar(image: Image.Image, env) -> None:
     cfg = env.config
     width = image.size[0]
     draw = ImageDraw.Draw(image)
-    done = int(round(width * env._step_count / cfg.max_cycles))
-    prep_end = int(round(width * env._prep_steps / cfg.max_cycles))
+    done = int(round(width * env.step_count / cfg.max_cycles))
+    prep_end = int(round(width * env.prep_steps / cfg.max_cycles))
     draw.rectangle((0, 0, width - 1, 3), fill=(210, 210, 210))
     if done:
         draw.rectangle((0, 0, min(done, prep_end) - 1, 3), fill=PREP_RGB) if min(done, prep_end) else None

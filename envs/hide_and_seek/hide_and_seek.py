@@ -129,7 +129,8 @@ from marl.arena import Arena
 from marl.sensing import Senses
 from marl.floorplan import BOX, HIDER_SPAWN, SEEKER_SPAWN, cell_centre
 
-from envs.base import SharedSpacesEnv, aec
+from envs.base import ArenaEnv, aec
+from envs.hide_and_seek import drawing
 from envs.hide_and_seek.config import RENDER_MODES, HideAndSeekConfig
 
 #: Observation block sizes.
@@ -143,7 +144,7 @@ TEAMS = ("hider", "seeker")
 HIDER, SEEKER = 0, 1
 
 
-class HideAndSeekEnv(SharedSpacesEnv):
+class HideAndSeekEnv(ArenaEnv):
     """Hiders vs seekers. Build it with :func:`parallel_env` / :func:`env`."""
 
     metadata = {
@@ -297,10 +298,8 @@ class HideAndSeekEnv(SharedSpacesEnv):
 
     # --- step: a short pipeline of named steps -------------------------------------------
 
-    def step(self, actions: dict):
-        if not self.agents:
-            raise RuntimeError("step() called on a finished episode; call reset() first")
-        commands = self._parse_actions(actions)
+    def _advance(self, commands: np.ndarray) -> dict[str, float]:
+        """One env step: actions, the physics substeps, the preparation bookkeeping, senses, rewards."""
         prep = self._step_count < self._prep_steps
         if prep:
             commands[~self._is_hider] = IDLE  # frozen seekers: their actions have no effect
@@ -316,17 +315,10 @@ class HideAndSeekEnv(SharedSpacesEnv):
         self._sense()
         rewards = self._rewards(prep)
         self._last_prep = prep
-        observations = self._observe()
-        terminations, truncations = self._dones()
-        infos = self._infos()
-        if self._step_count >= self.config.max_cycles:
-            self.agents = []
-        return observations, rewards, terminations, truncations, infos
+        return rewards
 
     def _parse_actions(self, actions: dict) -> np.ndarray:
         """Validate the action dict; one row of 5 integers per agent (in agent order)."""
-        if not isinstance(actions, dict):
-            raise ValueError(f"actions: must be a dict from agent name to action, got {type(actions).__name__}")
         if len(actions) == len(self.possible_agents):
             # Fast path: every agent acts with an integer array, as sampled from the action space.
             rows = [actions.get(agent) for agent in self.possible_agents]
@@ -337,11 +329,7 @@ class HideAndSeekEnv(SharedSpacesEnv):
                 commands = np.array(rows, dtype=np.int64)
                 if not np.count_nonzero((commands < 0) | (commands >= ACTION_NVEC)):
                     return commands
-        for agent in actions:
-            self._check_agent(agent)
-        missing = [a for a in self.agents if a not in actions]
-        if missing:
-            raise ValueError(f"actions: missing an action for {missing}; every live agent must act")
+        self._check_action_dict(actions)
         commands = np.empty((len(self.possible_agents), 5), dtype=np.int64)
         for agent, action in actions.items():
             row = _as_action(action)
@@ -486,13 +474,6 @@ class HideAndSeekEnv(SharedSpacesEnv):
         r = np.where(self._is_hider, hider, -hider) + self.config.out_of_area_penalty * self._outside
         return dict(zip(self.possible_agents, r.tolist()))
 
-    def _dones(self) -> tuple[dict[str, bool], dict[str, bool]]:
-        truncated = self._step_count >= self.config.max_cycles
-        return (
-            {agent: False for agent in self.possible_agents},
-            {agent: truncated for agent in self.possible_agents},
-        )
-
     # --- observations and infos ----------------------------------------------------------
 
     def _observe(self) -> dict[str, np.ndarray]:
@@ -580,6 +561,31 @@ class HideAndSeekEnv(SharedSpacesEnv):
         return self._box_pos.copy()
 
     @property
+    def box_angles(self) -> np.ndarray:
+        """(B,) box angles in radians (Pymunk body angles), a copy."""
+        return self._box_angle.copy()
+
+    @property
+    def box_half_extents(self) -> np.ndarray:
+        """(B, 2) half width and half height of every box, a copy."""
+        return self.arena.box_half_extents.copy()
+
+    @property
+    def is_hider(self) -> np.ndarray:
+        """(N,) bool in agent order: True for hiders, a copy."""
+        return self._is_hider.copy()
+
+    @property
+    def step_count(self) -> int:
+        """Env steps taken this episode."""
+        return self._step_count
+
+    @property
+    def prep_steps(self) -> int:
+        """Steps of the preparation phase (seekers frozen)."""
+        return self._prep_steps
+
+    @property
     def box_locks(self) -> list[str | None]:
         """Per box: the team that locked it (``"hider"`` / ``"seeker"``) or None."""
         return [TEAMS[t] if t >= 0 else None for t in self._lock_team.tolist()]
@@ -606,20 +612,10 @@ class HideAndSeekEnv(SharedSpacesEnv):
 
     # --- rendering -------------------------------------------------------------------
 
-    def render(self):
-        """An RGB array (H, W, 3) of the current state, drawn headless; None without a render mode."""
-        if self.render_mode is None:
-            return None
-        if self.arena is None:
-            raise RuntimeError("render() called before reset()")
-        from envs.hide_and_seek import drawing
-
+    def _draw(self) -> np.ndarray:
         if self._floor_cache is None or self._floor_cache[0] != self.plan.rows:
             self._floor_cache = (self.plan.rows, drawing.floor(self.plan))
         return drawing.frame(self, self._floor_cache[1])
-
-    def close(self) -> None:
-        self.arena = None
 
 
 def _check_finite(name: str, value, shape: tuple, what: str) -> None:

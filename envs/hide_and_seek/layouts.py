@@ -1,7 +1,8 @@
 """Floor plans of ``hide_and_seek_v0``: the fixed ``quadrant`` room and the per-seed ``rooms`` generator.
 
-``quadrant`` is registered as a built-in floor plan at import (so
-``marl.floorplan.builtin("quadrant")`` works); ``rooms`` is not one plan but
+Both names belong to this env (:func:`resolve` knows them; the core's table of
+built-in plans is left alone, so which layouts exist never depends on what was
+imported first); the warehouse's built-in plans work here too. ``rooms`` is not one plan but
 a family: :func:`rooms_plan` draws a fresh one from the episode's generator
 at every reset, always of the same size and with the same number of free
 cells, so observation scaling and spawn-count checks do not depend on the seed.
@@ -37,7 +38,8 @@ ROOMS = "rooms"
 #: Side of every generated ``rooms`` plan, in cells.
 ROOMS_SIZE = 14
 
-floorplan.register("quadrant", QUADRANT)
+#: This env's fixed layouts by name (``rooms`` is generated, see :func:`rooms_plan`).
+LAYOUTS = {"quadrant": QUADRANT}
 
 
 def rooms_plan(rng: np.random.Generator, size: int = ROOMS_SIZE) -> FloorPlan:
@@ -62,11 +64,14 @@ def rooms_plan(rng: np.random.Generator, size: int = ROOMS_SIZE) -> FloorPlan:
 
 def resolve(layout, rng: np.random.Generator | None = None) -> FloorPlan:
     """The plan of ``layout``: ``"rooms"`` (drawn from ``rng``; seed 0 when None), a built-in name, text or a FloorPlan."""
-    if isinstance(layout, str) and layout.strip() == ROOMS:
+    name = layout.strip() if isinstance(layout, str) else None
+    if name == ROOMS:
         return rooms_plan(np.random.default_rng(0) if rng is None else rng)
-    if isinstance(layout, str) and "\n" not in layout.strip() and layout not in floorplan.builtin_names():
+    if name in LAYOUTS:
+        return floorplan.parse(LAYOUTS[name], name=name)
+    if name is not None and "\n" not in name and name not in floorplan.builtin_names():
         raise ValueError(
-            f"layout: unknown layout {layout!r}; layouts are {[ROOMS, *floorplan.builtin_names()]}, "
+            f"layout: unknown layout {layout!r}; layouts are {[ROOMS, *LAYOUTS, *floorplan.builtin_names()]}, "
             f"a floor plan as text, or a FloorPlan"
         )
     return floorplan.load(layout)

@@ -79,12 +79,12 @@ from marl.sensing import RayFan
 from marl.floorplan import DROP, PICKUP, cell_centre, delivery_potential
 from marl.motion import OFFSET_XY, sample_directions
 
-from envs.base import SharedSpacesEnv, aec
+from envs.base import ArenaEnv, aec
 from envs.warehouse import kernels as step_kernels
 from envs.warehouse.config import RENDER_MODES, WarehouseConfig
 
 
-class WarehouseEnv(SharedSpacesEnv):
+class WarehouseEnv(ArenaEnv):
     """The garment-factory fleet. Build it with :func:`parallel_env` / :func:`env`."""
 
     metadata = {
@@ -235,10 +235,8 @@ class WarehouseEnv(SharedSpacesEnv):
 
     # --- step: a short pipeline of named steps -------------------------------------------
 
-    def step(self, actions: dict):
-        if not self.agents:
-            raise RuntimeError("step() called on a finished episode; call reset() first")
-        commands = self._parse_actions(actions)
+    def _advance(self, commands: np.ndarray) -> dict[str, float]:
+        """One env step: the physics executes the commands, robots arrive, rewards are paid."""
         collisions_before = self.arena.collisions_begun.copy()
         self.arena.clear_events()
         potential_before = self._potential() if self.config.shaping else None
@@ -247,23 +245,11 @@ class WarehouseEnv(SharedSpacesEnv):
         new_collisions = self.arena.collisions_begun - collisions_before
         self._collisions += new_collisions
         delivered = self._arrive()
-        rewards = self._rewards(delivered, new_collisions, potential_before)
-        observations = self._observe()
-        terminations, truncations = self._dones()
-        infos = self._infos()
-        if self._step_count >= self.config.max_cycles:
-            self.agents = []
-        return observations, rewards, terminations, truncations, infos
+        return self._rewards(delivered, new_collisions, potential_before)
 
     def _parse_actions(self, actions: dict) -> np.ndarray:
         """Validate the action dict and return one row per robot (in agent order)."""
-        if not isinstance(actions, dict):
-            raise ValueError(f"actions: must be a dict from agent name to action, got {type(actions).__name__}")
-        for agent in actions:
-            self._check_agent(agent)
-        missing = [a for a in self.agents if a not in actions]
-        if missing:
-            raise ValueError(f"actions: missing an action for {missing}; every live agent must act")
+        self._check_action_dict(actions)
         if self.config.continuous:
             commands = np.zeros((len(self.possible_agents), 2))
             for agent, action in actions.items():
@@ -355,12 +341,6 @@ class WarehouseEnv(SharedSpacesEnv):
         if potential_before is not None:
             r = r + cfg.shaping * (cfg.shaping_gamma * self._potential() - potential_before)
         return dict(zip(self.possible_agents, r.astype(np.float64, copy=False).tolist()))  # floats even for int weights
-
-    def _dones(self) -> tuple[dict[str, bool], dict[str, bool]]:
-        truncated = self._step_count >= self.config.max_cycles
-        terminations = {agent: False for agent in self.possible_agents}
-        truncations = {agent: truncated for agent in self.possible_agents}
-        return terminations, truncations
 
     # --- observations and infos ----------------------------------------------------------
 
@@ -465,20 +445,12 @@ class WarehouseEnv(SharedSpacesEnv):
 
     # --- rendering -------------------------------------------------------------------
 
-    def render(self):
-        """An RGB array (H, W, 3) of the current state, drawn headless; None without a render mode."""
-        if self.render_mode is None:
-            return None
-        if self.arena is None:
-            raise RuntimeError("render() called before reset()")
+    def _draw(self) -> np.ndarray:
         if self._floor_image is None:
             self._floor_image = rendering.draw_floor(self.plan)
         return rendering.draw_agents(
             self._floor_image, self._positions, self.arena.radii, self._loaded, self.arena.contact_points
         )
-
-    def close(self) -> None:
-        self.arena = None
 
 
 def _is_numeric(action) -> bool:
