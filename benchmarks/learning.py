@@ -31,7 +31,8 @@ import numpy as np
 
 from marl import plots
 from marl.files import read_json, write_json
-from marl.training import TrainSpec, train
+from marl.app.training import train
+from policies.training import TrainSpec
 
 WAREHOUSE = {"layout": "garment", "n_robots": 4, "max_cycles": 500, "slip": 0.1}
 HIDE_AND_SEEK = {"layout": "quadrant", "n_hiders": 2, "n_seekers": 2, "n_boxes": 2, "max_cycles": 240}

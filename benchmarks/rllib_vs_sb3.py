@@ -54,10 +54,12 @@ def run_case(name: str, steps: int, eval_episodes: int, launched: float, out: Pa
     import numpy as np
     from tqdm import tqdm
 
-    from marl import evaluate as ev
+    from envs.warehouse import report
+    from marl.evaluate import run_episodes
     from marl.runs import RunDir
-    from marl.training import LEARNERS, TrainSpec, _Curve
+    from policies import registry
     from policies.ppo import PPOConfig
+    from policies.training import Curve, TrainSpec
 
     case = CASES[name]
     spec = TrainSpec(
@@ -68,8 +70,8 @@ def run_case(name: str, steps: int, eval_episodes: int, launched: float, out: Pa
     rollout = config.n_steps * config.n_envs * ENV_KWARGS["n_robots"]
     with tempfile.TemporaryDirectory(prefix="bench-") as folder:
         run = RunDir(Path(folder))
-        learner = LEARNERS[spec.algo](spec, run, None)
-        curve = _Curve(spec.env)
+        learner = registry.learner(spec, run, None)
+        curve = Curve(spec.env)
         bar = tqdm(disable=True)
         learner.train_chunk(rollout, curve, bar)
         first_iteration_s = time.time() - launched
@@ -79,8 +81,8 @@ def run_case(name: str, steps: int, eval_episodes: int, launched: float, out: Pa
         train_s = time.perf_counter() - t0
         policy = learner.policy
         learner.close()
-    episodes = ev.run_episodes(policy, spec.env_fn(), eval_episodes, 10_000)
-    summary = ev.summarise_warehouse(episodes)
+    episodes = run_episodes(policy, spec.env_fn(), eval_episodes, 10_000)
+    summary = report.summarise(episodes)
     result = {
         "case": name,
         "agent_steps": learner.agent_steps,

@@ -16,17 +16,94 @@ none on a finished episode, an action dict from live agents), the truncation at
     _infos() -> infos
     _terminated() -> bool                    # optional: the whole episode ends by termination
     _draw() -> RGB array                     # render(), once the guards have passed
+
+:class:`ObservationLayout` names the fields of an env's flat observation vector, so
+learners (tabular encoders, analysis tools) read a field by name, never by offset.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from marl.validation import check_seed
+
+
+@dataclass(frozen=True)
+class ObservationLayout:
+    """The named fields of a flat observation vector, in order.
+
+    ``fields``: ``(name, start, size)`` triples that tile the vector. A block of repeated
+    slots (one per other agent, say) also names its slot's columns in ``slots``:
+    ``{"agents": ("team", "visible", ...)}``. Build one with :meth:`of`.
+    """
+
+    fields: tuple[tuple[str, int, int], ...]
+    slots: tuple[tuple[str, tuple[str, ...]], ...] = ()
+
+    @classmethod
+    def of(cls, *blocks) -> "ObservationLayout":
+        """From ``(name, size)`` blocks, or ``(name, count, columns)`` blocks of ``count`` slots
+        of ``len(columns)`` values each, laid end to end."""
+        fields, slots, start = [], [], 0
+        for block in blocks:
+            if len(block) == 2:
+                name, size = block
+            else:
+                name, count, columns = block
+                size = count * len(columns)
+                slots.append((name, tuple(columns)))
+            fields.append((name, start, int(size)))
+            start += int(size)
+        return cls(tuple(fields), tuple(slots))
+
+    @property
+    def size(self) -> int:
+        return sum(size for _, _, size in self.fields)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(name for name, _, _ in self.fields)
+
+    def _field(self, name: str) -> tuple[int, int]:
+        for field, start, size in self.fields:
+            if field == name:
+                return start, size
+        raise ValueError(f"observation field: no field {name!r}; fields are {list(self.names)}")
+
+    def start(self, name: str) -> int:
+        return self._field(name)[0]
+
+    def slice(self, name: str) -> slice:
+        start, size = self._field(name)
+        return slice(start, start + size)
+
+    def columns(self, name: str) -> tuple[str, ...]:
+        """The column names of one slot of the repeated block ``name``."""
+        for block, columns in self.slots:
+            if block == name:
+                return columns
+        raise ValueError(f"observation field: {name!r} is not a block of slots; blocks are {[b for b, _ in self.slots]}")
+
+    def column(self, name: str, column: str) -> int:
+        """The index of ``column`` within one slot of block ``name``."""
+        columns = self.columns(name)
+        if column not in columns:
+            raise ValueError(f"observation field: slots of {name!r} have no column {column!r}; columns are {list(columns)}")
+        return columns.index(column)
+
+    def take(self, observations: np.ndarray, name: str) -> np.ndarray:
+        """Field ``name`` of a (batch, size) observation array: (batch, size) for a plain
+        field, (batch, count, columns) for a block of slots."""
+        obs = np.atleast_2d(observations)[:, self.slice(name)]
+        for block, columns in self.slots:
+            if block == name:
+                return obs.reshape(len(obs), -1, len(columns))
+        return obs
 
 
 class SharedSpacesEnv(ParallelEnv):

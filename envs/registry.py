@@ -1,56 +1,190 @@
-"""The envs the ``marl`` command knows, by short name, and how CLI options map to their keywords.
+"""The envs the ``marl`` command knows, by short name: one :class:`EnvEntry` each.
 
-Each entry names the versioned module (imported only when used) and a
-function turning parsed CLI arguments into ``parallel_env`` keywords, so
-``marl render``, ``marl train`` and ``marl eval`` share one table.
+An entry carries everything the application needs from an env, and the env supplies it
+from its own package, so adding an env is one folder plus one :func:`register` call:
+
+- ``module``: the versioned env module (``parallel_env(**kwargs)``, ``env(**kwargs)``),
+  imported only when used, so ``marl --help`` stays fast;
+- ``config``: its config dataclass (``"package.module:Class"``); CLI defaults are read
+  from its fields, never repeated here;
+- ``report``: the module that tells how to read and judge an episode (see :class:`Report`);
+- ``options``: its CLI options (:class:`Option`), each mapped to a config field.
+
+An env's observation layout is the env's own ``observation_layout`` property
+(:class:`envs.base.ObservationLayout`).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
+from pathlib import Path
+from typing import Any, Protocol
+
+from marl import floorplan
+
+
+class Report(Protocol):
+    """What an env's ``report`` module provides (e.g. :mod:`envs.warehouse.report`).
+
+    ``HEADLINE``: ``(key, axis label)`` of the episode's headline figure (deliveries per
+    episode, hidden fraction), shown on the progress bar and the learning curve.
+    """
+
+    HEADLINE: tuple[str, str]
+
+    def headline(self, final_infos: list[dict]) -> float:
+        """The headline figure of one finished episode, from its agents' final infos."""
+
+    def matchups(self, trained, trained_name: str, random, env) -> dict[str, Any]:
+        """The evaluation's rows: a policy (or ``env -> policy`` factory) per row name."""
+
+    def summarise(self, records: list[dict]) -> dict:
+        """The figures of one row, from :func:`marl.evaluate.run_episodes` records."""
+
+    def references(self, env_kwargs: dict) -> dict:
+        """Exact yardsticks beside the rows (e.g. ``{"upper_reference": {...}}``), or ``{}``."""
+
+    def table(self, rows: dict[str, dict], references: dict) -> str:
+        """The evaluation table (markdown)."""
+
+    def curve_references(self, evaluation: dict) -> dict[str, float]:
+        """Horizontal reference lines for the learning curve, by label."""
+
+
+#: ``Option.default`` when the config field's own default applies.
+FROM_CONFIG = object()
+
+
+@dataclass(frozen=True)
+class Option:
+    """A CLI option of an env, mapped to one keyword of its config.
+
+    flag: ``--robots``; field: the config field it sets (``n_robots``); help: what it does
+    (the default is appended). parse: turns the typed string into the value (default: the
+    type of the config's default; ``bool`` fields become ``store_true`` flags, recorded
+    only when given). train_only: a keyword of the *training* env only (e.g. reward
+    shaping), recorded in the run's ``train_overrides`` when it differs from the config's
+    default. default: the CLI's default when it is not the config's (training options).
+    """
+
+    flag: str
+    field: str
+    help: str
+    parse: Callable[[str], Any] | None = None
+    train_only: bool = False
+    default: Any = FROM_CONFIG
+
+    @property
+    def dest(self) -> str:
+        return self.flag.lstrip("-").replace("-", "_")
 
 
 @dataclass(frozen=True)
 class EnvEntry:
-    """module: the versioned env module; add_options / kwargs: its CLI options and their mapping."""
+    """One env of the registry; see the module docstring."""
 
+    name: str
     module: str
-    add_options: Callable[[argparse.ArgumentParser], None]
-    kwargs: Callable[[argparse.Namespace], dict]
+    config: str
+    report: str
+    options: tuple[Option, ...] = ()
 
     def load(self):
+        """The versioned env module."""
         return importlib.import_module(self.module)
 
+    def parallel_env(self, **kwargs):
+        return self.load().parallel_env(**kwargs)
 
-def _shared_options(parser: argparse.ArgumentParser) -> None:
-    """``--layout`` and ``--max-cycles``, which every env takes: added once per parser, default None,
-    so that each env's kwargs function fills in its own default."""
-    if "--layout" in parser._option_string_actions:
-        return
-    group = parser.add_argument_group("options of every env")
-    group.add_argument(
-        "--layout",
-        default=None,
-        help="built-in layout or a plan file (default: the env's own; warehouse: garment, hide_and_seek: quadrant)",
-    )
-    group.add_argument(
-        "--max-cycles", type=int, default=None, help="steps per episode (default: warehouse 500, hide_and_seek 240)"
-    )
+    def config_class(self) -> type:
+        module, _, name = self.config.partition(":")
+        return getattr(importlib.import_module(module), name)
+
+    def load_report(self) -> Report:
+        return importlib.import_module(self.report)
+
+    def config_default(self, field: str):
+        fields = {f.name: f for f in dataclasses.fields(self.config_class())}
+        if field not in fields:
+            raise ValueError(f"{self.name}: option field {field!r} is not a field of {self.config}")
+        return fields[field].default
+
+    def default(self, option: Option):
+        return self.config_default(option.field) if option.default is FROM_CONFIG else option.default
+
+    def kwargs(self, args: argparse.Namespace, train: bool = False) -> dict:
+        """The ``parallel_env`` keywords of parsed CLI arguments: the evaluated env's, or
+        (``train=True``) the training-only overrides."""
+        out = {}
+        for option in self.options:
+            if option.train_only != train:
+                continue
+            value = getattr(args, option.dest, None)
+            default = self.default(option)
+            if value is None:
+                value = default
+            if isinstance(default, bool) and not value:
+                continue  # flags are recorded only when given
+            if option.train_only and value == self.config_default(option.field):
+                continue  # a training override equal to the env's own value changes nothing
+            if isinstance(value, str) and option.parse is not None:
+                value = option.parse(value)
+            out[option.field] = value
+        return out
 
 
-def _or(value, default):
-    return default if value is None else value
+ENVS: dict[str, EnvEntry] = {}
 
 
-def _warehouse_options(parser: argparse.ArgumentParser) -> None:
-    _shared_options(parser)
-    group = parser.add_argument_group("warehouse options")
-    group.add_argument("--robots", type=int, default=4, help="fleet size (default 4)")
-    group.add_argument("--slip", type=float, default=0.1, help="probability of veering to each side (default 0.1)")
-    group.add_argument("--agent-id", action="store_true", help="observations end with a one-hot robot id (for a shared policy)")
+def register(entry: EnvEntry) -> EnvEntry:
+    """Add ``entry`` (or replace the entry of the same name); returns it."""
+    ENVS[entry.name] = entry
+    return entry
+
+
+def get(name: str) -> EnvEntry:
+    if name not in ENVS:
+        raise ValueError(f"env: unknown env {name!r}; known envs are {sorted(ENVS)}")
+    return ENVS[name]
+
+
+def make_parallel_env(env_name: str, env_kwargs: dict):
+    """One of our PettingZoo ``ParallelEnv``\\ s by registry name (RLlib's env runners build theirs here)."""
+    return get(env_name).parallel_env(**env_kwargs)
+
+
+def add_options(parser: argparse.ArgumentParser, train: bool = False) -> None:
+    """Every registered env's CLI options, each flag once (a flag several envs share, such as
+    ``--layout``, defaults to None so that each env fills in its own default)."""
+    by_flag: dict[str, list[tuple[EnvEntry, Option]]] = {}
+    for entry in ENVS.values():
+        for option in entry.options:
+            if option.train_only and not train:
+                continue
+            by_flag.setdefault(option.flag, []).append((entry, option))
+    groups: dict[str, Any] = {}  # argument groups by title
+    for flag, users in by_flag.items():
+        shared = len(users) > 1
+        title = "options of every env" if shared else f"{users[0][0].name} options"
+        if title not in groups:
+            groups[title] = parser.add_argument_group(title)
+        entry, option = users[0]
+        default = entry.default(option)
+        defaults = ", ".join(f"{e.name}: {_shown(e.default(o))}" for e, o in users)
+        help_text = f"{option.help} (default {defaults if shared else _shown(default)})"
+        if isinstance(default, bool):
+            groups[title].add_argument(flag, dest=option.dest, action="store_true", default=None, help=option.help)
+        else:
+            kind = str if option.parse is not None or default is None else type(default)
+            groups[title].add_argument(flag, dest=option.dest, type=kind, default=None, help=help_text)
+
+
+def _shown(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 def layout_argument(value: str):
@@ -59,10 +193,6 @@ def layout_argument(value: str):
     Rows, not text, so that a one-row plan is never mistaken for a layout name
     and run.json can record the plan itself.
     """
-    from pathlib import Path
-
-    from marl import floorplan
-
     path = Path(value)
     if path.suffix == ".txt" or path.is_file():
         if not path.is_file():
@@ -75,47 +205,35 @@ def layout_argument(value: str):
     return value
 
 
-def _warehouse_kwargs(args: argparse.Namespace) -> dict:
-    return {
-        "layout": layout_argument(_or(args.layout, "garment")),
-        "n_robots": args.robots,
-        "max_cycles": _or(args.max_cycles, 500),
-        "slip": args.slip,
-        **({"agent_id": True} if getattr(args, "agent_id", False) else {}),
-    }
+LAYOUT = Option("--layout", "layout", "built-in layout or a plan file", parse=layout_argument)
+MAX_CYCLES = Option("--max-cycles", "max_cycles", "steps per episode")
 
-
-def _hide_and_seek_options(parser: argparse.ArgumentParser) -> None:
-    _shared_options(parser)
-    group = parser.add_argument_group("hide_and_seek options")
-    group.add_argument("--hiders", type=int, default=2, help="hider team size (default 2)")
-    group.add_argument("--seekers", type=int, default=2, help="seeker team size (default 2)")
-    group.add_argument("--boxes", type=int, default=2, help="movable boxes (default 2)")
-    group.add_argument(
-        "--prep-fraction", type=float, default=0.4, help="share of the episode seekers are frozen (default 0.4)"
-    )
-    group.add_argument("--rays", type=int, default=30, help="range-finder rays per agent (default 30)")
-
-
-def _hide_and_seek_kwargs(args: argparse.Namespace) -> dict:
-    return {
-        "layout": layout_argument(_or(args.layout, "quadrant")),
-        "n_hiders": args.hiders,
-        "n_seekers": args.seekers,
-        "n_boxes": args.boxes,
-        "max_cycles": _or(args.max_cycles, 240),
-        "prep_fraction": args.prep_fraction,
-        "n_rays": args.rays,
-    }
-
-
-ENVS: dict[str, EnvEntry] = {
-    "warehouse": EnvEntry("envs.warehouse_v0", _warehouse_options, _warehouse_kwargs),
-    "hide_and_seek": EnvEntry("envs.hide_and_seek_v0", _hide_and_seek_options, _hide_and_seek_kwargs),
-}
-
-
-def get(name: str) -> EnvEntry:
-    if name not in ENVS:
-        raise ValueError(f"env: unknown env {name!r}; known envs are {sorted(ENVS)}")
-    return ENVS[name]
+register(EnvEntry(
+    name="warehouse",
+    module="envs.warehouse_v0",
+    config="envs.warehouse.config:WarehouseConfig",
+    report="envs.warehouse.report",
+    options=(
+        LAYOUT,
+        Option("--robots", "n_robots", "fleet size"),
+        MAX_CYCLES,
+        Option("--slip", "slip", "probability of veering to each side"),
+        Option("--agent-id", "agent_id", "observations end with a one-hot robot id (for a shared policy)"),
+        Option("--shaping", "shaping", "potential-based shaping while training, 0 = off", train_only=True, default=0.02),
+    ),
+))  # fmt: skip
+register(EnvEntry(
+    name="hide_and_seek",
+    module="envs.hide_and_seek_v0",
+    config="envs.hide_and_seek.config:HideAndSeekConfig",
+    report="envs.hide_and_seek.report",
+    options=(
+        LAYOUT,
+        Option("--hiders", "n_hiders", "hider team size"),
+        Option("--seekers", "n_seekers", "seeker team size"),
+        Option("--boxes", "n_boxes", "movable boxes"),
+        MAX_CYCLES,
+        Option("--prep-fraction", "prep_fraction", "share of the episode seekers are frozen"),
+        Option("--rays", "n_rays", "range-finder rays per agent"),
+    ),
+))  # fmt: skip

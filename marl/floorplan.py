@@ -162,23 +162,6 @@ class FloorPlan:
         return np.array(rects, dtype=np.float64).reshape(-1, 4)
 
 
-def delivery_potential(plan: FloorPlan) -> np.ndarray:
-    """Minus the path length left in the current delivery cycle, per (load, cell): shape (2, H, W).
-
-    Loaded (index 1): ``-(path to the nearest drop cell)``. Empty (index 0):
-    ``-(path to the nearest pickup cell + the shortest pickup-to-drop path)``,
-    so picking a part up costs no potential and the whole drop in potential
-    falls on the delivery step. Used as the potential of the warehouse's
-    opt-in reward shaping; walls and unreachable cells get 0.
-    """
-    pickups, drops = plan.cells(PICKUP), plan.cells(DROP)
-    to_pickup, to_drop = plan.distance_map(pickups), plan.distance_map(drops)
-    carry = min((int(to_drop[c]) for c in pickups if to_drop[c] >= 0), default=0)
-    empty = np.where(to_pickup >= 0, -(to_pickup + carry), 0)
-    loaded = np.where(to_drop >= 0, -to_drop, 0)
-    return np.stack([empty, loaded]).astype(np.float64)
-
-
 def cell_centre(cell: Cell) -> tuple[float, float]:
     """World coordinates (x, y) of a cell's centre."""
     return (cell[1] + 0.5, cell[0] + 0.5)

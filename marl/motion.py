@@ -5,7 +5,7 @@ A move action is executed in its intended direction with probability
 ``slip`` (the textbook grid world: 0.8 / 0.1 / 0.1 at the default slip 0.1).
 "Stay" never slips. A move into a wall or off the plan leaves the robot in
 its cell. :mod:`envs.warehouse` samples the actual direction here and lets
-the physics execute it; :mod:`marl.extract` reads the same distribution to
+the physics execute it; :mod:`envs.warehouse.mdp` reads the same distribution to
 build transition probabilities, so the two cannot drift apart.
 """
 

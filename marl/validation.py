@@ -43,3 +43,13 @@ def check_seed(seed, name: str = "seed") -> int | None:
     if not is_number(seed, integer=True) or seed < 0:
         raise ValueError(f"{name}: must be None or an integer >= 0, got {seed!r}")
     return int(seed)
+
+
+def check_finite_array(name: str, value, shape: tuple, what: str) -> None:
+    """Raise unless ``value`` is an array-like of finite numbers with ``shape``."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.shape != shape or not np.all(np.isfinite(array)) or isinstance(value, bool):
+        raise ValueError(f"{name}: must be {what}, got {value!r}")

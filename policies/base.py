@@ -1,9 +1,11 @@
-"""The one small interface every acting policy shares.
+"""The two small interfaces of this package: a :class:`Policy` acts, a :class:`Learner` trains one.
 
 A policy acts for *all* agents of an env at once — ``act(observations)``
 takes the env's observation dict and returns an action dict — and can be
-saved to and loaded from one file. The training and evaluation code, the
-``marl`` command and the benchmarks only ever talk to this interface.
+saved to and loaded from one file. A learner trains a policy in chunks, so
+that the run orchestration (``marl/app``) can checkpoint between them. The
+training and evaluation code, the ``marl`` command and the benchmarks only
+ever talk to these interfaces.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from __future__ import annotations
 import os
 from abc import ABC, abstractmethod
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 
 class Policy(ABC):
@@ -40,3 +42,26 @@ def check_policy_file(path: str | os.PathLike, what: str) -> Path:
     if not path.is_file():
         raise ValueError(f"{what}: no file at {str(path)!r}")
     return path
+
+
+class Learner(Protocol):
+    """Trains a policy chunk by chunk (see :func:`policies.registry.learner`).
+
+    Built as ``Learner(spec, run, checkpoint, **options)`` from a
+    :class:`policies.training.TrainSpec`, a :class:`marl.runs.RunDir` and the policy file to
+    resume from (None for a fresh start). ``policy``: the policy trained so far (what is
+    checkpointed and saved); ``agent_steps``: agent-steps trained so far; ``writer``: a
+    TensorBoard ``writer(tag, value, step)`` for the episode curve, or None.
+    """
+
+    policy: Policy
+    writer: Any
+
+    @property
+    def agent_steps(self) -> int: ...
+
+    def train_chunk(self, agent_steps: int, curve, bar) -> None:
+        """Train about ``agent_steps`` more agent-steps, adding finished episodes to ``curve``
+        (a :class:`policies.training.Curve`) and advancing the progress ``bar``."""
+
+    def close(self) -> None: ...

@@ -3,7 +3,10 @@
 A tabular learner needs a small finite state per agent. Each encoder here
 maps one observation vector to an integer in ``range(n_states)``, using only
 fields the env documents in its observation table, so the learner stays a
-pure function of what the agent observes.
+pure function of what the agent observes. Fields are found by name in the env's
+``observation_layout`` (:class:`envs.base.ObservationLayout`) when the encoder is
+built, and their positions are saved with it (``to_dict``), so a saved learner
+reads its observations the way it was trained to.
 """
 
 from __future__ import annotations
@@ -21,7 +24,10 @@ class WarehouseStateEncoder:
     occupancy_bits: add 4 bits, one per neighbouring cell (E, N, W, S), set when the
         robot range-finder ray that way meets another robot within one cell; needs
         ``n_rays`` to be a multiple of 4 so rays point exactly E, N, W, S.
-    n_rays, ray_range: the env's range-finder settings (where the robot rays sit).
+    n_rays, ray_range: the env's range-finder settings.
+    position, loaded, robot_rays: where the fields of those names start in the observation
+        (from the env's layout; the defaults are ``warehouse_v0``'s, for encoders saved
+        before the positions were recorded).
 
     Index = ((row * width + col) * 2 + load) * (16 if occupancy_bits else 1) + bits.
     """
@@ -31,6 +37,9 @@ class WarehouseStateEncoder:
     occupancy_bits: bool = False
     n_rays: int = 8
     ray_range: float = 5.0
+    position: int = 0
+    loaded: int = 4
+    robot_rays: int | None = None
 
     kind = "warehouse"
 
@@ -43,8 +52,11 @@ class WarehouseStateEncoder:
 
     @classmethod
     def for_env(cls, env, occupancy_bits: bool = False) -> "WarehouseStateEncoder":
-        cfg = env.config
-        return cls(env.plan.height, env.plan.width, occupancy_bits, cfg.n_rays, cfg.ray_range)
+        cfg, layout = env.config, env.observation_layout
+        return cls(
+            env.plan.height, env.plan.width, occupancy_bits, cfg.n_rays, cfg.ray_range,
+            position=layout.start("position"), loaded=layout.start("loaded"), robot_rays=layout.start("rays_robots"),
+        )  # fmt: skip
 
     @property
     def n_states(self) -> int:
@@ -59,13 +71,15 @@ class WarehouseStateEncoder:
     def encode(self, observations: np.ndarray) -> np.ndarray:
         """(N, obs_size) observations -> (N,) state indices."""
         obs = np.atleast_2d(observations)
-        col = np.clip((obs[:, 0] * self.width).astype(np.int64), 0, self.width - 1)
-        row = np.clip((obs[:, 1] * self.height).astype(np.int64), 0, self.height - 1)
-        load = (obs[:, 4] > 0.5).astype(np.int64)
+        x, y = obs[:, self.position], obs[:, self.position + 1]
+        col = np.clip((x * self.width).astype(np.int64), 0, self.width - 1)
+        row = np.clip((y * self.height).astype(np.int64), 0, self.height - 1)
+        load = (obs[:, self.loaded] > 0.5).astype(np.int64)
         state = (row * self.width + col) * 2 + load
         if not self.occupancy_bits:
             return state
-        robot_rays = obs[:, 8 + self.n_rays : 8 + 2 * self.n_rays]
+        start = 8 + self.n_rays if self.robot_rays is None else self.robot_rays
+        robot_rays = obs[:, start : start + self.n_rays]
         quarter = self.n_rays // 4
         # A neighbour centred one cell away meets the ray at 1 - radius < 1 m.
         near = robot_rays[:, [0, quarter, 2 * quarter, 3 * quarter]] * self.ray_range < 1.0
@@ -82,40 +96,62 @@ class HideAndSeekStateEncoder:
 
     State = (team, preparation phase, own position on a ``grid`` x ``grid`` coarse grid,
     heading quadrant, holding a box, sees an opponent, sees a box): 2 * 2 * grid^2 * 4 * 2 * 2 * 2
-    states. n_agents: agents in the env (slots in the observation). Reads the fields
-    of the env's observation table: team 0, preparation 1, position 3-4, heading
-    7-8, holding 9, then one 6-wide slot per other agent (team, visible, ...) and
-    one 9-wide slot per box (visible, ...).
+    states. n_agents, n_boxes: agents and boxes in the env (slots in the observation).
+    fields: where the observation fields it reads start (``team``, ``preparation``,
+    ``position``, ``heading``, ``holding``, ``agents``, ``boxes``) and the slot columns it
+    reads (``agent_slot``, ``agent_team``, ``agent_visible``, ``box_slot``, ``box_visible``),
+    from the env's layout; None: ``hide_and_seek_v0``'s, for encoders saved before
+    the positions were recorded.
     """
 
     n_agents: int
     n_boxes: int
     grid: int = 4
+    fields: dict | None = None
 
     kind = "hide_and_seek"
 
+    #: ``hide_and_seek_v0``'s field positions (for encoders saved without ``fields``).
+    V0_FIELDS = {"team": 0, "preparation": 1, "position": 3, "heading": 7, "holding": 9, "agents": 11,
+                 "agent_slot": 6, "agent_team": 0, "agent_visible": 1, "box_slot": 9, "box_visible": 0}  # fmt: skip
+
     @classmethod
     def for_env(cls, env, grid: int = 4) -> "HideAndSeekStateEncoder":
-        return cls(len(env.possible_agents), env.config.n_boxes, grid)
+        layout = env.observation_layout
+        fields = {name: layout.start(name) for name in ("team", "preparation", "position", "heading", "holding", "agents", "boxes")}
+        fields.update(
+            agent_slot=len(layout.columns("agents")), agent_team=layout.column("agents", "team"),
+            agent_visible=layout.column("agents", "visible"), box_slot=len(layout.columns("boxes")),
+            box_visible=layout.column("boxes", "visible"),
+        )  # fmt: skip
+        return cls(len(env.possible_agents), env.config.n_boxes, grid, fields)
 
     @property
     def n_states(self) -> int:
         return 2 * 2 * self.grid * self.grid * 4 * 2 * 2 * 2
 
+    def _where(self) -> dict:
+        if self.fields is not None:
+            return self.fields
+        return {**self.V0_FIELDS, "boxes": self.V0_FIELDS["agents"] + 6 * (self.n_agents - 1)}
+
     def encode(self, observations: np.ndarray) -> np.ndarray:
+        f = self._where()
         obs = np.atleast_2d(observations)
-        team = (obs[:, 0] > 0.5).astype(np.int64)
-        prep = (obs[:, 1] > 0.5).astype(np.int64)
-        gx = np.clip((obs[:, 3] * self.grid).astype(np.int64), 0, self.grid - 1)
-        gy = np.clip((obs[:, 4] * self.grid).astype(np.int64), 0, self.grid - 1)
-        quadrant = ((np.arctan2(obs[:, 8], obs[:, 7]) % (2 * np.pi)) // (np.pi / 2)).astype(np.int64) % 4
-        holding = (obs[:, 9] > 0.5).astype(np.int64)
-        slots = obs[:, 11 : 11 + 6 * (self.n_agents - 1)].reshape(len(obs), -1, 6)
-        opponent = (slots[:, :, 0] > 0.5) != (team[:, None] == 1)
-        sees_opponent = ((slots[:, :, 1] > 0.5) & opponent).any(axis=1).astype(np.int64)
-        box_start = 11 + 6 * (self.n_agents - 1)
-        boxes = obs[:, box_start : box_start + 9 * self.n_boxes].reshape(len(obs), -1, 9)
-        sees_box = (boxes[:, :, 0] > 0.5).any(axis=1).astype(np.int64) if self.n_boxes else np.zeros_like(team)
+        team = (obs[:, f["team"]] > 0.5).astype(np.int64)
+        prep = (obs[:, f["preparation"]] > 0.5).astype(np.int64)
+        gx = np.clip((obs[:, f["position"]] * self.grid).astype(np.int64), 0, self.grid - 1)
+        gy = np.clip((obs[:, f["position"] + 1] * self.grid).astype(np.int64), 0, self.grid - 1)
+        cos_h, sin_h = obs[:, f["heading"]], obs[:, f["heading"] + 1]
+        quadrant = ((np.arctan2(sin_h, cos_h) % (2 * np.pi)) // (np.pi / 2)).astype(np.int64) % 4
+        holding = (obs[:, f["holding"]] > 0.5).astype(np.int64)
+        width = f["agent_slot"]
+        slots = obs[:, f["agents"] : f["agents"] + width * (self.n_agents - 1)].reshape(len(obs), -1, width)
+        opponent = (slots[:, :, f["agent_team"]] > 0.5) != (team[:, None] == 1)
+        sees_opponent = ((slots[:, :, f["agent_visible"]] > 0.5) & opponent).any(axis=1).astype(np.int64)
+        width = f["box_slot"]
+        boxes = obs[:, f["boxes"] : f["boxes"] + width * self.n_boxes].reshape(len(obs), -1, width)
+        sees_box = (boxes[:, :, f["box_visible"]] > 0.5).any(axis=1).astype(np.int64) if self.n_boxes else np.zeros_like(team)
         index = team
         for value, size in ((prep, 2), (gy, self.grid), (gx, self.grid), (quadrant, 4), (holding, 2), (sees_opponent, 2), (sees_box, 2)):
             index = index * size + value

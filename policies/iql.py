@@ -35,6 +35,7 @@ from marl.files import write_atomic
 from marl.validation import check_integer_at_least, check_number
 from policies.base import Policy, check_policy_file
 from policies.encoders import encoder_for_env, encoder_from_dict
+from policies.training import tensorboard_writer
 
 EXPLORATIONS = ("epsilon", "optimistic", "ucb")
 
@@ -265,3 +266,38 @@ class IndependentQ(Policy):
         policy.q, policy.counts, policy.steps = q, counts, steps
         policy.rng.bit_generator.state = rng_state  # resume explores exactly as it would have
         return policy
+
+
+class IQLLearner:
+    """The :class:`~policies.base.Learner` of independent Q-learners: one env, chunks of small pieces."""
+
+    def __init__(self, spec, run, checkpoint: Path | None):
+        self.env = spec.env_fn(train=True)()
+        if checkpoint is not None:
+            self.policy = IndependentQ.load(checkpoint)
+        else:
+            self.policy = IndependentQ.for_env(self.env, IQLConfig(**spec.algo_config), seed=spec.seed)
+        # A resumed run reseeds its env from the seed and the steps done, so it is reproducible too.
+        self._seed = spec.seed if checkpoint is None else spec.seed + self.policy.steps
+        self.writer = tensorboard_writer(run.tensorboard / spec.algo)
+
+    @property
+    def agent_steps(self) -> int:
+        return self.policy.steps
+
+    def train_chunk(self, agent_steps: int, curve, bar) -> None:
+        def on_episode(record):
+            curve.add(record["agent_steps"], record["episode_return"], record["final_infos"])
+            bar.set_postfix(curve.postfix())
+
+        target = self.policy.steps + agent_steps
+        while self.policy.steps < target:  # small pieces, so the bar moves smoothly
+            before = self.policy.steps
+            piece = min(2_000, target - self.policy.steps)
+            self.policy.learn(self.env, piece, seed=self._seed, progress=False, on_episode=on_episode)
+            self._seed = None
+            bar.update(self.policy.steps - before)
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()

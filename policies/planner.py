@@ -1,7 +1,7 @@
 """The exact planner: act in ``warehouse_v0`` by the optimal policy of the extracted MDP.
 
 :class:`ValueIterationPolicy` extracts the single-robot MDP of the env's config
-(:func:`marl.extract.extract`: same plan, slip and rewards), solves it by value
+(:func:`envs.warehouse.mdp.extract`: same plan, slip and rewards), solves it by value
 iteration (or policy iteration) and then looks actions up in the optimal table.
 
 State access: the table is indexed by (cell, loaded), which the policy reads from the
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from marl import motion
-from marl.extract import DEFAULT_GAMMA, WarehouseMDP, extract
+from envs.warehouse.mdp import DEFAULT_GAMMA, WarehouseMDP, extract
 from marl.floorplan import DROP, PICKUP
 from marl.mdp import SolveResult, policy_iteration, value_iteration
 from marl.files import write_atomic
@@ -45,17 +45,22 @@ class ValueIterationPolicy(Policy):
 
     algo = "value_iteration"
 
-    def __init__(self, env, gamma: float = DEFAULT_GAMMA, tol: float = 1e-8, method: str = "vi", _solution=None):
+    def __init__(self, env, gamma: float = DEFAULT_GAMMA, tol: float = 1e-8, method: str = "vi", _solution=None, _wmdp=None):
         if method not in ("vi", "pi"):
             raise ValueError(f"method: must be 'vi' (value iteration) or 'pi' (policy iteration), got {method!r}")
         self.env = env
         self.gamma = float(gamma)
         self.method = method
-        self.wmdp: WarehouseMDP = extract(env.config, gamma=gamma)
+        self.wmdp: WarehouseMDP = _wmdp if _wmdp is not None else extract(env.config, gamma=gamma)
         if _solution is None:
             _solution = value_iteration(self.wmdp.mdp, tol=tol) if method == "vi" else policy_iteration(self.wmdp.mdp)
         self.solution: SolveResult = _solution
         self._agent_index = {agent: i for i, agent in enumerate(env.possible_agents)}
+
+    @staticmethod
+    def applies_to(env) -> bool:
+        """True for a ``warehouse_v0`` env with grid (discrete) actions, the MDP's."""
+        return env.metadata.get("name", "").startswith("warehouse") and not env.config.continuous
 
     @property
     def table(self) -> np.ndarray:
@@ -83,18 +88,6 @@ class ValueIterationPolicy(Policy):
 
     # --- save / load ---------------------------------------------------------------------------
 
-    def _fingerprint(self) -> dict:
-        cfg = self.wmdp.config
-        return {
-            "layout": list(self.wmdp.plan.rows),
-            "slip": cfg.slip,
-            "delivery_reward": cfg.delivery_reward,
-            "living_penalty": cfg.living_penalty,
-            "collision_penalty": cfg.collision_penalty,
-            "shaping": cfg.shaping,
-            "shaping_gamma": cfg.shaping_gamma,
-        }
-
     def save(self, path: str | os.PathLike) -> Path:
         """Write the solved table (JSON: what it was solved for, the policy, the values)."""
         s = self.solution
@@ -103,7 +96,7 @@ class ValueIterationPolicy(Policy):
             "algo": self.algo,
             "gamma": self.gamma,
             "method": self.method,
-            "env": self._fingerprint(),
+            "env": _fingerprint(self.wmdp),
             "policy": s.policy.tolist(),
             "values": s.V.tolist(),
             "iterations": s.iterations,
@@ -128,12 +121,12 @@ class ValueIterationPolicy(Policy):
             saved_env = data["env"]
         except (ValueError, KeyError, TypeError) as error:
             raise ValueError(f"policy: {str(path)!r} is not a saved ValueIterationPolicy ({error})") from None
-        probe = cls.__new__(cls)
-        probe.wmdp = extract(env.config, gamma=gamma)
-        if saved_env != probe._fingerprint():
-            diff = sorted(k for k in saved_env if saved_env.get(k) != probe._fingerprint().get(k))
+        wmdp = extract(env.config, gamma=gamma)
+        fingerprint = _fingerprint(wmdp)
+        if saved_env != fingerprint:
+            diff = sorted(k for k in saved_env if saved_env.get(k) != fingerprint.get(k))
             raise ValueError(f"policy: {str(path)!r} was solved for another warehouse (differs in {diff})")
-        mdp = probe.wmdp.mdp
+        mdp = wmdp.mdp
         if policy.shape != (mdp.n_states,) or values.shape != (mdp.n_states,):
             raise ValueError(f"policy: {str(path)!r} has tables of the wrong size for this layout")
         solution = SolveResult(
@@ -145,7 +138,21 @@ class ValueIterationPolicy(Policy):
             error_bound=float(data.get("error_bound", np.nan)),
             method=method,
         )
-        return cls(env, gamma=gamma, method=method, _solution=solution)
+        return cls(env, gamma=gamma, method=method, _solution=solution, _wmdp=wmdp)
+
+
+def _fingerprint(wmdp: WarehouseMDP) -> dict:
+    """What a saved table was solved for: the plan, the slip and the reward fields."""
+    cfg = wmdp.config
+    return {
+        "layout": list(wmdp.plan.rows),
+        "slip": cfg.slip,
+        "delivery_reward": cfg.delivery_reward,
+        "living_penalty": cfg.living_penalty,
+        "collision_penalty": cfg.collision_penalty,
+        "shaping": cfg.shaping,
+        "shaping_gamma": cfg.shaping_gamma,
+    }
 
 
 class NearestStationPolicy(Policy):

@@ -55,6 +55,14 @@ class PPOConfig:
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma: must lie in [0, 1], got {self.gamma!r}")
 
+    @classmethod
+    def from_dict(cls, fields: dict) -> "PPOConfig":
+        """From a run's ``algo_config`` (JSON: ``net_arch`` comes back as a list)."""
+        fields = dict(fields)
+        if "net_arch" in fields:
+            fields["net_arch"] = tuple(fields["net_arch"])
+        return cls(**fields)
+
 
 def _FinalInfosKept(env):
     """The env with empty reset infos, so a finished episode's final infos survive SuperSuit.
@@ -193,3 +201,50 @@ class SharedPPO(Policy):
         except Exception as error:  # SB3 raises many kinds for a damaged zip
             raise ValueError(f"policy: {str(path)!r} is not a readable PPO model ({type(error).__name__}: {error})") from None
         return cls(model)
+
+
+class PPOLearner:
+    """The :class:`~policies.base.Learner` of shared PPO: SB3's ``learn`` per chunk, a callback for the curve."""
+
+    def __init__(self, spec, run, checkpoint: Path | None):
+        config = PPOConfig.from_dict(spec.algo_config)
+        env_fn = spec.env_fn(train=True)
+        if checkpoint is not None:
+            self.policy = SharedPPO.load(checkpoint, env_fn=env_fn, config=config, seed=spec.seed)
+            self.policy.model.tensorboard_log = str(run.tensorboard)
+        else:
+            self.policy = SharedPPO.create(env_fn, config, seed=spec.seed, tensorboard_log=str(run.tensorboard))
+        self.n_agents = len(env_fn().possible_agents)
+        self.writer = None  # SB3 writes its own TensorBoard files (episode/* through the callback)
+
+    @property
+    def agent_steps(self) -> int:
+        return self.policy.agent_steps
+
+    def train_chunk(self, agent_steps: int, curve, bar) -> None:
+        self.policy.learn(agent_steps, callback=progress_callback(self.n_agents, curve, bar), tb_log_name="ppo")
+
+    def close(self) -> None:
+        pass
+
+
+def progress_callback(n_agents: int, curve, bar):
+    """An SB3 callback feeding the progress bar, the curve (one record per finished env copy) and TensorBoard."""
+    from stable_baselines3.common.callbacks import BaseCallback  # SB3 is the optional extra 'train'
+
+    class Progress(BaseCallback):
+        def _on_step(self) -> bool:
+            bar.update(self.training_env.num_envs)
+            dones, infos = self.locals["dones"], self.locals["infos"]
+            for start in range(0, len(dones), n_agents):
+                if dones[start]:
+                    slots = infos[start : start + n_agents]
+                    ret = float(np.mean([s["episode"]["r"] for s in slots if "episode" in s]))
+                    curve.add(self.num_timesteps, ret, dict(enumerate(slots)))
+                    for key, value in curve.records[-1].items():
+                        if key != "agent_steps":
+                            self.logger.record_mean(f"episode/{key}", value)
+                    bar.set_postfix(curve.postfix())
+            return True
+
+    return Progress()

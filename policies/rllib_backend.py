@@ -14,7 +14,7 @@
   (:class:`policies.ppo.PPOConfig`), and ``--steps`` counted in agent-steps:
   RLlib's batch sizes count env steps, so a rollout of ``n_steps * n_envs``
   env steps holds ``n_steps * n_envs * n_agents`` agent-steps, as on SB3.
-- :class:`RLlibLearner`: the chunked learner ``marl.training.train`` drives
+- :class:`RLlibLearner`: the chunked learner ``marl.app.training.train`` drives
   (local Ray bound to 127.0.0.1, or a running cluster by ``address``).
 - :class:`RLlibPPO`: the acting :class:`~policies.base.Policy`. It holds the
   trained RLModule only (no Ray cluster needed to act) and saves to one zip
@@ -27,10 +27,12 @@ every worker (on two shared cores more threads made an update 20x slower).
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import math
 import os
 import shutil
+import socket
 import tempfile
 import zipfile
 from pathlib import Path
@@ -40,6 +42,8 @@ import numpy as np
 
 from marl.files import write_atomic
 from policies.base import Policy, check_policy_file
+from policies.ppo import PPOConfig
+from policies.training import tensorboard_writer
 
 ALGO = "rllib-ppo"
 MODULE_ID = "shared"
@@ -55,8 +59,6 @@ _SINGLE_NODE_SWITCH = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
 
 def require_ray() -> None:
     """A ValueError with the install command when Ray RLlib is not importable."""
-    import importlib.util
-
     # Looked up, not imported: Ray reads some switches at import (see start_ray).
     spec = importlib.util.find_spec("ray")
     found = spec is not None and any((Path(p) / "rllib").is_dir() for p in (spec.submodule_search_locations or []))
@@ -68,13 +70,6 @@ def _one_thread() -> None:
     import torch
 
     torch.set_num_threads(1)
-
-
-def make_parallel_env(env_name: str, env_kwargs: dict):
-    """One of our PettingZoo ``ParallelEnv``\\ s by registry name."""
-    from envs import registry
-
-    return registry.get(env_name).load().parallel_env(**env_kwargs)
 
 
 # --- the algorithm config ------------------------------------------------------------------------
@@ -93,7 +88,7 @@ def build_config(spec, env_runners: int = 1, envs_per_runner: int = 2):
     from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
-    from policies.rllib_env import ArenaMultiAgentEnv, on_episode_end
+    from policies.rllib_env import ArenaMultiAgentEnv, on_episode_end  # imports Ray: only once it is known installed
 
     ppo = ppo_config(spec.algo_config)
     env_config = {"env": spec.env, "env_kwargs": {**spec.env_kwargs, **spec.train_overrides}}
@@ -145,12 +140,7 @@ def _to_shared_module(agent_id, episode=None, **kwargs) -> str:
 
 def ppo_config(algo_config: dict):
     """Our :class:`policies.ppo.PPOConfig` from a run's ``algo_config`` (backend options removed)."""
-    from policies.ppo import PPOConfig
-
-    fields = {k: v for k, v in algo_config.items() if k not in ("env_runners", "envs_per_runner")}
-    if "net_arch" in fields:
-        fields["net_arch"] = tuple(fields["net_arch"])
-    return PPOConfig(**fields)
+    return PPOConfig.from_dict({k: v for k, v in algo_config.items() if k not in ("env_runners", "envs_per_runner")})
 
 
 # --- Ray itself ----------------------------------------------------------------------------------
@@ -197,8 +187,6 @@ def start_ray(address: str | None, env_runners: int = 1) -> None:
 def _probe(address: str, timeout: float = 5.0) -> None:
     """A clear error at once when nothing listens at HOST:PORT (``ray.init`` would retry for minutes).
     Other address forms (``auto``, ``ray://...``) go to Ray as they are."""
-    import socket
-
     host, sep, port = address.rpartition(":")
     if not sep or not port.isdigit() or "/" in address:
         return
@@ -222,7 +210,7 @@ def stop_ray() -> None:
 
 
 class RLlibLearner:
-    """The chunked learner of :mod:`marl.training` on RLlib: whole PPO iterations per chunk.
+    """The chunked learner of :mod:`marl.app.training` on RLlib: whole PPO iterations per chunk.
 
     ``agent_steps`` is RLlib's lifetime count of sampled agent-steps. After every chunk the full
     Algorithm checkpoint (module, optimizer, counters) goes to ``checkpoint/rllib/`` for
@@ -250,14 +238,14 @@ class RLlibLearner:
             self._agent_steps = _lifetime_agent_steps(self.algo.metrics.peek("env_runners", default={}), 0)
         # The acting policy, read back from the latest Algorithm checkpoint (none before the first chunk).
         self.policy = RLlibPPO.from_algorithm_checkpoint(self.algorithm_checkpoint) if checkpoint is not None else None
-        self.writer = _tensorboard_writer(run.tensorboard / ALGO)  # marl.training's curve writes episode/*
+        self.writer = tensorboard_writer(run.tensorboard / spec.algo)  # the run's Curve writes episode/*
 
     @property
     def agent_steps(self) -> int:
         return self._agent_steps
 
     def train_chunk(self, agent_steps: int, curve, bar) -> None:
-        from policies.rllib_env import EPISODES_KEY
+        from policies.rllib_env import EPISODES_KEY  # imports Ray
 
         target = self._agent_steps + agent_steps
         while self._agent_steps < target:
@@ -296,21 +284,6 @@ class RLlibLearner:
             self.writer.close()
         self.algo.stop()
         stop_ray()
-
-
-def _tensorboard_writer(folder: Path):
-    """A ``writer(tag, value, step)`` into TensorBoard files, or None if TensorBoard is not installed."""
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError:
-        return None
-    writer = SummaryWriter(str(folder))
-
-    def write(tag, value, step):
-        writer.add_scalar(tag, value, step)
-
-    write.close = writer.close
-    return write
 
 
 def _lifetime_agent_steps(runner_metrics: dict, default: int) -> int:

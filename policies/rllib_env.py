@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 from ray.rllib.env.multi_agent_env import MultiAgentEnv
 
+from envs.registry import make_parallel_env
+
 EPISODES_KEY = "marl_episodes"
 
 
@@ -32,8 +34,6 @@ class ArenaMultiAgentEnv(MultiAgentEnv):
         import torch
 
         torch.set_num_threads(1)  # every env runner builds its env (and its module) in-process
-        from policies.rllib_backend import make_parallel_env
-
         config = dict(config or {})
         self.par_env = make_parallel_env(config["env"], config.get("env_kwargs", {}))
         self.possible_agents = list(self.par_env.possible_agents)
@@ -67,7 +67,7 @@ class ArenaMultiAgentEnv(MultiAgentEnv):
 
 def on_episode_end(*, episode, metrics_logger=None, **kwargs) -> None:
     """One record per finished episode, gathered on the env runners: the mean return per agent
-    and every agent's final info (``marl.training`` turns them into deliveries / hidden fraction)."""
+    and every agent's final info (the run's :class:`policies.training.Curve` reads the env's headline from them)."""
     if metrics_logger is None:
         return
     returns, final_infos = [], {}

@@ -8,7 +8,7 @@ from PIL import Image
 
 def marl(*args, cwd=None):
     return subprocess.run(
-        [sys.executable, "-m", "marl.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+        [sys.executable, "-m", "marl.app.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
     )
 
 

@@ -11,7 +11,7 @@ TINY = ["--layout", "tiny", "--robots", "1", "--max-cycles", "100", "--no-progre
 
 
 def marl(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "marl.cli", *args], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([sys.executable, "-m", "marl.app.cli", *args], capture_output=True, text=True, timeout=timeout)
 
 
 def test_train_iql_then_eval(tmp_path):
@@ -69,7 +69,7 @@ def test_corrupted_checkpoint_gives_a_clear_error(tmp_path):
 
 def test_interrupted_run_resumes_from_its_checkpoint(tmp_path):
     out = tmp_path / "run"
-    args = [sys.executable, "-m", "marl.cli", "train", "warehouse", "--algo", "iql", "--steps", "400000",
+    args = [sys.executable, "-m", "marl.app.cli", "train", "warehouse", "--algo", "iql", "--steps", "400000",
             "--checkpoint-every", "1000", "--out", str(out), *TINY]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     progress = out / "checkpoint" / "progress.json"

@@ -85,15 +85,6 @@ def test_cell_centre_and_cell_of_round_trip():
     assert fp.cell_of(3.99, 2.01) == (2, 3)
 
 
-def test_delivery_potential_counts_the_path_left_in_the_cycle():
-    plan = fp.builtin("tiny")
-    empty, loaded = fp.delivery_potential(plan)
-    # Shortest Cutting -> Makeup path on tiny: 3 cells along the top row.
-    assert empty[2, 0] == -(2 + 3) and empty[0, 0] == -3
-    assert loaded[0, 0] == -3 and loaded[0, 3] == 0 and loaded[2, 3] == -2
-    assert empty[1, 1] == 0 and loaded[1, 1] == 0  # the obstacle
-
-
 def test_load_tells_one_row_plans_from_layout_names():
     assert fp.load("C..M").rows == ("C..M",)
     assert fp.load("tiny").name == "tiny"

@@ -63,7 +63,7 @@ def test_render_without_mode_returns_none_and_rooms_frames_change_with_the_plan(
 def test_marl_render_hide_and_seek_writes_pngs_and_a_gif(tmp_path):
     out = tmp_path / "frames"
     result = subprocess.run(
-        [sys.executable, "-m", "marl.cli", "render", "hide_and_seek", "--steps", "12", "--max-cycles", "10",
+        [sys.executable, "-m", "marl.app.cli", "render", "hide_and_seek", "--steps", "12", "--max-cycles", "10",
          "--hiders", "1", "--seekers", "2", "--boxes", "1", "--out", str(out), "--no-mp4"],
         capture_output=True, text=True, timeout=300,
     )
@@ -72,7 +72,7 @@ def test_marl_render_hide_and_seek_writes_pngs_and_a_gif(tmp_path):
     with Image.open(out / "episode.gif") as gif:
         assert gif.n_frames == 13
     bad = subprocess.run(
-        [sys.executable, "-m", "marl.cli", "render", "hide_and_seek", "--hiders", "0", "--out", str(tmp_path)],
+        [sys.executable, "-m", "marl.app.cli", "render", "hide_and_seek", "--hiders", "0", "--out", str(tmp_path)],
         capture_output=True, text=True, timeout=300,
     )
     assert bad.returncode == 2 and "n_hiders: must lie in [1," in bad.stderr and "Traceback" not in bad.stderr

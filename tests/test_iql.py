@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from envs import warehouse_v0
-from marl import extract
+from envs.warehouse.mdp import extract
 from marl.mdp import evaluate_policy, value_iteration
 from policies.encoders import WarehouseStateEncoder
 from policies.iql import IndependentQ, IQLConfig
@@ -14,7 +14,7 @@ GAMMA = 0.95
 
 @pytest.fixture(scope="module")
 def tiny_mdp():
-    wmdp = extract.extract(gamma=GAMMA, layout="tiny")
+    wmdp = extract(gamma=GAMMA, layout="tiny")
     return wmdp, value_iteration(wmdp.mdp, tol=1e-10).V
 
 

@@ -49,7 +49,7 @@ ROLLOUT = 1024  # env steps per PPO iteration: PPOConfig n_steps * n_envs, as on
 
 def marl(*args, timeout=300, env=None):
     return subprocess.run(
-        [sys.executable, "-m", "marl.cli", *args],
+        [sys.executable, "-m", "marl.app.cli", *args],
         capture_output=True, text=True, timeout=timeout, env={**os.environ, **RAY_ENV, **(env or {})},
     )
 

@@ -14,7 +14,7 @@ QUICK = ["--layout", "tiny", "--robots", "1", "--max-cycles", "20", "--no-progre
 
 
 def marl(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "marl.cli", *args], capture_output=True, text=True, timeout=120, env={**os.environ, **(env or {})})
+    return subprocess.run([sys.executable, "-m", "marl.app.cli", *args], capture_output=True, text=True, timeout=120, env={**os.environ, **(env or {})})
 
 
 def test_rllib_backend_without_ray_says_how_to_install_the_extra(tmp_path):

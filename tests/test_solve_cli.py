@@ -11,7 +11,7 @@ from PIL import Image
 
 
 def marl(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "marl.cli", "solve", *args], capture_output=True, text=True, timeout=120, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "marl.app.cli", "solve", *args], capture_output=True, text=True, timeout=120, cwd=cwd)
 
 
 def test_shipped_world_prints_values_and_arrows():

@@ -126,20 +126,16 @@ import numpy as np
 from gymnasium import spaces
 
 from marl.arena import Arena
+from marl.validation import check_finite_array
 from marl.sensing import Senses
 from marl.floorplan import BOX, HIDER_SPAWN, SEEKER_SPAWN, cell_centre
 
-from envs.base import ArenaEnv, aec
+from envs.base import ArenaEnv, ObservationLayout, aec
 from envs.hide_and_seek import drawing
+from envs.hide_and_seek.actions import ACTION_NVEC, IDLE, as_action
 from envs.hide_and_seek.config import RENDER_MODES, HideAndSeekConfig
+from envs.hide_and_seek.observations import Observer
 
-#: Observation block sizes.
-SELF_SIZE = 11
-AGENT_SLOT = 6
-BOX_SLOT = 9
-#: The action that does nothing: no drive, no turn, no grab, no lock.
-IDLE = np.array([1, 1, 1, 0, 0], dtype=np.int64)
-ACTION_NVEC = np.array([3, 3, 3, 2, 2], dtype=np.int64)
 TEAMS = ("hider", "seeker")
 HIDER, SEEKER = 0, 1
 
@@ -165,23 +161,16 @@ class HideAndSeekEnv(ArenaEnv):
         self._team = np.array([HIDER] * nh + [SEEKER] * ns, dtype=np.int64)
         self._is_hider = self._team == HIDER
         self._team_names = [TEAMS[t] for t in self._team.tolist()]
-        self._others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64).reshape(n, n - 1)
         self._spec, self._box_spec = cfg.agent_spec, cfg.box_spec
         self._prep_steps = cfg.prep_steps
         self._scale_xy = np.array([self.plan.width, self.plan.height], dtype=np.float64)
         self._span = float(max(self.plan.width, self.plan.height))
         self._senses = Senses(n, nb, cfg.n_rays, cfg.ray_range, cfg.vision_half_angle, cfg.vision_range)
-        self._observation_space = self._build_observation_space()
-        self._obs_low = self._observation_space.low.astype(np.float64)
-        self._obs_high = self._observation_space.high.astype(np.float64)
-        self._rows = np.arange(n)[:, None]
+        self._observer = Observer(
+            self._is_hider, nb, cfg.n_rays, self._span, self._scale_xy, self._spec.max_speed, cfg.ray_range, cfg.max_cycles
+        )
+        self._observation_space = self._observer.space
         self._seeker_hider = np.ix_(~self._is_hider, self._is_hider)
-        # Observation parts that never change: team flags (own and per other-agent slot).
-        self._obs_template = np.zeros((n, self.obs_size))
-        self._obs_template[:, 0] = self._is_hider
-        if n > 1:
-            self._obs_template[:, SELF_SIZE : SELF_SIZE + AGENT_SLOT * (n - 1) : AGENT_SLOT] = self._is_hider[self._others]
-        self._state_scale = np.array([1.0 / self._span] * 2 + [1.0 / self._spec.max_speed] * 2)
         self._action_space = spaces.MultiDiscrete(ACTION_NVEC)
         self._floor_cache: tuple | None = None
         self.arena: Arena | None = None
@@ -190,28 +179,12 @@ class HideAndSeekEnv(ArenaEnv):
 
     @property
     def obs_size(self) -> int:
-        cfg = self.config
-        return SELF_SIZE + AGENT_SLOT * (cfg.n_agents - 1) + BOX_SLOT * cfg.n_boxes + cfg.n_rays
+        return self._observer.layout.size
 
-    def _build_observation_space(self) -> spaces.Box:
-        cfg = self.config
-        low = np.concatenate(
-            [
-                [0, 0, 0, -0.5, -0.5, -2, -2, -1, -1, 0, 0],
-                np.tile([0, 0, -1, -1, -2, -2], cfg.n_agents - 1),
-                np.tile([0, -1, -1, -2, -2, -1, -1, 0, 0], cfg.n_boxes),
-                np.zeros(cfg.n_rays),
-            ]
-        ).astype(np.float32)
-        high = np.concatenate(
-            [
-                [1, 1, 1, 1.5, 1.5, 2, 2, 1, 1, 1, 1],
-                np.tile([1, 1, 1, 1, 2, 2], cfg.n_agents - 1),
-                np.tile([1, 1, 1, 2, 2, 1, 1, 1, 1], cfg.n_boxes),
-                np.ones(cfg.n_rays),
-            ]
-        ).astype(np.float32)
-        return spaces.Box(low, high, dtype=np.float32)
+    @property
+    def observation_layout(self) -> ObservationLayout:
+        """The observation's fields by name (the table of the module docstring)."""
+        return self._observer.layout
 
     # --- reset -------------------------------------------------------------------------
 
@@ -269,10 +242,10 @@ class HideAndSeekEnv(ArenaEnv):
                 for name, v in value.items():
                     if name not in self._agent_index:
                         raise ValueError(f"options[{key!r}]: unknown agent {name!r}; agents are {self.possible_agents}")
-                    _check_finite(f"options[{key!r}][{name!r}]", v, shape, what)
+                    check_finite_array(f"options[{key!r}][{name!r}]", v, shape, what)
         for key, shape in (("box_positions", (cfg.n_boxes, 2)), ("box_angles", (cfg.n_boxes,))):
             if key in options:
-                _check_finite(f"options[{key!r}]", options[key], shape, f"finite numbers of shape {shape}")
+                check_finite_array(f"options[{key!r}]", options[key], shape, f"finite numbers of shape {shape}")
         return options
 
     def _spawn_positions(self) -> tuple[np.ndarray, np.ndarray]:
@@ -332,7 +305,7 @@ class HideAndSeekEnv(ArenaEnv):
         self._check_action_dict(actions)
         commands = np.empty((len(self.possible_agents), 5), dtype=np.int64)
         for agent, action in actions.items():
-            row = _as_action(action)
+            row = as_action(action)
             if row is None:
                 raise ValueError(
                     f"actions[{agent!r}]: must be 5 integers in MultiDiscrete([3, 3, 3, 2, 2]) "
@@ -477,43 +450,10 @@ class HideAndSeekEnv(ArenaEnv):
     # --- observations and infos ----------------------------------------------------------
 
     def _observe(self) -> dict[str, np.ndarray]:
-        cfg = self.config
-        n, nb = cfg.n_agents, cfg.n_boxes
-        state = self._agent_state[:, :4]  # (n, 4): x, y, vx, vy
-        obs = self._obs_template.copy()
-        obs[:, 1] = self._step_count < self._prep_steps
-        obs[:, 2] = self._step_count / cfg.max_cycles
-        obs[:, 3:5] = self._positions / self._scale_xy
-        obs[:, 5:7] = self._velocities * self._state_scale[2]
-        obs[:, 7] = np.cos(self._headings)
-        obs[:, 8] = np.sin(self._headings)
-        obs[:, 9] = self._holding >= 0
-        obs[:, 10] = self._lock_pressed
-        k = SELF_SIZE
-        if n > 1:
-            seen = self._sees_agents[self._rows, self._others]  # (n, n-1)
-            slots = obs[:, k : k + AGENT_SLOT * (n - 1)].reshape(n, n - 1, AGENT_SLOT)
-            slots[..., 1] = seen
-            slots[..., 2:] = (state[self._others] - state[:, None]) * self._state_scale * seen[..., None]
-            k += AGENT_SLOT * (n - 1)
-        if nb:
-            seen = self._sees_boxes[..., None]  # (n, nb, 1)
-            slots = obs[:, k : k + BOX_SLOT * nb].reshape(n, nb, BOX_SLOT)
-            slots[..., 0:1] = seen
-            slots[..., 1:5] = (self._box_state[None, :, :4] - state[:, None]) * self._state_scale * seen
-            turn = 4.0 * self._box_angle
-            locked = self._lock_team >= 0
-            own = self._lock_team[None, :] == self._team[:, None]
-            slots[..., 5] = np.cos(turn)
-            slots[..., 6] = np.sin(turn)
-            slots[..., 7] = own
-            slots[..., 8] = locked & ~own
-            slots[..., 5:] *= seen
-            k += BOX_SLOT * nb
-        if cfg.n_rays:
-            obs[:, k:] = self._rays * (1.0 / cfg.ray_range)
-        # One clip to the space's bounds does every field's clipping at once.
-        obs = np.clip(obs, self._obs_low, self._obs_high).astype(np.float32)
+        obs = self._observer.observe(
+            self._step_count, self._prep_steps, self._agent_state, self._headings, self._holding, self._lock_pressed,
+            self._sees_agents, self._sees_boxes, self._box_state, self._lock_team, self._rays,
+        )  # fmt: skip
         return dict(zip(self.possible_agents, obs))
 
     def _infos(self) -> dict[str, dict]:
@@ -616,40 +556,6 @@ class HideAndSeekEnv(ArenaEnv):
         if self._floor_cache is None or self._floor_cache[0] != self.plan.rows:
             self._floor_cache = (self.plan.rows, drawing.floor(self.plan))
         return drawing.frame(self, self._floor_cache[1])
-
-
-def _check_finite(name: str, value, shape: tuple, what: str) -> None:
-    """Raise unless ``value`` is an array-like of finite numbers with ``shape``."""
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        array = None
-    if array is None or array.shape != shape or not np.all(np.isfinite(array)) or isinstance(value, bool):
-        raise ValueError(f"{name}: must be {what}, got {value!r}")
-
-
-def _as_action(action) -> np.ndarray | None:
-    """The 5 integers of a MultiDiscrete([3, 3, 3, 2, 2]) action, or None when ``action`` is not one."""
-    if isinstance(action, np.ndarray):
-        array = action
-    elif isinstance(action, (list, tuple)):
-        try:
-            array = np.asarray(action)
-        except (TypeError, ValueError):
-            return None
-    else:
-        return None
-    if array.shape != (5,):
-        return None
-    if array.dtype == np.bool_ or not (np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)):
-        return None
-    if np.issubdtype(array.dtype, np.floating):
-        if not np.all(np.isfinite(array)) or not np.all(array == np.round(array)):
-            return None
-    row = array.astype(np.int64)
-    if (row < 0).any() or (row >= ACTION_NVEC).any():
-        return None
-    return row
 
 
 def parallel_env(**kwargs) -> HideAndSeekEnv:

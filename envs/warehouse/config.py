@@ -28,7 +28,7 @@ class WarehouseConfig:
     collision_penalty: reward per collision begun (robot-wall or robot-robot), usually <= 0.
     shaping: opt-in potential-based shaping (Ng, Harada & Russell 1999) for learners: adds
         ``shaping * (shaping_gamma * phi(s') - phi(s))`` with ``phi`` = minus the path left in
-        the robot's delivery cycle (:func:`marl.floorplan.delivery_potential`), so a step towards
+        the robot's delivery cycle (:func:`envs.warehouse.stations.delivery_potential`), so a step towards
         the current target earns about ``+shaping`` and the drop falls on the delivery step.
         It leaves the optimal policy unchanged (for a learner discounting by ``shaping_gamma``)
         and is 0 by default: the KPIs never include it.

@@ -76,12 +76,13 @@ from marl import kernels
 from marl import render as rendering
 from marl.arena import Arena
 from marl.sensing import RayFan
-from marl.floorplan import DROP, PICKUP, cell_centre, delivery_potential
+from marl.floorplan import DROP, PICKUP, cell_centre
 from marl.motion import OFFSET_XY, sample_directions
 
-from envs.base import ArenaEnv, aec
+from envs.base import ArenaEnv, ObservationLayout, aec
 from envs.warehouse import kernels as step_kernels
 from envs.warehouse.config import RENDER_MODES, WarehouseConfig
+from envs.warehouse.stations import delivery_potential
 
 
 class WarehouseEnv(ArenaEnv):
@@ -106,6 +107,7 @@ class WarehouseEnv(ArenaEnv):
         self._station_tables()
         self._rays = RayFan(cfg.n_robots, cfg.n_rays, cfg.ray_range)
         self._use_compiled = step_kernels.arrivals is not None
+        self._layout = self._build_layout()
         self._observation_space = self._build_observation_space()
         if cfg.continuous:
             self._action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
@@ -135,8 +137,21 @@ class WarehouseEnv(ArenaEnv):
 
     @property
     def obs_size(self) -> int:
+        return self._layout.size
+
+    @property
+    def observation_layout(self) -> ObservationLayout:
+        """The observation's fields by name (the table of the module docstring)."""
+        return self._layout
+
+    def _build_layout(self) -> ObservationLayout:
         cfg = self.config
-        return 8 + 2 * cfg.n_rays + 3 * cfg.n_neighbours + (cfg.n_robots if cfg.agent_id else 0)
+        return ObservationLayout.of(
+            ("position", 2), ("velocity", 2), ("loaded", 1), ("target_vector", 2), ("target_path", 1),
+            ("rays_static", cfg.n_rays), ("rays_robots", cfg.n_rays),
+            ("neighbours", cfg.n_neighbours, ("dx", "dy", "present")),
+            ("robot_id", cfg.n_robots if cfg.agent_id else 0),
+        )  # fmt: skip
 
     def _build_observation_space(self) -> spaces.Box:
         cfg = self.config
@@ -331,7 +346,7 @@ class WarehouseEnv(ArenaEnv):
         return delivers
 
     def _potential(self) -> np.ndarray:
-        """phi(s): minus the path left in each robot's delivery cycle (:func:`marl.floorplan.delivery_potential`)."""
+        """phi(s): minus the path left in each robot's delivery cycle (:func:`envs.warehouse.stations.delivery_potential`)."""
         rows, cols = self._cells[:, 0], self._cells[:, 1]
         return self._shaping_potential[self._loaded.astype(np.int64), rows, cols]
 

@@ -1,4 +1,4 @@
-"""marl.extract: the warehouse MDP by hand, against the physics simulator, and its delivery cycle."""
+"""envs.warehouse.mdp: the warehouse MDP by hand, against the physics simulator, and its delivery cycle."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from marl import motion
-from marl.extract import delivery_cycle, extract, sample_transitions
+from envs.warehouse.mdp import delivery_cycle, extract
+from envs.warehouse.mdp_check import sample_transitions
 from marl.mdp import value_iteration
 
 STAY, NORTH, SOUTH, WEST, EAST = (int(a) for a in motion.Action)

@@ -18,6 +18,10 @@ from tqdm import tqdm
 
 from envs import registry
 from marl import render as rendering
+from marl.runs import RunDir
+from policies.random_policy import RandomPolicy
+from policies.registry import load_policy
+from policies.training import TrainSpec
 from marl.validation import check_seed
 from marl.warnings import MarlWarning
 
@@ -31,8 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-mp4", action="store_true", help="skip the MP4 even if ffmpeg is available")
     parser.add_argument("--policy", default=None, metavar="RUN", help="act with the policy of a marl train run folder")
     # Every env's options are accepted; those of other envs are ignored.
-    for entry in registry.ENVS.values():
-        entry.add_options(parser)
+    registry.add_options(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         if spec.env != args.env:
             raise ValueError(f"--policy: {args.policy!r} was trained on {spec.env!r}, not {args.env!r}")
         env_kwargs = spec.env_kwargs
-    env = entry.load().parallel_env(render_mode="rgb_array", **env_kwargs)
+    env = entry.parallel_env(render_mode="rgb_array", **env_kwargs)
     fps = args.fps or env.metadata["render_fps"]
     frames = []
     for i, frame in enumerate(record_episode(env, args.steps, args.seed, policy)):
@@ -78,9 +81,6 @@ def _remove_stale_frames(out: Path, count: int) -> None:
 
 
 def _run_policy(folder: str):
-    from marl.runs import RunDir
-    from marl.training import TrainSpec, load_policy
-
     run = RunDir(Path(folder))
     spec = TrainSpec.from_run(run)
     path = run.policy if run.policy.is_file() else run.checkpoint_policy
@@ -92,8 +92,6 @@ def record_episode(env, steps: int, seed: int, policy=None):
 
     Seeded random actions when no policy is given.
     """
-    from policies.random_policy import RandomPolicy
-
     policy = policy or RandomPolicy(env, seed=seed)
     observations, _ = env.reset(seed=seed)
     yield env.render()

@@ -6,8 +6,10 @@ import argparse
 import json
 from pathlib import Path
 
+from marl.app.training import evaluate_run
 from marl.runs import RunDir
-from marl.training import TrainSpec, evaluate_run, load_policy
+from policies.registry import load_policy
+from policies.training import TrainSpec
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

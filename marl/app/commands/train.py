@@ -4,7 +4,7 @@
 ``--backend rllib`` trains the shared PPO policy on Ray RLlib instead of SB3, on a local Ray
 or, with ``--address HOST:PORT``, on a running cluster (see docs/distributed.md); it needs
 the optional extra ``marl-arena[distributed]``.
-See :mod:`marl.training` for what the run folder holds afterwards.
+See :mod:`marl.app.training` for what the run folder holds afterwards.
 """
 
 from __future__ import annotations
@@ -13,8 +13,9 @@ import argparse
 from pathlib import Path
 
 from envs import registry
+from marl.app.training import train
 from marl.runs import RunDir
-from marl.training import TrainSpec, train
+from policies.training import TrainSpec
 
 BACKENDS = ("sb3", "rllib")
 DEFAULT_STEPS = 300_000
@@ -38,11 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoint-every", type=int, default=0, help="agent-steps between checkpoints (default steps/10)")
     parser.add_argument("--eval-episodes", type=int, default=5, help="evaluation episodes per policy (default 5)")
     parser.add_argument("--gif-steps", type=int, default=200, help="env steps in the GIF of the trained agents")
-    parser.add_argument("--shaping", type=float, default=0.02, help="warehouse: potential-based shaping while training (0 = off; default 0.02)")
     parser.add_argument("--exploration", choices=("epsilon", "optimistic", "ucb"), default="epsilon", help="iql: exploration strategy")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars (for logs)")
-    for entry in registry.ENVS.values():
-        entry.add_options(parser)
+    registry.add_options(parser, train=True)
 
 
 def _rllib_options(args: argparse.Namespace) -> dict:
@@ -67,7 +66,6 @@ def _rllib_options(args: argparse.Namespace) -> dict:
 
 def spec_from_args(args: argparse.Namespace) -> TrainSpec:
     entry = registry.get(args.env)
-    overrides = {"shaping": args.shaping} if args.env == "warehouse" and args.shaping else {}
     algo_config = {"exploration": args.exploration} if args.algo == "iql" else {}
     backend = getattr(args, "backend", "sb3")
     if backend == "rllib":
@@ -78,7 +76,7 @@ def spec_from_args(args: argparse.Namespace) -> TrainSpec:
         algo="rllib-ppo" if backend == "rllib" else args.algo,
         seed=args.seed,
         steps=DEFAULT_STEPS if args.steps is None else args.steps,
-        train_overrides=overrides,
+        train_overrides=entry.kwargs(args, train=True),
         algo_config=algo_config,
         checkpoint_every=args.checkpoint_every,
         eval_episodes=args.eval_episodes,

@@ -1,6 +1,6 @@
 """The ``marl`` command: ``marl render | solve | bench ...``.
 
-Each subcommand lives in its own module under :mod:`marl.commands` with an
+Each subcommand lives in its own module under :mod:`marl.app.commands` with an
 ``add_arguments(parser)`` and a ``run(args) -> int``; modules are imported
 only when their command runs, so ``marl --help`` stays fast. Errors that a
 user caused (a :class:`ValueError` from argument checking) print one clear
@@ -15,11 +15,11 @@ import sys
 
 #: subcommand -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "render": ("marl.commands.render", "run an env headless and write PNG frames, a GIF (and MP4)"),
-    "train": ("marl.commands.train", "train agents (shared PPO or independent Q-learners) and write a run folder"),
-    "eval": ("marl.commands.eval", "evaluate a trained run against random play and the upper reference"),
-    "solve": ("marl.commands.solve", "solve a grid world (TOML spec or shipped name) or the one-robot warehouse exactly"),
-    # Add new subcommands here, one line each: "name": ("marl.commands.name", "help").
+    "render": ("marl.app.commands.render", "run an env headless and write PNG frames, a GIF (and MP4)"),
+    "train": ("marl.app.commands.train", "train agents (shared PPO or independent Q-learners) and write a run folder"),
+    "eval": ("marl.app.commands.eval", "evaluate a trained run against random play and the upper reference"),
+    "solve": ("marl.app.commands.solve", "solve a grid world (TOML spec or shipped name) or the one-robot warehouse exactly"),
+    # Add new subcommands here, one line each: "name": ("marl.app.commands.name", "help").
 }
 
 

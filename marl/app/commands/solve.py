@@ -21,7 +21,11 @@ import sys
 
 import numpy as np
 
+from envs.registry import layout_argument
+from envs.warehouse import mdp as extract
+from envs.warehouse.mdp_check import sample_transitions
 from marl import gridworld
+from marl.mdp import policy_iteration, value_iteration
 from marl.valuemap import Panel, save_value_map
 
 METHODS = {"vi": "value iteration", "pi": "policy iteration"}
@@ -102,12 +106,7 @@ def _arrows() -> dict[str, str]:
 
 
 def _run_warehouse(args: argparse.Namespace) -> int:
-    from marl import extract
-    from marl.mdp import policy_iteration, value_iteration
-
     gamma = extract.DEFAULT_GAMMA if args.gamma is None else args.gamma
-    from envs.registry import layout_argument
-
     kwargs = {"layout": layout_argument(args.layout or "garment")}  # a built-in name or a plan file
     if args.slip is not None:
         kwargs["slip"] = args.slip
@@ -132,7 +131,7 @@ def _run_warehouse(args: argparse.Namespace) -> int:
         ], scale=44)
     check = None
     if args.check:
-        check = extract.sample_transitions(wmdp, samples=args.check, seed=0, progress=not args.json).compare(wmdp)
+        check = sample_transitions(wmdp, samples=args.check, seed=0, progress=not args.json).compare(wmdp)
     if args.json:
         out = {
             "layout": wmdp.plan.name,

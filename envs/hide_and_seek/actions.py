@@ -1,0 +1,37 @@
+"""The action space of ``hide_and_seek_v0``: ``MultiDiscrete([3, 3, 3, 2, 2])`` (drive x, drive y, turn, grab, lock).
+
+The meaning of each component is in the env's module docstring; :func:`as_action` turns
+whatever a user passed for one agent into its 5 integers, or None when it is not an action.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+ACTION_NVEC = np.array([3, 3, 3, 2, 2], dtype=np.int64)
+#: The action that does nothing: no drive, no turn, no grab, no lock.
+IDLE = np.array([1, 1, 1, 0, 0], dtype=np.int64)
+
+
+def as_action(action) -> np.ndarray | None:
+    """The 5 integers of a MultiDiscrete([3, 3, 3, 2, 2]) action, or None when ``action`` is not one."""
+    if isinstance(action, np.ndarray):
+        array = action
+    elif isinstance(action, (list, tuple)):
+        try:
+            array = np.asarray(action)
+        except (TypeError, ValueError):
+            return None
+    else:
+        return None
+    if array.shape != (5,):
+        return None
+    if array.dtype == np.bool_ or not (np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)):
+        return None
+    if np.issubdtype(array.dtype, np.floating):
+        if not np.all(np.isfinite(array)) or not np.all(array == np.round(array)):
+            return None
+    row = array.astype(np.int64)
+    if (row < 0).any() or (row >= ACTION_NVEC).any():
+        return None
+    return row

@@ -1,0 +1,122 @@
+"""The observation vector of ``hide_and_seek_v0``: its named layout, its bounds, and the batch that fills it.
+
+The field table is in the env's module docstring (:mod:`envs.hide_and_seek.hide_and_seek`);
+:func:`observation_layout` gives the same fields by name (:class:`envs.base.ObservationLayout`),
+and :class:`Observer` fills every agent's vector in one numpy batch from the env's state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from envs.base import ObservationLayout
+
+#: Own fields, each with its (low, high) bounds, in order.
+SELF_FIELDS = (
+    ("team", 1, 0, 1),
+    ("preparation", 1, 0, 1),
+    ("time", 1, 0, 1),
+    ("position", 2, -0.5, 1.5),
+    ("velocity", 2, -2, 2),
+    ("heading", 2, -1, 1),
+    ("holding", 1, 0, 1),
+    ("lock_pressed", 1, 0, 1),
+)
+#: One slot per other agent: its columns and their bounds.
+AGENT_COLUMNS = ("team", "visible", "rel_x", "rel_y", "rel_vx", "rel_vy")
+AGENT_BOUNDS = ([0, 0, -1, -1, -2, -2], [1, 1, 1, 1, 2, 2])
+#: One slot per box.
+BOX_COLUMNS = ("visible", "rel_x", "rel_y", "rel_vx", "rel_vy", "cos_4b", "sin_4b", "locked_own", "locked_other")
+BOX_BOUNDS = ([0, -1, -1, -2, -2, -1, -1, 0, 0], [1, 1, 1, 2, 2, 1, 1, 1, 1])
+
+
+def observation_layout(n_agents: int, n_boxes: int, n_rays: int) -> ObservationLayout:
+    """The named fields of an agent's observation."""
+    return ObservationLayout.of(
+        *((name, size) for name, size, _, _ in SELF_FIELDS),
+        ("agents", n_agents - 1, AGENT_COLUMNS),
+        ("boxes", n_boxes, BOX_COLUMNS),
+        ("rays", n_rays),
+    )
+
+
+def observation_space(n_agents: int, n_boxes: int, n_rays: int) -> spaces.Box:
+    """The ``Box`` of the layout, field by field bounded as documented."""
+    own_low = [low for _, size, low, _ in SELF_FIELDS for _ in range(size)]
+    own_high = [high for _, size, _, high in SELF_FIELDS for _ in range(size)]
+    low = np.concatenate(
+        [own_low, np.tile(AGENT_BOUNDS[0], n_agents - 1), np.tile(BOX_BOUNDS[0], n_boxes), np.zeros(n_rays)]
+    ).astype(np.float32)
+    high = np.concatenate(
+        [own_high, np.tile(AGENT_BOUNDS[1], n_agents - 1), np.tile(BOX_BOUNDS[1], n_boxes), np.ones(n_rays)]
+    ).astype(np.float32)
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+class Observer:
+    """Fills the observations of every agent at once.
+
+    Built once per env: what never changes (team flags, the other-agent index of every
+    slot, the scales and the bounds) is computed here, so :meth:`observe` is a couple of
+    dozen numpy operations for all agents.
+    """
+
+    def __init__(self, is_hider: np.ndarray, n_boxes: int, n_rays: int, span: float, scale_xy: np.ndarray,
+                 max_speed: float, ray_range: float, max_cycles: int):  # fmt: skip
+        n = len(is_hider)
+        self.n, self.n_boxes, self.n_rays = n, n_boxes, n_rays
+        self.layout = observation_layout(n, n_boxes, n_rays)
+        self.space = observation_space(n, n_boxes, n_rays)
+        self._low = self.space.low.astype(np.float64)
+        self._high = self.space.high.astype(np.float64)
+        self._team = np.where(is_hider, 0, 1)
+        self._others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64).reshape(n, n - 1)
+        self._rows = np.arange(n)[:, None]
+        self._scale_xy, self._ray_scale, self._max_cycles = scale_xy, 1.0 / ray_range, max_cycles
+        self._state_scale = np.array([1.0 / span] * 2 + [1.0 / max_speed] * 2)
+        self._agents_at = self.layout.start("agents")
+        self._boxes_at = self.layout.start("boxes")
+        self._rays_at = self.layout.start("rays")
+        self._template = np.zeros((n, self.layout.size))
+        self._template[:, self.layout.start("team")] = is_hider
+        if n > 1:
+            self._template[:, self._agents_at : self._boxes_at : len(AGENT_COLUMNS)] = is_hider[self._others]
+
+    def observe(self, step_count: int, prep_steps: int, agent_state: np.ndarray, headings: np.ndarray,
+                holding: np.ndarray, lock_pressed: list[bool], sees_agents: np.ndarray, sees_boxes: np.ndarray,
+                box_state: np.ndarray, lock_team: np.ndarray, rays: np.ndarray) -> np.ndarray:  # fmt: skip
+        """(N, size) float32 observations; ``agent_state`` / ``box_state`` rows are x, y, vx, vy, angle."""
+        n, nb = self.n, self.n_boxes
+        state = agent_state[:, :4]  # (n, 4): x, y, vx, vy
+        obs = self._template.copy()
+        obs[:, 1] = step_count < prep_steps
+        obs[:, 2] = step_count / self._max_cycles
+        obs[:, 3:5] = agent_state[:, :2] / self._scale_xy
+        obs[:, 5:7] = agent_state[:, 2:4] * self._state_scale[2]
+        obs[:, 7] = np.cos(headings)
+        obs[:, 8] = np.sin(headings)
+        obs[:, 9] = holding >= 0
+        obs[:, 10] = lock_pressed
+        if n > 1:
+            seen = sees_agents[self._rows, self._others]  # (n, n-1)
+            slots = obs[:, self._agents_at : self._boxes_at].reshape(n, n - 1, len(AGENT_COLUMNS))
+            slots[..., 1] = seen
+            slots[..., 2:] = (state[self._others] - state[:, None]) * self._state_scale * seen[..., None]
+        if nb:
+            seen = sees_boxes[..., None]  # (n, nb, 1)
+            slots = obs[:, self._boxes_at : self._rays_at].reshape(n, nb, len(BOX_COLUMNS))
+            slots[..., 0:1] = seen
+            slots[..., 1:5] = (box_state[None, :, :4] - state[:, None]) * self._state_scale * seen
+            turn = 4.0 * box_state[:, 4]
+            locked = lock_team >= 0
+            own = lock_team[None, :] == self._team[:, None]
+            slots[..., 5] = np.cos(turn)
+            slots[..., 6] = np.sin(turn)
+            slots[..., 7] = own
+            slots[..., 8] = locked & ~own
+            slots[..., 5:] *= seen
+        if self.n_rays:
+            obs[:, self._rays_at :] = rays * self._ray_scale
+        # One clip to the space's bounds does every field's clipping at once.
+        return np.clip(obs, self._low, self._high).astype(np.float32)

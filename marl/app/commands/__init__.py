@@ -1,0 +1,1 @@
+"""One module per ``marl`` subcommand (see :mod:`marl.app.cli`)."""

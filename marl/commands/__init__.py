@@ -1,1 +1,0 @@
-"""One module per ``marl`` subcommand (see :mod:`marl.cli`)."""
