@@ -77,7 +77,7 @@ def _sessions(tmpdir: Path) -> list[Path]:
 def test_multi_agent_env_keeps_agent_order_shrinks_agents_and_renders(name, kwargs):
     from ray.rllib.utils.pre_checks.env import check_multiagent_environments
 
-    from policies.rllib_backend import make_parallel_env
+    from envs.registry import make_parallel_env
 
     env = ArenaMultiAgentEnv({"env": name, "env_kwargs": {**kwargs, "render_mode": "rgb_array"}})
     parallel = make_parallel_env(name, kwargs)
@@ -150,7 +150,7 @@ def test_warehouse_two_iterations_checkpoint_resume_eval_render(tmp_path):
 
     # the saved policy reloads without a Ray cluster and acts for every agent
     policy = RLlibPPO.load(out / "policy.zip")
-    from policies.rllib_backend import make_parallel_env
+    from envs.registry import make_parallel_env
 
     env = make_parallel_env("warehouse", spec["env_kwargs"])
     observations, _ = env.reset(seed=0)
