@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 import pymunk.batch
+from pymunk._chipmunk import lib as _chipmunk  # pymunk's compiled Chipmunk (pymunk is pinned to 7.x)
 
 from marl.floorplan import FloorPlan
 
@@ -82,6 +83,8 @@ class BoxSpec:
 #: What :meth:`Arena.body_states` reads per body (packed as id | angle, x, y, vx, vy) and its column order.
 _BATCH_FIELDS = pymunk.batch.BodyFields.BODY_ID | pymunk.batch.BodyFields.ANGLE | pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY
 _BATCH_COLUMNS = np.array([1, 2, 3, 4, 0])
+
+_cpSpaceStep = _chipmunk.cpSpaceStep
 
 #: Speed (m/s and rad/s) at which a frozen box is pulled back to where it was frozen.
 FREEZE_BIAS = 1.0
@@ -330,10 +333,32 @@ class Arena:
         return data[:n_agents], data[n_agents:]
 
     def step(self, substeps: int) -> None:
-        """Advance the physics by ``substeps`` fixed steps of ``dt``, back to back."""
-        step, dt = self.space.step, self.dt
-        for _ in range(substeps):
-            step(dt)
+        """Advance the physics by ``substeps`` fixed steps of ``dt``, back to back.
+
+        The first substep is Pymunk's own ``Space.step`` (it checks new bodies and runs the
+        deferred additions, removals and post-step callbacks); the rest call Chipmunk's
+        ``cpSpaceStep`` directly, skipping Pymunk's per-call Python bookkeeping (about a
+        third of the cost of a substep with a handful of bodies). That is the same C call
+        Pymunk makes, so the result is the same to the bit; it holds because the arena's own
+        collision callbacks only count and never add or remove objects (should anything be
+        pending, the remaining substeps go through ``Space.step`` again).
+        """
+        space, dt = self.space, self.dt
+        if substeps < 1:
+            return
+        space.step(dt)
+        raw, handle = _cpSpaceStep, space._space
+        for done in range(1, substeps):
+            if space._add_later or space._remove_later or space._post_step_callbacks:
+                for _ in range(done, substeps):
+                    space.step(dt)
+                return
+            space._locked = True
+            try:
+                raw(handle, dt)
+            finally:
+                space._locked = False
+        space._removed_shapes.clear()
 
     def positions(self) -> np.ndarray:
         """(N, 2) agent centres, a copy (from :meth:`body_states`)."""

@@ -117,3 +117,26 @@ def test_compiled_ray_kernel_matches_numpy():
     for a, b in zip(compiled, reference):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
     assert (reference[1] < 6.0).any() and (reference[0] < 6.0).any()  # the scene has hits of both kinds
+
+
+def test_substeps_through_chipmunk_directly_match_pymunks_own_step_to_the_bit():
+    """Arena.step calls cpSpaceStep for all but the first substep: same states, same collision counts."""
+
+    def scene():
+        arena = Arena(fp.parse(["......", ".#..#.", "......"]), dt=0.03)
+        for x, y in ((0.5, 0.5), (1.5, 0.5), (3.5, 1.5), (5.5, 2.5)):
+            arena.add_agent((x, y), AgentSpec())
+        return arena
+
+    fast, reference = scene(), scene()
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        targets = rng.uniform(0.0, 6.0, size=(4, 2)) * [1.0, 0.5]
+        for arena in (fast, reference):
+            arena.drive_to(targets)
+        fast.step(16)
+        for _ in range(16):
+            reference.space.step(reference.dt)
+        assert fast.body_states()[0].tobytes() == reference.body_states()[0].tobytes()
+    assert fast.collisions_begun.tolist() == reference.collisions_begun.tolist()
+    assert fast.collisions_begun.sum() > 0  # the scene did collide
