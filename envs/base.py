@@ -11,11 +11,14 @@ none on a finished episode, an action dict from live agents), the truncation at
 ``max_cycles`` and the end of the agent list. Each env supplies only its own parts::
 
     _parse_actions(actions) -> commands     # validate the dict's values (see _check_action_dict)
-    _advance(commands) -> rewards            # actions -> physics -> bookkeeping; counts the step
-    _observe() -> observations
+    _advance(commands) -> rewards            # (N,) floats: actions -> physics -> bookkeeping; counts the step
+    _observe_array(out=None) -> (N, D)       # every agent's observation, written into ``out`` if given
     _infos() -> infos
     _terminated() -> bool                    # optional: the whole episode ends by termination
     _draw() -> RGB array                     # render(), once the guards have passed
+
+The same parts serve :class:`envs.vector.ArenaVectorEnv`, which steps K copies of an env with
+arrays in and out and no per-agent dicts.
 
 :class:`ObservationLayout` names the fields of an env's flat observation vector, so
 learners (tabular encoders, analysis tools) read a field by name, never by offset.
@@ -167,7 +170,7 @@ class ArenaEnv(SharedSpacesEnv):
             raise RuntimeError("step() called on a finished episode; call reset() first")
         if not isinstance(actions, dict):
             raise ValueError(f"actions: must be a dict from agent name to action, got {type(actions).__name__}")
-        rewards = self._advance(self._parse_actions(actions))
+        rewards = dict(zip(self.possible_agents, self._advance(self._parse_actions(actions)).tolist()))
         observations = self._observe()
         terminated = self._terminated()
         truncated = self._step_count >= self.config.max_cycles
@@ -185,6 +188,10 @@ class ArenaEnv(SharedSpacesEnv):
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"actions: missing an action for {missing}; every live agent must act")
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        """Every agent's observation, by agent name (rows of :meth:`_observe_array`)."""
+        return dict(zip(self.possible_agents, self._observe_array()))
 
     def _terminated(self) -> bool:
         """True when the step just taken ended the episode by termination (default: never)."""
@@ -206,10 +213,10 @@ class ArenaEnv(SharedSpacesEnv):
     def _parse_actions(self, actions: dict):
         raise NotImplementedError
 
-    def _advance(self, commands) -> dict[str, float]:
+    def _advance(self, commands) -> np.ndarray:
         raise NotImplementedError
 
-    def _observe(self) -> dict[str, np.ndarray]:
+    def _observe_array(self, out: np.ndarray | None = None) -> np.ndarray:
         raise NotImplementedError
 
     def _infos(self) -> dict[str, dict]:

@@ -3,8 +3,9 @@
 An entry carries everything the application needs from an env, and the env supplies it
 from its own package, so adding an env is one folder plus one :func:`register` call:
 
-- ``module``: the versioned env module (``parallel_env(**kwargs)``, ``env(**kwargs)``),
-  imported only when used, so ``marl --help`` stays fast;
+- ``module``: the versioned env module (``parallel_env(**kwargs)``, ``env(**kwargs)``, and,
+  where the env has one, a batched ``vector_env(num_envs, **kwargs)``), imported only when
+  used, so ``marl --help`` stays fast;
 - ``config``: its config dataclass (``"package.module:Class"``); CLI defaults are read
   from its fields, never repeated here;
 - ``report``: the module that tells how to read and judge an episode (see :class:`Report`);
@@ -99,6 +100,14 @@ class EnvEntry:
 
     def parallel_env(self, **kwargs):
         return self.load().parallel_env(**kwargs)
+
+    @property
+    def has_vector_env(self) -> bool:
+        """True when the env module offers a batched ``vector_env`` (:class:`envs.vector.ArenaVectorEnv`)."""
+        return callable(getattr(self.load(), "vector_env", None))
+
+    def vector_env(self, num_envs: int, **kwargs):
+        return self.load().vector_env(num_envs=num_envs, **kwargs)
 
     def config_class(self) -> type:
         module, _, name = self.config.partition(":")

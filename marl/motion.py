@@ -90,7 +90,12 @@ def sample_directions(actions: np.ndarray, slip: float, rng: np.random.Generator
     random stream (and with it every later draw) does not depend on the actions taken.
     """
     actions = np.asarray(actions, dtype=np.int64)
-    u = rng.random(actions.shape)
+    return executed_directions(actions, rng.random(actions.shape), slip)
+
+
+def executed_directions(actions: np.ndarray, u: np.ndarray, slip: float) -> np.ndarray:
+    """The executed direction of each action given one uniform draw ``u`` per action in [0, 1):
+    intended below ``1 - 2*slip``, the left side below ``1 - slip``, else the right side."""
     return np.where(
         u < 1.0 - 2.0 * slip,
         _INTENDED[actions],

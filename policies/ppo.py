@@ -1,9 +1,13 @@
 """Shared-policy PPO: one stable-baselines3 network plays every agent (parameter sharing).
 
-SuperSuit turns the PettingZoo ``ParallelEnv`` into a vector env with one
-slot per agent (``pettingzoo_env_to_vec_env_v1``) and stacks copies of it
-(``concat_vec_envs_v1``), so SB3's PPO sees ``n_envs * n_agents`` parallel
-single-agent envs whose experience all trains the same network. Every agent
+SB3's PPO sees ``n_envs * n_agents`` parallel single-agent envs (one slot per
+agent of each of ``n_envs`` arenas) whose experience all trains the same
+network. Envs with a batched vector env (``warehouse_v0.vector_env``,
+:class:`envs.vector.ArenaVectorEnv`) are stepped through it
+(:class:`policies.sb3_vec_env.SB3VectorEnv`): arrays in and out, one forward
+pass for every slot. Any other PettingZoo ``ParallelEnv`` goes through
+SuperSuit, which gives the same slots: one per agent
+(``pettingzoo_env_to_vec_env_v1``), copies stacked (``concat_vec_envs_v1``). Every agent
 of our envs has the same spaces, and role or team is an observation feature,
 so nothing needs padding. ``agent_steps`` counts one step of one agent, which
 is exactly what SB3's ``num_timesteps`` counts here.
@@ -30,15 +34,17 @@ from policies.base import Policy, check_policy_file
 class PPOConfig:
     """PPO hyper-parameters (SB3 names), sized for a 2-core CPU.
 
-    n_envs: copies of the env stepped together (each contributes one slot per agent).
-    n_steps: env steps per copy per rollout; the rollout holds n_steps * n_envs * n_agents samples.
+    n_envs: arenas (copies of the env) stepped together, each one slot per agent.
+    n_steps: env steps per arena per rollout; the rollout holds n_steps * n_envs * n_agents samples
+        (the defaults keep today's 4,096 for four robots, in 16 arenas of 64 steps, so one
+        forward pass serves 64 slots).
     batch_size: minibatch size; n_epochs: passes over each rollout.
     learning_rate, gamma, gae_lambda, clip_range, ent_coef, vf_coef: as in SB3's PPO.
     net_arch: hidden layer sizes of the policy and value networks.
     """
 
-    n_envs: int = 2
-    n_steps: int = 512
+    n_envs: int = 16
+    n_steps: int = 64
     batch_size: int = 512
     n_epochs: int = 5
     learning_rate: float = 3e-4
@@ -82,10 +88,21 @@ def _FinalInfosKept(env):
     return FinalInfosKept(env)
 
 
-def make_vec_env(env_fn, n_envs: int, seed: int):
-    """SB3 vector env over ``n_envs`` copies of ``env_fn()``, one slot per agent, seeded at its first reset."""
+def make_vec_env(env_fn, n_envs: int, seed: int, vector_env_fn=None):
+    """SB3 vector env over ``n_envs`` arenas, one slot per agent, seeded at its first reset.
+
+    Through the env's batched ``vector_env_fn(num_envs)`` when given, else SuperSuit over
+    copies of the PettingZoo ``env_fn()``.
+    """
+    from stable_baselines3.common.vec_env import VecMonitor  # SB3 is the optional extra 'train'
+
+    if vector_env_fn is not None:
+        from policies.sb3_vec_env import SB3VectorEnv  # imports SB3
+
+        vec = SB3VectorEnv(vector_env_fn(n_envs))
+        vec.seed(seed)
+        return VecMonitor(vec)
     import supersuit as ss
-    from stable_baselines3.common.vec_env import VecMonitor
     from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
     class SeededSB3VecEnv(SB3VecEnvWrapper):
@@ -133,13 +150,15 @@ class SharedPPO(Policy):
         self.model = model
 
     @classmethod
-    def create(cls, env_fn, config: PPOConfig | None = None, seed: int = 0, tensorboard_log: str | None = None) -> "SharedPPO":
+    def create(cls, env_fn, config: PPOConfig | None = None, seed: int = 0, tensorboard_log: str | None = None,
+               vector_env_fn=None) -> "SharedPPO":  # fmt: skip
+        """A new PPO on ``n_envs`` arenas: ``vector_env_fn(num_envs)`` (a batched env) or copies of ``env_fn()``."""
         import torch
         from stable_baselines3 import PPO
 
         torch.set_num_threads(1)
         config = config or PPOConfig()
-        vec = make_vec_env(env_fn, config.n_envs, seed)
+        vec = make_vec_env(env_fn, config.n_envs, seed, vector_env_fn)
         params = asdict(config)
         params.pop("n_envs")
         net_arch = list(params.pop("net_arch"))
@@ -188,14 +207,15 @@ class SharedPPO(Policy):
         return write_atomic(path, write)
 
     @classmethod
-    def load(cls, path: str | os.PathLike, env_fn=None, config: PPOConfig | None = None, seed: int = 0, **kwargs) -> "SharedPPO":
-        """Load a saved model; pass ``env_fn`` to continue training it (acting needs no env)."""
+    def load(cls, path: str | os.PathLike, env_fn=None, config: PPOConfig | None = None, seed: int = 0,
+             vector_env_fn=None, **kwargs) -> "SharedPPO":  # fmt: skip
+        """Load a saved model; pass ``env_fn`` (and ``vector_env_fn``) to continue training it (acting needs no env)."""
         import torch
         from stable_baselines3 import PPO
 
         torch.set_num_threads(1)
         path = check_policy_file(path, "policy")
-        env = make_vec_env(env_fn, (config or PPOConfig()).n_envs, seed) if env_fn is not None else None
+        env = make_vec_env(env_fn, (config or PPOConfig()).n_envs, seed, vector_env_fn) if env_fn is not None else None
         try:
             model = PPO.load(path, env=env, device="cpu", **kwargs)
         except Exception as error:  # SB3 raises many kinds for a damaged zip
@@ -208,12 +228,12 @@ class PPOLearner:
 
     def __init__(self, spec, run, checkpoint: Path | None):
         config = PPOConfig.from_dict(spec.algo_config)
-        env_fn = spec.env_fn(train=True)
+        env_fn, vector_env_fn = spec.env_fn(train=True), spec.vector_env_fn()
         if checkpoint is not None:
-            self.policy = SharedPPO.load(checkpoint, env_fn=env_fn, config=config, seed=spec.seed)
+            self.policy = SharedPPO.load(checkpoint, env_fn=env_fn, config=config, seed=spec.seed, vector_env_fn=vector_env_fn)
             self.policy.model.tensorboard_log = str(run.tensorboard)
         else:
-            self.policy = SharedPPO.create(env_fn, config, seed=spec.seed, tensorboard_log=str(run.tensorboard))
+            self.policy = SharedPPO.create(env_fn, config, seed=spec.seed, tensorboard_log=str(run.tensorboard), vector_env_fn=vector_env_fn)
         self.n_agents = len(env_fn().possible_agents)
         self.writer = None  # SB3 writes its own TensorBoard files (episode/* through the callback)
 

@@ -84,6 +84,14 @@ class TrainSpec:
         kwargs = {**self.env_kwargs, **(self.train_overrides if train else {}), **extra}
         return partial(self.entry.parallel_env, **kwargs)
 
+    def vector_env_fn(self, train: bool = True):
+        """``num_envs -> batched vector env`` of the training env, or None when the env has none
+        (then learners step ``parallel_env`` copies through SuperSuit)."""
+        if not self.entry.has_vector_env:
+            return None
+        kwargs = {**self.env_kwargs, **(self.train_overrides if train else {})}
+        return partial(self.entry.vector_env, **kwargs)
+
 
 class Curve:
     """Episode records as training goes: agent-steps, mean return per agent, the env's headline figure.

@@ -67,16 +67,18 @@ class BeaconEnv(ArenaEnv):
         self.arena.drive_to(cells + OFFSET_XY[commands])
         self.arena.step(16)
         self._step_count += 1
-        return dict(zip(self.possible_agents, (-self._distances()).tolist()))
+        return -self._distances()
 
     def _distances(self):
         return np.hypot(*(self.arena.positions() - self._beacon).T)
 
-    def _observe(self):
+    def _observe_array(self, out=None):
         pos = self.arena.positions()
         size = np.array([self.plan.width, self.plan.height])
-        obs = np.hstack([pos / size, (self._beacon - pos) / size]).astype(np.float32)
-        return dict(zip(self.possible_agents, np.clip(obs, -1, 1)))
+        obs = np.clip(np.hstack([pos / size, (self._beacon - pos) / size]), -1, 1).astype(np.float32)
+        if out is not None:
+            out[:] = obs
+        return obs
 
     def _infos(self):
         return {a: {"distance": float(d)} for a, d in zip(self.possible_agents, self._distances())}

@@ -121,6 +121,7 @@ Version History
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 from gymnasium import spaces
@@ -131,6 +132,7 @@ from marl.sensing import Senses
 from marl.floorplan import BOX, HIDER_SPAWN, SEEKER_SPAWN, cell_centre
 
 from envs.base import ArenaEnv, ObservationLayout, aec
+from envs.vector import ArenaVectorEnv
 from envs.hide_and_seek import drawing
 from envs.hide_and_seek.actions import ACTION_NVEC, IDLE, as_action
 from envs.hide_and_seek.config import RENDER_MODES, HideAndSeekConfig
@@ -271,7 +273,7 @@ class HideAndSeekEnv(ArenaEnv):
 
     # --- step: a short pipeline of named steps -------------------------------------------
 
-    def _advance(self, commands: np.ndarray) -> dict[str, float]:
+    def _advance(self, commands: np.ndarray) -> np.ndarray:
         """One env step: actions, the physics substeps, the preparation bookkeeping, senses, rewards."""
         prep = self._step_count < self._prep_steps
         if prep:
@@ -438,23 +440,25 @@ class HideAndSeekEnv(ArenaEnv):
         pos = self._positions
         self._outside = ((pos < 0.0) | (pos > self._scale_xy)).any(axis=1)
 
-    def _rewards(self, prep: bool) -> dict[str, float]:
+    def _rewards(self, prep: bool) -> np.ndarray:
         if prep:
-            return {agent: 0.0 for agent in self.possible_agents}
+            return np.zeros(len(self.possible_agents))
         self._play_steps += 1
         self._hidden_steps += not self._hider_seen
         hider = -1.0 if self._hider_seen else 1.0
-        r = np.where(self._is_hider, hider, -hider) + self.config.out_of_area_penalty * self._outside
-        return dict(zip(self.possible_agents, r.tolist()))
+        return np.where(self._is_hider, hider, -hider) + self.config.out_of_area_penalty * self._outside
 
     # --- observations and infos ----------------------------------------------------------
 
-    def _observe(self) -> dict[str, np.ndarray]:
+    def _observe_array(self, out: np.ndarray | None = None) -> np.ndarray:
         obs = self._observer.observe(
             self._step_count, self._prep_steps, self._agent_state, self._headings, self._holding, self._lock_pressed,
             self._sees_agents, self._sees_boxes, self._box_state, self._lock_team, self._rays,
         )  # fmt: skip
-        return dict(zip(self.possible_agents, obs))
+        if out is None:
+            return obs
+        out[:] = obs
+        return out
 
     def _infos(self) -> dict[str, dict]:
         hidden = self._hidden_steps / self._play_steps if self._play_steps else 0.0
@@ -566,3 +570,8 @@ def parallel_env(**kwargs) -> HideAndSeekEnv:
 def env(**kwargs):
     """The AEC version of hide-and-seek, through ``parallel_to_aec``."""
     return aec(parallel_env, **kwargs)
+
+
+def vector_env(num_envs: int = 16, **kwargs) -> ArenaVectorEnv:
+    """``num_envs`` games stepped as one batch, one slot per agent (:class:`envs.vector.ArenaVectorEnv`)."""
+    return ArenaVectorEnv(partial(HideAndSeekEnv, **kwargs), num_envs)

@@ -1,6 +1,8 @@
 """Compiled per-step bookkeeping and observations of ``warehouse_v0`` (numba, through :func:`marl.kernels.compiled`).
 
-One env step of a fleet of a few robots is a few hundred numbers of
+Each kernel runs over the robots of one arena or of a whole batch of arenas
+(:mod:`envs.warehouse.batch`): robots ``k * group .. (k + 1) * group - 1`` are arena k's,
+and ``steps[k]`` its step count. One env step of a fleet of a few robots is a few hundred numbers of
 arithmetic, but done in numpy it is a hundred small calls of about a
 microsecond each, several times the physics. Each kernel here does one
 stage of the step in one compiled loop and gives the same numbers as its
@@ -28,17 +30,18 @@ from marl.kernels import compiled
 NO_STATION, PICKUP_STATION, DROP_STATION = 0, 1, 2
 
 
-def _arrivals(positions, cells, loaded, station, step, pickup_step, deliveries, picked, delivered, delivery_times):
+def _arrivals(positions, cells, loaded, station, steps, group, pickup_step, deliveries, picked, delivered, delivery_times):
     """Put each robot in the cell its centre is in; pick up / deliver on entering a station.
 
     Updates ``cells``, ``loaded``, ``pickup_step``, ``deliveries``, ``picked``
     and ``delivered`` (per robot, this step) in place; writes the pickup-to-
     delivery time of each delivery, in robot order, to ``delivery_times`` and
-    returns how many there were.
+    returns how many there were. ``steps[i // group]``: the step count of robot i's arena.
     """
     height, width = station.shape
     count = 0
     for i in range(positions.shape[0]):
+        step = steps[i // group]
         row = min(max(int(math.floor(positions[i, 1])), 0), height - 1)
         col = min(max(int(math.floor(positions[i, 0])), 0), width - 1)
         entered = row != cells[i, 0] or col != cells[i, 1]
@@ -63,13 +66,14 @@ def _arrivals(positions, cells, loaded, station, step, pickup_step, deliveries, 
 
 def _observations(
     pos, vel, loaded, cells, nearest, scale_x, scale_y, span, path_norm, max_speed,
-    static, robots, ray_range, neighbours, agent_id, obs,
+    static, robots, ray_range, neighbours, agent_id, group, obs,
 ):  # fmt: skip
     """Fill ``obs`` (n, obs_size) field by field as the warehouse docstring lays it out.
 
     ``static``, ``robots`` (n, n_rays) are the range-finder distances and
     ``neighbours`` (n, 3 * n_neighbours) the neighbour features, as the
-    :mod:`marl.kernels` kernels computed them.
+    :mod:`marl.kernels` kernels computed them; the robot id (``agent_id``) is
+    the index within the robot's arena of ``group`` robots.
     """
     n = pos.shape[0]
     n_rays = static.shape[1]
@@ -94,8 +98,8 @@ def _observations(
             obs[i, k + j] = neighbours[i, j]
         k += n_neighbour_features
         if agent_id:
-            for j in range(n):
-                obs[i, k + j] = 1.0 if j == i else 0.0
+            for j in range(group):
+                obs[i, k + j] = 1.0 if j == i % group else 0.0
 
 
 #: The compiled kernels, or None without numba.

@@ -68,6 +68,7 @@ Version History
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 from gymnasium import spaces
@@ -80,13 +81,18 @@ from marl.floorplan import DROP, PICKUP, cell_centre
 from marl.motion import OFFSET_XY, sample_directions
 
 from envs.base import ArenaEnv, ObservationLayout, aec
+from envs.vector import ArenaVectorEnv
 from envs.warehouse import kernels as step_kernels
+from envs.warehouse.batch import WarehouseBatch
 from envs.warehouse.config import RENDER_MODES, WarehouseConfig
 from envs.warehouse.stations import delivery_potential
 
 
 class WarehouseEnv(ArenaEnv):
-    """The garment-factory fleet. Build it with :func:`parallel_env` / :func:`env`."""
+    """The garment-factory fleet. Build it with :func:`parallel_env` / :func:`env` / :func:`vector_env`."""
+
+    #: How :class:`envs.vector.ArenaVectorEnv` steps many of these at once.
+    batch_stepper = WarehouseBatch
 
     metadata = {
         "name": "warehouse_v0",
@@ -215,6 +221,7 @@ class WarehouseEnv(ArenaEnv):
         self._collisions = np.zeros(n, dtype=np.int64)
         self._delivered = np.zeros(n, dtype=bool)  # scratch for the arrivals kernel, refilled every step
         self._delivery_times_scratch = np.zeros(n, dtype=np.int64)
+        self._steps_scratch = np.zeros(1, dtype=np.int64)  # the kernel reads the step count per arena
         self._step_count = 0
         self.agents = list(self.possible_agents)
         self._read_state()  # the same array layout as after a step, so the kernels compile once
@@ -250,7 +257,7 @@ class WarehouseEnv(ArenaEnv):
 
     # --- step: a short pipeline of named steps -------------------------------------------
 
-    def _advance(self, commands: np.ndarray) -> dict[str, float]:
+    def _advance(self, commands: np.ndarray) -> np.ndarray:
         """One env step: the physics executes the commands, robots arrive, rewards are paid."""
         collisions_before = self.arena.collisions_begun.copy()
         self.arena.clear_events()
@@ -318,8 +325,9 @@ class WarehouseEnv(ArenaEnv):
         """
         if not self.use_compiled:
             return self._arrive_numpy()
+        self._steps_scratch[0] = self._step_count
         count = step_kernels.arrivals(
-            self._positions, self._cells, self._loaded, self._station, self._step_count,
+            self._positions, self._cells, self._loaded, self._station, self._steps_scratch, len(self._cells),
             self._pickup_step, self._deliveries, self._picked, self._delivered, self._delivery_times_scratch,
         )  # fmt: skip
         if count:
@@ -350,17 +358,17 @@ class WarehouseEnv(ArenaEnv):
         rows, cols = self._cells[:, 0], self._cells[:, 1]
         return self._shaping_potential[self._loaded.astype(np.int64), rows, cols]
 
-    def _rewards(self, delivered, new_collisions, potential_before=None) -> dict[str, float]:
+    def _rewards(self, delivered, new_collisions, potential_before=None) -> np.ndarray:
         cfg = self.config
         r = cfg.living_penalty + cfg.delivery_reward * delivered + cfg.collision_penalty * new_collisions
         if potential_before is not None:
             r = r + cfg.shaping * (cfg.shaping_gamma * self._potential() - potential_before)
-        return dict(zip(self.possible_agents, r.astype(np.float64, copy=False).tolist()))  # floats even for int weights
+        return r.astype(np.float64, copy=False)  # floats even for int weights
 
     # --- observations and infos ----------------------------------------------------------
 
-    def _observe(self) -> dict[str, np.ndarray]:
-        obs = np.empty((len(self._positions), self.obs_size), dtype=np.float32)
+    def _observe_array(self, out: np.ndarray | None = None) -> np.ndarray:
+        obs = np.empty((len(self._positions), self.obs_size), dtype=np.float32) if out is None else out
         if self.use_compiled:
             cfg, pos = self.config, self._positions
             static, robots = self._rays.cast(self.arena, pos, self.arena.radii)
@@ -368,11 +376,11 @@ class WarehouseEnv(ArenaEnv):
             step_kernels.observations(
                 pos, self._velocities, self._loaded, self._cells, self._nearest,
                 self._scale_xy[0], self._scale_xy[1], self._span, self._path_norm, self._spec.max_speed,
-                static, robots, self._rays.max_range, neighbours, cfg.agent_id, obs,
+                static, robots, self._rays.max_range, neighbours, cfg.agent_id, len(pos), obs,
             )  # fmt: skip
         else:
             self._observe_numpy(obs)
-        return dict(zip(self.possible_agents, obs))
+        return obs
 
     def _observe_numpy(self, obs: np.ndarray) -> None:
         """The numpy twin of :data:`envs.warehouse.kernels.observations`: fill ``obs`` field by field."""
@@ -497,4 +505,9 @@ def parallel_env(**kwargs) -> WarehouseEnv:
 def env(**kwargs):
     """The AEC version of the warehouse, through ``parallel_to_aec``."""
     return aec(parallel_env, **kwargs)
+
+
+def vector_env(num_envs: int = 16, **kwargs) -> ArenaVectorEnv:
+    """``num_envs`` warehouses stepped as one batch, one slot per robot (:class:`envs.vector.ArenaVectorEnv`)."""
+    return ArenaVectorEnv(partial(WarehouseEnv, **kwargs), num_envs)
 

@@ -1,0 +1,213 @@
+"""K copies of an env stepped as one batch: a ``gymnasium.vector.VectorEnv`` whose slots are the agents.
+
+:class:`ArenaVectorEnv` holds K :class:`envs.base.ArenaEnv` arenas and drives their
+array-level parts (``_advance``, ``_observe_array``) directly, so a step takes one
+(K*N,) or (K*N, d) action array and gives (K*N, D) observations and (K*N,) rewards,
+terminations and truncations, with no per-agent dicts and no PettingZoo / SuperSuit
+wrappers on the hot path. Slot ``k * N + i`` is agent ``possible_agents[i]`` of arena
+``k``: the order SuperSuit's ``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(env), K)``
+gives, so a policy trained on either reads the same slots.
+
+An env class may name a ``batch_stepper`` (the warehouse's :class:`envs.warehouse.batch.
+WarehouseBatch`): it then steps all K arenas together, with one compiled call over every
+agent for what is not one arena's own; other envs are stepped arena by arena through the
+same ``_advance`` / ``_observe_array`` their ``step`` uses. Each arena keeps its own Pymunk
+space: K arenas in one space would have to be offset from each other so that they cannot
+touch, and an offset changes the floating-point rounding of every coordinate, so the batch
+would no longer play the parallel env's trajectories to the bit.
+
+- **Seeding**: ``reset(seed=s)`` resets arena k with seed ``s + k`` (a list gives each its
+  own); given the same actions, arena k then plays exactly the episode of
+  ``parallel_env(...).reset(seed=s + k)``; later episodes continue each arena's own
+  random stream, as a parallel env reset without a seed does.
+- **Autoreset** (``metadata["autoreset_mode"]`` is ``SAME_STEP``, as SB3 and SuperSuit
+  expect): when an arena's episode ends, the step returns the first observation of its
+  next episode in its slots, and ``infos`` carries ``final_obs`` / ``final_info`` (with the
+  masks ``_final_obs`` / ``_final_info``) for those slots: the episode's last observation
+  and each agent's final info, which holds the env's KPIs (``kpis``, where the env has
+  them) and, for every agent of the arena, the whole arena's ``episode_return`` (mean
+  over its agents) and ``episode_length``.
+- **Episode-level options** (a curriculum, say) go through ``set_options``: the options
+  every later reset of every arena passes to the env.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from marl.validation import check_integer_at_least, check_seed
+
+
+class ArenaVectorEnv(VectorEnv):
+    """``num_envs`` arenas of ``env_fn()`` as one vector env of ``num_envs * n_agents`` slots."""
+
+    def __init__(self, env_fn, num_envs: int):
+        check_integer_at_least("num_envs", num_envs, 1)
+        self.envs = [env_fn() for _ in range(num_envs)]
+        first = self.envs[0]
+        if first.render_mode is not None:
+            raise ValueError(f"render_mode: a vector env does not render, got {first.render_mode!r}; render a parallel_env")
+        self.possible_agents = list(first.possible_agents)
+        self.num_arenas, self.agents_per_arena = num_envs, len(self.possible_agents)
+        self.num_envs = num_envs * self.agents_per_arena
+        agent = self.possible_agents[0]
+        self.single_observation_space = first.observation_space(agent)
+        self.single_action_space = first.action_space(agent)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.metadata = {**first.metadata, "autoreset_mode": AutoresetMode.SAME_STEP}
+        self.render_mode = None
+        self._obs = np.zeros((self.num_envs, *self.single_observation_space.shape), dtype=self.single_observation_space.dtype)
+        self._rewards = np.zeros(self.num_envs)
+        self._returns = np.zeros(num_envs)  # running mean return per agent of each arena's episode
+        self._lengths = np.zeros(num_envs, dtype=np.int64)
+        self._options: dict | None = None
+        self._commands = _action_checker(self.single_action_space, self.num_envs, self.agents_per_arena)
+        stepper = getattr(type(first), "batch_stepper", None)
+        self._batch = stepper(self.envs) if stepper is not None and stepper.supports(first) else None
+        self.closed = False
+
+    @property
+    def config(self):
+        """The config every arena was built with."""
+        return self.envs[0].config
+
+    def set_options(self, options: dict | None) -> None:
+        """The ``options`` every later reset of every arena passes to the env (None: none)."""
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"options: must be a dict or None, got {type(options).__name__}")
+        self._options = options
+
+    def _slots(self, k: int) -> slice:
+        n = self.agents_per_arena
+        return slice(k * n, (k + 1) * n)
+
+    def reset(self, *, seed=None, options=None):
+        """Reset every arena: arena k with seed ``seed + k`` (or ``seed[k]``; None continues its stream)."""
+        seeds = self._seeds(seed)
+        if options is not None:
+            self.set_options(options)
+        for k, env in enumerate(self.envs):
+            self._reset_arena(k, env, seeds[k])
+        self._returns[:] = 0.0
+        self._lengths[:] = 0
+        return self._obs.copy(), {}
+
+    def _seeds(self, seed) -> list:
+        if seed is None or isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seed = check_seed(seed)
+            return [None if seed is None else seed + k for k in range(self.num_arenas)]
+        seeds = list(seed)
+        if len(seeds) != self.num_arenas:
+            raise ValueError(f"seed: need one seed per arena ({self.num_arenas}), got {len(seeds)}")
+        return [check_seed(s) for s in seeds]
+
+    def _reset_arena(self, k: int, env, seed) -> None:
+        env.reset(seed=seed, options=self._options)
+        env._observe_array(self._obs[self._slots(k)])
+        if self._batch is not None:
+            self._batch.load(k)
+
+    def step(self, actions):
+        commands = self._commands(actions)
+        n = self.agents_per_arena
+        if self._batch is not None:
+            self._rewards[:] = self._batch.advance(commands)
+            self._batch.observe(self._obs)
+            terminated, truncated = np.zeros(self.num_arenas, dtype=bool), self._batch.truncated()
+        else:
+            terminated = np.zeros(self.num_arenas, dtype=bool)
+            truncated = np.zeros(self.num_arenas, dtype=bool)
+            for k, env in enumerate(self.envs):
+                slots = self._slots(k)
+                self._rewards[slots] = env._advance(commands[slots].copy())
+                env._observe_array(self._obs[slots])
+                terminated[k] = env._terminated()
+                truncated[k] = env._step_count >= env.config.max_cycles
+        self._returns += self._rewards.reshape(self.num_arenas, n).mean(axis=1)
+        self._lengths += 1
+        ended = np.flatnonzero(terminated | truncated).tolist()
+        infos = self._finish(ended) if ended else {}
+        return self._obs.copy(), self._rewards.copy(), np.repeat(terminated, n), np.repeat(truncated, n), infos
+
+    def _finish(self, ended: list[int]) -> dict:
+        """Final observations and infos of the arenas whose episode just ended; reset them."""
+        final_obs = np.empty(self.num_envs, dtype=object)
+        final_info = np.empty(self.num_envs, dtype=object)
+        mask = np.zeros(self.num_envs, dtype=bool)
+        for k in ended:
+            env = self.envs[k]
+            slots = self._slots(k)
+            if self._batch is not None:
+                self._batch.store(k)
+            episode = {"episode_return": float(self._returns[k]), "episode_length": int(self._lengths[k])}
+            if hasattr(env, "kpis"):
+                episode["kpis"] = env.kpis()
+            infos = env._infos()
+            for slot, agent in zip(range(slots.start, slots.stop), self.possible_agents):
+                final_obs[slot] = self._obs[slot].copy()
+                final_info[slot] = {**infos[agent], **episode}
+            mask[slots] = True
+            self._returns[k], self._lengths[k] = 0.0, 0
+            self._reset_arena(k, env, None)
+        return {"final_obs": final_obs, "_final_obs": mask, "final_info": final_info, "_final_info": mask}
+
+    def close_extras(self, **kwargs) -> None:
+        for env in getattr(self, "envs", ()):  # (none when construction failed)
+            env.close()
+
+
+def _action_checker(space: spaces.Space, num_slots: int, per_arena: int):
+    """A function from the user's actions to a validated (num_slots, ...) command array for ``space``."""
+    if isinstance(space, spaces.Discrete):
+        low, high = int(space.start), int(space.start + space.n)
+
+        def check(actions):
+            a = np.asarray(actions)
+            if a.shape != (num_slots,) or a.dtype.kind not in "iu":
+                if a.shape == (num_slots,) and a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
+                    a = a.astype(np.int64)
+                else:
+                    raise ValueError(f"actions: must be {num_slots} integers (one per slot), got shape {a.shape} of {a.dtype}")
+            if a.size and (a.min() < low or a.max() >= high):
+                raise ValueError(f"actions: every action must lie in [{low}, {high - 1}], got values from {a.min()} to {a.max()}")
+            return a.astype(np.int64, copy=False) - low
+
+        return check
+    if isinstance(space, spaces.MultiDiscrete):
+        nvec, start = np.asarray(space.nvec, dtype=np.int64), np.asarray(space.start, dtype=np.int64)
+        shape = (num_slots, *nvec.shape)
+
+        def check(actions):
+            a = np.asarray(actions)
+            if a.shape != shape or a.dtype.kind not in "iu":
+                raise ValueError(f"actions: must be integers of shape {shape}, got shape {a.shape} of {a.dtype}")
+            rel = a.astype(np.int64) - start
+            if np.count_nonzero((rel < 0) | (rel >= nvec)):
+                raise ValueError(f"actions: every row must lie in MultiDiscrete({nvec.tolist()})")
+            return rel
+
+        return check
+    if isinstance(space, spaces.Box):
+        shape = (num_slots, *space.shape)
+        low, high = space.low.astype(np.float64), space.high.astype(np.float64)
+
+        def check(actions):
+            a = np.asarray(actions)
+            if a.shape != shape or a.dtype.kind not in "iuf":
+                raise ValueError(f"actions: must be numbers of shape {shape}, got shape {a.shape} of {a.dtype}")
+            a = a.astype(np.float64)
+            if not np.all(np.isfinite(a)) or np.any(a < low) or np.any(a > high):
+                raise ValueError(f"actions: every action must be finite and lie in [{space.low.min()}, {space.high.max()}]")
+            return a
+
+        return check
+    raise ValueError(f"env: a vector env needs Discrete, MultiDiscrete or Box actions, the env has {space}")
+
+
+def vector_env(env_class, num_envs: int = 16, **env_kwargs) -> ArenaVectorEnv:
+    """``num_envs`` arenas of ``env_class(**env_kwargs)`` as an :class:`ArenaVectorEnv`."""
+    return ArenaVectorEnv(lambda: env_class(**env_kwargs), num_envs)
