@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 import pymunk.batch
-from pymunk._chipmunk import lib as _chipmunk  # pymunk's compiled Chipmunk (pymunk is pinned to 7.x)
+from pymunk._chipmunk import ffi as _ffi  # pymunk's compiled Chipmunk (pymunk is pinned to 7.x): the
+from pymunk._chipmunk import lib as _chipmunk  # same C calls pymunk makes, minus its per-call Python layers
 
 from marl.floorplan import FloorPlan
 
@@ -85,6 +86,32 @@ _BATCH_FIELDS = pymunk.batch.BodyFields.BODY_ID | pymunk.batch.BodyFields.ANGLE 
 _BATCH_COLUMNS = np.array([1, 2, 3, 4, 0])
 
 _cpSpaceStep = _chipmunk.cpSpaceStep
+_cpBodySetPosition = _chipmunk.cpBodySetPosition
+_cpBodySetVelocity = _chipmunk.cpBodySetVelocity
+_cpBodyGetPosition = _chipmunk.cpBodyGetPosition
+
+
+class _BodyReader:
+    """What ``pymunk.batch.get_space_bodies`` does, set up once: one Buffer and one C request
+    for every arena of the process (a read copies its rows out at once, so one buffer serves
+    all; pymunk never frees a Buffer's native arrays, so one per arena or per reset would leak)."""
+
+    def __init__(self):
+        self.buffer = pymunk.batch.Buffer()
+        self._request = _ffi.new("pmBatchedData *")
+        self._request.fields = int(_BATCH_FIELDS.value)
+        self._request.floatArray = self.buffer._float_arr
+        self._request.intArray = self.buffer._int_arr
+        self._iterate = _ffi.addressof(_chipmunk, "pmSpaceBodyGetIteratorFuncBatched")
+
+    def read(self, space: pymunk.Space) -> tuple[bytes, np.ndarray]:
+        """(body ids in the space's order as bytes, the packed float data as a fresh array)."""
+        self.buffer.clear()
+        _chipmunk.cpSpaceEachBody(space._space, self._iterate, self._request)
+        return bytes(self.buffer.int_buf()), np.frombuffer(self.buffer.float_buf(), dtype=np.float64)
+
+
+_BODY_READER = _BodyReader()
 
 #: Speed (m/s and rad/s) at which a frozen box is pulled back to where it was frozen.
 FREEZE_BIAS = 1.0
@@ -104,6 +131,8 @@ class Arena:
         self.bodies: list[pymunk.Body] = []
         self.shapes: list[pymunk.Circle] = []
         self.controls: list[pymunk.Body] = []
+        self._body_handles: list = []
+        self._control_handles: list = []
         #: Each agent's drive (the pivot joint to its control body), e.g. to pin it with ``max_force = inf``.
         self.drives: list[pymunk.PivotJoint] = []
         #: Movable boxes (see :meth:`add_box`): bodies, their floor-friction joints, half extents.
@@ -111,7 +140,6 @@ class Arena:
         self.box_frictions: list[tuple[pymunk.PivotJoint, pymunk.GearJoint]] = []
         self.box_specs: list[BoxSpec] = []
         self.box_half_extents = np.zeros((0, 2))
-        self._batch_buffer = pymunk.batch.Buffer()
         self._batch_rows: tuple | None = None
         self.radii = np.zeros(0)
         self._controls_moving = False  # True once drive_with_velocity gave control bodies a velocity
@@ -160,6 +188,8 @@ class Arena:
         self.space.add(body, shape, control, joint)
         self.drives.append(joint)
         self._max_forces.append(joint.max_force)
+        self._body_handles.append(body._body)  # Chipmunk's own pointers, for the hot per-step calls
+        self._control_handles.append(control._body)
         self.bodies.append(body)
         self.shapes.append(shape)
         self.controls.append(control)
@@ -199,15 +229,15 @@ class Arena:
             for control in self.controls:
                 control.velocity = (0.0, 0.0)
             self._controls_moving = False
-        for control, point in zip(self.controls, targets.tolist()):
-            control.position = point
+        for control, point in zip(self._control_handles, targets.tolist()):
+            _cpBodySetPosition(control, point)
         self._hold_pins()
 
     def drive_with_velocity(self, velocities: np.ndarray) -> None:
         """Move every control body from its agent's position at the given velocity (pinned agents stay put)."""
-        for body, control, (vx, vy) in zip(self.bodies, self.controls, velocities.tolist()):
-            control.position = body.position
-            control.velocity = (vx, vy)
+        for body, control, velocity in zip(self._body_handles, self._control_handles, velocities.tolist()):
+            _cpBodySetPosition(control, _cpBodyGetPosition(body))
+            _cpBodySetVelocity(control, velocity)
         self._controls_moving = True
         self._hold_pins()
 
@@ -317,10 +347,7 @@ class Arena:
         about a microsecond per body). Rows come back in agent / box index order
         whatever order Pymunk keeps its bodies in (checked by body id each call).
         """
-        buf = self._batch_buffer
-        buf.clear()
-        pymunk.batch.get_space_bodies(self.space, _BATCH_FIELDS, buf)
-        ids = bytes(buf.int_buf())
+        ids, packed = _BODY_READER.read(self.space)
         n_agents = len(self.bodies)
         if self._batch_rows is None or self._batch_rows[0] != ids or self._batch_rows[2] != n_agents:
             order = np.frombuffer(ids, dtype=np.int64).tolist()
@@ -329,7 +356,7 @@ class Arena:
             # Packed per body: angle, x, y, vx, vy; take x, y, vx, vy, angle of our bodies in one gather.
             self._batch_rows = (ids, (rows[:, None] * 5 + _BATCH_COLUMNS[None, :]).reshape(-1), n_agents)
         _, take, n_agents = self._batch_rows
-        data = np.frombuffer(buf.float_buf(), dtype=np.float64).take(take).reshape(-1, 5)
+        data = packed.take(take).reshape(-1, 5)
         return data[:n_agents], data[n_agents:]
 
     def step(self, substeps: int) -> None:
