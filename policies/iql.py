@@ -56,6 +56,8 @@ class IQLConfig:
     epsilon_decay_steps: agent-steps over which epsilon decays linearly (>= 1).
     optimistic_value: initial Q value for ``optimistic`` (0 is used otherwise).
     ucb_c: width of the confidence bonus for ``ucb`` (> 0).
+    n_envs: arenas stepped together when the env has a batched vector env (agent i of every
+        arena learns into agent i's table, so each table gets ``n_envs`` transitions a step).
     """
 
     alpha: float = 0.05
@@ -68,6 +70,7 @@ class IQLConfig:
     epsilon_decay_steps: int = 50_000
     optimistic_value: float = 2.0
     ucb_c: float = 0.3
+    n_envs: int = 16
 
     def __post_init__(self) -> None:
         if self.alpha_schedule not in ("constant", "visits"):
@@ -79,6 +82,7 @@ class IQLConfig:
         for name, low, high in (("alpha", 1e-9, 1), ("gamma", 0, 1), ("epsilon_start", 0, 1), ("epsilon_end", 0, 1)):
             check_number(name, getattr(self, name), low, high)
         check_integer_at_least("epsilon_decay_steps", self.epsilon_decay_steps, 1)
+        check_integer_at_least("n_envs", self.n_envs, 1)
         if not self.ucb_c > 0:
             raise ValueError(f"ucb_c: must be > 0, got {self.ucb_c!r}")
 
@@ -175,13 +179,24 @@ class IndependentQ(Policy):
         r = np.array([float(rewards[n]) for n in names])
         next_states = self.encoder.encode(np.stack([next_observations[n] for n in names]))
         alive = 1.0 - np.array([float(terminations[n]) for n in names])
-        target = r + self.config.gamma * alive * self.q[rows, next_states].max(axis=1)
-        self.counts[rows, states, a] += 1
+        self.update_batch(rows, states, a, r, next_states, alive)
+
+    def update_batch(self, rows, states, actions, rewards, next_states, alive) -> None:
+        """Q-learning on a batch of transitions: table ``rows[j]``, (``states[j]``, ``actions[j]``) ->
+        ``next_states[j]`` with reward ``rewards[j]`` (``alive[j] = 0`` drops the bootstrap).
+
+        Every transition's target is read from the tables as they were before the batch, and
+        transitions that hit the same (table, state, action) add up their updates, as one
+        mini-batch step (the same as one transition at a time when no entry repeats).
+        """
+        index = (rows, states, actions)
+        target = rewards + self.config.gamma * alive * self.q[rows, next_states].max(axis=1)
+        np.add.at(self.counts, index, 1)
         alpha = self.config.alpha
         if self.config.alpha_schedule == "visits":
-            alpha = np.maximum(alpha, self.counts[rows, states, a] ** -self.config.alpha_power)
-        self.q[rows, states, a] += alpha * (target - self.q[rows, states, a])
-        self.steps += len(names)
+            alpha = np.maximum(alpha, self.counts[index] ** -self.config.alpha_power)
+        np.add.at(self.q, index, alpha * (target - self.q[index]))
+        self.steps += len(rows)
 
     def learn(self, env, agent_steps: int, seed: int | None = None, progress: bool = True, on_episode=None) -> list[dict]:
         """Train on ``env`` for ``agent_steps`` more agent-steps; returns one record per finished episode.
@@ -219,6 +234,53 @@ class IndependentQ(Policy):
                 episode_return, episode_len = 0.0, 0
         self._carry = (env, observations, episode_return, episode_len)
         bar.close()
+        return records
+
+    def learn_vector(self, venv, agent_steps: int, seed: int | None = None, on_episode=None) -> list[dict]:
+        """Train on a batched vector env (:class:`envs.vector.ArenaVectorEnv`) for ``agent_steps``
+        more agent-steps: slot ``k * N + i`` is agent i of arena k and learns into agent i's table.
+
+        Like :meth:`learn`, an episode left unfinished continues in the next call on the same
+        vector env; ``seed`` forces a fresh reset (arena k seeded ``seed + k``). Truncated
+        transitions bootstrap from the episode's final observation (``infos["final_obs"]``).
+        Exactly ``agent_steps`` transitions are learned from: of a last step that would pass
+        the budget, only the first slots' transitions are.
+        """
+        n = venv.agents_per_arena
+        rows = np.tile(np.array([self._row[a] for a in venv.possible_agents]), venv.num_arenas)
+        carry = getattr(self, "_vector_carry", None)
+        if seed is not None or carry is None or carry[0] is not venv:
+            observations, _ = venv.reset(seed=seed)
+        else:
+            observations = carry[1]
+        records: list[dict] = []
+        target = self.steps + agent_steps
+        while self.steps < target:
+            states = self.encoder.encode(observations)
+            actions = self._explore(rows, states)
+            env_actions = actions if len(self.action_shape) == 1 else np.stack(np.unravel_index(actions, self.action_shape), axis=1)
+            next_obs, rewards, terminations, _, infos = venv.step(env_actions)
+            ended = infos.get("_final_obs")
+            landing = next_obs
+            if ended is not None:
+                landing = next_obs.copy()
+                landing[ended] = np.stack(infos["final_obs"][ended])
+            take = slice(0, min(len(rows), target - self.steps))
+            self.update_batch(
+                rows[take], states[take], actions[take], rewards[take], self.encoder.encode(landing[take]),
+                1.0 - terminations[take],
+            )  # fmt: skip
+            observations = next_obs
+            if ended is not None:
+                for start in np.flatnonzero(ended[::n]).tolist():
+                    finals = infos["final_info"][start * n : (start + 1) * n]
+                    record = {"agent_steps": self.steps, "episode_return": finals[0]["episode_return"],
+                              "episode_length": finals[0]["episode_length"],
+                              "final_infos": dict(zip(venv.possible_agents, finals)), **finals[0].get("kpis", {})}  # fmt: skip
+                    records.append(record)
+                    if on_episode is not None:
+                        on_episode(record)
+        self._vector_carry = (venv, observations)
         return records
 
     def greedy_actions(self, agent: str | None = None) -> np.ndarray:
@@ -272,11 +334,15 @@ class IQLLearner:
     """The :class:`~policies.base.Learner` of independent Q-learners: one env, chunks of small pieces."""
 
     def __init__(self, spec, run, checkpoint: Path | None):
-        self.env = spec.env_fn(train=True)()
+        config = IQLConfig(**spec.algo_config)
+        vector_env_fn = spec.vector_env_fn()
+        # The batched vector env when the env has one (arrays, no per-agent dicts), else the env itself.
+        self.venv = vector_env_fn(config.n_envs) if vector_env_fn is not None else None
+        self.env = self.venv.envs[0] if self.venv is not None else spec.env_fn(train=True)()
         if checkpoint is not None:
             self.policy = IndependentQ.load(checkpoint)
         else:
-            self.policy = IndependentQ.for_env(self.env, IQLConfig(**spec.algo_config), seed=spec.seed)
+            self.policy = IndependentQ.for_env(self.env, config, seed=spec.seed)
         # A resumed run reseeds its env from the seed and the steps done, so it is reproducible too.
         self._seed = spec.seed if checkpoint is None else spec.seed + self.policy.steps
         self.writer = tensorboard_writer(run.tensorboard / spec.algo)
@@ -291,10 +357,15 @@ class IQLLearner:
             bar.set_postfix(curve.postfix())
 
         target = self.policy.steps + agent_steps
-        while self.policy.steps < target:  # small pieces, so the bar moves smoothly
+        # Small pieces, so the bar moves smoothly; whole vector steps but for the very last one.
+        piece_size = 2_000 if self.venv is None else max(1, 2_000 // self.venv.num_envs) * self.venv.num_envs
+        while self.policy.steps < target:
             before = self.policy.steps
-            piece = min(2_000, target - self.policy.steps)
-            self.policy.learn(self.env, piece, seed=self._seed, progress=False, on_episode=on_episode)
+            piece = min(piece_size, target - self.policy.steps)
+            if self.venv is not None:
+                self.policy.learn_vector(self.venv, piece, seed=self._seed, on_episode=on_episode)
+            else:
+                self.policy.learn(self.env, piece, seed=self._seed, progress=False, on_episode=on_episode)
             self._seed = None
             bar.update(self.policy.steps - before)
 

@@ -69,8 +69,11 @@ def test_corrupted_checkpoint_gives_a_clear_error(tmp_path):
 
 def test_interrupted_run_resumes_from_its_checkpoint(tmp_path):
     out = tmp_path / "run"
+    # 16 arenas of 50-step episodes: a round of episodes ends every 800 agent-steps, so the
+    # first checkpoint (2,000) comes after two rounds of curve records.
+    short = [*TINY[:-2], "50", "--no-progress"]
     args = [sys.executable, "-m", "marl.app.cli", "train", "warehouse", "--algo", "iql", "--steps", "400000",
-            "--checkpoint-every", "1000", "--out", str(out), *TINY]
+            "--checkpoint-every", "2000", "--out", str(out), *short]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     progress = out / "checkpoint" / "progress.json"
     deadline = time.monotonic() + 120
@@ -83,11 +86,11 @@ def test_interrupted_run_resumes_from_its_checkpoint(tmp_path):
         proc.send_signal(signal.SIGKILL)
         proc.wait()
     checkpointed = json.loads(progress.read_text())["agent_steps"]
-    assert 1000 <= checkpointed < 400000
+    assert 2000 <= checkpointed < 400000
     assert not (out / "metrics.json").exists()  # it really died mid-run
 
     result = marl("train", "warehouse", "--algo", "iql", "--steps", str(checkpointed + 2000), "--out", str(out),
-                  "--resume", "--eval-episodes", "1", "--gif-steps", "2", *TINY)
+                  "--resume", "--eval-episodes", "1", "--gif-steps", "2", *short)
     assert result.returncode == 0, result.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["resumed_from_agent_steps"] == checkpointed
