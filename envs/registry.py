@@ -9,7 +9,7 @@ from its own package, so adding an env is one folder plus one :func:`register` c
 - ``config``: its config dataclass (``"package.module:Class"``); CLI defaults are read
   from its fields, never repeated here;
 - ``report``: the module that tells how to read and judge an episode (see :class:`Report`);
-- ``options``: its CLI options (:class:`Option`), each mapped to a config field.
+- ``options``: its CLI options (:class:`marl.options.Option`), each mapped to a config field.
 
 An env's observation layout is the env's own ``observation_layout`` property
 (:class:`envs.base.ObservationLayout`).
@@ -18,14 +18,14 @@ An env's observation layout is the env's own ``observation_layout`` property
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import importlib
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
 from marl import floorplan
+from marl.options import FROM_CONFIG, Option, config_default
+from marl.options import add_options as add_option_groups
 
 
 class Report(Protocol):
@@ -54,34 +54,6 @@ class Report(Protocol):
 
     def curve_references(self, evaluation: dict) -> dict[str, float]:
         """Horizontal reference lines for the learning curve, by label."""
-
-
-#: ``Option.default`` when the config field's own default applies.
-FROM_CONFIG = object()
-
-
-@dataclass(frozen=True)
-class Option:
-    """A CLI option of an env, mapped to one keyword of its config.
-
-    flag: ``--robots``; field: the config field it sets (``n_robots``); help: what it does
-    (the default is appended). parse: turns the typed string into the value (default: the
-    type of the config's default; ``bool`` fields become ``store_true`` flags, recorded
-    only when given). train_only: a keyword of the *training* env only (e.g. reward
-    shaping), recorded in the run's ``train_overrides`` when it differs from the config's
-    default. default: the CLI's default when it is not the config's (training options).
-    """
-
-    flag: str
-    field: str
-    help: str
-    parse: Callable[[str], Any] | None = None
-    train_only: bool = False
-    default: Any = FROM_CONFIG
-
-    @property
-    def dest(self) -> str:
-        return self.flag.lstrip("-").replace("-", "_")
 
 
 @dataclass(frozen=True)
@@ -117,10 +89,7 @@ class EnvEntry:
         return importlib.import_module(self.report)
 
     def config_default(self, field: str):
-        fields = {f.name: f for f in dataclasses.fields(self.config_class())}
-        if field not in fields:
-            raise ValueError(f"{self.name}: option field {field!r} is not a field of {self.config}")
-        return fields[field].default
+        return config_default(self.config_class(), field)
 
     def default(self, option: Option):
         return self.config_default(option.field) if option.default is FROM_CONFIG else option.default
@@ -167,33 +136,8 @@ def make_parallel_env(env_name: str, env_kwargs: dict):
 
 
 def add_options(parser: argparse.ArgumentParser, train: bool = False) -> None:
-    """Every registered env's CLI options, each flag once (a flag several envs share, such as
-    ``--layout``, defaults to None so that each env fills in its own default)."""
-    by_flag: dict[str, list[tuple[EnvEntry, Option]]] = {}
-    for entry in ENVS.values():
-        for option in entry.options:
-            if option.train_only and not train:
-                continue
-            by_flag.setdefault(option.flag, []).append((entry, option))
-    groups: dict[str, Any] = {}  # argument groups by title
-    for flag, users in by_flag.items():
-        shared = len(users) > 1
-        title = "options of every env" if shared else f"{users[0][0].name} options"
-        if title not in groups:
-            groups[title] = parser.add_argument_group(title)
-        entry, option = users[0]
-        default = entry.default(option)
-        defaults = ", ".join(f"{e.name}: {_shown(e.default(o))}" for e, o in users)
-        help_text = f"{option.help} (default {defaults if shared else _shown(default)})"
-        if isinstance(default, bool):
-            groups[title].add_argument(flag, dest=option.dest, action="store_true", default=None, help=option.help)
-        else:
-            kind = str if option.parse is not None or default is None else type(default)
-            groups[title].add_argument(flag, dest=option.dest, type=kind, default=None, help=help_text)
-
-
-def _shown(value) -> str:
-    return f"{value:g}" if isinstance(value, float) else str(value)
+    """Every registered env's CLI options (training-only ones too when ``train``), each flag once."""
+    add_option_groups(parser, ENVS.values(), "options of every env", keep=lambda option: train or not option.train_only)
 
 
 def layout_argument(value: str):

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from marl.files import write_atomic
-from marl.validation import check_integer_at_least
+from marl.validation import check_integer_at_least, check_number, is_number
 from policies.base import Policy, check_policy_file
 
 
@@ -58,8 +58,11 @@ class PPOConfig:
     def __post_init__(self) -> None:
         for name in ("n_envs", "n_steps", "batch_size", "n_epochs"):
             check_integer_at_least(name, getattr(self, name), 1)
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma: must lie in [0, 1], got {self.gamma!r}")
+        for name, low, high in (("learning_rate", 1e-12, 10.0), ("gamma", 0.0, 1.0), ("gae_lambda", 0.0, 1.0),
+                                ("clip_range", 1e-6, 10.0), ("ent_coef", 0.0, 10.0), ("vf_coef", 0.0, 100.0)):  # fmt: skip
+            check_number(name, getattr(self, name), low, high)
+        if not self.net_arch or not all(is_number(n, integer=True) and n >= 1 for n in self.net_arch):
+            raise ValueError(f"net_arch: must be one or more positive layer sizes, got {self.net_arch!r}")
 
     @classmethod
     def from_dict(cls, fields: dict) -> "PPOConfig":

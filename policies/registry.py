@@ -5,6 +5,10 @@
 orchestration (``marl/app``) knows no algorithm by name: :func:`learner` builds the
 learner of a spec, :func:`load_policy` reads back what a run saved.
 
+Each algorithm also names its hyper-parameter dataclass and the CLI options mapped to its
+fields (:class:`marl.options.Option`: defaults read from the dataclass), which ``marl train``
+offers and :func:`algo_config` turns into the run's ``algo_config``.
+
 :data:`BASELINES` are the reference planners an evaluation table shows beside the
 trained policy and random play; each says for itself which envs it serves
 (``applies_to(env)``), so no env is named here.
@@ -16,19 +20,28 @@ import importlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from policies.iql import IndependentQ, IQLLearner
+from marl import options as cli_options
+from marl.options import FROM_CONFIG, Option, config_default, int_tuple
+from policies.iql import IndependentQ, IQLConfig, IQLLearner
 from policies.planner import ValueIterationPolicy
-from policies.ppo import PPOLearner, SharedPPO
+from policies.ppo import PPOConfig, PPOLearner, SharedPPO
 from policies.training import ALGOS
 
 
 @dataclass(frozen=True)
 class Algorithm:
     """learner / policy: ``"module:Class"`` paths or the classes themselves (Ray's are imported
-    only when used: the optional extra 'distributed')."""
+    only when used: the optional extra 'distributed'); config: its hyper-parameter dataclass;
+    options: its CLI options (``marl train --algo NAME``)."""
 
+    name: str
     learner: object
     policy: object
+    config: type | None = None
+    options: tuple[Option, ...] = ()
+
+    def default(self, option: Option):
+        return config_default(self.config, option.field) if option.default is FROM_CONFIG else option.default
 
     @staticmethod
     def _resolve(target):
@@ -44,11 +57,26 @@ class Algorithm:
         return self._resolve(self.policy)
 
 
+ARENAS = Option("--n-envs", "n_envs", "arenas stepped together, one slot per agent each")
+GAMMA = Option("--gamma", "gamma", "discount")
 ALGORITHMS: dict[str, Algorithm] = {
-    "iql": Algorithm(IQLLearner, IndependentQ),
-    "ppo": Algorithm(PPOLearner, SharedPPO),
-    "rllib-ppo": Algorithm("policies.rllib_backend:RLlibLearner", "policies.rllib_backend:RLlibPPO"),
-}
+    "iql": Algorithm("iql", IQLLearner, IndependentQ, IQLConfig, (
+        Option("--exploration", "exploration", "epsilon | optimistic | ucb"),
+        ARENAS, GAMMA,
+        Option("--alpha", "alpha", "learning rate (the floor of the visits schedule)"),
+    )),
+    "ppo": Algorithm("ppo", PPOLearner, SharedPPO, PPOConfig, (
+        ARENAS,
+        Option("--n-steps", "n_steps", "env steps per arena per rollout"),
+        Option("--batch-size", "batch_size", "minibatch size (samples)"),
+        Option("--epochs", "n_epochs", "passes over each rollout"),
+        Option("--lr", "learning_rate", "learning rate"),
+        GAMMA,
+        Option("--ent-coef", "ent_coef", "entropy coefficient"),
+        Option("--net-arch", "net_arch", "hidden layer sizes of the policy and value networks", parse=int_tuple),
+    )),
+    "rllib-ppo": Algorithm("rllib-ppo", "policies.rllib_backend:RLlibLearner", "policies.rllib_backend:RLlibPPO"),
+}  # fmt: skip
 assert set(ALGORITHMS) == set(ALGOS), "every algorithm a run may name has a learner and a policy"
 
 #: Reference planners, by evaluation-table row name.
@@ -56,6 +84,29 @@ BASELINES: dict[str, type] = {
     # Each robot follows the exact single-robot optimum and ignores the others: the cost of congestion.
     "value iteration (each robot alone)": ValueIterationPolicy,
 }
+
+
+def add_options(parser) -> None:
+    """Every algorithm's hyper-parameter options (``--gamma`` and the like once, for all)."""
+    cli_options.add_options(parser, [a for a in ALGORITHMS.values() if a.config is not None], "options of every algorithm")
+
+
+def algo_config(algo: str, args) -> dict:
+    """The ``algo_config`` of a run from the options given on the command line (validated; an
+    error names the flag). Options of other algorithms are refused."""
+    algorithm = ALGORITHMS[algo]
+    mine = {option.flag for option in algorithm.options}
+    for other in ALGORITHMS.values():
+        for option in other.options:
+            if option.flag not in mine and getattr(args, option.dest, None) is not None:
+                raise ValueError(f"{option.flag}: an option of --algo {other.name}, not of {algo}")
+    config = cli_options.given(algorithm.options, args)
+    if algorithm.config is not None:
+        try:
+            algorithm.config(**config)
+        except ValueError as error:
+            raise ValueError(cli_options.flag_named(str(error), algorithm.options)) from None
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in config.items()}
 
 
 def learner(spec, run, checkpoint: Path | None, **options):

@@ -15,6 +15,7 @@ from pathlib import Path
 from envs import registry
 from marl.app.training import train
 from marl.runs import RunDir
+from policies import registry as policies
 from policies.training import TrainSpec
 
 BACKENDS = ("sb3", "rllib")
@@ -39,9 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoint-every", type=int, default=0, help="agent-steps between checkpoints (default steps/10)")
     parser.add_argument("--eval-episodes", type=int, default=5, help="evaluation episodes per policy (default 5)")
     parser.add_argument("--gif-steps", type=int, default=200, help="env steps in the GIF of the trained agents")
-    parser.add_argument("--exploration", choices=("epsilon", "optimistic", "ucb"), default="epsilon", help="iql: exploration strategy")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars (for logs)")
     registry.add_options(parser, train=True)
+    policies.add_options(parser)
 
 
 def _rllib_options(args: argparse.Namespace) -> dict:
@@ -66,10 +67,11 @@ def _rllib_options(args: argparse.Namespace) -> dict:
 
 def spec_from_args(args: argparse.Namespace) -> TrainSpec:
     entry = registry.get(args.env)
-    algo_config = {"exploration": args.exploration} if args.algo == "iql" else {}
     backend = getattr(args, "backend", "sb3")
     if backend == "rllib":
         algo_config = _rllib_options(args)
+    else:
+        algo_config = policies.algo_config(args.algo, args)
     return TrainSpec(
         env=args.env,
         env_kwargs=entry.kwargs(args),
