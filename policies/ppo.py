@@ -91,18 +91,23 @@ def _FinalInfosKept(env):
     return FinalInfosKept(env)
 
 
-def make_vec_env(env_fn, n_envs: int, seed: int, vector_env_fn=None):
+def make_vec_env(env_fn, n_envs: int, seed: int, vector_env_fn=None, workers: int = 1):
     """SB3 vector env over ``n_envs`` arenas, one slot per agent, seeded at its first reset.
 
-    Through the env's batched ``vector_env_fn(num_envs)`` when given, else SuperSuit over
-    copies of the PettingZoo ``env_fn()``.
+    Through the env's batched ``vector_env_fn(num_envs)`` when given (spread over ``workers``
+    processes when more than one), else SuperSuit over copies of the PettingZoo ``env_fn()``.
     """
     from stable_baselines3.common.vec_env import VecMonitor  # SB3 is the optional extra 'train'
 
+    if vector_env_fn is None and workers > 1:
+        raise ValueError("--workers: needs an env with a batched vector env (warehouse, hide_and_seek)")
     if vector_env_fn is not None:
-        from policies.sb3_vec_env import SB3VectorEnv  # imports SB3
+        from policies.sb3_vec_env import SB3VectorEnv, SubprocSB3VectorEnv  # imports SB3
 
-        vec = SB3VectorEnv(vector_env_fn(n_envs))
+        if workers > 1:
+            vec = SubprocSB3VectorEnv(vector_env_fn, n_envs, workers)
+        else:
+            vec = SB3VectorEnv(vector_env_fn(n_envs))
         vec.seed(seed)
         return VecMonitor(vec)
     import supersuit as ss
@@ -154,14 +159,15 @@ class SharedPPO(Policy):
 
     @classmethod
     def create(cls, env_fn, config: PPOConfig | None = None, seed: int = 0, tensorboard_log: str | None = None,
-               vector_env_fn=None) -> "SharedPPO":  # fmt: skip
-        """A new PPO on ``n_envs`` arenas: ``vector_env_fn(num_envs)`` (a batched env) or copies of ``env_fn()``."""
+               vector_env_fn=None, workers: int = 1) -> "SharedPPO":  # fmt: skip
+        """A new PPO on ``n_envs`` arenas: ``vector_env_fn(num_envs)`` (a batched env, in ``workers``
+        processes) or copies of ``env_fn()``."""
         import torch
         from stable_baselines3 import PPO
 
         torch.set_num_threads(1)
         config = config or PPOConfig()
-        vec = make_vec_env(env_fn, config.n_envs, seed, vector_env_fn)
+        vec = make_vec_env(env_fn, config.n_envs, seed, vector_env_fn, workers)
         params = asdict(config)
         params.pop("n_envs")
         net_arch = list(params.pop("net_arch"))
@@ -211,14 +217,14 @@ class SharedPPO(Policy):
 
     @classmethod
     def load(cls, path: str | os.PathLike, env_fn=None, config: PPOConfig | None = None, seed: int = 0,
-             vector_env_fn=None, **kwargs) -> "SharedPPO":  # fmt: skip
+             vector_env_fn=None, workers: int = 1, **kwargs) -> "SharedPPO":  # fmt: skip
         """Load a saved model; pass ``env_fn`` (and ``vector_env_fn``) to continue training it (acting needs no env)."""
         import torch
         from stable_baselines3 import PPO
 
         torch.set_num_threads(1)
         path = check_policy_file(path, "policy")
-        env = make_vec_env(env_fn, (config or PPOConfig()).n_envs, seed, vector_env_fn) if env_fn is not None else None
+        env = make_vec_env(env_fn, (config or PPOConfig()).n_envs, seed, vector_env_fn, workers) if env_fn is not None else None
         try:
             model = PPO.load(path, env=env, device="cpu", **kwargs)
         except Exception as error:  # SB3 raises many kinds for a damaged zip
@@ -229,14 +235,16 @@ class SharedPPO(Policy):
 class PPOLearner:
     """The :class:`~policies.base.Learner` of shared PPO: SB3's ``learn`` per chunk, a callback for the curve."""
 
-    def __init__(self, spec, run, checkpoint: Path | None):
+    def __init__(self, spec, run, checkpoint: Path | None, workers: int = 1):
         config = PPOConfig.from_dict(spec.algo_config)
         env_fn, vector_env_fn = spec.env_fn(train=True), spec.vector_env_fn()
         if checkpoint is not None:
-            self.policy = SharedPPO.load(checkpoint, env_fn=env_fn, config=config, seed=spec.seed, vector_env_fn=vector_env_fn)
+            self.policy = SharedPPO.load(checkpoint, env_fn=env_fn, config=config, seed=spec.seed, vector_env_fn=vector_env_fn,
+                                         workers=workers)  # fmt: skip
             self.policy.model.tensorboard_log = str(run.tensorboard)
         else:
-            self.policy = SharedPPO.create(env_fn, config, seed=spec.seed, tensorboard_log=str(run.tensorboard), vector_env_fn=vector_env_fn)
+            self.policy = SharedPPO.create(env_fn, config, seed=spec.seed, tensorboard_log=str(run.tensorboard),
+                                           vector_env_fn=vector_env_fn, workers=workers)  # fmt: skip
         self.n_agents = len(env_fn().possible_agents)
         self.writer = None  # SB3 writes its own TensorBoard files (episode/* through the callback)
 
@@ -248,7 +256,7 @@ class PPOLearner:
         self.policy.learn(agent_steps, callback=progress_callback(self.n_agents, curve, bar), tb_log_name="ppo")
 
     def close(self) -> None:
-        pass
+        self.policy.model.get_env().close()  # ends the worker processes, if any
 
 
 def progress_callback(n_agents: int, curve, bar):

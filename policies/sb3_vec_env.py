@@ -9,9 +9,14 @@ slots of arenas that just finished carry anything in their info dicts.
 
 Seeding follows SB3: ``seed(s)`` (which PPO calls with its own seed) applies at the next
 ``reset``, where arena k gets ``s + k``, as SuperSuit's ``ConcatVecEnv`` seeds copy k.
+
+:class:`SubprocSB3VectorEnv` spreads the arenas over worker processes (``marl train
+--workers W``), with the same slots, seeds and trajectories as one process.
 """
 
 from __future__ import annotations
+
+from functools import partial
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
@@ -76,3 +81,107 @@ class SB3VectorEnv(VecEnv):
         if isinstance(indices, int):
             return [indices]
         return indices
+
+
+def _worker(remote, parent_remote, make_venv) -> None:
+    """One worker process: an :class:`SB3VectorEnv` of its own arenas, driven over a pipe."""
+    parent_remote.close()
+    vec = SB3VectorEnv(make_venv.var())
+    while True:
+        try:
+            command, data = remote.recv()
+        except (EOFError, KeyboardInterrupt):
+            break
+        if command == "step":
+            vec.step_async(data)
+            remote.send(vec.step_wait())
+        elif command == "reset":
+            vec.seed(data)
+            remote.send(vec.reset())
+        elif command == "spaces":
+            remote.send((vec.num_envs, vec.observation_space, vec.action_space))
+        elif command == "close":
+            vec.close()
+            remote.close()
+            break
+
+
+class SubprocSB3VectorEnv(VecEnv):
+    """``workers`` processes, each stepping its share of the arenas as one batched vector env.
+
+    Arena k of the whole is arena ``k - w * per_worker`` of worker w, seeded ``seed + k``, so
+    the slots, seeds and trajectories are those of one :class:`SB3VectorEnv` over all the
+    arenas: more workers change the wall-clock time, never what is learned. ``make_venv(n)``
+    builds a batched vector env of n arenas (it is pickled to the workers, so it must be
+    importable by reference, as ``functools.partial`` of a module function is).
+    """
+
+    def __init__(self, make_venv, num_arenas: int, workers: int):
+        import multiprocessing as mp
+
+        from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
+
+        if not 1 <= workers <= num_arenas:
+            raise ValueError(f"workers: must lie in [1, {num_arenas}] (at most one per arena), got {workers}")
+        if num_arenas % workers:
+            raise ValueError(f"workers: must divide the {num_arenas} arenas evenly, got {workers}")
+        self.per_worker = num_arenas // workers
+        context = mp.get_context("forkserver")
+        self.remotes, work_remotes = zip(*[context.Pipe() for _ in range(workers)])
+        self.processes = []
+        for work_remote, remote in zip(work_remotes, self.remotes):
+            fn = CloudpickleWrapper(partial(make_venv, self.per_worker))
+            process = context.Process(target=_worker, args=(work_remote, remote, fn), daemon=True)
+            process.start()
+            self.processes.append(process)
+            work_remote.close()
+        self.remotes[0].send(("spaces", None))
+        slots, observation_space, action_space = self.remotes[0].recv()
+        self.slots_per_worker = slots
+        super().__init__(slots * workers, observation_space, action_space)
+        self._pending_seed = None
+        self.closed = False
+
+    def seed(self, seed=None):
+        self._pending_seed = seed
+        return [seed] * self.num_envs
+
+    def reset(self):
+        seed, self._pending_seed = self._pending_seed, None
+        for w, remote in enumerate(self.remotes):
+            remote.send(("reset", None if seed is None else seed + w * self.per_worker))
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return np.concatenate([remote.recv() for remote in self.remotes])
+
+    def step_async(self, actions) -> None:
+        n = self.slots_per_worker
+        for w, remote in enumerate(self.remotes):
+            remote.send(("step", actions[w * n : (w + 1) * n]))
+
+    def step_wait(self):
+        results = [remote.recv() for remote in self.remotes]
+        observations, rewards, dones, infos = zip(*results)
+        return np.concatenate(observations), np.concatenate(rewards), np.concatenate(dones), [i for part in infos for i in part]
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        for remote in self.remotes:
+            remote.send(("close", None))
+        for process in self.processes:
+            process.join(timeout=30)
+        self.closed = True
+
+    def get_attr(self, attr_name, indices=None):
+        if attr_name == "render_mode":
+            return [None] * (self.num_envs if indices is None else len(list(indices)))
+        raise AttributeError(f"{attr_name}: not available across worker processes")
+
+    def set_attr(self, attr_name, value, indices=None) -> None:
+        raise AttributeError(f"{attr_name}: not settable across worker processes")
+
+    def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
+        raise AttributeError(f"{method_name}: not callable across worker processes")
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False] * (self.num_envs if indices is None else len(list(indices)))

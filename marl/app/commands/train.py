@@ -41,6 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eval-episodes", type=int, default=5, help="evaluation episodes per policy (default 5)")
     parser.add_argument("--gif-steps", type=int, default=200, help="env steps in the GIF of the trained agents")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars (for logs)")
+    parser.add_argument("--workers", type=int, default=1, help="ppo: processes that step the arenas (default 1; must divide --n-envs)")
     registry.add_options(parser, train=True)
     policies.add_options(parser)
 
@@ -100,6 +101,12 @@ def run(args: argparse.Namespace) -> int:
             # --address leaves no half-made run folder behind.
             rllib_backend.start_ray(args.address, spec.algo_config["env_runners"])
         learner_options = {"address": args.address}
+    if args.workers != 1:
+        if spec.algo != "ppo":
+            raise ValueError(f"--workers: spreads the arenas of --algo ppo over processes; not for {spec.algo}")
+        if args.workers < 1:
+            raise ValueError(f"--workers: must be an integer >= 1, got {args.workers}")
+        learner_options = {"workers": args.workers}
     metrics = train(
         spec, out, resume=args.resume, progress=not args.no_progress, learner_options=learner_options,
         resume_steps=args.steps,
