@@ -81,7 +81,7 @@ def slab_distances(boxes: np.ndarray, ox, oy, inv_x, inv_y) -> np.ndarray:
     ty1 = (boxes[:, 3:4] - oy) * inv_y
     near = np.maximum(np.maximum(np.minimum(tx0, tx1), np.minimum(ty0, ty1)), 0.0)
     far = np.minimum(np.maximum(tx0, tx1), np.maximum(ty0, ty1))
-    return np.where(far >= near, near, np.inf).min(axis=0)
+    return np.where(far >= near, near, np.inf).min(axis=0, initial=np.inf)  # no boxes: inf
 
 
 def segment_distances(sx, sy, ex, ey, ox, oy, dx, dy, mask=None) -> np.ndarray:

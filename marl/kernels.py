@@ -90,6 +90,123 @@ def _nearest_neighbours(pos, k, span, out):
             out[i, 3 * slot + 2] = 1.0
 
 
+def _sense(static_boxes, positions, radii, headings, box_centres, box_angles, box_half_extents,
+           ray_offsets, ray_range, cos_half, vision_range):
+    """Range rays, lines of sight and vision cones of :class:`marl.sensing.Senses`, in one loop.
+
+    The arithmetic is :meth:`marl.sensing.Senses.sense_numpy`'s, operation for operation
+    and in the same order (no fused multiply-adds: numba's default is IEEE arithmetic), so
+    the distances agree to the last bits and the booleans exactly. Returns ``(rays (N, R),
+    sees_agents (N, N), sees_boxes (N, B))``.
+    """
+    n = positions.shape[0]
+    n_boxes = box_centres.shape[0]
+    n_rays = ray_offsets.shape[0]
+    n_static = static_boxes.shape[0]
+    # The movable boxes' edges as in marl.geometry.box_edge_columns: start (px, py), vector (ex, ey).
+    px = np.empty(4 * n_boxes)
+    py = np.empty(4 * n_boxes)
+    ex = np.empty(4 * n_boxes)
+    ey = np.empty(4 * n_boxes)
+    for b in range(n_boxes):
+        cx = box_centres[b, 0]
+        cy = box_centres[b, 1]
+        c = math.cos(box_angles[b])
+        s = math.sin(box_angles[b])
+        hx = box_half_extents[b, 0]
+        hy = box_half_extents[b, 1]
+        ux = c * hx
+        uy = s * hx
+        vx = -s * hy
+        vy = c * hy
+        e = 4 * b
+        px[e], py[e], ex[e], ey[e] = cx - ux - vx, cy - uy - vy, 2 * ux, 2 * uy
+        px[e + 1], py[e + 1], ex[e + 1], ey[e + 1] = cx + ux - vx, cy + uy - vy, 2 * vx, 2 * vy
+        px[e + 2], py[e + 2], ex[e + 2], ey[e + 2] = cx + ux + vx, cy + uy + vy, -2 * ux, -2 * uy
+        px[e + 3], py[e + 3], ex[e + 3], ey[e + 3] = cx - ux + vx, cy - uy + vy, -2 * vx, -2 * vy
+    rays = np.empty((n, n_rays))
+    sees_agents = np.zeros((n, n), dtype=np.bool_)
+    sees_boxes = np.zeros((n, n_boxes), dtype=np.bool_)
+    # Rows as in the twin: every agent's range rays, then its sight lines to the other agents
+    # (target < n) and to the boxes (target n + b); -1 marks a range ray.
+    n_lines = n_rays + (n - 1) + n_boxes
+    for i in range(n):
+        ox = positions[i, 0]
+        oy = positions[i, 1]
+        h = headings[i]
+        cos_h = math.cos(h)
+        sin_h = math.sin(h)
+        for row in range(n_lines):
+            if row < n_rays:
+                target = -1
+                angle = h + ray_offsets[row]
+                dx = math.cos(angle)
+                dy = -math.sin(angle)
+                dist = 0.0
+            else:
+                target = row - n_rays
+                if target < n - 1:
+                    if target >= i:
+                        target += 1  # the pairs skip the agent itself
+                    sx = positions[target, 0] - ox
+                    sy = positions[target, 1] - oy
+                else:
+                    target = n + target - (n - 1)
+                    sx = box_centres[target - n, 0] - ox
+                    sy = box_centres[target - n, 1] - oy
+                dist = math.hypot(sx, sy)
+                scale = 1.0 / max(dist, 1e-12)  # a zero-length sight line gets direction (0, 0)
+                dx = sx * scale
+                dy = sy * scale
+            inv_x = 1.0 / (1e-12 if dx == 0.0 else dx)
+            inv_y = 1.0 / (1e-12 if dy == 0.0 else dy)
+            best = math.inf
+            for k in range(n_static):  # the slab test of marl.geometry.slab_distances
+                tx0 = (static_boxes[k, 0] - ox) * inv_x
+                tx1 = (static_boxes[k, 2] - ox) * inv_x
+                ty0 = (static_boxes[k, 1] - oy) * inv_y
+                ty1 = (static_boxes[k, 3] - oy) * inv_y
+                near = max(max(min(tx0, tx1), min(ty0, ty1)), 0.0)
+                far = min(max(tx0, tx1), max(ty0, ty1))
+                if far >= near and near < best:
+                    best = near
+            own_box = target - n  # a sight line to box b is not stopped by b's own edges
+            for e in range(4 * n_boxes):  # the ray-segment test of marl.geometry.segment_distances
+                if e // 4 == own_box:
+                    continue
+                denom = dx * ey[e] - dy * ex[e]
+                if denom == 0.0:
+                    continue  # parallel: numpy's inf or nan, a miss either way
+                inv = 1.0 / denom
+                wx = px[e] - ox
+                wy = py[e] - oy
+                t = (wx * ey[e] - wy * ex[e]) * inv
+                u = (wx * dy - wy * dx) * inv
+                if t >= 0.0 and u >= 0.0 and u <= 1.0 and t < best:
+                    best = t
+            if target < 0:
+                # Range rays also stop at other agents' circles (the own circle's entry lies behind).
+                for j in range(n):
+                    cx = positions[j, 0] - ox
+                    cy = positions[j, 1] - oy
+                    along = cx * dx + cy * dy
+                    disc = along * along - cx * cx - cy * cy + radii[j] * radii[j]
+                    if disc >= 0.0:
+                        t = along - math.sqrt(disc)
+                        if t >= 0.0 and t < best:
+                            best = t
+                rays[i, row] = min(best, ray_range)
+                continue
+            seen = best >= dist - 1e-9 and dist <= vision_range
+            if seen:
+                seen = dx * cos_h - dy * sin_h >= cos_half or dist <= 1e-12
+            if target < n:
+                sees_agents[i, target] = seen
+            else:
+                sees_boxes[i, target - n] = seen
+    return rays, sees_agents, sees_boxes
+
+
 def compiled(kernel):
     """``kernel`` compiled by numba (cached on disk), or None without numba."""
     return njit(cache=True, nogil=True)(kernel) if njit is not None else None
@@ -98,6 +215,7 @@ def compiled(kernel):
 #: The compiled kernels, or None without numba.
 cast_fan = compiled(_cast_fan)
 nearest_neighbours_kernel = compiled(_nearest_neighbours)
+sense = compiled(_sense)
 
 
 def available() -> bool:

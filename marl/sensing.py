@@ -114,6 +114,25 @@ class Senses:
         self._may_block[:, n * r + len(pairs) :] = edge_box[:, None] != self._box_b[None, :]
         self._skip_own = self._ray_owner[None, :] == np.arange(n)[:, None]  # (n, n*r)
         self._cos_half = math.cos(self.half_angle)
+        self._fan_offsets = np.ascontiguousarray(self._ray_offsets[:r])  # one agent's ray offsets
+        self._use_compiled = kernels.sense is not None
+
+    @property
+    def use_compiled(self) -> bool:
+        """Sense through the compiled kernel :data:`marl.kernels.sense` (on whenever numba imports).
+
+        :meth:`sense_numpy` is the reference: tests and the benchmark switch this off
+        to compare. It cannot be switched on without numba.
+        """
+        return self._use_compiled
+
+    @use_compiled.setter
+    def use_compiled(self, value: bool) -> None:
+        if not isinstance(value, bool):
+            raise ValueError(f"use_compiled: must be True or False, got {value!r}")
+        if value and kernels.sense is None:
+            raise ValueError("use_compiled: the compiled kernels need numba, which cannot be imported here")
+        self._use_compiled = value
 
     def sense(
         self,
@@ -125,7 +144,29 @@ class Senses:
         box_angles: np.ndarray,
         box_half_extents: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Returns ``(rays (N, n_rays) distances, sees_agents (N, N) bool, sees_boxes (N, B) bool)``."""
+        """Returns ``(rays (N, n_rays) distances, sees_agents (N, N) bool, sees_boxes (N, B) bool)``.
+
+        One call of the compiled kernel, or :meth:`sense_numpy` where numba cannot be
+        imported (or :attr:`use_compiled` is off); both give the same results.
+        """
+        if not self._use_compiled:
+            return self.sense_numpy(static_boxes, positions, radii, headings, box_centres, box_angles, box_half_extents)
+        return kernels.sense(
+            static_boxes, positions, radii, headings, box_centres, box_angles, box_half_extents,
+            self._fan_offsets, self.ray_range, self._cos_half, self.vision_range,
+        )  # fmt: skip
+
+    def sense_numpy(
+        self,
+        static_boxes: np.ndarray,
+        positions: np.ndarray,
+        radii: np.ndarray,
+        headings: np.ndarray,
+        box_centres: np.ndarray,
+        box_angles: np.ndarray,
+        box_half_extents: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The numpy path of :meth:`sense` (always available; the reference the kernel is tested against)."""
         n, b, r = self.n_agents, self.n_boxes, self.n_rays
         nr = n * r
         # Rows: range rays, then sight lines to other agents, then to boxes; 1-D coordinate arrays.

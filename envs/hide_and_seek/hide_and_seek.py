@@ -175,6 +175,15 @@ class HideAndSeekEnv(ArenaEnv):
         self._floor_cache: tuple | None = None
         self.arena: Arena | None = None
 
+    @property
+    def use_compiled(self) -> bool:
+        """Sense through the compiled kernel (on whenever numba imports): :attr:`marl.sensing.Senses.use_compiled`."""
+        return self._senses.use_compiled
+
+    @use_compiled.setter
+    def use_compiled(self, value: bool) -> None:
+        self._senses.use_compiled = value
+
     # --- spaces ----------------------------------------------------------------------
 
     @property
