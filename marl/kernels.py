@@ -24,15 +24,21 @@ except ImportError:  # numba missing or broken on this platform: every caller ke
 
 
 def _cast_fan(centres, radii, directions, inverse, boxes, n_rays, max_range, static, agents):
-    """Fill ``static`` and ``agents`` (n_agents, n_rays) with the first-hit distances of every ray."""
+    """Fill ``static`` and ``agents`` (n_agents, n_rays) with the first-hit distances of every ray.
+
+    Static boxes: every ray against every box (the slab test). Other robots: each ray walks
+    the cells of a uniform grid in the order it crosses them (Amanatides & Woo) and tests
+    only the robots whose disc overlaps a cell it crosses, stopping once no later cell can
+    hold a nearer hit, so a ray's cost follows the robots near it, not the fleet's size.
+    Every robot it can hit first lies in a crossed cell (discs are registered in every
+    cell within ``pad`` of them), so the distances are the all-pairs test's, to the bit.
+    """
     n_agents = centres.shape[0]
     for i in range(n_agents):
         ox = centres[i, 0]
         oy = centres[i, 1]
         for k in range(n_rays):
             m = i * n_rays + k
-            dx = directions[m, 0]
-            dy = directions[m, 1]
             ix = inverse[m, 0]
             iy = inverse[m, 1]
             best = math.inf
@@ -46,47 +52,203 @@ def _cast_fan(centres, radii, directions, inverse, boxes, n_rays, max_range, sta
                 if far >= near and near < best:
                     best = near
             static[i, k] = min(best, max_range)
+    if n_rays == 0:
+        return
+    if n_agents < 2:
+        agents[:, :] = max_range
+        return
+    # The grid: cells of about one robot each (never narrower than a disc), over every disc.
+    x_lo = math.inf
+    y_lo = math.inf
+    x_hi = -math.inf
+    y_hi = -math.inf
+    r_max = 0.0
+    for j in range(n_agents):
+        r = radii[j]
+        x_lo = min(x_lo, centres[j, 0] - r)
+        x_hi = max(x_hi, centres[j, 0] + r)
+        y_lo = min(y_lo, centres[j, 1] - r)
+        y_hi = max(y_hi, centres[j, 1] + r)
+        r_max = max(r_max, r)
+    pad = 1e-7 * (1.0 + max(max(abs(x_lo), abs(x_hi)), max(abs(y_lo), abs(y_hi))))  # far above rounding
+    x_lo -= pad
+    y_lo -= pad
+    x_hi += pad
+    y_hi += pad
+    size = max(math.sqrt((x_hi - x_lo) * (y_hi - y_lo) / n_agents), 2.0 * (r_max + pad), (max(x_hi - x_lo, y_hi - y_lo)) / n_agents)
+    if size < math.inf:
+        nx = int((x_hi - x_lo) / size) + 1
+        ny = int((y_hi - y_lo) / size) + 1
+    else:  # a centre at infinity or nan: one cell, every pair tested
+        nx = ny = 1
+    # Every disc (grown by pad) in every cell it overlaps, as compressed rows: cell c holds
+    # members[start[c]:start[c + 1]].
+    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    spans = np.empty((n_agents, 4), dtype=np.int64)
+    for j in range(n_agents):
+        r = radii[j] + pad
+        c0 = min(max(int(math.floor((centres[j, 0] - r - x_lo) / size)), 0), nx - 1)
+        c1 = min(max(int(math.floor((centres[j, 0] + r - x_lo) / size)), 0), nx - 1)
+        r0 = min(max(int(math.floor((centres[j, 1] - r - y_lo) / size)), 0), ny - 1)
+        r1 = min(max(int(math.floor((centres[j, 1] + r - y_lo) / size)), 0), ny - 1)
+        spans[j, 0], spans[j, 1], spans[j, 2], spans[j, 3] = c0, c1, r0, r1
+        for row in range(r0, r1 + 1):
+            for col in range(c0, c1 + 1):
+                start[row * nx + col + 1] += 1
+    for c in range(nx * ny):
+        start[c + 1] += start[c]
+    members = np.empty(start[nx * ny], dtype=np.int64)
+    fill = start[:-1].copy()
+    for j in range(n_agents):
+        for row in range(spans[j, 2], spans[j, 3] + 1):
+            for col in range(spans[j, 0], spans[j, 1] + 1):
+                members[fill[row * nx + col]] = j
+                fill[row * nx + col] += 1
+    tested = np.full(n_agents, -1, dtype=np.int64)  # the last ray that tested robot j
+    for i in range(n_agents):
+        ox = centres[i, 0]
+        oy = centres[i, 1]
+        col0 = min(max(int(math.floor((ox - x_lo) / size)), 0), nx - 1)
+        row0 = min(max(int(math.floor((oy - y_lo) / size)), 0), ny - 1)
+        for k in range(n_rays):
+            m = i * n_rays + k
+            dx = directions[m, 0]
+            dy = directions[m, 1]
+            col = col0
+            row = row0
+            if dx > 0.0:
+                step_x, next_x, delta_x = 1, (x_lo + (col + 1) * size - ox) / dx, size / dx
+            elif dx < 0.0:
+                step_x, next_x, delta_x = -1, (x_lo + col * size - ox) / dx, -size / dx
+            else:
+                step_x, next_x, delta_x = 0, math.inf, math.inf
+            if dy > 0.0:
+                step_y, next_y, delta_y = 1, (y_lo + (row + 1) * size - oy) / dy, size / dy
+            elif dy < 0.0:
+                step_y, next_y, delta_y = -1, (y_lo + row * size - oy) / dy, -size / dy
+            else:
+                step_y, next_y, delta_y = 0, math.inf, math.inf
             best = math.inf
-            for j in range(n_agents):
-                if j == i:
-                    continue
-                cx = centres[j, 0] - ox
-                cy = centres[j, 1] - oy
-                bb = cx * dx + cy * dy
-                c = cx * cx + cy * cy - radii[j] * radii[j]
-                disc = bb * bb - c
-                if disc < 0.0:
-                    continue
-                t = 0.0 if c <= 0.0 else bb - math.sqrt(disc)
-                if t >= 0.0 and t < best:
-                    best = t
+            for _ in range(nx + ny):  # a ray crosses at most nx + ny - 1 cells
+                c = row * nx + col
+                for slot in range(start[c], start[c + 1]):
+                    j = members[slot]
+                    if j == i or tested[j] == m:
+                        continue
+                    tested[j] = m
+                    cx = centres[j, 0] - ox
+                    cy = centres[j, 1] - oy
+                    bb = cx * dx + cy * dy
+                    cc = cx * cx + cy * cy - radii[j] * radii[j]
+                    disc = bb * bb - cc
+                    if disc < 0.0:
+                        continue
+                    t = 0.0 if cc <= 0.0 else bb - math.sqrt(disc)
+                    if t >= 0.0 and t < best:
+                        best = t
+                leave = min(next_x, next_y)  # where the ray leaves this cell
+                if best <= leave - pad or leave > max_range + pad:
+                    break  # later cells hold no nearer hit, or lie beyond the range
+                if next_x < next_y:
+                    col += step_x
+                    next_x += delta_x
+                else:
+                    row += step_y
+                    next_y += delta_y
+                if col < 0 or col >= nx or row < 0 or row >= ny:
+                    break
             agents[i, k] = min(best, max_range)
 
 
 def _nearest_neighbours(pos, k, span, out):
-    """``out[i]`` = (dx, dy, 1) of robot i's k nearest others (by distance, ties to the lower index), zeros after."""
+    """``out[i]`` = (dx, dy, 1) of robot i's k nearest others (by distance, ties to the lower index), zeros after.
+
+    Robots are bucketed by centre in a uniform grid of about one robot a cell; robot i's
+    search visits rings of cells around its own (ring r: Chebyshev distance r) and stops
+    once every robot outside the rings seen is strictly farther than its k-th nearest so
+    far, so the k kept are the all-pairs selection's, ties included (kept in order of
+    squared distance, then index).
+    """
     n = pos.shape[0]
     m = min(k, n - 1)
-    taken = np.zeros(n, dtype=np.bool_)
+    out[:, :] = 0.0
+    if m <= 0:
+        return
+    x_lo = math.inf
+    y_lo = math.inf
+    x_hi = -math.inf
+    y_hi = -math.inf
+    for j in range(n):
+        x_lo = min(x_lo, pos[j, 0])
+        x_hi = max(x_hi, pos[j, 0])
+        y_lo = min(y_lo, pos[j, 1])
+        y_hi = max(y_hi, pos[j, 1])
+    pad = 1e-7 * (1.0 + max(max(abs(x_lo), abs(x_hi)), max(abs(y_lo), abs(y_hi))))
+    width = x_hi - x_lo
+    height = y_hi - y_lo
+    size = max(math.sqrt(width * height / n), max(width, height) / n, pad)
+    if size < math.inf:
+        nx = int(width / size) + 1
+        ny = int(height / size) + 1
+    else:  # a centre at infinity or nan: one cell, every pair compared
+        nx = ny = 1
+    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    cell = np.empty(n, dtype=np.int64)
+    for j in range(n):
+        col = min(max(int(math.floor((pos[j, 0] - x_lo) / size)), 0), nx - 1)
+        row = min(max(int(math.floor((pos[j, 1] - y_lo) / size)), 0), ny - 1)
+        cell[j] = row * nx + col
+        start[cell[j] + 1] += 1
+    for c in range(nx * ny):
+        start[c + 1] += start[c]
+    members = np.empty(n, dtype=np.int64)
+    fill = start[:-1].copy()
+    for j in range(n):
+        members[fill[cell[j]]] = j
+        fill[cell[j]] += 1
+    best_d = np.empty(m)
+    best_j = np.empty(m, dtype=np.int64)
     for i in range(n):
-        out[i, :] = 0.0
-        taken[:] = False
-        taken[i] = True
+        col0 = cell[i] % nx
+        row0 = cell[i] // nx
+        found = 0
+        ring = 0
+        while True:
+            for row in range(max(row0 - ring, 0), min(row0 + ring, ny - 1) + 1):
+                edge_row = row == row0 - ring or row == row0 + ring
+                for col in range(max(col0 - ring, 0), min(col0 + ring, nx - 1) + 1):
+                    if not edge_row and col != col0 - ring and col != col0 + ring:
+                        continue  # inside the ring: seen already
+                    c = row * nx + col
+                    for slot in range(start[c], start[c + 1]):
+                        j = members[slot]
+                        if j == i:
+                            continue
+                        dx = pos[j, 0] - pos[i, 0]
+                        dy = pos[j, 1] - pos[i, 1]
+                        d = dx * dx + dy * dy
+                        if found == m and (d > best_d[m - 1] or (d == best_d[m - 1] and j > best_j[m - 1])):
+                            continue
+                        at = found if found < m else m - 1  # insert (d, j) in order, dropping the last
+                        while at > 0 and (best_d[at - 1] > d or (best_d[at - 1] == d and best_j[at - 1] > j)):
+                            best_d[at] = best_d[at - 1]
+                            best_j[at] = best_j[at - 1]
+                            at -= 1
+                        best_d[at] = d
+                        best_j[at] = j
+                        if found < m:
+                            found += 1
+            # Robots beyond ring r are at least r cells away in x or y.
+            reach = ring * size - pad
+            if found == m and reach > 0.0 and best_d[m - 1] < reach * reach:
+                break
+            if row0 - ring <= 0 and col0 - ring <= 0 and row0 + ring >= ny - 1 and col0 + ring >= nx - 1:
+                break  # the rings cover the whole grid
+            ring += 1
         for slot in range(m):
-            best_j = -1
-            best_d = math.inf
-            for j in range(n):
-                if taken[j]:
-                    continue
-                dx = pos[j, 0] - pos[i, 0]
-                dy = pos[j, 1] - pos[i, 1]
-                d = dx * dx + dy * dy
-                if d < best_d:
-                    best_d = d
-                    best_j = j
-            taken[best_j] = True
-            out[i, 3 * slot] = min(max((pos[best_j, 0] - pos[i, 0]) / span, -1.0), 1.0)
-            out[i, 3 * slot + 1] = min(max((pos[best_j, 1] - pos[i, 1]) / span, -1.0), 1.0)
+            j = best_j[slot]
+            out[i, 3 * slot] = min(max((pos[j, 0] - pos[i, 0]) / span, -1.0), 1.0)
+            out[i, 3 * slot + 1] = min(max((pos[j, 1] - pos[i, 1]) / span, -1.0), 1.0)
             out[i, 3 * slot + 2] = 1.0
 
 
