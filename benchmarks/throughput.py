@@ -3,16 +3,19 @@
 For each case: the full env (actions parsed, physics, rewards, all
 observations) under seeded random actions, and a bare loop over the *same*
 Pymunk bodies with the same substeps per env step and the least Python a
-controller needs (read positions, move the control bodies, step). The
-warehouse runs twice: with its compiled step kernels (numba) and through
-the numpy reference that runs where numba cannot be imported. Each case runs ``--repeats`` times
+controller needs (read positions, move the control bodies, step). Each env
+runs twice: with its compiled kernels (numba) and through the numpy
+reference that runs where numba cannot be imported. The scaling case runs
+the warehouse on ``large`` with 1 to 96 robots (compiled kernels and the bare
+loop at each size) for the cost per agent-step as the fleet grows. Each case runs ``--repeats`` times
 in a row and every loop keeps its fastest run (least CPU time), so a burst
 of other work on a shared machine does not decide the ratio. Reports
 env-steps per second, agent-steps per CPU-second (``time.process_time``)
 and the env / bare ratio; prints a table and writes JSON (with every run's
 CPU seconds).
 
-    python benchmarks/throughput.py [--steps 5000] [--repeats 3] [--out benchmarks/results/throughput.json]
+    python benchmarks/throughput.py [--steps 5000] [--repeats 3] [--cases warehouse hide_and_seek scaling]
+                                    [--out benchmarks/results/throughput.json]
 """
 
 from __future__ import annotations
@@ -48,6 +51,10 @@ class Measurement:
     def agent_steps_per_cpu_s(self) -> float:
         return self.agents * self.steps / self.cpu_s
 
+    @property
+    def us_per_agent_step(self) -> float:
+        return 1e6 * self.cpu_s / (self.agents * self.steps)
+
 
 def timed(case: str, loop: str, agents: int, steps: int, body: Callable[[], None]) -> Measurement:
     wall, cpu = time.perf_counter(), time.process_time()
@@ -74,7 +81,7 @@ def time_env(case: str, env, action_dicts: list[dict], loop: str = "env", seed: 
 # --- warehouse_v0 --------------------------------------------------------------------------
 
 
-def warehouse_case(steps: int, n_robots: int = 8, layout: str = "garment") -> list[Measurement]:
+def warehouse_case(steps: int, n_robots: int = 8, layout: str = "garment", numpy_too: bool = True) -> list[Measurement]:
     from envs import warehouse_v0
 
     case = f"warehouse_v0 {layout}, {n_robots} robots"
@@ -88,7 +95,8 @@ def warehouse_case(steps: int, n_robots: int = 8, layout: str = "garment") -> li
     if env.use_compiled:
         measurements.append(time_env(case, env, action_dicts))
         env.use_compiled = False
-    measurements.append(time_env(case, env, action_dicts, "env, numpy only"))
+    if numpy_too or not measurements:
+        measurements.append(time_env(case, env, action_dicts, "env, numpy only"))
 
     # The bare loop: same arena (static boxes, bodies, joints), same substeps.
     env.reset(seed=0)
@@ -130,7 +138,11 @@ def hide_and_seek_case(steps: int, layout: str = "quadrant") -> list[Measurement
     action_rows = rng.integers(0, [3, 3, 3, 2, 2], size=(steps, n_agents, 5))
     action_dicts = [dict(zip(env.possible_agents, rows)) for rows in action_rows]
 
-    env_m = time_env(case, env, action_dicts)
+    measurements = []
+    if getattr(env, "use_compiled", False):  # the compiled senses (absent before issue 13)
+        measurements.append(time_env(case, env, action_dicts))
+        env.use_compiled = False
+    measurements.append(time_env(case, env, action_dicts, "env, numpy only" if measurements else "env"))
 
     env.reset(seed=0)
     arena, cfg = env.arena, env.config
@@ -148,13 +160,32 @@ def hide_and_seek_case(steps: int, layout: str = "quadrant") -> list[Measurement
                 space.step(dt)
 
     bare_m = timed(case, "bare pymunk", n_agents, steps, run_bare)
-    return [env_m, bare_m]
+    return measurements + [bare_m]
 
 
-#: Every case the benchmark runs; each returns its env measurements, then the bare one.
+# --- scaling: warehouse_v0 on `large`, 1 to 96 robots ------------------------------------------
+
+#: Fleet sizes of the scaling case.
+SCALING_ROBOTS = (1, 2, 4, 8, 16, 32, 48, 64, 96)
+
+
+def scaling_case(steps: int) -> list[Measurement]:
+    """The warehouse on ``large`` at every size of :data:`SCALING_ROBOTS`, compiled kernels and bare loop.
+
+    Each size runs about the same number of agent-steps (``8 * steps``, between 100 and
+    ``2 * steps`` env steps), so the small fleets are not timed on a few hundred microseconds.
+    """
+    measurements = []
+    for n in tqdm(SCALING_ROBOTS, desc="scaling", unit="fleet", leave=False):
+        measurements += warehouse_case(min(max(100, 8 * steps // n), 2 * steps), n_robots=n, layout="large", numpy_too=False)
+    return measurements
+
+
+#: Every case the benchmark runs; each returns env measurements, each case's bare loop last.
 CASES: dict[str, Callable[[int], list[Measurement]]] = {
     "warehouse": warehouse_case,
     "hide_and_seek": hide_and_seek_case,
+    "scaling": scaling_case,
 }
 
 
@@ -172,25 +203,29 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.cases:
         runs = [CASES[name](args.steps) for _ in range(args.repeats)]
         per_loop = list(zip(*runs))  # per loop, its measurement in every run
-        *env_ms, bare_m = (min(ms, key=lambda m: m.cpu_s) for ms in per_loop)
-        for m, all_runs in zip((*env_ms, bare_m), per_loop):
+        fastest = [min(ms, key=lambda m: m.cpu_s) for ms in per_loop]
+        bare = {m.case: m for m in fastest if m.loop == "bare pymunk"}
+        for m, all_runs in zip(fastest, per_loop):
             rows.append(
                 {
                     **asdict(m),
                     "env_steps_per_s": m.env_steps_per_s,
                     "agent_steps_per_cpu_s": m.agent_steps_per_cpu_s,
-                    "env_over_bare": m.agent_steps_per_cpu_s / bare_m.agent_steps_per_cpu_s,
+                    "us_per_agent_step": m.us_per_agent_step,
+                    "env_over_bare": m.agent_steps_per_cpu_s / bare[m.case].agent_steps_per_cpu_s,
                     "cpu_s_of_every_run": [r.cpu_s for r in all_runs],
                 }
             )
 
-    header = f"{'case':<34} {'loop':<16} {'env-steps/s':>12} {'agent-steps/CPU-s':>18} {'env/bare':>9}"
+    header = (
+        f"{'case':<34} {'loop':<16} {'env-steps/s':>12} {'agent-steps/CPU-s':>18} {'us/agent-step':>14} {'env/bare':>9}"
+    )
     print(header)
     print("-" * len(header))
     for r in rows:
         print(
             f"{r['case']:<34} {r['loop']:<16} {r['env_steps_per_s']:>12,.0f} "
-            f"{r['agent_steps_per_cpu_s']:>18,.0f} {r['env_over_bare']:>9.2f}"
+            f"{r['agent_steps_per_cpu_s']:>18,.0f} {r['us_per_agent_step']:>14.2f} {r['env_over_bare']:>9.2f}"
         )
     result = {
         "benchmark": "throughput",
