@@ -1,14 +1,24 @@
 """Compiled kernels for the per-step observation work (numba, a dependency).
 
 The numpy versions (:meth:`marl.sensing.RayFan.cast_numpy`, the warehouse's
-nearest-neighbour features) are exact but pay numpy's per-call overhead a few
-dozen times a step on arrays of a few hundred numbers; these kernels do the
-same arithmetic in one compiled loop each and give the same numbers (up to
-rounding: about 1e-12 m on the ray distances).
+nearest-neighbour features, :meth:`marl.sensing.Senses.sense_numpy`) are exact
+but pay numpy's per-call overhead a few dozen times a step on arrays of a few
+hundred numbers; these kernels do the same arithmetic in one compiled loop
+each and give the same numbers (up to rounding: about 1e-12 m on the ray
+distances; the vision booleans exactly):
+
+- :data:`cast_fan`: the warehouse's range-finder fans, against the static boxes
+  and the other robots; the robots through a uniform grid that each ray walks
+  cell by cell, so a ray's cost follows the robots near it, not the fleet size;
+- :data:`nearest_neighbours_kernel`: each robot's k nearest others, searched in
+  rings of grid cells (ties to the lower index, as the numpy twin's stable sort);
+- :data:`sense`: hide-and-seek's senses (range rays around each heading, lines
+  of sight and vision cones to agents and boxes) for all agents in one call.
 
 :func:`compiled` is the one switch, and envs compile their own kernels with
 it (:mod:`envs.warehouse.kernels`): where numba cannot be imported it gives
-None and the numpy twins run instead, unchanged.
+None and the numpy twins run instead, unchanged. Each kernel is self-contained
+(it calls no other kernel), so numba's disk cache never keeps a stale callee.
 """
 
 from __future__ import annotations

@@ -1,11 +1,12 @@
 """What agents perceive, for all agents at once: range-finder fans and vision.
 
 :class:`RayFan` casts rays in fixed world directions from every agent (the warehouse's
-range finders) through the compiled kernel of :mod:`marl.kernels`, with a numpy twin.
-:class:`Senses` casts, in ONE numpy batch, rays around each agent's heading plus the lines
-of sight and vision cones between agents and boxes (hide-and-seek). Both are built from the
-pure functions of :mod:`marl.geometry`; the world they look at is an :class:`marl.arena.Arena`
-(its static boxes) plus the bodies' current state, passed in as arrays.
+range finders); :class:`Senses` casts rays around each agent's heading plus the lines of
+sight and vision cones between agents and boxes (hide-and-seek). Each runs one compiled
+kernel of :mod:`marl.kernels` a call, with a numpy twin built from the pure functions of
+:mod:`marl.geometry` (the reference the kernels are tested against, and the path where numba
+cannot be imported). The world they look at is an :class:`marl.arena.Arena` (its static
+boxes) plus the bodies' current state, passed in as arrays.
 """
 
 from __future__ import annotations
@@ -67,7 +68,7 @@ class RayFan:
 
 
 class Senses:
-    """Everything agents with a heading perceive, cast in ONE numpy batch per call.
+    """Everything agents with a heading perceive, for all agents in one call.
 
     Per agent: ``n_rays`` range-finder rays spread evenly around its heading
     (ray 0 straight ahead, then counter-clockwise on the page), stopped by
@@ -76,10 +77,12 @@ class Senses:
     ``half_angle`` of i's heading, within ``vision_range``, and the segment
     between the centres crosses no wall and no box (a box never hides its own
     centre; agents never block sight). All range rays and all sight lines go
-    through the same two vectorised casts (slab test against the static
-    boxes, ray-segment test against the movable boxes' edges), laid out
-    (obstacles, rays) so numpy reduces along the fast axis; a call costs a
-    few dozen numpy operations whatever the agent count.
+    through the same two tests (slab test against the static boxes,
+    ray-segment test against the movable boxes' edges). :meth:`sense` runs
+    them as one compiled loop (:data:`marl.kernels.sense`, about a tenth of
+    the numpy batch's time for 2v2); :meth:`sense_numpy` as a few dozen
+    numpy operations laid out (obstacles, rays) so numpy reduces along the
+    fast axis.
     """
 
     def __init__(
