@@ -1,11 +1,12 @@
 """What agents perceive, for all agents at once: range-finder fans and vision.
 
 :class:`RayFan` casts rays in fixed world directions from every agent (the warehouse's
-range finders) through the compiled kernel of :mod:`marl.kernels`, with a numpy twin.
-:class:`Senses` casts, in ONE numpy batch, rays around each agent's heading plus the lines
-of sight and vision cones between agents and boxes (hide-and-seek). Both are built from the
-pure functions of :mod:`marl.geometry`; the world they look at is an :class:`marl.arena.Arena`
-(its static boxes) plus the bodies' current state, passed in as arrays.
+range finders); :class:`Senses` casts rays around each agent's heading plus the lines of
+sight and vision cones between agents and boxes (hide-and-seek). Each runs one compiled
+kernel of :mod:`marl.kernels` a call, with a numpy twin built from the pure functions of
+:mod:`marl.geometry` (the reference the kernels are tested against, and the path where numba
+cannot be imported). The world they look at is an :class:`marl.arena.Arena` (its static
+boxes) plus the bodies' current state, passed in as arrays.
 """
 
 from __future__ import annotations
@@ -67,7 +68,7 @@ class RayFan:
 
 
 class Senses:
-    """Everything agents with a heading perceive, cast in ONE numpy batch per call.
+    """Everything agents with a heading perceive, for all agents in one call.
 
     Per agent: ``n_rays`` range-finder rays spread evenly around its heading
     (ray 0 straight ahead, then counter-clockwise on the page), stopped by
@@ -76,10 +77,12 @@ class Senses:
     ``half_angle`` of i's heading, within ``vision_range``, and the segment
     between the centres crosses no wall and no box (a box never hides its own
     centre; agents never block sight). All range rays and all sight lines go
-    through the same two vectorised casts (slab test against the static
-    boxes, ray-segment test against the movable boxes' edges), laid out
-    (obstacles, rays) so numpy reduces along the fast axis; a call costs a
-    few dozen numpy operations whatever the agent count.
+    through the same two tests (slab test against the static boxes,
+    ray-segment test against the movable boxes' edges). :meth:`sense` runs
+    them as one compiled loop (:data:`marl.kernels.sense`, about a tenth of
+    the numpy batch's time for 2v2); :meth:`sense_numpy` as a few dozen
+    numpy operations laid out (obstacles, rays) so numpy reduces along the
+    fast axis.
     """
 
     def __init__(
@@ -114,6 +117,25 @@ class Senses:
         self._may_block[:, n * r + len(pairs) :] = edge_box[:, None] != self._box_b[None, :]
         self._skip_own = self._ray_owner[None, :] == np.arange(n)[:, None]  # (n, n*r)
         self._cos_half = math.cos(self.half_angle)
+        self._fan_offsets = np.ascontiguousarray(self._ray_offsets[:r])  # one agent's ray offsets
+        self._use_compiled = kernels.sense is not None
+
+    @property
+    def use_compiled(self) -> bool:
+        """Sense through the compiled kernel :data:`marl.kernels.sense` (on whenever numba imports).
+
+        :meth:`sense_numpy` is the reference: tests and the benchmark switch this off
+        to compare. It cannot be switched on without numba.
+        """
+        return self._use_compiled
+
+    @use_compiled.setter
+    def use_compiled(self, value: bool) -> None:
+        if not isinstance(value, bool):
+            raise ValueError(f"use_compiled: must be True or False, got {value!r}")
+        if value and kernels.sense is None:
+            raise ValueError("use_compiled: the compiled kernels need numba, which cannot be imported here")
+        self._use_compiled = value
 
     def sense(
         self,
@@ -125,7 +147,29 @@ class Senses:
         box_angles: np.ndarray,
         box_half_extents: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Returns ``(rays (N, n_rays) distances, sees_agents (N, N) bool, sees_boxes (N, B) bool)``."""
+        """Returns ``(rays (N, n_rays) distances, sees_agents (N, N) bool, sees_boxes (N, B) bool)``.
+
+        One call of the compiled kernel, or :meth:`sense_numpy` where numba cannot be
+        imported (or :attr:`use_compiled` is off); both give the same results.
+        """
+        if not self._use_compiled:
+            return self.sense_numpy(static_boxes, positions, radii, headings, box_centres, box_angles, box_half_extents)
+        return kernels.sense(
+            static_boxes, positions, radii, headings, box_centres, box_angles, box_half_extents,
+            self._fan_offsets, self.ray_range, self._cos_half, self.vision_range,
+        )  # fmt: skip
+
+    def sense_numpy(
+        self,
+        static_boxes: np.ndarray,
+        positions: np.ndarray,
+        radii: np.ndarray,
+        headings: np.ndarray,
+        box_centres: np.ndarray,
+        box_angles: np.ndarray,
+        box_half_extents: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The numpy path of :meth:`sense` (always available; the reference the kernel is tested against)."""
         n, b, r = self.n_agents, self.n_boxes, self.n_rays
         nr = n * r
         # Rows: range rays, then sight lines to other agents, then to boxes; 1-D coordinate arrays.
