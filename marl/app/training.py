@@ -85,12 +85,12 @@ def train(
     curve = Curve(spec.env, curve_records, learner.writer)
     start_steps = learner.agent_steps
     bar = tqdm(total=spec.steps, initial=min(start_steps, spec.steps), desc=f"train {spec.algo} on {spec.env}", unit="agent-step", disable=not progress)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     while learner.agent_steps < spec.steps:
         learner.train_chunk(min(spec.chunk, spec.steps - learner.agent_steps), curve, bar)
         learner.policy.save(run.checkpoint_policy)
         write_json(run.checkpoint_progress, {"agent_steps": learner.agent_steps, "curve": curve.records})
-    train_seconds = time.perf_counter() - t0
+    train_seconds, train_cpu_seconds = time.perf_counter() - t0, time.process_time() - cpu0
     bar.close()
     learner.close()
     learner.policy.save(run.policy)
@@ -101,6 +101,9 @@ def train(
         "resumed_from_agent_steps": start_steps if resume else None,
         "train_seconds": train_seconds,
         "agent_steps_per_second": (learner.agent_steps - start_steps) / train_seconds if train_seconds > 0 else None,
+        # CPU time of this process (other load on a shared machine does not enter it; Ray's or
+        # --workers' processes are not counted)
+        "train_cpu_seconds": train_cpu_seconds,
         "curve": curve.records,
         "evaluation": evaluation,
     }

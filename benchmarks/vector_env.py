@@ -1,0 +1,136 @@
+"""Batched vector envs against the SuperSuit stack, and training throughput, in agent-steps per CPU-second.
+
+Env alone (seeded random actions, what a learner sees through SB3's ``VecEnv``):
+
+- ``batched``: ``vector_env(num_envs=K, ...)`` through :class:`policies.sb3_vec_env.SB3VectorEnv`;
+- ``supersuit``: the same K envs as SuperSuit stacks them
+  (``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(parallel_env), K)``, the path
+  ``SharedPPO`` took before the batched env and still takes for other PettingZoo envs).
+
+Training (``--train``): the README's main job (PPO, garment, 4 robots), IQL on the same env
+and hide-and-seek PPO, each for ``--train-steps`` agent-steps on the batched env; CPU time
+of the whole learner, and the env's share of it (the env alone's CPU time per agent-step
+times the agent-steps trained, over the training CPU time). Every figure is CPU time of
+this process (``time.process_time``), so other load on a shared machine does not enter it.
+
+    python benchmarks/vector_env.py [--steps 400] [--repeats 3] [--train] [--out benchmarks/results/vector_env.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import tempfile
+import time
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from envs import hide_and_seek_v0, warehouse_v0
+from marl.files import write_atomic
+
+CASES = {
+    "warehouse garment, 4 robots, 16 arenas": (warehouse_v0, {"layout": "garment", "n_robots": 4}, 16),
+    "warehouse garment, 8 robots, 16 arenas": (warehouse_v0, {"layout": "garment", "n_robots": 8}, 16),
+    "warehouse large, 32 robots, 4 arenas": (warehouse_v0, {"layout": "large", "n_robots": 32}, 4),
+    "hide_and_seek quadrant, 2v2, 16 arenas": (hide_and_seek_v0, {}, 16),
+}
+
+
+def _vec(module, kwargs, arenas, kind):
+    from policies.ppo import make_vec_env
+    from policies.sb3_vec_env import SB3VectorEnv
+
+    if kind == "batched":
+        return SB3VectorEnv(module.vector_env(num_envs=arenas, **kwargs))
+    # the SuperSuit path of SharedPPO (without its VecMonitor, like the batched one here)
+    return make_vec_env(partial(module.parallel_env, **kwargs), arenas, seed=0).venv
+
+
+def env_rate(module, kwargs, arenas, kind, steps: int) -> float:
+    """Agent-steps per CPU-second of one vector env under seeded random actions."""
+    vec = _vec(module, kwargs, arenas, kind)
+    vec.seed(0)
+    vec.reset()
+    space = vec.action_space
+    space.seed(0)
+    actions = [np.stack([space.sample() for _ in range(vec.num_envs)]) for _ in range(32)]
+    for t in range(10):  # warm-up (kernels compiled, caches filled)
+        vec.step_async(actions[t % 32])
+        vec.step_wait()
+    t0 = time.process_time()
+    for t in tqdm(range(steps), desc=f"{kind}", unit="step", leave=False):
+        vec.step_async(actions[t % 32])
+        vec.step_wait()
+    seconds = time.process_time() - t0
+    vec.close()
+    return vec.num_envs * steps / seconds
+
+
+def train_rate(name: str, env: str, env_kwargs: dict, algo: str, steps: int, overrides: dict) -> dict:
+    from marl.app.training import train
+    from policies.training import TrainSpec
+
+    spec = TrainSpec(env=env, env_kwargs=env_kwargs, algo=algo, steps=steps, train_overrides=overrides,
+                     eval_episodes=1, gif_steps=0, checkpoint_every=steps)  # fmt: skip
+    with tempfile.TemporaryDirectory(prefix="bench-") as folder:
+        t0 = time.process_time()
+        metrics = train(spec, Path(folder) / "run", progress=True)
+        total = time.process_time() - t0
+    return {"case": name, "agent_steps": metrics["agent_steps"], "train_wall_s": metrics["train_seconds"],
+            "train_cpu_s": metrics["train_cpu_seconds"], "cpu_s_with_eval": total,
+            "agent_steps_per_cpu_s": metrics["agent_steps"] / metrics["train_cpu_seconds"],
+            "evaluation": metrics["evaluation"]["table"]}  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=400, help="vector steps per measurement")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each measurement; the fastest counts")
+    parser.add_argument("--train", action="store_true", help="also measure training throughput")
+    parser.add_argument("--train-steps", type=int, default=200_000)
+    parser.add_argument("--out", default="benchmarks/results/vector_env.json")
+    args = parser.parse_args(argv)
+
+    import torch
+
+    torch.set_num_threads(1)
+    rows = []
+    for name, (module, kwargs, arenas) in CASES.items():
+        steps = args.steps if arenas * len(module.parallel_env(**kwargs).possible_agents) <= 64 else max(50, args.steps // 4)
+        rates = {kind: max(env_rate(module, kwargs, arenas, kind, steps) for _ in range(args.repeats)) for kind in ("batched", "supersuit")}
+        rows.append({"case": name, **rates, "ratio": rates["batched"] / rates["supersuit"]})
+        print(f"{name:42s} batched {rates['batched']:>9,.0f}  supersuit {rates['supersuit']:>9,.0f}  x{rows[-1]['ratio']:.2f}")
+    training = []
+    if args.train:
+        warehouse = {"layout": "garment", "n_robots": 4, "max_cycles": 500, "slip": 0.1}
+        plan = [
+            ("ppo, warehouse garment 4 robots (the main job)", "warehouse", warehouse, "ppo", {"shaping": 0.02}),
+            ("iql, warehouse garment 4 robots", "warehouse", warehouse, "iql", {"shaping": 0.02}),
+            ("ppo, hide_and_seek quadrant 2v2", "hide_and_seek", {"layout": "quadrant"}, "ppo", {}),
+        ]
+        for name, env, kwargs, algo, overrides in plan:
+            result = train_rate(name, env, kwargs, algo, args.train_steps, overrides)
+            module = warehouse_v0 if env == "warehouse" else hide_and_seek_v0
+            env_only = max(env_rate(module, {**kwargs, **overrides}, 16, "batched", 200) for _ in range(args.repeats))
+            result["env_share"] = min(1.0, result["agent_steps"] / env_only / result["train_cpu_s"])
+            training.append(result)
+            print(f"{name:48s} {result['agent_steps_per_cpu_s']:>9,.0f} agent-steps / CPU-s, env {100 * result['env_share']:.0f}% of it")
+    table = ["| case | batched (agent-steps / CPU-s) | SuperSuit stack | batched / stack |", "| --- | ---: | ---: | ---: |"]
+    table += [f"| {r['case']} | {r['batched']:,.0f} | {r['supersuit']:,.0f} | {r['ratio']:.2f} |" for r in rows]
+    if training:
+        table += ["", "| training | agent-steps / CPU-s | env share of training CPU |", "| --- | ---: | ---: |"]
+        table += [f"| {r['case']} | {r['agent_steps_per_cpu_s']:,.0f} | {100 * r['env_share']:.0f}% |" for r in training]
+    print("\n" + "\n".join(table))
+    out = {"machine": platform.platform(), "python": platform.python_version(), "steps": args.steps,
+           "repeats": args.repeats, "env": rows, "training": training}  # fmt: skip
+    write_atomic(args.out, lambda tmp: Path(tmp).write_text(json.dumps(out, indent=2)))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
