@@ -49,6 +49,9 @@ class WarehouseBatch:
         self._delivered = np.zeros(total, dtype=bool)
         self._times = np.zeros(total, dtype=np.int64)
         self._slots = [slice(k * self.N, (k + 1) * self.N) for k in range(self.K)]
+        self._static = np.empty((total, self.cfg.n_rays))
+        self._robots = np.empty((total, self.cfg.n_rays))
+        self._neighbours = np.empty((total, 3 * self.cfg.n_neighbours))
 
     @staticmethod
     def supports(env) -> bool:
@@ -132,13 +135,12 @@ class WarehouseBatch:
     def observe(self, out: np.ndarray) -> None:
         """Every robot's observation into ``out`` (K*N, obs_size), arena by arena in slot order."""
         cfg, first = self.cfg, self.first
-        static = np.empty((self.K * self.N, cfg.n_rays))
-        robots = np.empty_like(static)
-        neighbours = np.empty((self.K * self.N, 3 * cfg.n_neighbours))
-        for env, s in zip(self.envs, self._slots):
+        static, robots, neighbours = self._static, self._robots, self._neighbours
+        fan, boxes, span = first._rays, first.arena.static_boxes, float(first._span)
+        for env, s in zip(self.envs, self._slots):  # the kernels RayFan.cast and nearest_neighbours run, into slices
             pos = self.positions[s]
-            static[s], robots[s] = env._rays.cast(env.arena, pos, env.arena.radii)
-            neighbours[s] = kernels.nearest_neighbours(pos, cfg.n_neighbours, first._span)
+            kernels.cast_fan(pos, env.arena.radii, fan.directions, fan.inverse, boxes, fan.n_rays, fan.max_range, static[s], robots[s])
+            kernels.nearest_neighbours_kernel(pos, cfg.n_neighbours, span, neighbours[s])
         step_kernels.observations(
             self.positions, self.velocities, self.loaded, self.cells, first._nearest,
             first._scale_xy[0], first._scale_xy[1], first._span, first._path_norm, first._spec.max_speed,
