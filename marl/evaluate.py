@@ -32,11 +32,15 @@ class TeamPolicy:
         return actions
 
 
-def run_episodes(policy, env_fn: Callable, episodes: int, seed: int = 0, deterministic: bool = True, desc: str | None = None) -> list[dict]:
+def run_episodes(
+    policy, env_fn: Callable, episodes: int, seed: int = 0, deterministic: bool = True, desc: str | None = None, recorder=None
+) -> list[dict]:
     """Play ``episodes`` seeded episodes; one record per episode (final infos, KPIs, return per agent).
 
     ``policy`` is a policy, or a function ``env -> policy`` for policies that read
-    the state of the env they act in (the value-iteration planner).
+    the state of the env they act in (the value-iteration planner). ``recorder``
+    (e.g. a :class:`marl.heatmap.TrafficRecorder`) gets ``begin(infos)`` after each
+    reset and ``record(infos)`` after each step.
     """
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes: must be a positive integer, got {episodes!r}")
@@ -46,12 +50,16 @@ def run_episodes(policy, env_fn: Callable, episodes: int, seed: int = 0, determi
     records = []
     for k in tqdm(range(episodes), desc=desc or "evaluating", unit="episode", leave=False, disable=desc is None):
         observations, infos = env.reset(seed=seed + k)
+        if recorder is not None:
+            recorder.begin(infos)
         total, steps = 0.0, 0
         while env.agents:
             actions = policy.act(observations, deterministic=deterministic)
             observations, rewards, _, _, infos = env.step(actions)
             total += sum(rewards.values()) / len(rewards)
             steps += 1
+            if recorder is not None:
+                recorder.record(infos)
         record = {"return_per_agent": total, "steps": steps, "final_infos": infos}
         if hasattr(env, "kpis"):
             record.update(env.kpis())
