@@ -7,6 +7,7 @@ import pytest
 from PIL import Image
 
 from envs import warehouse_v0
+from envs.warehouse import report
 from marl import evaluate as ev
 from marl.heatmap import TrafficRecorder, save_traffic_map
 from policies.planner import ValueIterationPolicy
@@ -21,7 +22,7 @@ def test_maps_add_up_to_the_evaluation_figures(tmp_path):
     recorders, summaries = {}, {}
     for name, policy in (("random", lambda env: RandomPolicy(env, seed=0)), ("value iteration", ValueIterationPolicy)):
         recorder = TrafficRecorder(make_env().plan)
-        summaries[name] = ev.summarise_warehouse(ev.run_episodes(policy, make_env, 2, seed=0, recorder=recorder))
+        summaries[name] = report.summarise(ev.run_episodes(policy, make_env, 2, seed=0, recorder=recorder))
         recorders[name] = recorder
         assert recorder.steps == 240
         occupancy = recorder.occupancy_percent()

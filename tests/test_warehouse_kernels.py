@@ -26,6 +26,7 @@ CASES = {
     "no rays, no neighbours": dict(layout="large", n_robots=32, n_rays=0, n_neighbours=0),
     "continuous": dict(layout="garment", n_robots=4, continuous=True),
     "shaping, half the fleet starts loaded": dict(layout="garment", n_robots=4, shaping=0.5),
+    "batch task, parts run out": dict(layout="garment", n_robots=8, task="batch", n_parts=12),
 }
 #: Reset options per case (default: none).
 START = {"shaping, half the fleet starts loaded": {"loaded": [True, False, True, False]}}
@@ -48,7 +49,8 @@ def episode(name: str, use_compiled: bool, steps: int = 250):
             else:
                 actions[agent] = int(rng.integers(5)) if explore else planned[agent]
         trace.append(env.step(actions))
-    totals = {**env.kpis(), "parts_picked": env.parts_picked, "delivery_times": list(env._delivery_times)}
+    totals = {**env.kpis(), "parts_picked": env.parts_picked, "delivery_times": list(env._delivery_times),
+              "parts_waiting": env.parts_waiting}  # fmt: skip
     return trace, totals
 
 

@@ -48,6 +48,7 @@ class WarehouseBatch:
         self.steps = np.zeros(self.K, dtype=np.int64)
         self._delivered = np.zeros(total, dtype=bool)
         self._times = np.zeros(total, dtype=np.int64)
+        self._unlimited = np.full(self.K, -1, dtype=np.int64)  # parts waiting per arena: never run out
         self._slots = [slice(k * self.N, (k + 1) * self.N) for k in range(self.K)]
         self._static = np.empty((total, self.cfg.n_rays))
         self._robots = np.empty((total, self.cfg.n_rays))
@@ -55,8 +56,9 @@ class WarehouseBatch:
 
     @staticmethod
     def supports(env) -> bool:
-        """Batching needs the compiled kernels (without numba each arena steps on its own)."""
-        return env.use_compiled
+        """Batching needs the compiled kernels (without numba each arena steps on its own), and the
+        continuing task: a batch-task arena, with its own parts and its own end, steps on its own."""
+        return env.use_compiled and env.config.task == "continuing"
 
     # --- the state hand-over ------------------------------------------------------------
 
@@ -121,7 +123,7 @@ class WarehouseBatch:
     def _arrive(self) -> None:
         count = step_kernels.arrivals(
             self.positions, self.cells, self.loaded, self.first._station, self.steps, self.N,
-            self.pickup_step, self.deliveries, self.picked, self._delivered, self._times,
+            self.pickup_step, self.deliveries, self.picked, self._delivered, self._times, self._unlimited,
         )  # fmt: skip
         if count:
             times = self._times[:count].tolist()

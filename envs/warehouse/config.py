@@ -12,6 +12,8 @@ from marl.floorplan import DROP, PICKUP, ROBOT_SPAWN, FloorPlan
 from marl.motion import DEFAULT_SLIP, check_slip
 
 RENDER_MODES = ("rgb_array",)
+#: "continuing": parts never run out, the episode only ends by truncation; "batch": ``n_parts`` parts.
+TASKS = ("continuing", "batch")
 
 
 @dataclass(frozen=True)
@@ -39,6 +41,10 @@ class WarehouseConfig:
     agent_id: if True, observations end with a one-hot of the robot's index (identity for a
         shared policy); off by default, since the robots are identical and interchangeable.
     render_mode: None or ``"rgb_array"``.
+    task: ``"continuing"`` (default: Cutting never runs out, the episode ends only by
+        truncation) or ``"batch"``: ``n_parts`` parts wait in Cutting, a pickup takes one
+        (none once they are gone) and delivering the last one *terminates* the episode.
+    n_parts: parts in the batch, 1 .. 10^6 (the batch task only; None otherwise).
     """
 
     layout: str | list[str] | tuple[str, ...] | FloorPlan = "garment"
@@ -56,6 +62,8 @@ class WarehouseConfig:
     n_neighbours: int = 3
     agent_id: bool = False
     render_mode: str | None = None
+    task: str = "continuing"
+    n_parts: int | None = None
 
     #: Physics: substep length (s), substeps driving towards the target cell, substeps settling.
     dt: float = 0.03
@@ -94,7 +102,18 @@ class WarehouseConfig:
             raise ValueError(
                 f"render_mode: must be None or one of {list(RENDER_MODES)}, got {self.render_mode!r}"
             )
+        self._check_task()
         self._check_stations(plan)
+
+    def _check_task(self) -> None:
+        if self.task not in TASKS:
+            raise ValueError(f"task: must be one of {list(TASKS)}, got {self.task!r}")
+        if self.task == "batch":
+            if self.n_parts is None:
+                raise ValueError("n_parts: the batch task needs the number of parts, an integer in [1, 1000000]; got None")
+            check_number("n_parts", self.n_parts, 1, 10**6, integer=True)
+        elif self.n_parts is not None:
+            raise ValueError(f"n_parts: only the batch task has a number of parts (task='batch'); got n_parts={self.n_parts!r} with task={self.task!r}")
 
     @staticmethod
     def _check_stations(plan: FloorPlan) -> None:

@@ -30,13 +30,15 @@ from marl.kernels import compiled
 NO_STATION, PICKUP_STATION, DROP_STATION = 0, 1, 2
 
 
-def _arrivals(positions, cells, loaded, station, steps, group, pickup_step, deliveries, picked, delivered, delivery_times):
+def _arrivals(positions, cells, loaded, station, steps, group, pickup_step, deliveries, picked, delivered, delivery_times, waiting):
     """Put each robot in the cell its centre is in; pick up / deliver on entering a station.
 
     Updates ``cells``, ``loaded``, ``pickup_step``, ``deliveries``, ``picked``
     and ``delivered`` (per robot, this step) in place; writes the pickup-to-
     delivery time of each delivery, in robot order, to ``delivery_times`` and
-    returns how many there were. ``steps[i // group]``: the step count of robot i's arena.
+    returns how many there were. ``steps[i // group]``: the step count of robot i's arena;
+    ``waiting[i // group]``: the parts left in its Cutting, -1 for never running out (a
+    pickup takes one, in robot order; at 0 none is left).
     """
     height, width = station.shape
     count = 0
@@ -57,7 +59,9 @@ def _arrivals(positions, cells, loaded, station, steps, group, pickup_step, deli
             delivered[i] = True
             delivery_times[count] = step - pickup_step[i]
             count += 1
-        elif not loaded[i] and kind == PICKUP_STATION:
+        elif not loaded[i] and kind == PICKUP_STATION and waiting[i // group] != 0:
+            if waiting[i // group] > 0:
+                waiting[i // group] -= 1
             loaded[i] = True
             picked[i] += 1
             pickup_step[i] = step

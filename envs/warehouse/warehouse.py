@@ -54,8 +54,16 @@ Rewards
     (0 by default; see the config).
 
 Episode End
-    No terminal state: the factory runs until ``max_cycles`` steps, which
+    ``task="continuing"`` (default): Cutting never runs out and there is no
+    terminal state: the factory runs until ``max_cycles`` steps, which
     truncates every robot at once.
+
+    ``task="batch"``: ``n_parts`` parts wait in Cutting; a pickup takes one
+    (robots entering Cutting in the same step take them in robot order; with
+    none left, entering Cutting picks nothing up) and a robot that starts
+    loaded carries one of them. Delivering the last part *terminates* every
+    robot at that step; ``max_cycles`` still truncates a batch not yet done.
+    The makespan is the step of the last delivery (:meth:`WarehouseEnv.kpis`).
 
 Arguments
     See :class:`envs.warehouse.config.WarehouseConfig`; every field is a
@@ -208,6 +216,7 @@ class WarehouseEnv(ArenaEnv):
         cfg = self.config
         options = dict(options or {})
         cells, loaded = self._start_state(options)
+        waiting = self._parts_at_start(np.array(loaded, dtype=bool))
         self.arena = Arena(self.plan, dt=cfg.dt, record_contacts=self.render_mode is not None)
         for cell in cells:
             self.arena.add_agent(cell_centre(cell), self._spec)
@@ -222,6 +231,8 @@ class WarehouseEnv(ArenaEnv):
         self._delivered = np.zeros(n, dtype=bool)  # scratch for the arrivals kernel, refilled every step
         self._delivery_times_scratch = np.zeros(n, dtype=np.int64)
         self._steps_scratch = np.zeros(1, dtype=np.int64)  # the kernel reads the step count per arena
+        self._waiting = np.array([waiting], dtype=np.int64)  # parts in Cutting; -1: never runs out
+        self._makespan: int | None = None
         self._step_count = 0
         self.agents = list(self.possible_agents)
         self._read_state()  # the same array layout as after a step, so the kernels compile once
@@ -230,6 +241,16 @@ class WarehouseEnv(ArenaEnv):
         # overwrite a finished episode's totals in auto-resetting vector wrappers.
         infos = {agent: {"start_cell": cell} for agent, cell in zip(self.possible_agents, self.robot_cells)}
         return observations, infos
+
+    def _parts_at_start(self, loaded: np.ndarray) -> int:
+        """Parts waiting in Cutting at the start: the batch less those robots start with; -1 if continuing."""
+        cfg = self.config
+        if cfg.task != "batch":
+            return -1
+        carried = int(loaded.sum())
+        if carried > cfg.n_parts:
+            raise ValueError(f"options['loaded']: {carried} robots start loaded, but the batch has only n_parts={cfg.n_parts} parts")
+        return cfg.n_parts - carried
 
     def _start_state(self, options: dict) -> tuple[list[tuple[int, int]], list[bool]]:
         cfg, plan = self.config, self.plan
@@ -329,6 +350,7 @@ class WarehouseEnv(ArenaEnv):
         count = step_kernels.arrivals(
             self._positions, self._cells, self._loaded, self._station, self._steps_scratch, len(self._cells),
             self._pickup_step, self._deliveries, self._picked, self._delivered, self._delivery_times_scratch,
+            self._waiting,
         )  # fmt: skip
         if count:
             self._delivery_times.extend(self._delivery_times_scratch[:count].tolist())
@@ -344,6 +366,9 @@ class WarehouseEnv(ArenaEnv):
             return entered  # nobody moved: nothing to pick up or deliver
         station = self._station[new_cells[:, 0], new_cells[:, 1]]
         picks = entered & ~self._loaded & (station == step_kernels.PICKUP_STATION)
+        if self._waiting[0] >= 0:  # a batch: only as many pickups as parts wait, in robot order
+            picks[np.flatnonzero(picks)[self._waiting[0] :]] = False
+            self._waiting[0] -= int(picks.sum())
         delivers = entered & self._loaded & (station == step_kernels.DROP_STATION)
         for i in np.flatnonzero(delivers):
             self._delivery_times.append(self._step_count - int(self._pickup_step[i]))
@@ -352,6 +377,14 @@ class WarehouseEnv(ArenaEnv):
         self._pickup_step = np.where(picks, self._step_count, self._pickup_step)
         self._loaded = (self._loaded | picks) & ~delivers
         return delivers
+
+    def _terminated(self) -> bool:
+        """The batch task ends at the step that delivers its last part."""
+        if self.config.task != "batch":
+            return False
+        if self._makespan is None and int(self._deliveries.sum()) == self.config.n_parts:
+            self._makespan = self._step_count
+        return self._makespan is not None
 
     def _potential(self) -> np.ndarray:
         """phi(s): minus the path left in each robot's delivery cycle (:func:`envs.warehouse.stations.delivery_potential`)."""
@@ -449,22 +482,34 @@ class WarehouseEnv(ArenaEnv):
         """Parts picked up this episode (robots that started loaded count theirs): always delivered + carried."""
         return int(self._picked.sum())
 
+    @property
+    def parts_waiting(self) -> int | None:
+        """Parts still waiting in Cutting in the batch task; None in the continuing task (they never run out)."""
+        return None if self._waiting[0] < 0 else int(self._waiting[0])
+
     def kpis(self) -> dict[str, float | int | None]:
         """Fleet key figures so far this episode.
 
         deliveries: parts delivered; deliveries_per_100_steps: throughput;
-        mean_delivery_time: mean env steps from pickup to delivery (None
-        before the first delivery); collisions: collisions begun (a
+        mean_delivery_time / worst_delivery_time: mean and longest env steps from pickup
+        to delivery (None before the first delivery); collisions: collisions begun (a
         robot-robot collision counts once for each robot); steps: env steps taken.
+        The batch task adds parts_waiting (still in Cutting) and makespan (the step of
+        the last delivery; None while parts remain).
         """
         deliveries = int(self._deliveries.sum())
-        return {
+        times = self._delivery_times
+        out = {
             "deliveries": deliveries,
             "deliveries_per_100_steps": 100.0 * deliveries / max(self._step_count, 1),
-            "mean_delivery_time": float(np.mean(self._delivery_times)) if self._delivery_times else None,
+            "mean_delivery_time": float(np.mean(times)) if times else None,
+            "worst_delivery_time": int(max(times)) if times else None,
             "collisions": int(self._collisions.sum()),
             "steps": self._step_count,
         }
+        if self.config.task == "batch":
+            out.update(parts_waiting=self.parts_waiting, makespan=self._makespan)
+        return out
 
     # --- rendering -------------------------------------------------------------------
 
