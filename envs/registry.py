@@ -55,6 +55,9 @@ class Report(Protocol):
     def curve_references(self, evaluation: dict) -> dict[str, float]:
         """Horizontal reference lines for the learning curve, by label."""
 
+    # Optional: ``traffic_recorder(env)``, a :class:`marl.heatmap.TrafficRecorder` for the env's
+    # plan; with it every evaluated row's traffic is recorded and drawn (``traffic.png``).
+
 
 @dataclass(frozen=True)
 class EnvEntry:
@@ -158,6 +161,13 @@ def layout_argument(value: str):
     return value
 
 
+def _integer(flag: str, value: str) -> int:
+    try:
+        return int(value)
+    except ValueError:
+        raise ValueError(f"{flag}: must be an integer, got {value!r}") from None
+
+
 LAYOUT = Option("--layout", "layout", "built-in layout or a plan file", parse=layout_argument)
 MAX_CYCLES = Option("--max-cycles", "max_cycles", "steps per episode")
 
@@ -172,6 +182,8 @@ register(EnvEntry(
         MAX_CYCLES,
         Option("--slip", "slip", "probability of veering to each side"),
         Option("--agent-id", "agent_id", "observations end with a one-hot robot id (for a shared policy)"),
+        Option("--task", "task", "continuing (parts never run out) or batch (--parts parts; the episode ends when all are delivered)"),
+        Option("--parts", "n_parts", "parts in the batch (--task batch only)", parse=lambda value: _integer("--parts", value)),
         Option("--shaping", "shaping", "potential-based shaping while training, 0 = off", train_only=True, default=0.02),
     ),
 ))  # fmt: skip

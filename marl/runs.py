@@ -10,6 +10,7 @@
       learning_curve.png  return and deliveries (or hidden fraction) over agent-steps
       evaluation.md       the evaluation table
       episode.gif         the trained agents, one episode
+      traffic.png         warehouse: cell occupancy and collisions per cell, per evaluated policy
       tb/                 TensorBoard logs
 """
 
@@ -62,6 +63,10 @@ class RunDir:
     @property
     def gif(self) -> Path:
         return self.root / "episode.gif"
+
+    @property
+    def traffic_png(self) -> Path:
+        return self.root / "traffic.png"
 
     @property
     def tensorboard(self) -> Path:

@@ -86,6 +86,11 @@ class FleetPlanner(Policy):
 
     algo = "fleet_planner"
 
+    @staticmethod
+    def applies_to(env) -> bool:
+        """True for a ``warehouse_v0`` env with grid (discrete) actions (a baseline of its evaluations)."""
+        return env.metadata.get("name", "").startswith("warehouse") and not env.config.continuous
+
     def __init__(
         self,
         env,

@@ -22,6 +22,7 @@ from pathlib import Path
 
 from marl import options as cli_options
 from marl.options import FROM_CONFIG, Option, config_default, int_tuple
+from policies.fleet_planner import FleetPlanner
 from policies.iql import IndependentQ, IQLConfig, IQLLearner
 from policies.planner import ValueIterationPolicy
 from policies.ppo import PPOConfig, PPOLearner, SharedPPO
@@ -83,6 +84,8 @@ assert set(ALGORITHMS) == set(ALGOS), "every algorithm a run may name has a lear
 BASELINES: dict[str, type] = {
     # Each robot follows the exact single-robot optimum and ignores the others: the cost of congestion.
     "value iteration (each robot alone)": ValueIterationPolicy,
+    # Prioritized cooperative A* with a space-time reservation table: what real fleets run.
+    "fleet planner (cooperative A*)": FleetPlanner,
 }
 
 

@@ -24,7 +24,8 @@ def test_train_iql_then_eval(tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["agent_steps"] == 3000
     rows = metrics["evaluation"]["rows"]
-    assert set(rows) == {"trained (iql)", "random", "value iteration (each robot alone)"}
+    assert set(rows) == {"trained (iql)", "random", "value iteration (each robot alone)", "fleet planner (cooperative A*)"}
+    assert (out / "traffic.png").is_file()
     # One robot on tiny: the planner is the exact optimum, so it matches the upper reference closely.
     assert rows["value iteration (each robot alone)"]["deliveries_per_episode"] > rows["random"]["deliveries_per_episode"]
     assert metrics["evaluation"]["upper_reference"]["deliveries_per_episode"] > 0

@@ -7,7 +7,10 @@ import pytest
 from pettingzoo.test import parallel_api_test
 
 from envs import warehouse_v0
-from policies.planner import NearestStationPolicy
+from envs.warehouse import mdp, report
+from marl.evaluate import run_episodes
+from policies.fleet_planner import FleetPlanner
+from policies.planner import NearestStationPolicy, ValueIterationPolicy
 
 
 def play(env, policy, seed=0, options=None, check=None):
@@ -88,6 +91,24 @@ def test_the_default_task_is_unchanged():
     runs = [play(env, NearestStationPolicy(env), seed=3) for env in (continuing, explicit)]
     assert runs[0] == runs[1]
     assert continuing.parts_waiting is None and "makespan" not in continuing.kpis()
+
+
+def test_the_reference_and_an_exact_makespan_at_slip_0():
+    kwargs = dict(layout="tiny", n_robots=1, slip=0.0, task="batch", n_parts=4, max_cycles=100)
+    reference = mdp.batch_reference(kwargs)
+    wmdp = mdp.extract(gamma=0.99, **{k: v for k, v in kwargs.items() if k != "n_robots"})
+    cycle = mdp.delivery_cycle(wmdp, ValueIterationPolicy(warehouse_v0.parallel_env(**kwargs)).table)
+    assert cycle.cycle == pytest.approx(6.0) and cycle.first_delivery == pytest.approx(5.0)
+    assert reference["makespan"] == pytest.approx(4 / 1 * 6.0)
+    # The robot plays it exactly: 5 steps to the first delivery, then one every 6 steps.
+    for make in (ValueIterationPolicy, FleetPlanner):
+        env = warehouse_v0.parallel_env(**kwargs)
+        play(env, make(env))
+        assert env.kpis()["makespan"] == 5 + 3 * 6
+    summary = report.summarise(run_episodes(FleetPlanner, lambda: warehouse_v0.parallel_env(**kwargs), 3))
+    assert summary["makespan"] == 23 and summary["makespan_se"] == 0 and summary["batches_finished"] == 1
+    table = report.table({"fleet planner": summary}, {"batch_reference": reference})
+    assert "| fleet planner | 23.0 ± 0.0 | 100% |" in table and "| reference (4 parts / robots x single-robot cycle) | 24.0 |" in table
 
 
 @pytest.mark.parametrize(

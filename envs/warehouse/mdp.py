@@ -253,3 +253,22 @@ def upper_reference(env_kwargs: dict, gamma: float = DEFAULT_GAMMA) -> dict:
         "mean_delivery_time": None,
         "gamma": gamma,
     }
+
+
+def batch_reference(env_kwargs: dict, gamma: float = DEFAULT_GAMMA) -> dict:
+    """The batch task's reference makespan: n_parts / robots x the exact single-robot expected cycle.
+
+    The batch analogue of :func:`upper_reference`: robots that never meet, each delivering
+    its share of the batch at the single-robot optimum's long-run rate (:func:`delivery_cycle`).
+    It ignores congestion and how far the spawn cells lie from the stations, so it is a
+    yardstick, not a bound.
+    """
+    upper = upper_reference(env_kwargs, gamma)
+    n, parts = int(env_kwargs.get("n_robots", WarehouseConfig.n_robots)), int(env_kwargs["n_parts"])
+    return {
+        "makespan": parts / n * upper["single_robot_cycle_steps"],
+        "n_parts": parts,
+        "single_robot_cycle_steps": upper["single_robot_cycle_steps"],
+        "single_robot_first_delivery_steps": upper["single_robot_first_delivery_steps"],
+        "gamma": gamma,
+    }

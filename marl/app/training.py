@@ -10,7 +10,8 @@
 3. save the final policy, evaluate it in the match-ups of the env's report
    (random play, the planners of :func:`policies.registry.baselines`, the
    env's exact references), and write ``metrics.json``,
-   ``learning_curve.png``, ``evaluation.md`` and ``episode.gif``.
+   ``learning_curve.png``, ``evaluation.md``, ``episode.gif`` and, where the
+   env's report records traffic (the warehouse), ``traffic.png``.
 
 The learner comes from :mod:`policies.registry`, every figure's meaning from the
 env's registry entry: nothing here names an env or an algorithm.
@@ -33,6 +34,7 @@ from marl import __version__, plots
 from marl import render as rendering
 from marl.evaluate import run_episodes
 from marl.files import write_json, write_text
+from marl.heatmap import save_traffic_map
 from marl.runs import RunDir
 from policies import registry as policies
 from policies.random_policy import RandomPolicy
@@ -95,7 +97,7 @@ def train(
     learner.close()
     learner.policy.save(run.policy)
 
-    evaluation = evaluate_run(spec, learner.policy, spec.eval_episodes, progress=progress)
+    evaluation = evaluate_run(spec, learner.policy, spec.eval_episodes, progress=progress, traffic_png=run.traffic_png)
     metrics = {
         "agent_steps": learner.agent_steps,
         "resumed_from_agent_steps": start_steps if resume else None,
@@ -114,9 +116,13 @@ def train(
     return metrics
 
 
-def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True) -> dict:
+def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True, traffic_png: Path | None = None) -> dict:
     """The evaluation of a trained policy: the env report's match-ups and the baselines that
-    serve the env, ``episodes`` seeded episodes each, summarised and tabulated by the env's report."""
+    serve the env, ``episodes`` seeded episodes each, summarised and tabulated by the env's report.
+
+    When the report offers ``traffic_recorder(env)`` (the warehouse's), every row's episodes are
+    recorded too: the maps go into the result (``"traffic"``) and, given ``traffic_png``, one
+    picture (:func:`marl.heatmap.save_traffic_map`)."""
     report = spec.entry.load_report()
     env_fn = spec.env_fn()
     probe = env_fn()
@@ -124,12 +130,19 @@ def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True) 
     seed = 10_000 + spec.seed  # evaluation episodes never reuse training seeds
     rows_policies = report.matchups(policy, f"trained ({spec.algo})", random_policy, probe)
     rows_policies.update(policies.baselines(probe))
-    rows = {
-        name: report.summarise(run_episodes(p, env_fn, episodes, seed, desc=f"eval {name}" if progress else None))
-        for name, p in rows_policies.items()
-    }
+    make_recorder = getattr(report, "traffic_recorder", None)
+    rows, traffic = {}, {}
+    for name, p in rows_policies.items():
+        recorder = traffic[name] = make_recorder(probe) if make_recorder is not None else None
+        records = run_episodes(p, env_fn, episodes, seed, desc=f"eval {name}" if progress else None, recorder=recorder)
+        rows[name] = report.summarise(records)
     references = report.references(spec.env_kwargs)
-    return {"rows": rows, **references, "table": report.table(rows, references)}
+    out = {"rows": rows, **references, "table": report.table(rows, references)}
+    if make_recorder is not None:
+        out["traffic"] = {name: recorder.summary() for name, recorder in traffic.items()}
+        if traffic_png is not None:
+            out["traffic_png"] = str(save_traffic_map(traffic_png, traffic))
+    return out
 
 
 def _plot_curve(spec: TrainSpec, records: list[dict], evaluation: dict, path: Path) -> None:

@@ -25,10 +25,12 @@ def run(args: argparse.Namespace) -> int:
     if not policy_path.is_file():
         raise ValueError(f"run: {args.run!r} holds no policy yet (neither policy.zip nor a checkpoint)")
     policy = load_policy(spec.algo, policy_path)
-    evaluation = evaluate_run(spec, policy, args.episodes, progress=not args.json)
+    evaluation = evaluate_run(spec, policy, args.episodes, progress=not args.json, traffic_png=folder.traffic_png)
     if args.json:
         print(json.dumps({k: v for k, v in evaluation.items() if k != "table"}, indent=2))
     else:
         print(f"{spec.algo} on {spec.env} {spec.env_kwargs}, {args.episodes} episodes per policy:\n")
         print(evaluation["table"])
+        if "traffic_png" in evaluation:
+            print(f"\ntraffic map (occupancy and collisions per cell, per policy): {evaluation['traffic_png']}")
     return 0
