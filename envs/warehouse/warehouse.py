@@ -70,7 +70,8 @@ Arguments
     keyword of :func:`parallel_env`.
 
 Version History
-    v0: initial release.
+    v0: initial release; the batch task added later as an option (the default
+    continuing task plays the same trajectories as before).
 """
 
 from __future__ import annotations
