@@ -47,6 +47,10 @@ import numpy as np
 from marl import motion
 from marl.floorplan import FloorPlan
 
+#: What a step of staying costs an idle robot: below a move, so it parks once it has drifted
+#: to the bottom of its heuristic, but above 0, so it does drift there.
+IDLE_STAY_COST = 0.5
+
 #: Reservation keys are ``t * n_cells + cell`` (ints: the cheapest dict key in CPython).
 Reservations = dict[int, int]
 
@@ -198,8 +202,10 @@ class SpaceTimeGrid:
         """The cheapest conflict-free path of ``robot`` from ``start`` at step ``start_t`` up to step ``window``.
 
         goal / heuristic / costs: bool goal cells, J* per cell and the moves' prices
-        (:meth:`step_costs`); all None for an *idle* robot, for which staying is free and
-        each move costs 1 (it only moves to keep out of the way).
+        (:meth:`step_costs`). ``goal=None`` plans an *idle* robot: no cell ends its path,
+        staying costs :data:`IDLE_STAY_COST` and moving its price (1 without ``costs``), so
+        it drifts down the heuristic (if given) and parks at its bottom, moving after that
+        only to keep out of the way.
         table: the reservations so far (time 0 holds every robot's current cell).
         unplanned_now: current cell -> robot, for the robots that have not planned yet: none of
         them may be entered at step 1. Returns None when no path exists (or the search popped
@@ -210,7 +216,7 @@ class SpaceTimeGrid:
         moves, robot_price, follow_cost = self.moves, self.robot_price, self.follow_cost
         # Nodes: parallel lists; a heap entry is (f, -g, serial, node, terminal).
         node_cell, node_t, node_g, node_parent = [start], [start_t], [0.0], [-1]
-        h0 = 0.0 if idle else heuristic[start]
+        h0 = 0.0 if heuristic is None else heuristic[start]
         heap = [(h0, 0.0, 0, 0, False)]
         best_g: dict[int, float] = {start_t * n + start: 0.0}
         serial, expanded = 1, 0
@@ -244,7 +250,9 @@ class SpaceTimeGrid:
                 after = table.get(base_next + n + v)
                 if after is not None and after != robot:
                     continue  # a robot planned before enters v next: it must not have to follow this one
-                step = prices[k] if prices is not None else (0.0 if v == u else 1.0)
+                step = prices[k] if prices is not None else 1.0
+                if idle and v == u:
+                    step = IDLE_STAY_COST
                 if v != u:
                     before = table.get(base_now + v)
                     if before is not None and before != robot:
@@ -268,10 +276,10 @@ class SpaceTimeGrid:
                 child = len(node_cell) - 1
                 entered_goal = not idle and v != u and goal[v]
                 if entered_goal or tn >= window:
-                    final = g_child if (idle or entered_goal) else g_child + heuristic[v]
+                    final = g_child if (entered_goal or heuristic is None) else g_child + heuristic[v]
                     heapq.heappush(heap, (final, -g_child, serial, child, True))
                 else:
-                    heapq.heappush(heap, (g_child + (0.0 if idle else heuristic[v]), -g_child, serial, child, False))
+                    heapq.heappush(heap, (g_child + (0.0 if heuristic is None else heuristic[v]), -g_child, serial, child, False))
                 serial += 1
         return None
 

@@ -7,8 +7,9 @@ AIIDE 2005; the search lives in :mod:`policies.cooperative_astar`). Every env st
 1. **Goals.** An empty robot heads for Cutting (``C``), a loaded one for Makeup
    (``M``): any station cell of that kind, entered (the env picks up and
    delivers on *entering* a station). In the batch task an empty robot with no
-   part left to fetch is *idle*: it plans last, stays for free and moves only
-   to keep out of the others' way.
+   part left to fetch is *idle*: it plans last, drifts towards
+   Cutting and parks there, away from the robots still delivering to Makeup (idle
+   robots parked in the Makeup column once blocked the last deliveries).
 2. **Priorities.** Robots plan one after another: first those *boosted* by a
    failed search (the latest failure first), then by the age of their current
    task (the longest-running first), ties to the lower index; idle robots last.
@@ -219,9 +220,9 @@ class FleetPlanner(Policy):
         return path
 
     def _targets(self, kind: int):
-        """Goal cells, heuristic and move prices of a goal kind (all None for an idle robot)."""
-        if kind == IDLE:
-            return None, None, None
+        """Goal cells, heuristic and move prices of a goal kind (an idle robot: no goal cells)."""
+        if kind == IDLE:  # no goal: drift towards Cutting (no part waits there), out of the deliverers' way
+            return None, self._heuristic[FETCH], self._costs[FETCH]
         return self._goal[kind], self._heuristic[kind], self._costs[kind]
 
     def act(self, observations, deterministic: bool = True) -> dict[str, int]:

@@ -139,3 +139,14 @@ def test_save_load_and_bad_arguments(tmp_path):
         FleetPlanner(warehouse_v0.parallel_env(layout="tiny", n_robots=1, continuous=True))
     with pytest.raises(ValueError, match="unknown agent 'robot_9'"):
         planner.act({"robot_9": np.zeros(1)})
+
+
+def test_idle_robots_make_way_for_the_last_deliveries_of_a_batch():
+    # 32 robots, 40 parts: most robots are soon idle. Parked in the Makeup column they once boxed
+    # in each other and the last loaded robot for good (this seed); now they drift to Cutting.
+    env = warehouse_v0.parallel_env(layout="large", n_robots=32, task="batch", n_parts=40, max_cycles=400)
+    planner = FleetPlanner(env)
+    observations, _ = env.reset(seed=10_002)
+    while env.agents:
+        observations, *_ = env.step(planner.act(observations))
+    assert env.kpis()["makespan"] is not None and env.kpis()["makespan"] < 250
