@@ -33,7 +33,8 @@ import numpy as np
 from tqdm import tqdm
 
 from envs import warehouse_v0
-from marl import evaluate as ev
+from envs.warehouse import mdp, report
+from marl.evaluate import run_episodes
 from marl.files import write_json
 from marl.heatmap import TrafficRecorder, save_traffic_map
 from policies.fleet_planner import FleetPlanner
@@ -67,7 +68,7 @@ def policies_for(layout: str, robots: int, runs: Path | None) -> dict:
         "fleet planner (cooperative A*)": FleetPlanner,
     }
     if runs is not None:
-        from marl.training import load_policy
+        from policies.registry import load_policy
 
         for algo in ("iql", "ppo"):
             folder = runs / f"{layout}-{robots}-{algo}"
@@ -90,10 +91,10 @@ def run_case(layout: str, robots: int, args, out_dir: Path) -> dict:
 
         traffic[name] = TrafficRecorder(warehouse_v0.parallel_env(**continuing).plan)
         desc = f"{layout}-{robots} {name.split(' (')[0]}"
-        rate = ev.summarise_warehouse(ev.run_episodes(timed, lambda: warehouse_v0.parallel_env(**continuing), args.episodes, SEED,
+        rate = report.summarise(run_episodes(timed, lambda: warehouse_v0.parallel_env(**continuing), args.episodes, SEED,
                                                       desc=desc, recorder=traffic[name]))  # fmt: skip
         timer = timers[-1]
-        span = ev.summarise_warehouse(ev.run_episodes(make, lambda: warehouse_v0.parallel_env(**batch), args.batch_episodes, SEED,
+        span = report.summarise(run_episodes(make, lambda: warehouse_v0.parallel_env(**batch), args.batch_episodes, SEED,
                                                       desc=f"{desc} batch"))  # fmt: skip
         ms_per_step = 1000.0 * timer.seconds / max(timer.calls, 1)
         rows[name] = {
@@ -114,8 +115,8 @@ def run_case(layout: str, robots: int, args, out_dir: Path) -> dict:
         "layout": layout,
         "robots": robots,
         "rows": rows,
-        "upper_reference_deliveries": ev.warehouse_upper_reference(continuing)["deliveries_per_episode"],
-        "batch_reference_makespan": ev.warehouse_batch_reference(batch)["makespan"],
+        "upper_reference_deliveries": mdp.upper_reference(continuing)["deliveries_per_episode"],
+        "batch_reference_makespan": mdp.batch_reference(batch)["makespan"],
         "traffic_png": str(picture),
     }
 
