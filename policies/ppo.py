@@ -38,16 +38,19 @@ class PPOConfig:
     n_steps: env steps per arena per rollout; the rollout holds n_steps * n_envs * n_agents samples
         (the defaults keep today's 4,096 for four robots, in 16 arenas of 64 steps, so one
         forward pass serves 64 slots).
-    batch_size: minibatch size; n_epochs: passes over each rollout.
+    batch_size: minibatch size; n_epochs: passes over each rollout. Minibatches of 2,048 (two per
+        rollout) with a learning rate of 1e-3 cost a quarter of the updates of 512 at 3e-4 and
+        trained the main job as well (93% of the upper reference at 500k agent-steps against 92%;
+        one seed each, docs/benchmarks.md).
     learning_rate, gamma, gae_lambda, clip_range, ent_coef, vf_coef: as in SB3's PPO.
     net_arch: hidden layer sizes of the policy and value networks.
     """
 
     n_envs: int = 16
     n_steps: int = 64
-    batch_size: int = 512
+    batch_size: int = 2048
     n_epochs: int = 5
-    learning_rate: float = 3e-4
+    learning_rate: float = 1e-3
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.2
