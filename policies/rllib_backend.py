@@ -107,6 +107,10 @@ def build_config(spec, env_runners: int = 1, envs_per_runner: int = 2):
             rollout_fragment_length=fragment,
             gym_env_vectorize_mode="sync",
         )
+        # A lost env runner (its node died, its process was ended) is recreated by Ray on a node
+        # with a free CPU and taken back by RLlib at the start of an iteration; until then the
+        # remaining runners sample the whole rollout (docs/distributed.md, "A node lost mid-run").
+        .fault_tolerance(restart_failed_env_runners=True)
         .learners(num_learners=0)
         .multi_agent(
             policies={MODULE_ID},
