@@ -86,8 +86,22 @@ def spec_from_args(args: argparse.Namespace) -> TrainSpec:
 
 def run(args: argparse.Namespace) -> int:
     _rllib_options(args)
+    if args.backend == "rllib" and args.address:
+        # The Ray driver runs in a child process, so that losing the cluster's head (which ends
+        # the driver at once, without a Python exception) still ends `marl train` with one clear line.
+        from policies.rllib_supervisor import run_driver_in_child
+
+        return run_driver_in_child(_train, args, args.address, Path(_out_folder(args)))
+    return _train(args)
+
+
+def _out_folder(args: argparse.Namespace) -> str:
+    return args.out or f"runs/{args.env}-{spec_from_args(args).algo}"
+
+
+def _train(args: argparse.Namespace) -> int:
     spec = spec_from_args(args)
-    out = args.out or f"runs/{args.env}-{spec.algo}"
+    out = _out_folder(args)
     learner_options = {}
     if args.backend == "rllib":
         from policies import rllib_backend  # imports Ray only when it is installed
