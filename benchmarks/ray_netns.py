@@ -290,8 +290,10 @@ class Command:
 class TwoNodeCluster:
     """Two Ray nodes in two network namespaces (see the module docstring). Use it with ``with``."""
 
-    def __init__(self, head_cpus: int = 2, worker_cpus: int = 2, worker: bool = True, workdir: Path | None = None):
+    def __init__(self, head_cpus: int = 2, worker_cpus: int = 2, worker: bool = True, node_env: dict | None = None, workdir: Path | None = None):
+        """``node_env``: extra environment of the two nodes only (e.g. Ray's ``RAY_health_check_*`` settings)."""
         self.head_cpus, self.worker_cpus, self.with_worker = head_cpus, worker_cpus, worker
+        self.node_env = dict(node_env or {})
         self.tag = str(os.getpid())
         self.netns = {"head": f"m2n-{self.tag}-head", "worker": f"m2n-{self.tag}-worker"}
         self.ips = {"head": HEAD_IP, "worker": WORKER_IP}
@@ -351,7 +353,7 @@ class TwoNodeCluster:
 
     def _node(self, role: str, args: list[str]) -> _Node:
         temp_dir = self.workdir / role[0]  # short: Ray's Unix sockets live under it
-        node = _Node(role, self.netns[role], self.ips[role], args, self.env, temp_dir, self.workdir / f"{role}.log")
+        node = _Node(role, self.netns[role], self.ips[role], args, {**self.env, **self.node_env}, temp_dir, self.workdir / f"{role}.log")
         if node.pid_ns_inode is None:
             raise RuntimeError(f"the {role} node did not start: {(self.workdir / f'{role}.log').read_text()[-2000:]}")
         self._inodes["pid"].add(node.pid_ns_inode)
