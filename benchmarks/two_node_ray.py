@@ -16,6 +16,8 @@ runners x 2 envs, seed 0):
 
 - ``one_node``: the head alone (2 CPUs): both env runners on it;
 - ``two_nodes``: head (2 CPUs) + worker (2 CPUs): Ray places one runner on each;
+  these two run ``--repeats`` times each, in turns, and the table keeps each one's fastest
+  run (the machine is shared: a burst of other load should not decide the comparison);
 - ``worker_lost``: as ``two_nodes``; once the run has passed ``--kill-at`` of its budget the
   worker node's processes are all ended (SIGKILL to its PID namespace). Measured: when Ray
   marks the node dead, when the lost runner is alive again on the head, the extra time the
@@ -34,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import signal
 import statistics
@@ -82,6 +85,7 @@ def run_plain(case: str, steps: int, robots: int) -> dict:
             raise RuntimeError(f"{case}: marl train failed ({code}):\n{train.stderr[-3000:]}")
         result = {
             "nodes": sorted(cluster._alive_ips(cluster.snapshots[-1])), "wall_seconds": round(time.time() - t0, 1),
+            "load_average_1min_after": round(os.getloadavg()[0], 2),
             **_metrics(out), "placement": _placement(cluster), "iteration_seconds": _iteration_seconds(train.progress),
             "head_sockets": cluster.sockets("head"), "head_interfaces": cluster.interfaces("head"),
         }
@@ -168,12 +172,13 @@ def _versions() -> dict:
 
 
 def table(results: dict) -> str:
-    rows = ["| case | agent-steps | training (s) | agent-steps/s | env runners ran on |", "|---|--:|--:|--:|---|"]
+    rows = ["| case | agent-steps | training (s) | agent-steps/s (fastest) | every run | env runners ran on |", "|---|--:|--:|--:|--:|---|"]
     for case, r in results.items():
         if "agent_steps_per_second" not in r:
             continue
         placement = "; ".join(" -> ".join(ips) for ips in r["placement"].values())
-        rows.append(f"| {case} | {r['agent_steps']:,} | {r['train_seconds']:.1f} | {r['agent_steps_per_second']:,.0f} | {placement} |")
+        each = ", ".join(f"{x:,}" for x in r.get("agent_steps_per_second_of_each_run", [round(r["agent_steps_per_second"])]))
+        rows.append(f"| {case} | {r['agent_steps']:,} | {r['train_seconds']:.1f} | {r['agent_steps_per_second']:,.0f} | {each} | {placement} |")
     return "\n".join(rows)
 
 
@@ -183,6 +188,10 @@ def main(argv=None) -> int:
     parser.add_argument("--robots", type=int, default=ROBOTS)
     parser.add_argument("--kill-at", type=float, default=0.25, help="worker_lost: fraction of the budget at which the worker node is killed")
     parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES))
+    parser.add_argument(
+        "--repeats", type=int, default=3,
+        help="runs of one_node and two_nodes, taken in turns; the table shows each case's fastest (default 3)",
+    )
     parser.add_argument("--out", default="benchmarks/results/two_node_ray.json")
     args = parser.parse_args(argv)
     reason = ray_netns.netns_unavailable()
@@ -191,18 +200,24 @@ def main(argv=None) -> int:
         return 2
     for sig in (signal.SIGTERM, signal.SIGHUP):  # tear down on these too, not only on Ctrl-C
         signal.signal(sig, lambda number, frame: sys.exit(128 + number))
-    results = {}
-    for case in args.cases:
+    results, runs = {}, {}
+    plain = [case for case in args.cases if case in ("one_node", "two_nodes")]
+    for repeat in range(args.repeats if plain else 0):
+        for case in plain:  # in turns, so that a burst of other load does not decide the ratio
+            print(f"--- {case} (run {repeat + 1} of {args.repeats})", file=sys.stderr, flush=True)
+            runs.setdefault(case, []).append(run_plain(case, args.steps, args.robots))
+            print(json.dumps(runs[case][-1], indent=1), file=sys.stderr, flush=True)
+    for case, done in runs.items():
+        results[case] = {**max(done, key=lambda r: r["agent_steps_per_second"]), "agent_steps_per_second_of_each_run": [round(r["agent_steps_per_second"]) for r in done]}
+    for case in [c for c in args.cases if c not in plain]:
         print(f"--- {case}", file=sys.stderr, flush=True)
-        if case in ("one_node", "two_nodes"):
-            results[case] = run_plain(case, args.steps, args.robots)
-        elif case == "worker_lost":
+        if case == "worker_lost":
             results[case] = run_worker_lost(args.steps, args.robots, args.kill_at)
         else:
             results[case] = run_head_lost(args.steps, args.robots)
         print(json.dumps(results[case], indent=1), file=sys.stderr, flush=True)
     report = {
-        "date": time.strftime("%Y-%m-%d"), **_versions(), "cpus": __import__("os").cpu_count(),
+        "date": time.strftime("%Y-%m-%d"), **_versions(), "cpus": os.cpu_count(), "repeats": args.repeats,
         "steps": args.steps, "robots": args.robots, "max_cycles": MAX_CYCLES, "env_runners": 2, "envs_per_runner": 2,
         "cases": results,
     }
