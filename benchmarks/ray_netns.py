@@ -369,7 +369,7 @@ class TwoNodeCluster:
         return command
 
     def marl(self, *args: str, role: str | None = "head", env: dict | None = None) -> Command:
-        return self.run([sys.executable, "-m", "marl.cli", *args], role=role, env=env)
+        return self.run([sys.executable, "-m", "marl.app.cli", *args], role=role, env=env)
 
     def _monitor_line(self, line: str) -> None:
         if line.startswith("{"):

@@ -99,7 +99,7 @@ def test_worker_node_lost_mid_run_the_run_finishes_on_the_head(cluster, tmp_path
     # the lost env runner, recreated by Ray (one restart) on the remaining node, the head
     assert any(e["state"] == "ALIVE" and e["restarts"] >= 1 and e["node_ip"] == HEAD for e in lost[0])
     evaluation = subprocess.run(
-        [sys.executable, "-m", "marl.cli", "eval", str(out), "--episodes", "1", "--json"],
+        [sys.executable, "-m", "marl.app.cli", "eval", str(out), "--episodes", "1", "--json"],
         capture_output=True, text=True, timeout=300, env=cluster.env,
     )
     assert evaluation.returncode == 0, evaluation.stderr[-3000:]
@@ -119,7 +119,7 @@ def test_head_lost_mid_run_one_clear_line_then_resume_on_a_local_ray(cluster, tm
     assert ITERATION <= checkpoint < steps and f"({checkpoint:,} agent-steps)" in last
 
     resumed = subprocess.run(
-        [sys.executable, "-m", "marl.cli", "train", "warehouse", "--backend", "rllib", "--out", str(out), "--resume",
+        [sys.executable, "-m", "marl.app.cli", "train", "warehouse", "--backend", "rllib", "--out", str(out), "--resume",
          "--steps", str(checkpoint + ITERATION), "--no-progress"],
         capture_output=True, text=True, timeout=600, env={**cluster.env, "RAY_TMPDIR": str(cluster.workdir / "l")},
     )
