@@ -78,9 +78,13 @@ def netns_unavailable() -> str | None:
     return None
 
 
+_PRCTL = ctypes.CDLL(None, use_errno=True).prctl  # looked up here, not in the forked child
+
+
 def _die_with_parent() -> None:
-    """preexec_fn: SIGKILL this child when the process that started it dies (prctl PR_SET_PDEATHSIG)."""
-    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)
+    """preexec_fn: SIGKILL this child when the thread that started it ends (prctl PR_SET_PDEATHSIG;
+    every Popen here runs in the caller's main thread)."""
+    _PRCTL(1, signal.SIGKILL)
 
 
 def _ip(*args: str) -> str:

@@ -9,7 +9,8 @@ node; the worker node killed mid-run (the run finishes on the head, ``marl eval`
 the head killed mid-run (one clear line, the checkpoint resumes on a local Ray); then the
 teardown must leave no namespace and no process behind.
 
-To keep the file to about two minutes, the nodes detect a dead peer in about 3 s
+The file takes about 3 minutes on our shared 2-core machine (5 under a load average of 13).
+To keep it there, the nodes detect a dead peer in about 3 s
 (``RAY_health_check_period_ms=1000``, 3 failures; Ray's defaults take about 15 s) and the
 driver gives up on a lost head after 5 s (``RAY_gcs_rpc_server_reconnect_timeout_s``;
 default 60 s). ``benchmarks/two_node_ray.py`` measures the defaults.
