@@ -21,7 +21,9 @@ Only the parent's side runs here without Ray; the child imports Ray as usual.
 from __future__ import annotations
 
 import multiprocessing
+import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Callable
 
@@ -41,11 +43,14 @@ def run_driver_in_child(work: Callable, args, address: str, out: Path) -> int:
     child = context.Process(target=_child_main, args=(work, args, address, sender), name="marl-ray-driver")
     child.start()
     sender.close()
+    restore = _pass_sigterm_to(child)
     try:
         child.join()
     except KeyboardInterrupt:  # the child got the same Ctrl-C: let it stop Ray and exit
         child.join(timeout=60)
         raise
+    finally:
+        restore()
     try:
         report = receiver.recv() if receiver.poll() else None
     except EOFError:  # the child ended without a word (Ray ended it, or a signal did)
@@ -67,9 +72,22 @@ def run_driver_in_child(work: Callable, args, address: str, out: Path) -> int:
     )
 
 
-def _child_main(work: Callable, args, address: str, sender) -> None:
-    import threading
+def _pass_sigterm_to(child) -> Callable[[], None]:
+    """While the child runs, a SIGTERM to ``marl train`` ends the child too (not only the parent,
+    which would leave the driver training on its own); returns the undo."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
 
+    def end_both(number, frame):
+        child.terminate()
+        child.join(timeout=30)
+        sys.exit(128 + number)
+
+    previous = signal.signal(signal.SIGTERM, end_both)
+    return lambda: signal.signal(signal.SIGTERM, previous)
+
+
+def _child_main(work: Callable, args, address: str, sender) -> None:
     from tqdm import tqdm
 
     # tqdm's default lock is a multiprocessing semaphore, registered with the parent's resource
