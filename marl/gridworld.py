@@ -39,7 +39,7 @@ import scipy.sparse as sp
 
 from marl import motion
 from marl.floorplan import FLOOR, WALL, Cell, FloorPlan, parse
-from marl.mdp import MDP, SolveResult, policy_iteration, value_iteration
+from marl.mdp import MDP, SolveResult, end_components, policy_iteration, value_iteration
 
 #: The grid worlds' actions: motion's four moves (its action 0, "stay", is not one of them).
 ACTIONS: tuple[motion.Action, ...] = (motion.Action.NORTH, motion.Action.SOUTH, motion.Action.WEST, motion.Action.EAST)
@@ -220,8 +220,8 @@ def from_spec(spec: dict, name: str = "custom") -> GridWorld:
         description=str(spec.get("description", "")),
     )
     if gamma == 1.0:
-        try:  # an undiscounted world must be episodic: a living cost and an exit from every cell
-            world.mdp.episodic_constants()
+        try:  # an undiscounted world must be well posed: no cycle that earns, an exit (or a zero-reward cycle) everywhere
+            end_components(world.mdp)
         except ValueError as error:
             raise ValueError(f"{where}{error}") from None
     return world

@@ -187,7 +187,7 @@ GOOD = {
     [
         ({"layout": ["..#+", "..#-", "..#."]}, r"gamma = 1: no terminal state is reachable from state \(0, 0\)"),
         ({"terminals": {}, "layout": ["....", ".#..", "...."]}, "no terminal state is reachable"),
-        ({"living_reward": 0.0}, "every non-terminal reward must be negative"),
+        ({"living_reward": 0.1}, r"gamma = 1: a policy can cycle forever through states .* V\* = \+inf"),
         ({"slip": 0.5}, r"slip: must lie in \[0, 0.5\)"),
         ({"slip": -0.1}, r"slip: must lie in \[0, 0.5\)"),
         ({"layout": ["...+", ".X.-", "...."]}, r"unknown cell character 'X' at row 1, column 1"),

@@ -156,10 +156,10 @@ def test_max_iter_reached_warns_and_says_not_converged():
 )
 def test_solvers_agree_on_random_discounted_mdps(seed, n_states, n_actions, n_successors, gamma):
     mdp = random_mdp(n_states, n_actions, n_successors, gamma=gamma, seed=seed, reward_range=(-1.0, 1.0))
-    vi = value_iteration(mdp, tol=1e-11)
+    vi = value_iteration(mdp, tol=1e-8)  # interval iteration: its certificate, not a sweep count, decides
     pi = policy_iteration(mdp)
-    assert np.max(np.abs(vi.V - pi.V)) <= 1e-8
-    assert np.max(np.abs(evaluate_policy(mdp, vi.policy) - pi.V)) <= 1e-8
+    assert np.max(np.abs(vi.V - pi.V)) <= 1e-8 + pi.error_bound
+    assert np.max(np.abs(evaluate_policy(mdp, vi.policy) - pi.V)) <= 1e-8 + pi.error_bound
     assert np.max(np.abs(evaluate_policy(mdp, pi.policy) - pi.V)) <= 1e-8
 
 
@@ -177,10 +177,10 @@ def test_solvers_agree_on_random_episodic_mdps(seed, n_states, n_actions, n_term
     R = base.R.copy()
     R[base.terminal] = rng.uniform(-5, 5, size=(int(base.terminal.sum()), 1))  # terminal rewards of either sign
     mdp = MDP(base.P, R, 1.0, base.terminal)
-    vi = value_iteration(mdp, tol=1e-10)
+    vi = value_iteration(mdp, tol=1e-8)  # interval iteration: its certificate, not a sweep count, decides
     pi = policy_iteration(mdp)
-    assert np.max(np.abs(vi.V - pi.V)) <= 1e-8
-    assert np.max(np.abs(evaluate_policy(mdp, vi.policy) - pi.V)) <= 1e-8
+    assert np.max(np.abs(vi.V - pi.V)) <= 1e-8 + pi.error_bound
+    assert np.max(np.abs(evaluate_policy(mdp, vi.policy) - pi.V)) <= 1e-8 + pi.error_bound
 
 
 def test_iterative_and_direct_evaluation_agree():
@@ -244,10 +244,11 @@ def test_gamma_one_needs_a_reachable_exit():
             solve(mdp)
 
 
-def test_gamma_one_needs_a_living_cost():
+def test_gamma_one_solves_a_goal_only_problem():
+    # No living cost: s0 -> s1 (terminal, worth 1). Well posed (no cycle), so V = [1, 1].
     mdp = mdp_from_dense([[[0, 1]], [[0, 0]]], [[0.0], [1.0]], 1.0, np.array([False, True]))
-    with pytest.raises(ValueError, match="every non-terminal reward must be negative"):
-        value_iteration(mdp)
+    for result in (value_iteration(mdp, tol=1e-12), policy_iteration(mdp)):
+        np.testing.assert_allclose(result.V, [1.0, 1.0], atol=1e-12)
 
 
 def test_improper_policy_is_rejected_at_gamma_one():

@@ -1,0 +1,286 @@
+"""Solvers for the optimal values and policy: value, policy and modified policy iteration, LP.
+
+Each returns a :class:`~marl.mdp.backup.SolveResult` whose ``error_bound`` and
+``policy_gap`` are proved (float64 round-off included, see :mod:`marl.mdp.backup`):
+
+* :func:`value_iteration`: Jacobi sweeps (one sparse mat-vec each) or Gauss-Seidel
+  sweeps (states updated in order, each new value used at once; a compiled loop).
+  gamma < 1: stops when MacQueen's box around V* is at most ``2 tol`` wide and returns
+  its midpoint. gamma = 1: interval iteration (:mod:`marl.mdp.structure`). Out of
+  sweeps: ``converged=False``, the midpoint of the last box and *its* half-width.
+* :func:`policy_iteration` (Howard 1960): exact evaluation, greedy improvement until no
+  action is better by more than round-off; the policy is optimal.
+* :func:`modified_policy_iteration` (Puterman & Shin 1978): greedy step, then ``m - 1``
+  sweeps of the greedy policy's own backup; the same stopping rule as value iteration.
+* :func:`linear_programming`: the primal LP ``min sum V s.t. V >= R + gamma P V`` solved by
+  scipy's HiGHS, certified afterwards by one backup of its solution.
+
+At gamma = 1 policy iteration and the LP work on the collapsed problem (zero-reward end
+components share one value); value iteration needs gamma < 1 for Gauss-Seidel and MPI.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import scipy.sparse as sp
+
+from marl.mdp.backup import (
+    SolveResult,
+    certify,
+    check_tol,
+    describe,
+    greedy_policy,
+    macqueen_box,
+    max_over_actions,
+    midpoint,
+    q_values,
+)
+from marl.mdp.evaluate import solve_chain
+from marl.mdp.kernels import gauss_seidel_sweep
+from marl.mdp.model import MDP
+from marl.mdp.structure import (
+    EndComponents,
+    _upper_start,
+    end_components,
+    improvement_slack,
+    interval_iteration,
+    proper_choice,
+    total_reward_bound,
+)
+from marl.warnings import MarlWarning
+
+VI_METHODS = ("jacobi", "gauss-seidel")
+
+
+def _check_max_iter(max_iter) -> int:
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        raise ValueError(f"max_iter: must be a positive integer, got {max_iter!r}")
+    return int(max_iter)
+
+
+def _start(mdp: MDP, V0) -> np.ndarray:
+    V = np.zeros(mdp.n_states) if V0 is None else np.array(V0, dtype=np.float64)
+    if V.shape != (mdp.n_states,):
+        raise ValueError(f"V0: must have shape ({mdp.n_states},), got {V.shape}")
+    return V
+
+
+def value_iteration(mdp: MDP, tol: float = 1e-8, max_iter: int = 1_000_000, V0: np.ndarray | None = None,
+                    method: str = "jacobi") -> SolveResult:
+    """Value iteration with a stopping rule that proves ``max|V - V*| <= tol``.
+
+    method: ``"jacobi"`` (every state from the previous sweep: one sparse mat-vec) or
+    ``"gauss-seidel"`` (states in order, new values used at once; gamma < 1). The stopping
+    test uses the Jacobi backup of each sweep's start either way. gamma = 1 runs interval
+    iteration on the collapsed problem (V0 is not used: it starts from proved bounds).
+    A ``tol`` below what float64 can certify is refused (ValueError naming the smallest).
+    If ``max_iter`` sweeps do not reach ``tol``, the result has ``converged=False``, its
+    ``error_bound`` is that of the returned V, and a MarlWarning is issued.
+    """
+    if method not in VI_METHODS:
+        raise ValueError(f"method: must be one of {VI_METHODS}, got {method!r}")
+    tol = check_tol(mdp, tol)
+    max_iter = _check_max_iter(max_iter)
+    if mdp.gamma == 1.0:
+        if method != "jacobi":
+            raise ValueError("method: 'gauss-seidel' needs gamma < 1; at gamma = 1 value iteration is interval iteration")
+        if V0 is not None:
+            raise ValueError("V0: not used at gamma = 1 (interval iteration starts from proved lower and upper bounds)")
+        return interval_iteration(mdp, tol, max_iter)
+    V = _start(mdp, V0)
+    history: list[float] = []
+    converged = False
+    for sweep in range(1, max_iter + 1):
+        if method == "jacobi":
+            TV = max_over_actions(q_values(mdp, V))
+            nxt = TV
+        else:
+            TV, nxt = gauss_seidel_sweep(mdp, V)
+        lower, upper = macqueen_box(mdp, V, TV)
+        estimate, bound = midpoint(lower, upper)
+        history.append(bound)
+        residual = float(np.max(np.abs(TV - V), initial=0.0))
+        if bound <= tol:
+            converged = True
+            break
+        V = nxt
+    if not converged:
+        warnings.warn(f"value_iteration: {max_iter} sweeps did not reach tol={tol:g} (error bound {bound:.3g})",
+                      MarlWarning, stacklevel=2)
+    name = "value_iteration" if method == "jacobi" else "value_iteration (gauss-seidel)"
+    return finish(mdp, estimate, sweep, residual, bound, name, converged, history)
+
+
+def finish(mdp: MDP, V, iterations, residual, bound, method, converged, history=(), policy=None, note="") -> SolveResult:
+    """The result of a gamma < 1 solver: Q of V, a greedy policy, and the certificate of both."""
+    Q = q_values(mdp, V)
+    if policy is None:
+        policy = greedy_policy(Q, atol=2.0 * mdp.gamma * bound if np.isfinite(bound) else 0.0)
+    bound2, gap, _ = certify(mdp, V, policy, Q)
+    bound = min(bound, bound2)
+    return SolveResult(V, policy, Q, int(iterations), float(residual), float(bound), method, bool(converged),
+                       list(history), gap, describe(method, bound, gap, note))
+
+
+# --- policy iteration -------------------------------------------------------------------------
+
+
+def _evaluate(mdp: MDP, ec: EndComponents, choice: np.ndarray, method: str):
+    if mdp.gamma == 1.0:
+        return ec.evaluate(choice)
+    P_sel, R_sel = mdp.P[choice], mdp.R.ravel()[choice]
+    if mdp.terminal.any():
+        R_sel = np.where(mdp.terminal, mdp.R.max(axis=1), R_sel)
+    return solve_chain(mdp, P_sel, R_sel, method), None
+
+
+def policy_iteration(mdp: MDP, policy0=None, max_iter: int = 10_000, method: str = "auto") -> SolveResult:
+    """Howard's policy iteration: exact evaluation (sparse solve), greedy improvement, until stable.
+
+    An action replaces the current one only if it is better by more than round-off, so
+    the loop cannot cycle on ties; the final policy is optimal (the policy_gap certifies it
+    at gamma < 1). Start: ``policy0`` if given; at gamma = 1 a proper policy (each state steps
+    towards an exit, zero-reward end components stay), otherwise the greedy policy of R.
+    error_bound: gamma < 1, one more backup of the final values (MacQueen, round-off included);
+    gamma = 1, interval iteration started from them when an a priori upper bound exists, else
+    the proved distance to V_pi of the returned policy.
+    """
+    if method not in ("auto", "direct", "iterative"):
+        raise ValueError(f"method: must be one of 'auto', 'direct', 'iterative', got {method!r}")
+    max_iter = _check_max_iter(max_iter)
+    ec = end_components(mdp)
+    S, A = mdp.shape
+    if policy0 is not None:
+        choice = np.arange(S) * A + mdp.check_policy(policy0)
+        if ec.n_mecs:
+            choice[ec.members] = -1
+    elif mdp.gamma == 1.0:
+        choice = proper_choice(ec)
+    else:
+        choice = np.arange(S) * A + greedy_policy(mdp.R_masked)
+    stable = False
+    for iteration in range(1, max_iter + 1):
+        V, _ = _evaluate(mdp, ec, choice, method)
+        Q = q_values(mdp, V)
+        TV, best = ec.best(Q)
+        improve = TV > ec.choice_values(Q, choice) + improvement_slack(V)
+        if not improve.any():
+            stable = True
+            break
+        choice = np.where(improve, best, choice)
+    policy = ec.actions(choice)
+    residual = float(np.max(np.abs(TV - V), initial=0.0))
+    if mdp.gamma < 1.0:
+        return finish(mdp, V, iteration, residual, np.inf, "policy_iteration", stable, policy=policy,
+                      note="the policy is optimal (no action improves it by more than round-off)")
+    return _total_reward_result(mdp, ec, V, Q, choice, policy, iteration, residual, "policy_iteration", stable)
+
+
+def _total_reward_result(mdp, ec, V, Q, choice, policy, iterations, residual, method, converged) -> SolveResult:
+    """Certify a gamma = 1 solution: against V* when an a priori upper bound exists, else against V_pi."""
+    V_pi, b_pi = ec.evaluate(choice)
+    try:
+        _upper_start(mdp)
+    except ValueError:
+        bound = float(np.max(np.abs(V - V_pi), initial=0.0)) + b_pi
+        return SolveResult(V, policy, Q, iterations, residual, bound, method, converged, [], float("nan"),
+                           f"{method} (gamma = 1): max|V - V_pi| <= {bound:.3g} for the returned policy pi (proved); "
+                           f"pi is optimal by the solver's termination, not certified independently (positive "
+                           f"non-terminal rewards leave no a priori upper bound for interval iteration)")
+    bound = total_reward_bound(mdp, V)
+    gap = max(0.0, float(np.max(V + bound - (V_pi - b_pi), initial=0.0)))
+    return SolveResult(V, policy, Q, iterations, residual, bound, method, converged, [], gap,
+                       describe(f"{method} (gamma = 1)", bound, gap, f"{ec.n_mecs} zero-reward end components collapsed"))
+
+
+# --- modified policy iteration -------------------------------------------------------------------
+
+
+def modified_policy_iteration(mdp: MDP, tol: float = 1e-8, m: int = 20, max_iter: int = 100_000) -> SolveResult:
+    """Modified policy iteration (Puterman 1994, Sec. 6.5): per outer step one greedy backup,
+    then ``m - 1`` backups of that greedy policy alone (cheaper: no max over actions).
+
+    Starts from a lower bound (``min R / (1 - gamma)``), so the iterates increase to V*; stops
+    by the value-iteration rule on each greedy backup. ``iterations`` counts all backups. gamma < 1.
+    """
+    if mdp.gamma == 1.0:
+        raise ValueError("mdp: modified_policy_iteration needs gamma < 1; use value_iteration or policy_iteration")
+    tol = check_tol(mdp, tol)
+    if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
+        raise ValueError(f"m: must be a positive integer (backups per policy), got {m!r}")
+    max_iter = _check_max_iter(max_iter)
+    S, A = mdp.shape
+    live = mdp.R[mdp.action_mask & ~mdp.terminal[:, None]]
+    V = np.full(S, min(0.0, float(live.min(initial=0.0))) / (1.0 - mdp.gamma))
+    if mdp.terminal.any():
+        V[mdp.terminal] = mdp.R[mdp.terminal].max(axis=1)
+    history: list[float] = []
+    sweeps, converged = 0, False
+    for outer in range(1, max_iter + 1):
+        Q = q_values(mdp, V)
+        TV = max_over_actions(Q)
+        sweeps += 1
+        lower, upper = macqueen_box(mdp, V, TV)
+        estimate, bound = midpoint(lower, upper)
+        history.append(bound)
+        residual = float(np.max(np.abs(TV - V), initial=0.0))
+        if bound <= tol:
+            converged = True
+            break
+        rows = np.arange(S) * A + np.argmax(Q, axis=1)
+        P_pi, R_pi = mdp.P[rows], mdp.R.ravel()[rows]
+        V = TV
+        for _ in range(m - 1):
+            V = R_pi + mdp.gamma * (P_pi @ V)
+            sweeps += 1
+    if not converged:
+        warnings.warn(f"modified_policy_iteration: {max_iter} outer steps did not reach tol={tol:g} "
+                      f"(error bound {bound:.3g})", MarlWarning, stacklevel=2)
+    return finish(mdp, estimate, sweeps, residual, bound, "modified_policy_iteration", converged, history)
+
+
+# --- linear programming --------------------------------------------------------------------------
+
+
+def linear_programming(mdp: MDP) -> SolveResult:
+    """The primal LP of an MDP (d'Epenoux 1963; Puterman 1994, Sec. 6.9), solved by HiGHS.
+
+    ``min sum_s V(s)`` subject to ``V(s) >= R(s, a) + gamma sum_s' P(s'|s, a) V(s')`` for every
+    available action (at gamma = 1: over the collapsed problem, with ``V >= 0`` for a
+    zero-reward end component, whose states share one variable). The LP's own tolerances
+    are about 1e-9; the result's error_bound is proved afterwards from one backup.
+    """
+    from scipy.optimize import linprog
+
+    ec = end_components(mdp)
+    S, A = mdp.shape
+    state_of_row = np.repeat(np.arange(S), A)
+    rows = np.flatnonzero(mdp.active_rows & ~ec.members[state_of_row])
+    rows = np.sort(np.concatenate([rows, ec.exit_rows]))
+    P_rows = ec.collapse(mdp.P[rows])
+    owner = ec.node_of[state_of_row[rows]]
+    A_ub = (mdp.gamma * P_rows - sp.csr_array((np.ones(rows.size), (np.arange(rows.size), owner)), shape=(rows.size, S))).tocsr()
+    b_ub = -mdp.R.ravel()[rows]
+    c = np.ones(S)
+    lo, hi = np.full(S, -np.inf), np.full(S, np.inf)
+    if ec.n_mecs:
+        follower = ec.members & (ec.node_of != np.arange(S))
+        c[follower] = 0.0
+        lo[follower] = hi[follower] = 0.0
+        lo[ec.rep] = 0.0
+    if mdp.terminal.any():
+        lo[mdp.terminal] = hi[mdp.terminal] = mdp.R[mdp.terminal].max(axis=1)
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=np.column_stack([lo, hi]), method="highs",
+                  options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
+    if res.status != 0:
+        raise RuntimeError(f"linear_programming: HiGHS did not solve the LP: {res.message}")
+    V = np.asarray(res.x, dtype=np.float64)[ec.node_of]
+    iterations = int(getattr(res, "nit", 0))
+    if mdp.gamma < 1.0:
+        return finish(mdp, V, iterations, 0.0, np.inf, "linear_programming", True)
+    Q = q_values(mdp, V)
+    TV, choice = ec.best(Q)
+    residual = float(np.max(np.abs(TV - V), initial=0.0))
+    return _total_reward_result(mdp, ec, V, Q, choice, ec.actions(choice), iterations, residual, "linear_programming", True)
