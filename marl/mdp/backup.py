@@ -207,6 +207,18 @@ def certify(mdp: MDP, V: np.ndarray, policy: np.ndarray | None = None, Q: np.nda
     return bound, max(gap, 0.0), Q
 
 
+def greedy_gap_bound(mdp: MDP, V: np.ndarray, Q: np.ndarray, policy: np.ndarray, bound: float) -> float:
+    """Singh & Yee's bound for a policy that is greedy up to ``delta`` w.r.t. a V within ``bound``
+    of V*: ``V* - V_pi <= (2 gamma bound + delta) / (1 - gamma)``, with delta measured (round-off included)."""
+    if not np.isfinite(bound) or mdp.gamma * mdp.row_sum_range[1] >= 1.0:
+        return float("inf")
+    S = mdp.n_states
+    E = backup_error(mdp, float(np.abs(V).max(initial=0.0)))
+    delta = float(np.max(max_over_actions(Q) - Q[np.arange(S), policy], initial=0.0)) + 2.0 * E
+    g = mdp.gamma * mdp.row_sum_range[1]
+    return (2.0 * g * bound + delta) / (1.0 - g) * (1.0 + 4.0 * UNIT)
+
+
 def bellman_error_bound(mdp: MDP, V: np.ndarray) -> float:
     """A proved bound on ``max|V - V*|`` for any value vector V (one backup; gamma = 1 via interval iteration)."""
     if mdp.gamma == 1.0:

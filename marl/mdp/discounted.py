@@ -30,6 +30,7 @@ from marl.mdp.backup import (
     SolveResult,
     certify,
     check_tol,
+    greedy_gap_bound,
     describe,
     greedy_policy,
     macqueen_box,
@@ -117,9 +118,10 @@ def finish(mdp: MDP, V, iterations, residual, bound, method, converged, history=
     """The result of a gamma < 1 solver: Q of V, a greedy policy, and the certificate of both."""
     Q = q_values(mdp, V)
     if policy is None:
-        policy = greedy_policy(Q, atol=2.0 * mdp.gamma * bound if np.isfinite(bound) else 0.0)
+        policy = greedy_policy(Q)
     bound2, gap, _ = certify(mdp, V, policy, Q)
     bound = min(bound, bound2)
+    gap = min(gap, greedy_gap_bound(mdp, V, Q, policy, bound))
     return SolveResult(V, policy, Q, int(iterations), float(residual), float(bound), method, bool(converged),
                        list(history), gap, describe(method, bound, gap, note))
 
