@@ -253,7 +253,7 @@ def test_gamma_one_solves_a_goal_only_problem():
 
 def test_improper_policy_is_rejected_at_gamma_one():
     mdp = three_state_episodic()
-    with pytest.raises(ValueError, match="never does"):
+    with pytest.raises(ValueError, match="never reaches a terminal state and keeps earning -1"):
         evaluate_policy(mdp, np.array([0, 1, 0]))  # s0 -> s1 -> s0 -> ... never exits
 
 

@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 
 from marl.mdp.backup import SolveResult, backup_error, q_values
-from marl.mdp.model import MDP, ROW_SUM_TOL, reaching
+from marl.mdp.model import MDP, ROW_SUM_TOL
 
 #: Above this many states evaluate_policy(method="auto") sweeps instead of factorising: the sparse
 #: LU of a random (expander-like) MDP fills in catastrophically (a minute at 10^4 states).
@@ -80,17 +81,16 @@ def solve_chain(mdp: MDP, P_pi: sp.csr_array, R_pi: np.ndarray, method: str = "a
     V = np.zeros(S)
     solve = np.ones(S, dtype=bool)
     if mdp.gamma == 1.0:
-        ends = reaching(P_pi, mdp.terminal)
-        stuck = ~ends  # a closed set: nothing it reaches ever ends either
-        if stuck.any():
-            bad = stuck & (R_pi != 0.0)
+        closed = _closed_classes(P_pi) & ~mdp.terminal
+        if closed.any():
+            bad = closed & (R_pi != 0.0)
             if bad.any():
                 s = int(np.flatnonzero(bad)[0])
                 raise ValueError(
-                    f"policy: at gamma = 1 a policy must reach a terminal state from every state where it earns non-zero "
-                    f"rewards; from state {mdp.state_labels[s]!r} it never does ({int(stuck.sum())} such states)"
+                    f"policy: at gamma = 1 a policy may loop forever only where it earns exactly 0; from state "
+                    f"{mdp.state_labels[s]!r} it never reaches a terminal state and keeps earning {R_pi[s]:g}"
                 )
-            solve = ends
+            solve = ~closed  # zero-reward closed classes are worth 0; every other state ends up in one or exits
     if method == "auto":
         method = "direct" if S <= DIRECT_SOLVE_MAX_STATES or mdp.gamma == 1.0 else "iterative"
     if method == "iterative":
@@ -104,6 +104,18 @@ def solve_chain(mdp: MDP, P_pi: sp.csr_array, R_pi: np.ndarray, method: str = "a
     system = (sp.identity(idx.size, format="csr") - mdp.gamma * sub).tocsc()
     V[idx] = np.asarray(spla.spsolve(system, R_pi[idx]), dtype=np.float64).reshape(idx.size)
     return V
+
+
+def _closed_classes(P_pi: sp.csr_array) -> np.ndarray:
+    """Bool (S,): states in a closed communicating class of the chain (no way out of it)."""
+    S = P_pi.shape[0]
+    n, label = csgraph.connected_components(P_pi, directed=True, connection="strong")
+    coo = P_pi.tocoo()
+    leaves = np.zeros(n, dtype=bool)
+    leaves[label[coo.row[(label[coo.row] != label[coo.col]) & (coo.data > 0)]]] = True
+    has_edges = np.zeros(n, dtype=bool)
+    has_edges[label[coo.row[coo.data > 0]]] = True
+    return (~leaves & has_edges)[label] if S else np.zeros(0, dtype=bool)
 
 
 def _iterative_evaluation(mdp: MDP, P_pi, R_pi, tol, max_sweeps: int = 100_000) -> np.ndarray | None:

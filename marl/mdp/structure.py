@@ -404,7 +404,7 @@ def _upper_start(mdp: MDP) -> float:
         raise ValueError(
             f"gamma = 1: value_iteration's certificate (interval iteration) needs an a priori upper bound, which it has "
             f"when no non-terminal action earns a positive reward; the largest here is {live.max():g}. "
-            f"Use policy_iteration or lp_solve, or move the reward onto a terminal state"
+            f"Use policy_iteration or linear_programming, or move the reward onto a terminal state"
         )
     ends = mdp.R[mdp.terminal]
     return max(0.0, float(ends.max(initial=0.0)))
@@ -440,7 +440,7 @@ def interval_iteration(mdp: MDP, tol: float, max_iter: int, L0: np.ndarray | Non
         if width <= 2.0 * tol:
             converged = True
             break
-        if sweep % 1000 == 0:  # rounding has the last word: stop once the width no longer shrinks
+        if sweep % 50 == 0:  # rounding has the last word: stop once the width no longer shrinks
             if width >= checkpoint:
                 break
             checkpoint = width
@@ -469,7 +469,7 @@ def total_reward_bound(mdp: MDP, V: np.ndarray, max_iter: int = 100_000) -> floa
     V_pi, b = ec.evaluate(choice)
     if not np.isfinite(b):
         V_pi, b = ec.evaluate(proper_choice(ec))
-    floor = 1e-15 * max(1.0, float(np.abs(V).max(initial=0.0)))
+    floor = 1e-14 * max(1.0, float(np.abs(V).max(initial=0.0)))
     result = interval_iteration(mdp, floor, max_iter, L0=V_pi - b, warn=False)
     lower = result.V - result.error_bound
     upper = result.V + result.error_bound

@@ -1,0 +1,187 @@
+"""marl.mdp at gamma = 1: goal-only problems (the gambler, AIMA's 4x3 world with R = 0), end
+components, refusal of ill-posed problems, and interval iteration's certificate."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from marl import gridworld
+from marl.mdp import (
+    MDP,
+    end_components,
+    evaluate_policy,
+    gambler,
+    linear_programming,
+    policy_iteration,
+    value_iteration,
+)
+
+
+def dense_mdp(P, R, terminal=None) -> MDP:
+    P = np.asarray(P, dtype=float)
+    S, A, _ = P.shape
+    return MDP(sp.csr_array(P.reshape(S * A, S)), np.asarray(R, dtype=float), 1.0, terminal)
+
+
+# --- the gambler's problem (Sutton & Barto, Example 4.3) -----------------------------------------
+
+
+def bold_play_values(p: float, goal: int = 100) -> np.ndarray:
+    """Probability of reaching the goal by bold play (stake min(s, goal - s)): a linear system
+    solved densely, independent of marl.mdp. Bold play is optimal for p < 1/2 (Dubins & Savage)."""
+    S = goal + 1
+    M, b = np.eye(S), np.zeros(S)
+    b[goal] = 1.0
+    for s in range(1, goal):
+        stake = min(s, goal - s)
+        M[s, s + stake] -= p
+        M[s, s - stake] -= 1 - p
+    return np.linalg.solve(M, b)
+
+
+@pytest.fixture(scope="module")
+def gambler_solutions():
+    mdp = gambler(0.4, 100)
+    return mdp, value_iteration(mdp, tol=1e-12), policy_iteration(mdp), linear_programming(mdp)
+
+
+def test_gambler_reproduces_sutton_barto_figure_4_3(gambler_solutions):
+    mdp, vi, pi, lp = gambler_solutions
+    bold = bold_play_values(0.4)
+    for result in (vi, pi, lp):
+        np.testing.assert_allclose(result.V, bold, atol=1e-9)
+    # The figure's landmarks: V(25) = p^2, V(50) = p, V(75) = p + (1 - p) p; values rise from 0 to 1.
+    np.testing.assert_allclose(vi.V[[25, 50, 75]], [0.16, 0.4, 0.64], atol=1e-12)
+    assert np.all(np.diff(vi.V) > 0)
+    assert vi.error_bound <= 1e-12 and vi.converged
+    # The figure's policy spikes: stake everything at 50, stake 25 at 25 and at 75.
+    stakes = vi.policy + 1
+    assert stakes[50] == 50 and stakes[25] == 25 and stakes[75] == 25
+    # Every state's action is one the mask allows, and the policy earns V*.
+    assert all(1 <= stakes[s] <= min(s, 100 - s) for s in range(1, 100))
+    np.testing.assert_allclose(evaluate_policy(mdp, vi.policy), bold, atol=1e-9)
+
+
+def test_gambler_has_no_end_components_and_masks_its_stakes():
+    mdp = gambler(0.4, 100)
+    assert end_components(mdp).n_mecs == 0
+    assert mdp.action_mask[1].sum() == 1 and mdp.action_mask[50].sum() == 50 and mdp.action_mask[99].sum() == 1
+    assert np.all(np.isneginf(value_iteration(mdp, tol=1e-9).Q[1, 1:]))  # stakes above 1 do not exist at capital 1
+
+
+# --- AIMA's 4x3 world with living reward 0 -------------------------------------------------------
+
+
+def test_aima_world_with_zero_living_reward_solves_to_one_everywhere():
+    world = gridworld.from_spec({"layout": ["...+", ".#.-", "...."], "living_reward": 0.0, "gamma": 1.0,
+                                 "slip": 0.1, "terminals": {"+": 1.0, "-": -1.0}})
+    mdp = world.mdp
+    ec = end_components(mdp)
+    assert ec.n_mecs >= 1  # bumping into walls lets a policy wait forever at no cost
+    for result in (value_iteration(mdp, tol=1e-10), policy_iteration(mdp), linear_programming(mdp)):
+        live = ~mdp.terminal
+        np.testing.assert_allclose(result.V[live], 1.0, atol=1e-9)
+        # the returned policy of the original MDP earns it: it reaches +1 with probability 1
+        np.testing.assert_allclose(evaluate_policy(mdp, result.policy)[live], 1.0, atol=1e-9)
+    fire = world.index[(1, 3)]
+    assert value_iteration(mdp, tol=1e-10).V[fire] == -1.0
+
+
+# --- zero-reward end components, refusals -------------------------------------------------------
+
+
+def test_zero_reward_cycle_is_worth_zero_when_every_exit_loses():
+    # s0: a0 stays (reward 0), a1 -> terminal s1 worth -1. Staying forever is optimal: V(s0) = 0.
+    mdp = dense_mdp([[[1, 0], [0, 1]], [[0, 0], [0, 0]]], [[0, 0], [-1, -1]], np.array([False, True]))
+    for result in (value_iteration(mdp, tol=1e-12), policy_iteration(mdp), linear_programming(mdp)):
+        np.testing.assert_allclose(result.V, [0.0, -1.0], atol=1e-12)
+        assert result.policy[0] == 0
+
+
+def test_a_cycle_that_earns_is_refused_naming_its_states():
+    # s0 <-> s1 earns +1 per step; s2 could exit to the terminal s3.
+    mdp = dense_mdp(
+        [[[0, 1, 0, 0], [0, 0, 1, 0]], [[1, 0, 0, 0], [1, 0, 0, 0]], [[0, 0, 0, 1], [1, 0, 0, 0]], [[0] * 4, [0] * 4]],
+        [[1, 1], [1, 1], [-1, -1], [0, 0]], np.array([False, False, False, True]),
+    )
+    for solve in (value_iteration, policy_iteration, linear_programming):
+        with pytest.raises(ValueError, match=r"cycle forever through states 0, 1 \(2 states\).*earning 1 per step.*\+inf"):
+            solve(mdp)
+
+
+def test_a_grid_cell_with_positive_reward_is_refused_at_gamma_one():
+    spec = {"layout": ["$..+", ".#.-", "...."], "living_reward": -0.04, "gamma": 1.0, "slip": 0.1,
+            "terminals": {"+": 1.0, "-": -1.0}, "rewards": {"$": 0.5}}
+    with pytest.raises(ValueError, match=r"cycle forever through states \(0, 0\)"):
+        gridworld.from_spec(spec)
+
+
+def test_rewards_that_cancel_on_a_cycle_are_refused():
+    # s0 -> s1 earns +1, s1 -> s0 costs 1: the total oscillates. s0 could also exit.
+    mdp = dense_mdp([[[0, 1, 0], [0, 0, 1]], [[1, 0, 0], [1, 0, 0]], [[0] * 3, [0] * 3]],
+                    [[1, -5], [-1, -1], [0, 0]], np.array([False, False, True]))
+    with pytest.raises(ValueError, match="cancel on average, so the total reward oscillates"):
+        end_components(mdp)
+
+
+def test_a_losing_cycle_with_a_positive_step_is_allowed():
+    # s0 -> s1 earns +1, s1 -> s0 costs 2 (gain -1/2 per step): harmless; s1 can exit to +3.
+    mdp = dense_mdp([[[0, 1, 0], [0, 1, 0]], [[1, 0, 0], [0, 0, 1]], [[0] * 3, [0] * 3]],
+                    [[1, 1], [-2, -2], [3, 3]], np.array([False, False, True]))
+    for result in (policy_iteration(mdp), linear_programming(mdp)):
+        np.testing.assert_allclose(result.V, [2.0, 1.0, 3.0], atol=1e-9)  # s0: +1 then s1: -2 + 3
+    with pytest.raises(ValueError, match="Use policy_iteration or linear_programming"):
+        value_iteration(mdp)  # interval iteration has no a priori upper bound here
+
+
+def test_a_state_without_any_exit_is_refused():
+    mdp = dense_mdp([[[0, 1, 0]], [[1, 0, 0]], [[0, 0, 0]]], [[-1], [-1], [0]], np.array([False, False, True]))
+    with pytest.raises(ValueError, match="no terminal state is reachable from state 0"):
+        end_components(mdp)
+
+
+# --- interval iteration brackets V* on random MDPs with end components ---------------------------
+
+
+def random_goal_mdp(seed: int, S: int, A: int) -> MDP:
+    """Random gamma = 1 MDP: 1-2 terminals worth [-1, 1]; each action has 1-3 successors, some
+    are self-loops; rewards 0 (half the actions) or negative, so zero-reward cycles abound."""
+    rng = np.random.default_rng(seed)
+    n_term = int(rng.integers(1, 3))
+    terminal = np.zeros(S, dtype=bool)
+    terminal[S - n_term:] = True
+    rows, cols, vals = [], [], []
+    for s in range(S - n_term):
+        for a in range(A):
+            k = int(rng.integers(1, 4))
+            succ = np.array([s]) if rng.random() < 0.25 else rng.choice(S, size=k, replace=False)
+            p = rng.dirichlet(np.ones(succ.size))
+            rows += [s * A + a] * succ.size
+            cols += list(succ)
+            vals += list(p)
+    P = sp.csr_array((vals, (rows, cols)), shape=(S * A, S))
+    R = np.where(rng.random((S, A)) < 0.5, 0.0, -rng.uniform(0.05, 1.0, (S, A)))
+    R[terminal] = rng.uniform(-1, 1, size=(n_term, 1))
+    return MDP(P, R, 1.0, terminal)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), S=st.integers(3, 25), A=st.integers(1, 4))
+def test_interval_iteration_brackets_the_optimum(seed, S, A):
+    mdp = random_goal_mdp(seed, S, A)
+    try:
+        end_components(mdp)
+    except ValueError:
+        assume(False)  # some state has no exit at all
+    vi = value_iteration(mdp, tol=1e-9)
+    pi, lp = policy_iteration(mdp), linear_programming(mdp)
+    assert vi.converged and vi.error_bound <= 1e-9
+    for other in (pi, lp):
+        assert np.max(np.abs(vi.V - other.V)) <= vi.error_bound + other.error_bound + 1e-12
+    assert all(a >= b for a, b in zip(vi.history, vi.history[1:]))  # L only rises, U only falls
+    shortfall = np.max(pi.V - evaluate_policy(mdp, vi.policy))
+    assert shortfall <= vi.policy_gap + pi.error_bound + 1e-12
