@@ -412,3 +412,40 @@ def _distance_to(targets: np.ndarray, successors: np.ndarray) -> np.ndarray:
                 distance[s] = distance[t] + 1
                 queue.append(s)
     return distance
+
+
+# --- the delivery rate: the warehouse's real objective (average reward) -------------------------
+
+
+def delivery_rate_mdp(wmdp: WarehouseMDP) -> MDP:
+    """The same dynamics with reward = the probability of a delivery this step (nothing else).
+
+    Its optimal average reward (gain) is the best long-run deliveries per step, so
+    ``1 / gain`` is the shortest achievable expected delivery cycle."""
+    mdp = wmdp.mdp
+    S, A = mdp.shape
+    P = mdp.P.tocoo()
+    delivering = ((P.row // A) % 2 == 1) & (P.col % 2 == 0)  # a loaded state to an empty one
+    R = np.bincount(P.row[delivering], weights=P.data[delivering], minlength=S * A).reshape(S, A)
+    return MDP(mdp.P, R, mdp.gamma, state_labels=mdp.state_labels, action_labels=mdp.action_labels)
+
+
+@dataclass(frozen=True, eq=False)
+class BestCycle:
+    """The average-reward optimum of the delivery rate (relative value iteration).
+
+    cycle: the shortest achievable expected steps per delivery, ``1 / gain``; cycle_range:
+    the proved interval around it; result: the solver's result (gain, bias, policy)."""
+
+    cycle: float
+    cycle_range: tuple[float, float]
+    result: object
+
+
+def best_delivery_cycle(wmdp: WarehouseMDP, tol: float = 1e-12) -> BestCycle:
+    """The shortest expected delivery cycle any policy achieves, proved to ``tol`` in deliveries per step."""
+    from marl.mdp import relative_value_iteration
+
+    result = relative_value_iteration(delivery_rate_mdp(wmdp), tol=tol)
+    g, b = result.gain, result.error_bound
+    return BestCycle(1.0 / g, (1.0 / (g + b), 1.0 / (g - b) if g > b else float("inf")), result)

@@ -38,6 +38,10 @@ def test_json_output_and_methods_agree():
         for x, y in zip(row_a, row_b):
             assert (x is None and y is None) or abs(x - y) <= 1e-8
     assert a["policy"] == b["policy"]
+    # Q-values: {action: Q} per cell; the best action's Q is the cell's value, the policy takes it
+    q = a["q"][0][0]
+    assert set(q) == {"north", "south", "west", "east"} and a["q"][1][1] is None and a["q"][0][3] is None
+    assert max(q.values()) == pytest.approx(a["values"][0][0], abs=1e-9) and max(q, key=q.get) == a["policy"][0][0]
 
 
 def test_spec_file_and_plot(tmp_path):
@@ -57,6 +61,8 @@ def test_warehouse_prints_the_delivery_cycle_and_writes_the_map(tmp_path):
     out = marl("warehouse", "--layout", "garment", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     assert "optimal expected delivery cycle:" in out.stdout
+    assert "average-reward optimum (relative value iteration on the delivery rate): best expected cycle 48.748 steps" in out.stdout
+    assert "the discounted policy above: 48.895 steps" in out.stdout
     assert (tmp_path / "warehouse_garment_values.png").is_file()
 
 
@@ -66,6 +72,8 @@ def test_warehouse_json(tmp_path):
     data = json.loads(out.stdout)
     assert data["cycle_steps"] == pytest.approx(6.0) and data["first_delivery_steps"] == pytest.approx(5.0)
     assert data["values"]["empty"][1][1] is None and data["start"] == [2, 0]
+    assert data["average_reward"]["best_cycle_steps"] == pytest.approx(6.0)  # deterministic: the discounted optimum is the best cycle
+    assert data["q"]["empty"][1][1] is None and set(data["q"]["loaded"][2][0]) == {"stay", "north", "south", "west", "east"}
     assert (tmp_path / "tiny.png").is_file()
 
 

@@ -71,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
             "error_bound": result.error_bound,
             "gamma": world.gamma,
             "slip": world.slip,
+            "q": _grid_q(world, result.Q),
         }))
         return 0
     arrows = _arrows()
@@ -130,6 +131,7 @@ def _run_warehouse(args: argparse.Namespace) -> int:
             Panel(f"{wmdp.plan.name}: V* of an empty robot (heading for Cutting)", wmdp.plan, empty_v, empty_a),
             Panel(f"{wmdp.plan.name}: V* of a loaded robot (heading for Makeup)", wmdp.plan, loaded_v, loaded_a),
         ], scale=44)
+    best = extract.best_delivery_cycle(wmdp)
     check = None
     if args.check:
         check = extract.sample_transitions(wmdp, samples=args.check, seed=0, progress=not args.json).compare(wmdp)
@@ -149,6 +151,8 @@ def _run_warehouse(args: argparse.Namespace) -> int:
             "values": {"empty": _nulls(empty_v), "loaded": _nulls(loaded_v)},
             "policy": {"empty": empty_a, "loaded": loaded_a},
             "plot": plot,
+            "q": _warehouse_q(wmdp, result.Q),
+            "average_reward": _average_reward_json(best, cycle),
         }
         if check is not None:
             out["check"] = {"samples": check.min_samples, "worst_gap": check.worst_gap, "worst_reward_gap": check.worst_reward_gap}
@@ -162,6 +166,7 @@ def _run_warehouse(args: argparse.Namespace) -> int:
     print(f"optimal expected delivery cycle: {cycle.cycle:.2f} steps ({cycle.cycle * step_s:.2f} s simulated, "
           f"{cycle.deliveries_per_100_steps:.2f} deliveries per 100 steps)")
     print(f"expected steps from the start to the first delivery: {cycle.first_delivery:.2f}")
+    print(_average_reward_line(best, cycle))
     if check is not None:
         print(f"simulator check: {check.summary()}")
     if plot:
@@ -171,3 +176,45 @@ def _run_warehouse(args: argparse.Namespace) -> int:
 
 def _nulls(grid: np.ndarray) -> list[list]:
     return [[None if np.isnan(v) else float(v) for v in row] for row in grid]
+
+
+# --- additions for issue 11 (Q-values in --json; the average-reward optimum) ------------------------
+
+
+def _q_cell(names, row) -> dict:
+    return {name: (float(q) if np.isfinite(q) else None) for name, q in zip(names, row)}
+
+
+def _grid_q(world, Q: np.ndarray) -> list[list]:
+    """Q per cell as {action: value} (null on walls and terminals, which have no actions)."""
+    names = list(gridworld.ACTION_NAMES)
+    return world.grid([None if world.is_terminal(cell) else _q_cell(names, Q[s]) for s, cell in enumerate(world.cells)])
+
+
+def _warehouse_q(wmdp, Q: np.ndarray) -> dict:
+    """Q per cell as {action: value}, for an empty and for a loaded robot (null on walls)."""
+    names = list(wmdp.mdp.action_labels)
+    out = {}
+    for loaded, key in ((False, "empty"), (True, "loaded")):
+        table = [[None] * wmdp.plan.width for _ in range(wmdp.plan.height)]
+        for cell in wmdp.cells:
+            table[cell[0]][cell[1]] = _q_cell(names, Q[wmdp.state(cell, loaded)])
+        out[key] = table
+    return out
+
+
+def _average_reward_json(best, cycle) -> dict:
+    return {
+        "objective": "deliveries per step (relative value iteration)",
+        "best_cycle_steps": best.cycle,
+        "best_cycle_range": list(best.cycle_range),
+        "gain_deliveries_per_step": best.result.gain,
+        "discounted_policy_cycle_steps": cycle.cycle,
+    }
+
+
+def _average_reward_line(best, cycle) -> str:
+    lo, hi = best.cycle_range
+    return (f"average-reward optimum (relative value iteration on the delivery rate): best expected cycle "
+            f"{best.cycle:.3f} steps (proved to +-{max(hi - best.cycle, best.cycle - lo):.0e}); the discounted policy above: "
+            f"{cycle.cycle:.3f} steps")
