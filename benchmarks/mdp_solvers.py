@@ -1,31 +1,39 @@
-"""Benchmark: exact MDP solvers on random sparse MDPs (not a timed test).
+"""Benchmark: every exact MDP solver on random and on structured MDPs (not a timed test).
 
-Random MDPs from :func:`marl.mdp.random_mdp`: |A| = 5, at most 3 successors per
-(state, action) with Dirichlet(1) probabilities, rewards uniform in [0, 1]; |S| = 10^3,
-10^4, 10^5, 10^6; gamma 0.95 and 0.99; tolerance 1e-6. In the same run, per case:
+Cases (``--cases``):
 
-* ``ours: value_iteration`` — marl.mdp.value_iteration(tol): MacQueen's bounds, returns
-  the midpoint of the proved box around V*.
-* ``ours: policy_iteration`` — marl.mdp.policy_iteration (exact evaluations).
-* ``plain sparse VI`` — the textbook baseline: the same sparse sweep, stopped when
-  ``max|V_k+1 - V_k| < tol (1 - gamma) / (2 gamma)`` (which guarantees tol / 2).
-* ``pymdptoolbox`` — ``mdptoolbox.mdp.ValueIteration(epsilon=tol)`` when the optional
-  extra is installed (``pip install -e .[mdptoolbox]``), end to end including its input
-  checks; only up to |S| = 10^4 (its checks grow too slow beyond that).
+* ``random``: :func:`marl.mdp.random_mdp`, |A| = 5, at most 3 successors per (state,
+  action), Dirichlet(1) rows, rewards in [0, 1]; gamma 0.95 and 0.99. They mix in a few
+  sweeps, which flatters value iteration.
+* ``maze``: :func:`marl.mdp.grid_maze`, perfect mazes of 10^4, 10^5, 10^6 free cells,
+  slip 0.1, goal +1, 10 pits -1, living reward -0.01; gamma 0.99 and 0.999.
+* ``chain``: :func:`marl.mdp.chain`, a 10^4-cell corridor (forward 0.9 / back 0.1) to a
+  goal; gamma 0.99 and 0.999: the slowest mixing of all.
 
-Each gets its wall-clock seconds, sweeps (or policy evaluations), and its *true* error
-``max|V - V*|`` against V* from a tight solve (value iteration to a proved 1e-11,
-cross-checked against policy iteration). Prints a table and writes
+Solvers, all at ``tol`` = 1e-6 where they take one:
+
+* ``VI jacobi`` / ``VI gauss-seidel``: ``value_iteration(method=...)``, proved stop.
+* ``PI``: ``policy_iteration`` (exact evaluations; sparse LU on mazes and chains).
+* ``MPI m=20``: ``modified_policy_iteration``.
+* ``LP (HiGHS)``: ``linear_programming`` with a time limit.
+* ``plain VI``: the textbook stop ``max|V_k+1 - V_k| < tol (1 - gamma) / (2 gamma)``.
+* ``pymdptoolbox VI``: ``mdptoolbox.mdp.ValueIteration(epsilon=tol)`` when installed
+  (``pip install -e .[mdptoolbox]``), end to end including its input checks.
+
+A solver is not run where it would take too long (see ``LIMITS``); the table says so
+rather than leaving the row out. Each row: sweeps (or policy evaluations / simplex
+iterations), CPU seconds (``time.process_time``), the proved bound, and the *true*
+error max|V - V*| against the reference: policy iteration where it runs, else value
+iteration to a proved 1e-10 (the row says which). Prints a Markdown table and writes
 ``benchmarks/results/mdp_solvers.json``.
 
-    python benchmarks/mdp_solvers.py                 # the full grid (minutes; 10^6 dominates)
-    python benchmarks/mdp_solvers.py --sizes 1000 10000 --gammas 0.95
+    python benchmarks/mdp_solvers.py                     # everything (about half an hour on 2 cores)
+    python benchmarks/mdp_solvers.py --cases maze --sizes 10000
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -37,10 +45,29 @@ import numpy as np
 import scipy
 from tqdm import tqdm
 
-from marl.mdp import MDP, policy_iteration, q_values, random_mdp, value_iteration
+from marl.files import write_json
+from marl.mdp import (
+    MDP,
+    chain,
+    grid_maze,
+    linear_programming,
+    modified_policy_iteration,
+    policy_iteration,
+    q_values,
+    random_mdp,
+    value_iteration,
+)
 
 RESULTS = Path(__file__).parent / "results" / "mdp_solvers.json"
-MDPTOOLBOX_MAX_STATES = 10_000
+
+#: The most states each solver is run on, per case kind (a longer run is predictable and too slow).
+LIMITS = {
+    "PI": {"random": 10**6, "maze": 10**5, "chain": 10**6},
+    "LP (HiGHS)": {"random": 10**4, "maze": 10**5, "chain": 10**5},
+    "plain VI": {"random": 10**6, "maze": 10**5, "chain": 10**5},
+    "pymdptoolbox VI": {"random": 10**4, "maze": 10**4, "chain": 10**4},
+}
+LP_TIME_LIMIT = 300.0
 
 
 def plain_value_iteration(mdp: MDP, tol: float, max_iter: int = 1_000_000) -> tuple[np.ndarray, int]:
@@ -61,11 +88,16 @@ def mdptoolbox_value_iteration(mdp: MDP, tol: float):
     import mdptoolbox.mdp
     import scipy.sparse as sp
 
-    S, A = mdp.shape
-    P = [sp.csr_matrix(mdp.P[np.arange(S) * A + a]) for a in range(A)]
+    mats, R = mdp.to_arrays()
+    if mdp.terminal.any():  # pymdptoolbox needs stochastic rows: a terminal becomes a self-loop paying
+        t = np.flatnonzero(mdp.terminal)  # R (1 - gamma) per step, which is worth R, as here
+        loop = sp.csr_array((np.ones(t.size), (t, t)), shape=mats[0].shape)
+        mats = [m + loop for m in mats]
+        R = R.copy()
+        R[t] *= 1.0 - mdp.gamma
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        solver = mdptoolbox.mdp.ValueIteration(P, mdp.R, mdp.gamma, epsilon=tol, max_iter=1_000_000)
+        solver = mdptoolbox.mdp.ValueIteration([sp.csr_matrix(m) for m in mats], R, mdp.gamma, epsilon=tol, max_iter=1_000_000)
         solver.run()
     return np.asarray(solver.V, dtype=np.float64), int(solver.iter)
 
@@ -78,68 +110,102 @@ def mdptoolbox_available() -> bool:
     return True
 
 
-def timed(fn, *args, **kwargs):
-    start = time.perf_counter()
+def cpu_timed(fn, *args, **kwargs):
+    start = time.process_time()
     out = fn(*args, **kwargs)
-    return out, time.perf_counter() - start
+    return out, time.process_time() - start
 
 
-def run_case(n_states: int, gamma: float, tol: float, seed: int, with_toolbox: bool) -> dict:
-    mdp, build_s = timed(random_mdp, n_states, 5, 3, gamma=gamma, seed=seed)
-    reference, ref_s = timed(value_iteration, mdp, tol=1e-11)
-    v_star = reference.V
-    rows = []
-
-    def add(method: str, V: np.ndarray, seconds: float, sweeps: int, bound=None, note: str = ""):
-        rows.append({
-            "method": method,
-            "seconds": seconds,
-            "end_to_end_seconds": seconds + (build_s if method.startswith(("ours", "plain")) else 0.0),
-            "sweeps": sweeps,
-            "true_error": float(np.max(np.abs(V - v_star))),
-            "proved_bound": bound,
-            "note": note,
-        })
-
-    vi, s = timed(value_iteration, mdp, tol=tol)
-    add("ours: value_iteration", vi.V, s, vi.iterations, vi.error_bound)
-    pi, s = timed(policy_iteration, mdp)
-    add("ours: policy_iteration", pi.V, s, pi.iterations, pi.error_bound, "policy evaluations")
-    (V, sweeps), s = timed(plain_value_iteration, mdp, tol)
-    add("plain sparse VI", V, s, sweeps, tol / 2)
-    if with_toolbox and n_states <= MDPTOOLBOX_MAX_STATES:
-        (V, sweeps), s = timed(mdptoolbox_value_iteration, mdp, tol)
-        add("pymdptoolbox", V, s, sweeps, None, "end to end, incl. its input checks")
-    return {
-        "n_states": n_states,
-        "n_actions": 5,
-        "max_successors": 3,
-        "nnz": int(mdp.P.nnz),
-        "gamma": gamma,
-        "tol": tol,
-        "seed": seed,
-        "build_seconds": build_s,
-        "reference": {"method": "value_iteration(tol=1e-11)", "seconds": ref_s, "sweeps": reference.iterations,
-                      "bound": reference.error_bound, "max_diff_to_policy_iteration": float(np.max(np.abs(v_star - pi.V)))},
-        "results": rows,
-    }
+def build(kind: str, n: int, gamma: float, seed: int) -> MDP:
+    if kind == "random":
+        return random_mdp(n, 5, 3, gamma=gamma, seed=seed)
+    if kind == "maze":
+        return grid_maze(n, gamma=gamma, seed=seed)
+    return chain(n, gamma=gamma)
 
 
-def print_table(cases: list[dict]) -> None:
-    header = f"{'|S|':>9} {'gamma':>5}  {'method':<24} {'seconds':>9} {'end-to-end':>10} {'sweeps':>7} {'true error':>11} {'<= tol?':>7}"
-    print(header)
-    print("-" * len(header))
+def run_case(kind: str, n: int, gamma: float, tol: float, seed: int, with_toolbox: bool) -> dict:
+    mdp, build_s = cpu_timed(build, kind, n, gamma, seed)
+    S = mdp.n_states
+    rows: list[dict] = []
+    results: dict[str, np.ndarray] = {}
+
+    def add(method, V, seconds, sweeps, bound=None, converged=True, note=""):
+        rows.append({"method": method, "cpu_seconds": seconds, "sweeps": sweeps, "proved_bound": bound,
+                     "converged": converged, "note": note})
+        results[method] = V
+
+    def skip(method, why):
+        rows.append({"method": method, "cpu_seconds": None, "sweeps": None, "proved_bound": None, "converged": None,
+                     "note": why, "true_error": None})
+
+    for method, name in (("jacobi", "VI jacobi"), ("gauss-seidel", "VI gauss-seidel")):
+        r, s = cpu_timed(value_iteration, mdp, tol=tol, method=method)
+        add(name, r.V, s, r.iterations, r.error_bound, r.converged)
+    r, s = cpu_timed(modified_policy_iteration, mdp, tol=tol, m=20)
+    add("MPI m=20", r.V, s, r.iterations, r.error_bound, r.converged)
+    reference, reference_name = None, None
+    if S <= LIMITS["PI"][kind]:
+        r, s = cpu_timed(policy_iteration, mdp, method="auto" if kind == "random" else "direct")
+        add("PI", r.V, s, r.iterations, r.error_bound, r.converged, "policy evaluations")
+        reference, reference_name = r.V, "PI"
+    else:
+        skip("PI", f"not run above {LIMITS['PI'][kind]:.0e} states ({kind}: a policy change moves one cell per iteration)")
+    if S <= LIMITS["LP (HiGHS)"][kind]:
+        try:
+            r, s = cpu_timed(linear_programming, mdp, time_limit=LP_TIME_LIMIT)
+            add("LP (HiGHS)", r.V, s, r.iterations, r.error_bound, r.converged, "simplex iterations")
+            if reference is None:
+                reference, reference_name = r.V, "LP"
+        except RuntimeError:
+            skip("LP (HiGHS)", f"HiGHS hit its {LP_TIME_LIMIT:.0f} s time limit")
+    else:
+        skip("LP (HiGHS)", f"not run above {LIMITS['LP (HiGHS)'][kind]:.0e} states")
+    if S <= LIMITS["plain VI"][kind]:
+        (V, sweeps), s = cpu_timed(plain_value_iteration, mdp, tol)
+        add("plain VI", V, s, sweeps, None, True, "textbook stop; no proved bound")
+    else:
+        skip("plain VI", f"not run above {LIMITS['plain VI'][kind]:.0e} states (about 1/(1 - gamma) x more sweeps)")
+    if with_toolbox:
+        if S <= LIMITS["pymdptoolbox VI"][kind]:
+            (V, sweeps), s = cpu_timed(mdptoolbox_value_iteration, mdp, tol)
+            add("pymdptoolbox VI", V, s, sweeps, None, True, "end to end, incl. its input checks")
+        else:
+            skip("pymdptoolbox VI", f"not run above {LIMITS['pymdptoolbox VI'][kind]:.0e} states (its input checks)")
+    if reference is None:
+        r, s = cpu_timed(value_iteration, mdp, tol=1e-10)
+        reference, reference_name = r.V, f"VI to a proved {r.error_bound:.0e} ({s:.0f} CPU s)"
+    for row in rows:
+        if row["method"] in results:
+            row["true_error"] = float(np.max(np.abs(results[row["method"]] - reference)))
+    return {"kind": kind, "n_states": S, "n_actions": mdp.n_actions, "nnz": int(mdp.P.nnz), "gamma": gamma, "tol": tol,
+            "seed": seed, "build_cpu_seconds": build_s, "reference": reference_name, "results": rows}
+
+
+def fmt(x, spec):
+    return "n/a" if x is None else format(x, spec)
+
+
+def markdown_table(cases: list[dict]) -> str:
+    lines = ["| case | \\|S\\| | gamma | solver | sweeps | CPU s | proved bound | true error | note |",
+             "|---|---:|---:|---|---:|---:|---:|---:|---|"]
     for case in cases:
         for row in case["results"]:
-            ok = "yes" if row["true_error"] <= case["tol"] else "NO"
-            print(f"{case['n_states']:>9,} {case['gamma']:>5}  {row['method']:<24} {row['seconds']:>9.3f} "
-                  f"{row['end_to_end_seconds']:>10.3f} {row['sweeps']:>7} {row['true_error']:>11.2e} {ok:>7}")
+            sweeps = "-" if row["sweeps"] is None else f"{row['sweeps']:,}"
+            bound = fmt(row["proved_bound"], ".1e")
+            error = fmt(row.get("true_error"), ".1e")
+            if row.get("true_error") is not None and row["true_error"] > case["tol"]:
+                error = f"**{error}**"
+            note = row["note"] + ("" if row["converged"] in (True, None) else " (not converged)")
+            lines.append(f"| {case['kind']} | {case['n_states']:,} | {case['gamma']} | {row['method']} | {sweeps} | "
+                         f"{fmt(row['cpu_seconds'], '.2f')} | {bound} | {error} | {note} |")
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[1_000, 10_000, 100_000, 1_000_000])
-    parser.add_argument("--gammas", type=float, nargs="+", default=[0.95, 0.99])
+    parser.add_argument("--cases", nargs="+", choices=["random", "maze", "chain"], default=["random", "maze", "chain"])
+    parser.add_argument("--sizes", type=int, nargs="+", default=None, help="override the sizes of every case kind")
     parser.add_argument("--tol", type=float, default=1e-6)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-toolbox", action="store_true", help="skip pymdptoolbox even if installed")
@@ -148,11 +214,15 @@ def main(argv=None) -> int:
     with_toolbox = not args.no_toolbox and mdptoolbox_available()
     if not with_toolbox:
         print("pymdptoolbox: not installed (pip install -e .[mdptoolbox]) or skipped", file=sys.stderr)
+    plan = {"random": ([1_000, 10_000, 100_000], [0.95, 0.99]),
+            "maze": ([10_000, 100_000, 1_000_000], [0.99, 0.999]),
+            "chain": ([10_000], [0.99, 0.999])}
+    grid = [(kind, n, g) for kind in args.cases for n in (args.sizes or plan[kind][0]) for g in plan[kind][1]]
     cases = []
-    grid = [(n, g) for n in args.sizes for g in args.gammas]
-    for n, g in tqdm(grid, desc="MDP solver cases", unit="case"):
-        cases.append(run_case(n, g, args.tol, args.seed, with_toolbox))
-    print_table(cases)
+    for kind, n, g in tqdm(grid, desc="MDP solver cases", unit="case"):
+        cases.append(run_case(kind, n, g, args.tol, args.seed, with_toolbox))
+    table = markdown_table(cases)
+    print(table)
     report = {
         "benchmark": "mdp_solvers",
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
@@ -160,11 +230,9 @@ def main(argv=None) -> int:
                     "numpy": np.__version__, "scipy": scipy.__version__},
         "pymdptoolbox": with_toolbox,
         "cases": cases,
+        "table": table,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    from marl.files import write_atomic
-
-    write_atomic(args.out, lambda tmp: Path(tmp).write_text(json.dumps(report, indent=2)))
+    write_json(args.out, report)
     print(f"\nwrote {args.out}")
     return 0
 

@@ -246,13 +246,14 @@ def modified_policy_iteration(mdp: MDP, tol: float = 1e-8, m: int = 20, max_iter
 # --- linear programming --------------------------------------------------------------------------
 
 
-def linear_programming(mdp: MDP) -> SolveResult:
+def linear_programming(mdp: MDP, time_limit: float | None = None) -> SolveResult:
     """The primal LP of an MDP (d'Epenoux 1963; Puterman 1994, Sec. 6.9), solved by HiGHS.
 
     ``min sum_s V(s)`` subject to ``V(s) >= R(s, a) + gamma sum_s' P(s'|s, a) V(s')`` for every
     available action (at gamma = 1: over the collapsed problem, with ``V >= 0`` for a
     zero-reward end component, whose states share one variable). The LP's own tolerances
     are about 1e-9; the result's error_bound is proved afterwards from one backup.
+    time_limit: seconds HiGHS may take (None: no limit); running out raises RuntimeError.
     """
     from scipy.optimize import linprog
 
@@ -274,8 +275,10 @@ def linear_programming(mdp: MDP) -> SolveResult:
         lo[ec.rep] = 0.0
     if mdp.terminal.any():
         lo[mdp.terminal] = hi[mdp.terminal] = mdp.R[mdp.terminal].max(axis=1)
-    res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=np.column_stack([lo, hi]), method="highs",
-                  options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
+    options = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+    if time_limit is not None:
+        options["time_limit"] = float(time_limit)
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=np.column_stack([lo, hi]), method="highs", options=options)
     if res.status != 0:
         raise RuntimeError(f"linear_programming: HiGHS did not solve the LP: {res.message}")
     V = np.asarray(res.x, dtype=np.float64)[ec.node_of]
