@@ -67,7 +67,7 @@ LIMITS = {
     "plain VI": {"random": 10**6, "maze": 10**5, "chain": 10**5},
     "pymdptoolbox VI": {"random": 10**4, "maze": 10**4, "chain": 10**4},
 }
-LP_TIME_LIMIT = 300.0
+LP_TIME_LIMIT = 120.0
 
 
 def plain_value_iteration(mdp: MDP, tol: float, max_iter: int = 1_000_000) -> tuple[np.ndarray, int]:
@@ -204,7 +204,7 @@ def markdown_table(cases: list[dict]) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cases", nargs="+", choices=["random", "maze", "chain"], default=["random", "maze", "chain"])
+    parser.add_argument("--cases", nargs="+", choices=["random", "maze", "chain"], default=["maze", "chain", "random"])
     parser.add_argument("--sizes", type=int, nargs="+", default=None, help="override the sizes of every case kind")
     parser.add_argument("--tol", type=float, default=1e-6)
     parser.add_argument("--seed", type=int, default=0)
@@ -221,18 +221,19 @@ def main(argv=None) -> int:
     cases = []
     for kind, n, g in tqdm(grid, desc="MDP solver cases", unit="case"):
         cases.append(run_case(kind, n, g, args.tol, args.seed, with_toolbox))
-    table = markdown_table(cases)
+        table = markdown_table(cases)
+        report = {  # written after every case, so an interrupted run keeps what it measured
+            "benchmark": "mdp_solvers",
+            "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+            "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(), "python": platform.python_version(),
+                        "numpy": np.__version__, "scipy": scipy.__version__, "load_average": os.getloadavg()},
+            "pymdptoolbox": with_toolbox,
+            "complete": len(cases) == len(grid),
+            "cases": cases,
+            "table": table,
+        }
+        write_json(args.out, report)
     print(table)
-    report = {
-        "benchmark": "mdp_solvers",
-        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
-        "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(), "python": platform.python_version(),
-                    "numpy": np.__version__, "scipy": scipy.__version__},
-        "pymdptoolbox": with_toolbox,
-        "cases": cases,
-        "table": table,
-    }
-    write_json(args.out, report)
     print(f"\nwrote {args.out}")
     return 0
 

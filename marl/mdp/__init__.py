@@ -38,6 +38,7 @@ from marl.mdp.evaluate import (
     evaluate_policy,
     near_optimal_actions,
     policy_q_values,
+    policy_table,
 )
 from marl.mdp.examples import chain, forest, gambler, grid_maze, random_mdp
 from marl.mdp.finite_horizon import finite_horizon
@@ -68,6 +69,7 @@ __all__ = [
     "near_optimal_actions",
     "policy_iteration",
     "policy_q_values",
+    "policy_table",
     "proper_policy",
     "q_values",
     "random_mdp",
