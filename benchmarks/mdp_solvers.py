@@ -63,7 +63,7 @@ RESULTS = Path(__file__).parent / "results" / "mdp_solvers.json"
 #: The most states each solver is run on, per case kind (a longer run is predictable and too slow).
 LIMITS = {
     "PI": {"random": 10**6, "maze": 10**5, "chain": 10**6},
-    "LP (HiGHS)": {"random": 10**4, "maze": 10**5, "chain": 10**5},
+    "LP (HiGHS)": {"random": 10**3, "maze": 10**5, "chain": 10**5},
     "plain VI": {"random": 10**6, "maze": 10**5, "chain": 10**5},
     "pymdptoolbox VI": {"random": 10**4, "maze": 10**4, "chain": 10**4},
 }

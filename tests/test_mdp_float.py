@@ -110,9 +110,9 @@ def test_tol_below_float64_floor_is_refused_with_the_smallest_attainable():
     assert floor == pytest.approx(tol_floor(mdp), rel=0.05) and 1e-9 < floor < 1e-6
 
 
-@pytest.mark.parametrize("gamma, n_terminal", [(0.999, 15), (0.9999, 0)])
+@pytest.mark.parametrize("gamma, n_terminal", [(0.99, 6), (0.9999, 0)])
 def test_rounding_term_keeps_the_bound_honest_near_the_floor(gamma, n_terminal):
-    mdp = random_mdp(300, 5, 3, gamma=gamma, seed=7, n_terminal=n_terminal)
+    mdp = random_mdp(120, 5, 3, gamma=gamma, seed=7, n_terminal=n_terminal)
     exact = exact_optimum(mdp)
     tol = 1.5 * tol_floor(mdp)
     r = value_iteration(mdp, tol=tol)

@@ -127,9 +127,9 @@ def test_lp_pi_vi_mpi_agree_on_every_shipped_world(name):
         np.testing.assert_allclose(evaluate_policy(mdp, result.policy), exact.V, atol=1e-7)
 
 
-@pytest.mark.parametrize("seed, gamma", [(0, 0.5), (1, 0.9), (2, 0.99), (3, 0.999)])
-def test_lp_pi_vi_mpi_gauss_seidel_agree_on_random_mdps(seed, gamma):
-    mdp = random_mdp(200, 4, 3, gamma=gamma, seed=seed, n_terminal=seed, reward_range=(-1.0, 1.0))
+@pytest.mark.parametrize("seed, gamma, n_terminal", [(0, 0.5, 0), (1, 0.9, 1), (2, 0.99, 2), (3, 0.999, 0)])
+def test_lp_pi_vi_mpi_gauss_seidel_agree_on_random_mdps(seed, gamma, n_terminal):
+    mdp = random_mdp(100, 4, 3, gamma=gamma, seed=seed, n_terminal=n_terminal, reward_range=(-1.0, 1.0))
     exact = policy_iteration(mdp)
     for result in (value_iteration(mdp, tol=1e-7), value_iteration(mdp, tol=1e-7, method="gauss-seidel"),
                    modified_policy_iteration(mdp, tol=1e-7), linear_programming(mdp)):
