@@ -47,7 +47,7 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 
-from marl.mdp.backup import SolveResult, backup_error, describe, greedy_policy, q_values
+from marl.mdp.backup import SolveResult, backup_error, describe, q_values
 from marl.mdp.model import MDP, ROUNDOFF, UNIT, reaching
 from marl.warnings import MarlWarning
 
