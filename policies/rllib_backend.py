@@ -120,7 +120,9 @@ def build_config(spec, env_runners: int = 1, envs_per_runner: int = 2):
         .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={MODULE_ID: RLModuleSpec(model_config=model)}))
         .training(
             train_batch_size_per_learner=rollout_env_steps,
-            minibatch_size=ppo.batch_size,
+            # RLlib refuses a minibatch larger than its train batch, which it counts in env steps
+            # (SB3's 2,048-sample minibatch against 1,024 env steps of four agents each).
+            minibatch_size=min(ppo.batch_size, rollout_env_steps),
             num_epochs=ppo.n_epochs,
             lr=ppo.learning_rate,
             gamma=ppo.gamma,

@@ -145,7 +145,7 @@ def test_warehouse_two_iterations_checkpoint_resume_eval_render(tmp_path):
     assert len(curve) >= 18
     assert {r["agent_steps"] for r in curve} == {ROLLOUT * 2, steps}
     assert all(set(r) == {"agent_steps", "episode_return", "deliveries"} for r in curve)
-    assert set(metrics["evaluation"]["rows"]) == {"trained (rllib-ppo)", "random", "value iteration (each robot alone)"}
+    assert set(metrics["evaluation"]["rows"]) == {"trained (rllib-ppo)", "random", "value iteration (each robot alone)", "fleet planner (cooperative A*)"}
     assert "| trained (rllib-ppo) |" in result.stdout
 
     # the saved policy reloads without a Ray cluster and acts for every agent
