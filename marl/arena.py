@@ -79,6 +79,34 @@ class BoxSpec:
     friction_torque: float = 5.0
 
 
+def thinnest_wall(plan: FloorPlan) -> float:
+    """The smallest side (m) of the plan's wall rectangles and the boundary slabs around it."""
+    boxes = Arena._static_boxes(plan)
+    return float(np.minimum(boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1]).min())
+
+
+def check_substep_travel(dt: float, spec: AgentSpec, plan: FloorPlan, what: str = "an agent") -> None:
+    """Refuse a substep ``dt`` so long that a body at top speed could end it inside a wall.
+
+    Pymunk finds a contact only after a substep has moved the bodies, so a body may sink
+    into a wall by as much as it travels in one substep before it is pushed back out; with
+    collisions between bodies adding their pushes, a body travelling more than half its
+    radius per substep was measured ending substeps with its centre in a wall or outside the
+    arena. The limit is half of the smaller of the body radius and half the thinnest wall
+    (a body whose centre passes a wall's middle line is pushed out on the far side).
+    """
+    travel = spec.max_speed * dt
+    wall = thinnest_wall(plan)
+    limit = 0.5 * min(spec.radius, 0.5 * wall)
+    if travel > limit:
+        why = f"half the radius {spec.radius:g} m" if spec.radius <= 0.5 * wall else f"a quarter of the thinnest wall ({wall:g} m)"
+        raise ValueError(
+            f"dt: {what} at top speed ({spec.max_speed:g} m/s) would travel {travel:.3g} m per substep, more than "
+            f"{limit:.3g} m ({why}), and could end a substep inside a wall or outside the arena; "
+            f"dt must be <= {limit / spec.max_speed:.4g} here, got {dt!r}"
+        )
+
+
 #: What :meth:`Arena.body_states` reads per body (packed as id | angle, x, y, vx, vy) and its column order.
 _BATCH_FIELDS = pymunk.batch.BodyFields.BODY_ID | pymunk.batch.BodyFields.ANGLE | pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY
 _BATCH_COLUMNS = np.array([1, 2, 3, 4, 0])
@@ -112,7 +140,9 @@ class Arena:
         self._batch_rows: tuple | None = None
         self.radii = np.zeros(0)
         self._controls_moving = False  # True once drive_with_velocity gave control bodies a velocity
+        self._max_speeds: list[float] = []  # each agent's top speed (its drive's max_bias)
         self._max_forces: list[float] = []  # each agent's own drive force, restored by unpin_agents
+        self._catching_up = True  # False while drive_with_velocity(catch_up=False) holds the drives' bias at 0
         self._pins: list[tuple[int, tuple[float, float]]] = []  # (agent, where its control body is parked)
         self.static_boxes = self._static_boxes(plan)
         for x0, y0, x1, y1 in self.static_boxes:
@@ -157,6 +187,7 @@ class Arena:
         self.space.add(body, shape, control, joint)
         self.drives.append(joint)
         self._max_forces.append(joint.max_force)
+        self._max_speeds.append(joint.max_bias)
         self.bodies.append(body)
         self.shapes.append(shape)
         self.controls.append(control)
@@ -196,17 +227,35 @@ class Arena:
             for control in self.controls:
                 control.velocity = (0.0, 0.0)
             self._controls_moving = False
+        self._set_catch_up(True)
         for control, point in zip(self.controls, targets.tolist()):
             control.position = point
         self._hold_pins()
 
-    def drive_with_velocity(self, velocities: np.ndarray) -> None:
-        """Move every control body from its agent's position at the given velocity (pinned agents stay put)."""
+    def drive_with_velocity(self, velocities: np.ndarray, catch_up: bool = True) -> None:
+        """Move every control body from its agent's position at the given velocity (pinned agents stay put).
+
+        ``catch_up=True``: an agent held back (by a wall, say) catches up with its control body
+        afterwards at up to ``max_speed`` on top of the commanded velocity. ``catch_up=False``:
+        the drive matches velocities only (its bias is 0), so an agent never moves faster
+        than it is told, and no position error builds up against a wall.
+        """
         for body, control, (vx, vy) in zip(self.bodies, self.controls, velocities.tolist()):
             control.position = body.position
             control.velocity = (vx, vy)
         self._controls_moving = True
+        self._set_catch_up(catch_up)
         self._hold_pins()
+
+    def _set_catch_up(self, catch_up: bool) -> None:
+        """Give the drives their speed-capped position correction back, or (False) switch it off
+        for every agent that is not pinned."""
+        if catch_up and self._catching_up:
+            return
+        pinned = {i for i, _ in self._pins}
+        for i, drive in enumerate(self.drives):
+            drive.max_bias = self._max_speeds[i] if (catch_up or i in pinned) else 0.0
+        self._catching_up = catch_up
 
     def pin_agents(self, indices) -> None:
         """Hold agents ``indices`` where they stand until :meth:`unpin_agents`.

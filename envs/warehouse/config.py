@@ -7,7 +7,7 @@ from functools import cached_property
 
 from marl import floorplan
 from marl.validation import check_number
-from marl.arena import AgentSpec
+from marl.arena import AgentSpec, check_substep_travel
 from marl.floorplan import DROP, PICKUP, ROBOT_SPAWN, FloorPlan
 from marl.motion import DEFAULT_SLIP, check_slip
 
@@ -58,6 +58,8 @@ class WarehouseConfig:
     render_mode: str | None = None
 
     #: Physics: substep length (s), substeps driving towards the target cell, substeps settling.
+    #: ``dt`` may be at most 0.04375 s: a robot at top speed must travel no more than half its
+    #: radius per substep (:func:`marl.arena.check_substep_travel`), or it can end up in a wall.
     dt: float = 0.03
     move_substeps: int = 10
     settle_substeps: int = 6
@@ -95,6 +97,7 @@ class WarehouseConfig:
                 f"render_mode: must be None or one of {list(RENDER_MODES)}, got {self.render_mode!r}"
             )
         self._check_stations(plan)
+        check_substep_travel(self.dt, self.agent_spec, plan, what="a robot")
 
     @staticmethod
     def _check_stations(plan: FloorPlan) -> None:

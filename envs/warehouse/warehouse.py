@@ -21,7 +21,9 @@ Action Space
     border by others has changed cell (and may pick up or deliver there).
 
     ``continuous=True``: ``Box(-1, 1, (2,))``, the desired velocity (x east,
-    y south) as a fraction of top speed, held for the whole env step.
+    y south) as a fraction of top speed, held for the whole env step; a
+    vector longer than 1 (a diagonal) is shortened to top speed, and a robot
+    a wall held back does not race to catch up afterwards.
 
 Observation Space
     ``Box(float32, (obs_size,))``, the same for every robot, built from state:
@@ -62,7 +64,9 @@ Arguments
     keyword of :func:`parallel_env`.
 
 Version History
-    v0: initial release.
+    v0: initial release. Continuous actions capped at top speed with no catch-up
+    (they let robots into walls and out of the arena before); discrete-action
+    trajectories unchanged.
 """
 
 from __future__ import annotations
@@ -291,7 +295,9 @@ class WarehouseEnv(ArenaEnv):
         """Let the physics execute the commands, then read where every robot got to."""
         cfg, arena = self.config, self.arena
         if cfg.continuous:
-            arena.drive_with_velocity(commands * self._spec.max_speed)
+            # A desired velocity longer than top speed is shortened to it; no catching up after a wall.
+            speed = self._spec.max_speed / np.maximum(1.0, np.hypot(commands[:, 0], commands[:, 1]))
+            arena.drive_with_velocity(commands * speed[:, None], catch_up=False)
             arena.step(cfg.move_substeps + cfg.settle_substeps)
         else:
             directions = sample_directions(commands, cfg.slip, self._rng)
