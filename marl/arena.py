@@ -23,6 +23,7 @@ both use is :mod:`marl.geometry`.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,6 +112,26 @@ def check_substep_travel(dt: float, spec: AgentSpec, plan: FloorPlan, what: str 
 _BATCH_FIELDS = pymunk.batch.BodyFields.BODY_ID | pymunk.batch.BodyFields.ANGLE | pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY
 _BATCH_COLUMNS = np.array([1, 2, 3, 4, 0])
 
+#: Idle ``pymunk.batch.Buffer``\ s, shared by every arena of the process. pymunk never frees a
+#: Buffer's native arrays, so one per arena (a new arena every reset) leaked about 3 KB a
+#: reset; a buffer is taken for one read and given back, so there are never more than the
+#: threads reading at once, each grown to the largest space it has read.
+_IDLE_BUFFERS: list[pymunk.batch.Buffer] = []
+_BUFFERS_LOCK = threading.Lock()
+
+
+def _take_buffer() -> pymunk.batch.Buffer:
+    with _BUFFERS_LOCK:
+        if _IDLE_BUFFERS:
+            return _IDLE_BUFFERS.pop()
+    return pymunk.batch.Buffer()
+
+
+def _give_back_buffer(buf: pymunk.batch.Buffer) -> None:
+    with _BUFFERS_LOCK:
+        _IDLE_BUFFERS.append(buf)
+
+
 #: Speed (m/s and rad/s) at which a frozen box is pulled back to where it was frozen.
 FREEZE_BIAS = 1.0
 
@@ -136,7 +157,6 @@ class Arena:
         self.box_frictions: list[tuple[pymunk.PivotJoint, pymunk.GearJoint]] = []
         self.box_specs: list[BoxSpec] = []
         self.box_half_extents = np.zeros((0, 2))
-        self._batch_buffer = pymunk.batch.Buffer()
         self._batch_rows: tuple | None = None
         self.radii = np.zeros(0)
         self._controls_moving = False  # True once drive_with_velocity gave control bodies a velocity
@@ -363,10 +383,14 @@ class Arena:
         about a microsecond per body). Rows come back in agent / box index order
         whatever order Pymunk keeps its bodies in (checked by body id each call).
         """
-        buf = self._batch_buffer
-        buf.clear()
-        pymunk.batch.get_space_bodies(self.space, _BATCH_FIELDS, buf)
-        ids = bytes(buf.int_buf())
+        buf = _take_buffer()
+        try:
+            buf.clear()
+            pymunk.batch.get_space_bodies(self.space, _BATCH_FIELDS, buf)
+            ids = bytes(buf.int_buf())
+            packed = np.frombuffer(buf.float_buf(), dtype=np.float64).copy()
+        finally:
+            _give_back_buffer(buf)
         n_agents = len(self.bodies)
         if self._batch_rows is None or self._batch_rows[0] != ids or self._batch_rows[2] != n_agents:
             order = np.frombuffer(ids, dtype=np.int64).tolist()
@@ -375,7 +399,7 @@ class Arena:
             # Packed per body: angle, x, y, vx, vy; take x, y, vx, vy, angle of our bodies in one gather.
             self._batch_rows = (ids, (rows[:, None] * 5 + _BATCH_COLUMNS[None, :]).reshape(-1), n_agents)
         _, take, n_agents = self._batch_rows
-        data = np.frombuffer(buf.float_buf(), dtype=np.float64).take(take).reshape(-1, 5)
+        data = packed.take(take).reshape(-1, 5)
         return data[:n_agents], data[n_agents:]
 
     def step(self, substeps: int) -> None:
