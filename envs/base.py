@@ -24,6 +24,7 @@ learners (tabular encoders, analysis tools) read a field by name, never by offse
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -121,6 +122,15 @@ class SharedSpacesEnv(ParallelEnv):
             raise ValueError(f"{unknown[0]}: not a keyword of this env; its keywords are {known}")
         return config_class(**kwargs)
 
+    @staticmethod
+    def _options_dict(options) -> dict:
+        """A copy of ``reset``'s ``options`` (``{}`` for None); a ValueError for anything but a dict."""
+        if options is None:
+            return {}
+        if not isinstance(options, dict):
+            raise ValueError(f"options: must be a dict (or None), got {type(options).__name__} {options!r}")
+        return dict(options)
+
     def _seed_rng(self, seed) -> None:
         """Start the env's one random stream from ``seed``, or keep it going when ``seed`` is None."""
         seed = check_seed(seed)
@@ -161,8 +171,7 @@ class ArenaEnv(SharedSpacesEnv):
     _step_count: int = 0
 
     def step(self, actions: dict):
-        if self.arena is None:
-            raise RuntimeError("step() called before reset() (or after close()); call reset() first")
+        self._require_reset("step()")
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         if not isinstance(actions, dict):
@@ -194,9 +203,13 @@ class ArenaEnv(SharedSpacesEnv):
         """An RGB array (H, W, 3) of the current state, drawn headless; None without a render mode."""
         if self.render_mode is None:
             return None
-        if self.arena is None:
-            raise RuntimeError("render() called before reset() (or after close()); call reset() first")
+        self._require_reset("render()")
         return self._draw()
+
+    def _require_reset(self, what: str) -> None:
+        """A RuntimeError saying to call reset() first, while there is no episode (before any reset, after close)."""
+        if self.arena is None:
+            raise RuntimeError(f"{what} called before reset() (or after close()); call reset() first")
 
     def close(self) -> None:
         self.arena = None
@@ -217,6 +230,19 @@ class ArenaEnv(SharedSpacesEnv):
 
     def _draw(self) -> np.ndarray:
         raise NotImplementedError
+
+
+def needs_reset(method):
+    """Guard an :class:`ArenaEnv` method or property that reads the episode's state:
+    before ``reset()`` or after ``close()`` it raises the same RuntimeError as ``step()``."""
+    what = f"{method.__name__}()" if method.__name__ == "kpis" else method.__name__
+
+    @functools.wraps(method)
+    def guarded(self, *args, **kwargs):
+        self._require_reset(what)
+        return method(self, *args, **kwargs)
+
+    return guarded
 
 
 def aec(parallel_env_fn, **kwargs):

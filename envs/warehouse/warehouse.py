@@ -83,9 +83,10 @@ from marl.sensing import RayFan
 from marl.floorplan import DROP, PICKUP, cell_centre
 from marl.motion import OFFSET_XY, sample_directions
 
-from envs.base import ArenaEnv, ObservationLayout, aec
+from envs.base import ArenaEnv, ObservationLayout, aec, needs_reset
 from envs.warehouse import kernels as step_kernels
 from envs.warehouse.config import RENDER_MODES, WarehouseConfig
+from envs.warehouse.start_state import start_state
 from envs.warehouse.stations import delivery_potential
 
 
@@ -204,8 +205,8 @@ class WarehouseEnv(ArenaEnv):
         """
         self._seed_rng(seed)
         cfg = self.config
-        options = dict(options or {})
-        cells, loaded = self._start_state(options)
+        options = self._options_dict(options)
+        cells, loaded = start_state(options, self.plan, cfg.n_robots, self._rng)
         self.arena = Arena(self.plan, dt=cfg.dt, record_contacts=self.render_mode is not None)
         for cell in cells:
             self.arena.add_agent(cell_centre(cell), self._spec)
@@ -227,30 +228,6 @@ class WarehouseEnv(ArenaEnv):
         # overwrite a finished episode's totals in auto-resetting vector wrappers.
         infos = {agent: {"start_cell": cell} for agent, cell in zip(self.possible_agents, self.robot_cells)}
         return observations, infos
-
-    def _start_state(self, options: dict) -> tuple[list[tuple[int, int]], list[bool]]:
-        cfg, plan = self.config, self.plan
-        n = cfg.n_robots
-        if "start_cells" in options:
-            cells = [tuple(int(v) for v in cell) for cell in options["start_cells"]]
-            if len(cells) != n:
-                raise ValueError(f"options['start_cells']: need {n} cells (one per robot), got {len(cells)}")
-            for cell in cells:
-                if not plan.is_free(cell):
-                    raise ValueError(f"options['start_cells']: {cell} is not a free cell of {plan.name!r}")
-            if len(set(cells)) != n:
-                raise ValueError("options['start_cells']: two robots cannot start on the same cell")
-        else:
-            spawns = plan.cells("R")
-            others = [cell for cell in plan.free_cells if cell not in set(spawns)]
-            order = [spawns[i] for i in self._rng.permutation(len(spawns))]
-            if n > len(order):
-                order += [others[i] for i in self._rng.permutation(len(others))]
-            cells = order[:n]
-        loaded = options.get("loaded", [False] * n)
-        if len(loaded) != n or not all(isinstance(v, (bool, np.bool_)) for v in loaded):
-            raise ValueError(f"options['loaded']: need {n} booleans (one per robot), got {loaded!r}")
-        return cells, [bool(v) for v in loaded]
 
     # --- step: a short pipeline of named steps -------------------------------------------
 
@@ -429,24 +406,29 @@ class WarehouseEnv(ArenaEnv):
     # --- state for planners, tests and KPIs -------------------------------------------
 
     @property
+    @needs_reset
     def robot_cells(self) -> list[tuple[int, int]]:
         """Each robot's current cell (row, col)."""
         return [(int(r), int(c)) for r, c in self._cells]
 
     @property
+    @needs_reset
     def robot_positions(self) -> np.ndarray:
         """(N, 2) robot centres in metres, a copy."""
         return self._positions.copy()
 
     @property
+    @needs_reset
     def loaded(self) -> list[bool]:
         return [bool(v) for v in self._loaded]
 
     @property
+    @needs_reset
     def parts_picked(self) -> int:
         """Parts picked up this episode (robots that started loaded count theirs): always delivered + carried."""
         return int(self._picked.sum())
 
+    @needs_reset
     def kpis(self) -> dict[str, float | int | None]:
         """Fleet key figures so far this episode.
 
@@ -475,11 +457,12 @@ class WarehouseEnv(ArenaEnv):
 
 
 def _is_numeric(action) -> bool:
+    """True for numbers and arrays of numbers (integer or float dtype): never strings, booleans or objects."""
     try:
-        np.asarray(action, dtype=np.float64)
+        kind = np.asarray(action).dtype.kind
     except (TypeError, ValueError):
         return False
-    return True
+    return kind in "iuf"
 
 
 def _as_discrete(action) -> int | None:
