@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -115,6 +116,25 @@ class EnvEntry:
 
     def default(self, option: Option):
         return self.config_default(option.field) if option.default is FROM_CONFIG else option.default
+
+    def check_kwargs(self, kwargs: dict) -> None:
+        """Build the config of ``kwargs`` once, so a bad value is refused before anything runs, and in
+        the words the user typed: a config field that a CLI option sets is named by its flag
+        (``--robots: must lie in ...``, not ``n_robots: ...``)."""
+        try:
+            self.config_class()(**kwargs)
+        except ValueError as error:
+            raise ValueError(self.in_flag_words(str(error))) from None
+
+    def in_flag_words(self, message: str) -> str:
+        """``message`` with the config fields the CLI options set named by their flags: the leading
+        ``field:`` always, other mentions of a field with an underscore (a word no user types)."""
+        for option in self.options:
+            if message.startswith(f"{option.field}:"):
+                message = option.flag + message[len(option.field):]
+            if "_" in option.field:
+                message = re.sub(rf"\b{re.escape(option.field)}\b", option.flag, message)
+        return message
 
     def kwargs(self, args: argparse.Namespace, train: bool = False) -> dict:
         """The ``parallel_env`` keywords of parsed CLI arguments: the evaluated env's, or

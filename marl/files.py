@@ -58,6 +58,19 @@ def _json_default(value):
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
+def check_folder_path(path: str | os.PathLike, flag: str) -> Path:
+    """``path`` as a folder to write into: a ValueError naming ``flag`` if it is a file or lies under one."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{flag}: {str(path)!r} is a file, not a folder")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ValueError(f"{flag}: {str(path)!r} lies under {str(parent)!r}, which is a file, not a folder")
+            break
+    return path
+
+
 def read_json(path: Path, what: str) -> dict:
     """Read a JSON file; a clear ValueError when it is missing or damaged."""
     if not path.is_file():

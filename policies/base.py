@@ -35,6 +35,10 @@ class Policy(ABC):
     def load(cls, path: str | os.PathLike, **kwargs) -> "Policy":
         """Read a policy written by :meth:`save`; a clear ValueError if the file is missing or corrupt."""
 
+    def mismatch(self, env) -> str | None:
+        """Why this policy cannot act in ``env`` (other agents, spaces or state encoding), or None if it can."""
+        return None
+
 
 def check_policy_file(path: str | os.PathLike, what: str) -> Path:
     """The path of an existing file, or a ValueError saying what was expected there."""

@@ -21,6 +21,7 @@ Exploration, chosen by ``exploration``:
 
 from __future__ import annotations
 
+import inspect
 import io
 import json
 import os
@@ -221,6 +222,21 @@ class IndependentQ(Policy):
         bar.close()
         return records
 
+    def mismatch(self, env) -> str | None:
+        if list(env.possible_agents) != self.agents:
+            return f"the policy has {len(self.agents)} agents {self.agents}, the env {len(env.possible_agents)} {list(env.possible_agents)}"
+        saved = self.encoder.to_dict()
+        # The encoder's own options (occupancy bits, grid size) as saved; the rest must follow from the env.
+        options = [p for p in inspect.signature(type(self.encoder).for_env).parameters if p not in ("cls", "env")]
+        try:
+            fits = encoder_for_env(env, **{k: saved[k] for k in options if k in saved}).to_dict()
+        except ValueError as error:
+            return str(error)
+        if fits != saved:
+            changed = sorted(k for k in set(fits) | set(saved) if fits.get(k) != saved.get(k))
+            return f"the policy's state encoder does not fit the env (it differs in {changed}: another layout or observation)"
+        return None
+
     def greedy_actions(self, agent: str | None = None) -> np.ndarray:
         """The greedy action of every state for one agent (default: the first)."""
         return self.q[self._row[agent or self.agents[0]]].argmax(axis=1)
@@ -280,6 +296,11 @@ class IQLLearner:
         # A resumed run reseeds its env from the seed and the steps done, so it is reproducible too.
         self._seed = spec.seed if checkpoint is None else spec.seed + self.policy.steps
         self.writer = tensorboard_writer(run.tensorboard / spec.algo)
+
+    @staticmethod
+    def steps_granularity(spec) -> int:
+        """Every agent acts on every env step: agent-steps come in multiples of the agent count."""
+        return len(spec.env_fn()().possible_agents)
 
     @property
     def agent_steps(self) -> int:

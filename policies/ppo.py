@@ -175,6 +175,15 @@ class SharedPPO(Policy):
         actions, _ = self.model.predict(batch, deterministic=deterministic)
         return {a: (int(x) if np.ndim(x) == 0 else np.asarray(x)) for a, x in zip(names, actions)}
 
+    def mismatch(self, env) -> str | None:
+        agent = env.possible_agents[0]
+        for what, mine, theirs in (("observation", self.model.observation_space, env.observation_space(agent)),
+                                   ("action", self.model.action_space, env.action_space(agent))):
+            if getattr(mine, "shape", None) != getattr(theirs, "shape", None) or type(mine) is not type(theirs) \
+                    or getattr(mine, "n", None) != getattr(theirs, "n", None):
+                return f"the policy's {what} space is {mine}, the env's {theirs}"
+        return None
+
     def save(self, path: str | os.PathLike) -> Path:
         """SB3's zip, written to a temporary file and renamed (SB3 itself writes in place)."""
         path = Path(path)
@@ -217,22 +226,43 @@ class PPOLearner:
         self.n_agents = len(env_fn().possible_agents)
         self.writer = None  # SB3 writes its own TensorBoard files (episode/* through the callback)
 
+    @staticmethod
+    def steps_granularity(spec) -> int:
+        """SB3 trains whole rollouts: n_steps x n_envs x agents agent-steps each."""
+        config = PPOConfig.from_dict(spec.algo_config)
+        return config.n_steps * config.n_envs * len(spec.env_fn()().possible_agents)
+
     @property
     def agent_steps(self) -> int:
         return self.policy.agent_steps
 
     def train_chunk(self, agent_steps: int, curve, bar) -> None:
-        self.policy.learn(agent_steps, callback=progress_callback(self.n_agents, curve, bar), tb_log_name="ppo")
+        self._trained_through = self.policy.agent_steps
+        callback = progress_callback(self.n_agents, curve, bar, on_rollout_start=self._rollout_starts)
+        self.policy.learn(agent_steps, callback=callback, tb_log_name="ppo")
+
+    def _rollout_starts(self, agent_steps: int) -> None:
+        self._trained_through = agent_steps  # every rollout before this one has been trained on
+
+    def on_interrupt(self) -> None:
+        """Ctrl-C mid-rollout: count only the agent-steps the weights have learned from, so the
+        checkpoint resumes on whole rollouts (the unfinished rollout's steps are collected again)."""
+        self.policy.model.num_timesteps = getattr(self, "_trained_through", self.policy.agent_steps)
 
     def close(self) -> None:
         pass
 
 
-def progress_callback(n_agents: int, curve, bar):
-    """An SB3 callback feeding the progress bar, the curve (one record per finished env copy) and TensorBoard."""
+def progress_callback(n_agents: int, curve, bar, on_rollout_start=None):
+    """An SB3 callback feeding the progress bar, the curve (one record per finished env copy) and TensorBoard;
+    ``on_rollout_start(agent_steps)`` hears of every rollout begun."""
     from stable_baselines3.common.callbacks import BaseCallback  # SB3 is the optional extra 'train'
 
     class Progress(BaseCallback):
+        def _on_rollout_start(self) -> None:
+            if on_rollout_start is not None:
+                on_rollout_start(self.num_timesteps)
+
         def _on_step(self) -> bool:
             bar.update(self.training_env.num_envs)
             dones, infos = self.locals["dones"], self.locals["infos"]

@@ -63,6 +63,20 @@ def learner(spec, run, checkpoint: Path | None, **options):
     return ALGORITHMS[spec.algo].learner_class()(spec, run, checkpoint, **options)
 
 
+def steps_granularity(spec) -> int:
+    """The agent-steps ``spec.algo`` trains in one indivisible piece (a PPO rollout, one env step
+    of every agent): budgets are whole multiples of it. 1 for a learner that does not say."""
+    rule = getattr(ALGORITHMS[spec.algo].learner_class(), "steps_granularity", None)
+    return 1 if rule is None else int(rule(spec))
+
+
+def budget(spec, steps: int | None = None) -> int:
+    """``steps`` (default: the spec's budget) rounded up to whole pieces of :func:`steps_granularity`."""
+    steps = spec.steps if steps is None else steps
+    piece = steps_granularity(spec)
+    return -(-steps // piece) * piece
+
+
 def load_policy(algo: str, path: Path):
     """The policy saved at ``path`` by a run of ``algo``."""
     if algo not in ALGORITHMS:

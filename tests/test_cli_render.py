@@ -36,9 +36,9 @@ def test_bad_arguments_give_one_clear_line_not_a_traceback(tmp_path):
     result = marl("render", "warehouse", "--layout", "nowhere", "--steps", "3", "--out", str(tmp_path))
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
-    assert "marl render: error: layout: unknown layout 'nowhere'" in result.stderr
+    assert "marl render: error: --layout: unknown layout 'nowhere'" in result.stderr
     result = marl("render", "warehouse", "--robots", "0", "--out", str(tmp_path))
-    assert result.returncode == 2 and "n_robots: must lie in [1," in result.stderr
+    assert result.returncode == 2 and "--robots: must lie in [1," in result.stderr
 
 
 def test_render_accepts_a_one_row_floor_plan_file(tmp_path):
@@ -61,8 +61,8 @@ def test_bad_render_options_fail_before_simulating(tmp_path):
     for args, message in (
         (["--fps", "0"], "--fps: must be a frame rate in (0, 100]"),
         (["--fps", "nan"], "--fps: must be a frame rate in (0, 100]"),
-        (["--seed", "-1"], "--seed: must be None or an integer >= 0"),
-        (["--out", str(not_a_folder)], "exists and is not a folder"),
+        (["--seed", "-1"], "--seed: must be an integer >= 0"),
+        (["--out", str(not_a_folder)], "is a file, not a folder"),
     ):
         result = marl("render", "warehouse", "--steps", "2", *args)
         assert result.returncode == 2 and message in result.stderr, (args, result.stderr)

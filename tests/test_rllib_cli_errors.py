@@ -37,8 +37,8 @@ def test_rllib_backend_without_ray_says_how_to_install_the_extra(tmp_path):
         (["--address", "127.0.0.1:6379"], "--address: only with --backend rllib"),
         (["--backend", "sb3", "--envs-per-runner", "2"], "--envs-per-runner: only with --backend rllib"),
         (["--backend", "rllib", "--algo", "iql"], "--algo: --backend rllib trains ppo only"),
-        (["--backend", "rllib", "--env-runners", "-1"], "--env-runners: must be >= 0"),
-        (["--backend", "rllib", "--envs-per-runner", "0"], "--envs-per-runner: must be >= 1"),
+        (["--backend", "rllib", "--env-runners", "-1"], "--env-runners: must be an integer >= 0"),
+        (["--backend", "rllib", "--envs-per-runner", "0"], "--envs-per-runner: must be an integer >= 1"),
     ],
 )
 def test_backend_options_are_checked(tmp_path, args, message):

@@ -57,7 +57,14 @@ def test_warehouse_prints_the_delivery_cycle_and_writes_the_map(tmp_path):
     out = marl("warehouse", "--layout", "garment", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     assert "optimal expected delivery cycle:" in out.stdout
-    assert (tmp_path / "warehouse_garment_values.png").is_file()
+    # Not into the current folder (a repo root, often) but under the git-ignored runs/.
+    assert (tmp_path / "runs" / "solve" / "warehouse_garment_values.png").is_file()
+    assert [p.name for p in tmp_path.iterdir()] == ["runs"]
+    assert "value map written to runs/solve/warehouse_garment_values.png" in out.stdout
+    picture = tmp_path / "maps" / "garment.png"
+    out = marl("warehouse", "--layout", "garment", "--plot", str(picture), cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert picture.is_file() and f"value map written to {picture}" in out.stdout
 
 
 def test_warehouse_json(tmp_path):

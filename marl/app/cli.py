@@ -4,7 +4,8 @@ Each subcommand lives in its own module under :mod:`marl.app.commands` with an
 ``add_arguments(parser)`` and a ``run(args) -> int``; modules are imported
 only when their command runs, so ``marl --help`` stays fast. Errors that a
 user caused (a :class:`ValueError` from argument checking) print one clear
-line and exit with status 2, never a traceback.
+line and exit with status 2, never a traceback; Ctrl-C prints one line and exits
+with status 130 (``marl train`` checkpoints first and says how to resume).
 """
 
 from __future__ import annotations
@@ -41,6 +42,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as error:
         print(f"marl {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as interrupt:  # Ctrl-C: one line (training saves a checkpoint first), status 130
+        print(f"\nmarl {args.command}: {interrupt or 'interrupted'}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

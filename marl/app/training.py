@@ -21,6 +21,7 @@ the last checkpoint to the same (or a new) ``steps`` target.
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from dataclasses import asdict
@@ -32,13 +33,21 @@ from tqdm import tqdm
 from marl import __version__, plots
 from marl import render as rendering
 from marl.evaluate import run_episodes
-from marl.files import write_json, write_text
-from marl.runs import RunDir
+from marl.files import check_folder_path, write_json, write_text
+from marl.runs import RunDir, locked
 from policies import registry as policies
 from policies.random_policy import RandomPolicy
 from policies.training import Curve, TrainSpec
 
 # --- the run ----------------------------------------------------------------------------------
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C during training, raised once the checkpoint is saved; its text is the one line to show."""
+
+
+#: What a run's policy depends on: run.json must still say what the checkpoint was trained with.
+TRAINED_FIELDS = ("env", "env_kwargs", "train_overrides", "algo", "algo_config")
 
 
 def train(
@@ -54,8 +63,16 @@ def train(
     A resumed run takes everything from its run.json except the budget, which
     ``resume_steps`` may change (None keeps the saved one). ``learner_options``:
     run-time keywords for the learner that run.json does not record (rllib-ppo:
-    ``address`` of a Ray cluster to join)."""
-    run = RunDir(Path(folder))
+    ``address`` of a Ray cluster to join). The folder is locked while the run writes it
+    (:func:`marl.runs.locked`): a second training into it is refused."""
+    run = RunDir(check_folder_path(folder, "--out"))
+    if resume:
+        run.read_run()  # a clear error for a missing folder, before the lock would make one
+    with locked(run.root, "--out"):
+        return _train(spec, run, resume, progress, learner_options, resume_steps)
+
+
+def _train(spec, run, resume, progress, learner_options, resume_steps) -> dict:
     checkpoint, curve_records = None, []
     if resume:
         saved = TrainSpec.from_run(run)
@@ -70,26 +87,54 @@ def train(
         spec = saved
         if not run.checkpoint_policy.is_file():
             raise ValueError(f"--resume: no checkpoint in {str(run.checkpoint_dir)!r}; start the run without --resume")
-        curve_records = run.read_progress()["curve"]
+        progress_record = run.read_progress()
+        check_trained_spec(run, spec, progress_record)
+        curve_records = progress_record["curve"]
         checkpoint = run.checkpoint_policy
+        target = policies.budget(spec)
+        if run.metrics.is_file() and run.policy.is_file() and progress_record.get("agent_steps", 0) >= target:
+            print(f"{run.root} is complete: it trained {progress_record['agent_steps']:,} agent-steps of its budget of "
+                  f"{target:,}; nothing to do (give --resume a larger --steps to train on)")
+            return {"complete": True}
     elif run.run_json.exists() and (run.checkpoint_policy.exists() or run.policy.exists()):
         raise ValueError(f"--out: {str(run.root)!r} already holds a run; pass --resume to continue it or choose another --out")
     # (a run.json without any policy is a start that failed before its first checkpoint: start afresh)
 
+    target, chunk = policies.budget(spec), policies.budget(spec, spec.chunk)
+    if target != spec.steps:
+        print(f"--steps {spec.steps:,}: {spec.algo} trains in pieces of {policies.steps_granularity(spec):,} agent-steps "
+              f"(a PPO rollout, or one step of every agent), so this run trains {target:,} agent-steps", file=sys.stderr)
     learner = policies.learner(spec, run, checkpoint, **(learner_options or {}))
-    run.root.mkdir(parents=True, exist_ok=True)
+    if checkpoint is not None:
+        check_policy_fits(learner.policy, spec, "--resume")
     write_json(run.run_json, {"spec": asdict(spec), "created": datetime.now(timezone.utc).isoformat(), "version": _version()})
     # The checkpoint is two files (policy, then progress); should a crash fall between the
     # two writes, keep only the curve the saved policy has actually trained through.
     curve_records = [r for r in curve_records if r["agent_steps"] <= learner.agent_steps]
     curve = Curve(spec.env, curve_records, learner.writer)
     start_steps = learner.agent_steps
-    bar = tqdm(total=spec.steps, initial=min(start_steps, spec.steps), desc=f"train {spec.algo} on {spec.env}", unit="agent-step", disable=not progress)
-    t0 = time.perf_counter()
-    while learner.agent_steps < spec.steps:
-        learner.train_chunk(min(spec.chunk, spec.steps - learner.agent_steps), curve, bar)
+    bar = tqdm(total=target, initial=min(start_steps, target), desc=f"train {spec.algo} on {spec.env}", unit="agent-step", disable=not progress)
+
+    def save_checkpoint() -> None:
         learner.policy.save(run.checkpoint_policy)
-        write_json(run.checkpoint_progress, {"agent_steps": learner.agent_steps, "curve": curve.records})
+        trained = {name: getattr(spec, name) for name in TRAINED_FIELDS}
+        write_json(run.checkpoint_progress, {"agent_steps": learner.agent_steps, "curve": curve.records, "trained_spec": trained})
+
+    t0 = time.perf_counter()
+    try:
+        while learner.agent_steps < target:
+            learner.train_chunk(min(chunk, target - learner.agent_steps), curve, bar)
+            save_checkpoint()
+    except KeyboardInterrupt:
+        bar.close()
+        if hasattr(learner, "on_interrupt"):
+            learner.on_interrupt()
+        save_checkpoint()
+        learner.close()
+        raise TrainingInterrupted(
+            f"interrupted at {learner.agent_steps:,} agent-steps; resume with "
+            f"`marl train {spec.env} --out {run.root} --resume`"
+        ) from None
     train_seconds = time.perf_counter() - t0
     bar.close()
     learner.close()
@@ -109,6 +154,50 @@ def train(
     _plot_curve(spec, curve.records, evaluation, run.curve_png)
     write_gif(spec, learner.policy, run.gif)
     return metrics
+
+
+def check_trained_spec(run: RunDir, spec: TrainSpec, progress_record: dict) -> None:
+    """Refuse a run.json edited by hand since its checkpoint: what the policy was trained with
+    (``trained_spec`` of the checkpoint's progress.json) must be what run.json says."""
+    trained = progress_record.get("trained_spec")
+    if not isinstance(trained, dict):
+        return  # a checkpoint written before progress.json recorded it: the policy's own check must do
+    for name in TRAINED_FIELDS:
+        says, was = _jsonable(getattr(spec, name)), _jsonable(trained.get(name))
+        if says != was:
+            if isinstance(says, dict) and isinstance(was, dict):
+                keys = sorted(k for k in set(says) | set(was) if says.get(k) != was.get(k))
+                detail = "; ".join(f"{name}[{k!r}] is {says.get(k)!r} in run.json, {was.get(k)!r} when trained" for k in keys)
+            else:
+                detail = f"{name} is {says!r} in run.json, {was!r} when trained"
+            raise ValueError(f"run: {str(run.run_json)!r} no longer matches its policy ({detail}); "
+                             "restore run.json or train a new run")
+
+
+def _jsonable(value):
+    return json.loads(json.dumps(value, default=list))
+
+
+def check_policy_fits(policy, spec: TrainSpec, what: str = "run") -> None:
+    """Refuse a policy that cannot act in the env the spec describes (other agents, spaces, encoding)."""
+    problem = policy.mismatch(spec.env_fn()())
+    if problem:
+        raise ValueError(f"{what}: the saved policy does not fit {spec.env} {spec.env_kwargs}: {problem}")
+
+
+def load_run(folder: str | Path, what: str = "run") -> tuple[TrainSpec, object]:
+    """The spec and the trained policy of a run folder (policy.zip, else the latest checkpoint),
+    refused if run.json no longer matches what the policy was trained with."""
+    run = RunDir(Path(folder))
+    spec = TrainSpec.from_run(run)
+    path = run.policy if run.policy.is_file() else run.checkpoint_policy
+    if not path.is_file():
+        raise ValueError(f"{what}: {str(folder)!r} holds no policy yet (neither policy.zip nor a checkpoint)")
+    if run.checkpoint_progress.is_file():
+        check_trained_spec(run, spec, run.read_progress())
+    policy = policies.load_policy(spec.algo, path)
+    check_policy_fits(policy, spec, what)
+    return spec, policy
 
 
 def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True) -> dict:

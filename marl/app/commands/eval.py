@@ -4,27 +4,23 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
-from marl.app.training import evaluate_run
-from marl.runs import RunDir
-from policies.registry import load_policy
-from policies.training import TrainSpec
+from marl.app.training import evaluate_run, load_run
+from marl.validation import check_integer_at_least
+
+#: Episodes per evaluated policy, as in ``marl train --eval-episodes`` and the README's table.
+DEFAULT_EPISODES = 5
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run", help="a run folder written by marl train")
-    parser.add_argument("--episodes", type=int, default=10, help="episodes per evaluated policy (default 10)")
+    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help=f"episodes per evaluated policy (default {DEFAULT_EPISODES})")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON instead of a table")
 
 
 def run(args: argparse.Namespace) -> int:
-    folder = RunDir(Path(args.run))
-    spec = TrainSpec.from_run(folder)
-    policy_path = folder.policy if folder.policy.is_file() else folder.checkpoint_policy
-    if not policy_path.is_file():
-        raise ValueError(f"run: {args.run!r} holds no policy yet (neither policy.zip nor a checkpoint)")
-    policy = load_policy(spec.algo, policy_path)
+    check_integer_at_least("--episodes", args.episodes, 1)
+    spec, policy = load_run(args.run)
     evaluation = evaluate_run(spec, policy, args.episodes, progress=not args.json)
     if args.json:
         print(json.dumps({k: v for k, v in evaluation.items() if k != "table"}, indent=2))

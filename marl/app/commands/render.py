@@ -18,11 +18,10 @@ from tqdm import tqdm
 
 from envs import registry
 from marl import render as rendering
-from marl.runs import RunDir
+from marl.app.training import load_run
+from marl.files import check_folder_path
+from marl.validation import check_integer_at_least
 from policies.random_policy import RandomPolicy
-from policies.registry import load_policy
-from policies.training import TrainSpec
-from marl.validation import check_seed
 from marl.warnings import MarlWarning
 
 
@@ -39,22 +38,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.steps < 1:
-        raise ValueError(f"--steps: must be a positive integer, got {args.steps}")
+    check_integer_at_least("--steps", args.steps, 1)
     if args.fps is not None and not (math.isfinite(args.fps) and 0 < args.fps <= 100):
         raise ValueError(f"--fps: must be a frame rate in (0, 100], got {args.fps}")
-    check_seed(args.seed, "--seed")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out: {args.out!r} exists and is not a folder")
+    check_integer_at_least("--seed", args.seed, 0)
+    out = check_folder_path(args.out, "--out")
     entry = registry.get(args.env)
     policy = None
     env_kwargs = entry.kwargs(args)
     if args.policy is not None:
-        policy, spec = _run_policy(args.policy)
+        spec, policy = load_run(args.policy, "--policy")
         if spec.env != args.env:
             raise ValueError(f"--policy: {args.policy!r} was trained on {spec.env!r}, not {args.env!r}")
         env_kwargs = spec.env_kwargs
+    else:
+        entry.check_kwargs(env_kwargs)
     env = entry.parallel_env(render_mode="rgb_array", **env_kwargs)
     fps = args.fps or env.metadata["render_fps"]
     frames = []
@@ -78,13 +76,6 @@ def _remove_stale_frames(out: Path, count: int) -> None:
         stem = path.stem.removeprefix("frame_")
         if stem.isdigit() and int(stem) >= count:
             path.unlink()
-
-
-def _run_policy(folder: str):
-    run = RunDir(Path(folder))
-    spec = TrainSpec.from_run(run)
-    path = run.policy if run.policy.is_file() else run.checkpoint_policy
-    return load_policy(spec.algo, path), spec
 
 
 def record_episode(env, steps: int, seed: int, policy=None):

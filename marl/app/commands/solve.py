@@ -8,7 +8,9 @@ instead (``null`` for walls; a terminal shows its own value and a ``null`` actio
 
 ``marl solve warehouse [--layout garment] [--gamma 0.99] [--plot FILE.png]`` extracts
 the one-robot MDP of ``warehouse_v0``, solves it, prints V(start) and the optimal
-expected delivery cycle, and writes the value map (empty and loaded) as a PNG;
+expected delivery cycle, and writes the value map (empty and loaded) as a PNG where
+``--plot`` says (default ``runs/solve/warehouse_LAYOUT_values.png``, under the
+git-ignored ``runs/``);
 ``--check N`` also samples every (state, action) N times in the physics simulator and
 prints the worst gap between the measured frequencies and the MDP.
 """
@@ -18,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -30,6 +33,9 @@ from marl.valuemap import Panel, save_value_map
 
 METHODS = {"vi": "value iteration", "pi": "policy iteration"}
 
+#: Where ``marl solve warehouse`` writes its value map without ``--plot`` (relative to the current folder).
+WAREHOUSE_PLOT_FOLDER = "runs/solve"
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -39,7 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--method", choices=sorted(METHODS), default="vi", help="vi: value iteration (default); pi: policy iteration")
     parser.add_argument("--tol", type=float, default=1e-10, help="value iteration: proved bound on max|V - V*| (default 1e-10)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON instead of tables")
-    parser.add_argument("--plot", metavar="FILE.png", default=None, help="write a value heat map with policy arrows")
+    parser.add_argument("--plot", metavar="FILE.png", default=None,
+                        help=f"write a value heat map with policy arrows (warehouse default: {WAREHOUSE_PLOT_FOLDER}/warehouse_LAYOUT_values.png)")
     warehouse = parser.add_argument_group("warehouse only")
     warehouse.add_argument("--layout", default=None, help="warehouse layout: a built-in name (default garment) or a floor-plan file")
     warehouse.add_argument("--gamma", type=float, default=None, help="warehouse discount in [0, 1) (default 0.99)")
@@ -123,7 +130,7 @@ def _run_warehouse(args: argparse.Namespace) -> int:
         [[None if np.isnan(g[r, c]) else names[int(a[r, c])] for c in range(g.shape[1])] for r in range(g.shape[0])]
         for g, a in zip((empty_v, loaded_v), wmdp.grids(result.policy))
     )
-    plot = None if args.no_plot else (args.plot or f"warehouse_{wmdp.plan.name}_values.png")
+    plot = None if args.no_plot else (args.plot or str(Path(WAREHOUSE_PLOT_FOLDER) / f"warehouse_{wmdp.plan.name}_values.png"))
     if plot:
         save_value_map(plot, [
             Panel(f"{wmdp.plan.name}: V* of an empty robot (heading for Cutting)", wmdp.plan, empty_v, empty_a),

@@ -14,7 +14,9 @@ from pathlib import Path
 
 from envs import registry
 from marl.app.training import train
+from marl.files import check_folder_path
 from marl.runs import RunDir
+from marl.validation import check_integer_at_least
 from policies.training import TrainSpec
 
 BACKENDS = ("sb3", "rllib")
@@ -55,10 +57,8 @@ def _rllib_options(args: argparse.Namespace) -> dict:
         raise ValueError(f"--algo: --backend rllib trains ppo only, got {args.algo!r}")
     env_runners = 1 if args.env_runners is None else args.env_runners
     envs_per_runner = 2 if args.envs_per_runner is None else args.envs_per_runner
-    if env_runners < 0:
-        raise ValueError(f"--env-runners: must be >= 0, got {env_runners}")
-    if envs_per_runner < 1:
-        raise ValueError(f"--envs-per-runner: must be >= 1, got {envs_per_runner}")
+    check_integer_at_least("--env-runners", env_runners, 0)
+    check_integer_at_least("--envs-per-runner", envs_per_runner, 1)
     if args.address is not None and not args.address.strip():
         raise ValueError("--address: must be HOST:PORT of a running Ray head, got an empty string")
     return {"env_runners": env_runners, "envs_per_runner": envs_per_runner}
@@ -70,13 +70,16 @@ def spec_from_args(args: argparse.Namespace) -> TrainSpec:
     backend = getattr(args, "backend", "sb3")
     if backend == "rllib":
         algo_config = _rllib_options(args)
+    env_kwargs, train_overrides = entry.kwargs(args), entry.kwargs(args, train=True)
+    if not args.resume:  # (a resumed run uses its own saved options)
+        entry.check_kwargs({**env_kwargs, **train_overrides})
     return TrainSpec(
         env=args.env,
-        env_kwargs=entry.kwargs(args),
+        env_kwargs=env_kwargs,
         algo="rllib-ppo" if backend == "rllib" else args.algo,
         seed=args.seed,
         steps=DEFAULT_STEPS if args.steps is None else args.steps,
-        train_overrides=entry.kwargs(args, train=True),
+        train_overrides=train_overrides,
         algo_config=algo_config,
         checkpoint_every=args.checkpoint_every,
         eval_episodes=args.eval_episodes,
@@ -88,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
     _rllib_options(args)
     spec = spec_from_args(args)
     out = args.out or f"runs/{args.env}-{spec.algo}"
+    check_folder_path(out, "--out")
     learner_options = {}
     if args.backend == "rllib":
         from policies import rllib_backend  # imports Ray only when it is installed
@@ -102,6 +106,8 @@ def run(args: argparse.Namespace) -> int:
         spec, out, resume=args.resume, progress=not args.no_progress, learner_options=learner_options,
         resume_steps=args.steps,
     )
+    if metrics.get("complete"):
+        return 0  # a finished run: train() said so, nothing was done
     evaluation = metrics["evaluation"]
     print(f"\ntrained {metrics['agent_steps']:,} agent-steps in {metrics['train_seconds']:.0f} s; run folder: {out}/")
     print(evaluation["table"])
