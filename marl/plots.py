@@ -20,6 +20,26 @@ def learning_curve(
 
     ``references`` maps ``"panel: label"`` (split at the last ": ") to a y value drawn as a dashed line in that panel.
     """
+    fig = curve_figure(series, title, references, xlabel)  # (selects the headless backend first)
+    import matplotlib.pyplot as plt
+
+    def write(tmp: Path) -> None:
+        fig.savefig(tmp, format="png", dpi=110)
+
+    try:
+        return write_atomic(path, write)
+    finally:
+        plt.close(fig)
+
+
+#: Legend labels of the two lines of every panel.
+RAW_LABEL = "each episode"
+SMOOTH_LABEL = "moving mean"
+
+
+def curve_figure(series, title: str, references: dict[str, float] | None = None, xlabel: str = "agent-steps"):
+    """The matplotlib figure :func:`learning_curve` writes: per panel the raw line (one point per
+    episode, labelled :data:`RAW_LABEL`), its moving mean and the reference lines."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -28,11 +48,11 @@ def learning_curve(
     references = references or {}
     fig, axes = plt.subplots(len(series), 1, figsize=(7, 2.6 * len(series)), sharex=True, squeeze=False)
     for ax, (name, (xs, ys)) in zip(axes[:, 0], series.items()):
-        ax.plot(xs, ys, color="#3465a4", lw=1.2, alpha=0.35)
+        ax.plot(xs, ys, color="#3465a4", lw=1.2, alpha=0.35, label=RAW_LABEL)
         if len(ys) >= 5:
             k = max(1, len(ys) // 20)
             smooth = [sum(ys[max(0, i - k) : i + 1]) / len(ys[max(0, i - k) : i + 1]) for i in range(len(ys))]
-            ax.plot(xs, smooth, color="#204a87", lw=2.0, label="moving mean")
+            ax.plot(xs, smooth, color="#204a87", lw=2.0, label=SMOOTH_LABEL)
         for key, value in references.items():
             panel, _, label = key.rpartition(": ")
             if panel == name:
@@ -44,11 +64,4 @@ def learning_curve(
     axes[-1, 0].set_xlabel(xlabel)
     axes[0, 0].set_title(title)
     fig.tight_layout()
-
-    def write(tmp: Path) -> None:
-        fig.savefig(tmp, format="png", dpi=110)
-
-    try:
-        return write_atomic(path, write)
-    finally:
-        plt.close(fig)
+    return fig

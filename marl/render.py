@@ -29,15 +29,31 @@ PICKUP_RGB = (120, 170, 235)  # Cutting department
 DROP_RGB = (130, 205, 140)  # Makeup department
 LOAD_RGB = (245, 190, 60)  # a garment part being carried
 CONTACT_RGB = (230, 40, 40)
+#: Robot colours: none may be mistaken for a station (Cutting blue, Makeup green), the carried
+#: part (gold) or the red collision dot; each lies at least 40 CIELAB units (Delta E 1976)
+#: from those, 30 from the floor and walls (tests/test_frame_legend.py measures it).
 ROBOT_PALETTE = (
-    (52, 101, 164),
-    (204, 0, 0),
-    (78, 154, 6),
-    (117, 80, 123),
-    (206, 92, 0),
-    (32, 150, 160),
-    (193, 125, 17),
-    (90, 90, 90),
+    (150, 90, 160),
+    (143, 89, 2),
+    (214, 96, 191),
+    (40, 40, 110),
+    (120, 120, 40),
+    (160, 30, 110),
+    (100, 50, 20),
+    (94, 60, 160),
+)
+
+CAPTION_RGB = (250, 250, 246)
+CAPTION_TEXT_RGB = (30, 30, 30)
+#: Height (pixels) of one line of a caption band.
+CAPTION_LINE = 14
+
+#: The warehouse legend: (what, colour, shape) for :func:`with_caption`.
+WAREHOUSE_LEGEND = (
+    ("Cutting (pick up)", PICKUP_RGB, "square"),
+    ("Makeup (deliver)", DROP_RGB, "square"),
+    ("part carried", LOAD_RGB, "square"),
+    ("collision", CONTACT_RGB, "dot"),
 )
 
 _CELL_COLOURS = {WALL: WALL_RGB, PICKUP: PICKUP_RGB, DROP: DROP_RGB}
@@ -79,6 +95,48 @@ def draw_agents(
         cx, cy, r = x * scale, y * scale, max(2.0, scale * 0.12)
         draw.ellipse((cx - r, cy - r, cx + r, cy + r), fill=CONTACT_RGB)
     return np.asarray(image, dtype=np.uint8)
+
+
+def _caption_font():
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=11)  # Pillow's own TrueType font where FreeType is built in
+    except (TypeError, OSError, ImportError):
+        return ImageFont.load_default()
+
+
+def with_caption(frame: np.ndarray, status: Sequence[str], legend: Sequence[tuple[str, tuple[int, int, int], str]] = ()) -> np.ndarray:
+    """``frame`` with a caption band below it: the ``status`` items (``"step 12/500"``,
+    ``"deliveries 3"``, ...) and a legend of ``(what, colour, "square" | "dot")`` swatches,
+    wrapped to the frame's width."""
+    font = _caption_font()
+    width = frame.shape[1]
+    probe = ImageDraw.Draw(Image.new("RGB", (1, 1)))
+    items = [(text, None, None) for text in status] + list(legend)
+    lines: list[list] = [[]]
+    x = 4
+    for text, colour, shape in items:
+        w = int(probe.textlength(text, font=font)) + (14 if colour is not None else 0) + 12
+        if lines[-1] and x + w > width:
+            lines.append([])
+            x = 4
+        lines[-1].append((x, text, colour, shape))
+        x += w
+    band = Image.new("RGB", (width, CAPTION_LINE * len(lines) + 4), CAPTION_RGB)
+    draw = ImageDraw.Draw(band)
+    for row, line in enumerate(lines):
+        y = 2 + row * CAPTION_LINE
+        for x, text, colour, shape in line:
+            if colour is not None:
+                box = (x, y + 2, x + 9, y + 11)
+                if shape == "dot":
+                    draw.ellipse(box, fill=colour)
+                else:
+                    draw.rectangle(box, fill=colour, outline=(90, 90, 90))
+                x += 14
+            draw.text((x, y), text, fill=CAPTION_TEXT_RGB, font=font)
+    return np.concatenate([frame, np.asarray(band, dtype=np.uint8)], axis=0)
 
 
 def save_png(frame: np.ndarray, path: str | os.PathLike) -> Path:

@@ -75,4 +75,4 @@ def test_marl_render_hide_and_seek_writes_pngs_and_a_gif(tmp_path):
         [sys.executable, "-m", "marl.app.cli", "render", "hide_and_seek", "--hiders", "0", "--out", str(tmp_path)],
         capture_output=True, text=True, timeout=300,
     )
-    assert bad.returncode == 2 and "n_hiders: must lie in [1," in bad.stderr and "Traceback" not in bad.stderr
+    assert bad.returncode == 2 and "--hiders: must lie in [1," in bad.stderr and "Traceback" not in bad.stderr

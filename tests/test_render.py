@@ -35,7 +35,11 @@ def test_frames_need_no_display():
     result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     plan = warehouse_v0.parallel_env().plan
-    assert result.stdout.strip() == f"({plan.height * rendering.DEFAULT_SCALE}, {plan.width * rendering.DEFAULT_SCALE}, 3) uint8"
+    frame = warehouse_v0.parallel_env(render_mode="rgb_array")
+    frame.reset(seed=0)
+    height = frame.render().shape[0]  # the plan and its caption band
+    assert height > plan.height * rendering.DEFAULT_SCALE
+    assert result.stdout.strip() == f"({height}, {plan.width * rendering.DEFAULT_SCALE}, 3) uint8"
 
 
 def test_frames_show_walls_stations_and_robots():

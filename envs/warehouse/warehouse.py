@@ -451,9 +451,12 @@ class WarehouseEnv(ArenaEnv):
     def _draw(self) -> np.ndarray:
         if self._floor_image is None:
             self._floor_image = rendering.draw_floor(self.plan)
-        return rendering.draw_agents(
+        frame = rendering.draw_agents(
             self._floor_image, self._positions, self.arena.radii, self._loaded, self.arena.contact_points
         )
+        kpis = self.kpis()
+        status = (f"step {self._step_count}/{self.config.max_cycles}", f"deliveries {kpis['deliveries']}", f"collisions {kpis['collisions']}")
+        return rendering.with_caption(frame, status, rendering.WAREHOUSE_LEGEND)
 
 
 def _is_numeric(action) -> bool:
