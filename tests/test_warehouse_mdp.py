@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from scipy import sparse, stats
 
 from marl import motion
 from envs.warehouse.mdp import delivery_cycle, extract
@@ -131,20 +132,89 @@ def tiny_samples(tiny):
     return sample_transitions(tiny, samples=2000, seed=0)
 
 
+#: Family-wise error rate of the simulator-vs-MDP tests: a correct model fails with at most this
+#: chance over all its tests together (and, the sampling being seeded, never at random).
+ALPHA = 1e-3
+
+
+def transition_tests(samples, wmdp):
+    """Chi-square goodness of fit of the simulator's landing counts to P(s' | s, a).
+
+    Returns (impossible, row_p, global_p): rows where the simulator reached a state the
+    model gives probability 0 (a model error by itself); per (state, action) row with two or
+    more possible outcomes the p-value of Pearson's chi-square test; and the p-value of the
+    sum of all rows' statistics (chi-square with the summed degrees of freedom), which pools
+    a small error that every row shares (a wrong slip) into one sharp test.
+    """
+    P, counts = wmdp.mdp.P.toarray(), samples.counts
+    impossible, row_p, total, dof = [], [], 0.0, 0
+    for r in range(len(P)):
+        support = P[r] > 0
+        if counts[r][~support].any():
+            impossible.append(r)
+            continue
+        if support.sum() < 2:
+            continue
+        expected = counts[r].sum() * P[r][support]
+        statistic = float(((counts[r][support] - expected) ** 2 / expected).sum())
+        row_p.append(stats.chi2.sf(statistic, support.sum() - 1))
+        total, dof = total + statistic, dof + int(support.sum()) - 1
+    return impossible, np.array(row_p), float(stats.chi2.sf(total, dof))
+
+
+def model_fits(samples, wmdp, alpha=ALPHA) -> bool:
+    """No impossible landing, every row passes Holm's step-down test, and the pooled test passes;
+    the two halves of ``alpha`` go to the per-row family and to the pooled test (Bonferroni)."""
+    impossible, row_p, global_p = transition_tests(samples, wmdp)
+    holm = np.sort(row_p) * (len(row_p) - np.arange(len(row_p)))  # p_(k) * (m - k + 1), k from 1
+    return not impossible and bool(np.all(holm > alpha / 2)) and global_p > alpha / 2
+
+
 def test_simulator_transitions_match_the_mdp(tiny, tiny_samples, record_property):
     check = tiny_samples.compare(tiny)
     print("\n" + check.summary())
     record_property("worst_transition_gap", check.worst_gap)
     assert check.min_samples >= 2000
-    assert check.worst_gap <= 0.03
-    # The rewards the env paid agree with R(s, a) too (deliveries, collisions, living penalty).
-    assert check.worst_reward_gap <= 0.03
+    impossible, row_p, global_p = transition_tests(tiny_samples, tiny)
+    record_property("pooled_chi2_p", global_p)
+    assert impossible == []
+    assert model_fits(tiny_samples, tiny)
 
 
-def test_the_check_catches_a_wrong_model(tiny, tiny_samples):
-    # The same samples against an MDP that assumes more slip: the gap is plain to see.
-    wrong = extract(dataclasses.replace(tiny.config, slip=0.15))
-    assert tiny_samples.compare(wrong).worst_gap > 0.05
+def test_simulator_rewards_match_the_mdp(tiny, tiny_samples):
+    # Mean reward received per (s, a) against R(s, a): a z-test per pair (Bonferroni); pairs
+    # whose reward never varied must match exactly.
+    n = tiny_samples.samples
+    mean = tiny_samples.reward_sum / n
+    var = np.maximum(tiny_samples.reward_sq / n - mean**2, 0.0)
+    R = tiny.mdp.R
+    fixed = var < 1e-18
+    assert np.allclose(mean[fixed], R[fixed], atol=1e-9)
+    z = np.abs(mean[~fixed] - R[~fixed]) / np.sqrt(var[~fixed] / n[~fixed])
+    assert np.all(2 * stats.norm.sf(z) * (~fixed).sum() > ALPHA)
+
+
+def test_the_check_catches_a_model_off_by_0_02(tiny, tiny_samples):
+    # The same samples against an MDP whose slip is 0.02 too high (0.12 each side, 0.76 straight):
+    # the pooled test rejects it (its p-value is below 1e-100 at 2,000 samples per pair), while
+    # the worst single gap, the old check, stays under 0.05.
+    wrong = extract(dataclasses.replace(tiny.config, slip=0.12))
+    assert not model_fits(tiny_samples, wrong)
+    assert transition_tests(tiny_samples, wrong)[2] < 1e-100
+
+
+def test_the_check_catches_one_wrong_row(tiny, tiny_samples):
+    # A model wrong in one (state, action) only: the intended move 0.06 more likely than it is,
+    # one slip 0.06 less. Only that row's test can see it, after Holm's correction.
+    cell, action = (0, 2), EAST
+    wmdp = extract(layout="tiny")
+    P = wmdp.mdp.P.toarray()
+    r = wmdp.state(cell, False) * wmdp.mdp.n_actions + action
+    straight, side = int(np.argmax(P[r])), int(np.flatnonzero((P[r] > 0) & (P[r] < P[r].max()))[0])
+    P[r, straight] += 0.06
+    P[r, side] -= 0.06
+    wrong = dataclasses.replace(wmdp, mdp=dataclasses.replace(wmdp.mdp, P=sparse.csr_array(P)))
+    assert model_fits(tiny_samples, wmdp) and not model_fits(tiny_samples, wrong)
 
 
 def test_sampling_is_deterministic():
