@@ -144,6 +144,13 @@ def test_train_and_eval_hide_and_seek(tmp_path):
     assert result.returncode == 0, result.stderr
     rows = json.loads((out / "metrics.json").read_text())["evaluation"]["rows"]
     assert set(rows) == {"trained vs trained", "trained hiders vs random seekers", "random hiders vs trained seekers", "random vs random"}
+    # The recorded figures are those of the seeded evaluation episodes, replayed here in-process.
+    from marl.app.training import evaluate_run, load_run
+
+    spec, policy = load_run(out)
+    replay = evaluate_run(spec, policy, 1, progress=False)["rows"]
+    assert {name: row["hidden_fraction"] for name, row in rows.items()} == {name: row["hidden_fraction"] for name, row in replay.items()}
+    assert rows == replay
     assert all(0.0 <= r["hidden_fraction"] <= 1.0 for r in rows.values())
     result = marl("eval", str(out), "--episodes", "1")
     assert result.returncode == 0 and "| random vs random |" in result.stdout

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from envs import hide_and_seek_v0, warehouse_v0
+from marl.evaluate import run_episodes
 from policies.ppo import PPOConfig, SharedPPO
+from policies.random_policy import RandomPolicy
 
 SMALL = PPOConfig(n_envs=1, n_steps=128, batch_size=128, n_epochs=2, net_arch=(32, 32))
 
@@ -23,7 +25,7 @@ def test_smoke_train_save_load_identical_actions(name, tmp_path):
     before = [p.detach().clone() for p in policy.model.policy.parameters()]
     policy.learn(2_000)
     assert policy.agent_steps >= 2_000
-    assert any(not (a == b.detach()).all() for a, b in zip(before, policy.model.policy.parameters()))  # it learned something
+    assert any(not (a == b.detach()).all() for a, b in zip(before, policy.model.policy.parameters()))  # it trained (that it learns: below)
 
     env = env_fn()
     observations, _ = env.reset(seed=4)
@@ -65,3 +67,26 @@ def test_finished_episodes_report_their_own_final_infos_through_supersuit():
     assert dones.all()
     # The final step's totals, not the next episode's reset infos (6 play steps after 4 of preparation).
     assert all(info["play_steps"] == 6 for info in infos)
+
+
+TINY_PPO = PPOConfig(n_envs=2, n_steps=128, batch_size=128, n_epochs=4, net_arch=(32, 32), learning_rate=1e-3)
+
+
+def test_ppo_act_samples_unless_deterministic():
+    env_fn = partial(warehouse_v0.parallel_env, layout="tiny", n_robots=1, max_cycles=50)
+    policy = SharedPPO.create(env_fn, TINY_PPO, seed=0)  # untrained: every action has a fair chance
+    observations, _ = env_fn().reset(seed=0)
+    sampled = {policy.act(observations, deterministic=False)["robot_0"] for _ in range(60)}
+    greedy = {policy.act(observations)["robot_0"] for _ in range(20)}
+    assert len(greedy) == 1
+    assert len(sampled) >= 4  # of the 5 actions
+
+
+def test_ppo_beats_random_play_on_a_tiny_budget():
+    train_fn = partial(warehouse_v0.parallel_env, layout="tiny", n_robots=1, max_cycles=50, shaping=0.05)
+    eval_fn = partial(warehouse_v0.parallel_env, layout="tiny", n_robots=1, max_cycles=50)
+    policy = SharedPPO.create(train_fn, TINY_PPO, seed=0)
+    policy.learn(4096)
+    trained = np.mean([r["deliveries"] for r in run_episodes(policy, eval_fn, 5, seed=100)])
+    random = np.mean([r["deliveries"] for r in run_episodes(RandomPolicy(eval_fn(), seed=0), eval_fn, 5, seed=100)])
+    assert random < 0.5 and trained >= 1.0  # (measured: 0.2 and 1.2)

@@ -81,18 +81,30 @@ def test_png_and_gif_written_atomically_and_readable(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["e.gif", "f.png"]  # no temp files left
 
 
-def test_failed_write_leaves_no_partial_file(tmp_path):
+def test_failed_write_raises_and_leaves_the_previous_file_intact(tmp_path):
+    import pytest
+
+    from marl.files import write_json
+
     target = tmp_path / "x.png"
+    _, fs = frames(1, steps=0)
+    rendering.save_png(fs[0], target)
+    before = target.read_bytes()
 
     def boom(tmp):
         tmp.write_bytes(b"half")
         raise OSError("disk full")
 
-    try:
+    with pytest.raises(OSError, match="disk full"):
         write_atomic(target, boom)
-    except OSError:
-        pass
-    assert list(tmp_path.iterdir()) == []
+    assert target.read_bytes() == before  # byte for byte
+    assert [p.name for p in tmp_path.iterdir()] == ["x.png"]  # no temporary file left
+    # The same through the JSON writer: a value it cannot write fails before the old file is touched.
+    data = tmp_path / "m.json"
+    write_json(data, {"a": 1})
+    with pytest.raises(TypeError):
+        write_json(data, {"a": object()})
+    assert data.read_text() == '{\n  "a": 1\n}\n' and sorted(p.name for p in tmp_path.iterdir()) == ["m.json", "x.png"]
 
 
 def test_mp4_written_when_an_ffmpeg_writer_is_installed(tmp_path):

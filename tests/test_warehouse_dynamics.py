@@ -94,6 +94,8 @@ def test_slip_sends_some_moves_sideways():
     counts = {cell: outcomes.count(cell) / len(outcomes) for cell in set(outcomes)}
     assert set(counts) == {(1, 3), (0, 2), (2, 2)}  # east, or a quarter turn either side
     assert counts[(1, 3)] == pytest.approx(0.5, abs=0.08)
+    assert counts[(0, 2)] == pytest.approx(0.25, abs=0.07)  # each side its own slip share
+    assert counts[(2, 2)] == pytest.approx(0.25, abs=0.07)
 
 
 def test_continuous_action_drives_at_the_commanded_velocity_and_walls_stop_it():

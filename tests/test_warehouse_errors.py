@@ -46,8 +46,11 @@ def test_invalid_discrete_action_value(env, bad):
         env.step({"robot_0": bad, "robot_1": 0})
 
 
-def test_numpy_integer_actions_are_accepted(env):
-    env.step({"robot_0": np.int64(1), "robot_1": np.array(2)})
+def test_numpy_integer_actions_are_accepted_and_executed():
+    env = warehouse_v0.parallel_env(layout="garment", n_robots=3, slip=0.0)
+    env.reset(seed=0, options={"start_cells": [(4, 3), (4, 8), (4, 12)]})
+    env.step({"robot_0": np.int64(1), "robot_1": np.array(2), "robot_2": np.array([4], dtype=np.int32)})
+    assert env.robot_cells == [(3, 3), (5, 8), (4, 13)]  # north, south, east: what was asked
 
 
 def test_unknown_agent_name_in_actions(env):
