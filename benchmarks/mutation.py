@@ -33,7 +33,8 @@ sys.path.insert(0, str(ROOT))
 from marl.files import write_json  # noqa: E402
 
 TARGETS = {
-    "motion": ("marl/motion.py", ["tests/test_motion.py", "tests/test_warehouse_dynamics.py", "tests/test_warehouse_mdp.py"]),
+    # (test_warehouse_mdp.py would add its 2-minute simulator sampling to every surviving mutant)
+    "motion": ("marl/motion.py", ["tests/test_motion.py", "tests/test_warehouse_dynamics.py"]),
     "mdp": ("marl/mdp.py", ["tests/test_mdp.py", "tests/test_gridworld.py", "tests/test_missed_bugs.py"]),
     "warehouse": ("envs/warehouse/warehouse.py", [
         "tests/test_warehouse_api.py", "tests/test_warehouse_dynamics.py", "tests/test_warehouse_errors.py",
