@@ -35,10 +35,10 @@ def test_batch_run_evaluates_makespans_for_every_policy(tmp_path):
 def test_bad_task_options_are_refused(tmp_path):
     base = ["train", "warehouse", "--algo", "iql", "--steps", "100", "--out", str(tmp_path / "r"), "--layout", "tiny", "--robots", "1"]
     for extra, message in (
-        (["--parts", "5"], "n_parts: only the batch task has a number of parts"),
-        (["--task", "batch"], "n_parts: the batch task needs the number of parts"),
+        (["--parts", "5"], "--parts: only the batch task has a number of parts"),
+        (["--task", "batch"], "--parts: the batch task needs the number of parts"),
         (["--task", "batch", "--parts", "five"], "--parts: must be an integer, got 'five'"),
-        (["--task", "batches", "--parts", "5"], "task: must be one of ['continuing', 'batch']"),
+        (["--task", "batches", "--parts", "5"], "--task: must be one of ['continuing', 'batch']"),
     ):
         result = marl(*base, *extra)
         assert result.returncode == 2 and message in result.stderr, (extra, result.stderr)

@@ -85,9 +85,11 @@ class WarehouseBatch:
         before = np.concatenate([arena.collisions_begun for arena in arenas])
         potential_before = self._potential() if cfg.shaping else None
         if cfg.continuous:
-            velocities = commands * self.first._spec.max_speed
+            # As the env: a desired velocity longer than top speed is shortened to it, no catching up.
+            speed = self.first._spec.max_speed / np.maximum(1.0, np.hypot(commands[:, 0], commands[:, 1]))
+            velocities = commands * speed[:, None]
             for arena, s in zip(arenas, self._slots):
-                arena.drive_with_velocity(velocities[s])
+                arena.drive_with_velocity(velocities[s], catch_up=False)
                 arena.step(cfg.move_substeps + cfg.settle_substeps)
         else:
             # Each arena's own draws, as sample_directions makes them; then one decision for all.

@@ -7,7 +7,7 @@ from functools import cached_property
 
 from marl import floorplan
 from marl.validation import check_number
-from marl.arena import AgentSpec
+from marl.arena import AgentSpec, check_substep_travel
 from marl.floorplan import DROP, PICKUP, ROBOT_SPAWN, FloorPlan
 from marl.motion import DEFAULT_SLIP, check_slip
 
@@ -66,6 +66,8 @@ class WarehouseConfig:
     n_parts: int | None = None
 
     #: Physics: substep length (s), substeps driving towards the target cell, substeps settling.
+    #: ``dt`` may be at most 0.04375 s: a robot at top speed must travel no more than half its
+    #: radius per substep (:func:`marl.arena.check_substep_travel`), or it can end up in a wall.
     dt: float = 0.03
     move_substeps: int = 10
     settle_substeps: int = 6
@@ -104,6 +106,7 @@ class WarehouseConfig:
             )
         self._check_task()
         self._check_stations(plan)
+        check_substep_travel(self.dt, self.agent_spec, plan, what="a robot")
 
     def _check_task(self) -> None:
         if self.task not in TASKS:

@@ -21,7 +21,9 @@ Action Space
     border by others has changed cell (and may pick up or deliver there).
 
     ``continuous=True``: ``Box(-1, 1, (2,))``, the desired velocity (x east,
-    y south) as a fraction of top speed, held for the whole env step.
+    y south) as a fraction of top speed, held for the whole env step; a
+    vector longer than 1 (a diagonal) is shortened to top speed, and a robot
+    a wall held back does not race to catch up afterwards.
 
 Observation Space
     ``Box(float32, (obs_size,))``, the same for every robot, built from state:
@@ -71,7 +73,9 @@ Arguments
 
 Version History
     v0: initial release; the batch task added later as an option (the default
-    continuing task plays the same trajectories as before).
+    continuing task plays the same trajectories as before); continuous actions capped at
+    top speed with no catch-up (they let robots into walls and out of the arena before);
+    discrete-action trajectories unchanged.
 """
 
 from __future__ import annotations
@@ -89,11 +93,12 @@ from marl.sensing import RayFan
 from marl.floorplan import DROP, PICKUP, cell_centre
 from marl.motion import OFFSET_XY, sample_directions
 
-from envs.base import ArenaEnv, ObservationLayout, aec
+from envs.base import ArenaEnv, ObservationLayout, aec, needs_reset
 from envs.vector import ArenaVectorEnv
 from envs.warehouse import kernels as step_kernels
 from envs.warehouse.batch import WarehouseBatch
 from envs.warehouse.config import RENDER_MODES, WarehouseConfig
+from envs.warehouse.start_state import start_state
 from envs.warehouse.stations import delivery_potential
 
 
@@ -215,8 +220,8 @@ class WarehouseEnv(ArenaEnv):
         """
         self._seed_rng(seed)
         cfg = self.config
-        options = dict(options or {})
-        cells, loaded = self._start_state(options)
+        options = self._options_dict(options)
+        cells, loaded = start_state(options, self.plan, cfg.n_robots, self._rng)
         waiting = self._parts_at_start(np.array(loaded, dtype=bool))
         self.arena = Arena(self.plan, dt=cfg.dt, record_contacts=self.render_mode is not None)
         for cell in cells:
@@ -252,30 +257,6 @@ class WarehouseEnv(ArenaEnv):
         if carried > cfg.n_parts:
             raise ValueError(f"options['loaded']: {carried} robots start loaded, but the batch has only n_parts={cfg.n_parts} parts")
         return cfg.n_parts - carried
-
-    def _start_state(self, options: dict) -> tuple[list[tuple[int, int]], list[bool]]:
-        cfg, plan = self.config, self.plan
-        n = cfg.n_robots
-        if "start_cells" in options:
-            cells = [tuple(int(v) for v in cell) for cell in options["start_cells"]]
-            if len(cells) != n:
-                raise ValueError(f"options['start_cells']: need {n} cells (one per robot), got {len(cells)}")
-            for cell in cells:
-                if not plan.is_free(cell):
-                    raise ValueError(f"options['start_cells']: {cell} is not a free cell of {plan.name!r}")
-            if len(set(cells)) != n:
-                raise ValueError("options['start_cells']: two robots cannot start on the same cell")
-        else:
-            spawns = plan.cells("R")
-            others = [cell for cell in plan.free_cells if cell not in set(spawns)]
-            order = [spawns[i] for i in self._rng.permutation(len(spawns))]
-            if n > len(order):
-                order += [others[i] for i in self._rng.permutation(len(others))]
-            cells = order[:n]
-        loaded = options.get("loaded", [False] * n)
-        if len(loaded) != n or not all(isinstance(v, (bool, np.bool_)) for v in loaded):
-            raise ValueError(f"options['loaded']: need {n} booleans (one per robot), got {loaded!r}")
-        return cells, [bool(v) for v in loaded]
 
     # --- step: a short pipeline of named steps -------------------------------------------
 
@@ -320,7 +301,9 @@ class WarehouseEnv(ArenaEnv):
         """Let the physics execute the commands, then read where every robot got to."""
         cfg, arena = self.config, self.arena
         if cfg.continuous:
-            arena.drive_with_velocity(commands * self._spec.max_speed)
+            # A desired velocity longer than top speed is shortened to it; no catching up after a wall.
+            speed = self._spec.max_speed / np.maximum(1.0, np.hypot(commands[:, 0], commands[:, 1]))
+            arena.drive_with_velocity(commands * speed[:, None], catch_up=False)
             arena.step(cfg.move_substeps + cfg.settle_substeps)
         else:
             directions = sample_directions(commands, cfg.slip, self._rng)
@@ -465,29 +448,35 @@ class WarehouseEnv(ArenaEnv):
     # --- state for planners, tests and KPIs -------------------------------------------
 
     @property
+    @needs_reset
     def robot_cells(self) -> list[tuple[int, int]]:
         """Each robot's current cell (row, col)."""
         return [(int(r), int(c)) for r, c in self._cells]
 
     @property
+    @needs_reset
     def robot_positions(self) -> np.ndarray:
         """(N, 2) robot centres in metres, a copy."""
         return self._positions.copy()
 
     @property
+    @needs_reset
     def loaded(self) -> list[bool]:
         return [bool(v) for v in self._loaded]
 
     @property
+    @needs_reset
     def parts_picked(self) -> int:
         """Parts picked up this episode (robots that started loaded count theirs): always delivered + carried."""
         return int(self._picked.sum())
 
     @property
+    @needs_reset
     def parts_waiting(self) -> int | None:
         """Parts still waiting in Cutting in the batch task; None in the continuing task (they never run out)."""
         return None if self._waiting[0] < 0 else int(self._waiting[0])
 
+    @needs_reset
     def kpis(self) -> dict[str, float | int | None]:
         """Fleet key figures so far this episode.
 
@@ -517,17 +506,21 @@ class WarehouseEnv(ArenaEnv):
     def _draw(self) -> np.ndarray:
         if self._floor_image is None:
             self._floor_image = rendering.draw_floor(self.plan)
-        return rendering.draw_agents(
+        frame = rendering.draw_agents(
             self._floor_image, self._positions, self.arena.radii, self._loaded, self.arena.contact_points
         )
+        kpis = self.kpis()
+        status = (f"step {self._step_count}/{self.config.max_cycles}", f"deliveries {kpis['deliveries']}", f"collisions {kpis['collisions']}")
+        return rendering.with_caption(frame, status, rendering.WAREHOUSE_LEGEND)
 
 
 def _is_numeric(action) -> bool:
+    """True for numbers and arrays of numbers (integer or float dtype): never strings, booleans or objects."""
     try:
-        np.asarray(action, dtype=np.float64)
+        kind = np.asarray(action).dtype.kind
     except (TypeError, ValueError):
         return False
-    return True
+    return kind in "iuf"
 
 
 def _as_discrete(action) -> int | None:
