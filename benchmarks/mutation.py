@@ -89,13 +89,14 @@ def run_target(name: str, limit: float, children: int) -> dict:
     done, total, killed, no_tests, timeout, suspicious, survived, skipped = map(int, found[-1])
     results = subprocess.run([mutmut, "results"], cwd=folder, env=env, capture_output=True, text=True).stdout
     survivors = [line.split(":")[0].strip() for line in results.splitlines() if line.strip().endswith("survived")]
+    diffs = {m: subprocess.run([mutmut, "show", m], cwd=folder, env=env, capture_output=True, text=True).stdout for m in survivors}
     shutil.rmtree(folder, ignore_errors=True)
     tested = done - no_tests - skipped
     return {
         "module": module, "tests": tests, "finished": finished, "seconds": round(seconds, 1),
         "mutants": total, "run": done, "killed": killed + timeout, "survived": survived, "suspicious": suspicious,
         "no_tests": no_tests, "skipped": skipped,
-        "score": (killed + timeout) / tested if tested else None, "survivors": survivors,
+        "score": (killed + timeout) / tested if tested else None, "survivors": diffs,
     }
 
 
