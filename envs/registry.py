@@ -222,18 +222,27 @@ register(EnvEntry(
         Option("--shaping", "shaping", "potential-based shaping while training, 0 = off", train_only=True, default=0.02),
     ),
 ))  # fmt: skip
+HIDE_AND_SEEK_OPTIONS = (
+    LAYOUT,
+    Option("--hiders", "n_hiders", "hider team size"),
+    Option("--seekers", "n_seekers", "seeker team size"),
+    Option("--boxes", "n_boxes", "movable boxes"),
+    MAX_CYCLES,
+    Option("--prep-fraction", "prep_fraction", "share of the episode seekers are frozen"),
+    Option("--rays", "n_rays", "range-finder rays per agent"),
+)
+# `marl train hide_and_seek` is v1, the game where forts can emerge; v0 stays for its old runs.
 register(EnvEntry(
     name="hide_and_seek",
-    module="envs.hide_and_seek_v0",
+    module="envs.hide_and_seek_v1",
     config="envs.hide_and_seek.config:HideAndSeekConfig",
     report="envs.hide_and_seek.report",
-    options=(
-        LAYOUT,
-        Option("--hiders", "n_hiders", "hider team size"),
-        Option("--seekers", "n_seekers", "seeker team size"),
-        Option("--boxes", "n_boxes", "movable boxes"),
-        MAX_CYCLES,
-        Option("--prep-fraction", "prep_fraction", "share of the episode seekers are frozen"),
-        Option("--rays", "n_rays", "range-finder rays per agent"),
-    ),
+    options=(*HIDE_AND_SEEK_OPTIONS, Option("--random-doors", "random_doors", "redraw the room's doors (1 or 2) at every reset")),
+))  # fmt: skip
+register(EnvEntry(
+    name="hide_and_seek_v0",
+    module="envs.hide_and_seek_v0",
+    config="envs.hide_and_seek.config:HideAndSeekV0Config",
+    report="envs.hide_and_seek.report",
+    options=HIDE_AND_SEEK_OPTIONS,
 ))  # fmt: skip

@@ -90,7 +90,9 @@ FREEZE_BIAS = 1.0
 class Arena:
     """A Pymunk space with static walls from ``plan`` and round, joint-driven agents."""
 
-    def __init__(self, plan: FloorPlan, dt: float = 0.05, record_contacts: bool = False):
+    def __init__(self, plan: FloorPlan, dt: float = 0.05, record_contacts: bool = False, walls: np.ndarray | None = None):
+        """``walls``: the plan's static rectangles (K, 4) when not its whole wall cells
+        (e.g. :func:`marl.floorplan.thin_wall_rectangles`)."""
         self.plan = plan
         #: Keep the contact point of every collision begun (costs time; renderers want it).
         self.record_contacts = record_contacts
@@ -113,8 +115,11 @@ class Arena:
         self.radii = np.zeros(0)
         self._controls_moving = False  # True once drive_with_velocity gave control bodies a velocity
         self._max_forces: list[float] = []  # each agent's own drive force, restored by unpin_agents
+        self._agent_masses: list[float] = []
         self._pins: list[tuple[int, tuple[float, float]]] = []  # (agent, where its control body is parked)
-        self.static_boxes = self._static_boxes(plan)
+        self._rigid_pins = False
+        self._rigid_boxes: set[int] = set()
+        self.static_boxes = self._static_boxes(plan, walls)
         for x0, y0, x1, y1 in self.static_boxes:
             shape = pymunk.Poly(self.space.static_body, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
             shape.collision_type = WALL_TYPE
@@ -130,13 +135,13 @@ class Arena:
     # --- construction --------------------------------------------------------------
 
     @staticmethod
-    def _static_boxes(plan: FloorPlan) -> np.ndarray:
-        """Wall rectangles of the plan plus the four boundary slabs, (K, 4) x0 y0 x1 y1."""
+    def _static_boxes(plan: FloorPlan, walls: np.ndarray | None = None) -> np.ndarray:
+        """Wall rectangles of the plan (or ``walls``) plus the four boundary slabs, (K, 4) x0 y0 x1 y1."""
         w, h, b = plan.width, plan.height, BOUNDARY
         boundary = np.array(
             [[-b, -b, w + b, 0.0], [-b, h, w + b, h + b], [-b, 0.0, 0.0, h], [w, 0.0, w + b, h]]
         )
-        return np.vstack([plan.wall_rectangles, boundary])
+        return np.vstack([plan.wall_rectangles if walls is None else np.asarray(walls, dtype=np.float64).reshape(-1, 4), boundary])
 
     def add_agent(self, position: tuple[float, float], spec: AgentSpec) -> int:
         """Add a round agent at ``position``; returns its index (insertion order)."""
@@ -157,6 +162,7 @@ class Arena:
         self.space.add(body, shape, control, joint)
         self.drives.append(joint)
         self._max_forces.append(joint.max_force)
+        self._agent_masses.append(spec.mass)
         self.bodies.append(body)
         self.shapes.append(shape)
         self.controls.append(control)
@@ -208,23 +214,39 @@ class Arena:
         self._controls_moving = True
         self._hold_pins()
 
-    def pin_agents(self, indices) -> None:
+    def pin_agents(self, indices, rigid: bool = False) -> None:
         """Hold agents ``indices`` where they stand until :meth:`unpin_agents`.
 
         Their drives become unbreakable (``max_force = inf``) and their control bodies stay
         parked on the spot whatever the drive commands say, so nothing the env or other
-        bodies do moves them far (hide-and-seek's frozen seekers).
+        bodies do moves them far (hide-and-seek's frozen seekers). ``rigid``: the bodies
+        become kinematic as well (infinitely heavy, velocity 0), so nothing moves them at
+        all; their drives leave the space meanwhile (a joint between two bodies of infinite
+        mass is undefined).
         """
         self.unpin_agents()
         for i in indices:
             self.drives[i].max_force = math.inf
         self._pins = [(i, tuple(self.bodies[i].position)) for i in indices]
+        self._rigid_pins = bool(rigid)
+        if rigid:
+            for i in indices:
+                body = self.bodies[i]
+                self.space.remove(self.drives[i])
+                body.body_type = pymunk.Body.KINEMATIC
+                body.velocity = (0.0, 0.0)
 
     def unpin_agents(self) -> None:
         """Give every pinned agent its own drive force back and let its control body move again."""
         for i, _ in self._pins:
             self.drives[i].max_force = self._max_forces[i]
+            if self._rigid_pins:
+                body = self.bodies[i]
+                body.body_type = pymunk.Body.DYNAMIC
+                body.mass, body.moment = self._agent_masses[i], math.inf
+                self.space.add(self.drives[i])
         self._pins = []
+        self._rigid_pins = False
 
     @property
     def pinned(self) -> list[int]:
@@ -270,9 +292,21 @@ class Arena:
         self.box_half_extents = np.vstack([self.box_half_extents, [0.5 * spec.width, 0.5 * spec.height]])
         return index
 
-    def freeze_box(self, index: int) -> None:
-        """Hold box ``index`` where it is: its friction joints become unbreakable and pull it back."""
+    def freeze_box(self, index: int, rigid: bool = False) -> None:
+        """Hold box ``index`` where it is: its friction joints become unbreakable and pull it back.
+
+        ``rigid``: the body becomes kinematic instead (infinitely heavy, velocity 0: it
+        does not move or turn at all, whatever pushes it); its friction joints leave the
+        space until :meth:`unfreeze_box`.
+        """
         body = self.box_bodies[index]
+        if rigid:
+            self.space.remove(*self.box_frictions[index])
+            body.body_type = pymunk.Body.KINEMATIC
+            body.velocity = (0.0, 0.0)
+            body.angular_velocity = 0.0
+            self._rigid_boxes.add(index)
+            return
         pivot, gear = self.box_frictions[index]
         body.velocity = (0.0, 0.0)
         body.angular_velocity = 0.0
@@ -287,6 +321,14 @@ class Arena:
         """Give box ``index`` its ordinary floor friction back."""
         pivot, gear = self.box_frictions[index]
         spec = self.box_specs[index]
+        if index in self._rigid_boxes:
+            self._rigid_boxes.discard(index)
+            body = self.box_bodies[index]
+            body.body_type = pymunk.Body.DYNAMIC
+            body.mass = spec.mass
+            body.moment = pymunk.moment_for_box(spec.mass, (spec.width, spec.height))
+            self.space.add(pivot, gear)
+            return
         pivot.max_force, gear.max_force = spec.friction_force, spec.friction_torque
         pivot.max_bias = gear.max_bias = 0.0
 
@@ -305,6 +347,16 @@ class Arena:
 
     def remove_joint(self, joint: pymunk.Constraint) -> None:
         self.space.remove(joint)
+
+    def box_wall_overlap(self, index: int) -> float:
+        """How deep (m) box ``index`` overlaps the walls now: 0.0 when it touches none."""
+        shape = next(iter(self.box_bodies[index].shapes))
+        depth = 0.0
+        for info in self.space.shape_query(shape):
+            if info.shape.body.body_type == pymunk.Body.STATIC:
+                for point in info.contact_point_set.points:
+                    depth = max(depth, -point.distance)
+        return depth
 
     def body_states(self) -> tuple[np.ndarray, np.ndarray]:
         """(N, 5) agent rows and (B, 5) box rows of ``x, y, vx, vy, angle``, read in ONE Pymunk batch call.

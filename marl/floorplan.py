@@ -259,3 +259,71 @@ def load(layout: str | list[str] | tuple[str, ...] | FloorPlan) -> FloorPlan:
         if text in _BUILTIN or not text or not set(text) <= BASE_CHARS:
             return builtin(text)
     return parse(layout)
+
+
+def thin_wall_rectangles(plan: FloorPlan, thickness: float) -> np.ndarray:
+    """The plan's walls drawn ``thickness`` metres thick along the cells' centre lines, as (K, 4) ``x0, y0, x1, y1``.
+
+    The same text plans, thinner walls (hide_and_seek_v1): every wall cell becomes a
+    ``thickness`` square at its centre with an arm towards each wall neighbour and each
+    plan edge it touches, so walls still join at corners and meet the boundary. A cell that
+    continues a straight line (a wall neighbour on one side and none across) also reaches
+    its far cell edge, so a one-cell gap in a wall line (a door) is exactly 1 m wide.
+    ``thickness >= 1`` gives :attr:`FloorPlan.wall_rectangles` (the whole cells).
+    Rectangles may overlap; runs are merged so a straight wall is one rectangle.
+    """
+    if thickness >= 1.0:
+        return plan.wall_rectangles
+    h = 0.5 * thickness
+    walls, height, width = plan.walls, plan.height, plan.width
+
+    def wall(r: int, c: int) -> bool:
+        return 0 <= r < height and 0 <= c < width and bool(walls[r, c])
+
+    rects: list[tuple[float, float, float, float]] = []
+    for r in range(height):
+        c = 0
+        while c < width:  # horizontal pieces, merged along each row
+            if not walls[r, c]:
+                c += 1
+                continue
+            start = c
+            while c < width and walls[r, c]:
+                c += 1
+            end = c - 1  # the run [start, end]
+            lone = end == start and not (wall(r - 1, c - 1) or wall(r + 1, c - 1))
+            if end == start and not lone:
+                continue  # one cell of a vertical wall: the columns draw it
+            x0, x1 = start + 0.5 - h, end + 0.5 + h
+            y0, y1 = r + 0.5 - h, r + 0.5 + h
+            if lone:  # a wall cell on its own meets every plan edge it touches
+                y0, y1 = (0.0 if r == 0 else y0), (float(height) if r == height - 1 else y1)
+            vertical_start = wall(r - 1, start) or wall(r + 1, start)
+            vertical_end = wall(r - 1, end) or wall(r + 1, end)
+            if start == 0 or (end > start and not vertical_start):
+                x0 = float(start)
+            if end == width - 1 or (end > start and not vertical_end):
+                x1 = float(end + 1)
+            rects.append((x0, y0, x1, y1))
+    for c in range(width):
+        r = 0
+        while r < height:  # vertical pieces, merged along each column
+            if not walls[r, c]:
+                r += 1
+                continue
+            start = r
+            while r < height and walls[r, c]:
+                r += 1
+            end = r - 1
+            if end == start:
+                continue  # one cell of this column: the rows drew it
+            y0, y1 = start + 0.5 - h, end + 0.5 + h
+            horizontal_start = wall(start, c - 1) or wall(start, c + 1)
+            horizontal_end = wall(end, c - 1) or wall(end, c + 1)
+            if start == 0 or (end > start and not horizontal_start):
+                y0 = float(start)
+            if end == height - 1 or (end > start and not horizontal_end):
+                y1 = float(end + 1)
+            rects.append((c + 0.5 - h, y0, c + 0.5 + h, y1))
+    rects.sort(key=lambda rect: (rect[1], rect[0]))
+    return np.array(rects, dtype=np.float64).reshape(-1, 4)

@@ -172,6 +172,11 @@ class SharedPPO(Policy):
         if not names:
             return {}
         batch = np.stack([observations[a] for a in names])
+        size = getattr(self.model.policy, "actor_input_size", None)
+        if size is not None and batch.shape[1] == size:
+            # An asymmetric actor-critic (policies.selfplay): the actor reads only the
+            # observation, so the state inputs the critic trained on are padded with zeros.
+            batch = np.pad(batch, ((0, 0), (0, self.model.observation_space.shape[0] - size)))
         actions, _ = self.model.predict(batch, deterministic=deterministic)
         return {a: (int(x) if np.ndim(x) == 0 else np.asarray(x)) for a, x in zip(names, actions)}
 

@@ -1,20 +1,30 @@
-"""The action space of ``hide_and_seek_v0``: ``MultiDiscrete([3, 3, 3, 2, 2])`` (drive x, drive y, turn, grab, lock).
+"""The action space of hide-and-seek: ``MultiDiscrete([3, 3, 3, 2, L])`` (drive x, drive y, turn, grab, lock).
 
-The meaning of each component is in the env's module docstring; :func:`as_action` turns
-whatever a user passed for one agent into its 5 integers, or None when it is not an action.
+``L`` is 2 under v0's toggling lock (0 nothing, 1 press) and 3 under v1's
+``hold_to_unlock`` rule (0 nothing, 1 lock, 2 unlock); the meaning of each component is
+in the env's module docstring. :func:`as_action` turns whatever a user passed for one agent
+into its 5 integers, or None when it is not an action.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+#: v0's action space; v1's last component has 3 values.
 ACTION_NVEC = np.array([3, 3, 3, 2, 2], dtype=np.int64)
 #: The action that does nothing: no drive, no turn, no grab, no lock.
 IDLE = np.array([1, 1, 1, 0, 0], dtype=np.int64)
+#: Values of the lock component under ``hold_to_unlock``.
+NO_LOCK, LOCK, UNLOCK = 0, 1, 2
 
 
-def as_action(action) -> np.ndarray | None:
-    """The 5 integers of a MultiDiscrete([3, 3, 3, 2, 2]) action, or None when ``action`` is not one."""
+def action_nvec(lock_rule: str) -> np.ndarray:
+    """The MultiDiscrete sizes under ``lock_rule``."""
+    return np.array([3, 3, 3, 2, 2 if lock_rule == "toggle" else 3], dtype=np.int64)
+
+
+def as_action(action, nvec: np.ndarray = ACTION_NVEC) -> np.ndarray | None:
+    """The 5 integers of a MultiDiscrete(``nvec``) action, or None when ``action`` is not one."""
     if isinstance(action, np.ndarray):
         array = action
     elif isinstance(action, (list, tuple)):
@@ -32,6 +42,6 @@ def as_action(action) -> np.ndarray | None:
         if not np.all(np.isfinite(array)) or not np.all(array == np.round(array)):
             return None
     row = array.astype(np.int64)
-    if (row < 0).any() or (row >= ACTION_NVEC).any():
+    if (row < 0).any() or (row >= nvec).any():
         return None
     return row

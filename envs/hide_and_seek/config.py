@@ -1,14 +1,40 @@
-"""Configuration of ``hide_and_seek_v0``: one frozen dataclass, validated on construction."""
+"""Configuration of hide-and-seek: one frozen dataclass per version, validated on construction.
+
+:class:`HideAndSeekConfig` holds ``hide_and_seek_v1``'s defaults; :class:`HideAndSeekV0Config`
+is the same code with ``hide_and_seek_v0``'s defaults (thick walls, square boxes, spawns
+from the plan, the toggling lock, joint-held locks), so v0 plays exactly as it always did.
+
+Why v1's defaults (after OpenAI's quadrant game, mae_envs, and what a random start can reach):
+
+- ``wall_thickness=0.3``: thin walls, so a one-cell door is a 1 m gap in a wall line that a
+  plank lying against the wall covers from inside (v0's door was a 1 m tunnel that a 0.9 m
+  box had to be slid *into* with 5 cm to spare; random hiders never managed it).
+- ``box_shape=(1.5, 0.5)``: planks 1.5 m long, 0.25 m longer than the door on each side.
+- ``box_spawn="room"``: every box starts in the hiders' room (v0: 1/6 of episodes had none there).
+- ``hider_spawn="anywhere"``: hiders start on random free cells, so hiding is worth
+  learning from the start (v0's hiders spawned in the room and random ones were 85% hidden).
+- ``lock_rule="hold_to_unlock"``: lock (1) and unlock (2) are separate values of the lock
+  component, and unlocking needs the unlock held ``unlock_steps`` steps in a row, so random
+  play rarely undoes a lock (v0's toggle undid about five locks an episode).
+- ``max_cycles=80``, ``prep_fraction=0.4``: mae's episode (32 steps of preparation, 48 of
+  play); short episodes give PPO many more episodes, and credit reaches back over 80 steps.
+- ``n_rays=16``: half the range-finder input of v0 (30), enough to find walls at 8 m.
+- ``box_mass=2``, ``box_friction=10``: a plank one agent tows at near full speed, so a fort
+  fits in the 6.4 s of preparation (v0's boxes took three times as long to move).
+- ``rigid_locks=True``: locked boxes and frozen seekers are kinematic bodies: nothing moves them.
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import ClassVar
 
 import numpy as np
 
-from marl.validation import check_number
+from marl import floorplan
+from marl.validation import check_number, is_number
 from marl.arena import AgentSpec, BoxSpec
 from marl.floorplan import BOX, HIDER_SPAWN, SEEKER_SPAWN, FloorPlan
 
@@ -17,9 +43,17 @@ from envs.hide_and_seek import layouts
 RENDER_MODES = ("rgb_array",)
 
 
+#: Where hiders start: their plan cells (``H``), random cells of their room, random free cells.
+HIDER_SPAWNS = ("plan", "room", "anywhere")
+#: Where boxes start: their plan cells (``B``), random places in the hiders' room.
+BOX_SPAWNS = ("plan", "room")
+#: How the lock component works (see the env's module docstring).
+LOCK_RULES = ("toggle", "hold_to_unlock")
+
+
 @dataclass(frozen=True)
 class HideAndSeekConfig:
-    """Everything that defines a ``hide_and_seek_v0`` instance.
+    """Everything that defines a hide-and-seek instance (``hide_and_seek_v1``'s defaults).
 
     layout: ``"quadrant"`` (a room with one door in a corner of the arena), ``"rooms"``
         (four rooms and four doors, drawn afresh from the seed at every reset), any
@@ -38,15 +72,27 @@ class HideAndSeekConfig:
     vision_range: how far an agent sees, in metres (``math.inf``: as far as the line of sight goes).
     out_of_area_penalty: reward added to an agent each play-phase step its centre lies outside the plan.
     render_mode: None or ``"rgb_array"``.
+    wall_thickness: walls in metres, in (0, 1]: 1 fills whole wall cells (v0); less draws
+        them along the cells' centre lines (:func:`marl.floorplan.thin_wall_rectangles`).
+    box_shape: (length, width) of every box in metres, or None for a square of ``box_size``.
+    hider_spawn: one of HIDER_SPAWNS; box_spawn: one of BOX_SPAWNS ("room" needs a plan
+        whose H cells lie in a room with doors, see :func:`envs.hide_and_seek.layouts.find_room`).
+    random_doors: redraw the room's doors at every reset (1 or 2, at random wall cells).
+    box_at_door_probability: the curriculum knob: the chance, per door, that a box starts
+        lying across it inside the room (unlocked); settable between episodes
+        (:attr:`HideAndSeekEnv.box_at_door_probability`, or ``reset(options=...)``).
+    lock_rule: one of LOCK_RULES; unlock_steps: steps the unlock must be held (hold_to_unlock).
+    rigid_locks: locked boxes and frozen seekers become kinematic bodies (they do not move
+        at all); False: they are held by unbreakable joints, which yield a little (v0).
     """
 
     layout: str | list[str] | tuple[str, ...] | FloorPlan = "quadrant"
     n_hiders: int = 2
     n_seekers: int = 2
     n_boxes: int = 2
-    max_cycles: int = 240
+    max_cycles: int = 80
     prep_fraction: float = 0.4
-    n_rays: int = 30
+    n_rays: int = 16
     ray_range: float = 8.0
     vision_half_angle: float = 3.0 / 8.0 * math.pi
     vision_range: float = math.inf
@@ -63,16 +109,30 @@ class HideAndSeekConfig:
     max_speed: float = 2.5
     drive_force: float = 30.0
     turn_step: float = math.pi / 6
-    #: Boxes: side (m), mass (kg), floor friction force (N) and torque (N m). One agent
-    #: (drive_force 30 N) can push or pull a box (20 N friction) on its own, slowly.
+    #: Boxes: side (m) of a square box, mass (kg), floor friction force (N) and torque (N m).
+    #: v1: one agent (drive_force 30 N) tows a 2 kg plank (10 N friction) at near full
+    #: speed; v0's 4 kg boxes with 20 N friction moved slowly.
     box_size: float = 0.9
-    box_mass: float = 4.0
-    box_friction: float = 20.0
-    box_friction_torque: float = 5.0
+    box_mass: float = 2.0
+    box_friction: float = 10.0
+    box_friction_torque: float = 2.5
     #: Grab: the largest gap (m) between an agent's surface and a box it may grab or
     #: lock, and the grab joint's largest force (N).
     grab_reach: float = 0.4
     grab_force: float = 100.0
+    #: The game's rules and shapes (v1; see the class docstring).
+    wall_thickness: float = 0.3
+    box_shape: tuple[float, float] | None = (1.5, 0.5)
+    hider_spawn: str = "anywhere"
+    box_spawn: str = "room"
+    random_doors: bool = False
+    box_at_door_probability: float = 0.0
+    lock_rule: str = "hold_to_unlock"
+    unlock_steps: int = 5
+    rigid_locks: bool = True
+
+    #: The env version these defaults define.
+    VERSION: ClassVar[int] = 1
 
     def __post_init__(self) -> None:
         plan = self.plan  # raises for unknown layouts and malformed text
@@ -81,7 +141,7 @@ class HideAndSeekConfig:
         check_number("n_boxes", self.n_boxes, 0, 10**4, integer=True)
         check_number("max_cycles", self.max_cycles, 1, 10**9, integer=True)
         p = self.prep_fraction
-        if isinstance(p, bool) or not isinstance(p, (int, float)) or not math.isfinite(p):
+        if not is_number(p) or not math.isfinite(p):
             raise ValueError(f"prep_fraction: must be a number in [0, 1), got {p!r}")
         if not 0.0 <= p < 1.0:
             raise ValueError(f"prep_fraction: must lie in [0, 1) (seekers need some time to play), got {p!r}")
@@ -96,6 +156,26 @@ class HideAndSeekConfig:
             raise ValueError(f"agent_radius: must lie in (0, 0.5) so an agent fits a cell, got {self.agent_radius!r}")
         if self.box_size >= 1.0:
             raise ValueError(f"box_size: must lie in (0, 1) so a box fits a cell, got {self.box_size!r}")
+        check_number("wall_thickness", self.wall_thickness, 0.05, 1.0)
+        if self.box_shape is not None:
+            shape = self.box_shape
+            if not isinstance(shape, (tuple, list)) or len(shape) != 2 or not all(is_number(v) for v in shape):
+                raise ValueError(f"box_shape: must be None or (length, width) in metres, got {shape!r}")
+            check_number("box_shape length", shape[0], 0.05, 3.0)
+            check_number("box_shape width", shape[1], 0.05, 1.0)
+        for name, value, allowed in (
+            ("hider_spawn", self.hider_spawn, HIDER_SPAWNS),
+            ("box_spawn", self.box_spawn, BOX_SPAWNS),
+            ("lock_rule", self.lock_rule, LOCK_RULES),
+        ):
+            if value not in allowed:
+                raise ValueError(f"{name}: must be one of {list(allowed)}, got {value!r}")
+        if not isinstance(self.random_doors, (bool, np.bool_)):
+            raise ValueError(f"random_doors: must be True or False, got {self.random_doors!r}")
+        if not isinstance(self.rigid_locks, (bool, np.bool_)):
+            raise ValueError(f"rigid_locks: must be True or False, got {self.rigid_locks!r}")
+        check_number("box_at_door_probability", self.box_at_door_probability, 0.0, 1.0)
+        check_number("unlock_steps", self.unlock_steps, 1, 10**6, integer=True)
         check_number("substeps", self.substeps, 1, 1000, integer=True)
         for name in ("turn_step", "box_friction", "box_friction_torque", "grab_reach", "grab_force"):
             check_number(name, getattr(self, name), 0.0, 1e6)
@@ -103,7 +183,50 @@ class HideAndSeekConfig:
             raise ValueError(
                 f"render_mode: must be None or one of {list(RENDER_MODES)}, got {self.render_mode!r}"
             )
+        self._check_physics()
         self._check_spawns(plan)
+        needs_room = self.box_spawn == "room" or self.hider_spawn == "room" or self.random_doors
+        if needs_room and self.room is None and not self._is_rooms_family:
+            raise ValueError(
+                f"box_spawn, hider_spawn, random_doors: 'room' spawns and random doors need a plan whose H cells lie "
+                f"in a room closed by doors; layout {plan.name!r} has none (use box_spawn='plan', hider_spawn='plan' "
+                f"or 'anywhere', random_doors=False)"
+            )
+
+    def _check_physics(self) -> None:
+        """Refuse settings the physics cannot keep inside the walls (Pymunk has no continuous collision detection).
+
+        Pymunk finds a collision only once two shapes overlap, so a body must not travel
+        further in one substep than it can sink into a wall and still be pushed back out on
+        the side it came from: ``max_speed * dt`` (an agent's top speed; pushed bodies were
+        measured at most 1.2 times it) must stay within half the thinnest of the agent
+        radius, the wall thickness and half a box's width. The drive's largest force must
+        not fling the lightest body past 4 * max_speed within one substep either, and the
+        masses of agents and boxes must stay within a factor 1000 of each other, beyond
+        which the contact solver's 10 iterations leave bodies sunk in one another.
+        """
+        thinnest = min(self.agent_radius, self.wall_thickness, 0.5 * min(self.box_dimensions))
+        travel = self.max_speed * self.dt
+        limit = 0.5 * thinnest
+        if travel > limit + 1e-12:
+            raise ValueError(
+                f"dt, max_speed: a body may travel max_speed * dt = {travel:.3g} m in one substep, more than half "
+                f"the thinnest of agent_radius, wall_thickness and half a box's width ({limit:.3g} m), so it could "
+                f"pass into or through a wall; lower dt (and raise substeps) or max_speed"
+            )
+        kick = self.drive_force * self.dt / min(self.agent_mass, self.box_mass)
+        if kick > 4.0 * self.max_speed:
+            raise ValueError(
+                f"drive_force, agent_mass, box_mass: the drive can change the lightest body's speed by "
+                f"drive_force * dt / mass = {kick:.3g} m/s in one substep, more than 4 * max_speed = "
+                f"{4 * self.max_speed:.3g} m/s; lower drive_force or dt, or make the bodies heavier"
+            )
+        ratio = max(self.agent_mass, self.box_mass) / min(self.agent_mass, self.box_mass)
+        if ratio > 1000.0:
+            raise ValueError(
+                f"agent_mass, box_mass: must lie within a factor 1000 of each other for the contact solver, "
+                f"got {self.agent_mass!r} and {self.box_mass!r}"
+            )
 
     def _check_spawns(self, plan: FloorPlan) -> None:
         free = len(plan.free_cells)
@@ -138,6 +261,25 @@ class HideAndSeekConfig:
         return self.plan
 
     @property
+    def _is_rooms_family(self) -> bool:
+        return isinstance(self.layout, str) and self.layout.strip() == layouts.ROOMS
+
+    @cached_property
+    def room(self) -> "layouts.Room | None":
+        """The hiders' room of :attr:`plan` and its doors (None: the plan has none)."""
+        return None if self._is_rooms_family else layouts.find_room(self.plan)
+
+    @property
+    def box_dimensions(self) -> tuple[float, float]:
+        """(length, width) of every box in metres."""
+        return tuple(float(v) for v in self.box_shape) if self.box_shape is not None else (self.box_size, self.box_size)
+
+    @property
+    def walls(self) -> np.ndarray:
+        """The plan's wall rectangles at ``wall_thickness``."""
+        return floorplan.thin_wall_rectangles(self.plan, self.wall_thickness)
+
+    @property
     def n_agents(self) -> int:
         return self.n_hiders + self.n_seekers
 
@@ -154,9 +296,10 @@ class HideAndSeekConfig:
 
     @property
     def box_spec(self) -> BoxSpec:
+        length, width = self.box_dimensions
         return BoxSpec(
-            width=self.box_size,
-            height=self.box_size,
+            width=length,
+            height=width,
             mass=self.box_mass,
             friction_force=self.box_friction,
             friction_torque=self.box_friction_torque,
@@ -166,3 +309,24 @@ class HideAndSeekConfig:
     def step_seconds(self) -> float:
         """Simulated time per env step."""
         return self.dt * self.substeps
+
+
+@dataclass(frozen=True)
+class HideAndSeekV0Config(HideAndSeekConfig):
+    """``hide_and_seek_v0``: the same fields, v0's defaults (thick walls, 0.9 m square boxes
+    on the plan's B cells, hiders on their H cells, 240 steps, 30 rays, a lock that toggles
+    on each press, locks and frozen seekers held by joints)."""
+
+    max_cycles: int = 240
+    n_rays: int = 30
+    box_mass: float = 4.0
+    box_friction: float = 20.0
+    box_friction_torque: float = 5.0
+    wall_thickness: float = 1.0
+    box_shape: tuple[float, float] | None = None
+    hider_spawn: str = "plan"
+    box_spawn: str = "plan"
+    lock_rule: str = "toggle"
+    rigid_locks: bool = False
+
+    VERSION: ClassVar[int] = 0

@@ -1,11 +1,14 @@
-"""Frames of ``hide_and_seek_v0``: vision cones cut by line of sight, sight lines, boxes by lock state, a phase bar.
+"""Frames of hide-and-seek: vision cones cut by line of sight, sight lines, boxes by lock state, a phase bar.
 
 Hiders are blue, seekers red. Each agent's cone is drawn translucent in its
 team colour and stops at walls and boxes (a fan of rays cast with the same
-batched geometry the env uses); a line joins every agent to each agent it
-sees. Boxes are tan when free, blue when locked by hiders, red when locked by
-seekers; a dark line marks a grab joint. The bar along the top edge shows the
-episode's progress: grey while in preparation, green once play has started.
+batched geometry the env uses); a red line joins each seeker to every hider it
+sees (teammates' sight lines are not drawn: a line always means "a hider is
+seen"), and a seen hider wears a yellow ring. Boxes are tan when free, blue when
+locked by hiders, red when locked by seekers; a dark line marks a grab joint.
+Thin walls are drawn as the arena's rectangles. The bar along the top edge (8 px)
+shows the episode's progress: grey while in preparation, green once play has
+started, with a dark tick where preparation ends.
 """
 
 from __future__ import annotations
@@ -33,8 +36,22 @@ LOCK_FILLS = {None: BOX_RGB, "hider": HIDER_LOCK_RGB, "seeker": SEEKER_LOCK_RGB}
 CONE_RAYS = 41
 
 
-def floor(plan: FloorPlan) -> Image.Image:
-    return rendering.draw_floor(plan)
+SEEN_RGB = (250, 210, 30)
+#: Height of the phase bar in pixels.
+BAR_PX = 8
+
+
+def floor(plan: FloorPlan, walls: np.ndarray | None = None) -> Image.Image:
+    """The static layer; with ``walls`` (the arena's wall rectangles) thin walls over a floor of wall-free cells."""
+    if walls is None:
+        return rendering.draw_floor(plan)
+    open_plan = FloorPlan(tuple(row.replace("#", ".") for row in plan.rows), plan.name, plan.extra_chars)
+    image = rendering.draw_floor(open_plan)
+    draw = ImageDraw.Draw(image)
+    s = rendering.DEFAULT_SCALE
+    for x0, y0, x1, y1 in np.asarray(walls).tolist():
+        draw.rectangle((x0 * s, y0 * s, x1 * s - 1, y1 * s - 1), fill=rendering.WALL_RGB)
+    return image
 
 
 def team_colours(is_hider: np.ndarray) -> list[tuple[int, int, int]]:
@@ -73,14 +90,22 @@ def frame(env, floor_image: Image.Image) -> np.ndarray:
         for (x, y), team in zip(box_positions.tolist(), locks):
             if team is not None:  # a padlock mark: a small dark square
                 draw.rectangle((x * s - 3, y * s - 3, x * s + 3, y * s + 3), fill=(30, 30, 30))
-    seer, seen = np.nonzero(env.sees_agents)
-    rendering.draw_segments(image, positions[seer], positions[seen], [colours[i] for i in seer.tolist()], width=1)
+    is_hider = env.is_hider
+    sight = env.sees_agents & (~is_hider)[:, None] & is_hider[None, :]  # seekers seeing hiders only
+    seer, seen = np.nonzero(sight)
+    rendering.draw_segments(image, positions[seer], positions[seen], [SEEKER_RGB] * len(seer), width=2)
     holding = np.array(list(env.holding.values()), dtype=np.int64)
     holders = np.flatnonzero(holding >= 0)
     rendering.draw_segments(
         image, positions[holders], box_positions[holding[holders]], [JOINT_RGB] * len(holders), width=3
     )
     rendering.draw_headed_discs(image, positions, env.arena.radii, env.agent_headings, colours)
+    if len(seen):
+        draw = ImageDraw.Draw(image)
+        s = rendering.DEFAULT_SCALE
+        for j in sorted(set(seen.tolist())):  # a ring around every hider in a seeker's sight
+            (x, y), r = positions[j].tolist(), float(env.arena.radii[j]) * s + 3
+            draw.ellipse((x * s - r, y * s - r, x * s + r, y * s + r), outline=SEEN_RGB, width=3)
     _phase_bar(image, env)
     return np.asarray(image, dtype=np.uint8)
 
@@ -91,8 +116,11 @@ def _phase_bar(image: Image.Image, env) -> None:
     draw = ImageDraw.Draw(image)
     done = int(round(width * env.step_count / cfg.max_cycles))
     prep_end = int(round(width * env.prep_steps / cfg.max_cycles))
-    draw.rectangle((0, 0, width - 1, 3), fill=(210, 210, 210))
+    bottom = BAR_PX - 1
+    draw.rectangle((0, 0, width - 1, bottom), fill=(210, 210, 210))
     if done:
-        draw.rectangle((0, 0, min(done, prep_end) - 1, 3), fill=PREP_RGB) if min(done, prep_end) else None
+        draw.rectangle((0, 0, min(done, prep_end) - 1, bottom), fill=PREP_RGB) if min(done, prep_end) else None
         if done > prep_end:
-            draw.rectangle((prep_end, 0, done - 1, 3), fill=PLAY_RGB)
+            draw.rectangle((prep_end, 0, done - 1, bottom), fill=PLAY_RGB)
+    if 0 < prep_end < width:
+        draw.rectangle((prep_end - 1, 0, prep_end, bottom), fill=(30, 30, 30))

@@ -1,4 +1,4 @@
-"""hide_and_seek_v0: hiders and seekers, boxes that can be grabbed and locked, a preparation phase, line of sight.
+"""hide_and_seek_v1 (and v0): hiders and seekers, boxes to grab and lock, a preparation phase, line of sight.
 
 Description
     A 2D, CPU-only PettingZoo ``ParallelEnv`` after OpenAI's multi-agent
@@ -6,7 +6,7 @@ Description
     mae_envs). Two teams, hiders (``hider_0 ..``) and seekers
     (``seeker_0 ..``), move on a Pymunk arena built from a text floor plan.
     Agents are dynamic circles with a heading; boxes are heavy dynamic
-    squares with top-down floor friction (they stop when nobody pushes them);
+    rectangles with top-down floor friction (they stop when nobody pushes them);
     walls are static. An agent can *grab* a box it sees within reach (a Pymunk
     pivot joint pins the box to it until released) and *lock* it (the box is
     frozen in place; only the team that locked it can unlock it). Seekers are
@@ -14,8 +14,16 @@ Description
     episode, which hiders may use to build a shelter; afterwards hiders are
     rewarded for staying out of every seeker's sight.
 
+    v1 (this module's default, :class:`HideAndSeekEnv`) is a game where a fort can be
+    built: thin walls with one-cell doors that a plank (1.5 x 0.5 m) covers from inside
+    the hiders' room, planks spawned in the room, hiders spawned anywhere, a lock that
+    random play does not undo, 80-step episodes, rigid locks, a curriculum knob and the
+    unmasked ``state()`` for a critic; :mod:`envs.hide_and_seek.config` gives each default
+    its reason. v0 (:class:`HideAndSeekV0Env`, ``envs.hide_and_seek_v0``) is the same code
+    with v0's config and replays v0's seeds exactly.
+
 Action Space
-    ``MultiDiscrete([3, 3, 3, 2, 2])`` per agent:
+    ``MultiDiscrete([3, 3, 3, 2, 3])`` per agent (v0: ``[3, 3, 3, 2, 2]``):
 
     ======  =======  ========================================================
     index   values   meaning
@@ -27,22 +35,21 @@ Action Space
     3       0, 1     grab: 1 grabs the nearest box it sees within
                      ``grab_reach`` (if not locked) and holds it while 1;
                      0 releases it
-    4       0, 1     lock: a press (1 after 0) toggles the lock of the nearest
-                     box it sees within reach: an unlocked box is locked for
-                     the agent's team; a box its own team locked is unlocked;
-                     a box the other team locked is left alone
+    4       0, 1, 2  lock (v1): 0 nothing; 1 locks the nearest unlocked box
+                     seen within reach for the agent's team; 2, held
+                     ``unlock_steps`` (5) steps in a row, unlocks the nearest
+                     box its own team locked. v0 (0, 1): a press (1 after 0)
+                     toggles the nearest box seen within reach.
     ======  =======  ========================================================
 
-    The drive is force-limited: for the whole env step a pivot joint pulls the
-    agent towards the commanded velocity (the direction of components 0-1,
-    scaled to ``max_speed``; none = brake) with at most ``drive_force``, so
-    walls, boxes and other agents resist it by real collisions, and pushing a
-    box (``box_friction``) slows an agent down. A box grabbed or locked must
-    be *seen* (see Vision) when the action is taken, i.e. in the observation
-    the agent acted on. When several agents press lock on one box in one step
-    it changes state once: locked for the team of the lowest-numbered presser.
-    During preparation every seeker's action is ignored and seekers are
-    pinned in place.
+    0 in the grab or lock component always means "do nothing". The exact rules
+    are in :mod:`envs.hide_and_seek.tools`. The drive is force-limited: for the
+    whole env step a pivot joint pulls the agent towards the commanded velocity
+    (the direction of components 0-1, scaled to ``max_speed``; none = brake)
+    with at most ``drive_force``, so walls, boxes and other agents resist it by
+    real collisions. A box grabbed or locked must be *seen* (see Vision) when
+    the action is taken. During preparation every seeker's action is ignored
+    and seekers are pinned in place (v1: kinematic, so nothing shoves them).
 
 Vision
     Agent i sees agent j (or a box) when the target's centre lies within
@@ -68,7 +75,7 @@ Observation Space
     velocity           2          own velocity / max_speed (clipped to [-2, 2])
     heading            2          own heading (cos a, sin a)
     holding            1          1 while holding a box
-    lock pressed       1          own lock action of the last step (a press needs 0 first)
+    lock pressed       1          own lock component of the last step was 1
     agents             6 * (N-1)  one slot per other agent in agent order:
                                   team (1 hider, 0 seeker), visible, rel x, rel y
                                   (/ span, clipped to [-1, 1]), rel velocity
@@ -76,13 +83,18 @@ Observation Space
                                   team are 0 when not seen
     boxes              9 * B      one slot per box: visible, rel x, rel y (/ span),
                                   rel velocity (/ max_speed), orientation
-                                  (cos 4b, sin 4b: a square looks the same every
-                                  quarter turn), locked by own team, locked by the
-                                  other team; all 0 when not seen
+                                  (square boxes: cos 4b, sin 4b; planks: cos 2b,
+                                  sin 2b: what looks the same stays the same), locked
+                                  by own team, locked by the other team; all 0 when not seen
     rays               n_rays     range-finder distance / ray_range, ray k at the
                                   heading + 2 pi k / n_rays, stopped by walls,
                                   boxes and other agents
     =================  =========  ===============================================
+
+    ``state()`` (``state_space``): the unmasked state, for a centralised critic:
+    preparation, time, then per agent team, x, y, vx, vy, cos/sin heading, holding,
+    then per box x, y, vx, vy, orientation, locked by hiders, locked by seekers
+    (:func:`envs.hide_and_seek.observations.state_layout` names the fields).
 
 Rewards
     Zero-sum by team after the preparation phase: each hider gets +1 per step
@@ -100,21 +112,30 @@ Infos
     (the same for all agents) and a few of its own: ``team``; ``preparation``
     (the step just taken was in preparation); ``hider_seen`` (some seeker sees
     some hider now); ``hidden_fraction`` (share of the play-phase steps so
-    far in which no hider was seen; 0.0 before play starts); ``play_steps``;
-    ``box_movement_prep`` (metres all boxes travelled during preparation);
-    ``grabs`` and ``locks`` (``{"hider": n, "seeker": n}``: grabs made and
-    locks set per team); ``locked_boxes`` (boxes each team holds locked now);
-    ``seen`` (a hider: seen by some seeker; a seeker: sees some hider);
-    ``holding`` (index of the box held, -1 for none); ``out_of_play_area``.
+    far in which no hider was seen; 0.0 before play starts); ``chase_share``
+    (share of the play-phase steps in which some seeker saw some hider);
+    ``play_steps``; ``box_movement_prep`` (metres all boxes travelled during
+    preparation); ``grabs``, ``locks`` and ``unlocks`` (``{"hider": n, "seeker": n}``);
+    ``locked_boxes`` (boxes each team holds locked now); ``fort`` (the hiders'
+    room was a fort at the end of preparation: every door covered by a
+    hider-locked box, :mod:`envs.hide_and_seek.forts`; False before and without a
+    room); ``fort_now``; ``team_return`` (``{"hider": .., "seeker": ..}``: a
+    team's return so far, per agent); ``seen`` (a hider: seen by some seeker; a
+    seeker: sees some hider); ``holding`` (index of the box held, -1 for none);
+    ``out_of_play_area``.
 
 Arguments
     See :class:`envs.hide_and_seek.config.HideAndSeekConfig`; every field is a
     keyword of :func:`parallel_env`. ``reset(options=...)`` may place the
     scene by hand: ``agent_positions`` / ``agent_headings`` (dicts from agent
     name to (x, y) / radians), ``box_positions`` / ``box_angles`` (one entry
-    per box); unnamed things keep their seeded random start; other keys are ignored.
+    per box); ``box_at_door_probability`` sets the curriculum knob from this
+    episode on; unnamed things keep their seeded random start; other keys are ignored.
 
 Version History
+    v1: thin walls and planks, room spawns, the hold-to-unlock lock, rigid locks and
+        frozen seekers, 80-step episodes, 16 rays, plank orientation as cos 2b / sin 2b,
+        random doors and the door curriculum, ``state()``, fort and chase statistics.
     v0: initial release.
 """
 
@@ -126,34 +147,37 @@ import numpy as np
 from gymnasium import spaces
 
 from marl.arena import Arena
-from marl.validation import check_finite_array
+from marl.validation import check_finite_array, check_number
+from marl.floorplan import thin_wall_rectangles
 from marl.sensing import Senses
-from marl.floorplan import BOX, HIDER_SPAWN, SEEKER_SPAWN, cell_centre
 
 from envs.base import ArenaEnv, ObservationLayout, aec
-from envs.hide_and_seek import drawing
-from envs.hide_and_seek.actions import ACTION_NVEC, IDLE, as_action
-from envs.hide_and_seek.config import RENDER_MODES, HideAndSeekConfig
-from envs.hide_and_seek.observations import Observer
+from envs.hide_and_seek import drawing, forts, layouts, spawns
+from envs.hide_and_seek.actions import IDLE, action_nvec, as_action
+from envs.hide_and_seek.config import RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config
+from envs.hide_and_seek.observations import Observer, global_state, state_space
+from envs.hide_and_seek.tools import BoxTools
 
 TEAMS = ("hider", "seeker")
 HIDER, SEEKER = 0, 1
 
 
-class HideAndSeekEnv(ArenaEnv):
-    """Hiders vs seekers. Build it with :func:`parallel_env` / :func:`env`."""
+class HideAndSeekEnv(BoxTools, ArenaEnv):
+    """Hiders vs seekers, v1. Build it with :func:`parallel_env` / :func:`env`."""
 
+    config_class = HideAndSeekConfig
     metadata = {
-        "name": "hide_and_seek_v0",
+        "name": "hide_and_seek_v1",
         "render_modes": list(RENDER_MODES),
         "render_fps": 10,
         "is_parallelizable": True,
     }
 
     def __init__(self, **kwargs):
-        self.config = self._build_config(HideAndSeekConfig, kwargs)
+        self.config = self._build_config(self.config_class, kwargs)
         cfg = self.config
         self.plan = cfg.plan
+        self.room = cfg.room
         self.render_mode = cfg.render_mode
         nh, ns, nb = cfg.n_hiders, cfg.n_seekers, cfg.n_boxes
         self._set_agents([f"hider_{i}" for i in range(nh)] + [f"seeker_{i}" for i in range(ns)])
@@ -165,14 +189,19 @@ class HideAndSeekEnv(ArenaEnv):
         self._prep_steps = cfg.prep_steps
         self._scale_xy = np.array([self.plan.width, self.plan.height], dtype=np.float64)
         self._span = float(max(self.plan.width, self.plan.height))
+        self._symmetry = 4 if cfg.box_dimensions[0] == cfg.box_dimensions[1] else 2
         self._senses = Senses(n, nb, cfg.n_rays, cfg.ray_range, cfg.vision_half_angle, cfg.vision_range)
         self._observer = Observer(
-            self._is_hider, nb, cfg.n_rays, self._span, self._scale_xy, self._spec.max_speed, cfg.ray_range, cfg.max_cycles
-        )
+            self._is_hider, nb, cfg.n_rays, self._span, self._scale_xy, self._spec.max_speed, cfg.ray_range, cfg.max_cycles,
+            self._symmetry,
+        )  # fmt: skip
         self._observation_space = self._observer.space
+        self.state_space = state_space(n, nb)
         self._seeker_hider = np.ix_(~self._is_hider, self._is_hider)
-        self._action_space = spaces.MultiDiscrete(ACTION_NVEC)
+        self._nvec = action_nvec(cfg.lock_rule)
+        self._action_space = spaces.MultiDiscrete(self._nvec)
         self._floor_cache: tuple | None = None
+        self._door_probability = float(cfg.box_at_door_probability)
         self.arena: Arena | None = None
 
     # --- spaces ----------------------------------------------------------------------
@@ -186,6 +215,16 @@ class HideAndSeekEnv(ArenaEnv):
         """The observation's fields by name (the table of the module docstring)."""
         return self._observer.layout
 
+    @property
+    def box_at_door_probability(self) -> float:
+        """The curriculum knob (see the config); set it between episodes, it applies from the next reset."""
+        return self._door_probability
+
+    @box_at_door_probability.setter
+    def box_at_door_probability(self, value: float) -> None:
+        check_number("box_at_door_probability", value, 0.0, 1.0)
+        self._door_probability = float(value)
+
     # --- reset -------------------------------------------------------------------------
 
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -193,10 +232,19 @@ class HideAndSeekEnv(ArenaEnv):
         self._seed_rng(seed)
         cfg = self.config
         options = self._check_options(options)
+        if "box_at_door_probability" in options:
+            self.box_at_door_probability = options["box_at_door_probability"]
         self.plan = cfg.make_plan(self._rng)
-        agent_xy, box_xy = self._spawn_positions()
+        self.room = cfg.room
+        if cfg.random_doors and self.room is not None:
+            self.plan = layouts.with_random_doors(cfg.plan, cfg.room, self._rng)
+            self.room = layouts.find_room(self.plan)
+        walls = cfg.walls if self.plan is cfg.plan else thin_wall_rectangles(self.plan, cfg.wall_thickness)
+        if cfg.hider_spawn == "plan" and cfg.box_spawn == "plan":
+            agent_xy, box_xy, box_angles = spawns.plan_spawns(self.plan, cfg.n_hiders, cfg.n_seekers, cfg.n_boxes, self._rng)
+        else:
+            agent_xy, box_xy, box_angles = spawns.room_spawns(cfg, self.plan, self.room, walls, self._rng, self._door_probability)
         headings = self._rng.uniform(0.0, 2.0 * math.pi, cfg.n_agents)
-        box_angles = np.zeros(cfg.n_boxes)
         for name, xy in options.get("agent_positions", {}).items():
             agent_xy[self._agent_index[name]] = xy
         for name, angle in options.get("agent_headings", {}).items():
@@ -206,7 +254,7 @@ class HideAndSeekEnv(ArenaEnv):
         if "box_angles" in options:
             box_angles[:] = options["box_angles"]
 
-        self.arena = Arena(self.plan, dt=cfg.dt)
+        self.arena = Arena(self.plan, dt=cfg.dt, walls=walls)
         for xy in agent_xy.tolist():
             self.arena.add_agent(tuple(xy), self._spec)
         for xy, angle in zip(box_xy.tolist(), box_angles.tolist()):
@@ -217,12 +265,15 @@ class HideAndSeekEnv(ArenaEnv):
         self._grab_joints: list = [None] * n
         self._lock_team = np.full(nb, -1, dtype=np.int64)
         self._lock_pressed = [False] * n
+        self._unlock_progress = [0] * n
+        self._unlock_target: list = [None] * n
         self._step_count = 0
         self._play_steps = 0
         self._hidden_steps = 0
         self._box_movement_prep = 0.0
-        self._grabs = [0, 0]
-        self._locks = [0, 0]
+        self._grabs, self._locks, self._unlocks = [0, 0], [0, 0], [0, 0]
+        self._team_return = [0.0, 0.0]
+        self._fort = False
         self._pin_seekers(self._prep_steps > 0)
         self.agents = list(self.possible_agents)
         self._read_state()
@@ -232,6 +283,8 @@ class HideAndSeekEnv(ArenaEnv):
 
     def _check_options(self, options: dict | None) -> dict:
         # Other keys are ignored (PettingZoo's API tests pass one of their own).
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"options: must be None or a dict, got {options!r}")
         options = dict(options or {})
         cfg = self.config
         for key, shape, what in (("agent_positions", (2,), "a finite (x, y) pair"), ("agent_headings", (), "a finite number")):
@@ -246,28 +299,9 @@ class HideAndSeekEnv(ArenaEnv):
         for key, shape in (("box_positions", (cfg.n_boxes, 2)), ("box_angles", (cfg.n_boxes,))):
             if key in options:
                 check_finite_array(f"options[{key!r}]", options[key], shape, f"finite numbers of shape {shape}")
+        if "box_at_door_probability" in options:
+            check_number("options['box_at_door_probability']", options["box_at_door_probability"], 0.0, 1.0)
         return options
-
-    def _spawn_positions(self) -> tuple[np.ndarray, np.ndarray]:
-        """Cell centres for hiders, seekers and boxes: each role on its own plan cells, else on free ones."""
-        cfg, plan, rng = self.config, self.plan, self._rng
-        roles = ((HIDER_SPAWN, cfg.n_hiders), (SEEKER_SPAWN, cfg.n_seekers), (BOX, cfg.n_boxes))
-        chosen: dict[str, list] = {}
-        used: set = set()
-        for char, count in roles:  # roles with their own cells first
-            cells = plan.cells(char)
-            if cells:
-                chosen[char] = [cells[i] for i in rng.permutation(len(cells))[:count]]
-                used.update(chosen[char])
-        free = [cell for cell in plan.free_cells if cell not in used]
-        order = [free[i] for i in rng.permutation(len(free))]
-        for char, count in roles:  # then the others, from the free cells left
-            if char not in chosen:
-                chosen[char], order = order[:count], order[count:]
-        agents = chosen[HIDER_SPAWN] + chosen[SEEKER_SPAWN]
-        agent_xy = np.array([cell_centre(c) for c in agents], dtype=np.float64).reshape(-1, 2)
-        box_xy = np.array([cell_centre(c) for c in chosen[BOX]], dtype=np.float64).reshape(-1, 2)
-        return agent_xy, box_xy
 
     # --- step: a short pipeline of named steps -------------------------------------------
 
@@ -285,6 +319,7 @@ class HideAndSeekEnv(ArenaEnv):
             self._box_movement_prep += float(np.hypot(*(self._box_pos - box_before).T).sum())
             if self._step_count == self._prep_steps:
                 self._pin_seekers(False)
+                self._fort = self.fort_now
         self._sense()
         rewards = self._rewards(prep)
         self._last_prep = prep
@@ -292,6 +327,7 @@ class HideAndSeekEnv(ArenaEnv):
 
     def _parse_actions(self, actions: dict) -> np.ndarray:
         """Validate the action dict; one row of 5 integers per agent (in agent order)."""
+        nvec = self._nvec
         if len(actions) == len(self.possible_agents):
             # Fast path: every agent acts with an integer array, as sampled from the action space.
             rows = [actions.get(agent) for agent in self.possible_agents]
@@ -300,22 +336,22 @@ class HideAndSeekEnv(ArenaEnv):
                     break
             else:
                 commands = np.array(rows, dtype=np.int64)
-                if not np.count_nonzero((commands < 0) | (commands >= ACTION_NVEC)):
+                if not np.count_nonzero((commands < 0) | (commands >= nvec)):
                     return commands
         self._check_action_dict(actions)
         commands = np.empty((len(self.possible_agents), 5), dtype=np.int64)
         for agent, action in actions.items():
-            row = as_action(action)
+            row = as_action(action, nvec)
             if row is None:
                 raise ValueError(
-                    f"actions[{agent!r}]: must be 5 integers in MultiDiscrete([3, 3, 3, 2, 2]) "
+                    f"actions[{agent!r}]: must be 5 integers in MultiDiscrete({nvec.tolist()}) "
                     f"(drive x, drive y, turn, grab, lock), got {action!r}"
                 )
             commands[self._agent_index[agent]] = row
         return commands
 
     def _apply_actions(self, commands: np.ndarray) -> None:
-        """Turn, lock, grab, then set every drive for the coming physics step.
+        """Turn, lock, grab (:mod:`envs.hide_and_seek.tools`), then set every drive for the coming physics step.
 
         The per-agent rules run on plain Python lists: with a handful of agents
         that is cheaper than numpy's per-call overhead.
@@ -323,98 +359,30 @@ class HideAndSeekEnv(ArenaEnv):
         turn = commands[:, 2] - 1
         if np.count_nonzero(turn):
             self._headings = np.mod(self._headings + turn * self.config.turn_step, 2.0 * math.pi)
-        lock, grab = (commands[:, 4] == 1).tolist(), (commands[:, 3] == 1).tolist()
-        presses = [now and not before for now, before in zip(lock, self._lock_pressed)]
-        self._lock_pressed = lock
+        values, grab = commands[:, 4].tolist(), (commands[:, 3] == 1).tolist()
+        lock = [v == 1 for v in values]
         wants = [g and h < 0 for g, h in zip(grab, self._holding.tolist())]
-        asking = [p or w for p, w in zip(presses, wants)]
-        near = self._reachable_boxes(asking) if True in asking else None
-        if near is not None and True in presses:
-            self._lock(presses, near)
+        if self.config.lock_rule == "toggle":
+            presses = [now and not before for now, before in zip(lock, self._lock_pressed)]
+            asking = [p or w for p, w in zip(presses, wants)]
+            near = self._reachable_boxes(asking) if True in asking else None
+            if near is not None and True in presses:
+                self._toggle_locks(presses, near)
+        else:
+            asking = [v != 0 or w for v, w in zip(values, wants)]
+            near = self._reachable_boxes(asking) if True in asking else None
+            self._hold_locks(values, near)
+        self._lock_pressed = lock
         self._grab(grab, wants, near)
         direction = (commands[:, :2] - 1).astype(np.float64)
         if np.count_nonzero(direction[:, 0] * direction[:, 1]):  # diagonal: the same top speed
             direction /= np.maximum(1.0, np.hypot(direction[:, 0], direction[:, 1]))[:, None]
         self.arena.drive_with_velocity(direction * self._spec.max_speed)  # pinned seekers stay put
 
-    def _reachable_boxes(self, who: list[bool]) -> list[list[float]]:
-        """For the agents in ``who``: per box, the gap from the agent's surface to the box's
-        boundary, +inf where the agent does not see the box or it is beyond ``grab_reach``.
-
-        Plain floats: only a few agent-box pairs are ever asked about in one step.
-        """
-        reach, radius = self.config.grab_reach, self._spec.radius
-        boxes = self._box_state.tolist()
-        half = self.arena.box_half_extents.tolist()
-        sees = self._sees_boxes.tolist()
-        out: list[list[float]] = []
-        for i, (x, y) in enumerate(self._positions.tolist()):
-            row = [math.inf] * len(boxes)
-            if who[i]:
-                for k, ((bx, by, _, _, angle), (hx, hy)) in enumerate(zip(boxes, half)):
-                    if sees[i][k]:
-                        c, s = math.cos(angle), math.sin(angle)
-                        dx, dy = x - bx, y - by
-                        qx = abs(dx * c + dy * s) - hx  # into the box's frame
-                        qy = abs(-dx * s + dy * c) - hy
-                        gap = math.hypot(max(qx, 0.0), max(qy, 0.0)) - radius
-                        if gap <= reach:
-                            row[k] = gap
-            out.append(row)
-        return out
-
-    def _lock(self, presses: list[bool], near: list[list[float]]) -> None:
-        """Lock presses (1 after 0): each box changes state at most once per step."""
-        changed = set()
-        for i, pressed in enumerate(presses):
-            if not pressed or not near[i]:
-                continue
-            row = near[i]
-            box = min(range(len(row)), key=row.__getitem__)
-            if row[box] == math.inf or box in changed:
-                continue
-            team = int(self._team[i])
-            if self._lock_team[box] < 0:
-                self._lock_team[box] = team
-                self._locks[team] += 1
-                self.arena.freeze_box(box)
-                for j in np.flatnonzero(self._holding == box).tolist():
-                    self._release(j)
-                changed.add(box)
-            elif self._lock_team[box] == team:
-                self._lock_team[box] = -1
-                self.arena.unfreeze_box(box)
-                changed.add(box)
-
-    def _grab(self, grab: list[bool], wants: list[bool], near: list[list[float]] | None) -> None:
-        """Grab 1 takes (or keeps) hold of the nearest unlocked box seen within reach; 0 lets go."""
-        for i, (g, held) in enumerate(zip(grab, self._holding.tolist())):
-            if held >= 0 and not g:
-                self._release(i)
-        if near is None or True not in wants:
-            return
-        free = (self._lock_team < 0).tolist()
-        for i, want in enumerate(wants):
-            if not want or self._holding[i] >= 0:
-                continue
-            row = [gap if ok else math.inf for gap, ok in zip(near[i], free)]
-            if not row:
-                continue
-            box = min(range(len(row)), key=row.__getitem__)
-            if row[box] < math.inf:
-                self._grab_joints[i] = self.arena.join_agent_to_box(i, box, self.config.grab_force)
-                self._holding[i] = box
-                self._grabs[int(self._team[i])] += 1
-
-    def _release(self, i: int) -> None:
-        self.arena.remove_joint(self._grab_joints[i])
-        self._grab_joints[i] = None
-        self._holding[i] = -1
-
     def _pin_seekers(self, pinned: bool) -> None:
         """Pin seekers where they stand during preparation (:meth:`marl.arena.Arena.pin_agents`), or let them go."""
         if pinned:
-            self.arena.pin_agents(np.flatnonzero(~self._is_hider).tolist())
+            self.arena.pin_agents(np.flatnonzero(~self._is_hider).tolist(), rigid=self.config.rigid_locks)
         else:
             self.arena.unpin_agents()
 
@@ -445,6 +413,8 @@ class HideAndSeekEnv(ArenaEnv):
         self._hidden_steps += not self._hider_seen
         hider = -1.0 if self._hider_seen else 1.0
         r = np.where(self._is_hider, hider, -hider) + self.config.out_of_area_penalty * self._outside
+        self._team_return[HIDER] += float(r[self._is_hider].mean())
+        self._team_return[SEEKER] += float(r[~self._is_hider].mean())
         return dict(zip(self.possible_agents, r.tolist()))
 
     # --- observations and infos ----------------------------------------------------------
@@ -456,15 +426,26 @@ class HideAndSeekEnv(ArenaEnv):
         )  # fmt: skip
         return dict(zip(self.possible_agents, obs))
 
+    def state(self) -> np.ndarray:
+        """The full unmasked state (``state_space``), for a centralised critic; see the module docstring."""
+        self._require_reset("state()")
+        return global_state(
+            self.state_space, self.in_preparation, self._step_count / self.config.max_cycles, self._is_hider,
+            self._agent_state, self._headings, self._holding, self._box_state, self._lock_team, self._scale_xy,
+            self._spec.max_speed, self._symmetry,
+        )  # fmt: skip
+
     def _infos(self) -> dict[str, dict]:
         hidden = self._hidden_steps / self._play_steps if self._play_steps else 0.0
+        chase = (self._play_steps - self._hidden_steps) / self._play_steps if self._play_steps else 0.0
         locked = self._lock_team.tolist()
         seekers = ~self._is_hider
         seen = np.where(
             self._is_hider, self._sees_agents[seekers].any(axis=0), self._sees_agents[:, self._is_hider].any(axis=1)
         ).tolist()
         holding, outside = self._holding.tolist(), self._outside.tolist()
-        grabs, locks = self._grabs, self._locks
+        grabs, locks, unlocks, returns = self._grabs, self._locks, self._unlocks, self._team_return
+        fort_now = self.fort_now
         infos = {}
         for i, agent in enumerate(self.possible_agents):
             infos[agent] = {
@@ -472,42 +453,67 @@ class HideAndSeekEnv(ArenaEnv):
                 "preparation": self._last_prep,
                 "hider_seen": self._hider_seen,
                 "hidden_fraction": hidden,
+                "chase_share": chase,
                 "play_steps": self._play_steps,
                 "box_movement_prep": self._box_movement_prep,
                 "grabs": {"hider": grabs[HIDER], "seeker": grabs[SEEKER]},
                 "locks": {"hider": locks[HIDER], "seeker": locks[SEEKER]},
+                "unlocks": {"hider": unlocks[HIDER], "seeker": unlocks[SEEKER]},
                 "locked_boxes": {"hider": locked.count(HIDER), "seeker": locked.count(SEEKER)},
+                "fort": self._fort,
+                "fort_now": fort_now,
+                "team_return": {"hider": returns[HIDER], "seeker": returns[SEEKER]},
                 "seen": seen[i],
                 "holding": holding[i],
                 "out_of_play_area": outside[i],
             }
         return infos
 
+    @property
+    def fort_now(self) -> bool:
+        """Every door of the hiders' room is covered by a hider-locked box now (:mod:`envs.hide_and_seek.forts`)."""
+        self._require_reset("fort_now")
+        if self.room is None or not self.config.n_boxes:
+            return False
+        return forts.is_fort(
+            self.room, self.config.wall_thickness, self._box_pos, self._box_angle, self.arena.box_half_extents,
+            self._lock_team == HIDER,
+        )  # fmt: skip
+
+    def _require_reset(self, what: str) -> None:
+        if self.arena is None:
+            raise RuntimeError(f"{what}: the env has no episode yet (or was closed); call reset() first")
+
     # --- state for tests, analysis and rendering ----------------------------------------
 
     @property
     def agent_positions(self) -> np.ndarray:
         """(N, 2) agent centres in metres, a copy."""
+        self._require_reset("agent_positions")
         return self._positions.copy()
 
     @property
     def agent_headings(self) -> np.ndarray:
         """(N,) headings in radians (from east towards north on the page), a copy."""
+        self._require_reset("agent_headings")
         return self._headings.copy()
 
     @property
     def box_positions(self) -> np.ndarray:
         """(B, 2) box centres in metres, a copy."""
+        self._require_reset("box_positions")
         return self._box_pos.copy()
 
     @property
     def box_angles(self) -> np.ndarray:
         """(B,) box angles in radians (Pymunk body angles), a copy."""
+        self._require_reset("box_angles")
         return self._box_angle.copy()
 
     @property
     def box_half_extents(self) -> np.ndarray:
         """(B, 2) half width and half height of every box, a copy."""
+        self._require_reset("box_half_extents")
         return self.arena.box_half_extents.copy()
 
     @property
@@ -518,6 +524,7 @@ class HideAndSeekEnv(ArenaEnv):
     @property
     def step_count(self) -> int:
         """Env steps taken this episode."""
+        self._require_reset("step_count")
         return self._step_count
 
     @property
@@ -528,41 +535,63 @@ class HideAndSeekEnv(ArenaEnv):
     @property
     def box_locks(self) -> list[str | None]:
         """Per box: the team that locked it (``"hider"`` / ``"seeker"``) or None."""
+        self._require_reset("box_locks")
         return [TEAMS[t] if t >= 0 else None for t in self._lock_team.tolist()]
 
     @property
     def holding(self) -> dict[str, int]:
         """Per agent: the index of the box it holds, -1 for none."""
+        self._require_reset("holding")
         return dict(zip(self.possible_agents, self._holding.tolist()))
 
     @property
     def sees_agents(self) -> np.ndarray:
         """(N, N) bool: ``[i, j]`` is True when agent i sees agent j now, a copy."""
+        self._require_reset("sees_agents")
         return self._sees_agents.copy()
 
     @property
     def sees_boxes(self) -> np.ndarray:
         """(N, B) bool: ``[i, b]`` is True when agent i sees box b now, a copy."""
+        self._require_reset("sees_boxes")
         return self._sees_boxes.copy()
 
     @property
     def in_preparation(self) -> bool:
         """True while the next step is in the preparation phase."""
+        self._require_reset("in_preparation")
         return self._step_count < self._prep_steps
 
     # --- rendering -------------------------------------------------------------------
 
     def _draw(self) -> np.ndarray:
         if self._floor_cache is None or self._floor_cache[0] != self.plan.rows:
-            self._floor_cache = (self.plan.rows, drawing.floor(self.plan))
+            self._floor_cache = (self.plan.rows, drawing.floor(self.plan, None if self.config.wall_thickness >= 1 else self.arena.static_boxes))
         return drawing.frame(self, self._floor_cache[1])
 
 
+class HideAndSeekV0Env(HideAndSeekEnv):
+    """Hiders vs seekers, v0: the same code with :class:`HideAndSeekV0Config` (v0's trajectories, seed for seed)."""
+
+    config_class = HideAndSeekV0Config
+    metadata = {**HideAndSeekEnv.metadata, "name": "hide_and_seek_v0"}
+
+
 def parallel_env(**kwargs) -> HideAndSeekEnv:
-    """The parallel (PettingZoo ``ParallelEnv``) hide-and-seek; keywords as in HideAndSeekConfig."""
+    """The parallel (PettingZoo ``ParallelEnv``) hide_and_seek_v1; keywords as in HideAndSeekConfig."""
     return HideAndSeekEnv(**kwargs)
 
 
 def env(**kwargs):
-    """The AEC version of hide-and-seek, through ``parallel_to_aec``."""
+    """The AEC version of hide_and_seek_v1, through ``parallel_to_aec``."""
     return aec(parallel_env, **kwargs)
+
+
+def parallel_env_v0(**kwargs) -> HideAndSeekV0Env:
+    """The parallel hide_and_seek_v0; keywords as in HideAndSeekV0Config."""
+    return HideAndSeekV0Env(**kwargs)
+
+
+def env_v0(**kwargs):
+    """The AEC version of hide_and_seek_v0."""
+    return aec(parallel_env_v0, **kwargs)

@@ -26,17 +26,18 @@ SELF_FIELDS = (
 #: One slot per other agent: its columns and their bounds.
 AGENT_COLUMNS = ("team", "visible", "rel_x", "rel_y", "rel_vx", "rel_vy")
 AGENT_BOUNDS = ([0, 0, -1, -1, -2, -2], [1, 1, 1, 1, 2, 2])
-#: One slot per box.
+#: One slot per box (square boxes: orientation as cos 4b, sin 4b; planks: cos 2b, sin 2b).
 BOX_COLUMNS = ("visible", "rel_x", "rel_y", "rel_vx", "rel_vy", "cos_4b", "sin_4b", "locked_own", "locked_other")
+PLANK_COLUMNS = ("visible", "rel_x", "rel_y", "rel_vx", "rel_vy", "cos_2b", "sin_2b", "locked_own", "locked_other")
 BOX_BOUNDS = ([0, -1, -1, -2, -2, -1, -1, 0, 0], [1, 1, 1, 2, 2, 1, 1, 1, 1])
 
 
-def observation_layout(n_agents: int, n_boxes: int, n_rays: int) -> ObservationLayout:
-    """The named fields of an agent's observation."""
+def observation_layout(n_agents: int, n_boxes: int, n_rays: int, symmetry: int = 4) -> ObservationLayout:
+    """The named fields of an agent's observation (``symmetry``: 4 for square boxes, 2 for planks)."""
     return ObservationLayout.of(
         *((name, size) for name, size, _, _ in SELF_FIELDS),
         ("agents", n_agents - 1, AGENT_COLUMNS),
-        ("boxes", n_boxes, BOX_COLUMNS),
+        ("boxes", n_boxes, BOX_COLUMNS if symmetry == 4 else PLANK_COLUMNS),
         ("rays", n_rays),
     )
 
@@ -63,10 +64,11 @@ class Observer:
     """
 
     def __init__(self, is_hider: np.ndarray, n_boxes: int, n_rays: int, span: float, scale_xy: np.ndarray,
-                 max_speed: float, ray_range: float, max_cycles: int):  # fmt: skip
+                 max_speed: float, ray_range: float, max_cycles: int, symmetry: int = 4):  # fmt: skip
         n = len(is_hider)
         self.n, self.n_boxes, self.n_rays = n, n_boxes, n_rays
-        self.layout = observation_layout(n, n_boxes, n_rays)
+        self.symmetry = float(symmetry)
+        self.layout = observation_layout(n, n_boxes, n_rays, symmetry)
         self.space = observation_space(n, n_boxes, n_rays)
         self._low = self.space.low.astype(np.float64)
         self._high = self.space.high.astype(np.float64)
@@ -108,7 +110,7 @@ class Observer:
             slots = obs[:, self._boxes_at : self._rays_at].reshape(n, nb, len(BOX_COLUMNS))
             slots[..., 0:1] = seen
             slots[..., 1:5] = (box_state[None, :, :4] - state[:, None]) * self._state_scale * seen
-            turn = 4.0 * box_state[:, 4]
+            turn = self.symmetry * box_state[:, 4]
             locked = lock_team >= 0
             own = lock_team[None, :] == self._team[:, None]
             slots[..., 5] = np.cos(turn)
@@ -120,3 +122,40 @@ class Observer:
             obs[:, self._rays_at :] = rays * self._ray_scale
         # One clip to the space's bounds does every field's clipping at once.
         return np.clip(obs, self._low, self._high).astype(np.float32)
+
+
+#: The state vector's fields per agent and per box (see :func:`state_space`).
+STATE_AGENT_COLUMNS = ("team", "x", "y", "vx", "vy", "cos_heading", "sin_heading", "holding")
+STATE_BOX_COLUMNS = ("x", "y", "vx", "vy", "cos_sym", "sin_sym", "locked_hider", "locked_seeker")
+
+
+def state_layout(n_agents: int, n_boxes: int) -> ObservationLayout:
+    """The named fields of :meth:`HideAndSeekEnv.state`: phase and time, then every agent and every box, unmasked."""
+    return ObservationLayout.of(
+        ("preparation", 1), ("time", 1), ("agents", n_agents, STATE_AGENT_COLUMNS), ("boxes", n_boxes, STATE_BOX_COLUMNS)
+    )
+
+
+def state_space(n_agents: int, n_boxes: int) -> spaces.Box:
+    """Bounds as the observation's: positions / plan size in [-0.5, 1.5], velocities / max_speed in [-2, 2]."""
+    agent_low, agent_high = [0, -0.5, -0.5, -2, -2, -1, -1, 0], [1, 1.5, 1.5, 2, 2, 1, 1, 1]
+    box_low, box_high = [-0.5, -0.5, -2, -2, -1, -1, 0, 0], [1.5, 1.5, 2, 2, 1, 1, 1, 1]
+    low = np.concatenate([[0, 0], np.tile(agent_low, n_agents), np.tile(box_low, n_boxes)]).astype(np.float32)
+    high = np.concatenate([[1, 1], np.tile(agent_high, n_agents), np.tile(box_high, n_boxes)]).astype(np.float32)
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def global_state(space: spaces.Box, in_preparation: bool, time: float, is_hider: np.ndarray, agent_state: np.ndarray,
+                 headings: np.ndarray, holding: np.ndarray, box_state: np.ndarray, lock_team: np.ndarray,
+                 scale_xy: np.ndarray, max_speed: float, symmetry: float) -> np.ndarray:  # fmt: skip
+    """The full state (float32, ``space``'s shape): nothing masked by sight, for a centralised critic."""
+    agents = np.column_stack([
+        is_hider, agent_state[:, :2] / scale_xy, agent_state[:, 2:4] / max_speed,
+        np.cos(headings), np.sin(headings), holding >= 0,
+    ])  # fmt: skip
+    turn = symmetry * box_state[:, 4]
+    boxes = np.column_stack([
+        box_state[:, :2] / scale_xy, box_state[:, 2:4] / max_speed, np.cos(turn), np.sin(turn), lock_team == 0, lock_team == 1,
+    ]).reshape(len(box_state), 8)  # fmt: skip
+    flat = np.concatenate([[float(in_preparation), time], agents.reshape(-1), boxes.reshape(-1)])
+    return np.clip(flat, space.low, space.high).astype(np.float32)

@@ -1,0 +1,108 @@
+"""Emergence benchmark: PPO self-play on hide_and_seek_v1's quadrant, with the phases marked.
+
+One command (``python benchmarks/emergence.py``) trains the recipe of :mod:`policies.selfplay`
+(one shared network, the team an observation feature, a critic that reads ``state()``,
+entropy / learning-rate / door-curriculum schedules) for ``--steps`` agent-steps or
+``--minutes`` of wall time, whichever comes first, checkpointing every ``--chunk``
+agent-steps into ``--work`` (resumable: run it again to continue). Then it writes the
+run folder ``--out`` (default ``benchmarks/results/emergence/``), small enough to commit:
+
+- ``run.json``, ``policy.zip``: a run ``marl eval`` reads (``marl eval benchmarks/results/emergence``);
+- ``metrics.json``: the curve (one record per training episode: hidden fraction, fort,
+  chase share, box movement in preparation, grabs / locks per team, the hiders' return,
+  the curriculum's door probability) and the evaluation;
+- ``curves.png``: those figures over training, smoothed, with the phase ends marked;
+- ``evaluation.md`` / ``evaluation.json``: trained vs trained, random and every scripted
+  opponent, ``--eval-episodes`` stochastic episodes each, with standard errors;
+- ``phase_*.gif``: an episode of the checkpoint at the end of each phase.
+
+Phases, read off the smoothed curves: *chasing* ends where the hidden fraction is
+lowest; *shelter* ends where the fort rate (or, with no fort, the hidden fraction)
+peaks after it; *final* is the last checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from dataclasses import asdict
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from marl.files import read_json, write_json, write_text  # noqa: E402
+from marl.runs import RunDir  # noqa: E402
+from policies.selfplay import SelfPlayConfig, base_envs, schedules, selfplay_model  # noqa: E402
+from policies.training import TrainSpec  # noqa: E402
+
+ENV_KWARGS: dict = {}  # hide_and_seek_v1's defaults: the quadrant, 2 v 2, 2 planks, 80 steps
+
+
+def env_fn():
+    from envs import hide_and_seek_v1
+
+    return hide_and_seek_v1.parallel_env(**ENV_KWARGS)
+
+
+def train(args, config: SelfPlayConfig) -> None:
+    """Train (or continue) in ``args.work`` until the budget or the time cap; a checkpoint per chunk."""
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    work = Path(args.work)
+    chunks = work / "chunks"
+    chunks.mkdir(parents=True, exist_ok=True)
+    progress = work / "progress.json"
+    saved = read_json(progress, "progress") if progress.exists() else {"curve": [], "train_seconds": 0.0}
+    records: list = saved["curve"]
+    model, vec = selfplay_model(env_fn, config, seed=args.seed, tensorboard_log=str(work / "tb"))
+    latest = sorted(chunks.glob("policy_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    if latest:
+        model = PPO.load(latest[-1], env=vec, device="cpu")
+        model.tensorboard_log = str(work / "tb")
+    records = [r for r in records if r["agent_steps"] <= model.num_timesteps]
+    envs = base_envs(vec)
+    t0 = time.perf_counter()
+    bar = tqdm(total=args.steps, initial=model.num_timesteps, unit="agent-step", desc="self-play", mininterval=30)
+    callback = schedules(config, args.steps, records, bar, envs)
+    while model.num_timesteps < args.steps and time.perf_counter() - t0 < 60 * args.minutes:
+        model.learn(min(args.chunk, args.steps - model.num_timesteps), callback=callback, reset_num_timesteps=False, tb_log_name="ppo")
+        model.save(chunks / f"policy_{model.num_timesteps}.zip")
+        elapsed = time.perf_counter() - t0
+        write_json(progress, {"agent_steps": model.num_timesteps, "curve": records, "train_seconds": saved["train_seconds"] + elapsed})
+        print(f"[{datetime.now():%H:%M:%S}] {model.num_timesteps:,} agent-steps, {elapsed / 60:.1f} min", flush=True)
+    bar.close()
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=3_000_000, help="agent-steps budget (the schedules' length)")
+    parser.add_argument("--minutes", type=float, default=60.0, help="wall-clock cap on training")
+    parser.add_argument("--chunk", type=int, default=100_000, help="agent-steps between checkpoints")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--work", default=str(ROOT / "runs" / "emergence"), help="training folder (checkpoints, TensorBoard)")
+    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "emergence"), help="the run folder to write")
+    parser.add_argument("--eval-episodes", type=int, default=100)
+    parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
+    args = parser.parse_args(argv)
+    config = SelfPlayConfig()
+    if not args.report_only:
+        train(args, config)
+    from benchmarks import emergence_report
+
+    emergence_report.write(args, config, env_fn, ENV_KWARGS)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

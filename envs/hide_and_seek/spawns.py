@@ -1,0 +1,118 @@
+"""Where hide-and-seek's agents and boxes start.
+
+:func:`plan_spawns` is v0's rule (each role on its own plan cells, else on random free
+cells; its draws from the episode's generator are exactly v0's, so v0 replays its seeds).
+:func:`room_spawns` is v1's: boxes anywhere in the hiders' room that they fit (lying
+along x or y, clear of walls and of each other; with the curriculum's probability a box
+starts lying across a door instead), then agents on free cells no box covers: hiders on
+their plan cells, in their room or anywhere (``hider_spawn``), seekers on their plan cells
+or anywhere.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from marl.geometry import point_rectangle_distances
+from marl.floorplan import BOX, HIDER_SPAWN, SEEKER_SPAWN, FloorPlan, cell_centre
+
+from envs.hide_and_seek import forts
+
+#: Clearance (m) kept between a spawned box and walls, other boxes and agent centres (+ radius).
+CLEARANCE = 0.05
+#: Draws per box before the spawner gives up.
+TRIES = 200
+
+
+def plan_spawns(plan: FloorPlan, n_hiders: int, n_seekers: int, n_boxes: int, rng: np.random.Generator):
+    """v0: cell centres for hiders, seekers and boxes: each role on its own plan cells, else on free ones."""
+    roles = ((HIDER_SPAWN, n_hiders), (SEEKER_SPAWN, n_seekers), (BOX, n_boxes))
+    chosen: dict[str, list] = {}
+    used: set = set()
+    for char, count in roles:  # roles with their own cells first
+        cells = plan.cells(char)
+        if cells:
+            chosen[char] = [cells[i] for i in rng.permutation(len(cells))[:count]]
+            used.update(chosen[char])
+    free = [cell for cell in plan.free_cells if cell not in used]
+    order = [free[i] for i in rng.permutation(len(free))]
+    for char, count in roles:  # then the others, from the free cells left
+        if char not in chosen:
+            chosen[char], order = order[:count], order[count:]
+    agents = chosen[HIDER_SPAWN] + chosen[SEEKER_SPAWN]
+    agent_xy = np.array([cell_centre(c) for c in agents], dtype=np.float64).reshape(-1, 2)
+    box_xy = np.array([cell_centre(c) for c in chosen[BOX]], dtype=np.float64).reshape(-1, 2)
+    return agent_xy, box_xy, np.zeros(n_boxes)
+
+
+def _aabb(centre, angle: float, dims) -> tuple[float, float, float, float]:
+    length, width = dims
+    hx, hy = (0.5 * width, 0.5 * length) if abs(math.sin(angle)) > 0.5 else (0.5 * length, 0.5 * width)
+    return centre[0] - hx, centre[1] - hy, centre[0] + hx, centre[1] + hy
+
+
+def _overlaps(a, b, margin: float) -> bool:
+    return a[0] < b[2] + margin and b[0] < a[2] + margin and a[1] < b[3] + margin and b[1] < a[3] + margin
+
+
+def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Generator, door_probability: float):
+    """v1: (agent centres (N, 2), box centres (B, 2), box angles (B,)) as the module docstring says."""
+    dims = cfg.box_dimensions
+    static = [tuple(w) for w in walls.tolist()] + [(-1.0, -1.0, plan.width + 1.0, 0.0), (-1.0, plan.height, plan.width + 1.0, plan.height + 1.0),
+                                                   (-1.0, 0.0, 0.0, plan.height), (plan.width, 0.0, plan.width + 1.0, plan.height)]  # fmt: skip
+    boxes: list[tuple[np.ndarray, float]] = []
+    if cfg.box_spawn == "room":
+        doors = list(room.doors) if room is not None else []
+        for door in doors:
+            if len(boxes) < cfg.n_boxes and rng.random() < door_probability:
+                boxes.append(forts.covering_pose(door, cfg.wall_thickness, dims))
+        room_cells = sorted(room.cells)
+        while len(boxes) < cfg.n_boxes:
+            for _ in range(TRIES):
+                cell = room_cells[int(rng.integers(len(room_cells)))]
+                centre = np.array(cell_centre(cell)) + rng.uniform(-0.5, 0.5, 2)
+                angle = 0.5 * math.pi if rng.random() < 0.5 else 0.0
+                box = _aabb(centre, angle, dims)
+                if not any(_overlaps(box, w, CLEARANCE) for w in static) and not any(
+                    _overlaps(box, _aabb(c, a, dims), CLEARANCE) for c, a in boxes
+                ):
+                    boxes.append((centre, angle))
+                    break
+            else:
+                raise ValueError(f"n_boxes: {cfg.n_boxes} boxes of {dims} m do not fit the hiders' room of {plan.name!r}")
+    else:
+        for cell in [plan.cells(BOX)[i] for i in rng.permutation(len(plan.cells(BOX)))[: cfg.n_boxes]] if plan.cells(BOX) else []:
+            boxes.append((np.array(cell_centre(cell)), 0.0))
+    box_xy = np.array([c for c, _ in boxes], dtype=np.float64).reshape(-1, 2)
+    box_angles = np.array([a for _, a in boxes], dtype=np.float64)
+    half = np.tile(0.5 * np.array(dims), (len(boxes), 1))
+
+    def clear(cell) -> bool:
+        if not len(boxes):
+            return True
+        gap = point_rectangle_distances(np.array([cell_centre(cell)]), box_xy, box_angles, half)
+        return bool(gap.min() >= cfg.agent_radius + CLEARANCE)
+
+    used: set = set()
+
+    def pick(cells: list, count: int, role: str) -> list:
+        cells = [c for c in cells if c not in used and clear(c)]
+        if len(cells) < count:
+            raise ValueError(f"n_{role}s: only {len(cells)} free cells left for {count} {role}s on {plan.name!r}")
+        out = [cells[i] for i in rng.permutation(len(cells))[:count]]
+        used.update(out)
+        return out
+
+    free = list(plan.free_cells)
+    if cfg.hider_spawn == "plan" and plan.cells(HIDER_SPAWN):
+        hider_cells = plan.cells(HIDER_SPAWN)
+    elif cfg.hider_spawn == "room" and room is not None:
+        hider_cells = sorted(room.cells)
+    else:
+        hider_cells = free
+    hiders = pick(hider_cells, cfg.n_hiders, "hider")
+    seekers = pick(plan.cells(SEEKER_SPAWN) or free, cfg.n_seekers, "seeker")
+    agent_xy = np.array([cell_centre(c) for c in hiders + seekers], dtype=np.float64).reshape(-1, 2)
+    return agent_xy, box_xy, box_angles
