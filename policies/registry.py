@@ -19,6 +19,7 @@ from pathlib import Path
 from policies.iql import IndependentQ, IQLLearner
 from policies.planner import ValueIterationPolicy
 from policies.ppo import PPOLearner, SharedPPO
+from policies.scripted import ChasingSeekers, FortBuildingHiders, HidingHiders, RaidingSeekers
 from policies.training import ALGOS
 
 
@@ -56,6 +57,21 @@ BASELINES: dict[str, type] = {
     # Each robot follows the exact single-robot optimum and ignores the others: the cost of congestion.
     "value iteration (each robot alone)": ValueIterationPolicy,
 }
+
+
+#: Scripted team players (hide-and-seek's reference opponents), by short name; each plays
+#: one team (its ``team``) and says which envs it serves (``applies_to(env)``).
+OPPONENTS: dict[str, type] = {
+    "chasing": ChasingSeekers,
+    "raiding": RaidingSeekers,
+    "hiding": HidingHiders,
+    "fort-building": FortBuildingHiders,
+}
+
+
+def opponents(env) -> dict[str, type]:
+    """The scripted team players that serve ``env`` (name -> ``env -> policy`` factory with a ``team``)."""
+    return {name: player for name, player in OPPONENTS.items() if player.applies_to(env)}
 
 
 def learner(spec, run, checkpoint: Path | None, **options):

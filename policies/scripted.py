@@ -180,7 +180,7 @@ class FortBuildingHiders(HidingHiders):
     """One hider per door tows a box across it, lets go and locks it; the others hide (see the module docstring)."""
 
     #: Gap (m) kept between the agent's surface and the box end it tows by.
-    TOW_GAP = 0.1
+    TOW_GAP = 0.05
 
     def __init__(self, env, seed: int = 0):
         super().__init__(env, seed)
@@ -232,25 +232,26 @@ class FortBuildingHiders(HidingHiders):
         finish = lane - along * side * tow  # the agent ends past the door, the box trails across it
         start = lane + along * side * (tow + 0.6)
         holding = env.holding[agent] == box
+        covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], env.box_half_extents[box : box + 1])
+        if covered and state["stage"] != "release":
+            state["stage"] = "release"  # the box lies across the door (towed there, or it started there)
         if state["stage"] == "fetch":
-            angle = float(env.box_angles[box])
-            axis = np.array([math.cos(angle), math.sin(angle)])
-            if float(np.dot(axis, position - centre)) < 0:  # the box end nearer the agent
-                axis = -axis
-            end = centre + axis * (0.5 * length + radius + self.TOW_GAP)
-            beyond = end + axis * 0.4
             if holding:
                 state["stage"] = "to_start"
-            elif np.hypot(*(end - position)) < 0.25:
-                return self.action(i, move_to=end, face=centre, grab=1, deadband=0.05)
-            elif float(np.dot(position - centre, axis)) > 0.5 * length + radius:  # past the end: come in along the axis
-                return self.action(i, move_to=end, face=centre, deadband=0.05)
-            else:  # round the box to a point beyond the end, clear of its sides
-                side = np.array([-axis[1], axis[0]])
-                if float(np.dot(position - centre, side)) < 0:
-                    side = -side
-                clear = beyond if abs(float(np.dot(position - centre, side))) > 0.5 * float(min(env.box_half_extents[box])) * 2 + radius + 0.1 else position + side * 0.5
-                return self.action(i, move_to=self.waypoint(position, clear), face=centre)
+            else:
+                angle = float(env.box_angles[box])
+                axis = np.array([math.cos(angle), math.sin(angle)])
+                if float(np.dot(axis, position - centre)) < 0:  # the box end nearer the agent
+                    axis = -axis
+                end = centre + axis * (0.5 * length + radius + self.TOW_GAP)
+                beyond = centre + axis * (0.5 * length + radius + 0.5)
+                lateral = abs(float(np.dot(position - centre, np.array([-axis[1], axis[0]]))))
+                in_line = float(np.dot(position - centre, axis)) > 0.5 * length + radius and lateral < 0.35
+                if in_line and np.hypot(*(end - position)) < 0.3:
+                    return self.action(i, move_to=end, face=centre, grab=1, deadband=0.04)
+                if in_line:
+                    return self.action(i, move_to=end, face=centre, deadband=0.04)
+                return self.action(i, move_to=self.waypoint(position, beyond), face=centre, deadband=0.05)
         if not holding and state["stage"] in ("to_start", "tow"):
             state["stage"] = "fetch"
             return self.action(i, face=centre)
@@ -259,10 +260,11 @@ class FortBuildingHiders(HidingHiders):
                 state["stage"] = "tow"
             return self.action(i, move_to=start, face=centre, grab=1, deadband=0.05)
         if state["stage"] == "tow":
-            covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], env.box_half_extents[box : box + 1])
-            if covered or np.hypot(*(finish - position)) < 0.1:
+            if np.hypot(*(finish - position)) < 0.1:
                 state["stage"] = "release"
                 return self.action(i, face=centre, grab=0)
             return self.action(i, move_to=finish, face=centre, grab=1, deadband=0.03)
-        # release: let go (grab 0), face the box, lock it
-        return self.action(i, face=centre, grab=0, lock=self.LOCK)
+        # release: let go (grab 0), step up to the box's room side, face it, lock it
+        front = centre + normal * (0.5 * float(min(env.box_half_extents[box])) * 2 + radius + 0.15)
+        near = np.hypot(*(front - position)) < 0.35 or np.hypot(*(centre - position)) < 0.5 * length + radius + 0.2
+        return self.action(i, move_to=None if near else self.waypoint(position, front), face=centre, grab=0, lock=self.LOCK)

@@ -104,6 +104,9 @@ class Curve:
     def add(self, agent_steps: int, episode_return: float, final_infos: dict) -> None:
         record = {"agent_steps": int(agent_steps), "episode_return": float(episode_return)}
         record[self.key] = self.report.headline(list(final_infos.values()))
+        figures = getattr(self.report, "curve_figures", None)  # an env's own figures (hide-and-seek: the hiders' return)
+        if figures is not None:
+            record.update(figures(list(final_infos.values())))
         self.records.append(record)
         if self.writer is not None:
             for key, value in record.items():
@@ -115,10 +118,9 @@ class Curve:
         recent = self.records[-10:]
         if not recent:
             return {}
-        return {
-            "return": f"{np.mean([r['episode_return'] for r in recent]):.2f}",
-            self.key: f"{np.mean([r[self.key] for r in recent]):.2f}",
-        }
+        # An env whose team-averaged return means nothing (zero-sum teams) names its own figures.
+        keys = getattr(self.report, "PROGRESS", ("episode_return", self.key))
+        return {("return" if k == "episode_return" else k): f"{np.mean([r[k] for r in recent if k in r]):.2f}" for k in keys}
 
 
 def tensorboard_writer(folder: Path):

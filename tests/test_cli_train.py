@@ -143,7 +143,10 @@ def test_train_and_eval_hide_and_seek(tmp_path):
                   "--eval-episodes", "1", "--gif-steps", "3", "--no-progress")
     assert result.returncode == 0, result.stderr
     rows = json.loads((out / "metrics.json").read_text())["evaluation"]["rows"]
-    assert set(rows) == {"trained vs trained", "trained hiders vs random seekers", "random hiders vs trained seekers", "random vs random"}
+    assert set(rows) == {
+        "trained vs trained", "trained vs random", "random vs trained", "random vs random",
+        "trained vs chasing", "trained vs raiding", "hiding vs trained", "fort-building vs trained",
+    }  # fmt: skip
     assert all(0.0 <= r["hidden_fraction"] <= 1.0 for r in rows.values())
     result = marl("eval", str(out), "--episodes", "1")
     assert result.returncode == 0 and "| random vs random |" in result.stdout

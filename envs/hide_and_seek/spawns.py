@@ -68,7 +68,7 @@ def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Ge
         for door in doors:
             if len(boxes) < cfg.n_boxes and rng.random() < door_probability:
                 boxes.append(forts.covering_pose(door, cfg.wall_thickness, dims))
-        room_cells = sorted(room.cells)
+        room_cells = sorted(room.cells) if room is not None else list(plan.free_cells)  # 'rooms': no one room
         while len(boxes) < cfg.n_boxes:
             for _ in range(TRIES):
                 cell = room_cells[int(rng.integers(len(room_cells)))]
@@ -82,9 +82,10 @@ def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Ge
                     break
             else:
                 raise ValueError(f"n_boxes: {cfg.n_boxes} boxes of {dims} m do not fit the hiders' room of {plan.name!r}")
-    else:
-        for cell in [plan.cells(BOX)[i] for i in rng.permutation(len(plan.cells(BOX)))[: cfg.n_boxes]] if plan.cells(BOX) else []:
-            boxes.append((np.array(cell_centre(cell)), 0.0))
+    else:  # on the plan's B cells, else on random free cells
+        cells = plan.cells(BOX) or list(plan.free_cells)
+        for k in rng.permutation(len(cells))[: cfg.n_boxes].tolist():
+            boxes.append((np.array(cell_centre(cells[k])), 0.0))
     box_xy = np.array([c for c, _ in boxes], dtype=np.float64).reshape(-1, 2)
     box_angles = np.array([a for _, a in boxes], dtype=np.float64)
     half = np.tile(0.5 * np.array(dims), (len(boxes), 1))

@@ -111,18 +111,29 @@ def train(
     return metrics
 
 
-def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True) -> dict:
-    """The evaluation of a trained policy: the env report's match-ups and the baselines that
-    serve the env, ``episodes`` seeded episodes each, summarised and tabulated by the env's report."""
+def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True, seed: int | None = None) -> dict:
+    """The evaluation of a trained policy: the env report's match-ups (with the scripted team
+    opponents that serve the env, :func:`policies.registry.opponents`) and the baselines that
+    serve the env, ``episodes`` seeded episodes each, summarised and tabulated by the env's report.
+
+    ``seed``: of the first episode (default ``10_000 + spec.seed``: never a training seed); an
+    env's report may ask for stochastic play (``EVAL_DETERMINISTIC = False``)."""
     report = spec.entry.load_report()
     env_fn = spec.env_fn()
     probe = env_fn()
     random_policy = RandomPolicy(probe, seed=spec.seed)
-    seed = 10_000 + spec.seed  # evaluation episodes never reuse training seeds
-    rows_policies = report.matchups(policy, f"trained ({spec.algo})", random_policy, probe)
+    seed = 10_000 + spec.seed if seed is None else seed  # evaluation episodes never reuse training seeds
+    deterministic = getattr(report, "EVAL_DETERMINISTIC", True)
+    if not deterministic:
+        import torch  # stochastic trained policies sample from torch's generator: seed it too
+
+        torch.manual_seed(seed)
+    opponents = policies.opponents(probe)
+    extra = {"opponents": opponents} if opponents else {}
+    rows_policies = report.matchups(policy, f"trained ({spec.algo})", random_policy, probe, **extra)
     rows_policies.update(policies.baselines(probe))
     rows = {
-        name: report.summarise(run_episodes(p, env_fn, episodes, seed, desc=f"eval {name}" if progress else None))
+        name: report.summarise(run_episodes(p, env_fn, episodes, seed, deterministic=deterministic, desc=f"eval {name}" if progress else None))
         for name, p in rows_policies.items()
     }
     references = report.references(spec.env_kwargs)
@@ -133,7 +144,8 @@ def _plot_curve(spec: TrainSpec, records: list[dict], evaluation: dict, path: Pa
     report = spec.entry.load_report()
     key, label = report.HEADLINE
     xs = [r["agent_steps"] for r in records]
-    series = {"return / agent": (xs, [r["episode_return"] for r in records]), label: (xs, [r[key] for r in records])}
+    panels = getattr(report, "CURVE_PANELS", (("episode_return", "return / agent"), (key, label)))
+    series = {name: (xs, [r.get(field, float("nan")) for r in records]) for field, name in panels}
     title = f"{spec.algo} on {spec.env} ({spec.env_kwargs.get('layout', '')})"
     plots.learning_curve(path, series, title, report.curve_references(evaluation))
 

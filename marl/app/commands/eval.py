@@ -1,4 +1,9 @@
-"""``marl eval runs/NAME [--episodes K]``: evaluate a trained run and print the table."""
+"""``marl eval runs/NAME [--episodes K] [--seed S] [--json]``: evaluate a trained run and print the table.
+
+The number of episodes defaults to the env report's ``EVAL_EPISODES`` (hide-and-seek: 100
+stochastic episodes per match-up) or 10; ``--json`` prints the env report's JSON form
+(``as_json``) when it has one, else the evaluation's figures.
+"""
 
 from __future__ import annotations
 
@@ -8,13 +13,17 @@ from pathlib import Path
 
 from marl.app.training import evaluate_run
 from marl.runs import RunDir
+from marl.validation import check_integer_at_least
 from policies.registry import load_policy
 from policies.training import TrainSpec
+
+DEFAULT_EPISODES = 10
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run", help="a run folder written by marl train")
-    parser.add_argument("--episodes", type=int, default=10, help="episodes per evaluated policy (default 10)")
+    parser.add_argument("--episodes", type=int, default=None, help=f"episodes per evaluated policy (default: the env's, e.g. hide_and_seek 100; else {DEFAULT_EPISODES})")
+    parser.add_argument("--seed", type=int, default=None, help="seed of the first episode (default 10000 + the run's seed)")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON instead of a table")
 
 
@@ -24,11 +33,18 @@ def run(args: argparse.Namespace) -> int:
     policy_path = folder.policy if folder.policy.is_file() else folder.checkpoint_policy
     if not policy_path.is_file():
         raise ValueError(f"run: {args.run!r} holds no policy yet (neither policy.zip nor a checkpoint)")
+    report = spec.entry.load_report()
+    episodes = args.episodes if args.episodes is not None else getattr(report, "EVAL_EPISODES", DEFAULT_EPISODES)
+    check_integer_at_least("--episodes", episodes, 1)
+    if args.seed is not None:
+        check_integer_at_least("--seed", args.seed, 0)
     policy = load_policy(spec.algo, policy_path)
-    evaluation = evaluate_run(spec, policy, args.episodes, progress=not args.json)
+    evaluation = evaluate_run(spec, policy, episodes, progress=not args.json, seed=args.seed)
     if args.json:
-        print(json.dumps({k: v for k, v in evaluation.items() if k != "table"}, indent=2))
+        as_json = getattr(report, "as_json", None)
+        figures = as_json(evaluation["rows"]) if as_json else {k: v for k, v in evaluation.items() if k != "table"}
+        print(json.dumps(figures, indent=2))
     else:
-        print(f"{spec.algo} on {spec.env} {spec.env_kwargs}, {args.episodes} episodes per policy:\n")
+        print(f"{spec.algo} on {spec.env} {spec.env_kwargs}, {episodes} episodes per policy:\n")
         print(evaluation["table"])
     return 0

@@ -1,0 +1,317 @@
+"""hide_and_seek_v1: thin walls and doors, the fort test, the lock rule, rigid locks and frozen seekers,
+spawns and the curriculum, state(), the physics limits, and v0 left exactly as it was."""
+
+import hashlib
+import math
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+
+from envs import hide_and_seek_v0, hide_and_seek_v1
+from envs.hide_and_seek import forts, layouts
+from marl import floorplan
+
+EAST, NORTH, WEST, SOUTH = 0.0, math.pi / 2, math.pi, -math.pi / 2
+OPEN = ["........", "........", "........", "........", "........"]
+
+
+def act(drive_x=1, drive_y=1, turn=1, grab=0, lock=0):
+    return np.array([drive_x, drive_y, turn, grab, lock])
+
+
+IDLE = act()
+
+
+def placed(hider, seeker, boxes, headings=(EAST, WEST), angles=None, **kwargs):
+    kwargs = {"prep_fraction": 0.0, "max_cycles": 200, "layout": OPEN, "n_hiders": 1, "n_seekers": 1, "n_boxes": len(boxes),
+              "hider_spawn": "anywhere", "box_spawn": "plan", **kwargs}  # fmt: skip
+    env = hide_and_seek_v1.parallel_env(**kwargs)
+    options = {
+        "agent_positions": {"hider_0": hider, "seeker_0": seeker},
+        "agent_headings": {"hider_0": headings[0], "seeker_0": headings[1]},
+    }
+    if boxes:
+        options.update(box_positions=boxes, box_angles=angles if angles is not None else [0.0] * len(boxes))
+    env.reset(seed=0, options=options)
+    return env
+
+
+# --- walls and doors ------------------------------------------------------------------------
+
+
+def test_thin_walls_leave_a_one_metre_door_and_join_at_the_corner():
+    plan = layouts.resolve("quadrant")
+    walls = floorplan.thin_wall_rectangles(plan, 0.3)
+    # The room's east wall: x in [5.35, 5.65], broken at the door (row 2: y in [2, 3]); the south wall meets it.
+    assert walls.tolist() == [[5.35, 0.0, 5.65, 2.0], [5.35, 3.0, 5.65, 5.65], [0.0, 5.35, 5.65, 5.65]]
+    assert floorplan.thin_wall_rectangles(plan, 1.0).tolist() == plan.wall_rectangles.tolist()
+    room = layouts.find_room(plan)
+    assert len(room.cells) == 25 and [d.cell for d in room.doors] == [(2, 5)]
+    a, b, normal = room.doors[0].opening(0.3)
+    assert a.tolist() == [5.35, 2.0] and b.tolist() == [5.35, 3.0] and normal.tolist() == [-1.0, 0.0]
+
+
+def test_an_agent_fits_through_the_door_and_not_through_the_wall():
+    env = placed(hider=(4.5, 2.5), seeker=(11.0, 11.0), boxes=[], layout="quadrant", n_boxes=0)
+    for _ in range(10):
+        env.step({"hider_0": act(drive_x=2), "seeker_0": IDLE})
+    assert env.agent_positions[0, 0] > 6.0  # out through the door
+    env = placed(hider=(4.5, 0.5), seeker=(11.0, 11.0), boxes=[], layout="quadrant", n_boxes=0)
+    for _ in range(10):
+        env.step({"hider_0": act(drive_x=2), "seeker_0": IDLE})
+    assert 5.35 - 0.3 - 0.02 < env.agent_positions[0, 0] < 5.35 - 0.3 + 0.02  # stopped by the wall's face
+
+
+def test_random_doors_redraw_one_or_two_coverable_doors_per_seed():
+    env = hide_and_seek_v1.parallel_env(random_doors=True)
+    seen = set()
+    for seed in range(12):
+        env.reset(seed=seed)
+        doors = tuple(d.cell for d in env.room.doors)
+        assert 1 <= len(doors) <= 2 and len(env.room.cells) == 25
+        seen.add(doors)
+    assert len(seen) > 3
+
+
+# --- the fort test ----------------------------------------------------------------------------
+
+QUADRANT_DOOR = layouts.find_room(layouts.resolve("quadrant")).doors[0]
+HALF = np.array([[0.75, 0.25]])
+
+
+@pytest.mark.parametrize(
+    "centre, angle, covered",
+    [
+        ((5.08, 2.5), math.pi / 2, True),  # a plank across the door, inside, against the wall
+        ((5.92, 2.5), math.pi / 2, True),  # the same outside
+        ((5.08, 2.1), math.pi / 2, False),  # slid along the wall: a gap at the south jamb
+        ((4.85, 2.5), math.pi / 2, False),  # 0.25 m off the wall
+        ((4.6, 2.5), 0.0, False),  # end-on to the door
+        ((5.08, 2.5), math.pi / 2 + 0.4, False),  # turned: its ends leave the wall
+    ],
+)
+def test_a_door_is_covered_only_by_a_box_lying_across_it(centre, angle, covered):
+    assert forts.door_covered(QUADRANT_DOOR, 0.3, np.array([centre]), np.array([angle]), HALF) is covered
+
+
+def test_a_fort_needs_every_door_covered_by_a_hider_lock():
+    room = layouts.find_room(layouts.resolve("quadrant"))
+    centres, angles, half = np.array([[5.08, 2.5], [1.0, 1.0]]), np.array([math.pi / 2, 0.0]), np.repeat(HALF, 2, axis=0)
+    assert forts.is_fort(room, 0.3, centres, angles, half, [True, False])
+    assert not forts.is_fort(room, 0.3, centres, angles, half, [False, True])  # the door plank is not hider-locked
+    assert not forts.is_fort(None, 0.3, centres, angles, half, [True, True])
+
+
+def test_the_env_reports_a_fort_at_the_end_of_preparation():
+    pose, angle = forts.covering_pose(QUADRANT_DOOR, 0.3, (1.5, 0.5))
+    env = hide_and_seek_v1.parallel_env(hider_spawn="room", max_cycles=20, prep_fraction=0.5)
+    env.reset(seed=0, options={"agent_positions": {"hider_0": (4.4, 2.5)}, "agent_headings": {"hider_0": EAST},
+                               "box_positions": [pose, (1.0, 4.5)], "box_angles": [angle, 0.0]})  # fmt: skip
+    others = {a: IDLE for a in env.agents if a != "hider_0"}
+    _, _, _, _, infos = env.step({"hider_0": act(lock=1), **others})
+    assert env.box_locks[0] == "hider" and infos["hider_0"]["fort_now"] and not infos["hider_0"]["fort"]
+    while env.agents:
+        _, _, _, _, infos = env.step({"hider_0": IDLE, **others})
+    assert infos["hider_0"]["fort"] and infos["seeker_0"]["fort"]
+
+
+# --- locks ---------------------------------------------------------------------------------------
+
+
+def test_lock_never_undoes_and_unlock_needs_five_steps_held():
+    env = placed(hider=(3.5, 2.5), seeker=(7.5, 0.5), boxes=[(4.3, 2.5)], angles=[math.pi / 2])
+    env.step({"hider_0": act(lock=1), "seeker_0": IDLE})
+    assert env.box_locks == ["hider"]
+    for _ in range(6):  # holding or pressing lock again changes nothing
+        env.step({"hider_0": act(lock=1), "seeker_0": IDLE})
+        env.step({"hider_0": act(lock=0), "seeker_0": IDLE})
+    assert env.box_locks == ["hider"]
+    for _ in range(4):
+        env.step({"hider_0": act(lock=2), "seeker_0": IDLE})
+    env.step({"hider_0": act(lock=0), "seeker_0": IDLE})  # a break restarts the count
+    for _ in range(4):
+        env.step({"hider_0": act(lock=2), "seeker_0": IDLE})
+    assert env.box_locks == ["hider"]
+    _, _, _, _, infos = env.step({"hider_0": act(lock=2), "seeker_0": IDLE})
+    assert env.box_locks == [None] and infos["hider_0"]["unlocks"] == {"hider": 1, "seeker": 0}
+
+
+def test_seekers_cannot_unlock_a_hider_lock_however_long_they_hold():
+    env = placed(hider=(3.5, 2.5), seeker=(4.9, 2.5), boxes=[(4.3, 2.5)], angles=[math.pi / 2])
+    env.step({"hider_0": act(lock=1), "seeker_0": IDLE})
+    for _ in range(12):
+        env.step({"hider_0": IDLE, "seeker_0": act(lock=2)})
+    assert env.box_locks == ["hider"]
+
+
+def test_a_locked_box_does_not_move_or_turn_at_all_under_pushing():
+    env = placed(hider=(3.5, 2.5), seeker=(5.0, 2.0), boxes=[(4.3, 2.5)], angles=[math.pi / 2])
+    env.step({"hider_0": act(lock=1), "seeker_0": IDLE})
+    where, angle = env.box_positions.copy(), env.box_angles.copy()
+    for step in range(30):  # both push from both sides, the seeker off-centre to turn it
+        env.step({"hider_0": act(drive_x=2, drive_y=0 if step % 2 else 2), "seeker_0": act(drive_x=0, drive_y=2)})
+    assert env.box_positions.tolist() == where.tolist() and env.box_angles.tolist() == angle.tolist()
+
+
+def test_a_box_sunk_in_a_wall_cannot_be_locked_until_it_is_clear():
+    env = placed(hider=(3.0, 0.5), seeker=(7.5, 4.5), boxes=[(4.0, 0.2)], angles=[0.0])  # 5 cm into the top boundary
+    depth = env.arena.box_wall_overlap(0)
+    env.step({"hider_0": act(turn=1, lock=1), "seeker_0": IDLE})
+    assert depth > 0.01 and (env.box_locks == [None] or env.arena.box_wall_overlap(0) <= 0.01)
+
+
+def test_the_seeded_lock_contest_of_issue_12_leaves_every_locked_box_still():
+    """The issue's repro (quadrant, 2 v 3, 4 boxes, prep 0.2, 47 steps, seed 1913822703) on v1's rigid locks."""
+    env = hide_and_seek_v1.parallel_env(n_hiders=2, n_seekers=3, n_boxes=4, prep_fraction=0.2, max_cycles=47, hider_spawn="room")
+    for seed in (1913822703, 1, 2):
+        env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        locked_at: dict = {}
+        checked = 0
+        while env.agents:
+            actions = {a: np.array([*rng.integers(0, 3, 3), 1, rng.integers(0, 3)]) for a in env.agents}  # grab and lock hard
+            env.step(actions)
+            for box, team in enumerate(env.box_locks):
+                state = (env.box_positions[box].tolist(), float(env.box_angles[box]))
+                if team is None:
+                    locked_at.pop(box, None)
+                elif box in locked_at:
+                    assert state == locked_at[box], f"seed {seed}: locked box {box} moved"
+                    checked += 1
+                else:
+                    locked_at[box] = state
+        assert checked > 0 or seed != 1913822703
+
+
+def test_frozen_seekers_are_not_shoved_during_preparation():
+    env = hide_and_seek_v1.parallel_env(layout="rooms", n_hiders=3, n_seekers=2, n_boxes=0, prep_fraction=0.5, max_cycles=40)
+    for seed in range(3):
+        env.reset(seed=seed)
+        seeker = env.agent_positions[3].copy()
+        # Every hider drives into seeker_0 for the whole preparation phase.
+        for _ in range(env.prep_steps):
+            pos = env.agent_positions
+            actions = {a: IDLE for a in env.agents}
+            for h in range(3):
+                dx, dy = seeker - pos[h]
+                actions[f"hider_{h}"] = act(drive_x=1 + int(np.sign(dx)), drive_y=1 + int(np.sign(dy)))
+            env.step(actions)
+            assert env.agent_positions[3].tolist() == seeker.tolist()
+
+
+# --- observations and state -------------------------------------------------------------------------
+
+
+def test_own_observation_fields_of_a_hand_placed_scene():
+    env = placed(hider=(2.0, 1.0), seeker=(7.0, 4.0), boxes=[(3.2, 1.0)], headings=(NORTH, WEST), angles=[math.pi / 2])
+    layout = env.observation_layout
+    env.step({"hider_0": act(drive_x=2, grab=1, lock=1), "seeker_0": IDLE})  # east, grabbing and locking
+    obs, *_ = env.step({"hider_0": act(drive_x=2, lock=1), "seeker_0": IDLE})
+    own = obs["hider_0"]
+    x, y = env.agent_positions[0]
+    vx, vy = env.arena.bodies[0].velocity
+    assert own[layout.slice("position")] == pytest.approx([x / 8, y / 5], abs=1e-6)
+    assert own[layout.slice("velocity")] == pytest.approx([vx / 2.5, vy / 2.5], abs=1e-6)
+    assert own[layout.slice("heading")] == pytest.approx([0.0, 1.0], abs=1e-6)  # north: (cos, sin) = (0, 1)
+    assert own[layout.slice("holding")] == [0.0]  # the box got locked, which let go of it
+    assert own[layout.slice("lock_pressed")] == [1.0]
+    assert own[layout.slice("team")] == [1.0] and obs["seeker_0"][layout.slice("team")] == [0.0]
+    assert x > 2.0 and y == pytest.approx(1.0, abs=1e-3)  # x, not y, moved: the fields are not swapped
+
+
+def test_state_is_the_unmasked_scene():
+    env = placed(hider=(2.0, 1.0), seeker=(7.0, 4.0), boxes=[(3.2, 3.0)], headings=(WEST, EAST), angles=[math.pi / 2])
+    state = env.state()
+    assert env.state_space.contains(state) and state.shape == (2 + 8 * 2 + 8,)
+    # Nobody sees anybody (the seeker faces away), yet the state holds every position.
+    assert not env.sees_agents.any()
+    assert state[2:10].tolist() == pytest.approx([1, 2 / 8, 1 / 5, 0, 0, -1, 0, 0], abs=1e-6)
+    assert state[10:18].tolist() == pytest.approx([0, 7 / 8, 4 / 5, 0, 0, 1, 0, 0], abs=1e-6)
+    assert state[18:20].tolist() == pytest.approx([3.2 / 8, 3.0 / 5], abs=1e-6)
+    assert state[22:24].tolist() == pytest.approx([-1.0, 0.0], abs=1e-6)  # cos 2b, sin 2b of a quarter turn
+
+
+def test_properties_before_reset_say_what_to_call():
+    env = hide_and_seek_v1.parallel_env()
+    for name in ("agent_positions", "box_locks", "holding", "sees_agents", "box_positions", "fort_now"):
+        with pytest.raises(RuntimeError, match=rf"{name}: the env has no episode yet .*call reset\(\) first"):
+            getattr(env, name)
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.state()
+
+
+def test_v1_passes_the_parallel_api_test():
+    parallel_api_test(hide_and_seek_v1.parallel_env(max_cycles=30), num_cycles=40)
+    assert hide_and_seek_v1.parallel_env().metadata["name"] == "hide_and_seek_v1"
+    assert hide_and_seek_v0.parallel_env().metadata["name"] == "hide_and_seek_v0"
+
+
+# --- spawns and the curriculum --------------------------------------------------------------------
+
+
+def test_boxes_spawn_in_the_room_and_hiders_anywhere():
+    env = hide_and_seek_v1.parallel_env()
+    outside = 0
+    for seed in range(10):
+        env.reset(seed=seed)
+        assert env.room.contains(env.box_positions).all()
+        outside += int((~env.room.contains(env.agent_positions[:2])).sum())
+    assert outside > 0  # hiders are not confined to the room
+
+
+def test_the_curriculum_knob_starts_a_box_across_the_door_and_is_settable_between_episodes():
+    env = hide_and_seek_v1.parallel_env()
+    env.box_at_door_probability = 1.0
+    env.reset(seed=3)
+    pose, angle = forts.covering_pose(env.room.doors[0], 0.3, (1.5, 0.5))
+    assert env.box_positions[0].tolist() == pytest.approx(pose.tolist()) and env.box_angles[0] == pytest.approx(angle)
+    env.reset(seed=3, options={"box_at_door_probability": 0.0})
+    assert not np.allclose(env.box_positions[0], pose)
+    with pytest.raises(ValueError, match=r"box_at_door_probability: must lie in \[0.0, 1.0\]"):
+        env.box_at_door_probability = 1.5
+
+
+# --- configuration ----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"dt": 0.08}, r"dt, max_speed: a body may travel max_speed \* dt = 0.2 m in one substep"),
+        ({"max_speed": 1e6}, r"dt, max_speed: a body may travel"),
+        ({"drive_force": 1e6}, r"drive_force, agent_mass, box_mass: the drive can change"),
+        ({"agent_mass": 1e-6}, r"drive_force, agent_mass, box_mass"),
+        ({"wall_thickness": 0.01}, r"wall_thickness: must lie in"),
+        ({"box_shape": (1.5,)}, r"box_shape: must be None or \(length, width\)"),
+        ({"hider_spawn": "attic"}, r"hider_spawn: must be one of \['plan', 'room', 'anywhere'\]"),
+        ({"lock_rule": "sticky"}, r"lock_rule: must be one of"),
+        ({"layout": OPEN, "n_hiders": 1, "n_seekers": 1}, r"'room' spawns and random doors need a plan"),
+    ],
+)
+def test_bad_v1_config_raises_a_clear_value_error(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        hide_and_seek_v1.parallel_env(**kwargs)
+
+
+def test_numpy_numbers_are_accepted():
+    env = hide_and_seek_v1.parallel_env(prep_fraction=np.float32(0.4), max_cycles=np.int64(50))
+    assert env.prep_steps == 20
+
+
+def test_v0_replays_its_trajectories_bit_for_bit():
+    """The hash of 120 random steps on v0's quadrant, recorded on main before v1 existed."""
+    digest = hashlib.sha256()
+    env = hide_and_seek_v0.parallel_env(max_cycles=120, prep_fraction=0.25)
+    for seed in range(2):
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        while env.agents:
+            obs, rewards, *_ = env.step({a: rng.integers(0, [3, 3, 3, 2, 2]) for a in env.agents})
+            for a in sorted(obs):
+                digest.update(obs[a].tobytes())
+                digest.update(np.float64(rewards[a]).tobytes())
+    assert digest.hexdigest() == V0_DIGEST
+
+
+V0_DIGEST = "25f3b0575dc53a097a53b42cd9005a25fbcd7fe31b065a9ef808f63db7a34dd4"

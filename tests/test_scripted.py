@@ -1,0 +1,44 @@
+"""The scripted hide-and-seek players: they play their own team only, and the game ranks them right."""
+
+import numpy as np
+
+from envs import hide_and_seek_v1
+from marl.evaluate import TeamPolicy, run_episodes
+from policies.random_policy import RandomPolicy
+from policies.registry import opponents
+from policies.scripted import ChasingSeekers, FortBuildingHiders, HidingHiders, RaidingSeekers
+
+
+def hidden(hiders, seekers, episodes, **kwargs):
+    def make(env):
+        h, s = hiders(env), seekers(env)
+        return TeamPolicy({a: h if a.startswith("hider") else s for a in env.possible_agents})
+
+    records = run_episodes(make, lambda: hide_and_seek_v1.parallel_env(**kwargs), episodes, seed=500)
+    infos = [r["final_infos"]["hider_0"] for r in records]
+    return float(np.mean([i["hidden_fraction"] for i in infos])), float(np.mean([i["fort"] for i in infos]))
+
+
+def test_scripted_fort_builders_stay_hidden_from_raiders():
+    """Default quadrant, hiders spawned in their room, the planks starting across the door (the
+    curriculum's easiest start): the builders lock the door in preparation and stay hidden."""
+    fraction, fort = hidden(FortBuildingHiders, RaidingSeekers, 6, hider_spawn="room", box_at_door_probability=1.0)
+    assert fraction >= 0.9 and fort >= 0.5
+
+
+def test_raiders_find_hiders_that_only_hide():
+    fraction, fort = hidden(HidingHiders, RaidingSeekers, 6, hider_spawn="room")
+    assert fraction < 0.6 and fort == 0.0
+    chased, _ = hidden(HidingHiders, ChasingSeekers, 6, hider_spawn="room")
+    assert chased > fraction  # a chaser without path planning does not get into the room
+
+
+def test_each_scripted_team_acts_for_its_own_agents_only():
+    env = hide_and_seek_v1.parallel_env()
+    obs, _ = env.reset(seed=1)
+    for name, player in opponents(env).items():
+        actions = player(env).act(obs)
+        assert sorted(actions) == sorted(a for a in env.agents if a.startswith(player.team)), name
+        assert all(env.action_space(a).contains(x) for a, x in actions.items())
+    random_actions = RandomPolicy(env).act(obs)
+    assert sorted(random_actions) == sorted(env.agents)
