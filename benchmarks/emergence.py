@@ -14,7 +14,9 @@ run folder ``--out`` (default ``benchmarks/results/emergence/``), small enough t
 - ``curves.png``: those figures over training, smoothed, with the phase ends marked;
 - ``evaluation.md`` / ``evaluation.json``: trained vs trained, random and every scripted
   opponent, ``--eval-episodes`` stochastic episodes each, with standard errors;
-- ``phase_*.gif``: an episode of the checkpoint at the end of each phase.
+- ``phase_*.gif``: an episode of the checkpoint at the end of each phase;
+- ``scripted.md`` / ``scripted.json``: the scripted hiders against the scripted seekers
+  (the game's own check that it ranks strategies right).
 
 Phases, read off the smoothed curves: *chasing* ends where the hidden fraction is
 lowest; *shelter* ends where the fort rate (or, with no fort, the hidden fraction)
@@ -24,33 +26,29 @@ peaks after it; *final* is the last checkpoint.
 from __future__ import annotations
 
 import argparse
-import json
-import shutil
 import sys
 import time
-from dataclasses import asdict
-from datetime import datetime, timezone
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+for folder in (ROOT, ROOT / "benchmarks"):
+    if str(folder) not in sys.path:
+        sys.path.insert(0, str(folder))
 
-from marl.files import read_json, write_json, write_text  # noqa: E402
-from marl.runs import RunDir  # noqa: E402
+from marl.files import read_json, write_json  # noqa: E402
 from policies.selfplay import SelfPlayConfig, base_envs, schedules, selfplay_model  # noqa: E402
-from policies.training import TrainSpec  # noqa: E402
 
 ENV_KWARGS: dict = {}  # hide_and_seek_v1's defaults: the quadrant, 2 v 2, 2 planks, 80 steps
 
 
-def env_fn():
+def env_fn(**extra):
     from envs import hide_and_seek_v1
 
-    return hide_and_seek_v1.parallel_env(**ENV_KWARGS)
+    return hide_and_seek_v1.parallel_env(**ENV_KWARGS, **extra)
 
 
 def train(args, config: SelfPlayConfig) -> None:
@@ -92,13 +90,14 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--work", default=str(ROOT / "runs" / "emergence"), help="training folder (checkpoints, TensorBoard)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "emergence"), help="the run folder to write")
-    parser.add_argument("--eval-episodes", type=int, default=100)
+    parser.add_argument("--eval-episodes", type=int, default=100, help="stochastic episodes per evaluation match-up")
+    parser.add_argument("--scripted-episodes", type=int, default=100, help="episodes per cell of the scripted players' table")
     parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
     args = parser.parse_args(argv)
     config = SelfPlayConfig()
     if not args.report_only:
         train(args, config)
-    from benchmarks import emergence_report
+    import emergence_report  # beside this file
 
     emergence_report.write(args, config, env_fn, ENV_KWARGS)
     return 0

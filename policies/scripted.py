@@ -232,7 +232,7 @@ class FortBuildingHiders(HidingHiders):
         finish = lane - along * side * tow  # the agent ends past the door, the box trails across it
         start = lane + along * side * (tow + 0.6)
         holding = env.holding[agent] == box
-        covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], env.box_half_extents[box : box + 1])
+        covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], env.box_half_extents[box : box + 1], env.arena.static_boxes)
         if covered and state["stage"] != "release":
             state["stage"] = "release"  # the box lies across the door (towed there, or it started there)
         if state["stage"] == "fetch":

@@ -86,21 +86,26 @@ HALF = np.array([[0.75, 0.25]])
         ((5.08, 2.5), math.pi / 2, True),  # a plank across the door, inside, against the wall
         ((5.92, 2.5), math.pi / 2, True),  # the same outside
         ((5.08, 2.1), math.pi / 2, False),  # slid along the wall: a gap at the south jamb
+        ((4.99, 2.79), math.pi / 2 + 0.16, False),  # tilted, its north end off the jamb (a scripted builder's near miss)
         ((4.85, 2.5), math.pi / 2, False),  # 0.25 m off the wall
+        ((5.05, 2.5), math.pi / 2, True),  # 5 cm off the wall
         ((4.6, 2.5), 0.0, False),  # end-on to the door
         ((5.08, 2.5), math.pi / 2 + 0.4, False),  # turned: its ends leave the wall
     ],
 )
 def test_a_door_is_covered_only_by_a_box_lying_across_it(centre, angle, covered):
-    assert forts.door_covered(QUADRANT_DOOR, 0.3, np.array([centre]), np.array([angle]), HALF) is covered
+    walls = floorplan.thin_wall_rectangles(layouts.resolve("quadrant"), 0.3)
+    assert forts.door_covered(QUADRANT_DOOR, 0.3, np.array([centre]), np.array([angle]), HALF, walls) is covered
+    assert not forts.door_covered(QUADRANT_DOOR, 0.3, np.array([centre]), np.array([angle]), HALF)  # no walls: the plank's ends are open
 
 
 def test_a_fort_needs_every_door_covered_by_a_hider_lock():
     room = layouts.find_room(layouts.resolve("quadrant"))
+    walls = floorplan.thin_wall_rectangles(layouts.resolve("quadrant"), 0.3)
     centres, angles, half = np.array([[5.08, 2.5], [1.0, 1.0]]), np.array([math.pi / 2, 0.0]), np.repeat(HALF, 2, axis=0)
-    assert forts.is_fort(room, 0.3, centres, angles, half, [True, False])
-    assert not forts.is_fort(room, 0.3, centres, angles, half, [False, True])  # the door plank is not hider-locked
-    assert not forts.is_fort(None, 0.3, centres, angles, half, [True, True])
+    assert forts.is_fort(room, 0.3, centres, angles, half, [True, False], walls)
+    assert not forts.is_fort(room, 0.3, centres, angles, half, [False, True], walls)  # the door plank is not hider-locked
+    assert not forts.is_fort(None, 0.3, centres, angles, half, [True, True], walls)
 
 
 def test_the_env_reports_a_fort_at_the_end_of_preparation():

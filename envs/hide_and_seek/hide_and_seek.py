@@ -477,7 +477,7 @@ class HideAndSeekEnv(BoxTools, ArenaEnv):
             return False
         return forts.is_fort(
             self.room, self.config.wall_thickness, self._box_pos, self._box_angle, self.arena.box_half_extents,
-            self._lock_team == HIDER,
+            self._lock_team == HIDER, self.arena.static_boxes,
         )  # fmt: skip
 
     def _require_reset(self, what: str) -> None:

@@ -1,0 +1,174 @@
+"""The run folder of the emergence benchmark (:mod:`benchmarks.emergence`): curves with the
+phases marked, the evaluation table, a GIF per phase end, and the scripted players' table.
+
+Kept apart from the training loop so the report can be redone from a training folder
+(``python benchmarks/emergence.py --report-only``).
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import asdict
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from marl import render as rendering
+from marl.evaluate import TeamPolicy, run_episodes
+from marl.files import read_json, write_atomic, write_json, write_text
+from marl.runs import RunDir
+from policies.ppo import SharedPPO
+from policies.random_policy import RandomPolicy
+from policies.registry import opponents
+from policies.training import TrainSpec
+
+#: Curve panels: (record key, label).
+PANELS = (
+    ("hidden_fraction", "hidden fraction"),
+    ("fort", "fort rate (end of prep)"),
+    ("chase_share", "chase share"),
+    ("box_movement_prep", "box movement in prep (m)"),
+    ("locks_hider", "locks by hiders"),
+    ("hider_return", "hiders' return"),
+    ("box_at_door_probability", "curriculum: P(box at door)"),
+)
+
+
+def smooth(values, window: int) -> np.ndarray:
+    values = np.asarray(values, dtype=np.float64)
+    if len(values) < 2:
+        return values
+    window = max(1, min(window, len(values)))
+    kernel = np.ones(window) / window
+    padded = np.concatenate([np.full(window - 1, values[0]), values])
+    return np.convolve(padded, kernel, mode="valid")
+
+
+def phases(records: list[dict], window: int) -> dict[str, int]:
+    """Phase ends (agent-steps), read off the smoothed curves (see :mod:`benchmarks.emergence`)."""
+    steps = np.array([r["agent_steps"] for r in records])
+    hidden = smooth([r["hidden_fraction"] for r in records], window)
+    fort = smooth([r["fort"] for r in records], window)
+    chasing = int(np.argmin(hidden))
+    after = slice(chasing, len(records))
+    if fort[after].max() > 0.05:
+        shelter = chasing + int(np.argmax(fort[after]))
+    else:
+        shelter = chasing + int(np.argmax(hidden[after]))
+    return {"chasing": int(steps[chasing]), "shelter": int(steps[shelter]), "final": int(steps[-1])}
+
+
+def plot_curves(path: Path, records: list[dict], marks: dict[str, int], window: int) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    xs = [r["agent_steps"] for r in records]
+    fig, axes = plt.subplots(len(PANELS), 1, figsize=(8, 1.9 * len(PANELS)), sharex=True)
+    for ax, (key, label) in zip(axes, PANELS):
+        ys = [r.get(key, np.nan) for r in records]
+        ax.plot(xs, ys, color="#3465a4", lw=0.6, alpha=0.25, label="per episode")
+        ax.plot(xs, smooth(ys, window), color="#204a87", lw=2.0, label=f"mean of {window} episodes")
+        for name, step in marks.items():
+            ax.axvline(step, color="#cc0000" if name != "final" else "#555555", ls="--", lw=1.0)
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(alpha=0.3)
+    for name, step in marks.items():
+        axes[0].annotate(f"end of {name}", (step, 1.0), xycoords=("data", "axes fraction"), fontsize=7, rotation=90, va="top", ha="right")
+    axes[0].legend(loc="lower right", fontsize=7)
+    axes[-1].set_xlabel("agent-steps")
+    axes[0].set_title("PPO self-play on hide_and_seek_v1 (quadrant, 2 v 2, 2 planks)")
+    fig.tight_layout()
+    try:
+        return write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
+    finally:
+        plt.close(fig)
+
+
+def gif(policy, env_fn, path: Path, seed: int) -> Path:
+    env = env_fn(render_mode="rgb_array")
+    observations, _ = env.reset(seed=seed)
+    frames = [env.render()]
+    while env.agents:
+        observations, *_ = env.step(policy.act(observations, deterministic=False))
+        frames.append(env.render())
+    env.close()
+    return rendering.save_gif(frames[::2], path, fps=env.metadata["render_fps"] // 2)
+
+
+def scripted_table(env_fn, episodes: int, seed: int = 1000) -> dict:
+    """The game's own check: every scripted hider team against every scripted seeker team (and random)."""
+    probe = env_fn()
+    players = opponents(probe)
+    hiders = {"random": lambda e: RandomPolicy(e, 1), **{n: p for n, p in players.items() if p.team == "hider"}}
+    seekers = {"random": lambda e: RandomPolicy(e, 2), **{n: p for n, p in players.items() if p.team == "seeker"}}
+    rows = {}
+    for hn, hf in hiders.items():
+        for sn, sf in seekers.items():
+            def make(e, hf=hf, sf=sf):
+                h, s = hf(e), sf(e)
+                return TeamPolicy({a: h if a.startswith("hider") else s for a in e.possible_agents})
+
+            infos = [r["final_infos"]["hider_0"] for r in run_episodes(make, env_fn, episodes, seed, desc=f"{hn} vs {sn}")]
+            hidden = np.array([i["hidden_fraction"] for i in infos])
+            rows[f"{hn} vs {sn}"] = {
+                "hiders": hn, "seekers": sn, "hidden_fraction": float(hidden.mean()),
+                "hidden_fraction_se": float(hidden.std(ddof=1) / np.sqrt(len(hidden))),
+                "fort_rate": float(np.mean([i["fort"] for i in infos])),
+            }  # fmt: skip
+    return {"episodes": episodes, "seed": seed, "rows": rows}
+
+
+def scripted_markdown(table: dict) -> str:
+    rows = table["rows"]
+    hiders = list(dict.fromkeys(r["hiders"] for r in rows.values()))
+    seekers = list(dict.fromkeys(r["seekers"] for r in rows.values()))
+    lines = ["| hiders \\ seekers | " + " | ".join(seekers) + " |", "|---" * (len(seekers) + 1) + "|"]
+    for h in hiders:
+        cells = [f"{rows[f'{h} vs {s}']['hidden_fraction']:.2f} ± {rows[f'{h} vs {s}']['hidden_fraction_se']:.2f} (fort {rows[f'{h} vs {s}']['fort_rate']:.2f})" for s in seekers]
+        lines.append(f"| {h} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def write(args, config, env_fn, env_kwargs: dict) -> None:
+    from marl.app.training import evaluate_run
+    from envs.hide_and_seek import report
+
+    work, out = Path(args.work), RunDir(Path(args.out))
+    out.root.mkdir(parents=True, exist_ok=True)
+    progress = read_json(work / "progress.json", "progress")
+    records = progress["curve"]
+    chunks = sorted((work / "chunks").glob("policy_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    window = max(10, len(records) // 40)
+    marks = phases(records, window)
+    spec = TrainSpec(env="hide_and_seek", env_kwargs=dict(env_kwargs), algo="ppo", seed=args.seed, steps=progress["agent_steps"],
+                     eval_episodes=args.eval_episodes, gif_steps=80)  # fmt: skip
+    shutil.copyfile(chunks[-1], out.policy)
+    write_json(out.run_json, {"spec": asdict(spec), "selfplay": asdict(config), "created": datetime.now(timezone.utc).isoformat(),
+                              "note": "trained by benchmarks/emergence.py (policies.selfplay); marl eval reads it"})  # fmt: skip
+    plot_curves(out.root / "curves.png", records, marks, window)
+
+    def checkpoint_at(step: int) -> Path:
+        return min(chunks, key=lambda p: abs(int(p.stem.split("_")[1]) - step))
+
+    gifs = {}
+    for name, step in marks.items():
+        chunk = checkpoint_at(step)
+        gifs[name] = {"agent_steps": int(chunk.stem.split("_")[1]), "gif": gif(SharedPPO.load(chunk), lambda **kw: env_fn(**kw), out.root / f"phase_{name}.gif", 20_000 + args.seed).name}
+    policy = SharedPPO.load(out.policy)
+    evaluation = evaluate_run(spec, policy, args.eval_episodes)
+    write_text(out.evaluation_md, evaluation["table"] + "\n")
+    write_json(out.root / "evaluation.json", report.as_json(evaluation["rows"]))
+    scripted = scripted_table(lambda **kw: env_fn(**kw), args.scripted_episodes)
+    write_json(out.root / "scripted.json", scripted)
+    write_text(out.root / "scripted.md", scripted_markdown(scripted) + "\n")
+    write_json(out.metrics, {
+        "agent_steps": progress["agent_steps"], "train_seconds": progress.get("train_seconds"),
+        "agent_steps_per_second": progress["agent_steps"] / progress["train_seconds"] if progress.get("train_seconds") else None,
+        "phases": marks, "phase_gifs": gifs, "smoothing_window": window, "curve": records,
+        "evaluation": {k: v for k, v in evaluation.items() if k != "table"},
+    })  # fmt: skip
+    print(evaluation["table"])
+    print(scripted_markdown(scripted))
