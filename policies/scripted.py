@@ -225,12 +225,12 @@ class FortBuildingHiders(HidingHiders):
         length = max(env.box_half_extents[box]) * 2.0
         radius = float(env.arena.radii[i])
         # The towing line runs along the wall, one agent radius (+ a little) in from its face.
-        lane = mid + normal * (radius + 0.03)
+        lane = mid + normal * (radius + 0.01)
         tow = 0.5 * length + radius + self.TOW_GAP
         # Tow from the side of the door the box is on: finish with the box centred on the door.
         side = 1.0 if float(np.dot(centre - mid, along)) >= 0 else -1.0
         finish = lane - along * side * tow  # the agent ends past the door, the box trails across it
-        start = lane + along * side * (tow + 0.6)
+        start = lane + along * side * (tow + 0.3)
         holding = env.holding[agent] == box
         covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], env.box_half_extents[box : box + 1], env.arena.static_boxes)
         if covered and state["stage"] != "release":
@@ -247,24 +247,46 @@ class FortBuildingHiders(HidingHiders):
                 beyond = centre + axis * (0.5 * length + radius + 0.5)
                 lateral = abs(float(np.dot(position - centre, np.array([-axis[1], axis[0]]))))
                 in_line = float(np.dot(position - centre, axis)) > 0.5 * length + radius and lateral < 0.35
-                if in_line and np.hypot(*(end - position)) < 0.3:
-                    return self.action(i, move_to=end, face=centre, grab=1, deadband=0.04)
-                if in_line:
-                    return self.action(i, move_to=end, face=centre, deadband=0.04)
-                return self.action(i, move_to=self.waypoint(position, beyond), face=centre, deadband=0.05)
+                if in_line:  # grab as soon as the end is in reach (the env takes the nearest box seen)
+                    return self.action(i, move_to=end, face=centre, grab=1, deadband=0.15)
+                return self.action(i, move_to=self.waypoint(position, beyond), face=centre, deadband=0.15)
         if not holding and state["stage"] in ("to_start", "tow"):
             state["stage"] = "fetch"
             return self.action(i, face=centre)
         if state["stage"] == "to_start":
             if np.hypot(*(start - position)) < 0.3:
                 state["stage"] = "tow"
-            return self.action(i, move_to=start, face=centre, grab=1, deadband=0.05)
+            return self.action(i, move_to=self.waypoint(position, start), face=centre, grab=1, deadband=0.15)
         if state["stage"] == "tow":
-            if np.hypot(*(finish - position)) < 0.1:
+            # One env step at full speed covers 0.5 m: drive along the wall, correct sideways
+            # only when well off the lane, and stop within a quarter metre of the finish.
+            # Near the finish it moves in pulses (a step of drive from rest goes about 0.13 m, then a
+            # step of brake) until the box covers the door (checked above) or the finish is reached.
+            error = finish - position
+            along_error, lane_error = float(error @ along), float(error @ normal)
+            if abs(along_error) < 0.08:
                 state["stage"] = "release"
                 return self.action(i, face=centre, grab=0)
-            return self.action(i, move_to=finish, face=centre, grab=1, deadband=0.03)
-        # release: let go (grab 0), step up to the box's room side, face it, lock it
-        front = centre + normal * (0.5 * float(min(env.box_half_extents[box])) * 2 + radius + 0.15)
-        near = np.hypot(*(front - position)) < 0.35 or np.hypot(*(centre - position)) < 0.5 * length + radius + 0.2
-        return self.action(i, move_to=None if near else self.waypoint(position, front), face=centre, grab=0, lock=self.LOCK)
+            state["pulse"] = not state.get("pulse", False)
+            if abs(along_error) < 0.6 and not state["pulse"]:
+                return np.array([1, 1, self.turn(i, heading_to(position, centre)), 1, 0], dtype=np.int64)
+            command = along * np.sign(along_error) + (normal * np.sign(lane_error) if abs(lane_error) > 0.15 else 0.0)
+            dx, dy = (1 + int(np.sign(round(float(c), 6))) for c in command)
+            return np.array([dx, dy, self.turn(i, heading_to(position, centre)), 1, 0], dtype=np.int64)
+        # release: let go, step up to the middle of the box's room side and press it flat
+        # against the wall (in pulses); lock it once it covers the door, or as preparation ends.
+        width = 2.0 * float(min(env.box_half_extents[box]))
+        if not covered and abs(float((centre - mid) @ along)) > 0.15 and not holding:
+            state.update(stage="fetch", pressing=False)  # it came to rest off the door: tow it again
+            return self.action(i, face=centre)
+        front = centre + normal * (0.5 * width + radius + 0.02)
+        late = env.step_count >= env.prep_steps - 2
+        lock = self.LOCK if covered or late else 0
+        if np.hypot(*(front - position)) > 0.3 and not state.get("pressing"):
+            return self.action(i, move_to=self.waypoint(position, front), face=centre, grab=0, lock=lock)
+        state["pressing"] = True
+        state["pulse"] = not state.get("pulse", False)
+        if not state["pulse"] or covered:
+            return self.action(i, face=centre, grab=0, lock=lock)
+        dx, dy = (1 + int(np.sign(round(float(c), 6))) for c in -normal)
+        return np.array([dx, dy, self.turn(i, heading_to(position, centre)), 0, lock], dtype=np.int64)
