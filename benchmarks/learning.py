@@ -96,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         results["runs"][f"warehouse-{algo}"] = run_training(f"warehouse-{algo}", spec, out)
     if not args.skip_hide_and_seek:
-        spec = TrainSpec(env="hide_and_seek", env_kwargs=dict(HIDE_AND_SEEK), algo="ppo", seed=args.seed,
+        spec = TrainSpec(env="hide_and_seek_v0", env_kwargs=dict(HIDE_AND_SEEK), algo="ppo", seed=args.seed,
                          steps=args.hs_steps, eval_episodes=args.eval_episodes)
         results["runs"]["hide_and_seek-ppo"] = run_training("hide_and_seek-ppo", spec, out)
 

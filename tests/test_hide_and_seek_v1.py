@@ -320,3 +320,39 @@ def test_v0_replays_its_trajectories_bit_for_bit():
 
 
 V0_DIGEST = "25f3b0575dc53a097a53b42cd9005a25fbcd7fe31b065a9ef808f63db7a34dd4"
+
+
+# --- frames a person can read -----------------------------------------------------------------------
+
+
+def test_frames_draw_seeker_sight_lines_to_seen_hiders_only_a_seen_ring_thin_walls_and_a_phase_bar():
+    from envs.hide_and_seek import drawing
+    from marl import render as rendering
+
+    env = hide_and_seek_v1.parallel_env(layout=["........"] * 4, hider_spawn="anywhere", box_spawn="plan", n_boxes=0,
+                                        prep_fraction=0.5, max_cycles=4, render_mode="rgb_array")  # fmt: skip
+    env.reset(seed=0, options={
+        "agent_positions": {"hider_0": (1.0, 1.0), "hider_1": (7.0, 3.9), "seeker_0": (7.0, 1.0), "seeker_1": (7.0, 3.0)},
+        # seeker_0 sees hider_0 along y = 1; hider_1 sees hider_0 (a teammate: no line); no seeker sees hider_1.
+        "agent_headings": {"hider_0": SOUTH, "hider_1": WEST, "seeker_0": WEST, "seeker_1": EAST},
+    })  # fmt: skip
+    env.step({a: IDLE for a in env.agents})
+    assert env.sees_agents[2, 0] and env.sees_agents[1, 0] and not env.sees_agents[2:, 1].any()
+    frame = env.render()
+    s = rendering.DEFAULT_SCALE
+
+    def pixel(x, y):
+        return tuple(int(v) for v in frame[int(y * s), int(x * s)])
+
+    assert pixel(4.0, 1.0) == drawing.SEEKER_RGB  # the seeker's sight line to the hider it sees
+    assert pixel(4.0, 2.45) not in (drawing.HIDER_RGB, drawing.SEEKER_RGB)  # no line between the two hiders
+    ring = pixel(1.0 + 0.3 + 3 / s, 1.0)
+    assert ring == drawing.SEEN_RGB  # the seen hider's ring
+    assert pixel(7.0 + 0.3 + 3 / s, 3.9) != drawing.SEEN_RGB  # the unseen hider has none
+    # One of four steps taken, in preparation (two of four): the bar is grey over its first quarter, 8 px high.
+    assert tuple(frame[drawing.BAR_PX - 1, 3]) == drawing.PREP_RGB and tuple(frame[drawing.BAR_PX + 1, 3]) != drawing.PREP_RGB
+    quadrant = hide_and_seek_v1.parallel_env(render_mode="rgb_array")
+    quadrant.reset(seed=0)
+    image = quadrant.render()
+    assert tuple(image[int(1.0 * s), int(5.5 * s)]) == rendering.WALL_RGB  # the thin east wall of the room
+    assert tuple(image[int(1.0 * s), int(5.8 * s)]) != rendering.WALL_RGB  # and floor just beyond it
