@@ -183,7 +183,10 @@ def test_hide_and_seek_one_iteration_sampling_in_the_driver_then_eval(tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["agent_steps"] == ROLLOUT * 2  # one whole rollout: 1024 env steps x 2 agents
     assert metrics["curve"] and all("hidden_fraction" in r for r in metrics["curve"])
-    assert set(metrics["evaluation"]["rows"]) == {"trained vs trained", "trained hiders vs random seekers", "random hiders vs trained seekers", "random vs random"}
+    assert set(metrics["evaluation"]["rows"]) == {
+        "trained vs trained", "trained vs random", "random vs trained", "random vs random",
+        "trained vs chasing", "trained vs raiding", "hiding vs trained", "fort-building vs trained",
+    }  # fmt: skip
     result = marl("eval", str(out), "--episodes", "1")
     assert result.returncode == 0, result.stderr[-3000:]
     assert "trained vs trained" in result.stdout
