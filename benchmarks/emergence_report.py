@@ -59,6 +59,20 @@ def phases(records: list[dict], window: int) -> dict[str, int]:
     return {"chasing": int(steps[chasing]), "shelter": int(steps[shelter]), "final": int(steps[-1])}
 
 
+#: Episodes averaged into each point of the committed curve (the full curve stays in the training folder).
+CURVE_BIN = 20
+
+
+def binned(records: list[dict], size: int) -> list[dict]:
+    """Means over consecutive groups of ``size`` episodes (agent-steps: the group's last)."""
+    out = []
+    for start in range(0, len(records), size):
+        group = records[start : start + size]
+        point = {key: float(np.mean([r[key] for r in group])) for key in group[0] if key != "agent_steps"}
+        out.append({"agent_steps": group[-1]["agent_steps"], "episodes": len(group), **point})
+    return out
+
+
 def plot_curves(path: Path, records: list[dict], marks: dict[str, int], window: int) -> Path:
     import matplotlib
 
@@ -167,7 +181,8 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     write_json(out.metrics, {
         "agent_steps": progress["agent_steps"], "train_seconds": progress.get("train_seconds"),
         "agent_steps_per_second": progress["agent_steps"] / progress["train_seconds"] if progress.get("train_seconds") else None,
-        "phases": marks, "phase_gifs": gifs, "smoothing_window": window, "curve": records,
+        "phases": marks, "phase_gifs": gifs, "smoothing_window": window,
+        "curve_bin": CURVE_BIN, "curve": binned(records, CURVE_BIN),
         "evaluation": {k: v for k, v in evaluation.items() if k != "table"},
     })  # fmt: skip
     print(evaluation["table"])
