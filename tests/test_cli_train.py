@@ -150,3 +150,13 @@ def test_train_and_eval_hide_and_seek(tmp_path):
     assert all(0.0 <= r["hidden_fraction"] <= 1.0 for r in rows.values())
     result = marl("eval", str(out), "--episodes", "1")
     assert result.returncode == 0 and "| random vs random |" in result.stdout
+    result = marl("eval", str(out), "--episodes", "3", "--seed", "5", "--json")
+    assert result.returncode == 0, result.stderr
+    matchups = json.loads(result.stdout)["matchups"]
+    assert [(m["hiders"], m["seekers"]) for m in matchups][:4] == [("trained", "trained"), ("trained", "random"), ("random", "trained"), ("random", "random")]
+    assert len(matchups) == 8 and all(m["episodes"] == 3 and m["hidden_fraction_se"] >= 0 and 0 <= m["fort_rate"] <= 1 for m in matchups)
+    again = json.loads(marl("eval", str(out), "--episodes", "3", "--seed", "5", "--json").stdout)["matchups"]
+    assert again == matchups  # stochastic play, seeded: the same figures
+    from envs.hide_and_seek import report
+
+    assert report.EVAL_EPISODES == 100 and report.EVAL_DETERMINISTIC is False

@@ -1,0 +1,66 @@
+"""The self-play recipe: the critic reads state(), the actor does not; the schedules set the curriculum and record the emergence figures."""
+
+import numpy as np
+import pytest
+import torch
+
+from envs import hide_and_seek_v1
+from policies.ppo import SharedPPO
+from policies.selfplay import SelfPlayConfig, StateObservations, base_envs, schedules, selfplay_model
+
+CONFIG = SelfPlayConfig(n_envs=1, n_steps=40, batch_size=80, n_epochs=1, net_arch=(16,), door_probability=1.0, final_door_probability=0.0, curriculum_share=1.0)
+
+
+def env_fn():
+    return hide_and_seek_v1.parallel_env(max_cycles=20)
+
+
+def test_observations_end_with_the_state():
+    env = StateObservations(env_fn())
+    obs, _ = env.reset(seed=0)
+    inner = env.env
+    assert env.actor_size == inner.observation_space("hider_0").shape[0]
+    for agent, vector in obs.items():
+        assert vector[env.actor_size :].tolist() == inner.state().tolist()
+        assert env.observation_space(agent).contains(vector)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    model, vec = selfplay_model(env_fn, CONFIG, seed=0)
+    records = []
+    envs = base_envs(vec)
+    model.learn(320, callback=schedules(CONFIG, 320, records, vec_envs=envs))
+    return model, envs, records, tmp_path_factory.mktemp("selfplay")
+
+
+def test_the_actor_ignores_the_state_and_the_critic_reads_it(trained):
+    model, *_ = trained
+    policy = model.policy
+    obs = torch.as_tensor(np.random.default_rng(0).uniform(0, 1, (4, model.observation_space.shape[0])), dtype=torch.float32)
+    other = obs.clone()
+    other[:, policy.actor_input_size :] += 0.5  # a different state, the same observations
+    with torch.no_grad():
+        same = [d.probs for d in policy.get_distribution(obs).distribution]
+        moved = [d.probs for d in policy.get_distribution(other).distribution]
+        assert all(torch.equal(a, b) for a, b in zip(same, moved))
+        assert not torch.equal(policy.predict_values(obs), policy.predict_values(other))
+
+
+def test_schedules_set_the_curriculum_and_record_emergence_figures(trained):
+    model, envs, records, _ = trained
+    assert len(envs) == 1 and records
+    assert set(records[0]) >= {"hidden_fraction", "fort", "chase_share", "box_movement_prep", "locks_hider", "hider_return"}
+    # The door probability fell from 1.0 as training went: the last rollout set it below the first.
+    assert records[0]["box_at_door_probability"] == 1.0 and envs[0].box_at_door_probability < 1.0
+    assert model.ent_coef < CONFIG.ent_coef
+
+
+def test_a_saved_model_acts_on_bare_observations(trained):
+    model, _, _, folder = trained
+    model.save(folder / "policy.zip")
+    policy = SharedPPO.load(folder / "policy.zip")
+    env = env_fn()
+    obs, _ = env.reset(seed=1)
+    actions = policy.act(obs, deterministic=True)
+    assert all(env.action_space(a).contains(x) for a, x in actions.items())
