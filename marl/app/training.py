@@ -125,9 +125,12 @@ def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True, 
     seed = 10_000 + spec.seed if seed is None else seed  # evaluation episodes never reuse training seeds
     deterministic = getattr(report, "EVAL_DETERMINISTIC", True)
     if not deterministic:
-        import torch  # stochastic trained policies sample from torch's generator: seed it too
-
-        torch.manual_seed(seed)
+        try:  # stochastic trained policies sample from torch's generator: seed it too
+            import torch
+        except ImportError:  # no torch, no torch policy to seed
+            pass
+        else:
+            torch.manual_seed(seed)
     opponents = policies.opponents(probe)
     extra = {"opponents": opponents} if opponents else {}
     rows_policies = report.matchups(policy, f"trained ({spec.algo})", random_policy, probe, **extra)
