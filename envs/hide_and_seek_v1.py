@@ -5,6 +5,6 @@ hiders' room, hiders anywhere, a lock random play does not undo (see
 :mod:`envs.hide_and_seek.hide_and_seek`). ``marl train hide_and_seek`` trains on this version.
 """
 
-from envs.hide_and_seek.hide_and_seek import HideAndSeekEnv, env, parallel_env
+from envs.hide_and_seek.hide_and_seek import HideAndSeekEnv, env, parallel_env, vector_env
 
-__all__ = ["HideAndSeekEnv", "env", "parallel_env"]
+__all__ = ["HideAndSeekEnv", "env", "parallel_env", "vector_env"]

@@ -1,9 +1,13 @@
 """Shared-policy PPO: one stable-baselines3 network plays every agent (parameter sharing).
 
-SuperSuit turns the PettingZoo ``ParallelEnv`` into a vector env with one
-slot per agent (``pettingzoo_env_to_vec_env_v1``) and stacks copies of it
-(``concat_vec_envs_v1``), so SB3's PPO sees ``n_envs * n_agents`` parallel
-single-agent envs whose experience all trains the same network. Every agent
+SB3's PPO sees ``n_envs * n_agents`` parallel single-agent envs (one slot per
+agent of each of ``n_envs`` arenas) whose experience all trains the same
+network. Envs with a batched vector env (``warehouse_v0.vector_env``,
+:class:`envs.vector.ArenaVectorEnv`) are stepped through it
+(:class:`policies.sb3_vec_env.SB3VectorEnv`): arrays in and out, one forward
+pass for every slot. Any other PettingZoo ``ParallelEnv`` goes through
+SuperSuit, which gives the same slots: one per agent
+(``pettingzoo_env_to_vec_env_v1``), copies stacked (``concat_vec_envs_v1``). Every agent
 of our envs has the same spaces, and role or team is an observation feature,
 so nothing needs padding. ``agent_steps`` counts one step of one agent, which
 is exactly what SB3's ``num_timesteps`` counts here.
@@ -22,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from marl.files import write_atomic
-from marl.validation import check_integer_at_least
+from marl.validation import check_integer_at_least, check_number, is_number
 from policies.base import Policy, check_policy_file
 
 
@@ -30,18 +34,23 @@ from policies.base import Policy, check_policy_file
 class PPOConfig:
     """PPO hyper-parameters (SB3 names), sized for a 2-core CPU.
 
-    n_envs: copies of the env stepped together (each contributes one slot per agent).
-    n_steps: env steps per copy per rollout; the rollout holds n_steps * n_envs * n_agents samples.
-    batch_size: minibatch size; n_epochs: passes over each rollout.
+    n_envs: arenas (copies of the env) stepped together, each one slot per agent.
+    n_steps: env steps per arena per rollout; the rollout holds n_steps * n_envs * n_agents samples
+        (the defaults keep today's 4,096 for four robots, in 16 arenas of 64 steps, so one
+        forward pass serves 64 slots).
+    batch_size: minibatch size; n_epochs: passes over each rollout. Minibatches of 2,048 (two per
+        rollout) with a learning rate of 1e-3 cost a quarter of the updates of 512 at 3e-4 and
+        trained the main job as well (93% of the upper reference at 500k agent-steps against 92%;
+        one seed each, docs/benchmarks.md).
     learning_rate, gamma, gae_lambda, clip_range, ent_coef, vf_coef: as in SB3's PPO.
     net_arch: hidden layer sizes of the policy and value networks.
     """
 
-    n_envs: int = 2
-    n_steps: int = 512
-    batch_size: int = 512
+    n_envs: int = 16
+    n_steps: int = 64
+    batch_size: int = 2048
     n_epochs: int = 5
-    learning_rate: float = 3e-4
+    learning_rate: float = 1e-3
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.2
@@ -52,8 +61,11 @@ class PPOConfig:
     def __post_init__(self) -> None:
         for name in ("n_envs", "n_steps", "batch_size", "n_epochs"):
             check_integer_at_least(name, getattr(self, name), 1)
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma: must lie in [0, 1], got {self.gamma!r}")
+        for name, low, high in (("learning_rate", 1e-12, 10.0), ("gamma", 0.0, 1.0), ("gae_lambda", 0.0, 1.0),
+                                ("clip_range", 1e-6, 10.0), ("ent_coef", 0.0, 10.0), ("vf_coef", 0.0, 100.0)):  # fmt: skip
+            check_number(name, getattr(self, name), low, high)
+        if not self.net_arch or not all(is_number(n, integer=True) and n >= 1 for n in self.net_arch):
+            raise ValueError(f"net_arch: must be one or more positive layer sizes, got {self.net_arch!r}")
 
     @classmethod
     def from_dict(cls, fields: dict) -> "PPOConfig":
@@ -82,10 +94,26 @@ def _FinalInfosKept(env):
     return FinalInfosKept(env)
 
 
-def make_vec_env(env_fn, n_envs: int, seed: int):
-    """SB3 vector env over ``n_envs`` copies of ``env_fn()``, one slot per agent, seeded at its first reset."""
+def make_vec_env(env_fn, n_envs: int, seed: int, vector_env_fn=None, workers: int = 1):
+    """SB3 vector env over ``n_envs`` arenas, one slot per agent, seeded at its first reset.
+
+    Through the env's batched ``vector_env_fn(num_envs)`` when given (spread over ``workers``
+    processes when more than one), else SuperSuit over copies of the PettingZoo ``env_fn()``.
+    """
+    from stable_baselines3.common.vec_env import VecMonitor  # SB3 is the optional extra 'train'
+
+    if vector_env_fn is None and workers > 1:
+        raise ValueError("--workers: needs an env with a batched vector env (warehouse, hide_and_seek)")
+    if vector_env_fn is not None:
+        from policies.sb3_vec_env import SB3VectorEnv, SubprocSB3VectorEnv  # imports SB3
+
+        if workers > 1:
+            vec = SubprocSB3VectorEnv(vector_env_fn, n_envs, workers)
+        else:
+            vec = SB3VectorEnv(vector_env_fn(n_envs))
+        vec.seed(seed)
+        return VecMonitor(vec)
     import supersuit as ss
-    from stable_baselines3.common.vec_env import VecMonitor
     from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
     class SeededSB3VecEnv(SB3VecEnvWrapper):
@@ -133,13 +161,16 @@ class SharedPPO(Policy):
         self.model = model
 
     @classmethod
-    def create(cls, env_fn, config: PPOConfig | None = None, seed: int = 0, tensorboard_log: str | None = None) -> "SharedPPO":
+    def create(cls, env_fn, config: PPOConfig | None = None, seed: int = 0, tensorboard_log: str | None = None,
+               vector_env_fn=None, workers: int = 1) -> "SharedPPO":  # fmt: skip
+        """A new PPO on ``n_envs`` arenas: ``vector_env_fn(num_envs)`` (a batched env, in ``workers``
+        processes) or copies of ``env_fn()``."""
         import torch
         from stable_baselines3 import PPO
 
         torch.set_num_threads(1)
         config = config or PPOConfig()
-        vec = make_vec_env(env_fn, config.n_envs, seed)
+        vec = make_vec_env(env_fn, config.n_envs, seed, vector_env_fn, workers)
         params = asdict(config)
         params.pop("n_envs")
         net_arch = list(params.pop("net_arch"))
@@ -193,14 +224,15 @@ class SharedPPO(Policy):
         return write_atomic(path, write)
 
     @classmethod
-    def load(cls, path: str | os.PathLike, env_fn=None, config: PPOConfig | None = None, seed: int = 0, **kwargs) -> "SharedPPO":
-        """Load a saved model; pass ``env_fn`` to continue training it (acting needs no env)."""
+    def load(cls, path: str | os.PathLike, env_fn=None, config: PPOConfig | None = None, seed: int = 0,
+             vector_env_fn=None, workers: int = 1, **kwargs) -> "SharedPPO":  # fmt: skip
+        """Load a saved model; pass ``env_fn`` (and ``vector_env_fn``) to continue training it (acting needs no env)."""
         import torch
         from stable_baselines3 import PPO
 
         torch.set_num_threads(1)
         path = check_policy_file(path, "policy")
-        env = make_vec_env(env_fn, (config or PPOConfig()).n_envs, seed) if env_fn is not None else None
+        env = make_vec_env(env_fn, (config or PPOConfig()).n_envs, seed, vector_env_fn, workers) if env_fn is not None else None
         try:
             model = PPO.load(path, env=env, device="cpu", **kwargs)
         except Exception as error:  # SB3 raises many kinds for a damaged zip
@@ -211,14 +243,16 @@ class SharedPPO(Policy):
 class PPOLearner:
     """The :class:`~policies.base.Learner` of shared PPO: SB3's ``learn`` per chunk, a callback for the curve."""
 
-    def __init__(self, spec, run, checkpoint: Path | None):
+    def __init__(self, spec, run, checkpoint: Path | None, workers: int = 1):
         config = PPOConfig.from_dict(spec.algo_config)
-        env_fn = spec.env_fn(train=True)
+        env_fn, vector_env_fn = spec.env_fn(train=True), spec.vector_env_fn()
         if checkpoint is not None:
-            self.policy = SharedPPO.load(checkpoint, env_fn=env_fn, config=config, seed=spec.seed)
+            self.policy = SharedPPO.load(checkpoint, env_fn=env_fn, config=config, seed=spec.seed, vector_env_fn=vector_env_fn,
+                                         workers=workers)  # fmt: skip
             self.policy.model.tensorboard_log = str(run.tensorboard)
         else:
-            self.policy = SharedPPO.create(env_fn, config, seed=spec.seed, tensorboard_log=str(run.tensorboard))
+            self.policy = SharedPPO.create(env_fn, config, seed=spec.seed, tensorboard_log=str(run.tensorboard),
+                                           vector_env_fn=vector_env_fn, workers=workers)  # fmt: skip
         self.n_agents = len(env_fn().possible_agents)
         self.writer = None  # SB3 writes its own TensorBoard files (episode/* through the callback)
 
@@ -230,7 +264,7 @@ class PPOLearner:
         self.policy.learn(agent_steps, callback=progress_callback(self.n_agents, curve, bar), tb_log_name="ppo")
 
     def close(self) -> None:
-        pass
+        self.policy.model.get_env().close()  # ends the worker processes, if any
 
 
 def progress_callback(n_agents: int, curve, bar):

@@ -181,7 +181,7 @@ def base_envs(vec) -> list:
         if hasattr(obj, "box_at_door_probability") and hasattr(obj, "state_space"):
             found.append(obj)
             continue
-        for name in ("venv", "vec_envs", "par_env", "env", "unwrapped_env"):
+        for name in ("venv", "vec_envs", "envs", "par_env", "env", "vector_env", "unwrapped_env"):
             child = getattr(obj, name, None)
             if isinstance(child, (list, tuple)):
                 stack.extend(child)

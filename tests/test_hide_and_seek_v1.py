@@ -356,3 +356,14 @@ def test_frames_draw_seeker_sight_lines_to_seen_hiders_only_a_seen_ring_thin_wal
     image = quadrant.render()
     assert tuple(image[int(1.0 * s), int(5.5 * s)]) == rendering.WALL_RGB  # the thin east wall of the room
     assert tuple(image[int(1.0 * s), int(5.8 * s)]) != rendering.WALL_RGB  # and floor just beyond it
+
+
+def test_the_batched_vector_env_takes_the_curriculum_between_episodes():
+    from policies.selfplay import base_envs
+
+    vec = hide_and_seek_v1.vector_env(num_envs=2, max_cycles=5)
+    vec.set_options({"box_at_door_probability": 1.0})
+    vec.reset(seed=0)
+    pose, angle = forts.covering_pose(QUADRANT_DOOR, 0.3, (1.5, 0.5))
+    assert all(env.box_positions[0].tolist() == pytest.approx(pose.tolist()) for env in vec.envs)
+    assert [env.box_at_door_probability for env in base_envs(vec)] == [1.0, 1.0]

@@ -142,6 +142,7 @@ Version History
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 from gymnasium import spaces
@@ -152,17 +153,18 @@ from marl.floorplan import thin_wall_rectangles
 from marl.sensing import Senses
 
 from envs.base import ArenaEnv, ObservationLayout, aec
+from envs.vector import ArenaVectorEnv
 from envs.hide_and_seek import drawing, forts, layouts, spawns
 from envs.hide_and_seek.actions import IDLE, action_nvec, as_action
 from envs.hide_and_seek.config import RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config
 from envs.hide_and_seek.observations import Observer, global_state, state_space
+from envs.hide_and_seek.state import TEAMS, PublicState
 from envs.hide_and_seek.tools import BoxTools
 
-TEAMS = ("hider", "seeker")
 HIDER, SEEKER = 0, 1
 
 
-class HideAndSeekEnv(BoxTools, ArenaEnv):
+class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
     """Hiders vs seekers, v1. Build it with :func:`parallel_env` / :func:`env`."""
 
     config_class = HideAndSeekConfig
@@ -203,6 +205,15 @@ class HideAndSeekEnv(BoxTools, ArenaEnv):
         self._floor_cache: tuple | None = None
         self._door_probability = float(cfg.box_at_door_probability)
         self.arena: Arena | None = None
+
+    @property
+    def use_compiled(self) -> bool:
+        """Sense through the compiled kernel (on whenever numba imports): :attr:`marl.sensing.Senses.use_compiled`."""
+        return self._senses.use_compiled
+
+    @use_compiled.setter
+    def use_compiled(self, value: bool) -> None:
+        self._senses.use_compiled = value
 
     # --- spaces ----------------------------------------------------------------------
 
@@ -305,7 +316,7 @@ class HideAndSeekEnv(BoxTools, ArenaEnv):
 
     # --- step: a short pipeline of named steps -------------------------------------------
 
-    def _advance(self, commands: np.ndarray) -> dict[str, float]:
+    def _advance(self, commands: np.ndarray) -> np.ndarray:
         """One env step: actions, the physics substeps, the preparation bookkeeping, senses, rewards."""
         prep = self._step_count < self._prep_steps
         if prep:
@@ -406,25 +417,28 @@ class HideAndSeekEnv(BoxTools, ArenaEnv):
         pos = self._positions
         self._outside = ((pos < 0.0) | (pos > self._scale_xy)).any(axis=1)
 
-    def _rewards(self, prep: bool) -> dict[str, float]:
+    def _rewards(self, prep: bool) -> np.ndarray:
         if prep:
-            return {agent: 0.0 for agent in self.possible_agents}
+            return np.zeros(len(self.possible_agents))
         self._play_steps += 1
         self._hidden_steps += not self._hider_seen
         hider = -1.0 if self._hider_seen else 1.0
         r = np.where(self._is_hider, hider, -hider) + self.config.out_of_area_penalty * self._outside
         self._team_return[HIDER] += float(r[self._is_hider].mean())
         self._team_return[SEEKER] += float(r[~self._is_hider].mean())
-        return dict(zip(self.possible_agents, r.tolist()))
+        return r
 
     # --- observations and infos ----------------------------------------------------------
 
-    def _observe(self) -> dict[str, np.ndarray]:
+    def _observe_array(self, out: np.ndarray | None = None) -> np.ndarray:
         obs = self._observer.observe(
             self._step_count, self._prep_steps, self._agent_state, self._headings, self._holding, self._lock_pressed,
             self._sees_agents, self._sees_boxes, self._box_state, self._lock_team, self._rays,
         )  # fmt: skip
-        return dict(zip(self.possible_agents, obs))
+        if out is None:
+            return obs
+        out[:] = obs
+        return out
 
     def state(self) -> np.ndarray:
         """The full unmasked state (``state_space``), for a centralised critic; see the module docstring."""
@@ -480,88 +494,6 @@ class HideAndSeekEnv(BoxTools, ArenaEnv):
             self._lock_team == HIDER, self.arena.static_boxes,
         )  # fmt: skip
 
-    def _require_reset(self, what: str) -> None:
-        if self.arena is None:
-            raise RuntimeError(f"{what}: the env has no episode yet (or was closed); call reset() first")
-
-    # --- state for tests, analysis and rendering ----------------------------------------
-
-    @property
-    def agent_positions(self) -> np.ndarray:
-        """(N, 2) agent centres in metres, a copy."""
-        self._require_reset("agent_positions")
-        return self._positions.copy()
-
-    @property
-    def agent_headings(self) -> np.ndarray:
-        """(N,) headings in radians (from east towards north on the page), a copy."""
-        self._require_reset("agent_headings")
-        return self._headings.copy()
-
-    @property
-    def box_positions(self) -> np.ndarray:
-        """(B, 2) box centres in metres, a copy."""
-        self._require_reset("box_positions")
-        return self._box_pos.copy()
-
-    @property
-    def box_angles(self) -> np.ndarray:
-        """(B,) box angles in radians (Pymunk body angles), a copy."""
-        self._require_reset("box_angles")
-        return self._box_angle.copy()
-
-    @property
-    def box_half_extents(self) -> np.ndarray:
-        """(B, 2) half width and half height of every box, a copy."""
-        self._require_reset("box_half_extents")
-        return self.arena.box_half_extents.copy()
-
-    @property
-    def is_hider(self) -> np.ndarray:
-        """(N,) bool in agent order: True for hiders, a copy."""
-        return self._is_hider.copy()
-
-    @property
-    def step_count(self) -> int:
-        """Env steps taken this episode."""
-        self._require_reset("step_count")
-        return self._step_count
-
-    @property
-    def prep_steps(self) -> int:
-        """Steps of the preparation phase (seekers frozen)."""
-        return self._prep_steps
-
-    @property
-    def box_locks(self) -> list[str | None]:
-        """Per box: the team that locked it (``"hider"`` / ``"seeker"``) or None."""
-        self._require_reset("box_locks")
-        return [TEAMS[t] if t >= 0 else None for t in self._lock_team.tolist()]
-
-    @property
-    def holding(self) -> dict[str, int]:
-        """Per agent: the index of the box it holds, -1 for none."""
-        self._require_reset("holding")
-        return dict(zip(self.possible_agents, self._holding.tolist()))
-
-    @property
-    def sees_agents(self) -> np.ndarray:
-        """(N, N) bool: ``[i, j]`` is True when agent i sees agent j now, a copy."""
-        self._require_reset("sees_agents")
-        return self._sees_agents.copy()
-
-    @property
-    def sees_boxes(self) -> np.ndarray:
-        """(N, B) bool: ``[i, b]`` is True when agent i sees box b now, a copy."""
-        self._require_reset("sees_boxes")
-        return self._sees_boxes.copy()
-
-    @property
-    def in_preparation(self) -> bool:
-        """True while the next step is in the preparation phase."""
-        self._require_reset("in_preparation")
-        return self._step_count < self._prep_steps
-
     # --- rendering -------------------------------------------------------------------
 
     def _draw(self) -> np.ndarray:
@@ -587,6 +519,11 @@ def env(**kwargs):
     return aec(parallel_env, **kwargs)
 
 
+def vector_env(num_envs: int = 16, **kwargs) -> ArenaVectorEnv:
+    """``num_envs`` games stepped as one batch, one slot per agent (:class:`envs.vector.ArenaVectorEnv`)."""
+    return ArenaVectorEnv(partial(HideAndSeekEnv, **kwargs), num_envs)
+
+
 def parallel_env_v0(**kwargs) -> HideAndSeekV0Env:
     """The parallel hide_and_seek_v0; keywords as in HideAndSeekV0Config."""
     return HideAndSeekV0Env(**kwargs)
@@ -595,3 +532,8 @@ def parallel_env_v0(**kwargs) -> HideAndSeekV0Env:
 def env_v0(**kwargs):
     """The AEC version of hide_and_seek_v0."""
     return aec(parallel_env_v0, **kwargs)
+
+
+def vector_env_v0(num_envs: int = 16, **kwargs) -> ArenaVectorEnv:
+    """``num_envs`` hide_and_seek_v0 games stepped as one batch (:class:`envs.vector.ArenaVectorEnv`)."""
+    return ArenaVectorEnv(partial(HideAndSeekV0Env, **kwargs), num_envs)

@@ -37,7 +37,7 @@ from envs.warehouse.config import WarehouseConfig
 from envs.warehouse.stations import after_move, delivery_potential
 from marl import motion
 from marl.floorplan import ROBOT_SPAWN, Cell, FloorPlan
-from marl.mdp import MDP, reaching, value_iteration
+from marl.mdp import MDP, reaching, relative_value_iteration, value_iteration
 
 ACTION_NAMES: tuple[str, ...] = tuple(a.name.lower() for a in motion.Action)
 
@@ -77,10 +77,15 @@ class WarehouseMDP:
         spawns = self.plan.cells(ROBOT_SPAWN)
         return self.state(spawns[0] if spawns else self.cells[0], False)
 
+    @staticmethod
+    def delivers(states: np.ndarray, next_states: np.ndarray) -> np.ndarray:
+        """Bool per transition: a part is delivered, i.e. the robot goes from a loaded state to
+        an empty one (the only way a robot becomes empty)."""
+        return (states % 2 == 1) & (next_states % 2 == 0)
+
     def delivering(self, P: sp.coo_array) -> np.ndarray:
-        """Bool mask of the entries of a (S, S) transition matrix that deliver a part:
-        from a loaded state to an empty one (the only way a robot becomes empty)."""
-        return (P.row % 2 == 1) & (P.col % 2 == 0)
+        """Bool mask of the entries of a (S, S) transition matrix that deliver a part."""
+        return self.delivers(P.row, P.col)
 
     def grids(self, values) -> tuple[np.ndarray, np.ndarray]:
         """``values[state]`` laid out on the plan: (empty, loaded) arrays of shape (H, W), NaN on walls."""
@@ -253,3 +258,57 @@ def upper_reference(env_kwargs: dict, gamma: float = DEFAULT_GAMMA) -> dict:
         "mean_delivery_time": None,
         "gamma": gamma,
     }
+
+
+def batch_reference(env_kwargs: dict, gamma: float = DEFAULT_GAMMA) -> dict:
+    """The batch task's reference makespan: n_parts / robots x the exact single-robot expected cycle.
+
+    The batch analogue of :func:`upper_reference`: robots that never meet, each delivering
+    its share of the batch at the single-robot optimum's long-run rate (:func:`delivery_cycle`).
+    It ignores congestion and how far the spawn cells lie from the stations, so it is a
+    yardstick, not a bound.
+    """
+    upper = upper_reference(env_kwargs, gamma)
+    n, parts = int(env_kwargs.get("n_robots", WarehouseConfig.n_robots)), int(env_kwargs["n_parts"])
+    return {
+        "makespan": parts / n * upper["single_robot_cycle_steps"],
+        "n_parts": parts,
+        "single_robot_cycle_steps": upper["single_robot_cycle_steps"],
+        "single_robot_first_delivery_steps": upper["single_robot_first_delivery_steps"],
+        "gamma": gamma,
+    }
+
+
+# --- the delivery rate: the warehouse's real objective (average reward) -------------------------
+
+
+def delivery_rate_mdp(wmdp: WarehouseMDP) -> MDP:
+    """The same dynamics with reward = the probability of a delivery this step (nothing else).
+
+    Its optimal average reward (gain) is the best long-run deliveries per step, so
+    ``1 / gain`` is the shortest achievable expected delivery cycle."""
+    mdp = wmdp.mdp
+    S, A = mdp.shape
+    P = mdp.P.tocoo()
+    delivering = wmdp.delivers(P.row // A, P.col)  # rows are (state, action) pairs
+    R = np.bincount(P.row[delivering], weights=P.data[delivering], minlength=S * A).reshape(S, A)
+    return MDP(mdp.P, R, mdp.gamma, state_labels=mdp.state_labels, action_labels=mdp.action_labels)
+
+
+@dataclass(frozen=True, eq=False)
+class BestCycle:
+    """The average-reward optimum of the delivery rate (relative value iteration).
+
+    cycle: the shortest achievable expected steps per delivery, ``1 / gain``; cycle_range:
+    the proved interval around it; result: the solver's result (gain, bias, policy)."""
+
+    cycle: float
+    cycle_range: tuple[float, float]
+    result: object
+
+
+def best_delivery_cycle(wmdp: WarehouseMDP, tol: float = 1e-12) -> BestCycle:
+    """The shortest expected delivery cycle any policy achieves, proved to ``tol`` in deliveries per step."""
+    result = relative_value_iteration(delivery_rate_mdp(wmdp), tol=tol)
+    g, b = result.gain, result.error_bound
+    return BestCycle(1.0 / g, (1.0 / (g + b), 1.0 / (g - b) if g > b else float("inf")), result)

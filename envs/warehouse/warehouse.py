@@ -54,20 +54,30 @@ Rewards
     (0 by default; see the config).
 
 Episode End
-    No terminal state: the factory runs until ``max_cycles`` steps, which
+    ``task="continuing"`` (default): Cutting never runs out and there is no
+    terminal state: the factory runs until ``max_cycles`` steps, which
     truncates every robot at once.
+
+    ``task="batch"``: ``n_parts`` parts wait in Cutting; a pickup takes one
+    (robots entering Cutting in the same step take them in robot order; with
+    none left, entering Cutting picks nothing up) and a robot that starts
+    loaded carries one of them. Delivering the last part *terminates* every
+    robot at that step; ``max_cycles`` still truncates a batch not yet done.
+    The makespan is the step of the last delivery (:meth:`WarehouseEnv.kpis`).
 
 Arguments
     See :class:`envs.warehouse.config.WarehouseConfig`; every field is a
     keyword of :func:`parallel_env`.
 
 Version History
-    v0: initial release.
+    v0: initial release; the batch task added later as an option (the default
+    continuing task plays the same trajectories as before).
 """
 
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 from gymnasium import spaces
@@ -80,13 +90,18 @@ from marl.floorplan import DROP, PICKUP, cell_centre
 from marl.motion import OFFSET_XY, sample_directions
 
 from envs.base import ArenaEnv, ObservationLayout, aec
+from envs.vector import ArenaVectorEnv
 from envs.warehouse import kernels as step_kernels
+from envs.warehouse.batch import WarehouseBatch
 from envs.warehouse.config import RENDER_MODES, WarehouseConfig
 from envs.warehouse.stations import delivery_potential
 
 
 class WarehouseEnv(ArenaEnv):
-    """The garment-factory fleet. Build it with :func:`parallel_env` / :func:`env`."""
+    """The garment-factory fleet. Build it with :func:`parallel_env` / :func:`env` / :func:`vector_env`."""
+
+    #: How :class:`envs.vector.ArenaVectorEnv` steps many of these at once.
+    batch_stepper = WarehouseBatch
 
     metadata = {
         "name": "warehouse_v0",
@@ -202,6 +217,7 @@ class WarehouseEnv(ArenaEnv):
         cfg = self.config
         options = dict(options or {})
         cells, loaded = self._start_state(options)
+        waiting = self._parts_at_start(np.array(loaded, dtype=bool))
         self.arena = Arena(self.plan, dt=cfg.dt, record_contacts=self.render_mode is not None)
         for cell in cells:
             self.arena.add_agent(cell_centre(cell), self._spec)
@@ -215,6 +231,9 @@ class WarehouseEnv(ArenaEnv):
         self._collisions = np.zeros(n, dtype=np.int64)
         self._delivered = np.zeros(n, dtype=bool)  # scratch for the arrivals kernel, refilled every step
         self._delivery_times_scratch = np.zeros(n, dtype=np.int64)
+        self._steps_scratch = np.zeros(1, dtype=np.int64)  # the kernel reads the step count per arena
+        self._waiting = np.array([waiting], dtype=np.int64)  # parts in Cutting; -1: never runs out
+        self._makespan: int | None = None
         self._step_count = 0
         self.agents = list(self.possible_agents)
         self._read_state()  # the same array layout as after a step, so the kernels compile once
@@ -223,6 +242,16 @@ class WarehouseEnv(ArenaEnv):
         # overwrite a finished episode's totals in auto-resetting vector wrappers.
         infos = {agent: {"start_cell": cell} for agent, cell in zip(self.possible_agents, self.robot_cells)}
         return observations, infos
+
+    def _parts_at_start(self, loaded: np.ndarray) -> int:
+        """Parts waiting in Cutting at the start: the batch less those robots start with; -1 if continuing."""
+        cfg = self.config
+        if cfg.task != "batch":
+            return -1
+        carried = int(loaded.sum())
+        if carried > cfg.n_parts:
+            raise ValueError(f"options['loaded']: {carried} robots start loaded, but the batch has only n_parts={cfg.n_parts} parts")
+        return cfg.n_parts - carried
 
     def _start_state(self, options: dict) -> tuple[list[tuple[int, int]], list[bool]]:
         cfg, plan = self.config, self.plan
@@ -250,7 +279,7 @@ class WarehouseEnv(ArenaEnv):
 
     # --- step: a short pipeline of named steps -------------------------------------------
 
-    def _advance(self, commands: np.ndarray) -> dict[str, float]:
+    def _advance(self, commands: np.ndarray) -> np.ndarray:
         """One env step: the physics executes the commands, robots arrive, rewards are paid."""
         collisions_before = self.arena.collisions_begun.copy()
         self.arena.clear_events()
@@ -318,9 +347,11 @@ class WarehouseEnv(ArenaEnv):
         """
         if not self.use_compiled:
             return self._arrive_numpy()
+        self._steps_scratch[0] = self._step_count
         count = step_kernels.arrivals(
-            self._positions, self._cells, self._loaded, self._station, self._step_count,
+            self._positions, self._cells, self._loaded, self._station, self._steps_scratch, len(self._cells),
             self._pickup_step, self._deliveries, self._picked, self._delivered, self._delivery_times_scratch,
+            self._waiting,
         )  # fmt: skip
         if count:
             self._delivery_times.extend(self._delivery_times_scratch[:count].tolist())
@@ -336,6 +367,9 @@ class WarehouseEnv(ArenaEnv):
             return entered  # nobody moved: nothing to pick up or deliver
         station = self._station[new_cells[:, 0], new_cells[:, 1]]
         picks = entered & ~self._loaded & (station == step_kernels.PICKUP_STATION)
+        if self._waiting[0] >= 0:  # a batch: only as many pickups as parts wait, in robot order
+            picks[np.flatnonzero(picks)[self._waiting[0] :]] = False
+            self._waiting[0] -= int(picks.sum())
         delivers = entered & self._loaded & (station == step_kernels.DROP_STATION)
         for i in np.flatnonzero(delivers):
             self._delivery_times.append(self._step_count - int(self._pickup_step[i]))
@@ -345,22 +379,30 @@ class WarehouseEnv(ArenaEnv):
         self._loaded = (self._loaded | picks) & ~delivers
         return delivers
 
+    def _terminated(self) -> bool:
+        """The batch task ends at the step that delivers its last part."""
+        if self.config.task != "batch":
+            return False
+        if self._makespan is None and int(self._deliveries.sum()) == self.config.n_parts:
+            self._makespan = self._step_count
+        return self._makespan is not None
+
     def _potential(self) -> np.ndarray:
         """phi(s): minus the path left in each robot's delivery cycle (:func:`envs.warehouse.stations.delivery_potential`)."""
         rows, cols = self._cells[:, 0], self._cells[:, 1]
         return self._shaping_potential[self._loaded.astype(np.int64), rows, cols]
 
-    def _rewards(self, delivered, new_collisions, potential_before=None) -> dict[str, float]:
+    def _rewards(self, delivered, new_collisions, potential_before=None) -> np.ndarray:
         cfg = self.config
         r = cfg.living_penalty + cfg.delivery_reward * delivered + cfg.collision_penalty * new_collisions
         if potential_before is not None:
             r = r + cfg.shaping * (cfg.shaping_gamma * self._potential() - potential_before)
-        return dict(zip(self.possible_agents, r.astype(np.float64, copy=False).tolist()))  # floats even for int weights
+        return r.astype(np.float64, copy=False)  # floats even for int weights
 
     # --- observations and infos ----------------------------------------------------------
 
-    def _observe(self) -> dict[str, np.ndarray]:
-        obs = np.empty((len(self._positions), self.obs_size), dtype=np.float32)
+    def _observe_array(self, out: np.ndarray | None = None) -> np.ndarray:
+        obs = np.empty((len(self._positions), self.obs_size), dtype=np.float32) if out is None else out
         if self.use_compiled:
             cfg, pos = self.config, self._positions
             static, robots = self._rays.cast(self.arena, pos, self.arena.radii)
@@ -368,11 +410,11 @@ class WarehouseEnv(ArenaEnv):
             step_kernels.observations(
                 pos, self._velocities, self._loaded, self._cells, self._nearest,
                 self._scale_xy[0], self._scale_xy[1], self._span, self._path_norm, self._spec.max_speed,
-                static, robots, self._rays.max_range, neighbours, cfg.agent_id, obs,
+                static, robots, self._rays.max_range, neighbours, cfg.agent_id, len(pos), obs,
             )  # fmt: skip
         else:
             self._observe_numpy(obs)
-        return dict(zip(self.possible_agents, obs))
+        return obs
 
     def _observe_numpy(self, obs: np.ndarray) -> None:
         """The numpy twin of :data:`envs.warehouse.kernels.observations`: fill ``obs`` field by field."""
@@ -441,22 +483,34 @@ class WarehouseEnv(ArenaEnv):
         """Parts picked up this episode (robots that started loaded count theirs): always delivered + carried."""
         return int(self._picked.sum())
 
+    @property
+    def parts_waiting(self) -> int | None:
+        """Parts still waiting in Cutting in the batch task; None in the continuing task (they never run out)."""
+        return None if self._waiting[0] < 0 else int(self._waiting[0])
+
     def kpis(self) -> dict[str, float | int | None]:
         """Fleet key figures so far this episode.
 
         deliveries: parts delivered; deliveries_per_100_steps: throughput;
-        mean_delivery_time: mean env steps from pickup to delivery (None
-        before the first delivery); collisions: collisions begun (a
+        mean_delivery_time / worst_delivery_time: mean and longest env steps from pickup
+        to delivery (None before the first delivery); collisions: collisions begun (a
         robot-robot collision counts once for each robot); steps: env steps taken.
+        The batch task adds parts_waiting (still in Cutting) and makespan (the step of
+        the last delivery; None while parts remain).
         """
         deliveries = int(self._deliveries.sum())
-        return {
+        times = self._delivery_times
+        out = {
             "deliveries": deliveries,
             "deliveries_per_100_steps": 100.0 * deliveries / max(self._step_count, 1),
-            "mean_delivery_time": float(np.mean(self._delivery_times)) if self._delivery_times else None,
+            "mean_delivery_time": float(np.mean(times)) if times else None,
+            "worst_delivery_time": int(max(times)) if times else None,
             "collisions": int(self._collisions.sum()),
             "steps": self._step_count,
         }
+        if self.config.task == "batch":
+            out.update(parts_waiting=self.parts_waiting, makespan=self._makespan)
+        return out
 
     # --- rendering -------------------------------------------------------------------
 
@@ -497,4 +551,9 @@ def parallel_env(**kwargs) -> WarehouseEnv:
 def env(**kwargs):
     """The AEC version of the warehouse, through ``parallel_to_aec``."""
     return aec(parallel_env, **kwargs)
+
+
+def vector_env(num_envs: int = 16, **kwargs) -> ArenaVectorEnv:
+    """``num_envs`` warehouses stepped as one batch, one slot per robot (:class:`envs.vector.ArenaVectorEnv`)."""
+    return ArenaVectorEnv(partial(WarehouseEnv, **kwargs), num_envs)
 

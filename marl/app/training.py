@@ -10,7 +10,8 @@
 3. save the final policy, evaluate it in the match-ups of the env's report
    (random play, the planners of :func:`policies.registry.baselines`, the
    env's exact references), and write ``metrics.json``,
-   ``learning_curve.png``, ``evaluation.md`` and ``episode.gif``.
+   ``learning_curve.png``, ``evaluation.md``, ``episode.gif`` and, where the
+   env's report records traffic (the warehouse), ``traffic.png``.
 
 The learner comes from :mod:`policies.registry`, every figure's meaning from the
 env's registry entry: nothing here names an env or an algorithm.
@@ -33,6 +34,7 @@ from marl import __version__, plots
 from marl import render as rendering
 from marl.evaluate import run_episodes
 from marl.files import write_json, write_text
+from marl.heatmap import save_traffic_map
 from marl.runs import RunDir
 from policies import registry as policies
 from policies.random_policy import RandomPolicy
@@ -85,22 +87,25 @@ def train(
     curve = Curve(spec.env, curve_records, learner.writer)
     start_steps = learner.agent_steps
     bar = tqdm(total=spec.steps, initial=min(start_steps, spec.steps), desc=f"train {spec.algo} on {spec.env}", unit="agent-step", disable=not progress)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     while learner.agent_steps < spec.steps:
         learner.train_chunk(min(spec.chunk, spec.steps - learner.agent_steps), curve, bar)
         learner.policy.save(run.checkpoint_policy)
         write_json(run.checkpoint_progress, {"agent_steps": learner.agent_steps, "curve": curve.records})
-    train_seconds = time.perf_counter() - t0
+    train_seconds, train_cpu_seconds = time.perf_counter() - t0, time.process_time() - cpu0
     bar.close()
     learner.close()
     learner.policy.save(run.policy)
 
-    evaluation = evaluate_run(spec, learner.policy, spec.eval_episodes, progress=progress)
+    evaluation = evaluate_run(spec, learner.policy, spec.eval_episodes, progress=progress, traffic_png=run.traffic_png)
     metrics = {
         "agent_steps": learner.agent_steps,
         "resumed_from_agent_steps": start_steps if resume else None,
         "train_seconds": train_seconds,
         "agent_steps_per_second": (learner.agent_steps - start_steps) / train_seconds if train_seconds > 0 else None,
+        # CPU time of this process (other load on a shared machine does not enter it; Ray's or
+        # --workers' processes are not counted)
+        "train_cpu_seconds": train_cpu_seconds,
         "curve": curve.records,
         "evaluation": evaluation,
     }
@@ -111,13 +116,17 @@ def train(
     return metrics
 
 
-def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True, seed: int | None = None) -> dict:
+def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True, seed: int | None = None,
+                 traffic_png: Path | None = None) -> dict:  # fmt: skip
     """The evaluation of a trained policy: the env report's match-ups (with the scripted team
     opponents that serve the env, :func:`policies.registry.opponents`) and the baselines that
     serve the env, ``episodes`` seeded episodes each, summarised and tabulated by the env's report.
 
     ``seed``: of the first episode (default ``10_000 + spec.seed``: never a training seed); an
-    env's report may ask for stochastic play (``EVAL_DETERMINISTIC = False``)."""
+    env's report may ask for stochastic play (``EVAL_DETERMINISTIC = False``). When the report
+    offers ``traffic_recorder(env)`` (the warehouse's), every row's episodes are recorded too:
+    the maps go into the result (``"traffic"``) and, given ``traffic_png``, one picture
+    (:func:`marl.heatmap.save_traffic_map`)."""
     report = spec.entry.load_report()
     env_fn = spec.env_fn()
     probe = env_fn()
@@ -135,12 +144,19 @@ def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True, 
     extra = {"opponents": opponents} if opponents else {}
     rows_policies = report.matchups(policy, f"trained ({spec.algo})", random_policy, probe, **extra)
     rows_policies.update(policies.baselines(probe))
-    rows = {
-        name: report.summarise(run_episodes(p, env_fn, episodes, seed, deterministic=deterministic, desc=f"eval {name}" if progress else None))
-        for name, p in rows_policies.items()
-    }
+    make_recorder = getattr(report, "traffic_recorder", None)
+    rows, traffic = {}, {}
+    for name, p in rows_policies.items():
+        recorder = traffic[name] = make_recorder(probe) if make_recorder is not None else None
+        records = run_episodes(p, env_fn, episodes, seed, deterministic=deterministic, desc=f"eval {name}" if progress else None, recorder=recorder)
+        rows[name] = report.summarise(records)
     references = report.references(spec.env_kwargs)
-    return {"rows": rows, **references, "table": report.table(rows, references)}
+    out = {"rows": rows, **references, "table": report.table(rows, references)}
+    if make_recorder is not None:
+        out["traffic"] = {name: recorder.summary() for name, recorder in traffic.items()}
+        if traffic_png is not None:
+            out["traffic_png"] = str(save_traffic_map(traffic_png, traffic))
+    return out
 
 
 def _plot_curve(spec: TrainSpec, records: list[dict], evaluation: dict, path: Path) -> None:

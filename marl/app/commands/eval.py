@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     if args.seed is not None:
         check_integer_at_least("--seed", args.seed, 0)
     policy = load_policy(spec.algo, policy_path)
-    evaluation = evaluate_run(spec, policy, episodes, progress=not args.json, seed=args.seed)
+    evaluation = evaluate_run(spec, policy, episodes, progress=not args.json, seed=args.seed, traffic_png=folder.traffic_png)
     if args.json:
         as_json = getattr(report, "as_json", None)
         figures = as_json(evaluation["rows"]) if as_json else {k: v for k, v in evaluation.items() if k != "table"}
@@ -47,4 +47,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"{spec.algo} on {spec.env} {spec.env_kwargs}, {episodes} episodes per policy:\n")
         print(evaluation["table"])
+        if "traffic_png" in evaluation:
+            print(f"\ntraffic map (occupancy and collisions per cell, per policy): {evaluation['traffic_png']}")
     return 0

@@ -15,6 +15,7 @@ from pathlib import Path
 from envs import registry
 from marl.app.training import train
 from marl.runs import RunDir
+from policies import registry as policies
 from policies.training import TrainSpec
 
 BACKENDS = ("sb3", "rllib")
@@ -39,9 +40,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoint-every", type=int, default=0, help="agent-steps between checkpoints (default steps/10)")
     parser.add_argument("--eval-episodes", type=int, default=5, help="evaluation episodes per policy (default 5)")
     parser.add_argument("--gif-steps", type=int, default=200, help="env steps in the GIF of the trained agents")
-    parser.add_argument("--exploration", choices=("epsilon", "optimistic", "ucb"), default="epsilon", help="iql: exploration strategy")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars (for logs)")
+    parser.add_argument("--workers", type=int, default=1, help="ppo: processes that step the arenas (default 1; must divide --n-envs)")
     registry.add_options(parser, train=True)
+    policies.add_options(parser)
 
 
 def _rllib_options(args: argparse.Namespace) -> dict:
@@ -66,10 +68,11 @@ def _rllib_options(args: argparse.Namespace) -> dict:
 
 def spec_from_args(args: argparse.Namespace) -> TrainSpec:
     entry = registry.get(args.env)
-    algo_config = {"exploration": args.exploration} if args.algo == "iql" else {}
     backend = getattr(args, "backend", "sb3")
     if backend == "rllib":
         algo_config = _rllib_options(args)
+    else:
+        algo_config = policies.algo_config(args.algo, args)
     return TrainSpec(
         env=args.env,
         env_kwargs=entry.kwargs(args),
@@ -86,8 +89,22 @@ def spec_from_args(args: argparse.Namespace) -> TrainSpec:
 
 def run(args: argparse.Namespace) -> int:
     _rllib_options(args)
+    if args.backend == "rllib" and args.address:
+        # The Ray driver runs in a child process, so that losing the cluster's head (which ends
+        # the driver at once, without a Python exception) still ends `marl train` with one clear line.
+        from policies.rllib_supervisor import run_driver_in_child
+
+        return run_driver_in_child(_train, args, args.address, Path(_out_folder(args)))
+    return _train(args)
+
+
+def _out_folder(args: argparse.Namespace) -> str:
+    return args.out or f"runs/{args.env}-{spec_from_args(args).algo}"
+
+
+def _train(args: argparse.Namespace) -> int:
     spec = spec_from_args(args)
-    out = args.out or f"runs/{args.env}-{spec.algo}"
+    out = _out_folder(args)
     learner_options = {}
     if args.backend == "rllib":
         from policies import rllib_backend  # imports Ray only when it is installed
@@ -98,6 +115,12 @@ def run(args: argparse.Namespace) -> int:
             # --address leaves no half-made run folder behind.
             rllib_backend.start_ray(args.address, spec.algo_config["env_runners"])
         learner_options = {"address": args.address}
+    if args.workers != 1:
+        if spec.algo != "ppo":
+            raise ValueError(f"--workers: spreads the arenas of --algo ppo over processes; not for {spec.algo}")
+        if args.workers < 1:
+            raise ValueError(f"--workers: must be an integer >= 1, got {args.workers}")
+        learner_options = {"workers": args.workers}
     metrics = train(
         spec, out, resume=args.resume, progress=not args.no_progress, learner_options=learner_options,
         resume_steps=args.steps,
