@@ -186,7 +186,7 @@ def test_the_seeded_lock_contest_of_issue_12_leaves_every_locked_box_still():
                     checked += 1
                 else:
                     locked_at[box] = state
-        assert checked > 0 or seed != 1913822703
+        assert checked > 20, f"seed {seed}: the contest locked too little to test anything ({checked} locked box-steps)"
 
 
 def test_frozen_seekers_are_not_shoved_during_preparation():
