@@ -26,6 +26,7 @@ from policies.fleet_planner import FleetPlanner
 from policies.iql import IndependentQ, IQLConfig, IQLLearner
 from policies.planner import ValueIterationPolicy
 from policies.ppo import PPOConfig, PPOLearner, SharedPPO
+from policies.scripted import ChasingSeekers, FortBuildingHiders, HidingHiders, RaidingSeekers
 from policies.training import ALGOS
 
 
@@ -110,6 +111,21 @@ def algo_config(algo: str, args) -> dict:
         except ValueError as error:
             raise ValueError(cli_options.flag_named(str(error), algorithm.options)) from None
     return {k: list(v) if isinstance(v, tuple) else v for k, v in config.items()}
+
+
+#: Scripted team players (hide-and-seek's reference opponents), by short name; each plays
+#: one team (its ``team``) and says which envs it serves (``applies_to(env)``).
+OPPONENTS: dict[str, type] = {
+    "chasing": ChasingSeekers,
+    "raiding": RaidingSeekers,
+    "hiding": HidingHiders,
+    "fort-building": FortBuildingHiders,
+}
+
+
+def opponents(env) -> dict[str, type]:
+    """The scripted team players that serve ``env`` (name -> ``env -> policy`` factory with a ``team``)."""
+    return {name: player for name, player in OPPONENTS.items() if player.applies_to(env)}
 
 
 def learner(spec, run, checkpoint: Path | None, **options):

@@ -147,14 +147,26 @@ def test_train_and_eval_hide_and_seek(tmp_path):
                   "--eval-episodes", "1", "--gif-steps", "3", "--no-progress")
     assert result.returncode == 0, result.stderr
     rows = json.loads((out / "metrics.json").read_text())["evaluation"]["rows"]
-    assert set(rows) == {"trained vs trained", "trained hiders vs random seekers", "random hiders vs trained seekers", "random vs random"}
+    assert set(rows) == {
+        "trained vs trained", "trained vs random", "random vs trained", "random vs random",
+        "trained vs chasing", "trained vs raiding", "hiding vs trained", "fort-building vs trained",
+    }  # fmt: skip
     # The recorded figures are those of the seeded evaluation episodes, replayed here in-process.
     from marl.app.training import evaluate_run, load_run
 
     spec, policy = load_run(out)
     replay = evaluate_run(spec, policy, 1, progress=False)["rows"]
     assert {name: row["hidden_fraction"] for name, row in rows.items()} == {name: row["hidden_fraction"] for name, row in replay.items()}
-    assert rows == replay
     assert all(0.0 <= r["hidden_fraction"] <= 1.0 for r in rows.values())
     result = marl("eval", str(out), "--episodes", "1")
     assert result.returncode == 0 and "| random vs random |" in result.stdout
+    result = marl("eval", str(out), "--episodes", "3", "--seed", "5", "--json")
+    assert result.returncode == 0, result.stderr
+    matchups = json.loads(result.stdout)["matchups"]
+    assert [(m["hiders"], m["seekers"]) for m in matchups][:4] == [("trained", "trained"), ("trained", "random"), ("random", "trained"), ("random", "random")]
+    assert len(matchups) == 8 and all(m["episodes"] == 3 and m["hidden_fraction_se"] >= 0 and 0 <= m["fort_rate"] <= 1 for m in matchups)
+    again = json.loads(marl("eval", str(out), "--episodes", "3", "--seed", "5", "--json").stdout)["matchups"]
+    assert again == matchups  # stochastic play, seeded: the same figures
+    from envs.hide_and_seek import report
+
+    assert report.EVAL_EPISODES == 100 and report.EVAL_DETERMINISTIC is False

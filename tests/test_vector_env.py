@@ -4,13 +4,14 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-from envs import hide_and_seek_v0, warehouse_v0
+from envs import hide_and_seek_v0, hide_and_seek_v1, warehouse_v0
 
 CASES = [
     pytest.param(warehouse_v0, {"layout": "garment", "n_robots": 4, "max_cycles": 25}, id="warehouse"),
     pytest.param(warehouse_v0, {"layout": "tiny", "n_robots": 2, "max_cycles": 15, "continuous": True}, id="warehouse-continuous"),
     pytest.param(warehouse_v0, {"layout": "garment", "n_robots": 3, "max_cycles": 20, "shaping": 0.02, "agent_id": True}, id="warehouse-shaped"),
     pytest.param(hide_and_seek_v0, {"layout": "quadrant", "max_cycles": 20, "prep_fraction": 0.3}, id="hide_and_seek"),
+    pytest.param(hide_and_seek_v1, {"max_cycles": 20, "random_doors": True}, id="hide_and_seek_v1"),
     pytest.param(hide_and_seek_v0, {"layout": "rooms", "n_hiders": 1, "n_seekers": 2, "n_boxes": 3, "max_cycles": 12}, id="hide_and_seek-rooms"),
 ]
 
