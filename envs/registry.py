@@ -19,13 +19,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
 from marl import floorplan
-from marl.options import FROM_CONFIG, Option, config_default
+from marl.options import FROM_CONFIG, Option, config_default, flag_named
 from marl.options import add_options as add_option_groups
 
 
@@ -108,14 +107,8 @@ class EnvEntry:
             raise ValueError(self.in_flag_words(str(error))) from None
 
     def in_flag_words(self, message: str) -> str:
-        """``message`` with the config fields the CLI options set named by their flags: the leading
-        ``field:`` always, other mentions of a field with an underscore (a word no user types)."""
-        for option in self.options:
-            if message.startswith(f"{option.field}:"):
-                message = option.flag + message[len(option.field):]
-            if "_" in option.field:
-                message = re.sub(rf"\b{re.escape(option.field)}\b", option.flag, message)
-        return message
+        """``message`` with the config fields the CLI options set named by their flags."""
+        return flag_named(message, self.options)
 
     def kwargs(self, args: argparse.Namespace, train: bool = False) -> dict:
         """The ``parallel_env`` keywords of parsed CLI arguments: the evaluated env's, or

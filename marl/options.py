@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -83,11 +84,14 @@ def add_options(parser: argparse.ArgumentParser, owners, shared_title: str, keep
 
 
 def flag_named(message: str, options) -> str:
-    """An error message ``"field: ..."`` from a config, retold with the option's flag (``"--lr: ..."``)."""
-    field, sep, rest = message.partition(":")
+    """An error message from a config, retold in the words the user typed: a leading ``field:``
+    becomes the option's flag (``"--lr: ..."``), and so does any other mention of a field with an
+    underscore (a word no user types)."""
     for option in options:
-        if sep and option.field == field:
-            return f"{option.flag}:{rest}"
+        if message.startswith(f"{option.field}:"):
+            message = option.flag + message[len(option.field):]
+        if "_" in option.field:
+            message = re.sub(rf"\b{re.escape(option.field)}\b", option.flag, message)
     return message
 
 
