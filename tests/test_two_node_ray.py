@@ -95,8 +95,11 @@ def test_worker_node_lost_mid_run_the_run_finishes_on_the_head(cluster, tmp_path
         assert (out / name).exists(), name
     assert cluster.node_death_time(WORKER) is not None  # Ray marked the worker node dead
     runners = runners_of_last_job(cluster)
-    lost = [entries for entries in runners.values() if entries[0]["node_ip"] == WORKER]
-    assert len(lost) == 1
+    # The runner that lived on the worker node (its first entry may be from before it was placed,
+    # with no node yet, so every entry counts: ALIVE on the worker before the loss).
+    lost = [entries for entries in runners.values()
+            if any(e["state"] == "ALIVE" and e["node_ip"] == WORKER and e["restarts"] == 0 for e in entries)]  # fmt: skip
+    assert len(lost) == 1, runners
     # the lost env runner, recreated by Ray (one restart) on the remaining node, the head
     assert any(e["state"] == "ALIVE" and e["restarts"] >= 1 and e["node_ip"] == HEAD for e in lost[0])
     evaluation = subprocess.run(
