@@ -347,24 +347,9 @@ def proper_policy(mdp: MDP) -> np.ndarray:
     action with positive probability of entering layer k - 1, so every state keeps a
     positive chance of exiting within S steps. Raises ValueError if some state has no exit.
     """
-    S, A = mdp.shape
-    layer = np.full(S, -1, dtype=np.int64)
-    layer[mdp.terminal] = 0
-    policy = np.zeros(S, dtype=np.int64)
-    allowed = mdp.action_mask
-    k = 0
-    while True:
-        k += 1
-        frontier = (layer == k - 1).astype(np.float64)
-        hits = ((mdp.P @ frontier).reshape(S, A) > 0) & allowed
-        new = (layer < 0) & hits.any(axis=1)
-        if not new.any():
-            break
-        layer[new] = k
-        policy[new] = np.argmax(hits[new], axis=1)
-    if (layer < 0).any():
-        s = int(np.flatnonzero(layer < 0)[0])
-        raise ValueError(f"no terminal state is reachable from state {mdp.state_labels[s]!r}")
+    policy = np.zeros(mdp.n_states, dtype=np.int64)
+    reached, action = _exit_layers(mdp, mdp.terminal, mdp.action_mask)
+    policy[reached] = action[reached]
     return policy
 
 
@@ -373,12 +358,23 @@ def proper_choice(ec: EndComponents) -> np.ndarray:
     takes an action with a positive chance of entering a state nearer to an exit (BFS layers)."""
     mdp = ec.mdp
     S, A = mdp.shape
-    layer = np.full(S, -1, dtype=np.int64)
     exits = mdp.terminal | ec.members
-    layer[exits] = 0
     choice = np.arange(S) * A
     choice[ec.members] = -1
-    allowed = mdp.action_mask & ~mdp.terminal[:, None]
+    reached, action = _exit_layers(mdp, exits, mdp.action_mask & ~mdp.terminal[:, None])
+    choice[reached] = np.flatnonzero(reached) * A + action[reached]
+    return choice
+
+
+def _exit_layers(mdp: MDP, exits: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Breadth-first layers from ``exits`` backwards, as the two functions above use them:
+    ``(reached, action)``: the states layered after the exits, and for each one the first allowed
+    action with a positive chance of entering the layer before. Raises ValueError naming a
+    state from which no exit can be reached."""
+    S, A = mdp.shape
+    layer = np.full(S, -1, dtype=np.int64)
+    layer[exits] = 0
+    action = np.zeros(S, dtype=np.int64)
     k = 0
     while True:
         k += 1
@@ -388,11 +384,11 @@ def proper_choice(ec: EndComponents) -> np.ndarray:
         if not new.any():
             break
         layer[new] = k
-        choice[new] = np.flatnonzero(new) * A + np.argmax(hits[new], axis=1)
+        action[new] = np.argmax(hits[new], axis=1)
     if (layer < 0).any():
         s = int(np.flatnonzero(layer < 0)[0])
         raise ValueError(f"no terminal state is reachable from state {mdp.state_labels[s]!r}")
-    return choice
+    return layer > 0, action
 
 
 # --- interval iteration ------------------------------------------------------------------------
