@@ -28,8 +28,10 @@ import math
 import numpy as np
 
 from marl.floorplan import cell_centre, cell_of
+from marl.geometry import point_rectangle_distances
 
 from envs.hide_and_seek import forts
+from policies import plank_handling
 
 #: Distance (m) within which a waypoint counts as reached.
 ARRIVED = 0.15
@@ -177,116 +179,291 @@ class HidingHiders(_Team):
 
 
 class FortBuildingHiders(HidingHiders):
-    """One hider per door tows a box across it, lets go and locks it; the others hide (see the module docstring)."""
+    """One hider per door pushes a plank flat across it and locks it once every hider is inside.
 
-    #: Gap (m) kept between the agent's surface and the box end it tows by.
-    TOW_GAP = 0.05
+    The plan (module :mod:`policies.plank_handling` gives the physics behind each move):
+
+    1. *Jobs*, once per episode: for each door, the hider, plank and long face with the
+       cheapest job (walk to that face + turn the plank + push it to the door); the other
+       hiders walk into the room and hide at its far side.
+    2. *Grip*: the builder walks round the plank (never through it) to the middle of the
+       chosen face, faces the plank and grabs it there.
+    3. *Carry*: each step it drives towards the carrot of
+       :func:`policies.plank_handling.carry`: the plank turns until its long side lies
+       along the wall and is pushed flat against the wall face beside the door (parked
+       there, it leaves the door open), then, once every other hider is inside, slid
+       along the wall across the door.
+    4. *Lock* as soon as the plank covers the door (the fort test of
+       :mod:`envs.hide_and_seek.forts`, on the plank's real pose); the push stops that
+       step, so the plank is not sunk in the wall when the lock needs it clear. A plank
+       that slips out of the grip is gripped again; a locked one is kept (nothing unlocks it).
+    """
+
+    #: Distance (m) inside the door's wall face a hider must be before the door is closed on it.
+    INSIDE = 0.9
+    #: How far (m) from the middle of a face the builder may take hold (a push stays straight).
+    GRIP_ALONG = 0.3
+    #: Turn error (rad) above which the builder turns the plank before pushing it.
+    TURN_FIRST = 0.35
 
     def __init__(self, env, seed: int = 0):
         super().__init__(env, seed)
-        self._episode = None
+        self._last_step = None
+        self.jobs: dict = {}
+
+    # --- per episode and per step ------------------------------------------------------
 
     def _begin(self, observations) -> None:
         env = self.env
-        key = (id(env.arena), env.plan.rows)
-        if key != self._episode:  # a new episode: assign builders and boxes
-            self._episode = key
-            room = getattr(env, "room", None)
-            self.jobs = {}  # hider index -> (door, box)
-            if room is not None and env.config.n_boxes:
-                positions, boxes = env.agent_positions, env.box_positions
-                free_hiders, free_boxes = list(self.hiders()), list(range(len(boxes)))
-                for door in room.doors:
-                    if not free_hiders or not free_boxes:
-                        break
-                    a, b, _ = door.opening(env.config.wall_thickness)
-                    mid = 0.5 * (a + b)
-                    box = min(free_boxes, key=lambda k: float(np.hypot(*(boxes[k] - mid))))
-                    hider = min(free_hiders, key=lambda h: float(np.hypot(*(positions[h] - boxes[box]))))
-                    self.jobs[int(hider)] = (door, box, {"stage": "fetch"})
-                    free_hiders.remove(hider)
-                    free_boxes.remove(box)
+        step = env.step_count
+        if self._last_step is None or step < self._last_step or self._plan_key != env.plan.rows:
+            self._new_episode()
+        self._velocity = plank_handling.agent_velocities(env)
+        self._last_step = step
+
+    def _new_episode(self) -> None:
+        env = self.env
+        self._plan_key = env.plan.rows
+        self.navigator = plank_handling.Navigator(env.plan, env.arena.static_boxes, float(env.arena.radii[0]) + 0.03)
+        self.jobs = self._assign_jobs()
+
+    def _assign_jobs(self) -> dict:
+        """hider index -> job dict (door, box, side, its poses), cheapest first, one hider and plank per door."""
+        env, room = self.env, getattr(self.env, "room", None)
+        if room is None or not env.config.n_boxes:
+            return {}
+        jobs, hiders, boxes = {}, list(self.hiders()), list(range(len(env.box_positions)))
+        for door in room.doors:
+            poses = plank_handling.door_poses(door, env.config.wall_thickness, env.config.box_dimensions)
+            options = [(self._job_cost(h, b, side, poses), int(h), b, side) for h in hiders for b in boxes for side in (1, -1)]
+            if not options:
+                break
+            cost, hider, box, side = min(options)
+            jobs[hider] = {"door": door, "box": box, "side": side, "poses": poses, "stage": self._stage(poses, box), "mode": "push"}
+            hiders.remove(hider)
+            boxes.remove(box)
+        return jobs
+
+    def _stage(self, poses: dict, box: int) -> np.ndarray:
+        """Where the plank is parked while the door stays open: flat on the wall, one plank length
+        beside the door, on the side it is nearer now."""
+        centre = self.env.box_positions[box]
+        return min(poses["stages"], key=lambda stage: float(np.hypot(*(stage - centre))))
+
+    def _grip_distance(self, i: int) -> float:
+        return float(self.env.arena.radii[i]) + plank_handling.GRIP_GAP
+
+    def _job_cost(self, hider: int, box: int, side: int, poses: dict) -> float:
+        """Metres of walking the job takes: to the face, round the turn, and the push to the door."""
+        env = self.env
+        centre, angle, half = env.box_positions[box], float(env.box_angles[box]), env.box_half_extents[box]
+        grip = plank_handling.face_point(centre, angle, half, side, self._grip_distance(hider))
+        room = env.room
+        if plank_handling.clearance(grip, env.arena.static_boxes)[0] < float(env.arena.radii[hider]) or not room.contains(grip)[0]:
+            return math.inf  # the face is against a wall: nowhere to stand
+        walk = self.navigator.length(env.agent_positions[hider], grip)
+        turn = abs(plank_handling.wrap(plank_handling.goal_angle(plank_handling.to_local(grip, centre, angle), poses["normal"]) - angle))
+        return walk + 0.8 * turn + float(np.hypot(*(poses["cover"] - centre)))
+
+    def _others_inside(self, builder: int, poses: dict) -> bool:
+        """True when every other hider stands in the room, :attr:`INSIDE` past the door's wall face."""
+        env = self.env
+        positions = env.agent_positions
+        for h in self.hiders():
+            if h != builder:
+                depth = float((positions[h] - poses["mid"]) @ poses["normal"])
+                if depth < self.INSIDE or not env.room.contains(positions[h])[0]:
+                    return False
+        return True
+
+    # --- acting ------------------------------------------------------------------------
 
     def _action(self, agent, i):
-        if i not in self.jobs:
-            return super()._action(agent, i)
-        door, box, state = self.jobs[i]
+        job = self.jobs.get(i)
+        if job is None:
+            return self._hide(i)
+        env = self.env
+        box = job["box"]
+        centre = env.box_positions[box]
+        if env.box_locks[box] == "hider":  # done: stay by it, facing it
+            return self.action(i, face=centre)
+        self._choose_mode(i, job)
+        held = env.holding[agent]
+        if held == box and job["mode"] == job.get("gripped"):
+            return self._tow(i, job) if job["mode"] == "tow" else self._carry(i, job)
+        if held >= 0:  # the wrong plank, or the wrong grip for the next move: let go
+            return self.action(i, face=centre)
+        job["gripped"] = job["mode"]
+        return self._grip_end(i, job) if job["mode"] == "tow" else self._grip(i, job)
+
+    def _along(self, job: dict, point) -> float:
+        return float((np.asarray(point) - job["poses"]["mid"]) @ job["poses"]["along"])
+
+    def _choose_mode(self, i: int, job: dict) -> None:
+        """``push`` (broadside, gripped at a face) until the plank lies parked beside the door and
+        everyone is in; then ``tow`` (gripped at the end nearer the door) across the door; back
+        to ``push`` (straight at the wall) should the tow leave it across the door but not covering it."""
+        env = self.env
+        box, poses = job["box"], job["poses"]
+        centre, velocity = env.box_positions[box], self._velocity[i]
+        flush = float((centre - poses["mid"]) @ poses["normal"]) < 0.5 * env.config.box_dimensions[1] + 0.06
+        parked = flush and abs(self._along(job, centre) - self._along(job, job["stage"])) < 0.4
+        if job["mode"] == "push" and parked and self._others_inside(i, poses):
+            job["mode"] = "tow"
+        elif job["mode"] == "tow" and abs(self._along(job, centre)) < 0.25 and float(np.hypot(*velocity)) < 0.2:
+            job["mode"] = "push"
+
+    def _hide(self, i: int) -> np.ndarray:
+        """A hider with no plank to move walks to the room's far side, away from the builders' parking spots."""
         env = self.env
         position = env.agent_positions[i]
+        stages = [job["stage"] for job in self.jobs.values()]
+        cells = self.hide_cells()
+        far = [c for c in cells if self.distance_map(cells[0])[c] <= 2] or cells
+        target = np.array(cell_centre(max(far, key=lambda c: min((float(np.hypot(*(np.array(cell_centre(c)) - s))) for s in stages), default=0.0))))
+        goal = self.navigator.waypoint(position, target)
+        walls, radius = env.arena.static_boxes, float(env.arena.radii[i])
+        boxes = (env.box_positions, env.box_angles, env.box_half_extents)
+
+        def cost(q) -> float:
+            blocked = plank_handling.clearance(q, walls)[0] < radius - 0.03 or point_rectangle_distances(np.asarray(q)[None], *boxes).min() < radius - 0.05
+            return float(np.hypot(*(q - goal))) + (3.0 if blocked else 0.0)
+
+        return self._move(i, self._best_move(i, cost), target)
+
+    def _best_move(self, i: int, cost) -> tuple[int, int]:
+        """The drive command (x, y) whose predicted next position costs least (braking wins ties)."""
+        env = self.env
+        position, velocity = env.agent_positions[i], self._velocity[i]
+        speed, seconds = env.config.max_speed, env.config.step_seconds
+        others = np.delete(env.agent_positions, i, axis=0)
+        near = 2.0 * float(env.arena.radii[i]) + 0.05
+
+        def total(move) -> float:
+            q = plank_handling.predicted(position, velocity, move, speed, seconds)
+            crowded = len(others) and float(np.hypot(*(others - q).T).min()) < near  # other agents are obstacles
+            return cost(q) + (3.0 if crowded else 0.0) + (0.0 if move == (1, 1) else 0.01)
+
+        scored = [(total(m), k) for k, m in enumerate(plank_handling.MOVES)]
+        return plank_handling.MOVES[min(scored)[1]]
+
+    def _move(self, i: int, move, face, grab: int = 0, lock: int = 0) -> np.ndarray:
+        turn = self.turn(i, heading_to(self.env.agent_positions[i], face))
+        return np.array([move[0], move[1], turn, grab, lock], dtype=np.int64)
+
+    def _grip(self, i: int, job: dict) -> np.ndarray:
+        """Walk round the plank to the middle of the job's face (never through the plank); grab
+        once the face is within reach and the plank in sight."""
+        env = self.env
+        box, side = job["box"], job["side"]
+        position = env.agent_positions[i]
+        centre, angle, half = env.box_positions[box], float(env.box_angles[box]), env.box_half_extents[box]
+        radius, reach = float(env.arena.radii[i]), env.config.grab_reach
+        along, out = plank_handling.to_local(position, centre, angle) * np.array([1.0, side])
+        gap = out - half[1] - radius
+        if env.sees_boxes[i, box] and -0.02 <= gap <= reach - 0.05 and abs(along) <= self.GRIP_ALONG:
+            return self._move(i, (1, 1), centre, grab=1)
+        walls = env.arena.static_boxes
+        plank = (centre[None], np.array([angle]), half[None])
+
+        def blocked(point) -> float:  # walls, and the plank's body (not its face: touching that is fine)
+            wall = 10.0 if plank_handling.clearance(point, walls)[0] < radius - 0.03 else 0.0
+            a, o = plank_handling.to_local(point, centre, angle) * np.array([1.0, side])
+            inside = float(point_rectangle_distances(np.asarray(point)[None], *plank)[0, 0]) < radius - 0.02
+            return wall + (10.0 if inside and (o < half[1] or abs(a) > half[0]) else 0.0)
+
+        if float(np.hypot(*(centre - position))) > 2.0:  # far: head for the face by the plan
+            goal = self.navigator.waypoint(position, plank_handling.face_point(centre, angle, half, side, radius + 0.1))
+            return self._move(i, self._best_move(i, lambda q: float(np.hypot(*(q - goal))) + blocked(q)), centre)
+        if out < half[1] + radius - 0.1:  # level with the plank or behind it: round the nearer end
+            end = 1.0 if along >= 0 else -1.0
+            corner = centre + plank_handling.rotation(angle) @ np.array([end * (half[0] + radius + 0.2), side * (half[1] + radius + 0.2)])
+            goal = self.navigator.waypoint(position, corner)
+            return self._move(i, self._best_move(i, lambda q: float(np.hypot(*(q - goal))) + blocked(q)), centre)
+
+        def to_face(q) -> float:
+            a, o = plank_handling.to_local(q, centre, angle) * np.array([1.0, side])
+            g = o - half[1] - radius
+            return max(abs(a) - 0.5 * self.GRIP_ALONG, 0.0) + max(g - 0.5 * reach, 0.0) + 0.5 * max(-g, 0.0) + blocked(q)
+
+        return self._move(i, self._best_move(i, to_face), centre)
+
+    def _grip_end(self, i: int, job: dict) -> np.ndarray:
+        """Walk to the plank's end nearer the door (along the wall, not through the plank) and grab it there."""
+        env = self.env
+        box, poses = job["box"], job["poses"]
+        position = env.agent_positions[i]
+        centre, angle, half = env.box_positions[box], float(env.box_angles[box]), env.box_half_extents[box]
+        radius, reach = float(env.arena.radii[i]), env.config.grab_reach
+        axis = plank_handling.rotation(angle) @ np.array([1.0, 0.0])
+        end = min((1.0, -1.0), key=lambda e: abs(self._along(job, centre + axis * e * half[0])))
+        a, b = plank_handling.to_local(position, centre, angle)
+        gap = end * a - half[0] - radius
+        if env.sees_boxes[i, box] and -0.02 <= gap <= reach - 0.05 and abs(b) <= 0.2:
+            return self._move(i, (1, 1), centre, grab=1)
+        target = centre + axis * end * (half[0] + radius + plank_handling.GRIP_GAP)
+        depth = float((target - poses["mid"]) @ poses["normal"])
+        target = target + poses["normal"] * max(0.0, radius + 0.02 - depth)  # not in the wall
+        if end * a < half[0]:  # beside the plank: keep clear of its body on the way
+            target = target + poses["normal"] * 0.5
+        plank = (centre[None], np.array([angle]), half[None])
+
+        def cost(q) -> float:
+            inside = float(point_rectangle_distances(np.asarray(q)[None], *plank)[0, 0]) < radius - 0.02
+            wall = plank_handling.clearance(q, env.arena.static_boxes)[0] < radius - 0.03
+            return float(np.hypot(*(q - target))) + 10.0 * (inside or wall)
+
+        return self._move(i, self._best_move(i, cost), centre)
+
+    def _tow(self, i: int, job: dict) -> np.ndarray:
+        """Tow the plank (gripped at its end) along the wall until it lies across the door; lock it there."""
+        env = self.env
+        box, door, poses = job["box"], job["door"], job["poses"]
+        position = env.agent_positions[i]
         centre = env.box_positions[box]
-        locks = env.box_locks
-        if locks[box] == "hider":
-            state["stage"] = "done"
-        if state["stage"] == "done":
-            return self.action(i, face=centre)
-        a, b, normal = door.opening(env.config.wall_thickness)
-        along = (b - a) / np.linalg.norm(b - a)
-        mid = 0.5 * (a + b)
-        length = max(env.box_half_extents[box]) * 2.0
+        half = env.box_half_extents
+        covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], half[box : box + 1], env.arena.static_boxes)
+        if covered:
+            return self._move(i, (1, 1), centre, grab=1, lock=self.LOCK)
+        error = -self._along(job, centre)
+        speed = float(self._velocity[i] @ poses["along"])
+        slide = self._slide(error, speed)
+        depth = float((position - poses["mid"]) @ poses["normal"])
         radius = float(env.arena.radii[i])
-        # The towing line runs along the wall, one agent radius (+ a little) in from its face.
-        lane = mid + normal * (radius + 0.01)
-        tow = 0.5 * length + radius + self.TOW_GAP
-        # Tow from the side of the door the box is on: finish with the box centred on the door.
-        side = 1.0 if float(np.dot(centre - mid, along)) >= 0 else -1.0
-        finish = lane - along * side * tow  # the agent ends past the door, the box trails across it
-        start = lane + along * side * (tow + 0.3)
-        holding = env.holding[agent] == box
-        covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], env.box_half_extents[box : box + 1], env.arena.static_boxes)
-        if covered and state["stage"] != "release":
-            state["stage"] = "release"  # the box lies across the door (towed there, or it started there)
-        if state["stage"] == "fetch":
-            if holding:
-                state["stage"] = "to_start"
-            else:
-                angle = float(env.box_angles[box])
-                axis = np.array([math.cos(angle), math.sin(angle)])
-                if float(np.dot(axis, position - centre)) < 0:  # the box end nearer the agent
-                    axis = -axis
-                end = centre + axis * (0.5 * length + radius + self.TOW_GAP)
-                beyond = centre + axis * (0.5 * length + radius + 0.5)
-                lateral = abs(float(np.dot(position - centre, np.array([-axis[1], axis[0]]))))
-                in_line = float(np.dot(position - centre, axis)) > 0.5 * length + radius and lateral < 0.35
-                if in_line:  # grab as soon as the end is in reach (the env takes the nearest box seen)
-                    return self.action(i, move_to=end, face=centre, grab=1, deadband=0.15)
-                return self.action(i, move_to=self.waypoint(position, beyond), face=centre, deadband=0.15)
-        if not holding and state["stage"] in ("to_start", "tow"):
-            state["stage"] = "fetch"
-            return self.action(i, face=centre)
-        if state["stage"] == "to_start":
-            if np.hypot(*(start - position)) < 0.3:
-                state["stage"] = "tow"
-            return self.action(i, move_to=self.waypoint(position, start), face=centre, grab=1, deadband=0.15)
-        if state["stage"] == "tow":
-            # One env step at full speed covers 0.5 m: drive along the wall, correct sideways
-            # only when well off the lane, and stop within a quarter metre of the finish.
-            # Near the finish it moves in pulses (a step of drive from rest goes about 0.13 m, then a
-            # step of brake) until the box covers the door (checked above) or the finish is reached.
-            error = finish - position
-            along_error, lane_error = float(error @ along), float(error @ normal)
-            if abs(along_error) < 0.08:
-                state["stage"] = "release"
-                return self.action(i, face=centre, grab=0)
-            state["pulse"] = not state.get("pulse", False)
-            if abs(along_error) < 0.6 and not state["pulse"]:
-                return np.array([1, 1, self.turn(i, heading_to(position, centre)), 1, 0], dtype=np.int64)
-            command = along * np.sign(along_error) + (normal * np.sign(lane_error) if abs(lane_error) > 0.15 else 0.0)
-            dx, dy = (1 + int(np.sign(round(float(c), 6))) for c in command)
-            return np.array([dx, dy, self.turn(i, heading_to(position, centre)), 1, 0], dtype=np.int64)
-        # release: let go, step up to the middle of the box's room side and press it flat
-        # against the wall (in pulses); lock it once it covers the door, or as preparation ends.
-        width = 2.0 * float(min(env.box_half_extents[box]))
-        if not covered and abs(float((centre - mid) @ along)) > 0.15 and not holding:
-            state.update(stage="fetch", pressing=False)  # it came to rest off the door: tow it again
-            return self.action(i, face=centre)
-        front = centre + normal * (0.5 * width + radius + 0.02)
-        late = env.step_count >= env.prep_steps - 2
-        lock = self.LOCK if covered or late else 0
-        if np.hypot(*(front - position)) > 0.3 and not state.get("pressing"):
-            return self.action(i, move_to=self.waypoint(position, front), face=centre, grab=0, lock=lock)
-        state["pressing"] = True
-        state["pulse"] = not state.get("pulse", False)
-        if not state["pulse"] or covered:
-            return self.action(i, face=centre, grab=0, lock=lock)
-        dx, dy = (1 + int(np.sign(round(float(c), 6))) for c in -normal)
-        return np.array([dx, dy, self.turn(i, heading_to(position, centre)), 0, lock], dtype=np.int64)
+        at_gap = abs(self._along(job, position)) < 0.5 + radius
+        wallward = -1.0 if depth > radius + 0.12 and not at_gap else 0.0
+        command = poses["normal"] * wallward + poses["along"] * slide
+        return self._move(i, tuple(1 + int(np.sign(round(float(c), 6))) for c in command), centre, grab=1)
+
+    @staticmethod
+    def _slide(error: float, speed: float) -> float:
+        """-1, 0 or +1 along the wall: drive towards ``error``; brake when near, or when coasting there."""
+        if abs(error) < 0.05 or (speed * error > 0 and abs(error) < 0.04 + 0.1 * abs(speed)):
+            return 0.0
+        return float(np.sign(error))
+
+    def _carry(self, i: int, job: dict) -> np.ndarray:
+        """Turn the held plank along the wall and press it flat against the wall beside the door,
+        or across the door once every other hider is in; lock it as soon as it covers the door."""
+        env = self.env
+        box, door, poses = job["box"], job["door"], job["poses"]
+        position = env.agent_positions[i]
+        centre, angle = env.box_positions[box], float(env.box_angles[box])
+        half = env.box_half_extents
+        covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], half[box : box + 1], env.arena.static_boxes)
+        if covered:  # lock it where it lies; no push this step, so it is not sunk in the wall
+            return self._move(i, (1, 1), centre, grab=1, lock=self.LOCK)
+        goal = poses["cover"] if self._others_inside(i, poses) else job["stage"]
+        grip = plank_handling.to_local(position, centre, angle)
+        goal_angle = plank_handling.goal_angle(grip, poses["normal"])
+        if abs(plank_handling.wrap(goal_angle - angle)) > self.TURN_FIRST:  # turn it first (walk round its centre)
+            target = plank_handling.carrot(position, centre, angle, goal, goal_angle)
+            return self.action(i, move_to=target, face=centre, grab=1, deadband=0.1)
+        normal, along = poses["normal"], poses["along"]
+        error = float((goal - centre) @ along)
+        slide = self._slide(error, float(self._velocity[i] @ along))
+        depth = float((centre - poses["mid"]) @ normal) - 0.5 * env.config.box_dimensions[1]
+        press = 0.0 if depth < 0.02 and slide else 1.0  # flat on the wall: slide without pressing
+        command = -normal * press + slide * along
+        move = tuple(1 + int(np.sign(round(float(c), 6))) for c in command)
+        return self._move(i, move, centre, grab=1)
