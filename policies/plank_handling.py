@@ -66,22 +66,21 @@ def face_point(centre, angle: float, half_extents, side: int, distance: float) -
 
 
 def goal_angle(grip_local: np.ndarray, normal: np.ndarray) -> float:
-    """The plank angle that puts the grip point on the room side of the plank (along ``normal``):
-    with the grip on a long face, the long side then lies along the wall."""
-    return wrap(math.atan2(normal[1], normal[0]) - math.atan2(grip_local[1], grip_local[0]))
+    """The plank angle that turns the long face the agent grips (the side of ``grip_local``'s
+    local y) towards ``normal``: the plank then lies along the wall, the agent on the room side."""
+    side = 1.0 if grip_local[1] >= 0 else -1.0
+    return wrap(math.atan2(normal[1], normal[0]) - side * 0.5 * math.pi)
 
 
 def carrot(position, centre, angle: float, goal_centre, goal_angle_: float, max_turn: float = MAX_TURN) -> np.ndarray:
     """Where the agent holding the plank should be after this step (see the module docstring).
 
-    The plank turns by at most ``max_turn`` towards ``goal_angle_``; while it is still more
-    than 20 degrees off that angle its centre stays put (a turn and a push at once slew it).
+    The plank turns by at most ``max_turn`` towards ``goal_angle_`` while its centre moves
+    at most :data:`MAX_SHIFT` towards ``goal_centre``.
     """
     grip = to_local(position, centre, angle)
     turn = float(np.clip(wrap(goal_angle_ - angle), -max_turn, max_turn))
     shift = np.asarray(goal_centre, dtype=np.float64) - centre
-    if abs(wrap(goal_angle_ - angle)) > 0.35:
-        shift = shift * 0.0  # turning and pushing at once slews it: turn first
     norm = float(np.hypot(*shift))
     if norm > MAX_SHIFT:
         shift = shift * (MAX_SHIFT / norm)
@@ -198,3 +197,14 @@ def predicted(position, velocity, move, max_speed: float, step_seconds: float) -
     if norm > 1.0:
         direction /= norm
     return np.asarray(position) + COMMAND_SHARE * direction * max_speed * step_seconds + CARRY_SECONDS * np.asarray(velocity)
+
+
+def closest_move(direction) -> tuple[int, int]:
+    """The drive command (x, y components) of the 8 whose direction is closest to ``direction``."""
+    direction = np.asarray(direction, dtype=np.float64)
+
+    def cosine(move) -> float:
+        d = np.array(move, dtype=np.float64) - 1.0
+        return float(d @ direction) / max(float(np.hypot(*d)), 1e-9)
+
+    return max((m for m in MOVES if m != (1, 1)), key=cosine)

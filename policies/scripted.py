@@ -205,6 +205,8 @@ class FortBuildingHiders(HidingHiders):
     GRIP_ALONG = 0.3
     #: Turn error (rad) above which the builder turns the plank before pushing it.
     TURN_FIRST = 0.35
+    COVER_DIRECT = True
+    DAMP = True
 
     def __init__(self, env, seed: int = 0):
         super().__init__(env, seed)
@@ -324,9 +326,11 @@ class FortBuildingHiders(HidingHiders):
         goal = self.navigator.waypoint(position, target)
         walls, radius = env.arena.static_boxes, float(env.arena.radii[i])
         boxes = (env.box_positions, env.box_angles, env.box_half_extents)
+        inside = bool(env.room.contains(position)[0])  # outside, walk through planks (one may block the door)
 
         def cost(q) -> float:
-            blocked = plank_handling.clearance(q, walls)[0] < radius - 0.03 or point_rectangle_distances(np.asarray(q)[None], *boxes).min() < radius - 0.05
+            planks = inside and point_rectangle_distances(np.asarray(q)[None], *boxes).min() < radius - 0.05
+            blocked = plank_handling.clearance(q, walls)[0] < radius - 0.03 or planks
             return float(np.hypot(*(q - goal))) + (3.0 if blocked else 0.0)
 
         return self._move(i, self._best_move(i, cost), target)
@@ -366,8 +370,12 @@ class FortBuildingHiders(HidingHiders):
         walls = env.arena.static_boxes
         plank = (centre[None], np.array([angle]), half[None])
 
+        outside = not env.room.contains(position)[0]  # outside, walk through it (it may block the door)
+
         def blocked(point) -> float:  # walls, and the plank's body (not its face: touching that is fine)
             wall = 10.0 if plank_handling.clearance(point, walls)[0] < radius - 0.03 else 0.0
+            if outside:
+                return wall
             a, o = plank_handling.to_local(point, centre, angle) * np.array([1.0, side])
             inside = float(point_rectangle_distances(np.asarray(point)[None], *plank)[0, 0]) < radius - 0.02
             return wall + (10.0 if inside and (o < half[1] or abs(a) > half[0]) else 0.0)
@@ -442,6 +450,12 @@ class FortBuildingHiders(HidingHiders):
             return 0.0
         return float(np.sign(error))
 
+    def _away(self, box: int) -> np.ndarray:
+        """Unit vector from the plank towards the middle of the room (open floor to turn it on)."""
+        centre = self.env.box_positions[box]
+        away = np.mean([cell_centre(c) for c in self.env.room.cells], axis=0) - centre
+        return away / max(float(np.hypot(*away)), 1e-9)
+
     def _carry(self, i: int, job: dict) -> np.ndarray:
         """Turn the held plank along the wall and press it flat against the wall beside the door,
         or across the door once every other hider is in; lock it as soon as it covers the door."""
@@ -453,12 +467,24 @@ class FortBuildingHiders(HidingHiders):
         covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], half[box : box + 1], env.arena.static_boxes)
         if covered:  # lock it where it lies; no push this step, so it is not sunk in the wall
             return self._move(i, (1, 1), centre, grab=1, lock=self.LOCK)
-        goal = poses["cover"] if self._others_inside(i, poses) else job["stage"]
+        in_front = abs(self._along(job, centre)) < 0.4
+        goal = poses["cover"] if (in_front or self.COVER_DIRECT) and self._others_inside(i, poses) else job["stage"]
         grip = plank_handling.to_local(position, centre, angle)
         goal_angle = plank_handling.goal_angle(grip, poses["normal"])
-        if abs(plank_handling.wrap(goal_angle - angle)) > self.TURN_FIRST:  # turn it first (walk round its centre)
-            target = plank_handling.carrot(position, centre, angle, goal, goal_angle)
-            return self.action(i, move_to=target, face=centre, grab=1, deadband=0.1)
+        turning = plank_handling.wrap(angle - job.get("angle_before", angle))  # radians this last step
+        job["angle_before"] = angle
+        error = plank_handling.wrap(goal_angle - angle)
+        if abs(error) > self.TURN_FIRST:  # turn it first (walk round its centre), braking as it swings near
+            if self.DAMP and turning * error > 0 and abs(error) < 1.2 * abs(turning) + 0.1:
+                return self._move(i, (1, 1), centre, grab=1)
+            radial = position - centre
+            tangent = plank_handling.rotation(math.copysign(0.5 * math.pi, error)) @ radial
+            tangent = tangent / max(float(np.hypot(*tangent)), 1e-9)
+            if abs(turning) < 0.03 and job.get("turn_commanded"):  # it did not turn: jammed, so move it towards open floor
+                tangent = tangent + 0.8 * self._away(box)
+            job["turn_commanded"] = True
+            return self._move(i, plank_handling.closest_move(tangent), centre, grab=1)
+        job["turn_commanded"] = False
         normal, along = poses["normal"], poses["along"]
         error = float((goal - centre) @ along)
         slide = self._slide(error, float(self._velocity[i] @ along))
