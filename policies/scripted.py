@@ -202,10 +202,13 @@ class FortBuildingHiders(HidingHiders):
     #: Distance (m) inside the door's wall face a hider must be before the door is closed on it.
     INSIDE = 0.9
     #: How far (m) from the middle of a face the builder may take hold (a push stays straight).
-    GRIP_ALONG = 0.3
+    GRIP_ALONG = 0.15
     #: Turn error (rad) above which the builder turns the plank before pushing it.
-    TURN_FIRST = 0.35
+    TURN_FIRST = 0.6
     COVER_DIRECT = True
+    AIMED = False
+    #: How far (m) in front of the door's wall face the plank waits, parallel to it, for the others to come in.
+    FRONT = 0.85
     DAMP = True
 
     def __init__(self, env, seed: int = 0):
@@ -261,8 +264,11 @@ class FortBuildingHiders(HidingHiders):
         centre, angle, half = env.box_positions[box], float(env.box_angles[box]), env.box_half_extents[box]
         grip = plank_handling.face_point(centre, angle, half, side, self._grip_distance(hider))
         room = env.room
-        if plank_handling.clearance(grip, env.arena.static_boxes)[0] < float(env.arena.radii[hider]) or not room.contains(grip)[0]:
-            return math.inf  # the face is against a wall: nowhere to stand
+        radius = float(env.arena.radii[hider])
+        others = [k for k in range(len(env.box_positions)) if k != box]
+        crowded = others and point_rectangle_distances(grip[None], env.box_positions[others], env.box_angles[others], env.box_half_extents[others]).min() < radius
+        if crowded or plank_handling.clearance(grip, env.arena.static_boxes)[0] < radius or not room.contains(grip)[0]:
+            return math.inf  # the face is against a wall or another plank: nowhere to stand
         walk = self.navigator.length(env.agent_positions[hider], grip)
         turn = abs(plank_handling.wrap(plank_handling.goal_angle(plank_handling.to_local(grip, centre, angle), poses["normal"]) - angle))
         return walk + 0.8 * turn + float(np.hypot(*(poses["cover"] - centre)))
@@ -292,9 +298,14 @@ class FortBuildingHiders(HidingHiders):
         self._choose_mode(i, job)
         held = env.holding[agent]
         if held == box and job["mode"] == job.get("gripped"):
-            return self._tow(i, job) if job["mode"] == "tow" else self._carry(i, job)
+            return self._tow(i, job) if job["mode"] == "tow" else (self._carry_aimed(i, job) if self.AIMED else self._carry(i, job))
         if held >= 0:  # the wrong plank, or the wrong grip for the next move: let go
             return self.action(i, face=centre)
+        if job["mode"] == "push" and math.isinf(self._job_cost(i, box, job["side"], job["poses"])):
+            self.jobs = self._assign_jobs()  # its face got blocked (planks knocked together): choose again
+            if i not in self.jobs:
+                return self._hide(i)
+            job = self.jobs[i]
         job["gripped"] = job["mode"]
         return self._grip_end(i, job) if job["mode"] == "tow" else self._grip(i, job)
 
@@ -493,3 +504,64 @@ class FortBuildingHiders(HidingHiders):
         command = -normal * press + slide * along
         move = tuple(1 + int(np.sign(round(float(c), 6))) for c in command)
         return self._move(i, move, centre, grab=1)
+
+    @staticmethod
+    def _axis_move(command) -> tuple[int, int]:
+        """The drive command (x, y components) for a direction given as a vector."""
+        return tuple(1 + int(np.sign(round(float(c), 6))) for c in command)
+
+    def _turn_towards(self, i: int, job: dict, goal_angle: float, tolerance: float, turning: float):
+        """One step of turning the held plank towards ``goal_angle`` (walking round its centre,
+        braking as it swings near: ``turning`` is how far it turned in the last step); None once
+        it is within ``tolerance``."""
+        env = self.env
+        box = job["box"]
+        position, centre, angle = env.agent_positions[i], env.box_positions[box], float(env.box_angles[box])
+        error = plank_handling.wrap(goal_angle - angle)
+        if abs(error) <= tolerance:
+            job["turn_commanded"] = False
+            return None
+        if turning * error > 0 and abs(error) < 1.2 * abs(turning) + 0.1:
+            return self._move(i, (1, 1), centre, grab=1)
+        radial = position - centre
+        tangent = plank_handling.rotation(math.copysign(0.5 * math.pi, error)) @ radial
+        tangent = tangent / max(float(np.hypot(*tangent)), 1e-9)
+        if abs(turning) < 0.03 and job.get("turn_commanded"):  # it did not turn: jammed, so move it towards open floor
+            tangent = tangent + 0.8 * self._away(box)
+        job["turn_commanded"] = True
+        return self._move(i, plank_handling.closest_move(tangent), centre, grab=1)
+
+    def _carry_aimed(self, i: int, job: dict) -> np.ndarray:
+        """Aim, push, turn, push: the plank moves only broadside (along the line from the agent
+        to its centre, the one stable push): first to a point in front of the door, then, once
+        everyone is in, straight at the wall across the door; it is locked as soon as it covers it."""
+        env = self.env
+        box, door, poses = job["box"], job["door"], job["poses"]
+        position = env.agent_positions[i]
+        centre, angle = env.box_positions[box], float(env.box_angles[box])
+        half = env.box_half_extents
+        covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], half[box : box + 1], env.arena.static_boxes)
+        if covered:  # lock it where it lies; no push this step, so it is not sunk in the wall
+            return self._move(i, (1, 1), centre, grab=1, lock=self.LOCK)
+        side = 1.0 if plank_handling.to_local(position, centre, angle)[1] >= 0 else -1.0
+        turning = plank_handling.wrap(angle - job.get("angle_before", angle))
+        job["angle_before"] = angle
+        front = poses["cover"] + poses["normal"] * self.FRONT
+        offset = front - centre
+        if job.get("phase") != "in" and float(np.hypot(*offset)) > 0.25:
+            move = plank_handling.closest_move(offset)
+            direction = np.array(move, dtype=np.float64) - 1.0
+            grip = plank_handling.to_local(position, centre, angle)  # the push is stable along agent -> centre
+            aim = plank_handling.wrap(math.atan2(direction[1], direction[0]) - math.atan2(-grip[1], -grip[0]))
+            turn = self._turn_towards(i, job, aim, 0.2, turning)
+            if turn is not None:
+                return turn
+            return self._move(i, move, centre, grab=1)
+        job["phase"] = "in"
+        goal_angle = plank_handling.goal_angle(plank_handling.to_local(position, centre, angle), poses["normal"])
+        turn = self._turn_towards(i, job, goal_angle, 0.12, turning)
+        if turn is not None:
+            return turn
+        if not self._others_inside(i, poses):
+            return self._move(i, (1, 1), centre, grab=1)  # in front of the door, clear of it: wait
+        return self._move(i, self._axis_move(-poses["normal"]), centre, grab=1)
