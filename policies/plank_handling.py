@@ -128,6 +128,16 @@ class Navigator:
         self.plan, self.walls, self.margin = plan, np.asarray(walls, dtype=np.float64), float(margin)
         self._maps: dict = {}
 
+    def _free_cell(self, point):
+        """The free cell holding ``point``, or (thin walls: a wall cell is mostly floor) the free
+        neighbour nearest to it; None when there is none."""
+        cell = cell_of(*point)
+        if self.plan.is_free(cell):
+            return cell
+        options = [(cell[0] + dr, cell[1] + dc) for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))]
+        options = [c for c in options if self.plan.is_free(c)]
+        return min(options, key=lambda c: float(np.hypot(*(np.array(cell_centre(c)) - point))), default=None)
+
     def _cell_path(self, here, there) -> list:
         if there not in self._maps:
             self._maps[there] = self.plan.distance_map([there])
@@ -148,8 +158,8 @@ class Navigator:
         position, goal = np.asarray(position, dtype=np.float64), np.asarray(goal, dtype=np.float64)
         if segment_clear(position, goal, self.walls, self.margin):
             return goal
-        here, there = cell_of(*position), cell_of(*goal)
-        if not (self.plan.is_free(here) and self.plan.is_free(there)):
+        here, there = self._free_cell(position), self._free_cell(goal)
+        if here is None or there is None:
             return goal
         path = self._cell_path(here, there)
         if len(path) < 2:

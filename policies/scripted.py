@@ -340,7 +340,7 @@ class FortBuildingHiders(HidingHiders):
         inside = bool(env.room.contains(position)[0])  # outside, walk through planks (one may block the door)
 
         def cost(q) -> float:
-            planks = inside and point_rectangle_distances(np.asarray(q)[None], *boxes).min() < radius - 0.05
+            planks = inside and point_rectangle_distances(np.asarray(q)[None], *boxes).min() < radius + 0.05
             blocked = plank_handling.clearance(q, walls)[0] < radius - 0.03 or planks
             return float(np.hypot(*(q - goal))) + (3.0 if blocked else 0.0)
 
