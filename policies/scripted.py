@@ -210,6 +210,7 @@ class FortBuildingHiders(HidingHiders):
     #: How far (m) in front of the door's wall face the plank waits, parallel to it, for the others to come in.
     FRONT = 0.85
     DAMP = True
+    DAMP_GAIN = 1.2
 
     def __init__(self, env, seed: int = 0):
         super().__init__(env, seed)
@@ -486,7 +487,7 @@ class FortBuildingHiders(HidingHiders):
         job["angle_before"] = angle
         error = plank_handling.wrap(goal_angle - angle)
         if abs(error) > self.TURN_FIRST:  # turn it first (walk round its centre), braking as it swings near
-            if self.DAMP and turning * error > 0 and abs(error) < 1.2 * abs(turning) + 0.1:
+            if self.DAMP and turning * error > 0 and abs(error) < self.DAMP_GAIN * abs(turning) + 0.1:
                 return self._move(i, (1, 1), centre, grab=1)
             radial = position - centre
             tangent = plank_handling.rotation(math.copysign(0.5 * math.pi, error)) @ radial
