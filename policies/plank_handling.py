@@ -2,26 +2,25 @@
 
 The grab is a pivot joint at the agent's centre (``envs.hide_and_seek.tools``), so how a
 held plank moves depends on where the agent took hold of it. Holding it by the middle of
-a long face, as :class:`policies.scripted.FortBuildingHiders` does, three moves are
-reliable on ``hide_and_seek_v1`` (measured; the reasons):
+a long face, as :class:`policies.scripted.FortBuildingHiders` does, three moves work on
+``hide_and_seek_v1`` (measured; the reasons):
 
 - **push broadside**: driving towards the plank's centre pushes it flat ahead. Its floor
   friction acts at its centre, in line with the push, and its turning friction (2.5 N m)
-  holds it against the small torque of an off-line push (up to about 25 degrees);
-- **turn**: walking round the plank's centre turns it about that centre (the pivot pulls
-  sideways at 0.6 m, more torque than the turning friction, less force than the sliding
-  friction), about 40 degrees a step;
+  holds it against the small torque of a push up to about 25 degrees off that line;
+- **turn**: walking round the plank's centre (along the tangent at the agent, one of the
+  eight drive directions) turns it about that centre, 30 to 40 degrees a step;
 - **press and slide along a wall**: pushed against a wall the plank lies flat on it
   (overlap under the 0.01 m a lock allows once the push stops), and driven along the wall
-  its friction turns the leading end into the wall, which stops it: it stays flat.
+  its friction turns the leading end into the wall, which holds it flat, until that end
+  reaches the door's gap (there it can swing into the doorway; the builder then turns and
+  presses it again).
 
-So every move is one rule: each step, the point where the agent should stand next (a
-*carrot*): the plank's centre moved a little towards its goal, turned a little towards its
-goal angle, with the agent's grip point (fixed in the plank's frame) carried along. The
-carrot is recomputed from the state every step, so knocks and slips are corrected.
-
-Navigation (:class:`Navigator`) walks straight lines between the plan's cells where the
-walls leave room for the agent (a 4-connected cell path costs up to 40% more steps).
+One step of drive moves an agent about 0.5 m at top speed, and what it had of its
+velocity carries into the next step, so the builder scores its nine drive commands by
+where each would take it (:func:`predicted`, fitted on v1) and reads the velocities from
+``state()``. Navigation (:class:`Navigator`) walks straight lines between the plan's cells
+where the walls leave room for the agent (a 4-connected cell path costs up to 40% more steps).
 """
 
 from __future__ import annotations
@@ -35,13 +34,15 @@ from marl.geometry import point_rectangle_distances
 
 from envs.hide_and_seek.observations import STATE_AGENT_COLUMNS, state_layout
 
-#: Most the carrot turns the plank in one env step (radians) and shifts its centre (m).
-MAX_TURN = 0.7
-MAX_SHIFT = 0.5
 #: How far (m) past the wall face the push aims, so the agent keeps pressing until the wall stops the plank.
 PRESS = 0.05
 #: Gap (m) between the agent's surface and the face it grabs (the grab reaches 0.4 m).
 GRIP_GAP = 0.06
+#: One step's displacement of a free agent, fitted on v1 (rms error 0.09 m): this share of the
+#: commanded step (top speed x step time) plus this many seconds of the velocity it had.
+COMMAND_SHARE, CARRY_SECONDS = 0.56, 0.088
+#: The nine drive commands (x, y components, each 0 / 1 / 2), braking first.
+MOVES = tuple((dx, dy) for dx in (1, 0, 2) for dy in (1, 0, 2))
 
 
 def wrap(angle: float) -> float:
@@ -70,21 +71,6 @@ def goal_angle(grip_local: np.ndarray, normal: np.ndarray) -> float:
     local y) towards ``normal``: the plank then lies along the wall, the agent on the room side."""
     side = 1.0 if grip_local[1] >= 0 else -1.0
     return wrap(math.atan2(normal[1], normal[0]) - side * 0.5 * math.pi)
-
-
-def carrot(position, centre, angle: float, goal_centre, goal_angle_: float, max_turn: float = MAX_TURN) -> np.ndarray:
-    """Where the agent holding the plank should be after this step (see the module docstring).
-
-    The plank turns by at most ``max_turn`` towards ``goal_angle_`` while its centre moves
-    at most :data:`MAX_SHIFT` towards ``goal_centre``.
-    """
-    grip = to_local(position, centre, angle)
-    turn = float(np.clip(wrap(goal_angle_ - angle), -max_turn, max_turn))
-    shift = np.asarray(goal_centre, dtype=np.float64) - centre
-    norm = float(np.hypot(*shift))
-    if norm > MAX_SHIFT:
-        shift = shift * (MAX_SHIFT / norm)
-    return centre + shift + rotation(angle + turn) @ grip
 
 
 def door_poses(door, wall_thickness: float, dims, press: float = PRESS) -> dict:
@@ -182,12 +168,6 @@ class Navigator:
             here = nxt
         return total + float(np.hypot(*(goal - here)))
 
-
-#: One step's displacement of a free agent, fitted on v1 (rms error 0.09 m): this share of the
-#: commanded step (top speed x step time) plus this many seconds of the velocity it had.
-COMMAND_SHARE, CARRY_SECONDS = 0.56, 0.088
-#: The nine drive commands (x, y components, each 0 / 1 / 2), braking first.
-MOVES = tuple((dx, dy) for dx in (1, 0, 2) for dy in (1, 0, 2))
 
 
 def agent_velocities(env) -> np.ndarray:

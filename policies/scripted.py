@@ -2,7 +2,7 @@
 
 Four team policies, each built from the env it plays (``policy = ChasingSeekers(env)``:
 they read ``agent_positions``, ``agent_headings``, ``box_positions``, ``box_angles``,
-``box_locks``, ``holding``, ``plan``, ``room`` and ``in_preparation``, never private
+``box_locks``, ``holding``, ``plan``, ``room``, ``in_preparation`` and ``state()``, never private
 fields) and acting for the agents of their team that appear in the observation dict:
 
 - :class:`ChasingSeekers`: each seeker drives straight at the nearest hider and faces
@@ -11,9 +11,10 @@ fields) and acting for the agents of their team that appear in the observation d
   (through doors) to the nearest hider and faces it: it raids the room.
 - :class:`HidingHiders`: each hider walks into the hiders' room, to a cell as far from
   its doors as possible, and stays there facing a wall.
-- :class:`FortBuildingHiders`: one hider per door tows a box (grabbed at one end, so it
-  trails aligned behind) along the wall until it lies across the door, lets go, turns to
-  it and locks it; the other hiders hide in the room.
+- :class:`FortBuildingHiders`: one hider per door grabs a plank by the middle of a long
+  face, turns it along the door's wall, pushes it flat against the wall beside the door
+  and, once the other hiders are in, slides it across the door and locks it (the moves and
+  their physics: :mod:`policies.plank_handling`); the other hiders hide in the room.
 
 They are the yardsticks of the evaluation (``marl eval``: trained hiders against each
 scripted seeker team and the other way round) and of the game itself: the ranking
@@ -35,10 +36,6 @@ from policies import plank_handling
 
 #: Distance (m) within which a waypoint counts as reached.
 ARRIVED = 0.15
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def heading_to(src, dst) -> float:
@@ -117,7 +114,7 @@ class _Team:
 
     def turn(self, i: int, heading: float) -> int:
         step = self.env.config.turn_step
-        diff = _wrap(heading - float(self.env.agent_headings[i]))
+        diff = plank_handling.wrap(heading - float(self.env.agent_headings[i]))
         return 2 if diff > 0.5 * step else 0 if diff < -0.5 * step else 1
 
     def action(self, i: int, move_to=None, face=None, grab: int = 0, lock: int = 0, deadband: float = 0.08) -> np.ndarray:
@@ -181,36 +178,36 @@ class HidingHiders(_Team):
 class FortBuildingHiders(HidingHiders):
     """One hider per door pushes a plank flat across it and locks it once every hider is inside.
 
-    The plan (module :mod:`policies.plank_handling` gives the physics behind each move):
+    The plan (:mod:`policies.plank_handling` gives the physics behind each move):
 
     1. *Jobs*, once per episode: for each door, the hider, plank and long face with the
        cheapest job (walk to that face + turn the plank + push it to the door); the other
-       hiders walk into the room and hide at its far side.
+       hiders walk into the room and hide at its far side. A job whose face gets blocked
+       (planks knocked together) is chosen again.
     2. *Grip*: the builder walks round the plank (never through it) to the middle of the
-       chosen face, faces the plank and grabs it there.
-    3. *Carry*: each step it drives towards the carrot of
-       :func:`policies.plank_handling.carry`: the plank turns until its long side lies
-       along the wall and is pushed flat against the wall face beside the door (parked
-       there, it leaves the door open), then, once every other hider is inside, slid
-       along the wall across the door.
+       chosen face, faces the plank and grabs it there (other agents and planks are obstacles).
+    3. *Carry*: the plank is turned about its centre (the builder walks round it) until its
+       long side lies along the door's wall, pushed broadside at the wall and, flat on it,
+       slid along it: to a parking spot beside the door while some hider is still outside
+       (the door stays open for it), across the door once everyone is in.
     4. *Lock* as soon as the plank covers the door (the fort test of
-       :mod:`envs.hide_and_seek.forts`, on the plank's real pose); the push stops that
-       step, so the plank is not sunk in the wall when the lock needs it clear. A plank
-       that slips out of the grip is gripped again; a locked one is kept (nothing unlocks it).
+       :mod:`envs.hide_and_seek.forts` on the plank's real pose); the push stops that step,
+       so the plank is not sunk in the wall when the lock needs it clear.
+
+    Every step starts again from the public state (positions, angles, velocities from
+    ``state()``), so a knock or a slip is corrected, not compounded.
     """
 
     #: Distance (m) inside the door's wall face a hider must be before the door is closed on it.
     INSIDE = 0.9
     #: How far (m) from the middle of a face the builder may take hold (a push stays straight).
     GRIP_ALONG = 0.15
-    #: Turn error (rad) above which the builder turns the plank before pushing it.
+    #: Turn error (rad) above which the builder turns the plank before pushing it (measured
+    #: best of 0.25 - 0.75: the wall flattens what is left).
     TURN_FIRST = 0.6
-    COVER_DIRECT = True
-    AIMED = False
-    #: How far (m) in front of the door's wall face the plank waits, parallel to it, for the others to come in.
-    FRONT = 0.85
-    DAMP = True
-    DAMP_GAIN = 1.2
+    #: Braking while turning: brake when the error left is under this many times the last
+    #: step's turn (plus 0.1 rad), so the swing does not overshoot.
+    TURN_BRAKE = 1.2
 
     def __init__(self, env, seed: int = 0):
         super().__init__(env, seed)
@@ -234,7 +231,7 @@ class FortBuildingHiders(HidingHiders):
         self.jobs = self._assign_jobs()
 
     def _assign_jobs(self) -> dict:
-        """hider index -> job dict (door, box, side, its poses), cheapest first, one hider and plank per door."""
+        """hider index -> job (door, box, side, its poses, parking spot), cheapest first, one hider and plank per door."""
         env, room = self.env, getattr(self.env, "room", None)
         if room is None or not env.config.n_boxes:
             return {}
@@ -244,8 +241,8 @@ class FortBuildingHiders(HidingHiders):
             options = [(self._job_cost(h, b, side, poses), int(h), b, side) for h in hiders for b in boxes for side in (1, -1)]
             if not options:
                 break
-            cost, hider, box, side = min(options)
-            jobs[hider] = {"door": door, "box": box, "side": side, "poses": poses, "stage": self._stage(poses, box), "mode": "push"}
+            _, hider, box, side = min(options)
+            jobs[hider] = {"door": door, "box": box, "side": side, "poses": poses, "stage": self._stage(poses, box)}
             hiders.remove(hider)
             boxes.remove(box)
         return jobs
@@ -256,20 +253,17 @@ class FortBuildingHiders(HidingHiders):
         centre = self.env.box_positions[box]
         return min(poses["stages"], key=lambda stage: float(np.hypot(*(stage - centre))))
 
-    def _grip_distance(self, i: int) -> float:
-        return float(self.env.arena.radii[i]) + plank_handling.GRIP_GAP
-
     def _job_cost(self, hider: int, box: int, side: int, poses: dict) -> float:
-        """Metres of walking the job takes: to the face, round the turn, and the push to the door."""
+        """Metres of walking the job takes: to the face, round the turn, and the push to the door
+        (inf when the face is against a wall or another plank: nowhere to stand)."""
         env = self.env
         centre, angle, half = env.box_positions[box], float(env.box_angles[box]), env.box_half_extents[box]
-        grip = plank_handling.face_point(centre, angle, half, side, self._grip_distance(hider))
-        room = env.room
         radius = float(env.arena.radii[hider])
+        grip = plank_handling.face_point(centre, angle, half, side, radius + plank_handling.GRIP_GAP)
         others = [k for k in range(len(env.box_positions)) if k != box]
         crowded = others and point_rectangle_distances(grip[None], env.box_positions[others], env.box_angles[others], env.box_half_extents[others]).min() < radius
-        if crowded or plank_handling.clearance(grip, env.arena.static_boxes)[0] < radius or not room.contains(grip)[0]:
-            return math.inf  # the face is against a wall or another plank: nowhere to stand
+        if crowded or plank_handling.clearance(grip, env.arena.static_boxes)[0] < radius or not env.room.contains(grip)[0]:
+            return math.inf
         walk = self.navigator.length(env.agent_positions[hider], grip)
         turn = abs(plank_handling.wrap(plank_handling.goal_angle(plank_handling.to_local(grip, centre, angle), poses["normal"]) - angle))
         return walk + 0.8 * turn + float(np.hypot(*(poses["cover"] - centre)))
@@ -296,36 +290,21 @@ class FortBuildingHiders(HidingHiders):
         centre = env.box_positions[box]
         if env.box_locks[box] == "hider":  # done: stay by it, facing it
             return self.action(i, face=centre)
-        self._choose_mode(i, job)
         held = env.holding[agent]
-        if held == box and job["mode"] == job.get("gripped"):
-            return self._tow(i, job) if job["mode"] == "tow" else (self._carry_aimed(i, job) if self.AIMED else self._carry(i, job))
-        if held >= 0:  # the wrong plank, or the wrong grip for the next move: let go
+        if held == box:
+            return self._carry(i, job)
+        if held >= 0:  # took the wrong plank: let go
             return self.action(i, face=centre)
-        if job["mode"] == "push" and math.isinf(self._job_cost(i, box, job["side"], job["poses"])):
-            self.jobs = self._assign_jobs()  # its face got blocked (planks knocked together): choose again
+        if math.isinf(self._job_cost(i, box, job["side"], job["poses"])):
+            self.jobs = self._assign_jobs()  # its face got blocked: choose again
             if i not in self.jobs:
                 return self._hide(i)
             job = self.jobs[i]
-        job["gripped"] = job["mode"]
-        return self._grip_end(i, job) if job["mode"] == "tow" else self._grip(i, job)
+        return self._grip(i, job)
 
     def _along(self, job: dict, point) -> float:
+        """How far ``point`` lies along the door's wall from the door's middle."""
         return float((np.asarray(point) - job["poses"]["mid"]) @ job["poses"]["along"])
-
-    def _choose_mode(self, i: int, job: dict) -> None:
-        """``push`` (broadside, gripped at a face) until the plank lies parked beside the door and
-        everyone is in; then ``tow`` (gripped at the end nearer the door) across the door; back
-        to ``push`` (straight at the wall) should the tow leave it across the door but not covering it."""
-        env = self.env
-        box, poses = job["box"], job["poses"]
-        centre, velocity = env.box_positions[box], self._velocity[i]
-        flush = float((centre - poses["mid"]) @ poses["normal"]) < 0.5 * env.config.box_dimensions[1] + 0.06
-        parked = flush and abs(self._along(job, centre) - self._along(job, job["stage"])) < 0.4
-        if job["mode"] == "push" and parked and self._others_inside(i, poses):
-            job["mode"] = "tow"
-        elif job["mode"] == "tow" and abs(self._along(job, centre)) < 0.25 and float(np.hypot(*velocity)) < 0.2:
-            job["mode"] = "push"
 
     def _hide(self, i: int) -> np.ndarray:
         """A hider with no plank to move walks to the room's far side, away from the builders' parking spots."""
@@ -408,52 +387,49 @@ class FortBuildingHiders(HidingHiders):
 
         return self._move(i, self._best_move(i, to_face), centre)
 
-    def _grip_end(self, i: int, job: dict) -> np.ndarray:
-        """Walk to the plank's end nearer the door (along the wall, not through the plank) and grab it there."""
-        env = self.env
-        box, poses = job["box"], job["poses"]
-        position = env.agent_positions[i]
-        centre, angle, half = env.box_positions[box], float(env.box_angles[box]), env.box_half_extents[box]
-        radius, reach = float(env.arena.radii[i]), env.config.grab_reach
-        axis = plank_handling.rotation(angle) @ np.array([1.0, 0.0])
-        end = min((1.0, -1.0), key=lambda e: abs(self._along(job, centre + axis * e * half[0])))
-        a, b = plank_handling.to_local(position, centre, angle)
-        gap = end * a - half[0] - radius
-        if env.sees_boxes[i, box] and -0.02 <= gap <= reach - 0.05 and abs(b) <= 0.2:
-            return self._move(i, (1, 1), centre, grab=1)
-        target = centre + axis * end * (half[0] + radius + plank_handling.GRIP_GAP)
-        depth = float((target - poses["mid"]) @ poses["normal"])
-        target = target + poses["normal"] * max(0.0, radius + 0.02 - depth)  # not in the wall
-        if end * a < half[0]:  # beside the plank: keep clear of its body on the way
-            target = target + poses["normal"] * 0.5
-        plank = (centre[None], np.array([angle]), half[None])
-
-        def cost(q) -> float:
-            inside = float(point_rectangle_distances(np.asarray(q)[None], *plank)[0, 0]) < radius - 0.02
-            wall = plank_handling.clearance(q, env.arena.static_boxes)[0] < radius - 0.03
-            return float(np.hypot(*(q - target))) + 10.0 * (inside or wall)
-
-        return self._move(i, self._best_move(i, cost), centre)
-
-    def _tow(self, i: int, job: dict) -> np.ndarray:
-        """Tow the plank (gripped at its end) along the wall until it lies across the door; lock it there."""
+    def _carry(self, i: int, job: dict) -> np.ndarray:
+        """Turn the held plank along the wall, push it flat against the wall and slide it to the
+        parking spot, or across the door once every other hider is in; lock it as soon as it covers the door."""
         env = self.env
         box, door, poses = job["box"], job["door"], job["poses"]
-        position = env.agent_positions[i]
-        centre = env.box_positions[box]
+        centre, angle = env.box_positions[box], float(env.box_angles[box])
         half = env.box_half_extents
         covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], half[box : box + 1], env.arena.static_boxes)
-        if covered:
+        if covered:  # lock it where it lies; no push this step, so it is not sunk in the wall
             return self._move(i, (1, 1), centre, grab=1, lock=self.LOCK)
-        error = -self._along(job, centre)
-        speed = float(self._velocity[i] @ poses["along"])
-        slide = self._slide(error, speed)
-        depth = float((position - poses["mid"]) @ poses["normal"])
-        radius = float(env.arena.radii[i])
-        at_gap = abs(self._along(job, position)) < 0.5 + radius
-        wallward = -1.0 if depth > radius + 0.12 and not at_gap else 0.0
-        command = poses["normal"] * wallward + poses["along"] * slide
+        turn = self._turn(i, job)
+        if turn is not None:
+            return turn
+        normal, along = poses["normal"], poses["along"]
+        goal = poses["cover"] if self._others_inside(i, poses) else job["stage"]
+        slide = self._slide(float((goal - centre) @ along), float(self._velocity[i] @ along))
+        depth = float((centre - poses["mid"]) @ normal) - 0.5 * env.config.box_dimensions[1]
+        press = 0.0 if depth < 0.02 and slide else 1.0  # flat on the wall: slide without pressing
+        command = -normal * press + slide * along
         return self._move(i, tuple(1 + int(np.sign(round(float(c), 6))) for c in command), centre, grab=1)
+
+    def _turn(self, i: int, job: dict):
+        """One step of turning the held plank until its long side lies along the wall (walking
+        round its centre, braking as it swings near, moving it towards open floor if it jams);
+        None once it is within :attr:`TURN_FIRST` (pushing it flat on the wall does the rest)."""
+        env = self.env
+        box = job["box"]
+        position, centre, angle = env.agent_positions[i], env.box_positions[box], float(env.box_angles[box])
+        goal_angle = plank_handling.goal_angle(plank_handling.to_local(position, centre, angle), job["poses"]["normal"])
+        turning = plank_handling.wrap(angle - job.get("angle_before", angle))  # radians in the last step
+        job["angle_before"] = angle
+        error = plank_handling.wrap(goal_angle - angle)
+        if abs(error) <= self.TURN_FIRST:
+            job["turning"] = False
+            return None
+        if turning * error > 0 and abs(error) < self.TURN_BRAKE * abs(turning) + 0.1:
+            return self._move(i, (1, 1), centre, grab=1)
+        tangent = plank_handling.rotation(math.copysign(0.5 * math.pi, error)) @ (position - centre)
+        tangent = tangent / max(float(np.hypot(*tangent)), 1e-9)
+        if abs(turning) < 0.03 and job.get("turning"):  # it did not turn: jammed
+            tangent = tangent + 0.8 * self._away(box)
+        job["turning"] = True
+        return self._move(i, plank_handling.closest_move(tangent), centre, grab=1)
 
     @staticmethod
     def _slide(error: float, speed: float) -> float:
@@ -467,102 +443,3 @@ class FortBuildingHiders(HidingHiders):
         centre = self.env.box_positions[box]
         away = np.mean([cell_centre(c) for c in self.env.room.cells], axis=0) - centre
         return away / max(float(np.hypot(*away)), 1e-9)
-
-    def _carry(self, i: int, job: dict) -> np.ndarray:
-        """Turn the held plank along the wall and press it flat against the wall beside the door,
-        or across the door once every other hider is in; lock it as soon as it covers the door."""
-        env = self.env
-        box, door, poses = job["box"], job["door"], job["poses"]
-        position = env.agent_positions[i]
-        centre, angle = env.box_positions[box], float(env.box_angles[box])
-        half = env.box_half_extents
-        covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], half[box : box + 1], env.arena.static_boxes)
-        if covered:  # lock it where it lies; no push this step, so it is not sunk in the wall
-            return self._move(i, (1, 1), centre, grab=1, lock=self.LOCK)
-        in_front = abs(self._along(job, centre)) < 0.4
-        goal = poses["cover"] if (in_front or self.COVER_DIRECT) and self._others_inside(i, poses) else job["stage"]
-        grip = plank_handling.to_local(position, centre, angle)
-        goal_angle = plank_handling.goal_angle(grip, poses["normal"])
-        turning = plank_handling.wrap(angle - job.get("angle_before", angle))  # radians this last step
-        job["angle_before"] = angle
-        error = plank_handling.wrap(goal_angle - angle)
-        if abs(error) > self.TURN_FIRST:  # turn it first (walk round its centre), braking as it swings near
-            if self.DAMP and turning * error > 0 and abs(error) < self.DAMP_GAIN * abs(turning) + 0.1:
-                return self._move(i, (1, 1), centre, grab=1)
-            radial = position - centre
-            tangent = plank_handling.rotation(math.copysign(0.5 * math.pi, error)) @ radial
-            tangent = tangent / max(float(np.hypot(*tangent)), 1e-9)
-            if abs(turning) < 0.03 and job.get("turn_commanded"):  # it did not turn: jammed, so move it towards open floor
-                tangent = tangent + 0.8 * self._away(box)
-            job["turn_commanded"] = True
-            return self._move(i, plank_handling.closest_move(tangent), centre, grab=1)
-        job["turn_commanded"] = False
-        normal, along = poses["normal"], poses["along"]
-        error = float((goal - centre) @ along)
-        slide = self._slide(error, float(self._velocity[i] @ along))
-        depth = float((centre - poses["mid"]) @ normal) - 0.5 * env.config.box_dimensions[1]
-        press = 0.0 if depth < 0.02 and slide else 1.0  # flat on the wall: slide without pressing
-        command = -normal * press + slide * along
-        move = tuple(1 + int(np.sign(round(float(c), 6))) for c in command)
-        return self._move(i, move, centre, grab=1)
-
-    @staticmethod
-    def _axis_move(command) -> tuple[int, int]:
-        """The drive command (x, y components) for a direction given as a vector."""
-        return tuple(1 + int(np.sign(round(float(c), 6))) for c in command)
-
-    def _turn_towards(self, i: int, job: dict, goal_angle: float, tolerance: float, turning: float):
-        """One step of turning the held plank towards ``goal_angle`` (walking round its centre,
-        braking as it swings near: ``turning`` is how far it turned in the last step); None once
-        it is within ``tolerance``."""
-        env = self.env
-        box = job["box"]
-        position, centre, angle = env.agent_positions[i], env.box_positions[box], float(env.box_angles[box])
-        error = plank_handling.wrap(goal_angle - angle)
-        if abs(error) <= tolerance:
-            job["turn_commanded"] = False
-            return None
-        if turning * error > 0 and abs(error) < 1.2 * abs(turning) + 0.1:
-            return self._move(i, (1, 1), centre, grab=1)
-        radial = position - centre
-        tangent = plank_handling.rotation(math.copysign(0.5 * math.pi, error)) @ radial
-        tangent = tangent / max(float(np.hypot(*tangent)), 1e-9)
-        if abs(turning) < 0.03 and job.get("turn_commanded"):  # it did not turn: jammed, so move it towards open floor
-            tangent = tangent + 0.8 * self._away(box)
-        job["turn_commanded"] = True
-        return self._move(i, plank_handling.closest_move(tangent), centre, grab=1)
-
-    def _carry_aimed(self, i: int, job: dict) -> np.ndarray:
-        """Aim, push, turn, push: the plank moves only broadside (along the line from the agent
-        to its centre, the one stable push): first to a point in front of the door, then, once
-        everyone is in, straight at the wall across the door; it is locked as soon as it covers it."""
-        env = self.env
-        box, door, poses = job["box"], job["door"], job["poses"]
-        position = env.agent_positions[i]
-        centre, angle = env.box_positions[box], float(env.box_angles[box])
-        half = env.box_half_extents
-        covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], half[box : box + 1], env.arena.static_boxes)
-        if covered:  # lock it where it lies; no push this step, so it is not sunk in the wall
-            return self._move(i, (1, 1), centre, grab=1, lock=self.LOCK)
-        side = 1.0 if plank_handling.to_local(position, centre, angle)[1] >= 0 else -1.0
-        turning = plank_handling.wrap(angle - job.get("angle_before", angle))
-        job["angle_before"] = angle
-        front = poses["cover"] + poses["normal"] * self.FRONT
-        offset = front - centre
-        if job.get("phase") != "in" and float(np.hypot(*offset)) > 0.25:
-            move = plank_handling.closest_move(offset)
-            direction = np.array(move, dtype=np.float64) - 1.0
-            grip = plank_handling.to_local(position, centre, angle)  # the push is stable along agent -> centre
-            aim = plank_handling.wrap(math.atan2(direction[1], direction[0]) - math.atan2(-grip[1], -grip[0]))
-            turn = self._turn_towards(i, job, aim, 0.2, turning)
-            if turn is not None:
-                return turn
-            return self._move(i, move, centre, grab=1)
-        job["phase"] = "in"
-        goal_angle = plank_handling.goal_angle(plank_handling.to_local(position, centre, angle), poses["normal"])
-        turn = self._turn_towards(i, job, goal_angle, 0.12, turning)
-        if turn is not None:
-            return turn
-        if not self._others_inside(i, poses):
-            return self._move(i, (1, 1), centre, grab=1)  # in front of the door, clear of it: wait
-        return self._move(i, self._axis_move(-poses["normal"]), centre, grab=1)
