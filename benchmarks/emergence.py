@@ -16,7 +16,8 @@ run folder ``--out`` (default ``benchmarks/results/emergence/``), small enough t
   opponent, ``--eval-episodes`` stochastic episodes each, with standard errors;
 - ``phase_*.gif``: an episode of the checkpoint at the end of each phase;
 - ``scripted.md`` / ``scripted.json``: the scripted hiders against the scripted seekers
-  (the game's own check that it ranks strategies right).
+  (the game's own check that it ranks strategies right); ``scripted_hiders_in_room.*``:
+  the same with the hiders spawned in their room. ``--scripted-only`` rewrites just these.
 
 Phases, read off the smoothed curves: *chasing* ends where the hidden fraction is
 lowest; *shelter* ends where the fort rate (or, with no fort, the hidden fraction)
@@ -93,11 +94,16 @@ def main(argv=None) -> int:
     parser.add_argument("--eval-episodes", type=int, default=100, help="stochastic episodes per evaluation match-up")
     parser.add_argument("--scripted-episodes", type=int, default=100, help="episodes per cell of the scripted players' table")
     parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
+    parser.add_argument("--scripted-only", action="store_true", help="only (re)write the scripted players' tables into --out")
     args = parser.parse_args(argv)
+    import emergence_report  # beside this file
+
+    if args.scripted_only:
+        emergence_report.write_scripted(Path(args.out), env_fn, args.scripted_episodes)
+        return 0
     config = SelfPlayConfig()
     if not args.report_only:
         train(args, config)
-    import emergence_report  # beside this file
 
     emergence_report.write(args, config, env_fn, ENV_KWARGS)
     return 0

@@ -175,9 +175,7 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     evaluation = evaluate_run(spec, policy, args.eval_episodes)
     write_text(out.evaluation_md, evaluation["table"] + "\n")
     write_json(out.root / "evaluation.json", report.as_json(evaluation["rows"]))
-    scripted = scripted_table(lambda **kw: env_fn(**kw), args.scripted_episodes)
-    write_json(out.root / "scripted.json", scripted)
-    write_text(out.root / "scripted.md", scripted_markdown(scripted) + "\n")
+    scripted = write_scripted(out.root, env_fn, args.scripted_episodes)
     write_json(out.metrics, {
         "agent_steps": progress["agent_steps"], "train_seconds": progress.get("train_seconds"),
         "agent_steps_per_second": progress["agent_steps"] / progress["train_seconds"] if progress.get("train_seconds") else None,
@@ -187,3 +185,16 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     })  # fmt: skip
     print(evaluation["table"])
     print(scripted_markdown(scripted))
+
+
+def write_scripted(root: Path, env_fn, episodes: int) -> dict:
+    """The scripted players' tables into ``root``: ``scripted.json`` / ``.md`` (the env's own
+    spawns) and ``scripted_hiders_in_room.json`` / ``.md`` (``hider_spawn="room"``, v0's start);
+    returns the first."""
+    tables = {}
+    for name, extra in (("scripted", {}), ("scripted_hiders_in_room", {"hider_spawn": "room"})):
+        table = scripted_table(lambda extra=extra, **kw: env_fn(**extra, **kw), episodes)
+        write_json(root / f"{name}.json", table)
+        write_text(root / f"{name}.md", scripted_markdown(table) + "\n")
+        tables[name] = table
+    return tables["scripted"]
