@@ -309,6 +309,8 @@ class FortBuildingHiders(HidingHiders):
     def _hide(self, i: int) -> np.ndarray:
         """A hider with no plank to move walks to the room's far side, away from the builders' parking spots."""
         env = self.env
+        if getattr(env, "room", None) is None:  # no room (the 'rooms' layout): hide as HidingHiders do
+            return super()._action(None, i)
         position = env.agent_positions[i]
         stages = [job["stage"] for job in self.jobs.values()]
         cells = self.hide_cells()
@@ -320,7 +322,7 @@ class FortBuildingHiders(HidingHiders):
         inside = bool(env.room.contains(position)[0])  # outside, walk through planks (one may block the door)
 
         def cost(q) -> float:
-            planks = inside and point_rectangle_distances(np.asarray(q)[None], *boxes).min() < radius + 0.05
+            planks = inside and len(boxes[0]) and point_rectangle_distances(np.asarray(q)[None], *boxes).min() < radius + 0.05
             blocked = plank_handling.clearance(q, walls)[0] < radius - 0.03 or planks
             return float(np.hypot(*(q - goal))) + (3.0 if blocked else 0.0)
 

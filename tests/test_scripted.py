@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from envs import hide_and_seek_v1
+from envs import hide_and_seek_v0, hide_and_seek_v1
 from marl.evaluate import TeamPolicy, run_episodes
 from policies.random_policy import RandomPolicy
 from policies.registry import opponents
@@ -61,3 +61,22 @@ def test_each_scripted_team_acts_for_its_own_agents_only():
         assert all(env.action_space(a).contains(x) for a, x in actions.items())
     random_actions = RandomPolicy(env).act(obs)
     assert sorted(random_actions) == sorted(env.agents)
+
+
+def test_fort_builders_play_every_variant_with_valid_actions():
+    """No room ('rooms' layout), no planks, random doors with three hiders, v0's thick walls:
+    the builders fall back to hiding where there is nothing to build and always send valid actions."""
+    variants = ((hide_and_seek_v1, {"layout": "rooms"}), (hide_and_seek_v1, {"n_boxes": 0}),
+                (hide_and_seek_v1, {"random_doors": True, "n_hiders": 3}), (hide_and_seek_v0, {"max_cycles": 40}))  # fmt: skip
+    for module, kwargs in variants:
+        env = module.parallel_env(**kwargs)
+        observations, _ = env.reset(seed=3)
+        hiders, seekers = FortBuildingHiders(env), RaidingSeekers(env)
+        steps = 0
+        while env.agents:
+            actions = {**hiders.act(observations), **seekers.act(observations)}
+            assert sorted(actions) == sorted(env.agents), kwargs
+            assert all(env.action_space(a).contains(x) for a, x in actions.items()), kwargs
+            observations, *_ = env.step(actions)
+            steps += 1
+        assert steps == env.config.max_cycles, kwargs
