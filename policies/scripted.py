@@ -261,7 +261,8 @@ class FortBuildingHiders(HidingHiders):
         radius = float(env.arena.radii[hider])
         grip = plank_handling.face_point(centre, angle, half, side, radius + plank_handling.GRIP_GAP)
         others = [k for k in range(len(env.box_positions)) if k != box]
-        crowded = others and point_rectangle_distances(grip[None], env.box_positions[others], env.box_angles[others], env.box_half_extents[others]).min() < radius
+        planks = (env.box_positions[others], env.box_angles[others], env.box_half_extents[others])
+        crowded = others and point_rectangle_distances(grip[None], *planks).min() < radius
         if crowded or plank_handling.clearance(grip, env.arena.static_boxes)[0] < radius or not env.room.contains(grip)[0]:
             return math.inf
         walk = self.navigator.length(env.agent_positions[hider], grip)
@@ -394,8 +395,7 @@ class FortBuildingHiders(HidingHiders):
         parking spot, or across the door once every other hider is in; lock it as soon as it covers the door."""
         env = self.env
         box, door, poses = job["box"], job["door"], job["poses"]
-        centre, angle = env.box_positions[box], float(env.box_angles[box])
-        half = env.box_half_extents
+        centre, half = env.box_positions[box], env.box_half_extents
         covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], half[box : box + 1], env.arena.static_boxes)
         if covered:  # lock it where it lies; no push this step, so it is not sunk in the wall
             return self._move(i, (1, 1), centre, grab=1, lock=self.LOCK)

@@ -80,3 +80,20 @@ def test_fort_builders_play_every_variant_with_valid_actions():
             observations, *_ = env.step(actions)
             steps += 1
         assert steps == env.config.max_cycles, kwargs
+
+
+def test_navigator_walks_straight_where_walls_allow_and_through_the_door():
+    """The builders' any-angle paths: straight when clear, through the door otherwise, and
+    shorter than the 4-connected cell path they straighten (which costs up to 40% more steps)."""
+    from policies.plank_handling import Navigator, segment_clear
+
+    env = hide_and_seek_v1.parallel_env()
+    env.reset(seed=0)
+    walls = env.arena.static_boxes
+    navigator = Navigator(env.plan, walls, margin=0.33)
+    assert np.allclose(navigator.waypoint((8.5, 8.5), (10.5, 3.5)), (10.5, 3.5))  # open floor: straight there
+    start, goal = np.array([11.5, 11.5]), np.array([1.5, 1.5])  # far corner to the room's far corner
+    first = navigator.waypoint(start, goal)
+    assert not np.allclose(first, goal) and segment_clear(start, first, walls, 0.33)
+    length = navigator.length(start, goal)
+    assert float(np.hypot(*(goal - start))) < length < 0.9 * float(np.abs(goal - start).sum())
