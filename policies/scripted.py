@@ -208,6 +208,11 @@ class FortBuildingHiders(HidingHiders):
     #: Braking while turning: brake when the error left is under this many times the last
     #: step's turn (plus 0.1 rad), so the swing does not overshoot.
     TURN_BRAKE = 1.2
+    #: A plank still AIM_DEPTH (m) off the wall that must also move more than AIM_ALONG (m)
+    #: along it is first turned so that the slanted (45 degree) push runs through its centre;
+    #: pushed slanted as it lies, it would slew (seeds 1000-1099: 0.90 hidden with this, 0.85
+    #: without; held-out seeds 2000-2099: 0.86 and 0.84).
+    AIM_DEPTH, AIM_ALONG = 1.0, 0.7
 
     def __init__(self, env, seed: int = 0):
         super().__init__(env, seed)
@@ -399,25 +404,30 @@ class FortBuildingHiders(HidingHiders):
         covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], half[box : box + 1], env.arena.static_boxes)
         if covered:  # lock it where it lies; no push this step, so it is not sunk in the wall
             return self._move(i, (1, 1), centre, grab=1, lock=self.LOCK)
-        turn = self._turn(i, job)
-        if turn is not None:
-            return turn
         normal, along = poses["normal"], poses["along"]
         goal = poses["cover"] if self._others_inside(i, poses) else job["stage"]
         slide = self._slide(float((goal - centre) @ along), float(self._velocity[i] @ along))
         depth = float((centre - poses["mid"]) @ normal) - 0.5 * env.config.box_dimensions[1]
         press = 0.0 if depth < 0.02 and slide else 1.0  # flat on the wall: slide without pressing
         command = -normal * press + slide * along
+        aim = None  # the angle to turn it to first: along the wall, or (far off it) in line with a slanted push
+        if press and slide and depth > self.AIM_DEPTH and abs(float((goal - centre) @ along)) > self.AIM_ALONG:
+            grip = plank_handling.to_local(env.agent_positions[i], centre, float(env.box_angles[box]))
+            aim = plank_handling.wrap(math.atan2(command[1], command[0]) - math.atan2(-grip[1], -grip[0]))
+        turn = self._turn(i, job, aim)
+        if turn is not None:
+            return turn
         return self._move(i, tuple(1 + int(np.sign(round(float(c), 6))) for c in command), centre, grab=1)
 
-    def _turn(self, i: int, job: dict):
-        """One step of turning the held plank until its long side lies along the wall (walking
-        round its centre, braking as it swings near, moving it towards open floor if it jams);
-        None once it is within :attr:`TURN_FIRST` (pushing it flat on the wall does the rest)."""
+    def _turn(self, i: int, job: dict, aim: float | None = None):
+        """One step of turning the held plank until its long side lies along the wall (or to the
+        angle ``aim``), walking round its centre, braking as it swings near, moving it towards
+        open floor if it jams; None once it is within :attr:`TURN_FIRST` (pushing it flat on
+        the wall does the rest)."""
         env = self.env
         box = job["box"]
         position, centre, angle = env.agent_positions[i], env.box_positions[box], float(env.box_angles[box])
-        goal_angle = plank_handling.goal_angle(plank_handling.to_local(position, centre, angle), job["poses"]["normal"])
+        goal_angle = plank_handling.goal_angle(plank_handling.to_local(position, centre, angle), job["poses"]["normal"]) if aim is None else aim
         turning = plank_handling.wrap(angle - job.get("angle_before", angle))  # radians in the last step
         job["angle_before"] = angle
         error = plank_handling.wrap(goal_angle - angle)

@@ -29,18 +29,19 @@ def test_scripted_fort_builders_stay_hidden_from_raiders():
 def test_scripted_fort_builders_from_natural_starts_in_the_room():
     """Default v1 quadrant (planks spawned anywhere in the room, no curriculum) with the hiders
     spawned in their room: from these natural starts the builders move a plank across the door
-    and lock it, hidden >= 0.9 of play from the raiders over 20 seeded episodes (0.95 measured;
-    0.96 over seeds 1000-1099). Hiders that only hide get 0.27 on the same starts."""
+    and lock it, hidden >= 0.9 of play from the raiders over 20 seeded episodes (0.97 measured;
+    0.97 over seeds 1000-1099). Hiders that only hide get 0.27 on the same starts."""
     fraction, fort = hidden(FortBuildingHiders, RaidingSeekers, 20, hider_spawn="room")
     assert fraction >= 0.9
-    assert fort >= 0.2  # some forts are already locked when preparation ends (0.30 measured)
+    assert fort >= 0.3  # most forts are already locked when preparation ends (0.45 measured)
 
 
 def test_scripted_fort_builders_from_natural_starts_anywhere():
-    """All v1 defaults, hiders spawned anywhere: the builders are hidden 0.81 of play from the
-    raiders over these 20 episodes (0.85 over seeds 1000-1099), not the issue's 0.9 (see
-    docs/benchmarks.md: the plank work, not the walk to the room, is what falls short); the
-    test holds them to a margin below that, far above hiders that only hide (0.21 here)."""
+    """All v1 defaults, hiders spawned anywhere: the builders are hidden 0.80 of play from the
+    raiders over these 20 episodes (0.90 over seeds 1000-1099, which the script was tuned on;
+    0.86 over seeds 2000-2099), short of the issue's 0.9 on these (see docs/benchmarks.md: the
+    plank work, not the walk to the room, is what falls short); the test holds them to a
+    margin below that, far above hiders that only hide (0.21 here)."""
     fraction, _ = hidden(FortBuildingHiders, RaidingSeekers, 20)
     assert fraction >= 0.75
 
