@@ -15,9 +15,11 @@ covered; the env records whether it was one at the end of the preparation phase
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
-from marl.geometry import ray_box_distances, ray_segment_distances, rectangle_edges
+from marl.geometry import inverse_directions, ray_box_distances, ray_segment_distances, rectangle_edges
 
 #: Distances (m) from the wall's centre line of the points sight lines start and end at.
 DEPTHS = (0.45, 1.0, 2.0, 4.0)
@@ -29,6 +31,14 @@ ALONG = 17
 
 def sight_lines(door, wall_thickness: float) -> tuple[np.ndarray, np.ndarray]:
     """(starts (M, 2), ends (M, 2)) of the sight lines through ``door``'s opening that the test tries."""
+    starts, ends, *_ = _lines(door, float(wall_thickness))
+    return starts.copy(), ends.copy()
+
+
+@lru_cache(maxsize=256)
+def _lines(door, wall_thickness: float) -> tuple[np.ndarray, ...]:
+    """(starts, ends, unit directions, their inverses, lengths) of :func:`sight_lines`, read-only and kept per door:
+    they depend on the door and the wall alone, and the env tests its doors every step."""
     a, b, normal = door.opening(wall_thickness)
     centre_line = 0.5 * (a + b) - normal * 0.5 * min(wall_thickness, 1.0)
     along = (b - a) / np.linalg.norm(b - a)
@@ -43,7 +53,14 @@ def sight_lines(door, wall_thickness: float) -> tuple[np.ndarray, np.ndarray]:
     crossing = starts + t[:, None] * (ends - starts)
     s = (crossing - centre_line) @ along
     keep = np.abs(s) < 0.5 * np.linalg.norm(b - a)
-    return starts[keep], ends[keep]
+    starts, ends = starts[keep], ends[keep]
+    span = ends - starts
+    length = np.hypot(span[:, 0], span[:, 1])
+    directions = span / length[:, None]
+    inverse = inverse_directions(directions)
+    for array in (starts, ends, directions, inverse, length):
+        array.flags.writeable = False
+    return starts, ends, directions, inverse, length
 
 
 def door_covered(door, wall_thickness: float, centres: np.ndarray, angles: np.ndarray, half_extents: np.ndarray,
@@ -52,15 +69,34 @@ def door_covered(door, wall_thickness: float, centres: np.ndarray, angles: np.nd
     ``walls`` (K', 4 rectangles; None: no walls), leave no sight line through ``door`` open."""
     if len(centres) == 0:
         return False
-    starts, ends = sight_lines(door, wall_thickness)
-    span = ends - starts
-    length = np.hypot(span[:, 0], span[:, 1])
-    directions = span / length[:, None]
+    starts, directions, length = _open_lines(door, float(wall_thickness), _walls_key(walls))
+    if not len(starts):
+        return True
     e0, e1 = rectangle_edges(np.asarray(centres, dtype=np.float64), np.asarray(angles, dtype=np.float64), np.asarray(half_extents, dtype=np.float64))
     hit = ray_segment_distances(starts, directions, e0, e1, np.inf)
-    if walls is not None and len(walls):
-        hit = np.minimum(hit, ray_box_distances(starts, directions, np.asarray(walls, dtype=np.float64), np.inf))
     return bool((hit < length - 1e-9).all())
+
+
+def _walls_key(walls) -> tuple | None:
+    if walls is None or not len(walls):
+        return None
+    walls = np.ascontiguousarray(walls, dtype=np.float64)
+    return walls.shape, walls.tobytes()
+
+
+@lru_cache(maxsize=256)
+def _open_lines(door, wall_thickness: float, walls_key: tuple | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(starts, directions, lengths) of the sight lines through ``door`` that no wall stops: only
+    these are left for the boxes to stop (the walls never move, so this is kept per door and plan)."""
+    starts, _, directions, inverse, length = _lines(door, wall_thickness)
+    if walls_key is not None:
+        shape, data = walls_key
+        walls = np.frombuffer(data, dtype=np.float64).reshape(shape)
+        open_ = ~(ray_box_distances(starts, directions, walls, np.inf, inverse) < length - 1e-9)
+        starts, directions, length = starts[open_], directions[open_], length[open_]
+    for array in (starts, directions, length):
+        array.flags.writeable = False
+    return starts, directions, length
 
 
 def is_fort(room, wall_thickness: float, centres: np.ndarray, angles: np.ndarray, half_extents: np.ndarray,
