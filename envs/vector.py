@@ -27,8 +27,14 @@ would no longer play the parallel env's trajectories to the bit.
   and each agent's final info, which holds the env's KPIs (``kpis``, where the env has
   them) and, for every agent of the arena, the whole arena's ``episode_return`` (mean
   over its agents) and ``episode_length``.
-- **Episode-level options** (a curriculum, say) go through ``set_options``: the options
-  every later reset of every arena passes to the env.
+- **Episode-level options** go through ``set_options``: the options every later reset of
+  every arena passes to the env. **Curriculum knobs** (attributes an env names in its
+  ``knobs``, such as hide-and-seek's ``box_at_door_probability``) go through ``set_knobs``,
+  for every arena or each its own value; they apply from each arena's next episode.
+- **with_state**: each slot's observation is the agent's observation followed by the env's
+  ``state()`` (the same for every agent of the arena), for a critic that reads the whole
+  state (:mod:`policies.selfplay`); ``actor_size`` is where the state begins. It is the
+  vector :func:`policies.selfplay.StateObservations` gives through SuperSuit, value for value.
 """
 
 from __future__ import annotations
@@ -44,8 +50,10 @@ from marl.validation import check_integer_at_least, check_seed
 class ArenaVectorEnv(VectorEnv):
     """``num_envs`` arenas of ``env_fn()`` as one vector env of ``num_envs * n_agents`` slots."""
 
-    def __init__(self, env_fn, num_envs: int):
+    def __init__(self, env_fn, num_envs: int, with_state: bool = False):
         check_integer_at_least("num_envs", num_envs, 1)
+        if not isinstance(with_state, (bool, np.bool_)):
+            raise ValueError(f"with_state: must be True or False, got {with_state!r}")
         self.envs = [env_fn() for _ in range(num_envs)]
         first = self.envs[0]
         if first.render_mode is not None:
@@ -55,6 +63,16 @@ class ArenaVectorEnv(VectorEnv):
         self.num_envs = num_envs * self.agents_per_arena
         agent = self.possible_agents[0]
         self.single_observation_space = first.observation_space(agent)
+        self.actor_size = int(self.single_observation_space.shape[0])
+        self.with_state = bool(with_state)
+        if self.with_state:
+            state = getattr(first, "state_space", None)
+            if not isinstance(state, spaces.Box) or not isinstance(self.single_observation_space, spaces.Box):
+                raise ValueError(f"with_state: needs an env with Box observations and a Box state_space (state()), got {type(first).__name__}")
+            own = self.single_observation_space
+            self.single_observation_space = spaces.Box(
+                np.concatenate([own.low, state.low]), np.concatenate([own.high, state.high]), dtype=np.float32
+            )
         self.single_action_space = first.action_space(agent)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -105,9 +123,38 @@ class ArenaVectorEnv(VectorEnv):
             raise ValueError(f"seed: need one seed per arena ({self.num_arenas}), got {len(seeds)}")
         return [check_seed(s) for s in seeds]
 
+    def set_knobs(self, knobs: dict, arenas=None) -> None:
+        """Set curriculum knobs (names the env lists in ``knobs``) on every arena, or on ``arenas``
+        (indices); a value may be one number for all or a sequence of one per arena chosen.
+        Each applies from that arena's next episode (its next reset)."""
+        if not isinstance(knobs, dict):
+            raise ValueError(f"knobs: must be a dict from knob name to value, got {type(knobs).__name__}")
+        allowed = tuple(getattr(self.envs[0], "knobs", ()))
+        chosen = list(range(self.num_arenas)) if arenas is None else [int(k) for k in arenas]
+        for k in chosen:
+            if not 0 <= k < self.num_arenas:
+                raise ValueError(f"arenas: every index must lie in [0, {self.num_arenas - 1}], got {k}")
+        for name, value in knobs.items():
+            if name not in allowed:
+                raise ValueError(f"knobs: {name!r} is not a knob of this env; its knobs are {list(allowed)}")
+            values = list(value) if isinstance(value, (list, tuple, np.ndarray)) else [value] * len(chosen)
+            if len(values) != len(chosen):
+                raise ValueError(f"knobs[{name!r}]: need one value per arena chosen ({len(chosen)}), got {len(values)}")
+            for k, v in zip(chosen, values):
+                setattr(self.envs[k], name, v)
+
+    def knob_values(self, name: str) -> list:
+        """The knob ``name`` of every arena, in arena order."""
+        if name not in tuple(getattr(self.envs[0], "knobs", ())):
+            raise ValueError(f"name: {name!r} is not a knob of this env; its knobs are {list(getattr(self.envs[0], 'knobs', ()))}")
+        return [getattr(env, name) for env in self.envs]
+
     def _reset_arena(self, k: int, env, seed) -> None:
         env.reset(seed=seed, options=self._options)
-        env._observe_array(self._obs[self._slots(k)])
+        slots = self._slots(k)
+        env._observe_array(self._obs[slots, : self.actor_size])
+        if self.with_state:
+            self._obs[slots, self.actor_size :] = env.state()
         if self._batch is not None:
             self._batch.load(k)
 
@@ -116,7 +163,9 @@ class ArenaVectorEnv(VectorEnv):
         n = self.agents_per_arena
         if self._batch is not None:
             self._rewards[:] = self._batch.advance(commands)
-            self._batch.observe(self._obs)
+            self._batch.observe(self._obs[:, : self.actor_size])
+            if self.with_state:
+                self._batch.state(self._obs[:, self.actor_size :])
             terminated, truncated = np.zeros(self.num_arenas, dtype=bool), self._batch.truncated()
         else:
             terminated = np.zeros(self.num_arenas, dtype=bool)
@@ -124,7 +173,9 @@ class ArenaVectorEnv(VectorEnv):
             for k, env in enumerate(self.envs):
                 slots = self._slots(k)
                 self._rewards[slots] = env._advance(commands[slots].copy())
-                env._observe_array(self._obs[slots])
+                env._observe_array(self._obs[slots, : self.actor_size])
+                if self.with_state:
+                    self._obs[slots, self.actor_size :] = env.state()
                 terminated[k] = env._terminated()
                 truncated[k] = env._step_count >= env.config.max_cycles
         self._returns += self._rewards.reshape(self.num_arenas, n).mean(axis=1)
@@ -208,6 +259,6 @@ def _action_checker(space: spaces.Space, num_slots: int, per_arena: int):
     raise ValueError(f"env: a vector env needs Discrete, MultiDiscrete or Box actions, the env has {space}")
 
 
-def vector_env(env_class, num_envs: int = 16, **env_kwargs) -> ArenaVectorEnv:
+def vector_env(env_class, num_envs: int = 16, with_state: bool = False, **env_kwargs) -> ArenaVectorEnv:
     """``num_envs`` arenas of ``env_class(**env_kwargs)`` as an :class:`ArenaVectorEnv`."""
-    return ArenaVectorEnv(lambda: env_class(**env_kwargs), num_envs)
+    return ArenaVectorEnv(lambda: env_class(**env_kwargs), num_envs, with_state)

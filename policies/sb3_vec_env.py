@@ -7,6 +7,11 @@ info dict per slot, the final observation of a finished episode in that slot's
 which is what our vector env's ``SAME_STEP`` autoreset gives in array form. Only the
 slots of arenas that just finished carry anything in their info dicts.
 
+``truncation_is_terminal=True`` leaves ``"TimeLimit.truncated"`` out, so SB3 does not bootstrap a
+time-limit end from the final observation's value: right for a game of fixed length whose
+observation carries the time (hide-and-seek's self-play recipe, :mod:`policies.selfplay`, as
+SuperSuit's wrapper, which never sets it, trained it).
+
 Seeding follows SB3: ``seed(s)`` (which PPO calls with its own seed) applies at the next
 ``reset``, where arena k gets ``s + k``, as SuperSuit's ``ConcatVecEnv`` seeds copy k.
 
@@ -25,8 +30,9 @@ from stable_baselines3.common.vec_env import VecEnv
 class SB3VectorEnv(VecEnv):
     """SB3's ``VecEnv`` interface to a gymnasium ``VectorEnv`` with same-step autoreset."""
 
-    def __init__(self, venv):
+    def __init__(self, venv, truncation_is_terminal: bool = False):
         self.venv = venv
+        self.truncation_is_terminal = bool(truncation_is_terminal)
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions = None
         self._pending_seed = None
@@ -53,7 +59,8 @@ class SB3VectorEnv(VecEnv):
                 info = slot_infos[i]
                 info.update(infos["final_info"][i])
                 info["terminal_observation"] = infos["final_obs"][i]
-                info["TimeLimit.truncated"] = bool(truncations[i] and not terminations[i])
+                if not self.truncation_is_terminal:
+                    info["TimeLimit.truncated"] = bool(truncations[i] and not terminations[i])
         return observations, rewards.astype(np.float32), dones, slot_infos
 
     def close(self) -> None:

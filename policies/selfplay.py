@@ -9,10 +9,13 @@ curriculum schedules and the emergence statistics logged as training goes.
   network) and the critic all of them: an asymmetric actor-critic, as in OpenAI's
   hide-and-seek, where the critic sees what the agents cannot. At play time only the
   actor runs, so :class:`policies.ppo.SharedPPO` pads a bare observation with zeros;
-- :func:`selfplay_model` builds SB3's PPO on the SuperSuit vector env with the horizon-sized
-  discount and batches of :class:`SelfPlayConfig`;
-- :class:`Schedules` (an SB3 callback) anneals the entropy bonus and the curriculum's
-  ``box_at_door_probability`` and records every finished episode's emergence figures
+- :func:`selfplay_model` builds SB3's PPO with the horizon-sized discount and batches of
+  :class:`SelfPlayConfig` (PPOConfig's fields with the recipe's defaults, and its schedules) on
+  the batched vector env (:class:`envs.vector.ArenaVectorEnv` ``with_state``: the same
+  ``[own observation | full state]`` slots as StateObservations, with no per-agent dicts),
+  or on SuperSuit over StateObservations copies (``batched=False``);
+- :class:`Schedules` (an SB3 callback) anneals the entropy bonus and the curriculum's knobs
+  (``box_at_door_probability``, any other the env lists) and records every finished episode's emergence figures
   (hidden fraction, fort, chase share, box movement in preparation, grabs and locks per
   team, the hiders' return) into a :class:`policies.training.Curve` and TensorBoard.
 
@@ -21,10 +24,13 @@ One network per team is not implemented here (see docs/benchmarks.md).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from gymnasium import spaces
+
+from marl.validation import check_number, is_number
+from policies.ppo import PPOConfig
 
 
 def StateObservations(env):
@@ -104,73 +110,124 @@ StateCriticPolicy = _state_critic_policy_class()
 
 
 @dataclass(frozen=True)
-class SelfPlayConfig:
-    """PPO hyper-parameters for hide_and_seek_v1's 80-step episodes on a 2-core CPU.
+class SelfPlayConfig(PPOConfig):
+    """PPO hyper-parameters for hide_and_seek_v1's 80-step episodes on a 2-core CPU: the fields of
+    :class:`policies.ppo.PPOConfig` (their meaning there) with the recipe's defaults, and its schedules.
 
-    n_envs: env copies (each gives one slot per agent); n_steps: env steps per copy per
-    rollout (two episodes); batch_size, n_epochs: minibatch and passes per rollout;
-    gamma 0.98 (a 50-step horizon: the 48 steps of play) and gae_lambda 0.95;
-    learning rate annealed linearly from ``learning_rate`` to ``final_learning_rate``;
-    entropy bonus from ``ent_coef`` to ``final_ent_coef``; the curriculum's door
-    probability from ``door_probability`` down to ``final_door_probability`` over the
-    first ``curriculum_share`` of training; net_arch: hidden layers of actor and critic.
+    n_envs 4 arenas (each one slot per agent), n_steps 160 per arena per rollout (two episodes),
+    minibatch 640, 4 epochs; gamma 0.98 (a 50-step horizon: the 48 steps of play) and gae_lambda
+    0.95; the learning rate annealed linearly from ``learning_rate`` to ``final_learning_rate``;
+    the entropy bonus from ``ent_coef`` to ``final_ent_coef``; net_arch: hidden layers of actor
+    and critic.
+
+    curriculum: ``(knob, start, end)`` triples: each knob the env lists in its ``knobs``
+    (``box_at_door_probability``: the chance a plank starts across the door) goes linearly from
+    ``start`` to ``end`` over the first ``curriculum_share`` of training, set on every arena at
+    the start of each rollout.
     """
 
     n_envs: int = 4
     n_steps: int = 160
     batch_size: int = 640
     n_epochs: int = 4
-    gamma: float = 0.98
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
     learning_rate: float = 3e-4
-    final_learning_rate: float = 1e-4
+    gamma: float = 0.98
     ent_coef: float = 0.02
-    final_ent_coef: float = 0.005
-    door_probability: float = 0.6
-    final_door_probability: float = 0.1
-    curriculum_share: float = 0.7
     net_arch: tuple[int, ...] = (128, 128)
+    final_learning_rate: float = 1e-4
+    final_ent_coef: float = 0.005
+    curriculum: tuple[tuple[str, float, float], ...] = (("box_at_door_probability", 0.6, 0.1),)
+    curriculum_share: float = 0.7
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_number("final_learning_rate", self.final_learning_rate, 1e-12, 10.0)
+        check_number("final_ent_coef", self.final_ent_coef, 0.0, 10.0)
+        check_number("curriculum_share", self.curriculum_share, 1e-9, 1.0)
+        for entry in self.curriculum:
+            if not (isinstance(entry, (tuple, list)) and len(entry) == 3 and isinstance(entry[0], str)
+                    and is_number(entry[1]) and is_number(entry[2])):  # fmt: skip
+                raise ValueError(f"curriculum: every entry must be (knob name, start, end), got {entry!r}")
+
+    @classmethod
+    def from_dict(cls, fields: dict) -> "SelfPlayConfig":
+        """From JSON (a run.json's ``selfplay``): lists come back as tuples."""
+        fields = dict(fields)
+        if "curriculum" in fields:
+            fields["curriculum"] = tuple(tuple(entry) for entry in fields["curriculum"])
+        return super().from_dict(fields)
+
+    def knobs_at(self, progress: float) -> dict[str, float]:
+        """Every curriculum knob's value when ``progress`` (agent-steps done / budget) of training is done."""
+        done = progress / self.curriculum_share
+        return {name: _linear(start, end, done) for name, start, end in self.curriculum}
+
+    def ppo_kwargs(self) -> dict:
+        """SB3 PPO's keywords for these fields (the learning rate as the annealing schedule)."""
+        start, end = self.learning_rate, self.final_learning_rate
+        return {
+            "learning_rate": lambda remaining: end + (start - end) * remaining,
+            **{f.name: getattr(self, f.name) for f in fields(PPOConfig) if f.name not in ("n_envs", "net_arch", "learning_rate")},
+        }
 
 
 def _linear(start: float, end: float, progress_done: float) -> float:
     return start + (end - start) * min(1.0, max(0.0, progress_done))
 
 
-def selfplay_model(env_fn, config: SelfPlayConfig, seed: int = 0, tensorboard_log: str | None = None):
-    """SB3 PPO over the wrapped env with :class:`StateCriticPolicy`; returns (model, vec_env)."""
+def state_vector_env(env_fn, num_envs: int):
+    """``num_envs`` arenas of ``env_fn()`` as a batched vector env whose slots end with ``state()``
+    (:class:`envs.vector.ArenaVectorEnv` with ``with_state``: StateObservations' vector, value for value)."""
+    from envs.vector import ArenaVectorEnv
+
+    return ArenaVectorEnv(env_fn, num_envs, with_state=True)
+
+
+def selfplay_model(env_fn, config: SelfPlayConfig, seed: int = 0, tensorboard_log: str | None = None, batched: bool = True):
+    """SB3 PPO with :class:`StateCriticPolicy` over ``config.n_envs`` arenas of ``env_fn()``; returns (model, vec_env).
+
+    ``batched`` (the default): the arenas are one :class:`envs.vector.ArenaVectorEnv` with the state
+    in every slot, through :class:`policies.sb3_vec_env.SB3VectorEnv`; False: SuperSuit over
+    :func:`StateObservations` copies (any PettingZoo env with ``state()``). Both give the same slots,
+    observations and seeds.
+    """
     import torch
     from stable_baselines3 import PPO
 
     from policies.ppo import make_vec_env
 
     torch.set_num_threads(1)
-    probe = StateObservations(env_fn())
-    vec = make_vec_env(lambda: StateObservations(env_fn()), config.n_envs, seed)
-    start, end = config.learning_rate, config.final_learning_rate
+    if batched:
+        from stable_baselines3.common.vec_env import VecMonitor
+
+        from policies.sb3_vec_env import SB3VectorEnv
+
+        # The game has a fixed length and the time is in the observation and the state: its last
+        # step ends it, with nothing to bootstrap from (as SuperSuit's path always treated it).
+        arenas = state_vector_env(env_fn, config.n_envs)
+        vec = SB3VectorEnv(arenas, truncation_is_terminal=True)
+        vec.seed(seed)
+        vec = VecMonitor(vec)
+        actor_size = arenas.actor_size
+    else:
+        actor_size = StateObservations(env_fn()).actor_size
+        vec = make_vec_env(lambda: StateObservations(env_fn()), config.n_envs, seed)
     model = PPO(
         StateCriticPolicy,
         vec,
-        learning_rate=lambda remaining: end + (start - end) * remaining,
-        n_steps=config.n_steps,
-        batch_size=config.batch_size,
-        n_epochs=config.n_epochs,
-        gamma=config.gamma,
-        gae_lambda=config.gae_lambda,
-        clip_range=config.clip_range,
-        ent_coef=config.ent_coef,
-        policy_kwargs={"actor_size": probe.actor_size, "net_arch": list(config.net_arch)},
+        policy_kwargs={"actor_size": actor_size, "net_arch": list(config.net_arch)},
         tensorboard_log=tensorboard_log,
         seed=seed,
         device="cpu",
         verbose=0,
+        **config.ppo_kwargs(),
     )
     return model, vec
 
 
 def base_envs(vec) -> list:
-    """The hide-and-seek envs inside a :func:`policies.ppo.make_vec_env` vector env (through
-    SuperSuit's layers and our wrappers), so that a schedule can set their curriculum knob."""
+    """The hide-and-seek envs inside a vector env (the batched one's arenas, or through SuperSuit's
+    layers and our wrappers), so that a schedule can set their curriculum knobs."""
     found, stack = [], [vec]
     seen = set()
     while stack:
@@ -178,8 +235,10 @@ def base_envs(vec) -> list:
         if id(obj) in seen or obj is None:
             continue
         seen.add(id(obj))
-        if hasattr(obj, "box_at_door_probability") and hasattr(obj, "state_space"):
-            found.append(obj)
+        if hasattr(obj, "knobs") and hasattr(obj, "state_space") and hasattr(obj, "possible_agents"):
+            # The env itself, not a PettingZoo wrapper around it: a wrapper forwards reading an
+            # attribute but keeps one set on it to itself, so the knob would never reach the env.
+            found.append(getattr(obj, "unwrapped", obj))
             continue
         for name in ("venv", "vec_envs", "envs", "par_env", "env", "vector_env", "unwrapped_env"):
             child = getattr(obj, name, None)
@@ -187,7 +246,7 @@ def base_envs(vec) -> list:
                 stack.extend(child)
             elif child is not None:
                 stack.append(child)
-    return found
+    return found[::-1]
 
 
 #: The emergence figures recorded per finished episode: (record key, how to read it from a final info).
@@ -205,42 +264,44 @@ EPISODE_FIGURES = {
 
 
 def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None, vec_envs=()):
-    """The SB3 callback of the recipe (see the module docstring); ``records`` collects one dict per episode."""
+    """The SB3 callback of the recipe (see the module docstring); ``records`` collects one dict per episode.
+
+    ``vec_envs``: the envs whose knobs the curriculum sets (:func:`base_envs` of the training env;
+    their knobs are set on each directly, which reaches the arenas of the batched vector env and
+    the copies SuperSuit holds alike). A finished episode is read from the final info of its
+    arena's first slot (the vector env's ``final_info``, SB3's info of that slot).
+    """
     from stable_baselines3.common.callbacks import BaseCallback
+
+    n_agents = len(vec_envs[0].possible_agents) if vec_envs else 1
 
     class Schedules(BaseCallback):
         def _on_rollout_start(self) -> None:
             done = self.num_timesteps / max(1, total_steps)
             self.model.ent_coef = _linear(config.ent_coef, config.final_ent_coef, done)
-            p = _linear(config.door_probability, config.final_door_probability, done / max(config.curriculum_share, 1e-9))
+            self._knobs = config.knobs_at(done)
             for env in vec_envs:
-                env.box_at_door_probability = p
+                for name, value in self._knobs.items():
+                    setattr(env, name, value)
             self.logger.record("schedule/ent_coef", self.model.ent_coef)
-            self.logger.record("schedule/box_at_door_probability", p)
-            self._door_p = p
+            for name, value in self._knobs.items():
+                self.logger.record(f"schedule/{name}", value)
 
         def _on_step(self) -> bool:
             if bar is not None:
                 bar.update(self.training_env.num_envs)
             dones, infos = self.locals["dones"], self.locals["infos"]
-            n_agents = self._agents()
-            for start in range(0, len(dones), n_agents):
-                if dones[start]:
-                    info = infos[start]
-                    record = {"agent_steps": int(self.num_timesteps), "box_at_door_probability": self._door_p}
-                    record.update({key: float(read(info)) for key, read in EPISODE_FIGURES.items()})
-                    records.append(record)
-                    for key, value in record.items():
-                        if key != "agent_steps":
-                            self.logger.record_mean(f"episode/{key}", value)
-                    if bar is not None:
-                        recent = records[-20:]
-                        bar.set_postfix({k: f"{np.mean([r[k] for r in recent]):.2f}" for k in ("hider_return", "hidden_fraction", "fort")})
+            for start in np.flatnonzero(dones[::n_agents]).tolist():
+                info = infos[start * n_agents]
+                record = {"agent_steps": int(self.num_timesteps), **self._knobs}
+                record.update({key: float(read(info)) for key, read in EPISODE_FIGURES.items()})
+                records.append(record)
+                for key, value in record.items():
+                    if key != "agent_steps":
+                        self.logger.record_mean(f"episode/{key}", value)
+                if bar is not None:
+                    recent = records[-20:]
+                    bar.set_postfix({k: f"{np.mean([r[k] for r in recent]):.2f}" for k in ("hider_return", "hidden_fraction", "fort")})
             return True
-
-        def _agents(self) -> int:
-            if not hasattr(self, "_n_agents"):
-                self._n_agents = len(vec_envs[0].possible_agents) if vec_envs else 1
-            return self._n_agents
 
     return Schedules()

@@ -1,14 +1,22 @@
-"""The self-play recipe: the critic reads state(), the actor does not; the schedules set the curriculum and record the emergence figures."""
+"""The self-play recipe: the critic reads state(), the actor does not; the schedules set the curriculum
+on every arena and record the emergence figures; the batched vector env gives SuperSuit's slots, so
+policies saved by either path load and act the same."""
+
+from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
 from envs import hide_and_seek_v1
-from policies.ppo import SharedPPO
-from policies.selfplay import SelfPlayConfig, StateObservations, base_envs, schedules, selfplay_model
+from policies.ppo import PPOConfig, SharedPPO
+from policies.selfplay import SelfPlayConfig, StateObservations, base_envs, schedules, selfplay_model, state_vector_env
 
-CONFIG = SelfPlayConfig(n_envs=1, n_steps=40, batch_size=80, n_epochs=1, net_arch=(16,), door_probability=1.0, final_door_probability=0.0, curriculum_share=1.0)
+CONFIG = SelfPlayConfig(n_envs=2, n_steps=40, batch_size=80, n_epochs=1, net_arch=(16,),
+                        curriculum=(("box_at_door_probability", 1.0, 0.0),), curriculum_share=1.0)  # fmt: skip
+#: A policy saved by the recipe before it moved to the batched vector env (SuperSuit + StateObservations).
+SAVED = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "emergence" / "policy.zip"
 
 
 def env_fn():
@@ -25,13 +33,51 @@ def test_observations_end_with_the_state():
         assert env.observation_space(agent).contains(vector)
 
 
+def test_the_batched_slots_are_state_observations_to_the_bit():
+    """Slot k*N+i of the batched env is StateObservations' vector of agent i in arena k, across an autoreset."""
+    K = 2
+    vec = state_vector_env(env_fn, K)
+    singles = [StateObservations(env_fn()) for _ in range(K)]
+    agents = singles[0].possible_agents
+    N = len(agents)
+    assert vec.single_observation_space == singles[0].observation_space(agents[0]) and vec.actor_size == singles[0].actor_size
+    obs, _ = vec.reset(seed=3)
+    expected = [e.reset(seed=3 + k)[0] for k, e in enumerate(singles)]
+    space = singles[0].action_space(agents[0])
+    space.seed(2)
+    ended = 0
+    for _ in range(25):
+        for k, env in enumerate(singles):
+            assert obs[k * N : (k + 1) * N].tobytes() == np.stack([expected[k][a] for a in agents]).tobytes()
+        actions = np.stack([space.sample() for _ in range(K * N)])
+        obs, _, _, truncations, infos = vec.step(actions)
+        for k, env in enumerate(singles):
+            expected[k], *_ = env.step({a: actions[k * N + i] for i, a in enumerate(agents)})
+            if not env.agents:
+                ended += 1
+                final = np.stack(infos["final_obs"][k * N : (k + 1) * N])
+                assert final.tobytes() == np.stack([expected[k][a] for a in agents]).tobytes()
+                expected[k], _ = env.reset()
+    assert ended == K
+
+
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     model, vec = selfplay_model(env_fn, CONFIG, seed=0)
     records = []
     envs = base_envs(vec)
-    model.learn(320, callback=schedules(CONFIG, 320, records, vec_envs=envs))
-    return model, envs, records, tmp_path_factory.mktemp("selfplay")
+    model.learn(640, callback=schedules(CONFIG, 640, records, vec_envs=envs))
+    return model, vec, envs, records, tmp_path_factory.mktemp("selfplay")
+
+
+def test_the_recipe_trains_on_the_batched_vector_env(trained):
+    from envs.vector import ArenaVectorEnv
+
+    model, vec, envs, *_ = trained
+    arenas = vec.venv.venv
+    assert isinstance(arenas, ArenaVectorEnv) and arenas.with_state and arenas.num_arenas == CONFIG.n_envs
+    assert envs == arenas.envs  # the knobs are set on the arenas themselves
+    assert model.n_steps == CONFIG.n_steps and model.batch_size == CONFIG.batch_size and model.gamma == CONFIG.gamma
 
 
 def test_the_actor_ignores_the_state_and_the_critic_reads_it(trained):
@@ -47,20 +93,72 @@ def test_the_actor_ignores_the_state_and_the_critic_reads_it(trained):
         assert not torch.equal(policy.predict_values(obs), policy.predict_values(other))
 
 
-def test_schedules_set_the_curriculum_and_record_emergence_figures(trained):
-    model, envs, records, _ = trained
-    assert len(envs) == 1 and records
-    assert set(records[0]) >= {"hidden_fraction", "fort", "chase_share", "box_movement_prep", "locks_hider", "hider_return"}
-    # The door probability fell from 1.0 as training went: the last rollout set it below the first.
-    assert records[0]["box_at_door_probability"] == 1.0 and envs[0].box_at_door_probability < 1.0
+def test_schedules_set_the_curriculum_on_every_arena_and_record_emergence_figures(trained):
+    model, vec, envs, records, _ = trained
+    # Two rollouts of 320 agent-steps: the knob was set to 1.0 at the first, 0.5 at the second, in every arena.
+    assert vec.venv.venv.knob_values("box_at_door_probability") == [0.5, 0.5]
+    assert [env.box_at_door_probability for env in envs] == [0.5, 0.5]
+    # 20-step episodes: two per arena per rollout, each read from its arena's final info.
+    assert len(records) == 8
+    assert set(records[0]) >= {"hidden_fraction", "fort", "chase_share", "box_movement_prep", "locks_hider", "grabs_seeker", "hider_return"}
+    assert [r["box_at_door_probability"] for r in records] == [1.0] * 4 + [0.5] * 4
+    assert all(0.0 <= r["hidden_fraction"] <= 1.0 and r["chase_share"] == pytest.approx(1.0 - r["hidden_fraction"]) for r in records)
     assert model.ent_coef < CONFIG.ent_coef
 
 
 def test_a_saved_model_acts_on_bare_observations(trained):
-    model, _, _, folder = trained
+    model, _, _, _, folder = trained
     model.save(folder / "policy.zip")
     policy = SharedPPO.load(folder / "policy.zip")
     env = env_fn()
     obs, _ = env.reset(seed=1)
     actions = policy.act(obs, deterministic=True)
     assert all(env.action_space(a).contains(x) for a, x in actions.items())
+
+
+def test_the_supersuit_path_trains_the_same_network():
+    """One rollout and update on each path, same seed: the same samples, so the same weights."""
+    config = SelfPlayConfig(n_envs=2, n_steps=30, batch_size=60, n_epochs=1, net_arch=(8,))
+    models = []
+    for batched in (True, False):
+        model, vec = selfplay_model(env_fn, config, seed=4, batched=batched)
+        model.learn(240, callback=schedules(config, 240, [], vec_envs=base_envs(vec)))
+        models.append(model)
+    a, b = models
+    assert np.array_equal(a.rollout_buffer.observations, b.rollout_buffer.observations)
+    assert np.array_equal(a.rollout_buffer.actions, b.rollout_buffer.actions)
+    assert np.array_equal(a.rollout_buffer.rewards, b.rollout_buffer.rewards)
+    for (name, x), (_, y) in zip(a.policy.state_dict().items(), b.policy.state_dict().items()):
+        assert torch.equal(x, y), name
+
+
+@pytest.mark.skipif(not SAVED.exists(), reason="the emergence run folder is not committed here")
+def test_a_policy_saved_by_the_supersuit_recipe_loads_and_acts_the_same_on_the_batched_env():
+    from stable_baselines3 import PPO
+
+    vec_model, vec = selfplay_model(hide_and_seek_v1.parallel_env, SelfPlayConfig(n_envs=2), seed=0)
+    model = PPO.load(SAVED, env=vec, device="cpu")  # SB3 checks the spaces: the same as when it was saved
+    obs = vec.reset()
+    single = StateObservations(hide_and_seek_v1.parallel_env())
+    expected, _ = single.reset(seed=0)
+    rows = np.stack([expected[a] for a in single.possible_agents])
+    assert obs[:4].tobytes() == rows.tobytes()
+    assert np.array_equal(model.predict(obs[:4], deterministic=True)[0], model.predict(rows, deterministic=True)[0])
+    policy = SharedPPO.load(SAVED)  # and on bare observations, as marl eval plays it
+    bare, _ = hide_and_seek_v1.parallel_env().reset(seed=0)
+    assert all(np.array_equal(policy.act(bare)[a], model.predict(expected[a][None], deterministic=True)[0][0]) for a in bare)
+
+
+def test_the_config_is_ppos_with_the_recipes_defaults_and_checks_its_own_fields():
+    config = SelfPlayConfig()
+    assert isinstance(config, PPOConfig) and config.n_envs == 4 and config.gamma == 0.98 and config.vf_coef == PPOConfig().vf_coef
+    assert SelfPlayConfig.from_dict(asdict(config)) == config  # a run.json's "selfplay" reads back
+    assert config.knobs_at(0.0) == {"box_at_door_probability": 0.6}
+    assert config.knobs_at(0.35) == pytest.approx({"box_at_door_probability": 0.35})
+    assert config.knobs_at(1.0) == pytest.approx({"box_at_door_probability": 0.1})
+    with pytest.raises(ValueError, match="curriculum: every entry must be"):
+        SelfPlayConfig(curriculum=(("box_at_door_probability", 0.5),))
+    with pytest.raises(ValueError, match="n_steps"):
+        SelfPlayConfig(n_steps=0)
+    with pytest.raises(ValueError, match="final_learning_rate"):
+        SelfPlayConfig(final_learning_rate=-1.0)

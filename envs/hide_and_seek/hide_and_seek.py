@@ -168,6 +168,9 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
     """Hiders vs seekers, v1. Build it with :func:`parallel_env` / :func:`env`."""
 
     config_class = HideAndSeekConfig
+    #: Curriculum knobs: attributes a training schedule may set between episodes
+    #: (:meth:`envs.vector.ArenaVectorEnv.set_knobs`); each applies from the next reset.
+    knobs = ("box_at_door_probability",)
     metadata = {
         "name": "hide_and_seek_v1",
         "render_modes": list(RENDER_MODES),
@@ -519,9 +522,10 @@ def env(**kwargs):
     return aec(parallel_env, **kwargs)
 
 
-def vector_env(num_envs: int = 16, **kwargs) -> ArenaVectorEnv:
-    """``num_envs`` games stepped as one batch, one slot per agent (:class:`envs.vector.ArenaVectorEnv`)."""
-    return ArenaVectorEnv(partial(HideAndSeekEnv, **kwargs), num_envs)
+def vector_env(num_envs: int = 16, with_state: bool = False, **kwargs) -> ArenaVectorEnv:
+    """``num_envs`` games stepped as one batch, one slot per agent (:class:`envs.vector.ArenaVectorEnv`);
+    ``with_state``: each slot's observation ends with the arena's ``state()``."""
+    return ArenaVectorEnv(partial(HideAndSeekEnv, **kwargs), num_envs, with_state)
 
 
 def parallel_env_v0(**kwargs) -> HideAndSeekV0Env:
@@ -534,6 +538,6 @@ def env_v0(**kwargs):
     return aec(parallel_env_v0, **kwargs)
 
 
-def vector_env_v0(num_envs: int = 16, **kwargs) -> ArenaVectorEnv:
+def vector_env_v0(num_envs: int = 16, with_state: bool = False, **kwargs) -> ArenaVectorEnv:
     """``num_envs`` hide_and_seek_v0 games stepped as one batch (:class:`envs.vector.ArenaVectorEnv`)."""
-    return ArenaVectorEnv(partial(HideAndSeekV0Env, **kwargs), num_envs)
+    return ArenaVectorEnv(partial(HideAndSeekV0Env, **kwargs), num_envs, with_state)
