@@ -12,8 +12,10 @@ distances; the vision booleans exactly):
   cell by cell, so a ray's cost follows the robots near it, not the fleet size;
 - :data:`nearest_neighbours_kernel`: each robot's k nearest others, searched in
   rings of grid cells (ties to the lower index, as the numpy twin's stable sort);
-- :data:`sense`: hide-and-seek's senses (range rays around each heading, lines
-  of sight and vision cones to agents and boxes) for all agents in one call.
+- :data:`sense_arenas`: hide-and-seek's senses (range rays around each heading, lines
+  of sight and vision cones to agents and boxes) for all agents of K arenas in one call
+  (:data:`sense`: one arena's, through the same kernel, so one env and a batch of them
+  get the same numbers).
 
 :func:`compiled` is the one switch, and envs compile their own kernels with
 it (:mod:`envs.warehouse.kernels`): where numba cannot be imported it gives
@@ -262,120 +264,139 @@ def _nearest_neighbours(pos, k, span, out):
             out[i, 3 * slot + 2] = 1.0
 
 
-def _sense(static_boxes, positions, radii, headings, box_centres, box_angles, box_half_extents,
-           ray_offsets, ray_range, cos_half, vision_range):
-    """Range rays, lines of sight and vision cones of :class:`marl.sensing.Senses`, in one loop.
+def _sense_arenas(static_boxes, static_start, positions, radii, headings, box_centres, box_angles, box_half_extents,
+                  ray_offsets, ray_range, cos_half, vision_range, n, rays, sees_agents, sees_boxes):
+    """Range rays, lines of sight and vision cones of :class:`marl.sensing.Senses`, for K arenas in one call.
 
-    The arithmetic is :meth:`marl.sensing.Senses.sense_numpy`'s, operation for operation
-    and in the same order (no fused multiply-adds: numba's default is IEEE arithmetic), so
-    the distances agree to the last bits and the booleans exactly. Returns ``(rays (N, R),
-    sees_agents (N, N), sees_boxes (N, B))``.
+    Arena a holds agents ``a*n .. a*n+n-1`` (rows of ``positions``, ``radii``, ``headings``), boxes
+    ``a*B .. a*B+B-1`` (rows of the box arrays; B = len(box_centres) // K) and the static boxes
+    ``static_boxes[static_start[a]:static_start[a+1]]``; agents see and hit only their own
+    arena's. Writes ``rays`` (K*n, R), ``sees_agents`` (K*n, n: column j is agent j of the same
+    arena) and ``sees_boxes`` (K*n, B). The arithmetic is :meth:`marl.sensing.Senses.sense_numpy`'s,
+    operation for operation and in the same order (no fused multiply-adds: numba's default is
+    IEEE arithmetic), so the distances agree to the last bits and the booleans exactly; an
+    arena's results do not depend on the others in the batch, so one arena alone gets the
+    batch's numbers to the bit.
     """
-    n = positions.shape[0]
-    n_boxes = box_centres.shape[0]
+    n_arenas = static_start.shape[0] - 1
+    n_boxes = box_centres.shape[0] // max(n_arenas, 1)
     n_rays = ray_offsets.shape[0]
-    n_static = static_boxes.shape[0]
-    # The movable boxes' edges as in marl.geometry.box_edge_columns: start (px, py), vector (ex, ey).
     px = np.empty(4 * n_boxes)
     py = np.empty(4 * n_boxes)
     ex = np.empty(4 * n_boxes)
     ey = np.empty(4 * n_boxes)
-    for b in range(n_boxes):
-        cx = box_centres[b, 0]
-        cy = box_centres[b, 1]
-        c = math.cos(box_angles[b])
-        s = math.sin(box_angles[b])
-        hx = box_half_extents[b, 0]
-        hy = box_half_extents[b, 1]
-        ux = c * hx
-        uy = s * hx
-        vx = -s * hy
-        vy = c * hy
-        e = 4 * b
-        px[e], py[e], ex[e], ey[e] = cx - ux - vx, cy - uy - vy, 2 * ux, 2 * uy
-        px[e + 1], py[e + 1], ex[e + 1], ey[e + 1] = cx + ux - vx, cy + uy - vy, 2 * vx, 2 * vy
-        px[e + 2], py[e + 2], ex[e + 2], ey[e + 2] = cx + ux + vx, cy + uy + vy, -2 * ux, -2 * uy
-        px[e + 3], py[e + 3], ex[e + 3], ey[e + 3] = cx - ux + vx, cy - uy + vy, -2 * vx, -2 * vy
-    rays = np.empty((n, n_rays))
+    for arena in range(n_arenas):
+        a0 = arena * n
+        b0 = arena * n_boxes
+        s0 = static_start[arena]
+        n_static = static_start[arena + 1] - s0
+        # The movable boxes' edges as in marl.geometry.box_edge_columns: start (px, py), vector (ex, ey).
+        for b in range(n_boxes):
+            cx = box_centres[b0 + b, 0]
+            cy = box_centres[b0 + b, 1]
+            c = math.cos(box_angles[b0 + b])
+            s = math.sin(box_angles[b0 + b])
+            hx = box_half_extents[b0 + b, 0]
+            hy = box_half_extents[b0 + b, 1]
+            ux = c * hx
+            uy = s * hx
+            vx = -s * hy
+            vy = c * hy
+            e = 4 * b
+            px[e], py[e], ex[e], ey[e] = cx - ux - vx, cy - uy - vy, 2 * ux, 2 * uy
+            px[e + 1], py[e + 1], ex[e + 1], ey[e + 1] = cx + ux - vx, cy + uy - vy, 2 * vx, 2 * vy
+            px[e + 2], py[e + 2], ex[e + 2], ey[e + 2] = cx + ux + vx, cy + uy + vy, -2 * ux, -2 * uy
+            px[e + 3], py[e + 3], ex[e + 3], ey[e + 3] = cx - ux + vx, cy - uy + vy, -2 * vx, -2 * vy
+        # Rows as in the twin: every agent's range rays, then its sight lines to the other agents
+        # (target < n) and to the boxes (target n + b); -1 marks a range ray.
+        n_lines = n_rays + (n - 1) + n_boxes
+        for i in range(n):
+            ox = positions[a0 + i, 0]
+            oy = positions[a0 + i, 1]
+            h = headings[a0 + i]
+            cos_h = math.cos(h)
+            sin_h = math.sin(h)
+            sees_agents[a0 + i, i] = False
+            for row in range(n_lines):
+                if row < n_rays:
+                    target = -1
+                    angle = h + ray_offsets[row]
+                    dx = math.cos(angle)
+                    dy = -math.sin(angle)
+                    dist = 0.0
+                else:
+                    target = row - n_rays
+                    if target < n - 1:
+                        if target >= i:
+                            target += 1  # the pairs skip the agent itself
+                        sx = positions[a0 + target, 0] - ox
+                        sy = positions[a0 + target, 1] - oy
+                    else:
+                        target = n + target - (n - 1)
+                        sx = box_centres[b0 + target - n, 0] - ox
+                        sy = box_centres[b0 + target - n, 1] - oy
+                    dist = math.hypot(sx, sy)
+                    scale = 1.0 / max(dist, 1e-12)  # a zero-length sight line gets direction (0, 0)
+                    dx = sx * scale
+                    dy = sy * scale
+                inv_x = 1.0 / (1e-12 if dx == 0.0 else dx)
+                inv_y = 1.0 / (1e-12 if dy == 0.0 else dy)
+                best = math.inf
+                for k in range(s0, s0 + n_static):  # the slab test of marl.geometry.slab_distances
+                    tx0 = (static_boxes[k, 0] - ox) * inv_x
+                    tx1 = (static_boxes[k, 2] - ox) * inv_x
+                    ty0 = (static_boxes[k, 1] - oy) * inv_y
+                    ty1 = (static_boxes[k, 3] - oy) * inv_y
+                    near = max(max(min(tx0, tx1), min(ty0, ty1)), 0.0)
+                    far = min(max(tx0, tx1), max(ty0, ty1))
+                    if far >= near and near < best:
+                        best = near
+                own_box = target - n  # a sight line to box b is not stopped by b's own edges
+                for e in range(4 * n_boxes):  # the ray-segment test of marl.geometry.segment_distances
+                    if e // 4 == own_box:
+                        continue
+                    denom = dx * ey[e] - dy * ex[e]
+                    if denom == 0.0:
+                        continue  # parallel: numpy's inf or nan, a miss either way
+                    inv = 1.0 / denom
+                    wx = px[e] - ox
+                    wy = py[e] - oy
+                    t = (wx * ey[e] - wy * ex[e]) * inv
+                    u = (wx * dy - wy * dx) * inv
+                    if t >= 0.0 and u >= 0.0 and u <= 1.0 and t < best:
+                        best = t
+                if target < 0:
+                    # Range rays also stop at other agents' circles (the own circle's entry lies behind).
+                    for j in range(n):
+                        cx = positions[a0 + j, 0] - ox
+                        cy = positions[a0 + j, 1] - oy
+                        along = cx * dx + cy * dy
+                        disc = along * along - cx * cx - cy * cy + radii[a0 + j] * radii[a0 + j]
+                        if disc >= 0.0:
+                            t = along - math.sqrt(disc)
+                            if t >= 0.0 and t < best:
+                                best = t
+                    rays[a0 + i, row] = min(best, ray_range)
+                    continue
+                seen = best >= dist - 1e-9 and dist <= vision_range
+                if seen:
+                    seen = dx * cos_h - dy * sin_h >= cos_half or dist <= 1e-12
+                if target < n:
+                    sees_agents[a0 + i, target] = seen
+                else:
+                    sees_boxes[a0 + i, target - n] = seen
+
+
+def _sense_one(static_boxes, positions, radii, headings, box_centres, box_angles, box_half_extents,
+               ray_offsets, ray_range, cos_half, vision_range):
+    """:data:`sense_arenas` for one arena: returns ``(rays (N, R), sees_agents (N, N), sees_boxes (N, B))``."""
+    n, n_boxes = positions.shape[0], box_centres.shape[0]
+    rays = np.empty((n, ray_offsets.shape[0]))
     sees_agents = np.zeros((n, n), dtype=np.bool_)
     sees_boxes = np.zeros((n, n_boxes), dtype=np.bool_)
-    # Rows as in the twin: every agent's range rays, then its sight lines to the other agents
-    # (target < n) and to the boxes (target n + b); -1 marks a range ray.
-    n_lines = n_rays + (n - 1) + n_boxes
-    for i in range(n):
-        ox = positions[i, 0]
-        oy = positions[i, 1]
-        h = headings[i]
-        cos_h = math.cos(h)
-        sin_h = math.sin(h)
-        for row in range(n_lines):
-            if row < n_rays:
-                target = -1
-                angle = h + ray_offsets[row]
-                dx = math.cos(angle)
-                dy = -math.sin(angle)
-                dist = 0.0
-            else:
-                target = row - n_rays
-                if target < n - 1:
-                    if target >= i:
-                        target += 1  # the pairs skip the agent itself
-                    sx = positions[target, 0] - ox
-                    sy = positions[target, 1] - oy
-                else:
-                    target = n + target - (n - 1)
-                    sx = box_centres[target - n, 0] - ox
-                    sy = box_centres[target - n, 1] - oy
-                dist = math.hypot(sx, sy)
-                scale = 1.0 / max(dist, 1e-12)  # a zero-length sight line gets direction (0, 0)
-                dx = sx * scale
-                dy = sy * scale
-            inv_x = 1.0 / (1e-12 if dx == 0.0 else dx)
-            inv_y = 1.0 / (1e-12 if dy == 0.0 else dy)
-            best = math.inf
-            for k in range(n_static):  # the slab test of marl.geometry.slab_distances
-                tx0 = (static_boxes[k, 0] - ox) * inv_x
-                tx1 = (static_boxes[k, 2] - ox) * inv_x
-                ty0 = (static_boxes[k, 1] - oy) * inv_y
-                ty1 = (static_boxes[k, 3] - oy) * inv_y
-                near = max(max(min(tx0, tx1), min(ty0, ty1)), 0.0)
-                far = min(max(tx0, tx1), max(ty0, ty1))
-                if far >= near and near < best:
-                    best = near
-            own_box = target - n  # a sight line to box b is not stopped by b's own edges
-            for e in range(4 * n_boxes):  # the ray-segment test of marl.geometry.segment_distances
-                if e // 4 == own_box:
-                    continue
-                denom = dx * ey[e] - dy * ex[e]
-                if denom == 0.0:
-                    continue  # parallel: numpy's inf or nan, a miss either way
-                inv = 1.0 / denom
-                wx = px[e] - ox
-                wy = py[e] - oy
-                t = (wx * ey[e] - wy * ex[e]) * inv
-                u = (wx * dy - wy * dx) * inv
-                if t >= 0.0 and u >= 0.0 and u <= 1.0 and t < best:
-                    best = t
-            if target < 0:
-                # Range rays also stop at other agents' circles (the own circle's entry lies behind).
-                for j in range(n):
-                    cx = positions[j, 0] - ox
-                    cy = positions[j, 1] - oy
-                    along = cx * dx + cy * dy
-                    disc = along * along - cx * cx - cy * cy + radii[j] * radii[j]
-                    if disc >= 0.0:
-                        t = along - math.sqrt(disc)
-                        if t >= 0.0 and t < best:
-                            best = t
-                rays[i, row] = min(best, ray_range)
-                continue
-            seen = best >= dist - 1e-9 and dist <= vision_range
-            if seen:
-                seen = dx * cos_h - dy * sin_h >= cos_half or dist <= 1e-12
-            if target < n:
-                sees_agents[i, target] = seen
-            else:
-                sees_boxes[i, target - n] = seen
+    sense_arenas(static_boxes, np.array([0, static_boxes.shape[0]], dtype=np.int64), positions, radii, headings,
+                 box_centres, box_angles, box_half_extents, ray_offsets, ray_range, cos_half, vision_range, n,
+                 rays, sees_agents, sees_boxes)  # fmt: skip
     return rays, sees_agents, sees_boxes
 
 
@@ -387,7 +408,9 @@ def compiled(kernel):
 #: The compiled kernels, or None without numba.
 cast_fan = compiled(_cast_fan)
 nearest_neighbours_kernel = compiled(_nearest_neighbours)
-sense = compiled(_sense)
+sense_arenas = compiled(_sense_arenas)
+#: Hide-and-seek's senses of one arena through :data:`sense_arenas` (None without numba).
+sense = _sense_one if sense_arenas is not None else None
 
 
 def available() -> bool:

@@ -156,6 +156,7 @@ from envs.base import ArenaEnv, ObservationLayout, aec
 from envs.vector import ArenaVectorEnv
 from envs.hide_and_seek import drawing, forts, layouts, spawns
 from envs.hide_and_seek.actions import IDLE, action_nvec, as_action
+from envs.hide_and_seek.batch import HideAndSeekBatch
 from envs.hide_and_seek.config import RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config
 from envs.hide_and_seek.observations import Observer, global_state, state_space
 from envs.hide_and_seek.state import TEAMS, PublicState
@@ -171,6 +172,8 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
     #: Curriculum knobs: attributes a training schedule may set between episodes
     #: (:meth:`envs.vector.ArenaVectorEnv.set_knobs`); each applies from the next reset.
     knobs = ("box_at_door_probability",)
+    #: Steps the arenas of a vector env together (:class:`envs.vector.ArenaVectorEnv`).
+    batch_stepper = HideAndSeekBatch
     metadata = {
         "name": "hide_and_seek_v1",
         "render_modes": list(RENDER_MODES),
@@ -365,33 +368,35 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         return commands
 
     def _apply_actions(self, commands: np.ndarray) -> None:
-        """Turn, lock, grab (:mod:`envs.hide_and_seek.tools`), then set every drive for the coming physics step.
+        """Turn, lock, grab (:mod:`envs.hide_and_seek.tools`), then set every drive for the coming physics step."""
+        turn = commands[:, 2] - 1
+        if np.count_nonzero(turn):
+            self._headings = np.mod(self._headings + turn * self.config.turn_step, 2.0 * math.pi)
+        self._use_tools(commands)
+        self.arena.drive_with_velocity(drive_velocities(commands, self._spec.max_speed))  # pinned seekers stay put
+
+    def _use_tools(self, commands: np.ndarray, may_reach: bool = True) -> None:
+        """The lock and grab rules of one step. ``may_reach=False`` says no agent sees a box within
+        reach (a batch knows it for all arenas at once), which spares the search and changes nothing.
 
         The per-agent rules run on plain Python lists: with a handful of agents
         that is cheaper than numpy's per-call overhead.
         """
-        turn = commands[:, 2] - 1
-        if np.count_nonzero(turn):
-            self._headings = np.mod(self._headings + turn * self.config.turn_step, 2.0 * math.pi)
         values, grab = commands[:, 4].tolist(), (commands[:, 3] == 1).tolist()
         lock = [v == 1 for v in values]
         wants = [g and h < 0 for g, h in zip(grab, self._holding.tolist())]
         if self.config.lock_rule == "toggle":
             presses = [now and not before for now, before in zip(lock, self._lock_pressed)]
             asking = [p or w for p, w in zip(presses, wants)]
-            near = self._reachable_boxes(asking) if True in asking else None
+            near = self._reachable_boxes(asking) if may_reach and True in asking else None
             if near is not None and True in presses:
                 self._toggle_locks(presses, near)
         else:
             asking = [v != 0 or w for v, w in zip(values, wants)]
-            near = self._reachable_boxes(asking) if True in asking else None
+            near = self._reachable_boxes(asking) if may_reach and True in asking else None
             self._hold_locks(values, near)
         self._lock_pressed = lock
         self._grab(grab, wants, near)
-        direction = (commands[:, :2] - 1).astype(np.float64)
-        if np.count_nonzero(direction[:, 0] * direction[:, 1]):  # diagonal: the same top speed
-            direction /= np.maximum(1.0, np.hypot(direction[:, 0], direction[:, 1]))[:, None]
-        self.arena.drive_with_velocity(direction * self._spec.max_speed)  # pinned seekers stay put
 
     def _pin_seekers(self, pinned: bool) -> None:
         """Pin seekers where they stand during preparation (:meth:`marl.arena.Arena.pin_agents`), or let them go."""
@@ -510,6 +515,15 @@ class HideAndSeekV0Env(HideAndSeekEnv):
 
     config_class = HideAndSeekV0Config
     metadata = {**HideAndSeekEnv.metadata, "name": "hide_and_seek_v0"}
+
+
+def drive_velocities(commands: np.ndarray, max_speed: float) -> np.ndarray:
+    """(..., 2) commanded velocities of (..., 5) action rows: the direction of components 0-1 at
+    ``max_speed`` (a diagonal at the same top speed; none: brake)."""
+    direction = (commands[..., :2] - 1).astype(np.float64)
+    if np.count_nonzero(direction[..., 0] * direction[..., 1]):  # diagonal: the same top speed
+        direction /= np.maximum(1.0, np.hypot(direction[..., 0], direction[..., 1]))[..., None]
+    return direction * max_speed
 
 
 def parallel_env(**kwargs) -> HideAndSeekEnv:

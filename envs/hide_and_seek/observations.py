@@ -89,37 +89,50 @@ class Observer:
                 holding: np.ndarray, lock_pressed: list[bool], sees_agents: np.ndarray, sees_boxes: np.ndarray,
                 box_state: np.ndarray, lock_team: np.ndarray, rays: np.ndarray) -> np.ndarray:  # fmt: skip
         """(N, size) float32 observations; ``agent_state`` / ``box_state`` rows are x, y, vx, vy, angle."""
+        return self.observe_arenas(
+            np.array([step_count]), prep_steps, agent_state[None], headings[None], holding[None],
+            np.asarray(lock_pressed, dtype=bool)[None], sees_agents[None], sees_boxes[None], box_state[None],
+            lock_team[None], rays[None],
+        )[0]  # fmt: skip
+
+    def observe_arenas(self, step_counts: np.ndarray, prep_steps: int, agent_state: np.ndarray, headings: np.ndarray,
+                       holding: np.ndarray, lock_pressed: np.ndarray, sees_agents: np.ndarray, sees_boxes: np.ndarray,
+                       box_state: np.ndarray, lock_team: np.ndarray, rays: np.ndarray) -> np.ndarray:  # fmt: skip
+        """(K, N, size) float32 observations of K arenas at once: every argument of :meth:`observe`
+        with a leading arena axis (``step_counts`` (K,)). Every number is computed element by
+        element as for one arena, so an arena's rows are :meth:`observe`'s to the bit."""
         n, nb = self.n, self.n_boxes
-        state = agent_state[:, :4]  # (n, 4): x, y, vx, vy
-        obs = self._template.copy()
-        obs[:, 1] = step_count < prep_steps
-        obs[:, 2] = step_count / self._max_cycles
-        obs[:, 3:5] = agent_state[:, :2] / self._scale_xy
-        obs[:, 5:7] = agent_state[:, 2:4] * self._state_scale[2]
-        obs[:, 7] = np.cos(headings)
-        obs[:, 8] = np.sin(headings)
-        obs[:, 9] = holding >= 0
-        obs[:, 10] = lock_pressed
+        k = len(step_counts)
+        state = agent_state[..., :4]  # (k, n, 4): x, y, vx, vy
+        obs = np.repeat(self._template[None], k, axis=0)
+        obs[..., 1] = (step_counts < prep_steps)[:, None]
+        obs[..., 2] = (step_counts / self._max_cycles)[:, None]
+        obs[..., 3:5] = agent_state[..., :2] / self._scale_xy
+        obs[..., 5:7] = agent_state[..., 2:4] * self._state_scale[2]
+        obs[..., 7] = np.cos(headings)
+        obs[..., 8] = np.sin(headings)
+        obs[..., 9] = holding >= 0
+        obs[..., 10] = lock_pressed
         if n > 1:
-            seen = sees_agents[self._rows, self._others]  # (n, n-1)
-            slots = obs[:, self._agents_at : self._boxes_at].reshape(n, n - 1, len(AGENT_COLUMNS))
+            seen = sees_agents[:, self._rows, self._others]  # (k, n, n-1)
+            slots = obs[..., self._agents_at : self._boxes_at].reshape(k, n, n - 1, len(AGENT_COLUMNS))
             slots[..., 1] = seen
-            slots[..., 2:] = (state[self._others] - state[:, None]) * self._state_scale * seen[..., None]
+            slots[..., 2:] = (state[:, self._others] - state[:, :, None]) * self._state_scale * seen[..., None]
         if nb:
-            seen = sees_boxes[..., None]  # (n, nb, 1)
-            slots = obs[:, self._boxes_at : self._rays_at].reshape(n, nb, len(BOX_COLUMNS))
+            seen = sees_boxes[..., None]  # (k, n, nb, 1)
+            slots = obs[..., self._boxes_at : self._rays_at].reshape(k, n, nb, len(BOX_COLUMNS))
             slots[..., 0:1] = seen
-            slots[..., 1:5] = (box_state[None, :, :4] - state[:, None]) * self._state_scale * seen
-            turn = self.symmetry * box_state[:, 4]
+            slots[..., 1:5] = (box_state[:, None, :, :4] - state[:, :, None]) * self._state_scale * seen
+            turn = self.symmetry * box_state[..., 4]  # (k, nb)
             locked = lock_team >= 0
-            own = lock_team[None, :] == self._team[:, None]
-            slots[..., 5] = np.cos(turn)
-            slots[..., 6] = np.sin(turn)
+            own = lock_team[:, None, :] == self._team[None, :, None]
+            slots[..., 5] = np.cos(turn)[:, None, :]
+            slots[..., 6] = np.sin(turn)[:, None, :]
             slots[..., 7] = own
-            slots[..., 8] = locked & ~own
+            slots[..., 8] = locked[:, None, :] & ~own
             slots[..., 5:] *= seen
         if self.n_rays:
-            obs[:, self._rays_at :] = rays * self._ray_scale
+            obs[..., self._rays_at :] = rays * self._ray_scale
         # One clip to the space's bounds does every field's clipping at once.
         return np.clip(obs, self._low, self._high).astype(np.float32)
 
@@ -149,13 +162,28 @@ def global_state(space: spaces.Box, in_preparation: bool, time: float, is_hider:
                  headings: np.ndarray, holding: np.ndarray, box_state: np.ndarray, lock_team: np.ndarray,
                  scale_xy: np.ndarray, max_speed: float, symmetry: float) -> np.ndarray:  # fmt: skip
     """The full state (float32, ``space``'s shape): nothing masked by sight, for a centralised critic."""
-    agents = np.column_stack([
-        is_hider, agent_state[:, :2] / scale_xy, agent_state[:, 2:4] / max_speed,
-        np.cos(headings), np.sin(headings), holding >= 0,
-    ])  # fmt: skip
-    turn = symmetry * box_state[:, 4]
-    boxes = np.column_stack([
-        box_state[:, :2] / scale_xy, box_state[:, 2:4] / max_speed, np.cos(turn), np.sin(turn), lock_team == 0, lock_team == 1,
-    ]).reshape(len(box_state), 8)  # fmt: skip
-    flat = np.concatenate([[float(in_preparation), time], agents.reshape(-1), boxes.reshape(-1)])
+    return global_states(
+        space, np.array([in_preparation]), np.array([time]), is_hider, agent_state[None], headings[None], holding[None],
+        box_state[None], lock_team[None], scale_xy, max_speed, symmetry,
+    )[0]  # fmt: skip
+
+
+def global_states(space: spaces.Box, in_preparation: np.ndarray, time: np.ndarray, is_hider: np.ndarray,
+                  agent_state: np.ndarray, headings: np.ndarray, holding: np.ndarray, box_state: np.ndarray,
+                  lock_team: np.ndarray, scale_xy: np.ndarray, max_speed: float, symmetry: float) -> np.ndarray:  # fmt: skip
+    """(K, state size) float32: :func:`global_state` of K arenas at once (a leading arena axis on every
+    per-arena argument), element by element the same numbers."""
+    k, n = agent_state.shape[:2]
+    nb = box_state.shape[1]
+    agents = np.concatenate([
+        np.broadcast_to(is_hider[None, :, None], (k, n, 1)), agent_state[..., :2] / scale_xy, agent_state[..., 2:4] / max_speed,
+        np.cos(headings)[..., None], np.sin(headings)[..., None], (holding >= 0)[..., None],
+    ], axis=2)  # fmt: skip
+    turn = symmetry * box_state[..., 4]
+    boxes = np.concatenate([
+        box_state[..., :2] / scale_xy, box_state[..., 2:4] / max_speed, np.cos(turn)[..., None], np.sin(turn)[..., None],
+        (lock_team == 0)[..., None], (lock_team == 1)[..., None],
+    ], axis=2).reshape(k, nb, 8)  # fmt: skip
+    flat = np.concatenate([in_preparation.astype(np.float64)[:, None], np.asarray(time, dtype=np.float64)[:, None],
+                           agents.reshape(k, -1), boxes.reshape(k, -1)], axis=1)  # fmt: skip
     return np.clip(flat, space.low, space.high).astype(np.float32)
