@@ -90,16 +90,17 @@ def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Ge
     box_angles = np.array([a for _, a in boxes], dtype=np.float64)
     half = np.tile(0.5 * np.array(dims), (len(boxes), 1))
 
-    def clear(cell) -> bool:
-        if not len(boxes):
-            return True
-        gap = point_rectangle_distances(np.array([cell_centre(cell)]), box_xy, box_angles, half)
-        return bool(gap.min() >= cfg.agent_radius + CLEARANCE)
+    def clear(cells: list) -> list[bool]:  # all the cells' distances in one batch
+        if not len(boxes) or not cells:
+            return [True] * len(cells)
+        gap = point_rectangle_distances(np.array([cell_centre(c) for c in cells]), box_xy, box_angles, half)
+        return (gap.min(axis=1) >= cfg.agent_radius + CLEARANCE).tolist()
 
     used: set = set()
 
     def pick(cells: list, count: int, role: str) -> list:
-        cells = [c for c in cells if c not in used and clear(c)]
+        cells = [c for c in cells if c not in used]
+        cells = [c for c, ok in zip(cells, clear(cells)) if ok]
         if len(cells) < count:
             raise ValueError(f"n_{role}s: only {len(cells)} free cells left for {count} {role}s on {plan.name!r}")
         out = [cells[i] for i in rng.permutation(len(cells))[:count]]
