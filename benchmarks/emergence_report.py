@@ -32,6 +32,7 @@ PANELS = (
     ("locks_hider", "locks by hiders"),
     ("hider_return", "hiders' return"),
     ("box_at_door_probability", "curriculum: P(box at door)"),
+    ("hider_room_probability", "curriculum: P(hiders start in room)"),
 )
 
 

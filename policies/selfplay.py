@@ -111,9 +111,14 @@ class SelfPlayConfig:
     rollout (two episodes); batch_size, n_epochs: minibatch and passes per rollout;
     gamma 0.98 (a 50-step horizon: the 48 steps of play) and gae_lambda 0.95;
     learning rate annealed linearly from ``learning_rate`` to ``final_learning_rate``;
-    entropy bonus from ``ent_coef`` to ``final_ent_coef``; the curriculum's door
-    probability from ``door_probability`` down to ``final_door_probability`` over the
-    first ``curriculum_share`` of training; net_arch: hidden layers of actor and critic.
+    entropy bonus from ``ent_coef`` to ``final_ent_coef``; the curriculum's knobs, the
+    door probability (``door_probability`` -> ``final_door_probability``) and the chance
+    that the hiders start in their room (``room_probability`` -> ``final_room_probability``),
+    annealed linearly over the first ``curriculum_share`` of training, so the last part
+    trains on the default game the evaluation plays; net_arch: hidden layers of actor and
+    critic. The curriculum starts with both at 1 (hiders inside, planks across the door:
+    only "lock it" is left to find) because the first run, from 0.6 and hiders anywhere,
+    never locked a fort (docs/benchmarks.md).
     """
 
     n_envs: int = 4
@@ -127,9 +132,11 @@ class SelfPlayConfig:
     final_learning_rate: float = 1e-4
     ent_coef: float = 0.02
     final_ent_coef: float = 0.005
-    door_probability: float = 0.6
-    final_door_probability: float = 0.1
-    curriculum_share: float = 0.7
+    door_probability: float = 1.0
+    final_door_probability: float = 0.0
+    room_probability: float = 1.0
+    final_room_probability: float = 0.0
+    curriculum_share: float = 0.6
     net_arch: tuple[int, ...] = (128, 128)
 
 
@@ -212,12 +219,17 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
         def _on_rollout_start(self) -> None:
             done = self.num_timesteps / max(1, total_steps)
             self.model.ent_coef = _linear(config.ent_coef, config.final_ent_coef, done)
-            p = _linear(config.door_probability, config.final_door_probability, done / max(config.curriculum_share, 1e-9))
+            share = done / max(config.curriculum_share, 1e-9)
+            self._knobs = {
+                "box_at_door_probability": _linear(config.door_probability, config.final_door_probability, share),
+                "hider_room_probability": _linear(config.room_probability, config.final_room_probability, share),
+            }
             for env in vec_envs:
-                env.box_at_door_probability = p
+                for knob, value in self._knobs.items():
+                    setattr(env, knob, value)
             self.logger.record("schedule/ent_coef", self.model.ent_coef)
-            self.logger.record("schedule/box_at_door_probability", p)
-            self._door_p = p
+            for knob, value in self._knobs.items():
+                self.logger.record(f"schedule/{knob}", value)
 
         def _on_step(self) -> bool:
             if bar is not None:
@@ -227,7 +239,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
             for start in range(0, len(dones), n_agents):
                 if dones[start]:
                     info = infos[start]
-                    record = {"agent_steps": int(self.num_timesteps), "box_at_door_probability": self._door_p}
+                    record = {"agent_steps": int(self.num_timesteps), **self._knobs}
                     record.update({key: float(read(info)) for key, read in EPISODE_FIGURES.items()})
                     records.append(record)
                     for key, value in record.items():

@@ -277,6 +277,27 @@ def test_the_curriculum_knob_starts_a_box_across_the_door_and_is_settable_betwee
         env.box_at_door_probability = 1.5
 
 
+def test_the_room_knob_starts_the_hiders_inside_and_at_zero_replays_the_default_episodes():
+    default, knob = hide_and_seek_v1.parallel_env(), hide_and_seek_v1.parallel_env(hider_room_probability=0.0)
+    inside = hide_and_seek_v1.parallel_env()
+    for seed in range(10):
+        default.reset(seed=seed)
+        knob.reset(seed=seed)
+        assert knob.agent_positions.tolist() == default.agent_positions.tolist()  # no extra draw at 0
+        inside.reset(seed=seed, options={"hider_room_probability": 1.0})
+        assert inside.room.contains(inside.agent_positions[:2]).all()
+    half = hide_and_seek_v1.parallel_env(hider_room_probability=0.5)
+    starts = []
+    for seed in range(40):
+        half.reset(seed=seed)
+        starts.append(bool(half.room.contains(half.agent_positions[:2]).all()))
+    assert 10 <= sum(starts) <= 35  # both kinds of start occur (some 'anywhere' starts fall inside too)
+    with pytest.raises(ValueError, match=r"hider_room_probability: must lie in \[0.0, 1.0\]"):
+        inside.hider_room_probability = -0.1
+    with pytest.raises(ValueError, match=r"hider_room_probability: needs box_spawn='room'"):
+        hide_and_seek_v1.parallel_env(box_spawn="plan", hider_room_probability=0.5)
+
+
 # --- configuration ----------------------------------------------------------------------------------
 
 

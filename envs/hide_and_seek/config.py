@@ -49,6 +49,8 @@ HIDER_SPAWNS = ("plan", "room", "anywhere")
 BOX_SPAWNS = ("plan", "room")
 #: How the lock component works (see the env's module docstring).
 LOCK_RULES = ("toggle", "hold_to_unlock")
+#: The curriculum knobs: probabilities in [0, 1], settable between episodes.
+CURRICULUM_KNOBS = ("box_at_door_probability", "hider_room_probability")
 
 
 @dataclass(frozen=True)
@@ -81,6 +83,10 @@ class HideAndSeekConfig:
     box_at_door_probability: the curriculum knob: the chance, per door, that a box starts
         lying across it inside the room (unlocked); settable between episodes
         (:attr:`HideAndSeekEnv.box_at_door_probability`, or ``reset(options=...)``).
+    hider_room_probability: the second curriculum knob: the chance, per episode, that the
+        hiders start in their room whatever ``hider_spawn`` says (needs a room; ``box_spawn``
+        "room"); settable between episodes like the first. At 0 (the default) no random draw
+        is made, so seeds replay as before the knob existed.
     lock_rule: one of LOCK_RULES; unlock_steps: steps the unlock must be held (hold_to_unlock).
     rigid_locks: locked boxes and frozen seekers become kinematic bodies (they do not move
         at all); False: they are held by unbreakable joints, which yield a little (v0).
@@ -127,6 +133,7 @@ class HideAndSeekConfig:
     box_spawn: str = "room"
     random_doors: bool = False
     box_at_door_probability: float = 0.0
+    hider_room_probability: float = 0.0
     lock_rule: str = "hold_to_unlock"
     unlock_steps: int = 5
     rigid_locks: bool = True
@@ -174,7 +181,8 @@ class HideAndSeekConfig:
             raise ValueError(f"random_doors: must be True or False, got {self.random_doors!r}")
         if not isinstance(self.rigid_locks, (bool, np.bool_)):
             raise ValueError(f"rigid_locks: must be True or False, got {self.rigid_locks!r}")
-        check_number("box_at_door_probability", self.box_at_door_probability, 0.0, 1.0)
+        for knob in CURRICULUM_KNOBS:
+            check_number(knob, getattr(self, knob), 0.0, 1.0)
         check_number("unlock_steps", self.unlock_steps, 1, 10**6, integer=True)
         check_number("substeps", self.substeps, 1, 1000, integer=True)
         for name in ("turn_step", "box_friction", "box_friction_torque", "grab_reach", "grab_force"):
@@ -185,6 +193,10 @@ class HideAndSeekConfig:
             )
         self._check_physics()
         self._check_spawns(plan)
+        if self.hider_room_probability > 0 and self.box_spawn != "room":
+            raise ValueError(
+                f"hider_room_probability: needs box_spawn='room' (v1's spawns), got box_spawn={self.box_spawn!r}"
+            )
         needs_room = self.box_spawn == "room" or self.hider_spawn == "room" or self.random_doors
         if needs_room and self.room is None and not self._is_rooms_family:
             raise ValueError(

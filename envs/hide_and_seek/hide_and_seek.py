@@ -129,13 +129,15 @@ Arguments
     keyword of :func:`parallel_env`. ``reset(options=...)`` may place the
     scene by hand: ``agent_positions`` / ``agent_headings`` (dicts from agent
     name to (x, y) / radians), ``box_positions`` / ``box_angles`` (one entry
-    per box); ``box_at_door_probability`` sets the curriculum knob from this
-    episode on; unnamed things keep their seeded random start; other keys are ignored.
+    per box); ``box_at_door_probability`` / ``hider_room_probability`` set the
+    curriculum knobs from this episode on; unnamed things keep their seeded random start; other keys are ignored.
 
 Version History
     v1: thin walls and planks, room spawns, the hold-to-unlock lock, rigid locks and
         frozen seekers, 80-step episodes, 16 rays, plank orientation as cos 2b / sin 2b,
-        random doors and the door curriculum, ``state()``, fort and chase statistics.
+        random doors and the door curriculum, ``state()``, fort and chase statistics;
+        later the second curriculum knob ``hider_room_probability`` (0 by default:
+        v1's episodes unchanged).
     v0: initial release.
 """
 
@@ -156,7 +158,7 @@ from envs.base import ArenaEnv, ObservationLayout, aec
 from envs.vector import ArenaVectorEnv
 from envs.hide_and_seek import drawing, forts, layouts, spawns
 from envs.hide_and_seek.actions import IDLE, action_nvec, as_action
-from envs.hide_and_seek.config import RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config
+from envs.hide_and_seek.config import CURRICULUM_KNOBS, RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config
 from envs.hide_and_seek.observations import Observer, global_state, state_space
 from envs.hide_and_seek.state import TEAMS, PublicState
 from envs.hide_and_seek.tools import BoxTools
@@ -204,6 +206,7 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         self._action_space = spaces.MultiDiscrete(self._nvec)
         self._floor_cache: tuple | None = None
         self._door_probability = float(cfg.box_at_door_probability)
+        self._room_probability = float(cfg.hider_room_probability)
         self.arena: Arena | None = None
 
     @property
@@ -236,6 +239,18 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         check_number("box_at_door_probability", value, 0.0, 1.0)
         self._door_probability = float(value)
 
+    @property
+    def hider_room_probability(self) -> float:
+        """The second curriculum knob (see the config); applies from the next reset."""
+        return self._room_probability
+
+    @hider_room_probability.setter
+    def hider_room_probability(self, value: float) -> None:
+        check_number("hider_room_probability", value, 0.0, 1.0)
+        if value > 0 and self.config.box_spawn != "room":
+            raise ValueError(f"hider_room_probability: needs box_spawn='room' (v1's spawns), got box_spawn={self.config.box_spawn!r}")
+        self._room_probability = float(value)
+
     # --- reset -------------------------------------------------------------------------
 
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -243,8 +258,9 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         self._seed_rng(seed)
         cfg = self.config
         options = self._check_options(options)
-        if "box_at_door_probability" in options:
-            self.box_at_door_probability = options["box_at_door_probability"]
+        for knob in CURRICULUM_KNOBS:
+            if knob in options:
+                setattr(self, knob, options[knob])
         self.plan = cfg.make_plan(self._rng)
         self.room = cfg.room
         if cfg.random_doors and self.room is not None:
@@ -254,7 +270,9 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         if cfg.hider_spawn == "plan" and cfg.box_spawn == "plan":
             agent_xy, box_xy, box_angles = spawns.plan_spawns(self.plan, cfg.n_hiders, cfg.n_seekers, cfg.n_boxes, self._rng)
         else:
-            agent_xy, box_xy, box_angles = spawns.room_spawns(cfg, self.plan, self.room, walls, self._rng, self._door_probability)
+            agent_xy, box_xy, box_angles = spawns.room_spawns(
+                cfg, self.plan, self.room, walls, self._rng, self._door_probability, self._room_probability
+            )
         headings = self._rng.uniform(0.0, 2.0 * math.pi, cfg.n_agents)
         for name, xy in options.get("agent_positions", {}).items():
             agent_xy[self._agent_index[name]] = xy
@@ -310,8 +328,9 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         for key, shape in (("box_positions", (cfg.n_boxes, 2)), ("box_angles", (cfg.n_boxes,))):
             if key in options:
                 check_finite_array(f"options[{key!r}]", options[key], shape, f"finite numbers of shape {shape}")
-        if "box_at_door_probability" in options:
-            check_number("options['box_at_door_probability']", options["box_at_door_probability"], 0.0, 1.0)
+        for knob in CURRICULUM_KNOBS:
+            if knob in options:
+                check_number(f"options[{knob!r}]", options[knob], 0.0, 1.0)
         return options
 
     # --- step: a short pipeline of named steps -------------------------------------------

@@ -5,8 +5,8 @@ cells; its draws from the episode's generator are exactly v0's, so v0 replays it
 :func:`room_spawns` is v1's: boxes anywhere in the hiders' room that they fit (lying
 along x or y, clear of walls and of each other; with the curriculum's probability a box
 starts lying across a door instead), then agents on free cells no box covers: hiders on
-their plan cells, in their room or anywhere (``hider_spawn``), seekers on their plan cells
-or anywhere.
+their plan cells, in their room or anywhere (``hider_spawn``; in the room with the
+curriculum's ``hider_room_probability``), seekers on their plan cells or anywhere.
 """
 
 from __future__ import annotations
@@ -57,8 +57,12 @@ def _overlaps(a, b, margin: float) -> bool:
     return a[0] < b[2] + margin and b[0] < a[2] + margin and a[1] < b[3] + margin and b[1] < a[3] + margin
 
 
-def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Generator, door_probability: float):
-    """v1: (agent centres (N, 2), box centres (B, 2), box angles (B,)) as the module docstring says."""
+def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Generator, door_probability: float,
+                room_probability: float = 0.0):  # fmt: skip
+    """v1: (agent centres (N, 2), box centres (B, 2), box angles (B,)) as the module docstring says.
+
+    ``room_probability`` > 0 draws once whether the hiders start in the room; at 0 nothing is
+    drawn, so the generator's stream (and every seed's episode) is the same as without it."""
     dims = cfg.box_dimensions
     static = [tuple(w) for w in walls.tolist()] + [(-1.0, -1.0, plan.width + 1.0, 0.0), (-1.0, plan.height, plan.width + 1.0, plan.height + 1.0),
                                                    (-1.0, 0.0, 0.0, plan.height), (plan.width, 0.0, plan.width + 1.0, plan.height)]  # fmt: skip
@@ -107,7 +111,10 @@ def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Ge
         return out
 
     free = list(plan.free_cells)
-    if cfg.hider_spawn == "plan" and plan.cells(HIDER_SPAWN):
+    in_room = room_probability > 0 and rng.random() < room_probability
+    if in_room and room is not None:
+        hider_cells = sorted(room.cells)
+    elif cfg.hider_spawn == "plan" and plan.cells(HIDER_SPAWN):
         hider_cells = plan.cells(HIDER_SPAWN)
     elif cfg.hider_spawn == "room" and room is not None:
         hider_cells = sorted(room.cells)
