@@ -166,16 +166,18 @@ def test_a_box_sunk_in_a_wall_cannot_be_locked_until_it_is_clear():
     assert depth > 0.01 and (env.box_locks == [None] or env.arena.box_wall_overlap(0) <= 0.01)
 
 
-def test_the_seeded_lock_contest_of_issue_12_leaves_every_locked_box_still():
-    """The issue's repro (quadrant, 2 v 3, 4 boxes, prep 0.2, 47 steps, seed 1913822703) on v1's rigid locks."""
-    env = hide_and_seek_v1.parallel_env(n_hiders=2, n_seekers=3, n_boxes=4, prep_fraction=0.2, max_cycles=47, hider_spawn="room")
+@pytest.mark.parametrize("version, extra", [(hide_and_seek_v1, {"hider_spawn": "room"}), (hide_and_seek_v0, {})])
+def test_the_seeded_lock_contest_of_issue_12_leaves_every_locked_box_still(version, extra):
+    """The issue's repro (quadrant, 2 v 3, 4 boxes, prep 0.2, 47 steps, seed 1913822703): v1 and v0, default locks."""
+    env = version.parallel_env(n_hiders=2, n_seekers=3, n_boxes=4, prep_fraction=0.2, max_cycles=47, **extra)
     for seed in (1913822703, 1, 2):
         env.reset(seed=seed)
         rng = np.random.default_rng(seed)
         locked_at: dict = {}
         checked = 0
         while env.agents:
-            actions = {a: np.array([*rng.integers(0, 3, 3), 1, rng.integers(0, 3)]) for a in env.agents}  # grab and lock hard
+            lock_values = env.action_space(env.agents[0]).nvec[-1]  # v1: none / lock / unlock; v0: none / toggle
+            actions = {a: np.array([*rng.integers(0, 3, 3), 1, rng.integers(0, lock_values)]) for a in env.agents}  # grab, lock hard
             env.step(actions)
             for box, team in enumerate(env.box_locks):
                 state = (env.box_positions[box].tolist(), float(env.box_angles[box]))
@@ -189,8 +191,9 @@ def test_the_seeded_lock_contest_of_issue_12_leaves_every_locked_box_still():
         assert checked > 20, f"seed {seed}: the contest locked too little to test anything ({checked} locked box-steps)"
 
 
-def test_frozen_seekers_are_not_shoved_during_preparation():
-    env = hide_and_seek_v1.parallel_env(layout="rooms", n_hiders=3, n_seekers=2, n_boxes=0, prep_fraction=0.5, max_cycles=40)
+@pytest.mark.parametrize("version", [hide_and_seek_v1, hide_and_seek_v0])
+def test_frozen_seekers_are_not_shoved_during_preparation(version):
+    env = version.parallel_env(layout="rooms", n_hiders=3, n_seekers=2, n_boxes=0, prep_fraction=0.5, max_cycles=40)
     for seed in range(3):
         env.reset(seed=seed)
         seeker = env.agent_positions[3].copy()
@@ -326,9 +329,10 @@ def test_numpy_numbers_are_accepted():
 
 
 def test_v0_replays_its_trajectories_bit_for_bit():
-    """The hash of 120 random steps on v0's quadrant, recorded on main before v1 existed."""
+    """The hash of 120 random steps on v0's quadrant, recorded on main before v1 existed
+    (``rigid_locks=False``: the first release's joint-held locks, now off by default)."""
     digest = hashlib.sha256()
-    env = hide_and_seek_v0.parallel_env(max_cycles=120, prep_fraction=0.25)
+    env = hide_and_seek_v0.parallel_env(max_cycles=120, prep_fraction=0.25, rigid_locks=False)
     for seed in range(2):
         obs, _ = env.reset(seed=seed)
         rng = np.random.default_rng(seed)

@@ -2,7 +2,9 @@
 
 :class:`HideAndSeekConfig` holds ``hide_and_seek_v1``'s defaults; :class:`HideAndSeekV0Config`
 is the same code with ``hide_and_seek_v0``'s defaults (thick walls, square boxes, spawns
-from the plan, the toggling lock, joint-held locks), so v0 plays exactly as it always did.
+from the plan, the toggling lock), so v0 plays as it always did, except that its locks and
+frozen seekers are rigid now (the first release's joint-held ones yielded: a defect;
+``rigid_locks=False`` brings them back, to replay old episodes to the bit).
 
 Why v1's defaults (after OpenAI's quadrant game, mae_envs, and what a random start can reach):
 
@@ -89,7 +91,8 @@ class HideAndSeekConfig:
         is made, so seeds replay as before the knob existed.
     lock_rule: one of LOCK_RULES; unlock_steps: steps the unlock must be held (hold_to_unlock).
     rigid_locks: locked boxes and frozen seekers become kinematic bodies (they do not move
-        at all); False: they are held by unbreakable joints, which yield a little (v0).
+        at all); False: they are held by unbreakable joints, which yield a little (the
+        first release of v0; kept only to replay its episodes).
     """
 
     layout: str | list[str] | tuple[str, ...] | FloorPlan = "quadrant"
@@ -327,7 +330,9 @@ class HideAndSeekConfig:
 class HideAndSeekV0Config(HideAndSeekConfig):
     """``hide_and_seek_v0``: the same fields, v0's defaults (thick walls, 0.9 m square boxes
     on the plan's B cells, hiders on their H cells, 240 steps, 30 rays, a lock that toggles
-    on each press, locks and frozen seekers held by joints)."""
+    on each press). Locks and frozen seekers are rigid, as in v1: the first release held
+    them by joints that yield a little (issue 12: locked boxes moved up to 1.8 cm), a
+    defect fixed here; ``rigid_locks=False`` replays that release's episodes to the bit."""
 
     max_cycles: int = 240
     n_rays: int = 30
@@ -339,6 +344,5 @@ class HideAndSeekV0Config(HideAndSeekConfig):
     hider_spawn: str = "plan"
     box_spawn: str = "plan"
     lock_rule: str = "toggle"
-    rigid_locks: bool = False
 
     VERSION: ClassVar[int] = 0

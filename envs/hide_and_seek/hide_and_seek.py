@@ -138,7 +138,8 @@ Version History
         random doors and the door curriculum, ``state()``, fort and chase statistics;
         later the second curriculum knob ``hider_room_probability`` (0 by default:
         v1's episodes unchanged).
-    v0: initial release.
+    v0: initial release; later, locks and frozen seekers made rigid (a locked box
+        yielded up to 1.8 cm to pushing: issue 12), ``rigid_locks=False`` for the old ones.
 """
 
 from __future__ import annotations
