@@ -1,8 +1,9 @@
 """A random soak of both envs with invariants checked after every step (a benchmark: not run by CI).
 
-Seeded random actions, ``--steps`` agent-steps in all (default 1,000,000, half per env),
-over a rotation of configurations (layouts, fleet and team sizes, discrete and continuous
-warehouse actions). After every step:
+Seeded random actions, ``--steps`` agent-steps in all (default 1,000,000: half on the
+warehouse, a quarter on each hide-and-seek version), over a rotation of configurations
+(layouts, fleet and team sizes, discrete and continuous warehouse actions, v1's random
+doors and door curriculum). After every step:
 
 - every observation lies in its space (``observation_space(agent).contains``);
 - warehouse: parts are conserved (parts picked = parts delivered + parts carried, and
@@ -26,6 +27,7 @@ import subprocess
 import sys
 import time
 from collections import Counter, defaultdict
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +36,7 @@ from tqdm import tqdm
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from envs import hide_and_seek_v0, warehouse_v0  # noqa: E402
+from envs import hide_and_seek_v0, hide_and_seek_v1, warehouse_v0  # noqa: E402
 from marl.files import write_json  # noqa: E402
 
 WAREHOUSE_CONFIGS = [
@@ -45,11 +47,19 @@ WAREHOUSE_CONFIGS = [
     {"layout": "garment", "n_robots": 8, "continuous": True},
     {"layout": "tiny", "n_robots": 3, "continuous": True},
 ]
-HIDE_AND_SEEK_CONFIGS = [
-    {"layout": "quadrant"},
-    {"layout": "quadrant", "n_hiders": 2, "n_seekers": 3, "n_boxes": 4, "prep_fraction": 0.2, "max_cycles": 47},
-    {"layout": "rooms", "n_hiders": 3, "n_seekers": 2, "n_boxes": 3},
-]
+HIDE_AND_SEEK_CONFIGS = {
+    hide_and_seek_v0: [
+        {"layout": "quadrant"},
+        {"layout": "quadrant", "n_hiders": 2, "n_seekers": 3, "n_boxes": 4, "prep_fraction": 0.2, "max_cycles": 47},
+        {"layout": "rooms", "n_hiders": 3, "n_seekers": 2, "n_boxes": 3},
+    ],
+    hide_and_seek_v1: [
+        {"layout": "quadrant"},
+        {"layout": "quadrant", "n_hiders": 2, "n_seekers": 3, "n_boxes": 4, "prep_fraction": 0.2, "max_cycles": 47, "hider_spawn": "room"},
+        {"layout": "quadrant", "random_doors": True, "box_at_door_probability": 0.5},
+        {"layout": "rooms", "n_hiders": 3, "n_seekers": 2, "n_boxes": 3},
+    ],
+}
 
 LOCK_TOLERANCE = 1e-3  # m and rad
 FREEZE_TOLERANCE = 1e-3  # m
@@ -122,12 +132,13 @@ def soak_warehouse(budget: int, seed: int, out: Violations, bar) -> int:
     return k
 
 
-def soak_hide_and_seek(budget: int, seed: int, out: Violations, bar) -> int:
+def soak_hide_and_seek(version, budget: int, seed: int, out: Violations, bar) -> int:
     done, k = 0, 0
+    configs = HIDE_AND_SEEK_CONFIGS[version]
     while done < budget:
-        config = HIDE_AND_SEEK_CONFIGS[k % len(HIDE_AND_SEEK_CONFIGS)]
+        config = configs[k % len(configs)]
         name = str(config)
-        env = hide_and_seek_v0.parallel_env(**config)
+        env = version.parallel_env(**config)
         episode_seed = seed + k
         k += 1
         rng = np.random.default_rng(episode_seed)
@@ -137,10 +148,11 @@ def soak_hide_and_seek(budget: int, seed: int, out: Violations, bar) -> int:
         locks_before = list(env.box_locks)
         boxes_before = np.column_stack([env.box_positions, env.box_angles]) if len(locks_before) else np.zeros((0, 3))
         agents_before = env.agent_positions
+        nvec = env.action_space(env.possible_agents[0]).nvec
         step = 0
         while env.agents and done < budget:
             frozen = env.in_preparation
-            actions = {a: rng.integers(0, [3, 3, 3, 2, 2]) for a in env.agents}
+            actions = {a: rng.integers(0, nvec) for a in env.agents}
             observations, _, _, _, infos = env.step(actions)
             step += 1
             done += len(actions)
@@ -170,14 +182,18 @@ def soak_hide_and_seek(budget: int, seed: int, out: Violations, bar) -> int:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=1_000_000, help="agent-steps in all, half per env")
+    parser.add_argument("--steps", type=int, default=1_000_000, help="agent-steps in all: half warehouse, a quarter per hide-and-seek version")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "soak.json"))
     args = parser.parse_args()
     rows = {}
-    for env_name, soak in (("warehouse", soak_warehouse), ("hide_and_seek", soak_hide_and_seek)):
+    soaks = (
+        ("warehouse_v0", soak_warehouse, args.steps // 2),
+        ("hide_and_seek_v0", partial(soak_hide_and_seek, hide_and_seek_v0), args.steps // 4),
+        ("hide_and_seek_v1", partial(soak_hide_and_seek, hide_and_seek_v1), args.steps - args.steps // 2 - args.steps // 4),
+    )
+    for env_name, soak, budget in soaks:
         out = Violations()
-        budget = args.steps // 2
         t0 = time.perf_counter()
         with tqdm(total=budget, desc=f"soak {env_name}", unit="agent-step") as bar:
             episodes = soak(budget, args.seed, out, bar)
