@@ -75,6 +75,16 @@ def _one_thread() -> None:
 # --- the algorithm config ------------------------------------------------------------------------
 
 
+def _fragment(rollout_env_steps: int, env_runners: int, envs_per_runner: int) -> int:
+    """Env steps each env copy samples per iteration: the rollout split over the copies, rounded up."""
+    copies = max(1, env_runners) * envs_per_runner
+    return max(1, math.ceil(rollout_env_steps / copies))
+
+
+def _runner_counts(algo_config: dict) -> tuple[int, int]:
+    return int(algo_config.get("env_runners", 1)), int(algo_config.get("envs_per_runner", 2))
+
+
 def build_config(spec, env_runners: int = 1, envs_per_runner: int = 2):
     """The RLlib ``PPOConfig`` of a run: our env, one shared module, SB3's hyper-parameters.
 
@@ -93,8 +103,7 @@ def build_config(spec, env_runners: int = 1, envs_per_runner: int = 2):
     ppo = ppo_config(spec.algo_config)
     env_config = {"env": spec.env, "env_kwargs": {**spec.env_kwargs, **spec.train_overrides}}
     rollout_env_steps = ppo.n_steps * ppo.n_envs
-    copies = max(1, env_runners) * envs_per_runner
-    fragment = max(1, math.ceil(rollout_env_steps / copies))
+    fragment = _fragment(rollout_env_steps, env_runners, envs_per_runner)
     model = DefaultModelConfig(fcnet_hiddens=list(ppo.net_arch), fcnet_activation="tanh", vf_share_layers=False)
     return (
         RLlibPPOConfig()
@@ -227,8 +236,7 @@ class RLlibLearner:
         require_ray()
         _one_thread()
         self.spec, self.run = spec, run
-        env_runners = int(spec.algo_config.get("env_runners", 1))
-        envs_per_runner = int(spec.algo_config.get("envs_per_runner", 2))
+        env_runners, envs_per_runner = _runner_counts(spec.algo_config)
         start_ray(address, env_runners)
         config = build_config(spec, env_runners, envs_per_runner)
         self.algo = config.build_algo()
@@ -245,6 +253,16 @@ class RLlibLearner:
         # The acting policy, read back from the latest Algorithm checkpoint (none before the first chunk).
         self.policy = RLlibPPO.from_algorithm_checkpoint(self.algorithm_checkpoint) if checkpoint is not None else None
         self.writer = tensorboard_writer(run.tensorboard / spec.algo)  # the run's Curve writes episode/*
+
+    @staticmethod
+    def steps_granularity(spec) -> int:
+        """One PPO iteration samples every env copy's fragment: copies x fragment env steps of every
+        agent (the rollout, or a little more when it does not split evenly over the copies)."""
+        env_runners, envs_per_runner = _runner_counts(spec.algo_config)
+        ppo = ppo_config(spec.algo_config)
+        copies = max(1, env_runners) * envs_per_runner
+        env_steps = copies * _fragment(ppo.n_steps * ppo.n_envs, env_runners, envs_per_runner)
+        return env_steps * len(spec.env_fn()().possible_agents)
 
     @property
     def agent_steps(self) -> int:

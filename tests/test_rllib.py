@@ -119,6 +119,20 @@ def test_damaged_or_missing_policy_file_is_a_clear_error(tmp_path):
         RLlibPPO.load(bad)
 
 
+def test_budgets_count_whole_iterations_including_an_uneven_split_over_env_copies():
+    from policies.registry import budget
+    from policies.training import TrainSpec
+
+    def spec(runners: int, per_runner: int, steps: int) -> TrainSpec:
+        return TrainSpec(env="warehouse", env_kwargs={"layout": "garment", "n_robots": 2}, algo="rllib-ppo", steps=steps,
+                         algo_config={"env_runners": runners, "envs_per_runner": per_runner})  # fmt: skip
+
+    assert budget(spec(1, 2, 100)) == ROLLOUT * 2  # 1024 env steps split 512 + 512, two robots
+    assert budget(spec(1, 2, ROLLOUT * 2 + 1)) == ROLLOUT * 4
+    # three copies: fragments of ceil(1024 / 3) = 342 env steps, so an iteration samples 1026
+    assert budget(spec(3, 1, 100)) == 1026 * 2
+
+
 # --- training runs on a local Ray ----------------------------------------------------------------
 
 
@@ -182,6 +196,7 @@ def test_hide_and_seek_one_iteration_sampling_in_the_driver_then_eval(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["agent_steps"] == ROLLOUT * 2  # one whole rollout: 1024 env steps x 2 agents
+    assert "--steps 100: rllib-ppo trains in pieces of 2,048 agent-steps" in result.stderr  # said before training
     assert metrics["curve"] and all("hidden_fraction" in r for r in metrics["curve"])
     assert set(metrics["evaluation"]["rows"]) == {
         "trained vs trained", "trained vs random", "random vs trained", "random vs random",
