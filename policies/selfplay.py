@@ -120,10 +120,14 @@ class SelfPlayConfig(PPOConfig):
     the entropy bonus from ``ent_coef`` to ``final_ent_coef``; net_arch: hidden layers of actor
     and critic.
 
-    curriculum: ``(knob, start, end)`` triples: each knob the env lists in its ``knobs``
-    (``box_at_door_probability``: the chance a plank starts across the door) goes linearly from
-    ``start`` to ``end`` over the first ``curriculum_share`` of training, set on every arena at
-    the start of each rollout.
+    curriculum: ``(knob, start, end)`` triples: each knob the env lists in its ``knobs`` goes
+    linearly from ``start`` to ``end`` over the first ``curriculum_share`` of training, set on
+    every arena at the start of each rollout, so the last part trains on the default game the
+    evaluation plays. The defaults anneal the door probability (``box_at_door_probability``:
+    a plank starts across the door) and the chance that the hiders start in their room
+    (``hider_room_probability``) from 1 to 0 over the first 60%: hiders inside, planks across
+    the door, only "lock it" is left to find, because the first run, from 0.6 and hiders
+    anywhere, never locked a fort (docs/benchmarks.md).
     """
 
     n_envs: int = 4
@@ -136,8 +140,8 @@ class SelfPlayConfig(PPOConfig):
     net_arch: tuple[int, ...] = (128, 128)
     final_learning_rate: float = 1e-4
     final_ent_coef: float = 0.005
-    curriculum: tuple[tuple[str, float, float], ...] = (("box_at_door_probability", 0.6, 0.1),)
-    curriculum_share: float = 0.7
+    curriculum: tuple[tuple[str, float, float], ...] = (("box_at_door_probability", 1.0, 0.0), ("hider_room_probability", 1.0, 0.0))
+    curriculum_share: float = 0.6
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -153,9 +153,9 @@ def test_the_config_is_ppos_with_the_recipes_defaults_and_checks_its_own_fields(
     config = SelfPlayConfig()
     assert isinstance(config, PPOConfig) and config.n_envs == 4 and config.gamma == 0.98 and config.vf_coef == PPOConfig().vf_coef
     assert SelfPlayConfig.from_dict(asdict(config)) == config  # a run.json's "selfplay" reads back
-    assert config.knobs_at(0.0) == {"box_at_door_probability": 0.6}
-    assert config.knobs_at(0.35) == pytest.approx({"box_at_door_probability": 0.35})
-    assert config.knobs_at(1.0) == pytest.approx({"box_at_door_probability": 0.1})
+    assert config.knobs_at(0.0) == {"box_at_door_probability": 1.0, "hider_room_probability": 1.0}
+    assert config.knobs_at(0.3) == pytest.approx({"box_at_door_probability": 0.5, "hider_room_probability": 0.5})
+    assert config.knobs_at(0.6) == config.knobs_at(1.0) == {"box_at_door_probability": 0.0, "hider_room_probability": 0.0}
     with pytest.raises(ValueError, match="curriculum: every entry must be"):
         SelfPlayConfig(curriculum=(("box_at_door_probability", 0.5),))
     with pytest.raises(ValueError, match="n_steps"):
