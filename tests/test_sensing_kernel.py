@@ -233,3 +233,36 @@ def test_without_numba_hide_and_seek_senses_through_numpy_and_plays_the_same():
     )  # fmt: skip
     assert compiled.returncode == 0, compiled.stderr
     assert fallback.stdout == compiled.stdout
+
+
+def test_the_batched_kernel_gives_every_arena_its_own_senses():
+    """K arenas in one sense_arenas call, each with its own walls: each arena's rows are the one-arena
+    kernel's to the bit and the numpy twin's (rays to 1e-12), whatever the other arenas hold."""
+    rng = np.random.default_rng(29)
+    for _ in range(40):
+        n, b, r, K = int(rng.integers(2, 6)), int(rng.integers(0, 5)), int(rng.integers(0, 20)), int(rng.integers(1, 6))
+        senses = Senses(n, b, r, 9.0, float(rng.uniform(0.3, math.pi)), math.inf if rng.random() < 0.5 else 7.0)
+        scenes = [random_scene_with(rng, senses) for _ in range(K)]
+        walls = [scene[0] for scene in scenes]
+        start = np.concatenate([[0], np.cumsum([len(w) for w in walls])]).astype(np.int64)
+        stack = [np.ascontiguousarray(np.concatenate([scene[i] for scene in scenes])) for i in range(1, 7)]
+        rays, sees_agents, sees_boxes = np.empty((K * n, r)), np.ones((K * n, n), dtype=bool), np.empty((K * n, b), dtype=bool)
+        kernels.sense_arenas(np.concatenate(walls), start, *stack, senses._fan_offsets, senses.ray_range, senses._cos_half,
+                             senses.vision_range, n, rays, sees_agents, sees_boxes)  # fmt: skip
+        for k, scene in enumerate(scenes):
+            rows = slice(k * n, (k + 1) * n)
+            one, twin = both(senses, *scene)
+            assert rays[rows].tobytes() == one[0].tobytes()
+            assert np.array_equal(sees_agents[rows], one[1]) and np.array_equal(sees_boxes[rows], one[2])
+            assert not sees_agents[rows][np.arange(n), np.arange(n)].any()  # nobody is listed as seeing itself
+
+
+def random_scene_with(rng: np.random.Generator, senses: Senses):
+    """A seeded scene for ``senses``' agent, box and ray counts, with its own walls."""
+    n, b, k = senses.n_agents, senses.n_boxes, int(rng.integers(0, 7))
+    corner = rng.uniform(0.0, 10.0, (k, 2))
+    return (
+        np.hstack([corner, corner + rng.uniform(0.2, 3.0, (k, 2))]),
+        rng.uniform(0.0, 10.0, (n, 2)), rng.uniform(0.2, 0.6, n), rng.uniform(0.0, 2.0 * math.pi, n),
+        rng.uniform(0.0, 10.0, (b, 2)), rng.uniform(-math.pi, math.pi, b), rng.uniform(0.2, 1.0, (b, 2)),
+    )  # fmt: skip

@@ -101,3 +101,77 @@ def test_accepted_actions_move_the_robots():
     before = obs[:, 0:2].copy()
     obs, *_ = vec.step(np.array([4, 0]))  # arena 0 east, arena 1 stays
     assert obs[0, 0] > before[0, 0] and obs[1, 0] == pytest.approx(before[1, 0], abs=1e-3)
+
+
+@pytest.mark.parametrize(
+    "module, kwargs, acted",
+    [
+        pytest.param(hide_and_seek_v1, {"max_cycles": 30, "box_at_door_probability": 1.0, "hider_room_probability": 1.0},
+                     ("grabs", "locks", "unlocks"), id="v1"),
+        pytest.param(hide_and_seek_v0, {"max_cycles": 30, "prep_fraction": 0.2, "rigid_locks": False}, ("grabs", "locks"), id="v0-joint-locks"),
+    ],
+)  # fmt: skip
+def test_hide_and_seek_batch_plays_grabs_locks_and_unlocks_to_the_bit(module, kwargs, acted):
+    """Actions that grab, lock and unlock most of the time (the batch's per-arena rules), across an autoreset."""
+    K, seed = 4, 11
+    vec = module.vector_env(num_envs=K, **kwargs)
+    assert type(vec._batch).__name__ == "HideAndSeekBatch"
+    singles = [module.parallel_env(**kwargs) for _ in range(K)]
+    agents = singles[0].possible_agents
+    N, nvec = len(agents), singles[0].action_space(agents[0]).nvec
+    obs, _ = vec.reset(seed=seed)
+    for k, env in enumerate(singles):
+        env.reset(seed=seed + k)
+    rng = np.random.default_rng(5)
+    used = {"grabs": 0, "locks": 0, "unlocks": 0}
+    for _ in range(2 * kwargs["max_cycles"] + 2):
+        actions = rng.integers(0, nvec, size=(K * N, 5))
+        actions[:, 3] = rng.random(K * N) < 0.8  # hold on to boxes
+        actions[:, 4] = np.where(rng.random(K * N) < 0.6, nvec[4] - 1, rng.integers(0, nvec[4], K * N))  # unlock (v1) / press (v0)
+        obs, rewards, _, _, infos = vec.step(actions)
+        for k, env in enumerate(singles):
+            slots = slice(k * N, (k + 1) * N)
+            o, r, _, _, inf = env.step({a: actions[k * N + i] for i, a in enumerate(agents)})
+            assert rewards[slots].tolist() == [r[a] for a in agents]
+            if not env.agents:
+                assert [infos["final_info"][k * N + i]["team_return"] for i in range(N)] == [inf[a]["team_return"] for a in agents]
+                for key in used:
+                    used[key] += sum(inf[agents[0]][key].values())
+                o, _ = env.reset()
+            assert obs[slots].tobytes() == np.stack([o[a] for a in agents]).tobytes()
+            assert env.box_locks == vec.envs[k].box_locks and env.holding == vec.envs[k].holding
+    assert all(used[key] for key in acted), used  # the rules did act: boxes were grabbed, locked (and unlocked)
+
+
+def test_knobs_are_set_per_arena_and_apply_from_the_next_episode():
+    from envs.hide_and_seek import forts, layouts
+    from envs.vector import ArenaVectorEnv
+
+    vec = hide_and_seek_v1.vector_env(num_envs=3, max_cycles=4)
+    assert vec.knob_values("box_at_door_probability") == [0.0, 0.0, 0.0]
+    vec.reset(seed=0)
+    vec.set_knobs({"box_at_door_probability": [1.0, 0.0]}, arenas=[0, 2])
+    vec.set_knobs({"hider_room_probability": 1.0})
+    assert vec.knob_values("box_at_door_probability") == [1.0, 0.0, 0.0]
+    assert vec.knob_values("hider_room_probability") == [1.0, 1.0, 1.0]
+    door = layouts.find_room(vec.envs[0].plan).doors[0]
+    pose, _ = forts.covering_pose(door, vec.config.wall_thickness, vec.config.box_dimensions)
+    assert not np.allclose(vec.envs[0].box_positions[0], pose)  # not before the next episode
+    for _ in range(4):
+        vec.step(np.zeros((12, 5), dtype=np.int64) + [1, 1, 1, 0, 0])
+    assert np.allclose(vec.envs[0].box_positions[0], pose, atol=1e-6)  # arena 0's next episode: a plank across the door
+    assert not np.allclose(vec.envs[1].box_positions[0], pose, atol=1e-6)
+    room = layouts.find_room(vec.envs[1].plan)
+    assert all(room.contains(env.agent_positions[:2]).all() for env in vec.envs)  # every arena's hiders in their room
+    with pytest.raises(ValueError, match=r"knobs: 'gravity' is not a knob of this env; its knobs are \['box_at_door_probability', 'hider_room_probability'\]"):
+        vec.set_knobs({"gravity": 1.0})
+    with pytest.raises(ValueError, match=r"knobs\['box_at_door_probability'\]: need one value per arena chosen \(3\), got 2"):
+        vec.set_knobs({"box_at_door_probability": [0.1, 0.2]})
+    with pytest.raises(ValueError, match=r"arenas: every index must lie in \[0, 2\], got 3"):
+        vec.set_knobs({"box_at_door_probability": 0.1}, arenas=[3])
+    with pytest.raises(ValueError, match="box_at_door_probability: must"):
+        vec.set_knobs({"box_at_door_probability": 1.5})
+    with pytest.raises(ValueError, match="with_state: must be True or False"):
+        hide_and_seek_v1.vector_env(num_envs=1, with_state="yes")
+    with pytest.raises(ValueError, match="with_state: needs an env with Box observations and a Box state_space"):
+        ArenaVectorEnv(lambda: warehouse_v0.parallel_env(layout="tiny", n_robots=1), 1, with_state=True)
