@@ -218,7 +218,8 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
 
     @property
     def use_compiled(self) -> bool:
-        """Sense through the compiled kernel (on whenever numba imports): :attr:`marl.sensing.Senses.use_compiled`."""
+        """Sense and observe through the compiled kernels (on whenever numba imports; :attr:`marl.sensing.Senses.use_compiled`,
+        :data:`envs.hide_and_seek.kernels.observations`); off, through their numpy twins."""
         return self._senses.use_compiled
 
     @use_compiled.setter
@@ -459,6 +460,13 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
     # --- observations and infos ----------------------------------------------------------
 
     def _observe_array(self, out: np.ndarray | None = None) -> np.ndarray:
+        if self.use_compiled:  # the compiled kernel (envs.hide_and_seek.kernels), the same numbers as numpy's
+            out = np.empty((self.config.n_agents, self.obs_size), dtype=np.float32) if out is None else out
+            return self._observer.fill(
+                out, np.array([self._step_count]), self._prep_steps, self._agent_state, self._headings, self._holding,
+                np.array(self._lock_pressed, dtype=bool), self._sees_agents, self._sees_boxes, self._box_state,
+                self._lock_team, self._rays,
+            )  # fmt: skip
         obs = self._observer.observe(
             self._step_count, self._prep_steps, self._agent_state, self._headings, self._holding, self._lock_pressed,
             self._sees_agents, self._sees_boxes, self._box_state, self._lock_team, self._rays,

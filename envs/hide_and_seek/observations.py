@@ -1,8 +1,11 @@
-"""The observation vector of ``hide_and_seek_v0``: its named layout, its bounds, and the batch that fills it.
+"""The observation vector of hide-and-seek: its named layout, its bounds, and the batch that fills it.
 
 The field table is in the env's module docstring (:mod:`envs.hide_and_seek.hide_and_seek`);
 :func:`observation_layout` gives the same fields by name (:class:`envs.base.ObservationLayout`),
-and :class:`Observer` fills every agent's vector in one numpy batch from the env's state.
+and :class:`Observer` fills every agent's vector from the env's state, for one arena or K at
+once: through the compiled kernel :data:`envs.hide_and_seek.kernels.observations`
+(:meth:`Observer.fill`), or as a numpy batch (:meth:`Observer.observe_arenas`, its twin and
+the path without numba); the two agree to the bit.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from envs.base import ObservationLayout
+from envs.hide_and_seek import kernels
 
 #: Own fields, each with its (low, high) bounds, in order.
 SELF_FIELDS = (
@@ -80,10 +84,25 @@ class Observer:
         self._agents_at = self.layout.start("agents")
         self._boxes_at = self.layout.start("boxes")
         self._rays_at = self.layout.start("rays")
+        self._is_hider = np.asarray(is_hider, dtype=bool)
         self._template = np.zeros((n, self.layout.size))
         self._template[:, self.layout.start("team")] = is_hider
         if n > 1:
             self._template[:, self._agents_at : self._boxes_at : len(AGENT_COLUMNS)] = is_hider[self._others]
+
+    def fill(self, out: np.ndarray, step_counts: np.ndarray, prep_steps: int, agent_state: np.ndarray, headings: np.ndarray,
+             holding: np.ndarray, lock_pressed: np.ndarray, sees_agents: np.ndarray, sees_boxes: np.ndarray,
+             box_state: np.ndarray, lock_team: np.ndarray, rays: np.ndarray) -> np.ndarray:  # fmt: skip
+        """:meth:`observe_arenas` through the compiled kernel, written into ``out`` (K*N, size) float32:
+        the per-agent arrays flat over the arenas (``agent_state`` (K*N, 5), ``headings`` (K*N,), ...,
+        ``box_state`` (K*B, 5), ``lock_team`` (K*B,)); the same numbers as the twin."""
+        kernels.observations(
+            step_counts, prep_steps, self._max_cycles, agent_state, headings, holding, lock_pressed, sees_agents,
+            sees_boxes, box_state, lock_team, rays, self._is_hider, float(self._scale_xy[0]), float(self._scale_xy[1]),
+            float(self._state_scale[0]), float(self._state_scale[2]), self._ray_scale, self.symmetry,
+            self._agents_at, self._boxes_at, self._rays_at, self._low, self._high, out,
+        )  # fmt: skip
+        return out
 
     def observe(self, step_count: int, prep_steps: int, agent_state: np.ndarray, headings: np.ndarray,
                 holding: np.ndarray, lock_pressed: list[bool], sees_agents: np.ndarray, sees_boxes: np.ndarray,
