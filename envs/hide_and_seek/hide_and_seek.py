@@ -195,6 +195,7 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         n = cfg.n_agents
         self._team = np.array([HIDER] * nh + [SEEKER] * ns, dtype=np.int64)
         self._is_hider = self._team == HIDER
+        self._reward_sign = np.where(self._is_hider, 1.0, -1.0)
         self._team_names = [TEAMS[t] for t in self._team.tolist()]
         self._spec, self._box_spec = cfg.agent_spec, cfg.box_spec
         self._prep_steps = cfg.prep_steps
@@ -452,6 +453,10 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         self._play_steps += 1
         self._hidden_steps += not self._hider_seen
         hider = -1.0 if self._hider_seen else 1.0
+        if not self._outside.any():  # everyone in the play area: +-1 each, so each team's mean is exactly its value
+            self._team_return[HIDER] += hider
+            self._team_return[SEEKER] -= hider
+            return self._reward_sign * hider
         r = np.where(self._is_hider, hider, -hider) + self.config.out_of_area_penalty * self._outside
         self._team_return[HIDER] += float(r[self._is_hider].mean())
         self._team_return[SEEKER] += float(r[~self._is_hider].mean())
@@ -489,13 +494,14 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         hidden = self._hidden_steps / self._play_steps if self._play_steps else 0.0
         chase = (self._play_steps - self._hidden_steps) / self._play_steps if self._play_steps else 0.0
         locked = self._lock_team.tolist()
-        seekers = ~self._is_hider
-        seen = np.where(
-            self._is_hider, self._sees_agents[seekers].any(axis=0), self._sees_agents[:, self._is_hider].any(axis=1)
-        ).tolist()
+        # Plain Python over a handful of agents (cheaper than numpy's per-call cost): a hider is
+        # seen when some seeker sees it; a seeker "seen" when it sees some hider.
+        sees, hider = self._sees_agents.tolist(), self._is_hider.tolist()
+        seen = [any(row[i] for row, h in zip(sees, hider) if not h) if hider[i] else any(x for x, h in zip(sees[i], hider) if h)
+                for i in range(len(hider))]  # fmt: skip
         holding, outside = self._holding.tolist(), self._outside.tolist()
         grabs, locks, unlocks, returns = self._grabs, self._locks, self._unlocks, self._team_return
-        fort_now = self.fort_now
+        fort_now = HIDER in locked and self.fort_now  # no hider-locked box: no fort (the test's own answer)
         infos = {}
         for i, agent in enumerate(self.possible_agents):
             infos[agent] = {
