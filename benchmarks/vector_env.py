@@ -7,11 +7,17 @@ Env alone (seeded random actions, what a learner sees through SB3's ``VecEnv``):
   (``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(parallel_env), K)``, the path
   ``SharedPPO`` took before the batched env and still takes for other PettingZoo envs).
 
+- ``parallel_env`` (hide-and-seek only): one PettingZoo ``parallel_env`` stepped with action
+  dicts, as a user steps it (the case of ``benchmarks/throughput.py``: v0's quadrant, no
+  preparation phase, so seekers move from the first step).
+
 Training (``--train``): the README's main job (PPO, garment, 4 robots), IQL on the same env
-and hide-and-seek PPO, each for ``--train-steps`` agent-steps on the batched env; CPU time
-of the whole learner, and the env's share of it (the env alone's CPU time per agent-step
-times the agent-steps trained, over the training CPU time). Every figure is CPU time of
-this process (``time.process_time``), so other load on a shared machine does not enter it.
+and hide-and-seek PPO (``marl train``), each for ``--train-steps`` agent-steps on the batched
+env, and the self-play recipe of :mod:`policies.selfplay` (state critic, 128 x 128 networks,
+the emergence benchmark's settings); CPU time of the whole learner, and the env's share of
+it (the env alone's CPU time per agent-step times the agent-steps trained, over the training
+CPU time). Every figure is CPU time of this process (``time.process_time``), so other load
+on a shared machine does not enter it.
 
     python benchmarks/vector_env.py [--steps 400] [--repeats 3] [--train] [--out benchmarks/results/vector_env.json]
 """
@@ -29,7 +35,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from envs import hide_and_seek_v0, warehouse_v0
+from envs import hide_and_seek_v0, hide_and_seek_v1, warehouse_v0
 from marl.files import write_atomic
 
 CASES = {
@@ -37,7 +43,10 @@ CASES = {
     "warehouse garment, 8 robots, 16 arenas": (warehouse_v0, {"layout": "garment", "n_robots": 8}, 16),
     "warehouse large, 32 robots, 4 arenas": (warehouse_v0, {"layout": "large", "n_robots": 32}, 4),
     "hide_and_seek quadrant, 2v2, 16 arenas": (hide_and_seek_v0, {}, 16),
+    "hide_and_seek_v1 quadrant, 2v2, 16 arenas": (hide_and_seek_v1, {}, 16),
 }
+#: One parallel_env, stepped with action dicts: benchmarks/throughput.py's hide-and-seek case.
+PARALLEL_CASE = ("hide_and_seek quadrant, 2v2, one parallel_env", {"n_rays": 30, "prep_fraction": 0.0})
 
 
 def _vec(module, kwargs, arenas, kind):
@@ -68,6 +77,33 @@ def env_rate(module, kwargs, arenas, kind, steps: int) -> float:
     seconds = time.process_time() - t0
     vec.close()
     return vec.num_envs * steps / seconds
+
+
+def parallel_rate(kwargs: dict, steps: int) -> float:
+    """Agent-steps per CPU-second of one hide_and_seek_v0 ``parallel_env`` under seeded random action dicts."""
+    env = hide_and_seek_v0.parallel_env(max_cycles=steps + 11, **kwargs)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    dicts = [dict(zip(env.possible_agents, rows)) for rows in rng.integers(0, env.action_space("hider_0").nvec, (steps + 10, 4, 5))]
+    for actions in dicts[:10]:  # warm-up (kernels compiled)
+        env.step(actions)
+    t0 = time.process_time()
+    for actions in tqdm(dicts[10:], desc="parallel_env", unit="step", leave=False):
+        env.step(actions)
+    return len(env.possible_agents) * steps / (time.process_time() - t0)
+
+
+def selfplay_rate(steps: int) -> dict:
+    """Agent-steps per CPU-second of the self-play recipe (policies.selfplay) training on hide_and_seek_v1."""
+    from policies.selfplay import SelfPlayConfig, base_envs, schedules, selfplay_model
+
+    config = SelfPlayConfig()
+    model, vec = selfplay_model(hide_and_seek_v1.parallel_env, config, seed=0)
+    t0 = time.process_time()
+    model.learn(steps, callback=schedules(config, steps, [], vec_envs=base_envs(vec)))
+    seconds = time.process_time() - t0
+    return {"case": "self-play recipe (policies.selfplay), hide_and_seek_v1 2v2", "agent_steps": int(model.num_timesteps),
+            "train_cpu_s": seconds, "agent_steps_per_cpu_s": model.num_timesteps / seconds}  # fmt: skip
 
 
 def train_rate(name: str, env: str, env_kwargs: dict, algo: str, steps: int, overrides: dict) -> dict:
@@ -104,6 +140,9 @@ def main(argv: list[str] | None = None) -> int:
         rates = {kind: max(env_rate(module, kwargs, arenas, kind, steps) for _ in range(args.repeats)) for kind in ("batched", "supersuit")}
         rows.append({"case": name, **rates, "ratio": rates["batched"] / rates["supersuit"]})
         print(f"{name:42s} batched {rates['batched']:>9,.0f}  supersuit {rates['supersuit']:>9,.0f}  x{rows[-1]['ratio']:.2f}")
+    name, kwargs = PARALLEL_CASE
+    parallel = {"case": name, "parallel_env": max(parallel_rate(kwargs, 10 * args.steps) for _ in range(args.repeats))}
+    print(f"{name:42s} {parallel['parallel_env']:>9,.0f}")
     training = []
     if args.train:
         warehouse = {"layout": "garment", "n_robots": 4, "max_cycles": 500, "slip": 0.1}
@@ -114,19 +153,25 @@ def main(argv: list[str] | None = None) -> int:
         ]
         for name, env, kwargs, algo, overrides in plan:
             result = train_rate(name, env, kwargs, algo, args.train_steps, overrides)
-            module = warehouse_v0 if env == "warehouse" else hide_and_seek_v0
+            module = warehouse_v0 if env == "warehouse" else hide_and_seek_v1  # marl train's hide_and_seek is v1
             env_only = max(env_rate(module, {**kwargs, **overrides}, 16, "batched", 200) for _ in range(args.repeats))
             result["env_share"] = min(1.0, result["agent_steps"] / env_only / result["train_cpu_s"])
             training.append(result)
             print(f"{name:48s} {result['agent_steps_per_cpu_s']:>9,.0f} agent-steps / CPU-s, env {100 * result['env_share']:.0f}% of it")
+        result = selfplay_rate(args.train_steps)
+        env_only = max(env_rate(hide_and_seek_v1, {}, 4, "batched", 200) for _ in range(args.repeats))
+        result["env_share"] = min(1.0, result["agent_steps"] / env_only / result["train_cpu_s"])
+        training.append(result)
+        print(f"{result['case']:48s} {result['agent_steps_per_cpu_s']:>9,.0f} agent-steps / CPU-s, env {100 * result['env_share']:.0f}% of it")
     table = ["| case | batched (agent-steps / CPU-s) | SuperSuit stack | batched / stack |", "| --- | ---: | ---: | ---: |"]
     table += [f"| {r['case']} | {r['batched']:,.0f} | {r['supersuit']:,.0f} | {r['ratio']:.2f} |" for r in rows]
+    table += [f"| {parallel['case']} | {parallel['parallel_env']:,.0f} (no vector env) | | |"]
     if training:
         table += ["", "| training | agent-steps / CPU-s | env share of training CPU |", "| --- | ---: | ---: |"]
         table += [f"| {r['case']} | {r['agent_steps_per_cpu_s']:,.0f} | {100 * r['env_share']:.0f}% |" for r in training]
     print("\n" + "\n".join(table))
     out = {"machine": platform.platform(), "python": platform.python_version(), "steps": args.steps,
-           "repeats": args.repeats, "env": rows, "training": training}  # fmt: skip
+           "repeats": args.repeats, "env": rows, "parallel_env": parallel, "training": training}  # fmt: skip
     write_atomic(args.out, lambda tmp: Path(tmp).write_text(json.dumps(out, indent=2)))
     print(f"wrote {args.out}")
     return 0

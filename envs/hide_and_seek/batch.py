@@ -4,7 +4,8 @@ What can be done for all K*N agents at once is done once: turning, the drive vel
 the seekers frozen in preparation, the box movement of the preparation phase, the senses
 (one call of the compiled kernel :data:`marl.kernels.sense_arenas` over every arena), who
 sees a hider, who is out of the play area, the rewards and the emergence counters, the
-observation array and the ``state()`` rows. What belongs to one arena stays per arena: its
+observation array (one call of :data:`envs.hide_and_seek.kernels.observations`) and the
+``state()`` rows. What belongs to one arena stays per arena: its
 Pymunk space (the drive, the substeps, one batched state read), and the grab and lock rules
 (:mod:`envs.hide_and_seek.tools`, which make and break Pymunk joints), run only in the arenas
 where they can do something: an agent sees a box it may reach, holds one it lets go, or is
@@ -25,6 +26,7 @@ import math
 import numpy as np
 
 from marl import kernels
+from envs.hide_and_seek import kernels as observation_kernels
 from envs.hide_and_seek.actions import IDLE
 from envs.hide_and_seek.observations import global_states
 
@@ -80,7 +82,7 @@ class HideAndSeekBatch:
     @staticmethod
     def supports(env) -> bool:
         """Batching needs the compiled senses (without numba each arena steps on its own)."""
-        return env.use_compiled and kernels.sense_arenas is not None
+        return env.use_compiled and kernels.sense_arenas is not None and observation_kernels.observations is not None
 
     # --- the state hand-over ------------------------------------------------------------
 
@@ -210,11 +212,11 @@ class HideAndSeekBatch:
     def observe(self, out: np.ndarray) -> None:
         """Every agent's observation into ``out`` (K*N, obs_size), arena by arena in slot order."""
         K, N, B = self.K, self.N, self.B
-        out[:] = self.first._observer.observe_arenas(
-            self.step_count, self.first._prep_steps, self.agent_state, self.headings, self.holding, self.lock_pressed,
-            self.sees_agents.reshape(K, N, N), self.sees_boxes.reshape(K, N, B), self.box_state, self.lock_team,
-            self.rays.reshape(K, N, -1),
-        ).reshape(K * N, -1)  # fmt: skip
+        self.first._observer.fill(
+            out, self.step_count, self.first._prep_steps, self.agent_state.reshape(K * N, 5), self.headings.reshape(K * N),
+            self.holding.reshape(K * N), self.lock_pressed.reshape(K * N), self.sees_agents, self.sees_boxes,
+            self.box_state.reshape(K * B, 5), self.lock_team.reshape(K * B), self.rays,
+        )  # fmt: skip
 
     def state(self, out: np.ndarray) -> None:
         """Every arena's ``state()`` into its agents' rows of ``out`` (K*N, state size)."""
