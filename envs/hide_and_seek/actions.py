@@ -3,7 +3,8 @@
 ``L`` is 2 under v0's toggling lock (0 nothing, 1 press) and 3 under v1's
 ``hold_to_unlock`` rule (0 nothing, 1 lock, 2 unlock); the meaning of each component is
 in the env's module docstring. :func:`as_action` turns whatever a user passed for one agent
-into its 5 integers, or None when it is not an action.
+into its 5 integers, or None when it is not an action; :func:`drive_velocities` turns action
+rows into the drive's commanded velocities (for one arena or a batch of them).
 """
 
 from __future__ import annotations
@@ -45,3 +46,12 @@ def as_action(action, nvec: np.ndarray = ACTION_NVEC) -> np.ndarray | None:
     if (row < 0).any() or (row >= nvec).any():
         return None
     return row
+
+
+def drive_velocities(commands: np.ndarray, max_speed: float) -> np.ndarray:
+    """(..., 2) commanded velocities of (..., 5) action rows: the direction of components 0-1 at
+    ``max_speed`` (a diagonal at the same top speed; none: brake)."""
+    direction = (commands[..., :2] - 1).astype(np.float64)
+    if np.count_nonzero(direction[..., 0] * direction[..., 1]):  # diagonal: the same top speed
+        direction /= np.maximum(1.0, np.hypot(direction[..., 0], direction[..., 1]))[..., None]
+    return direction * max_speed

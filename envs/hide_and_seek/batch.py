@@ -27,7 +27,7 @@ import numpy as np
 
 from marl import kernels
 from envs.hide_and_seek import kernels as observation_kernels
-from envs.hide_and_seek.actions import IDLE
+from envs.hide_and_seek.actions import IDLE, drive_velocities
 from envs.hide_and_seek.observations import global_states
 
 #: Margin (m) of the reach pre-check: far above rounding, so no box within reach is ever missed.
@@ -38,9 +38,6 @@ class HideAndSeekBatch:
     """Steps the arenas of a hide-and-seek vector env together (see the module docstring)."""
 
     def __init__(self, envs: list):
-        from envs.hide_and_seek.hide_and_seek import drive_velocities
-
-        self._drive_velocities = drive_velocities
         self.envs = envs
         first = envs[0]
         self.first, self.cfg = first, first.config
@@ -140,7 +137,7 @@ class HideAndSeekBatch:
         if len(turning):
             self.headings[turning] = np.mod(self.headings[turning] + turn[turning] * cfg.turn_step, 2.0 * math.pi)
         self._use_tools(commands)
-        velocities = self._drive_velocities(commands, self.first._spec.max_speed)
+        velocities = drive_velocities(commands, self.first._spec.max_speed)
         moved_before = self.box_state[prep, :, :2].copy() if prep.any() else None
         for env, v, agents, boxes in zip(self.envs, velocities, self.agent_state, self.box_state):
             arena = env.arena

@@ -158,7 +158,7 @@ from marl.sensing import Senses
 from envs.base import ArenaEnv, ObservationLayout, aec
 from envs.vector import ArenaVectorEnv
 from envs.hide_and_seek import drawing, forts, layouts, spawns
-from envs.hide_and_seek.actions import IDLE, action_nvec, as_action
+from envs.hide_and_seek.actions import IDLE, action_nvec, as_action, drive_velocities
 from envs.hide_and_seek.batch import HideAndSeekBatch
 from envs.hide_and_seek.config import CURRICULUM_KNOBS, RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config
 from envs.hide_and_seek.observations import Observer, global_state, state_space
@@ -549,15 +549,6 @@ class HideAndSeekV0Env(HideAndSeekEnv):
 
     config_class = HideAndSeekV0Config
     metadata = {**HideAndSeekEnv.metadata, "name": "hide_and_seek_v0"}
-
-
-def drive_velocities(commands: np.ndarray, max_speed: float) -> np.ndarray:
-    """(..., 2) commanded velocities of (..., 5) action rows: the direction of components 0-1 at
-    ``max_speed`` (a diagonal at the same top speed; none: brake)."""
-    direction = (commands[..., :2] - 1).astype(np.float64)
-    if np.count_nonzero(direction[..., 0] * direction[..., 1]):  # diagonal: the same top speed
-        direction /= np.maximum(1.0, np.hypot(direction[..., 0], direction[..., 1]))[..., None]
-    return direction * max_speed
 
 
 def parallel_env(**kwargs) -> HideAndSeekEnv:
