@@ -30,7 +30,8 @@ would no longer play the parallel env's trajectories to the bit.
 - **Episode-level options** go through ``set_options``: the options every later reset of
   every arena passes to the env. **Curriculum knobs** (attributes an env names in its
   ``knobs``, such as hide-and-seek's ``box_at_door_probability``) go through ``set_knobs``,
-  for every arena or each its own value; they apply from each arena's next episode.
+  for every arena or each its own value; they apply from each arena's next episode, and a
+  finished episode's final info carries the values it was played with (``knobs``).
 - **with_state**: each slot's observation is the agent's observation followed by the env's
   ``state()`` (the same for every agent of the arena), for a critic that reads the whole
   state (:mod:`policies.selfplay`); ``actor_size`` is where the state begins. It is the
@@ -83,6 +84,8 @@ class ArenaVectorEnv(VectorEnv):
         self._returns = np.zeros(num_envs)  # running mean return per agent of each arena's episode
         self._lengths = np.zeros(num_envs, dtype=np.int64)
         self._options: dict | None = None
+        self._knob_names = tuple(getattr(first, "knobs", ()))
+        self._episode_knobs: list[dict] = [{} for _ in range(num_envs)]  # each arena's knobs at its last reset
         self._commands = _action_checker(self.single_action_space, self.num_envs, self.agents_per_arena)
         stepper = getattr(type(first), "batch_stepper", None)
         self._batch = stepper(self.envs) if stepper is not None and stepper.supports(first) else None
@@ -129,7 +132,7 @@ class ArenaVectorEnv(VectorEnv):
         Each applies from that arena's next episode (its next reset)."""
         if not isinstance(knobs, dict):
             raise ValueError(f"knobs: must be a dict from knob name to value, got {type(knobs).__name__}")
-        allowed = tuple(getattr(self.envs[0], "knobs", ()))
+        allowed = self._knob_names
         chosen = list(range(self.num_arenas)) if arenas is None else [int(k) for k in arenas]
         for k in chosen:
             if not 0 <= k < self.num_arenas:
@@ -145,12 +148,14 @@ class ArenaVectorEnv(VectorEnv):
 
     def knob_values(self, name: str) -> list:
         """The knob ``name`` of every arena, in arena order."""
-        if name not in tuple(getattr(self.envs[0], "knobs", ())):
-            raise ValueError(f"name: {name!r} is not a knob of this env; its knobs are {list(getattr(self.envs[0], 'knobs', ()))}")
+        if name not in self._knob_names:
+            raise ValueError(f"name: {name!r} is not a knob of this env; its knobs are {list(self._knob_names)}")
         return [getattr(env, name) for env in self.envs]
 
     def _reset_arena(self, k: int, env, seed) -> None:
         env.reset(seed=seed, options=self._options)
+        if self._knob_names:
+            self._episode_knobs[k] = {name: getattr(env, name) for name in self._knob_names}
         slots = self._slots(k)
         env._observe_array(self._obs[slots, : self.actor_size])
         if self.with_state:
@@ -197,6 +202,8 @@ class ArenaVectorEnv(VectorEnv):
             episode = {"episode_return": float(self._returns[k]), "episode_length": int(self._lengths[k])}
             if hasattr(env, "kpis"):
                 episode["kpis"] = env.kpis()
+            if self._knob_names:
+                episode["knobs"] = dict(self._episode_knobs[k])
             infos = env._infos()
             for slot, agent in zip(range(slots.start, slots.stop), self.possible_agents):
                 final_obs[slot] = self._obs[slot].copy()

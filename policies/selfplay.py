@@ -297,7 +297,8 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
             dones, infos = self.locals["dones"], self.locals["infos"]
             for start in np.flatnonzero(dones[::n_agents]).tolist():
                 info = infos[start * n_agents]
-                record = {"agent_steps": int(self.num_timesteps), **self._knobs}
+                # The knobs the episode was played with (the batched env's final info says; else the schedule's).
+                record = {"agent_steps": int(self.num_timesteps), **self._knobs, **info.get("knobs", {})}
                 record.update({key: float(read(info)) for key, read in EPISODE_FIGURES.items()})
                 records.append(record)
                 for key, value in record.items():

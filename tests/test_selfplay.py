@@ -13,8 +13,8 @@ from envs import hide_and_seek_v1
 from policies.ppo import PPOConfig, SharedPPO
 from policies.selfplay import SelfPlayConfig, StateObservations, base_envs, schedules, selfplay_model, state_vector_env
 
-CONFIG = SelfPlayConfig(n_envs=2, n_steps=40, batch_size=80, n_epochs=1, net_arch=(16,),
-                        curriculum=(("box_at_door_probability", 1.0, 0.0),), curriculum_share=1.0)  # fmt: skip
+CONFIG = SelfPlayConfig(n_envs=2, n_steps=40, batch_size=80, n_epochs=1, net_arch=(16,), curriculum_share=1.0,
+                        curriculum=(("box_at_door_probability", 1.0, 0.0), ("hider_room_probability", 1.0, 0.0)))  # fmt: skip
 #: A policy saved by the recipe before it moved to the batched vector env (SuperSuit + StateObservations).
 SAVED = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "emergence" / "policy.zip"
 
@@ -101,7 +101,10 @@ def test_schedules_set_the_curriculum_on_every_arena_and_record_emergence_figure
     # 20-step episodes: two per arena per rollout, each read from its arena's final info.
     assert len(records) == 8
     assert set(records[0]) >= {"hidden_fraction", "fort", "chase_share", "box_movement_prep", "locks_hider", "grabs_seeker", "hider_return"}
-    assert [r["box_at_door_probability"] for r in records] == [1.0] * 4 + [0.5] * 4
+    # Each record has the knob its episode was played with: the first episodes began at learn()'s reset, before the
+    # schedule (the env's default, 0), the next after 1.0 was set, and the last after 0.5.
+    assert [r["box_at_door_probability"] for r in records] == [0.0] * 2 + [1.0] * 4 + [0.5] * 2
+    assert all(r["hider_room_probability"] == r["box_at_door_probability"] for r in records)
     assert all(0.0 <= r["hidden_fraction"] <= 1.0 and r["chase_share"] == pytest.approx(1.0 - r["hidden_fraction"]) for r in records)
     assert model.ent_coef < CONFIG.ent_coef
 

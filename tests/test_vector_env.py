@@ -158,7 +158,9 @@ def test_knobs_are_set_per_arena_and_apply_from_the_next_episode():
     pose, _ = forts.covering_pose(door, vec.config.wall_thickness, vec.config.box_dimensions)
     assert not np.allclose(vec.envs[0].box_positions[0], pose)  # not before the next episode
     for _ in range(4):
-        vec.step(np.zeros((12, 5), dtype=np.int64) + [1, 1, 1, 0, 0])
+        *_, infos = vec.step(np.zeros((12, 5), dtype=np.int64) + [1, 1, 1, 0, 0])
+    # The episode that just ended was played with the knobs of its start; the next has the new ones.
+    assert infos["final_info"][0]["knobs"] == {"box_at_door_probability": 0.0, "hider_room_probability": 0.0}
     assert np.allclose(vec.envs[0].box_positions[0], pose, atol=1e-6)  # arena 0's next episode: a plank across the door
     assert not np.allclose(vec.envs[1].box_positions[0], pose, atol=1e-6)
     room = layouts.find_room(vec.envs[1].plan)
