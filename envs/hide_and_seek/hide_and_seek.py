@@ -312,6 +312,7 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         self._grabs, self._locks, self._unlocks = [0, 0], [0, 0], [0, 0]
         self._team_return = [0.0, 0.0]
         self._fort = False
+        self._fort_cache: tuple | None = None  # (hider-locked boxes' poses, fort_now) of this episode
         self._pin_seekers(self._prep_steps > 0)
         self.agents = list(self.possible_agents)
         self._read_state()
@@ -531,10 +532,17 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         self._require_reset("fort_now")
         if self.room is None or not self.config.n_boxes:
             return False
-        return forts.is_fort(
-            self.room, self.config.wall_thickness, self._box_pos, self._box_angle, self.arena.box_half_extents,
-            self._lock_team == HIDER, self.arena.static_boxes,
-        )  # fmt: skip
+        mask = self._lock_team == HIDER
+        # The answer depends on the hider-locked boxes' poses alone (the room and walls are the
+        # episode's): kept while they stay put, as rigid locks keep them, so infos do not redo it.
+        key = (mask.tobytes(), self._box_pos[mask].tobytes(), self._box_angle[mask].tobytes())
+        if self._fort_cache is None or self._fort_cache[0] != key:
+            fort = forts.is_fort(
+                self.room, self.config.wall_thickness, self._box_pos, self._box_angle, self.arena.box_half_extents,
+                mask, self.arena.static_boxes,
+            )  # fmt: skip
+            self._fort_cache = (key, fort)
+        return self._fort_cache[1]
 
     # --- rendering -------------------------------------------------------------------
 
