@@ -93,8 +93,9 @@ def main(argv=None) -> int:
     parser.add_argument("--eval-episodes", type=int, default=100, help="stochastic episodes per evaluation match-up")
     parser.add_argument("--scripted-episodes", type=int, default=100, help="episodes per cell of the scripted players' table")
     parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
+    parser.add_argument("--team-networks", action="store_true", help="one set of hidden layers per team (policies.team_networks)")
     args = parser.parse_args(argv)
-    config = SelfPlayConfig()
+    config = SelfPlayConfig(team_networks=args.team_networks)
     if not args.report_only:
         train(args, config)
     import emergence_report  # beside this file

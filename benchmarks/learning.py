@@ -8,7 +8,7 @@ Runs, each through the same code as ``marl train`` (run folders under ``--out``)
 - hide-and-seek ``quadrant``, 2 v 2: PPO self-play for ``--hs-steps``
   agent-steps (default 1M); the hidden fraction over training, and trained
   hiders vs random seekers / random hiders vs trained seekers / random vs random;
-- training throughput: agent-steps per second of each run and the share of
+- training throughput: agent-steps per CPU-second of each training loop and the share of
   that time spent stepping the env (the env alone, timed on the same number
   of agent-steps under random actions).
 
@@ -39,8 +39,22 @@ HIDE_AND_SEEK = {"layout": "quadrant", "n_hiders": 2, "n_seekers": 2, "n_boxes":
 SECTION_START, SECTION_END = "<!-- learning:start -->", "<!-- learning:end -->"
 
 
-def env_seconds_per_agent_step(spec: TrainSpec, agent_steps: int = 20_000) -> float:
-    """CPU time of the training env alone, per agent-step, under seeded random actions."""
+def env_seconds_per_agent_step(spec: TrainSpec, agent_steps: int = 20_000, n_envs: int = 16) -> float:
+    """CPU time of the training env alone, per agent-step, under seeded random actions: the
+    batched vector env the learners train on (``n_envs`` arenas, their default), else the
+    parallel env."""
+    vector_env_fn = spec.vector_env_fn()
+    if vector_env_fn is not None:
+        venv = vector_env_fn(n_envs)
+        venv.action_space.seed(0)
+        venv.reset(seed=0)
+        steps, t0 = 0, time.process_time()
+        while steps < agent_steps:
+            venv.step(venv.action_space.sample())
+            steps += venv.num_envs
+        seconds = time.process_time() - t0
+        venv.close()
+        return seconds / steps
     from policies.random_policy import RandomPolicy
 
     env = spec.env_fn(train=True)()
@@ -60,12 +74,10 @@ def run_training(name: str, spec: TrainSpec, out: Path) -> dict:
     folder = out / name
     if folder.exists():
         shutil.rmtree(folder)
-    t0 = time.process_time()
     metrics = train(spec, folder, progress=True)
-    cpu = time.process_time() - t0
-    env_share = env_seconds_per_agent_step(spec) * metrics["agent_steps"] / max(cpu, 1e-9)
-    metrics["cpu_seconds"] = cpu
-    metrics["env_share_of_cpu"] = min(env_share, 1.0)
+    cpu = metrics["train_cpu_seconds"]  # the training loop alone (rollouts and updates, no evaluation)
+    metrics["env_share_of_cpu"] = env_seconds_per_agent_step(spec) * metrics["agent_steps"] / max(cpu, 1e-9)
+    metrics["agent_steps_per_cpu_second"] = metrics["agent_steps"] / max(cpu, 1e-9)
     return metrics
 
 
@@ -131,36 +143,41 @@ def _markdown(results: dict, args) -> str:
         ref = any_run["evaluation"]["upper_reference"]["deliveries_per_episode"]
         random_row = any_run["evaluation"]["rows"]["random"]
         lines += ["### Warehouse `garment`, 4 robots, 500 steps per episode", "",
-                  "| policy | agent-steps | deliveries / episode | share of upper reference | collisions / 1,000 steps | train agent-steps/s | env share of CPU |",
+                  "| policy | agent-steps | deliveries / episode | share of upper reference | collisions / 1,000 steps | train agent-steps / CPU-s | env share of training CPU |",
                   "| --- | --- | --- | --- | --- | --- | --- |",
                   f"| random | - | {random_row['deliveries_per_episode']:.1f} | {100 * random_row['deliveries_per_episode'] / ref:.0f}% | {random_row['collisions_per_1000_steps']:.0f} | - | - |"]
         for name, m in wh.items():
             row = m["evaluation"]["rows"][f"trained ({name.split('-')[1]})"]
             lines.append(f"| {name.split('-')[1]} | {m['agent_steps']:,} | {row['deliveries_per_episode']:.1f} | {100 * row['deliveries_per_episode'] / ref:.0f}% | "
-                         f"{row['collisions_per_1000_steps']:.0f} | {m['agent_steps_per_second']:,.0f} | {100 * m['env_share_of_cpu']:.0f}% |")
+                         f"{row['collisions_per_1000_steps']:.0f} | {_rate(m):,.0f} | {100 * m['env_share_of_cpu']:.0f}% |")
         planner = any_run["evaluation"]["rows"].get("value iteration (each robot alone)")
         if planner:
             lines.append(f"| value iteration (each robot alone, no congestion model) | - | {planner['deliveries_per_episode']:.1f} | "
                          f"{100 * planner['deliveries_per_episode'] / ref:.0f}% | {planner['collisions_per_1000_steps']:.0f} | - | - |")
         lines += [f"| upper reference (4 x single-robot optimum) | - | {ref:.1f} | 100% | - | - | - |", ""]
+        fleet = any_run["evaluation"]["rows"].get("fleet planner (cooperative A*)")
+        if fleet:
+            lines.insert(-1, f"| fleet planner (cooperative A*) | - | {fleet['deliveries_per_episode']:.1f} | "
+                         f"{100 * fleet['deliveries_per_episode'] / ref:.0f}% | {fleet['collisions_per_1000_steps']:.0f} | - | - |")  # fmt: skip
         verdicts = []
-        for name, target in (("ppo", 50), ("iql", 30)):
+        for name, target in (("ppo", 85), ("iql", 30)):
             m = wh.get(f"warehouse-{name}")
             if m:
                 share = 100 * m["evaluation"]["rows"][f"trained ({name})"]["deliveries_per_episode"] / ref
                 verdicts.append(f"{name.upper()} {share:.0f}% (target >= {target}%: {'met' if share >= target else 'NOT met'})")
-        lines += [f"Targets (issue 5): {'; '.join(verdicts)}; random {100 * random_row['deliveries_per_episode'] / ref:.0f}%.", ""]
+        lines += [f"Targets (PPO: issue 13's >= 85%, IQL: issue 5's): {'; '.join(verdicts)}; random {100 * random_row['deliveries_per_episode'] / ref:.0f}%.", ""]
     hs = results["runs"].get("hide_and_seek-ppo")
     if hs:
-        lines += ["### Hide-and-seek `quadrant`, 2 v 2, PPO self-play", "",
-                  f"{hs['agent_steps']:,} agent-steps at {hs['agent_steps_per_second']:,.0f} agent-steps/s (env share of CPU {100 * hs['env_share_of_cpu']:.0f}%).", "",
+        lines += ["### Hide-and-seek v0 `quadrant`, 2 v 2, PPO self-play", "",
+                  f"{hs['agent_steps']:,} agent-steps at {_rate(hs):,.0f} agent-steps per CPU-second of training (env share {100 * hs['env_share_of_cpu']:.0f}%).", "",
                   "| hiders vs seekers | hidden fraction | box movement in prep (m) | grabs H / S | locks H / S |", "| --- | --- | --- | --- | --- |"]
         for name, s in hs["evaluation"]["rows"].items():
-            lines.append(f"| {name} | {s['hidden_fraction']:.2f} | {s['box_movement_prep']:.2f} | {s['grabs_hider']:.1f} / {s['grabs_seeker']:.1f} | {s['locks_hider']:.1f} / {s['locks_seeker']:.1f} |")
+            se = f" ± {s['hidden_fraction_se']:.2f}" if "hidden_fraction_se" in s else ""
+            lines.append(f"| {name} | {s['hidden_fraction']:.2f}{se} | {s['box_movement_prep']:.2f} | {s['grabs_hider']:.1f} / {s['grabs_seeker']:.1f} | {s['locks_hider']:.1f} / {s['locks_seeker']:.1f} |")
         rows = hs["evaluation"]["rows"]
         base = rows["random vs random"]["hidden_fraction"]
-        hiders = rows["trained hiders vs random seekers"]["hidden_fraction"]
-        seekers = rows["random hiders vs trained seekers"]["hidden_fraction"]
+        hiders = rows["trained vs random"]["hidden_fraction"]
+        seekers = rows["random vs trained"]["hidden_fraction"]
         lines += ["", f"Against random opponents ({hs['evaluation']['rows']['random vs random']['episodes']} episodes each): trained hiders "
                   f"keep the hiders hidden {hiders:.2f} of the play phase against {base:.2f} for random hiders "
                   f"({hiders - base:+.2f}); trained seekers cut it to {seekers:.2f} ({seekers - base:+.2f}). "
@@ -173,6 +190,11 @@ def _markdown(results: dict, args) -> str:
         lines.append("")
     lines.append(SECTION_END)
     return "\n".join(lines)
+
+
+def _rate(metrics: dict) -> float:
+    """Agent-steps per CPU-second of training (older results: per wall-clock second)."""
+    return metrics.get("agent_steps_per_cpu_second", metrics["agent_steps_per_second"])
 
 
 def _replace_section(docs: Path, section: str) -> None:

@@ -16,7 +16,8 @@ curriculum schedules and the emergence statistics logged as training goes.
   (hidden fraction, fort, chase share, box movement in preparation, grabs and locks per
   team, the hiders' return) into a :class:`policies.training.Curve` and TensorBoard.
 
-One network per team is not implemented here (see docs/benchmarks.md).
+``SelfPlayConfig(team_networks=True)`` gives each team its own hidden layers inside the
+same model (:mod:`policies.team_networks`), instead of one network with the team as a feature.
 """
 
 from __future__ import annotations
@@ -85,10 +86,20 @@ def _state_critic_policy_class():
     class StateCriticPolicy(ActorCriticPolicy):
         """Actor on the first ``actor_size`` inputs, critic on all of them (see the module docstring)."""
 
-        def __init__(self, *args, actor_size: int, **kwargs):
+        def __init__(self, *args, actor_size: int, team_feature: int | None = None, **kwargs):
             self.actor_input_size = int(actor_size)
+            self.team_feature = team_feature
             kwargs["share_features_extractor"] = False
             super().__init__(*args, **kwargs)
+
+        def _build_mlp_extractor(self) -> None:
+            if self.team_feature is None:
+                return super()._build_mlp_extractor()
+            from policies.team_networks import team_split_mlp_class
+
+            self.mlp_extractor = team_split_mlp_class()(
+                self.features_dim, self.net_arch, self.activation_fn, self.device, self.team_feature
+            )
 
         def make_features_extractor(self):
             # The first call builds the actor's extractor, the second the critic's.
@@ -116,9 +127,11 @@ class SelfPlayConfig:
     that the hiders start in their room (``room_probability`` -> ``final_room_probability``),
     annealed linearly over the first ``curriculum_share`` of training, so the last part
     trains on the default game the evaluation plays; net_arch: hidden layers of actor and
-    critic. The curriculum starts with both at 1 (hiders inside, planks across the door:
-    only "lock it" is left to find) because the first run, from 0.6 and hiders anywhere,
-    never locked a fort (docs/benchmarks.md).
+    critic; team_networks: one set of those layers per team (:mod:`policies.team_networks`)
+    instead of one shared set with the team as an input. The curriculum starts with both
+    knobs at 1 (hiders inside, planks across the door: only "lock it" is left to find)
+    because the first run, from 0.6 and hiders anywhere, never locked a fort
+    (docs/benchmarks.md).
     """
 
     n_envs: int = 4
@@ -138,6 +151,7 @@ class SelfPlayConfig:
     final_room_probability: float = 0.0
     curriculum_share: float = 0.6
     net_arch: tuple[int, ...] = (128, 128)
+    team_networks: bool = False
 
 
 def _linear(start: float, end: float, progress_done: float) -> float:
@@ -166,13 +180,20 @@ def selfplay_model(env_fn, config: SelfPlayConfig, seed: int = 0, tensorboard_lo
         gae_lambda=config.gae_lambda,
         clip_range=config.clip_range,
         ent_coef=config.ent_coef,
-        policy_kwargs={"actor_size": probe.actor_size, "net_arch": list(config.net_arch)},
+        policy_kwargs={"actor_size": probe.actor_size, "net_arch": list(config.net_arch), **_team_kwargs(probe, config)},
         tensorboard_log=tensorboard_log,
         seed=seed,
         device="cpu",
         verbose=0,
     )
     return model, vec
+
+
+def _team_kwargs(env, config: SelfPlayConfig) -> dict:
+    """``team_feature``: where the team flag sits in the observation, for one network per team."""
+    if not config.team_networks:
+        return {}
+    return {"team_feature": env.unwrapped.observation_layout.slice("team").start}
 
 
 def base_envs(vec) -> list:

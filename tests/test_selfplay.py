@@ -64,3 +64,28 @@ def test_a_saved_model_acts_on_bare_observations(trained):
     obs, _ = env.reset(seed=1)
     actions = policy.act(obs, deterministic=True)
     assert all(env.action_space(a).contains(x) for a, x in actions.items())
+
+
+def test_team_networks_send_each_teams_gradient_to_its_own_layers_only(tmp_path):
+    config = SelfPlayConfig(n_envs=1, n_steps=40, batch_size=80, n_epochs=1, net_arch=(16,), team_networks=True)
+    model, vec = selfplay_model(env_fn, config, seed=0)
+    model.learn(160)  # trains end to end
+    policy = model.policy
+    env = StateObservations(env_fn())
+    obs, _ = env.reset(seed=2)
+    hiders, seekers = (team.parameters() for team in policy.mlp_extractor.teams)
+    hider_params, seeker_params = list(hiders), list(seekers)
+    for agents, own, other in ((["hider_0", "hider_1"], hider_params, seeker_params), (["seeker_0", "seeker_1"], seeker_params, hider_params)):
+        policy.zero_grad()
+        batch = torch.as_tensor(np.stack([obs[a] for a in agents]))
+        actions = torch.as_tensor(np.stack([env.action_space(a).sample() for a in agents]))
+        values, log_prob, entropy = policy.evaluate_actions(batch, actions)
+        (values.sum() + log_prob.sum() + entropy.sum()).backward()
+        assert all(p.grad is None or not p.grad.any() for p in other), f"{agents[0]}'s samples reached the other team's layers"
+        assert any(p.grad is not None and p.grad.any() for p in own)
+    model.save(tmp_path / "policy.zip")
+    loaded = SharedPPO.load(tmp_path / "policy.zip")
+    bare = env_fn()
+    observations, _ = bare.reset(seed=1)
+    reloaded, original = loaded.act(observations), SharedPPO(model).act(observations)
+    assert {a: x.tolist() for a, x in reloaded.items()} == {a: x.tolist() for a, x in original.items()}
