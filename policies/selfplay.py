@@ -198,7 +198,7 @@ def _team_kwargs(env, config: SelfPlayConfig) -> dict:
 
 def base_envs(vec) -> list:
     """The hide-and-seek envs inside a :func:`policies.ppo.make_vec_env` vector env (through
-    SuperSuit's layers and our wrappers), so that a schedule can set their curriculum knob."""
+    SuperSuit's layers and our wrappers, unwrapped), so that a schedule can set their curriculum knobs."""
     found, stack = [], [vec]
     seen = set()
     while stack:
@@ -207,7 +207,8 @@ def base_envs(vec) -> list:
             continue
         seen.add(id(obj))
         if hasattr(obj, "box_at_door_probability") and hasattr(obj, "state_space"):
-            found.append(obj)
+            # The env itself: a wrapper forwards reads of the knob but keeps a write for itself.
+            found.append(getattr(obj, "unwrapped", obj))
             continue
         for name in ("venv", "vec_envs", "envs", "par_env", "env", "vector_env", "unwrapped_env"):
             child = getattr(obj, name, None)

@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from envs import hide_and_seek_v1
+from envs.hide_and_seek import forts
 from policies.ppo import SharedPPO
 from policies.selfplay import SelfPlayConfig, StateObservations, base_envs, schedules, selfplay_model
 
@@ -51,9 +52,24 @@ def test_schedules_set_the_curriculum_and_record_emergence_figures(trained):
     model, envs, records, _ = trained
     assert len(envs) == 1 and records
     assert set(records[0]) >= {"hidden_fraction", "fort", "chase_share", "box_movement_prep", "locks_hider", "hider_return"}
-    # The door probability fell from 1.0 as training went: the last rollout set it below the first.
+    # The door probability fell from 1.0 as training went: the last rollout set it below the first,
+    # on the env itself (a wrapper would keep a write to itself and the env would never see it).
     assert records[0]["box_at_door_probability"] == 1.0 and envs[0].box_at_door_probability < 1.0
+    assert envs[0] is envs[0].unwrapped
     assert model.ent_coef < CONFIG.ent_coef
+
+
+def test_the_schedule_reaches_the_episodes_the_learner_plays():
+    config = SelfPlayConfig(n_envs=2, n_steps=20, batch_size=40, n_epochs=1, net_arch=(8,), curriculum_share=1.0)
+    model, vec = selfplay_model(env_fn, config, seed=0)
+    envs = base_envs(vec)
+    model.learn(40, callback=schedules(config, 10**9, [], vec_envs=envs))  # the schedule stays at its start: both knobs 1
+    for env in envs:
+        assert env.box_at_door_probability == 1.0 and env.hider_room_probability == 1.0
+        env.reset(seed=5)
+        assert env.room.contains(env.agent_positions[:2]).all()  # the hiders start in their room
+        assert bool(forts.covering_pose(env.room.doors[0], env.config.wall_thickness, env.config.box_dimensions)[0].tolist()
+                    in [b.tolist() for b in env.box_positions])  # a plank starts across the door
 
 
 def test_a_saved_model_acts_on_bare_observations(trained):
