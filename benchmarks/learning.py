@@ -21,6 +21,7 @@ Writes ``learning.json``, ``learning_curves.png`` and the run folders into
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import re
 import shutil
@@ -100,7 +101,8 @@ def main(argv: list[str] | None = None) -> int:
         _replace_section(Path(args.docs), _markdown(results, args))
         return 0
 
-    results: dict = {"python": platform.python_version(), "machine": platform.machine(), "runs": {}}
+    results: dict = {"python": platform.python_version(), "machine": platform.machine(), "date": time.strftime("%Y-%m-%d"),
+                     "load_average": round(os.getloadavg()[0], 1), "runs": {}}  # fmt: skip
     for algo in ("iql", "ppo"):
         spec = TrainSpec(
             env="warehouse", env_kwargs=dict(WAREHOUSE), algo=algo, seed=args.seed, steps=args.warehouse_steps,
@@ -136,7 +138,9 @@ def _plot(results: dict, path: Path) -> None:
 
 def _markdown(results: dict, args) -> str:
     lines = [SECTION_START, "## Learning", "", f"`python benchmarks/learning.py --warehouse-steps {args.warehouse_steps} --hs-steps {args.hs_steps} --eval-episodes {args.eval_episodes}` "
-             f"(seed {args.seed}; 2-core machine, Python {results['python']}). Curves: `{args.out}/learning_curves.png`.", ""]
+             f"(seed {args.seed}; 2-core machine, Python {results['python']}{_when(results)}). Curves: `{args.out}/learning_curves.png`. "
+             "Throughput is agent-steps per CPU-second of the training loop (rollouts and updates; `metrics.json`'s `train_cpu_seconds`), "
+             "the env share its env alone (the batched vector env under random actions) over that.", ""]
     wh = {k: v for k, v in results["runs"].items() if k.startswith("warehouse")}
     if wh:
         any_run = next(iter(wh.values()))
@@ -157,7 +161,7 @@ def _markdown(results: dict, args) -> str:
         lines += [f"| upper reference (4 x single-robot optimum) | - | {ref:.1f} | 100% | - | - | - |", ""]
         fleet = any_run["evaluation"]["rows"].get("fleet planner (cooperative A*)")
         if fleet:
-            lines.insert(-1, f"| fleet planner (cooperative A*) | - | {fleet['deliveries_per_episode']:.1f} | "
+            lines.insert(-2, f"| fleet planner (cooperative A*) | - | {fleet['deliveries_per_episode']:.1f} | "
                          f"{100 * fleet['deliveries_per_episode'] / ref:.0f}% | {fleet['collisions_per_1000_steps']:.0f} | - | - |")  # fmt: skip
         verdicts = []
         for name, target in (("ppo", 85), ("iql", 30)):
@@ -180,9 +184,7 @@ def _markdown(results: dict, args) -> str:
         seekers = rows["random vs trained"]["hidden_fraction"]
         lines += ["", f"Against random opponents ({hs['evaluation']['rows']['random vs random']['episodes']} episodes each): trained hiders "
                   f"keep the hiders hidden {hiders:.2f} of the play phase against {base:.2f} for random hiders "
-                  f"({hiders - base:+.2f}); trained seekers cut it to {seekers:.2f} ({seekers - base:+.2f}). "
-                  "Random seekers rarely find anyone in this room, which caps the margin trained hiders can show; "
-                  "the trained agents use boxes little (grabs and locks above)."]
+                  f"({hiders - base:+.2f}); trained seekers take it to {seekers:.2f} ({seekers - base:+.2f})."]
         curve = [r["hidden_fraction"] for r in hs["curve"]]
         if len(curve) >= 5:
             marks = ", ".join(f"{np.mean(part):.2f}" for part in np.array_split(np.array(curve), 5))
@@ -190,6 +192,12 @@ def _markdown(results: dict, args) -> str:
         lines.append("")
     lines.append(SECTION_END)
     return "\n".join(lines)
+
+
+def _when(results: dict) -> str:
+    if "date" not in results:
+        return ""
+    return f", {results['date']}, load average {results['load_average']} at the start"
 
 
 def _rate(metrics: dict) -> float:
