@@ -19,7 +19,8 @@ curriculum schedules and the emergence statistics logged as training goes.
   (hidden fraction, fort, chase share, box movement in preparation, grabs and locks per
   team, the hiders' return) into a :class:`policies.training.Curve` and TensorBoard.
 
-One network per team is not implemented here (see docs/benchmarks.md).
+``SelfPlayConfig(team_networks=True)`` gives each team its own hidden layers inside the
+same model (:mod:`policies.team_networks`), instead of one network with the team as a feature.
 """
 
 from __future__ import annotations
@@ -91,10 +92,20 @@ def _state_critic_policy_class():
     class StateCriticPolicy(ActorCriticPolicy):
         """Actor on the first ``actor_size`` inputs, critic on all of them (see the module docstring)."""
 
-        def __init__(self, *args, actor_size: int, **kwargs):
+        def __init__(self, *args, actor_size: int, team_feature: int | None = None, **kwargs):
             self.actor_input_size = int(actor_size)
+            self.team_feature = team_feature
             kwargs["share_features_extractor"] = False
             super().__init__(*args, **kwargs)
+
+        def _build_mlp_extractor(self) -> None:
+            if self.team_feature is None:
+                return super()._build_mlp_extractor()
+            from policies.team_networks import team_split_mlp_class
+
+            self.mlp_extractor = team_split_mlp_class()(
+                self.features_dim, self.net_arch, self.activation_fn, self.device, self.team_feature
+            )
 
         def make_features_extractor(self):
             # The first call builds the actor's extractor, the second the critic's.
@@ -118,7 +129,8 @@ class SelfPlayConfig(PPOConfig):
     minibatch 640, 4 epochs; gamma 0.98 (a 50-step horizon: the 48 steps of play) and gae_lambda
     0.95; the learning rate annealed linearly from ``learning_rate`` to ``final_learning_rate``;
     the entropy bonus from ``ent_coef`` to ``final_ent_coef``; net_arch: hidden layers of actor
-    and critic.
+    and critic; team_networks: one set of those layers per team (:mod:`policies.team_networks`)
+    instead of one shared set with the team as an input.
 
     curriculum: ``(knob, start, end)`` triples: each knob the env lists in its ``knobs`` goes
     linearly from ``start`` to ``end`` over the first ``curriculum_share`` of training, set on
@@ -142,6 +154,7 @@ class SelfPlayConfig(PPOConfig):
     final_ent_coef: float = 0.005
     curriculum: tuple[tuple[str, float, float], ...] = (("box_at_door_probability", 1.0, 0.0), ("hider_room_probability", 1.0, 0.0))
     curriculum_share: float = 0.6
+    team_networks: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -212,14 +225,15 @@ def selfplay_model(env_fn, config: SelfPlayConfig, seed: int = 0, tensorboard_lo
         vec = SB3VectorEnv(arenas, truncation_is_terminal=True)
         vec.seed(seed)
         vec = VecMonitor(vec)
-        actor_size = arenas.actor_size
+        actor_size, probe = arenas.actor_size, arenas.envs[0]
     else:
-        actor_size = StateObservations(env_fn()).actor_size
+        probe = StateObservations(env_fn())
+        actor_size = probe.actor_size
         vec = make_vec_env(lambda: StateObservations(env_fn()), config.n_envs, seed)
     model = PPO(
         StateCriticPolicy,
         vec,
-        policy_kwargs={"actor_size": actor_size, "net_arch": list(config.net_arch)},
+        policy_kwargs={"actor_size": actor_size, "net_arch": list(config.net_arch), **_team_kwargs(probe, config)},
         tensorboard_log=tensorboard_log,
         seed=seed,
         device="cpu",
@@ -229,9 +243,16 @@ def selfplay_model(env_fn, config: SelfPlayConfig, seed: int = 0, tensorboard_lo
     return model, vec
 
 
+def _team_kwargs(env, config: SelfPlayConfig) -> dict:
+    """``team_feature``: where the team flag sits in the observation, for one network per team."""
+    if not config.team_networks:
+        return {}
+    return {"team_feature": env.unwrapped.observation_layout.slice("team").start}
+
+
 def base_envs(vec) -> list:
     """The hide-and-seek envs inside a vector env (the batched one's arenas, or through SuperSuit's
-    layers and our wrappers), so that a schedule can set their curriculum knobs."""
+    layers and our wrappers, unwrapped), so that a schedule can set their curriculum knobs."""
     found, stack = [], [vec]
     seen = set()
     while stack:

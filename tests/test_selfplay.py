@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from envs import hide_and_seek_v1
+from envs.hide_and_seek import forts
 from policies.ppo import PPOConfig, SharedPPO
 from policies.selfplay import SelfPlayConfig, StateObservations, base_envs, schedules, selfplay_model, state_vector_env
 
@@ -98,6 +99,7 @@ def test_schedules_set_the_curriculum_on_every_arena_and_record_emergence_figure
     # Two rollouts of 320 agent-steps: the knob was set to 1.0 at the first, 0.5 at the second, in every arena.
     assert vec.venv.venv.knob_values("box_at_door_probability") == [0.5, 0.5]
     assert [env.box_at_door_probability for env in envs] == [0.5, 0.5]
+    assert all(env is env.unwrapped for env in envs)  # on the envs themselves, not on a wrapper
     # 20-step episodes: two per arena per rollout, each read from its arena's final info.
     assert len(records) == 8
     assert set(records[0]) >= {"hidden_fraction", "fort", "chase_share", "box_movement_prep", "locks_hider", "grabs_seeker", "hider_return"}
@@ -107,6 +109,19 @@ def test_schedules_set_the_curriculum_on_every_arena_and_record_emergence_figure
     assert all(r["hider_room_probability"] == r["box_at_door_probability"] for r in records)
     assert all(0.0 <= r["hidden_fraction"] <= 1.0 and r["chase_share"] == pytest.approx(1.0 - r["hidden_fraction"]) for r in records)
     assert model.ent_coef < CONFIG.ent_coef
+
+
+def test_the_schedule_reaches_the_episodes_the_learner_plays():
+    config = SelfPlayConfig(n_envs=2, n_steps=20, batch_size=40, n_epochs=1, net_arch=(8,), curriculum_share=1.0)
+    model, vec = selfplay_model(env_fn, config, seed=0)
+    envs = base_envs(vec)
+    model.learn(40, callback=schedules(config, 10**9, [], vec_envs=envs))  # the schedule stays at its start: both knobs 1
+    for env in envs:
+        assert env.box_at_door_probability == 1.0 and env.hider_room_probability == 1.0
+        env.reset(seed=5)
+        assert env.room.contains(env.agent_positions[:2]).all()  # the hiders start in their room
+        assert bool(forts.covering_pose(env.room.doors[0], env.config.wall_thickness, env.config.box_dimensions)[0].tolist()
+                    in [b.tolist() for b in env.box_positions])  # a plank starts across the door
 
 
 def test_a_saved_model_acts_on_bare_observations(trained):
@@ -165,3 +180,28 @@ def test_the_config_is_ppos_with_the_recipes_defaults_and_checks_its_own_fields(
         SelfPlayConfig(n_steps=0)
     with pytest.raises(ValueError, match="final_learning_rate"):
         SelfPlayConfig(final_learning_rate=-1.0)
+
+
+def test_team_networks_send_each_teams_gradient_to_its_own_layers_only(tmp_path):
+    config = SelfPlayConfig(n_envs=1, n_steps=40, batch_size=80, n_epochs=1, net_arch=(16,), team_networks=True)
+    model, vec = selfplay_model(env_fn, config, seed=0)
+    model.learn(160)  # trains end to end
+    policy = model.policy
+    env = StateObservations(env_fn())
+    obs, _ = env.reset(seed=2)
+    hiders, seekers = (team.parameters() for team in policy.mlp_extractor.teams)
+    hider_params, seeker_params = list(hiders), list(seekers)
+    for agents, own, other in ((["hider_0", "hider_1"], hider_params, seeker_params), (["seeker_0", "seeker_1"], seeker_params, hider_params)):
+        policy.zero_grad()
+        batch = torch.as_tensor(np.stack([obs[a] for a in agents]))
+        actions = torch.as_tensor(np.stack([env.action_space(a).sample() for a in agents]))
+        values, log_prob, entropy = policy.evaluate_actions(batch, actions)
+        (values.sum() + log_prob.sum() + entropy.sum()).backward()
+        assert all(p.grad is None or not p.grad.any() for p in other), f"{agents[0]}'s samples reached the other team's layers"
+        assert any(p.grad is not None and p.grad.any() for p in own)
+    model.save(tmp_path / "policy.zip")
+    loaded = SharedPPO.load(tmp_path / "policy.zip")
+    bare = env_fn()
+    observations, _ = bare.reset(seed=1)
+    reloaded, original = loaded.act(observations), SharedPPO(model).act(observations)
+    assert {a: x.tolist() for a, x in reloaded.items()} == {a: x.tolist() for a, x in original.items()}
