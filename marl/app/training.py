@@ -31,7 +31,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from marl import __version__, plots
+from marl import __version__, interrupts, plots
 from marl import render as rendering
 from marl.evaluate import run_episodes
 from marl.files import check_folder_path, write_json, write_text
@@ -124,10 +124,14 @@ def _train(spec, run, resume, progress, learner_options, resume_steps) -> dict:
 
     t0, cpu0 = time.perf_counter(), time.process_time()
     try:
-        while learner.agent_steps < target:
-            learner.train_chunk(min(chunk, target - learner.agent_steps), curve, bar)
-            save_checkpoint()
+        with interrupts.catching_interrupts():  # Ctrl-C raises at the next bar update (marl.interrupts)
+            checked_bar = interrupts.CheckedBar(bar)
+            while learner.agent_steps < target:
+                learner.train_chunk(min(chunk, target - learner.agent_steps), curve, checked_bar)
+                interrupts.raise_if_interrupted()
+                save_checkpoint()
     except KeyboardInterrupt:
+        interrupts.clear()
         bar.close()
         if hasattr(learner, "on_interrupt"):
             learner.on_interrupt()
