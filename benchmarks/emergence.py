@@ -94,6 +94,7 @@ def main(argv=None) -> int:
     parser.add_argument("--eval-episodes", type=int, default=100, help="stochastic episodes per evaluation match-up")
     parser.add_argument("--scripted-episodes", type=int, default=100, help="episodes per cell of the scripted players' table")
     parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
+    parser.add_argument("--team-networks", action="store_true", help="one set of hidden layers per team (policies.team_networks)")
     parser.add_argument("--scripted-only", action="store_true", help="only (re)write the scripted players' tables into --out")
     args = parser.parse_args(argv)
     import emergence_report  # beside this file
@@ -101,7 +102,7 @@ def main(argv=None) -> int:
     if args.scripted_only:
         emergence_report.write_scripted(Path(args.out), env_fn, args.scripted_episodes)
         return 0
-    config = SelfPlayConfig()
+    config = SelfPlayConfig(team_networks=args.team_networks)
     if not args.report_only:
         train(args, config)
 

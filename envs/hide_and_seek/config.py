@@ -2,7 +2,9 @@
 
 :class:`HideAndSeekConfig` holds ``hide_and_seek_v1``'s defaults; :class:`HideAndSeekV0Config`
 is the same code with ``hide_and_seek_v0``'s defaults (thick walls, square boxes, spawns
-from the plan, the toggling lock, joint-held locks), so v0 plays exactly as it always did.
+from the plan, the toggling lock), so v0 plays as it always did, except that its locks and
+frozen seekers are rigid now (the first release's joint-held ones yielded: a defect;
+``rigid_locks=False`` brings them back, to replay old episodes to the bit).
 
 Why v1's defaults (after OpenAI's quadrant game, mae_envs, and what a random start can reach):
 
@@ -49,6 +51,8 @@ HIDER_SPAWNS = ("plan", "room", "anywhere")
 BOX_SPAWNS = ("plan", "room")
 #: How the lock component works (see the env's module docstring).
 LOCK_RULES = ("toggle", "hold_to_unlock")
+#: The curriculum knobs: probabilities in [0, 1], settable between episodes.
+CURRICULUM_KNOBS = ("box_at_door_probability", "hider_room_probability")
 
 
 @dataclass(frozen=True)
@@ -81,9 +85,14 @@ class HideAndSeekConfig:
     box_at_door_probability: the curriculum knob: the chance, per door, that a box starts
         lying across it inside the room (unlocked); settable between episodes
         (:attr:`HideAndSeekEnv.box_at_door_probability`, or ``reset(options=...)``).
+    hider_room_probability: the second curriculum knob: the chance, per episode, that the
+        hiders start in their room whatever ``hider_spawn`` says (needs a room; ``box_spawn``
+        "room"); settable between episodes like the first. At 0 (the default) no random draw
+        is made, so seeds replay as before the knob existed.
     lock_rule: one of LOCK_RULES; unlock_steps: steps the unlock must be held (hold_to_unlock).
     rigid_locks: locked boxes and frozen seekers become kinematic bodies (they do not move
-        at all); False: they are held by unbreakable joints, which yield a little (v0).
+        at all); False: they are held by unbreakable joints, which yield a little (the
+        first release of v0; kept only to replay its episodes).
     """
 
     layout: str | list[str] | tuple[str, ...] | FloorPlan = "quadrant"
@@ -127,6 +136,7 @@ class HideAndSeekConfig:
     box_spawn: str = "room"
     random_doors: bool = False
     box_at_door_probability: float = 0.0
+    hider_room_probability: float = 0.0
     lock_rule: str = "hold_to_unlock"
     unlock_steps: int = 5
     rigid_locks: bool = True
@@ -174,7 +184,8 @@ class HideAndSeekConfig:
             raise ValueError(f"random_doors: must be True or False, got {self.random_doors!r}")
         if not isinstance(self.rigid_locks, (bool, np.bool_)):
             raise ValueError(f"rigid_locks: must be True or False, got {self.rigid_locks!r}")
-        check_number("box_at_door_probability", self.box_at_door_probability, 0.0, 1.0)
+        for knob in CURRICULUM_KNOBS:
+            check_number(knob, getattr(self, knob), 0.0, 1.0)
         check_number("unlock_steps", self.unlock_steps, 1, 10**6, integer=True)
         check_number("substeps", self.substeps, 1, 1000, integer=True)
         for name in ("turn_step", "box_friction", "box_friction_torque", "grab_reach", "grab_force"):
@@ -185,6 +196,10 @@ class HideAndSeekConfig:
             )
         self._check_physics()
         self._check_spawns(plan)
+        if self.hider_room_probability > 0 and self.box_spawn != "room":
+            raise ValueError(
+                f"hider_room_probability: needs box_spawn='room' (v1's spawns), got box_spawn={self.box_spawn!r}"
+            )
         needs_room = self.box_spawn == "room" or self.hider_spawn == "room" or self.random_doors
         if needs_room and self.room is None and not self._is_rooms_family:
             raise ValueError(
@@ -315,7 +330,9 @@ class HideAndSeekConfig:
 class HideAndSeekV0Config(HideAndSeekConfig):
     """``hide_and_seek_v0``: the same fields, v0's defaults (thick walls, 0.9 m square boxes
     on the plan's B cells, hiders on their H cells, 240 steps, 30 rays, a lock that toggles
-    on each press, locks and frozen seekers held by joints)."""
+    on each press). Locks and frozen seekers are rigid, as in v1: the first release held
+    them by joints that yield a little (issue 12: locked boxes moved up to 1.8 cm), a
+    defect fixed here; ``rigid_locks=False`` replays that release's episodes to the bit."""
 
     max_cycles: int = 240
     n_rays: int = 30
@@ -327,6 +344,5 @@ class HideAndSeekV0Config(HideAndSeekConfig):
     hider_spawn: str = "plan"
     box_spawn: str = "plan"
     lock_rule: str = "toggle"
-    rigid_locks: bool = False
 
     VERSION: ClassVar[int] = 0

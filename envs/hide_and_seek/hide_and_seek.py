@@ -129,14 +129,17 @@ Arguments
     keyword of :func:`parallel_env`. ``reset(options=...)`` may place the
     scene by hand: ``agent_positions`` / ``agent_headings`` (dicts from agent
     name to (x, y) / radians), ``box_positions`` / ``box_angles`` (one entry
-    per box); ``box_at_door_probability`` sets the curriculum knob from this
-    episode on; unnamed things keep their seeded random start; other keys are ignored.
+    per box); ``box_at_door_probability`` / ``hider_room_probability`` set the
+    curriculum knobs from this episode on; unnamed things keep their seeded random start; other keys are ignored.
 
 Version History
     v1: thin walls and planks, room spawns, the hold-to-unlock lock, rigid locks and
         frozen seekers, 80-step episodes, 16 rays, plank orientation as cos 2b / sin 2b,
-        random doors and the door curriculum, ``state()``, fort and chase statistics.
-    v0: initial release.
+        random doors and the door curriculum, ``state()``, fort and chase statistics;
+        later the second curriculum knob ``hider_room_probability`` (0 by default:
+        v1's episodes unchanged).
+    v0: initial release; later, locks and frozen seekers made rigid (a locked box
+        yielded up to 1.8 cm to pushing: issue 12), ``rigid_locks=False`` for the old ones.
 """
 
 from __future__ import annotations
@@ -155,8 +158,9 @@ from marl.sensing import Senses
 from envs.base import ArenaEnv, ObservationLayout, aec
 from envs.vector import ArenaVectorEnv
 from envs.hide_and_seek import drawing, forts, layouts, spawns
-from envs.hide_and_seek.actions import IDLE, action_nvec, as_action
-from envs.hide_and_seek.config import RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config
+from envs.hide_and_seek.actions import IDLE, action_nvec, as_action, drive_velocities
+from envs.hide_and_seek.batch import HideAndSeekBatch
+from envs.hide_and_seek.config import CURRICULUM_KNOBS, RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config
 from envs.hide_and_seek.observations import Observer, global_state, state_space
 from envs.hide_and_seek.state import TEAMS, PublicState
 from envs.hide_and_seek.tools import BoxTools
@@ -168,6 +172,11 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
     """Hiders vs seekers, v1. Build it with :func:`parallel_env` / :func:`env`."""
 
     config_class = HideAndSeekConfig
+    #: Curriculum knobs: attributes a training schedule may set between episodes
+    #: (:meth:`envs.vector.ArenaVectorEnv.set_knobs`); each applies from the next reset.
+    knobs = CURRICULUM_KNOBS
+    #: Steps the arenas of a vector env together (:class:`envs.vector.ArenaVectorEnv`).
+    batch_stepper = HideAndSeekBatch
     metadata = {
         "name": "hide_and_seek_v1",
         "render_modes": list(RENDER_MODES),
@@ -186,6 +195,7 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         n = cfg.n_agents
         self._team = np.array([HIDER] * nh + [SEEKER] * ns, dtype=np.int64)
         self._is_hider = self._team == HIDER
+        self._reward_sign = np.where(self._is_hider, 1.0, -1.0)
         self._team_names = [TEAMS[t] for t in self._team.tolist()]
         self._spec, self._box_spec = cfg.agent_spec, cfg.box_spec
         self._prep_steps = cfg.prep_steps
@@ -204,11 +214,13 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         self._action_space = spaces.MultiDiscrete(self._nvec)
         self._floor_cache: tuple | None = None
         self._door_probability = float(cfg.box_at_door_probability)
+        self._room_probability = float(cfg.hider_room_probability)
         self.arena: Arena | None = None
 
     @property
     def use_compiled(self) -> bool:
-        """Sense through the compiled kernel (on whenever numba imports): :attr:`marl.sensing.Senses.use_compiled`."""
+        """Sense and observe through the compiled kernels (on whenever numba imports; :attr:`marl.sensing.Senses.use_compiled`,
+        :data:`envs.hide_and_seek.kernels.observations`); off, through their numpy twins."""
         return self._senses.use_compiled
 
     @use_compiled.setter
@@ -236,6 +248,18 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         check_number("box_at_door_probability", value, 0.0, 1.0)
         self._door_probability = float(value)
 
+    @property
+    def hider_room_probability(self) -> float:
+        """The second curriculum knob (see the config); applies from the next reset."""
+        return self._room_probability
+
+    @hider_room_probability.setter
+    def hider_room_probability(self, value: float) -> None:
+        check_number("hider_room_probability", value, 0.0, 1.0)
+        if value > 0 and self.config.box_spawn != "room":
+            raise ValueError(f"hider_room_probability: needs box_spawn='room' (v1's spawns), got box_spawn={self.config.box_spawn!r}")
+        self._room_probability = float(value)
+
     # --- reset -------------------------------------------------------------------------
 
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -243,8 +267,9 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         self._seed_rng(seed)
         cfg = self.config
         options = self._check_options(options)
-        if "box_at_door_probability" in options:
-            self.box_at_door_probability = options["box_at_door_probability"]
+        for knob in CURRICULUM_KNOBS:
+            if knob in options:
+                setattr(self, knob, options[knob])
         self.plan = cfg.make_plan(self._rng)
         self.room = cfg.room
         if cfg.random_doors and self.room is not None:
@@ -254,7 +279,9 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         if cfg.hider_spawn == "plan" and cfg.box_spawn == "plan":
             agent_xy, box_xy, box_angles = spawns.plan_spawns(self.plan, cfg.n_hiders, cfg.n_seekers, cfg.n_boxes, self._rng)
         else:
-            agent_xy, box_xy, box_angles = spawns.room_spawns(cfg, self.plan, self.room, walls, self._rng, self._door_probability)
+            agent_xy, box_xy, box_angles = spawns.room_spawns(
+                cfg, self.plan, self.room, walls, self._rng, self._door_probability, self._room_probability
+            )
         headings = self._rng.uniform(0.0, 2.0 * math.pi, cfg.n_agents)
         for name, xy in options.get("agent_positions", {}).items():
             agent_xy[self._agent_index[name]] = xy
@@ -285,6 +312,7 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         self._grabs, self._locks, self._unlocks = [0, 0], [0, 0], [0, 0]
         self._team_return = [0.0, 0.0]
         self._fort = False
+        self._fort_cache: tuple | None = None  # (hider-locked boxes' poses, fort_now) of this episode
         self._pin_seekers(self._prep_steps > 0)
         self.agents = list(self.possible_agents)
         self._read_state()
@@ -310,8 +338,9 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         for key, shape in (("box_positions", (cfg.n_boxes, 2)), ("box_angles", (cfg.n_boxes,))):
             if key in options:
                 check_finite_array(f"options[{key!r}]", options[key], shape, f"finite numbers of shape {shape}")
-        if "box_at_door_probability" in options:
-            check_number("options['box_at_door_probability']", options["box_at_door_probability"], 0.0, 1.0)
+        for knob in CURRICULUM_KNOBS:
+            if knob in options:
+                check_number(f"options[{knob!r}]", options[knob], 0.0, 1.0)
         return options
 
     # --- step: a short pipeline of named steps -------------------------------------------
@@ -362,33 +391,35 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         return commands
 
     def _apply_actions(self, commands: np.ndarray) -> None:
-        """Turn, lock, grab (:mod:`envs.hide_and_seek.tools`), then set every drive for the coming physics step.
+        """Turn, lock, grab (:mod:`envs.hide_and_seek.tools`), then set every drive for the coming physics step."""
+        turn = commands[:, 2] - 1
+        if np.count_nonzero(turn):
+            self._headings = np.mod(self._headings + turn * self.config.turn_step, 2.0 * math.pi)
+        self._use_tools(commands)
+        self.arena.drive_with_velocity(drive_velocities(commands, self._spec.max_speed))  # pinned seekers stay put
+
+    def _use_tools(self, commands: np.ndarray, may_reach: bool = True) -> None:
+        """The lock and grab rules of one step. ``may_reach=False`` says no agent sees a box within
+        reach (a batch knows it for all arenas at once), which spares the search and changes nothing.
 
         The per-agent rules run on plain Python lists: with a handful of agents
         that is cheaper than numpy's per-call overhead.
         """
-        turn = commands[:, 2] - 1
-        if np.count_nonzero(turn):
-            self._headings = np.mod(self._headings + turn * self.config.turn_step, 2.0 * math.pi)
         values, grab = commands[:, 4].tolist(), (commands[:, 3] == 1).tolist()
         lock = [v == 1 for v in values]
         wants = [g and h < 0 for g, h in zip(grab, self._holding.tolist())]
         if self.config.lock_rule == "toggle":
             presses = [now and not before for now, before in zip(lock, self._lock_pressed)]
             asking = [p or w for p, w in zip(presses, wants)]
-            near = self._reachable_boxes(asking) if True in asking else None
+            near = self._reachable_boxes(asking) if may_reach and True in asking else None
             if near is not None and True in presses:
                 self._toggle_locks(presses, near)
         else:
             asking = [v != 0 or w for v, w in zip(values, wants)]
-            near = self._reachable_boxes(asking) if True in asking else None
+            near = self._reachable_boxes(asking) if may_reach and True in asking else None
             self._hold_locks(values, near)
         self._lock_pressed = lock
         self._grab(grab, wants, near)
-        direction = (commands[:, :2] - 1).astype(np.float64)
-        if np.count_nonzero(direction[:, 0] * direction[:, 1]):  # diagonal: the same top speed
-            direction /= np.maximum(1.0, np.hypot(direction[:, 0], direction[:, 1]))[:, None]
-        self.arena.drive_with_velocity(direction * self._spec.max_speed)  # pinned seekers stay put
 
     def _pin_seekers(self, pinned: bool) -> None:
         """Pin seekers where they stand during preparation (:meth:`marl.arena.Arena.pin_agents`), or let them go."""
@@ -423,6 +454,10 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         self._play_steps += 1
         self._hidden_steps += not self._hider_seen
         hider = -1.0 if self._hider_seen else 1.0
+        if not self._outside.any():  # everyone in the play area: +-1 each, so each team's mean is exactly its value
+            self._team_return[HIDER] += hider
+            self._team_return[SEEKER] -= hider
+            return self._reward_sign * hider
         r = np.where(self._is_hider, hider, -hider) + self.config.out_of_area_penalty * self._outside
         self._team_return[HIDER] += float(r[self._is_hider].mean())
         self._team_return[SEEKER] += float(r[~self._is_hider].mean())
@@ -431,6 +466,13 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
     # --- observations and infos ----------------------------------------------------------
 
     def _observe_array(self, out: np.ndarray | None = None) -> np.ndarray:
+        if self.use_compiled:  # the compiled kernel (envs.hide_and_seek.kernels), the same numbers as numpy's
+            out = np.empty((self.config.n_agents, self.obs_size), dtype=np.float32) if out is None else out
+            return self._observer.fill(
+                out, np.array([self._step_count]), self._prep_steps, self._agent_state, self._headings, self._holding,
+                np.array(self._lock_pressed, dtype=bool), self._sees_agents, self._sees_boxes, self._box_state,
+                self._lock_team, self._rays,
+            )  # fmt: skip
         obs = self._observer.observe(
             self._step_count, self._prep_steps, self._agent_state, self._headings, self._holding, self._lock_pressed,
             self._sees_agents, self._sees_boxes, self._box_state, self._lock_team, self._rays,
@@ -453,13 +495,14 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         hidden = self._hidden_steps / self._play_steps if self._play_steps else 0.0
         chase = (self._play_steps - self._hidden_steps) / self._play_steps if self._play_steps else 0.0
         locked = self._lock_team.tolist()
-        seekers = ~self._is_hider
-        seen = np.where(
-            self._is_hider, self._sees_agents[seekers].any(axis=0), self._sees_agents[:, self._is_hider].any(axis=1)
-        ).tolist()
+        # Plain Python over a handful of agents (cheaper than numpy's per-call cost): a hider is
+        # seen when some seeker sees it; a seeker "seen" when it sees some hider.
+        sees, hider = self._sees_agents.tolist(), self._is_hider.tolist()
+        seen = [any(row[i] for row, h in zip(sees, hider) if not h) if hider[i] else any(x for x, h in zip(sees[i], hider) if h)
+                for i in range(len(hider))]  # fmt: skip
         holding, outside = self._holding.tolist(), self._outside.tolist()
         grabs, locks, unlocks, returns = self._grabs, self._locks, self._unlocks, self._team_return
-        fort_now = self.fort_now
+        fort_now = HIDER in locked and self.fort_now  # no hider-locked box: no fort (the test's own answer)
         infos = {}
         for i, agent in enumerate(self.possible_agents):
             infos[agent] = {
@@ -489,10 +532,17 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         self._require_reset("fort_now")
         if self.room is None or not self.config.n_boxes:
             return False
-        return forts.is_fort(
-            self.room, self.config.wall_thickness, self._box_pos, self._box_angle, self.arena.box_half_extents,
-            self._lock_team == HIDER, self.arena.static_boxes,
-        )  # fmt: skip
+        mask = self._lock_team == HIDER
+        # The answer depends on the hider-locked boxes' poses alone (the room and walls are the
+        # episode's): kept while they stay put, as rigid locks keep them, so infos do not redo it.
+        key = (mask.tobytes(), self._box_pos[mask].tobytes(), self._box_angle[mask].tobytes())
+        if self._fort_cache is None or self._fort_cache[0] != key:
+            fort = forts.is_fort(
+                self.room, self.config.wall_thickness, self._box_pos, self._box_angle, self.arena.box_half_extents,
+                mask, self.arena.static_boxes,
+            )  # fmt: skip
+            self._fort_cache = (key, fort)
+        return self._fort_cache[1]
 
     # --- rendering -------------------------------------------------------------------
 
@@ -519,9 +569,10 @@ def env(**kwargs):
     return aec(parallel_env, **kwargs)
 
 
-def vector_env(num_envs: int = 16, **kwargs) -> ArenaVectorEnv:
-    """``num_envs`` games stepped as one batch, one slot per agent (:class:`envs.vector.ArenaVectorEnv`)."""
-    return ArenaVectorEnv(partial(HideAndSeekEnv, **kwargs), num_envs)
+def vector_env(num_envs: int = 16, with_state: bool = False, **kwargs) -> ArenaVectorEnv:
+    """``num_envs`` games stepped as one batch, one slot per agent (:class:`envs.vector.ArenaVectorEnv`);
+    ``with_state``: each slot's observation ends with the arena's ``state()``."""
+    return ArenaVectorEnv(partial(HideAndSeekEnv, **kwargs), num_envs, with_state)
 
 
 def parallel_env_v0(**kwargs) -> HideAndSeekV0Env:
@@ -534,6 +585,6 @@ def env_v0(**kwargs):
     return aec(parallel_env_v0, **kwargs)
 
 
-def vector_env_v0(num_envs: int = 16, **kwargs) -> ArenaVectorEnv:
+def vector_env_v0(num_envs: int = 16, with_state: bool = False, **kwargs) -> ArenaVectorEnv:
     """``num_envs`` hide_and_seek_v0 games stepped as one batch (:class:`envs.vector.ArenaVectorEnv`)."""
-    return ArenaVectorEnv(partial(HideAndSeekV0Env, **kwargs), num_envs)
+    return ArenaVectorEnv(partial(HideAndSeekV0Env, **kwargs), num_envs, with_state)

@@ -5,8 +5,8 @@ cells; its draws from the episode's generator are exactly v0's, so v0 replays it
 :func:`room_spawns` is v1's: boxes anywhere in the hiders' room that they fit (lying
 along x or y, clear of walls and of each other; with the curriculum's probability a box
 starts lying across a door instead), then agents on free cells no box covers: hiders on
-their plan cells, in their room or anywhere (``hider_spawn``), seekers on their plan cells
-or anywhere.
+their plan cells, in their room or anywhere (``hider_spawn``; in the room with the
+curriculum's ``hider_room_probability``), seekers on their plan cells or anywhere.
 """
 
 from __future__ import annotations
@@ -57,8 +57,12 @@ def _overlaps(a, b, margin: float) -> bool:
     return a[0] < b[2] + margin and b[0] < a[2] + margin and a[1] < b[3] + margin and b[1] < a[3] + margin
 
 
-def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Generator, door_probability: float):
-    """v1: (agent centres (N, 2), box centres (B, 2), box angles (B,)) as the module docstring says."""
+def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Generator, door_probability: float,
+                room_probability: float = 0.0):  # fmt: skip
+    """v1: (agent centres (N, 2), box centres (B, 2), box angles (B,)) as the module docstring says.
+
+    ``room_probability`` > 0 draws once whether the hiders start in the room; at 0 nothing is
+    drawn, so the generator's stream (and every seed's episode) is the same as without it."""
     dims = cfg.box_dimensions
     static = [tuple(w) for w in walls.tolist()] + [(-1.0, -1.0, plan.width + 1.0, 0.0), (-1.0, plan.height, plan.width + 1.0, plan.height + 1.0),
                                                    (-1.0, 0.0, 0.0, plan.height), (plan.width, 0.0, plan.width + 1.0, plan.height)]  # fmt: skip
@@ -90,16 +94,17 @@ def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Ge
     box_angles = np.array([a for _, a in boxes], dtype=np.float64)
     half = np.tile(0.5 * np.array(dims), (len(boxes), 1))
 
-    def clear(cell) -> bool:
-        if not len(boxes):
-            return True
-        gap = point_rectangle_distances(np.array([cell_centre(cell)]), box_xy, box_angles, half)
-        return bool(gap.min() >= cfg.agent_radius + CLEARANCE)
+    def clear(cells: list) -> list[bool]:  # all the cells' distances in one batch
+        if not len(boxes) or not cells:
+            return [True] * len(cells)
+        gap = point_rectangle_distances(np.array([cell_centre(c) for c in cells]), box_xy, box_angles, half)
+        return (gap.min(axis=1) >= cfg.agent_radius + CLEARANCE).tolist()
 
     used: set = set()
 
     def pick(cells: list, count: int, role: str) -> list:
-        cells = [c for c in cells if c not in used and clear(c)]
+        cells = [c for c in cells if c not in used]
+        cells = [c for c, ok in zip(cells, clear(cells)) if ok]
         if len(cells) < count:
             raise ValueError(f"n_{role}s: only {len(cells)} free cells left for {count} {role}s on {plan.name!r}")
         out = [cells[i] for i in rng.permutation(len(cells))[:count]]
@@ -107,7 +112,10 @@ def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Ge
         return out
 
     free = list(plan.free_cells)
-    if cfg.hider_spawn == "plan" and plan.cells(HIDER_SPAWN):
+    in_room = room_probability > 0 and rng.random() < room_probability
+    if in_room and room is not None:
+        hider_cells = sorted(room.cells)
+    elif cfg.hider_spawn == "plan" and plan.cells(HIDER_SPAWN):
         hider_cells = plan.cells(HIDER_SPAWN)
     elif cfg.hider_spawn == "room" and room is not None:
         hider_cells = sorted(room.cells)
