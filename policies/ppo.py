@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+from gymnasium import spaces
 
 from marl.files import write_atomic
 from marl.validation import check_integer_at_least, check_number, is_number
@@ -213,7 +214,16 @@ class SharedPPO(Policy):
 
     def mismatch(self, env) -> str | None:
         agent = env.possible_agents[0]
-        for what, mine, theirs in (("observation", self.model.observation_space, env.observation_space(agent)),
+        observation_space = self.model.observation_space
+        actor_size = getattr(self.model.policy, "actor_input_size", None)
+        if actor_size is not None:  # an asymmetric actor-critic: it acts on the observation, its critic read state() too
+            state_size = observation_space.shape[0] - actor_size
+            env_state = getattr(getattr(env, "unwrapped", env), "state_space", None)
+            if env_state is None or env_state.shape != (state_size,):
+                return f"the policy's critic read a state of {state_size} numbers, the env's state is {env_state}"
+            observation_space = spaces.Box(observation_space.low[:actor_size], observation_space.high[:actor_size],
+                                           dtype=observation_space.dtype)  # fmt: skip
+        for what, mine, theirs in (("observation", observation_space, env.observation_space(agent)),
                                    ("action", self.model.action_space, env.action_space(agent))):
             if getattr(mine, "shape", None) != getattr(theirs, "shape", None) or type(mine) is not type(theirs) \
                     or getattr(mine, "n", None) != getattr(theirs, "n", None):

@@ -2,6 +2,7 @@
 on every arena and record the emergence figures; the batched vector env gives SuperSuit's slots, so
 policies saved by either path load and act the same."""
 
+import json
 from dataclasses import asdict
 from pathlib import Path
 
@@ -205,3 +206,18 @@ def test_team_networks_send_each_teams_gradient_to_its_own_layers_only(tmp_path)
     observations, _ = bare.reset(seed=1)
     reloaded, original = loaded.act(observations), SharedPPO(model).act(observations)
     assert {a: x.tolist() for a, x in reloaded.items()} == {a: x.tolist() for a, x in original.items()}
+
+
+def test_the_committed_emergence_run_is_one_marl_eval_reads(capsys):
+    """Its policy's critic read state() as well: it fits the bare env (the actor's view) and
+    marl eval plays every match-up with it; a run.json naming another env is refused."""
+    from marl.app.cli import main
+    from marl.app.training import load_run
+
+    folder = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "emergence"
+    spec, policy = load_run(folder)
+    assert policy.mismatch(hide_and_seek_v1.parallel_env()) is None
+    assert "state" in policy.mismatch(hide_and_seek_v1.parallel_env(n_boxes=3))  # another state size
+    assert main(["eval", str(folder), "--episodes", "1", "--json"]) == 0
+    matchups = json.loads(capsys.readouterr().out)["matchups"]
+    assert {m["hiders"] for m in matchups} >= {"trained", "random", "hiding", "fort-building"}
