@@ -1,17 +1,24 @@
 """Mutation testing of the core modules with mutmut (a benchmark: not run by CI).
 
-For each target module, a scratch copy of the repository (``git ls-files``) is made and
-``mutmut run`` mutates the module (operators, constants, comparisons, arguments, returns)
-and runs the tests that cover each mutant; a mutant is *killed* when a test fails. The
-score is killed / (all - no tests - skipped). Surviving mutants are listed so they can be
-reviewed by hand: some are equivalent (no test can tell them from the original), the rest
-are missing tests.
+For each target, a scratch copy of the repository is kept in ``--workdir`` and ``mutmut run``
+mutates the module (operators, constants, comparisons, arguments, returns) and runs the tests
+that cover each mutant; a mutant is *killed* when a test fails (or runs past mutmut's time
+limit). mutmut keeps every verdict in the scratch copy, so a run that is stopped (``--limit``,
+a cut-off) goes on where it stopped when started again, and after tests are added a rerun
+tests again only the survivors of the functions the new tests cover.
+
+Survivors are sorted by hand: an *equivalent* mutant behaves exactly like the original (no
+test can tell them apart); its name and the reason are listed in
+``benchmarks/mutation_equivalent.json``. Every other survivor, and every mutant that no test
+runs, is *missed*. The score is killed / (mutants - equivalent).
 
     pip install mutmut   # (3.x; not a dependency of the package)
-    python benchmarks/mutation.py [--targets motion mdp warehouse hide_and_seek] [--limit 1500]
+    python benchmarks/mutation.py [--targets mdp warehouse hide_and_seek motion] [--limit 3600]
+    python benchmarks/mutation.py --report-only      # the table again from the scratch copies
 
-Prints a table and writes ``benchmarks/results/mutation.json``. A module whose run passes
-``--limit`` seconds is reported with the mutants it got through.
+Progress goes to ``<workdir>/<target>.log``. Prints a table and writes
+``benchmarks/results/mutation.json`` (every survivor's diff, its verdict and, if equivalent,
+the reason).
 """
 
 from __future__ import annotations
@@ -21,9 +28,9 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -32,92 +39,157 @@ sys.path.insert(0, str(ROOT))
 
 from marl.files import write_json  # noqa: E402
 
+#: target -> (the module or package mutated, the tests run against it[, files not mutated]). The tests are those that
+#: exercise the module in seconds; test_warehouse_mdp.py is left out (its 2-minute simulator
+#: sampling would run for every mutant of the functions it touches).
 TARGETS = {
-    # (test_warehouse_mdp.py would add its 2-minute simulator sampling to every surviving mutant)
-    "motion": ("marl/motion.py", ["tests/test_motion.py", "tests/test_warehouse_dynamics.py"]),
-    "mdp": ("marl/mdp.py", ["tests/test_mdp.py", "tests/test_gridworld.py", "tests/test_missed_bugs.py"]),
+    "mdp": ("marl/mdp", [
+        "tests/test_mdp.py", "tests/test_mdp_float.py", "tests/test_mdp_toolkit.py", "tests/test_mdp_total.py",
+        "tests/test_mdp_average_warehouse.py", "tests/test_gridworld.py", "tests/test_grid_kernels.py",
+        "tests/test_planner.py", "tests/test_missed_bugs.py", "tests/test_mdp_pinned.py",
+    ], ["marl/mdp/kernels.py"]),
     "warehouse": ("envs/warehouse/warehouse.py", [
         "tests/test_warehouse_api.py", "tests/test_warehouse_dynamics.py", "tests/test_warehouse_errors.py",
         "tests/test_warehouse_inputs.py", "tests/test_warehouse_determinism.py", "tests/test_warehouse_invariants.py",
-        "tests/test_warehouse_physics_limits.py", "tests/test_warehouse_stations.py", "tests/test_frame_legend.py",
-        "tests/test_render.py",
+        "tests/test_warehouse_physics_limits.py", "tests/test_warehouse_stations.py", "tests/test_warehouse_kernels.py",
+        "tests/test_warehouse_batch.py", "tests/test_frame_legend.py", "tests/test_render.py",
+        "tests/test_warehouse_pinned.py",
     ]),
     "hide_and_seek": ("envs/hide_and_seek/hide_and_seek.py", [
         "tests/test_hide_and_seek_api.py", "tests/test_hide_and_seek_errors.py", "tests/test_hide_and_seek_determinism.py",
         "tests/test_hide_and_seek_invariants.py", "tests/test_hide_and_seek_physics.py", "tests/test_hide_and_seek_vision.py",
-        "tests/test_hide_and_seek_geometry.py", "tests/test_hide_and_seek_render.py",
+        "tests/test_hide_and_seek_geometry.py", "tests/test_hide_and_seek_render.py", "tests/test_hide_and_seek_v1.py",
+        "tests/test_sensing_kernel.py", "tests/test_hide_and_seek_pinned.py",
+    ]),
+    "motion": ("marl/motion.py", [
+        "tests/test_motion.py", "tests/test_warehouse_dynamics.py", "tests/test_gridworld.py", "tests/test_motion_pinned.py",
     ]),
 }
 
+EQUIVALENT_FILE = ROOT / "benchmarks" / "mutation_equivalent.json"
 #: mutmut's progress line: done/total, then killed, no tests, timeout, suspicious, survived, skipped.
 PROGRESS = re.compile(r"(\d+)/(\d+)\s+🎉 (\d+) 🫥 (\d+)\s+⏰ (\d+)\s+🤔 (\d+)\s+🙁 (\d+)\s+🔇 (\d+)")
+KILLED = {"killed", "timeout", "segfault", "caught by type check"}  # segfault: the CPU-time limit's SIGKILL
 
 
-def scratch_copy() -> Path:
-    folder = Path(tempfile.mkdtemp(prefix="marl-mutation-"))
-    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
-    for name in files:
-        if name.endswith((".png", ".gif")):
+def sync_copy(folder: Path) -> None:
+    """Bring the scratch copy up to date with the tree (tracked and new files), touching only what changed,
+    so mutmut's cached verdicts for unchanged code stay valid."""
+    listed = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
+                            capture_output=True, text=True, check=True).stdout.split("\n")
+    for name in filter(None, listed):
+        source = ROOT / name
+        if name.endswith((".png", ".gif")) or not source.is_file():
             continue
         target = folder / name
+        if target.is_file() and target.read_bytes() == source.read_bytes():
+            continue
         target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(ROOT / name, target)
-    return folder
+        shutil.copy2(source, target)
 
 
-def run_target(name: str, limit: float, children: int) -> dict:
-    module, tests = TARGETS[name]
-    folder = scratch_copy()
+def run_mutmut(name: str, folder: Path, limit: float, children: int) -> bool:
+    """``mutmut run`` in the scratch copy, its output appended to ``<workdir>/<name>.log``; True if it finished."""
+    module, tests, *skip = TARGETS[name]
     (folder / "setup.cfg").write_text(
-        "[mutmut]\npaths_to_mutate = " + module + "\ntests_dir = " + "\n    ".join(tests)
+        "[mutmut]\nsource_paths = " + module + "\npytest_add_cli_args_test_selection = " + "\n    ".join(tests)
         + "\nalso_copy = envs\n    policies\n    marl\n    benchmarks\n"
+        + ("do_not_mutate = " + "\n    ".join(skip[0]) + "\n" if skip else "")
     )
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the mutants, not this tree
     mutmut = str(Path(sys.executable).with_name("mutmut"))
-    t0 = time.perf_counter()
-    try:
-        proc = subprocess.run([mutmut, "run", "--max-children", str(children)], cwd=folder, env=env,
-                              capture_output=True, text=True, timeout=limit)
-        output, finished = proc.stdout + proc.stderr, True
-    except subprocess.TimeoutExpired as stopped:
-        output = (stopped.stdout or b"").decode() + (stopped.stderr or b"").decode() if isinstance(stopped.stdout, bytes) else (stopped.stdout or "") + (stopped.stderr or "")
-        finished = False
-    seconds = time.perf_counter() - t0
-    found = PROGRESS.findall(output)
-    if not found:
-        raise RuntimeError(f"{name}: no mutmut progress in its output:\n{output[-3000:]}")
-    done, total, killed, no_tests, timeout, suspicious, survived, skipped = map(int, found[-1])
-    results = subprocess.run([mutmut, "results"], cwd=folder, env=env, capture_output=True, text=True).stdout
-    survivors = [line.split(":")[0].strip() for line in results.splitlines() if line.strip().endswith("survived")]
-    diffs = {m: subprocess.run([mutmut, "show", m], cwd=folder, env=env, capture_output=True, text=True).stdout for m in survivors}
-    shutil.rmtree(folder, ignore_errors=True)
-    tested = done - no_tests - skipped
+    with open(folder.parent / f"{name}.log", "a") as log:
+        log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} mutmut run --max-children {children} ===\n")
+        log.flush()
+        proc = subprocess.Popen([mutmut, "run", "--max-children", str(children)], cwd=folder, env=env,
+                                stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        try:
+            proc.wait(timeout=limit)
+            return proc.returncode == 0
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGINT)  # mutmut stops its workers and keeps the verdicts so far
+            try:
+                proc.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+            return False
+
+
+def collect(name: str, folder: Path, equivalent: dict[str, str], finished: bool, seconds: float) -> dict:
+    """Every mutant's verdict from the scratch copy, the survivors' diffs, and the counts."""
+    module, tests, *skip = TARGETS[name]
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    mutmut = str(Path(sys.executable).with_name("mutmut"))
+    listing = subprocess.run([mutmut, "results", "--all", "true"], cwd=folder, env=env, capture_output=True,
+                             text=True, check=True).stdout
+    status = dict(line.strip().rsplit(": ", 1) for line in listing.splitlines() if ": " in line)
+    open_ = sorted(m for m, s in status.items() if s in ("survived", "no tests", "suspicious"))
+    script = ("import json, sys\nfrom mutmut.mutation.diff_apply import get_diff_for_mutant\n"
+              "print(json.dumps({m: get_diff_for_mutant(m) for m in json.load(sys.stdin)}))")
+    diffs = json.loads(subprocess.run([sys.executable, "-c", script], cwd=folder, env=env, input=json.dumps(open_),
+                                      capture_output=True, text=True, check=True).stdout) if open_ else {}
+    survivors = {}
+    for m in open_:
+        entry = {"status": status[m], "diff": diffs[m]}
+        if status[m] == "survived" and m in equivalent:
+            entry.update(verdict="equivalent", reason=equivalent[m])
+        else:
+            entry["verdict"] = "missed"
+        survivors[m] = entry
+    counts = {s: sum(1 for v in status.values() if v == s) for s in sorted(set(status.values()))}
+    killed = sum(n for s, n in counts.items() if s in KILLED)
+    n_equivalent = sum(1 for e in survivors.values() if e["verdict"] == "equivalent")
+    n_missed = sum(1 for e in survivors.values() if e["verdict"] == "missed")
+    not_run = sum(1 for s in status.values() if s in ("not checked", "check was interrupted by user"))
+    stale = sorted(m for m in equivalent if m.startswith(prefix(module)) and status.get(m) in KILLED)
     return {
-        "module": module, "tests": tests, "finished": finished, "seconds": round(seconds, 1),
-        "mutants": total, "run": done, "killed": killed + timeout, "survived": survived, "suspicious": suspicious,
-        "no_tests": no_tests, "skipped": skipped,
-        "score": (killed + timeout) / tested if tested else None, "survivors": diffs,
+        "module": module, "tests": tests, "finished": finished and not_run == 0, "seconds": round(seconds, 1),
+        "mutants": len(status), "run": len(status) - not_run, "killed": killed, "equivalent": n_equivalent,
+        "missed": n_missed, "not_run": not_run, "by_status": counts,
+        "score": killed / (len(status) - not_run - n_equivalent) if len(status) - not_run - n_equivalent else None,
+        "equivalent_but_killed": stale, "survivors": survivors,
     }
+
+
+def prefix(module: str) -> str:
+    """The start of the mutant names of a module or package (``marl/mdp`` -> ``marl.mdp.``)."""
+    return module.removesuffix(".py").replace("/", ".") + "."
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--targets", nargs="+", choices=sorted(TARGETS), default=list(TARGETS))
-    parser.add_argument("--limit", type=float, default=1500.0, help="seconds per module before it is stopped")
-    parser.add_argument("--children", type=int, default=2, help="mutants tested at once")
+    parser.add_argument("--limit", type=float, default=3600.0, help="seconds per target before its run is stopped")
+    parser.add_argument("--children", type=int, default=1, help="mutants tested at once")
+    parser.add_argument("--workdir", default="/tmp/marl-mutation", help="scratch copies, kept between runs")
+    parser.add_argument("--report-only", action="store_true", help="no mutmut run: the table from the scratch copies")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mutation.json"))
     args = parser.parse_args()
-    rows = {}
+    workdir = Path(args.workdir)
+    equivalent = {m: why for group in json.loads(EQUIVALENT_FILE.read_text()).values() for m, why in group.items()} \
+        if EQUIVALENT_FILE.exists() else {}
+    previous = json.loads(Path(args.out).read_text()).get("targets", {}) if Path(args.out).exists() else {}
+    rows = {k: v for k, v in previous.items() if k in TARGETS and k not in args.targets}
     for name in args.targets:
-        rows[name] = run_target(name, args.limit, args.children)
-        r = rows[name]
-        print(f"{name}: {r['killed']}/{r['run'] - r['no_tests'] - r['skipped']} killed ({r['score']:.1%}), "
-              f"{r['survived']} survived, {r['run']}/{r['mutants']} run in {r['seconds']:.0f} s", flush=True)
+        folder = workdir / name
+        folder.mkdir(parents=True, exist_ok=True)
+        t0, finished = time.perf_counter(), True
+        if not args.report_only:
+            sync_copy(folder)
+            finished = run_mutmut(name, folder, args.limit, args.children)
+        seconds = time.perf_counter() - t0 if not args.report_only else previous.get(name, {}).get("seconds", 0.0)
+        r = rows[name] = collect(name, folder, equivalent, finished, seconds)
+        print(f"{name}: {r['killed']} killed, {r['equivalent']} equivalent, {r['missed']} missed of {r['run']}/"
+              f"{r['mutants']} run ({'-' if r['score'] is None else format(r['score'], '.1%')}) in {r['seconds']:.0f} s",
+              flush=True)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    write_json(args.out, {"commit": commit, "targets": rows})
-    print("\n| module | mutants run | killed | survived | score |\n| --- | --- | --- | --- | --- |")
+    write_json(args.out, {"commit": commit, "load_average": os.getloadavg(), "targets": rows})
+    print("\n| module | mutants | killed | equivalent | missed | score |\n| --- | --- | --- | --- | --- | --- |")
     for r in rows.values():
-        print(f"| `{r['module']}` | {r['run']}/{r['mutants']}{'' if r['finished'] else ' (stopped)'} | {r['killed']} | {r['survived']} | {r['score']:.1%} |")
+        run = f"{r['run']:,}" if r["finished"] else f"{r['run']:,} of {r['mutants']:,} (stopped)"
+        score = "" if r["score"] is None else f"{r['score']:.1%}"
+        print(f"| `{r['module']}` | {run} | {r['killed']:,} | {r['equivalent']} | {r['missed']} | {score} |")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,1 @@
+"""Tests that pin behaviour the mutation benchmark (benchmarks/mutation.py) found unpinned."""
