@@ -40,13 +40,19 @@ sys.path.insert(0, str(ROOT))
 from marl.files import write_json  # noqa: E402
 
 #: target -> (the module or package mutated, the tests run against it[, files not mutated]). The tests are those that
-#: exercise the module in seconds; test_warehouse_mdp.py is left out (its 2-minute simulator
-#: sampling would run for every mutant of the functions it touches).
+#: exercise the module in seconds: a surviving mutant runs every test that covers its function, so
+#: test_warehouse_mdp.py (2 minutes of simulator sampling) and the MDP's four slowest tests (a PPO/IQL
+#: training, the planner against every other policy, a simulated delivery rate: 2-10 s each) are left
+#: out. marl/mdp/kernels.py is not mutated: mutmut's trampolines cannot be compiled by numba.
 TARGETS = {
     "mdp": ("marl/mdp", [
         "tests/test_mdp.py", "tests/test_mdp_float.py", "tests/test_mdp_toolkit.py", "tests/test_mdp_total.py",
         "tests/test_mdp_average_warehouse.py", "tests/test_gridworld.py", "tests/test_grid_kernels.py",
         "tests/test_planner.py", "tests/test_missed_bugs.py", "tests/test_mdp_pinned.py",
+        "--deselect", "tests/test_planner.py::test_no_other_policy_beats_it",
+        "--deselect", "tests/test_missed_bugs.py::test_train_with_agent_id_records_it_and_widens_the_policy_input",
+        "--deselect", "tests/test_missed_bugs.py::test_two_resumes_from_one_checkpoint_give_identical_metrics",
+        "--deselect", "tests/test_mdp_average_warehouse.py::test_simulated_delivery_rate_matches_the_gain",
     ], ["marl/mdp/kernels.py"]),
     "warehouse": ("envs/warehouse/warehouse.py", [
         "tests/test_warehouse_api.py", "tests/test_warehouse_dynamics.py", "tests/test_warehouse_errors.py",

@@ -212,3 +212,285 @@ def test_grid_maze_smallest_is_a_two_by_two_maze():
 
     mdp = grid_maze(9, n_pits=0)
     assert mdp.n_states == 7 and int(mdp.terminal.sum()) == 1  # side 2, the goal only
+
+
+# --- the textbook examples: defaults, labels, bad input ----------------------------------------
+
+
+def test_forest_defaults_are_pymdptoolbox_defaults():
+    mdptoolbox_example = pytest.importorskip("mdptoolbox.example")
+    from marl.mdp import forest
+
+    P, R = mdptoolbox_example.forest()
+    ours = forest()
+    P_ours, R_ours = ours.to_arrays(dense=True)
+    np.testing.assert_allclose(P_ours, P)
+    np.testing.assert_allclose(R_ours, R)
+    assert ours.gamma == 0.9 and ours.action_labels == ["wait", "cut"]
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"S": 1}, "S: must be an integer >= 2, got 1"),
+    ({"S": 3.0}, "S: must be an integer >= 2, got 3.0"),
+    ({"S": True}, "S: must be an integer >= 2, got True"),
+    ({"p": -0.01}, "p: must lie in [0, 1], got -0.01"),
+    ({"p": 1.5}, "p: must lie in [0, 1], got 1.5"),
+])
+def test_forest_rejects_bad_input(kwargs, message):
+    from marl.mdp import forest
+
+    with pytest.raises(ValueError) as error:
+        forest(**kwargs)
+    assert str(error.value) == message
+
+
+def test_forest_accepts_the_edges_of_its_ranges():
+    from marl.mdp import forest
+
+    assert forest(S=2).n_states == 2
+    never = forest(p=0.0)  # no fire: waiting ages the forest for sure
+    assert never.P[0 * 2 + 0, 1] == 1.0
+    always = forest(p=1.0)  # fire every year: waiting always resets
+    assert always.P[1 * 2 + 0, 0] == 1.0
+
+
+def test_gambler_defaults_labels_and_mask():
+    from marl.mdp import gambler
+
+    mdp = gambler()
+    assert mdp.n_states == 101 and mdp.n_actions == 50 and mdp.gamma == 1.0
+    assert mdp.action_labels[0] == "stake 1" and mdp.action_labels[-1] == "stake 50"
+    assert mdp.state_labels == list(range(101))
+    assert mdp.P[50 * 50 + 49, 100] == pytest.approx(0.4) and mdp.P[50 * 50 + 49, 0] == pytest.approx(0.6)
+    assert mdp.action_mask[50].all() and mdp.action_mask[1].sum() == 1
+    small = gambler(p_heads=0.25, goal=2)  # the smallest game: one stake from 1
+    assert small.shape == (3, 1) and small.P[1, 2] == pytest.approx(0.25) and small.P[1, 0] == pytest.approx(0.75)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"p_heads": 0.0}, "p_heads: must lie in (0, 1), got 0.0"),
+    ({"p_heads": 1.0}, "p_heads: must lie in (0, 1), got 1.0"),
+    ({"p_heads": 1.5}, "p_heads: must lie in (0, 1), got 1.5"),
+    ({"p_heads": True}, "p_heads: must lie in (0, 1), got True"),
+    ({"p_heads": "0.4"}, "p_heads: must lie in (0, 1), got '0.4'"),
+    ({"goal": 1}, "goal: must be an integer >= 2, got 1"),
+    ({"goal": 10.0}, "goal: must be an integer >= 2, got 10.0"),
+    ({"goal": True}, "goal: must be an integer >= 2, got True"),
+])
+def test_gambler_rejects_bad_input(kwargs, message):
+    from marl.mdp import gambler
+
+    with pytest.raises(ValueError) as error:
+        gambler(**kwargs)
+    assert str(error.value) == message
+
+
+def test_chain_is_a_corridor_with_its_goal_at_the_end():
+    from marl.mdp import chain
+
+    mdp = chain(4, gamma=0.8, p_forward=0.7, living_reward=-0.5)
+    assert mdp.action_labels == ["back", "forward"] and mdp.gamma == 0.8
+    P = mdp.P.toarray()
+    np.testing.assert_allclose(P[0 * 2 + 0], [0.7, 0.3, 0, 0])  # back from the first cell bumps
+    np.testing.assert_allclose(P[0 * 2 + 1], [0.3, 0.7, 0, 0])
+    np.testing.assert_allclose(P[2 * 2 + 0], [0, 0.7, 0, 0.3])  # back from cell 2 reaches cell 1
+    np.testing.assert_allclose(P[2 * 2 + 1], [0, 0.3, 0, 0.7])
+    np.testing.assert_allclose(P[1 * 2 + 0], [0.7, 0, 0.3, 0])
+    assert not P[3 * 2:].any() and list(mdp.terminal) == [False, False, False, True]
+    np.testing.assert_array_equal(mdp.R, [[-0.5, -0.5], [-0.5, -0.5], [-0.5, -0.5], [1.0, 1.0]])
+    assert chain(2).n_states == 2
+
+
+@pytest.mark.parametrize("n_states", [1, 0, 3.0, True])
+def test_chain_rejects_bad_sizes(n_states):
+    from marl.mdp import chain
+
+    with pytest.raises(ValueError) as error:
+        chain(n_states)
+    assert str(error.value) == f"n_states: must be an integer >= 2, got {n_states!r}"
+
+
+# --- average reward: bad input --------------------------------------------------------------
+
+
+def cycle() -> MDP:
+    # 0 -> 1 -> 0 for sure; staying in 1 earns 2, moving 1 each
+    P = np.array([[[0, 1], [0, 1]], [[0, 1], [1, 0]]], dtype=float)
+    return MDP.from_arrays(P, np.array([[1.0, 1.0], [2.0, 1.0]]), 1.0)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"tol": 0.0}, "tol: must be a positive finite number, got 0.0"),
+    ({"tol": -1e-3}, "tol: must be a positive finite number, got -0.001"),
+    ({"tol": float("inf")}, "tol: must be a positive finite number, got inf"),
+    ({"tol": True}, "tol: must be a positive finite number, got True"),
+    ({"tol": "1e-6"}, "tol: must be a positive finite number, got '1e-6'"),
+    ({"tau": 0.0}, "tau: must lie in (0, 1] (the aperiodicity transform's weight), got 0.0"),
+    ({"tau": 1.5}, "tau: must lie in (0, 1] (the aperiodicity transform's weight), got 1.5"),
+    ({"tau": True}, "tau: must lie in (0, 1] (the aperiodicity transform's weight), got True"),
+    ({"tau": "0.5"}, "tau: must lie in (0, 1] (the aperiodicity transform's weight), got '0.5'"),
+    ({"ref": 2}, "ref: must be a state index in [0, 1], got 2"),
+    ({"ref": -1}, "ref: must be a state index in [0, 1], got -1"),
+    ({"ref": True}, "ref: must be a state index in [0, 1], got True"),
+    ({"ref": 1.0}, "ref: must be a state index in [0, 1], got 1.0"),
+    ({"max_iter": 0}, "max_iter: must be a positive integer, got 0"),
+    ({"max_iter": True}, "max_iter: must be a positive integer, got True"),
+    ({"max_iter": 5.0}, "max_iter: must be a positive integer, got 5.0"),
+])
+def test_relative_value_iteration_rejects_bad_input(kwargs, message):
+    from marl.mdp import relative_value_iteration
+
+    with pytest.raises(ValueError) as error:
+        relative_value_iteration(cycle(), **kwargs)
+    assert str(error.value) == message
+
+
+def test_relative_value_iteration_refuses_terminal_states_and_takes_the_edge_values():
+    from marl.mdp import chain, relative_value_iteration
+
+    with pytest.raises(ValueError) as error:
+        relative_value_iteration(chain(3))
+    assert str(error.value) == "mdp: average reward needs an MDP without terminal states (a terminal ends the long run)"
+    result = relative_value_iteration(cycle(), tau=1.0, ref=1, max_iter=10_000)  # tau 1: the plain iteration
+    assert result.gain == pytest.approx(2.0, abs=1e-7) and result.V[1] == 0.0
+    assert result.error_bound <= 1e-8 and result.converged  # the default tol is 1e-8
+    from marl.warnings import MarlWarning
+
+    with pytest.warns(MarlWarning, match="relative_value_iteration: 1 sweeps did not reach tol=1e-08"):
+        one = relative_value_iteration(cycle(), max_iter=1)
+    assert one.iterations == 1 and not one.converged
+
+
+# --- near-optimal actions -------------------------------------------------------------------
+
+
+def test_near_optimal_actions_margins_and_ties():
+    from marl.mdp import near_optimal_actions
+
+    Q = np.array([[1.0, 0.5, 1.0], [2.0, -np.inf, 1.9]])
+    np.testing.assert_array_equal(near_optimal_actions(Q), [[True, False, True], [True, False, False]])
+    np.testing.assert_array_equal(near_optimal_actions(Q, margin=0.1), [[True, False, True], [True, False, True]])
+    np.testing.assert_array_equal(near_optimal_actions([[3, 2]], margin=1), [[True, True]])  # ints, exactly on the margin
+    # the round-off slack is relative: 1e-12 of a large value, 1e-12 absolute near zero
+    np.testing.assert_array_equal(near_optimal_actions(np.array([[1e6, 1e6 - 5e-7]])), [[True, True]])
+    np.testing.assert_array_equal(near_optimal_actions(np.array([[1e6, 1e6 - 5e-6]])), [[True, False]])
+    np.testing.assert_array_equal(near_optimal_actions(np.array([[0.0, -1.5e-12]])), [[True, False]])
+    with pytest.raises(ValueError) as error:
+        near_optimal_actions(np.zeros(3))
+    assert str(error.value) == "source: must be a SolveResult or an (S, A) array of Q-values, got shape (3,)"
+    with pytest.raises(ValueError, match=r"margin: must be a finite number >= 0, got True"):
+        near_optimal_actions(Q, margin=True)
+
+
+def test_near_optimal_actions_of_a_result_widen_by_twice_its_error_bound():
+    from marl.mdp import near_optimal_actions
+    from marl.mdp.backup import SolveResult
+
+    Q = np.array([[1.0, 0.99], [0.0, -0.035]])
+    result = SolveResult(np.zeros(2), np.zeros(2, dtype=np.int64), Q, 1, 0.0, 0.01, "test")
+    np.testing.assert_array_equal(near_optimal_actions(result), [[True, True], [True, False]])  # 0.01 <= 0.02 < 0.035
+    np.testing.assert_array_equal(near_optimal_actions(result, margin=0.02), [[True, True], [True, True]])
+
+
+# --- the MDP model: arrays in, files, copies ----------------------------------------------------
+
+
+def masked_with_terminal_last() -> MDP:
+    # three states, two actions; state 0's action 1 is masked; state 2 (the last) is terminal,
+    # so the last rows of P are empty and nothing moves into state 1 from state 2.
+    P = np.zeros((2, 3, 3))
+    P[0, 0, 1], P[0, 1, 2] = 1.0, 1.0
+    P[1, 1, 0] = 1.0
+    mask = np.array([[True, False], [True, True], [True, True]])
+    return MDP.from_arrays(P, np.array([[1.0, 0.0], [0.5, 2.0], [7.0, 7.0]]), 0.9, terminal=np.array([False, False, True]),
+                           action_mask=mask, state_labels=["a", "b", "end"], action_labels=["go", "back"])
+
+
+def test_from_arrays_keeps_terminal_mask_and_labels_and_the_full_shape():
+    mdp = masked_with_terminal_last()
+    assert mdp.P.shape == (6, 3) and mdp.P.dtype == np.float64
+    assert list(mdp.terminal) == [False, False, True]
+    assert mdp.action_mask.tolist() == [[True, False], [True, True], [True, True]]
+    assert mdp.state_labels == ["a", "b", "end"] and mdp.action_labels == ["go", "back"]
+    copy = mdp.with_gamma(0.5)
+    assert copy.gamma == 0.5 and list(copy.terminal) == [False, False, True]
+    assert copy.action_mask.tolist() == mdp.action_mask.tolist()
+    assert copy.state_labels == ["a", "b", "end"] and copy.action_labels == ["go", "back"]
+    assert (copy.P != mdp.P).nnz == 0 and np.array_equal(copy.R, mdp.R)
+
+
+@pytest.mark.parametrize("P, R, message", [
+    (np.zeros((1, 2, 3)), np.zeros(2),
+     "P: every action's matrix must be square and of the same shape (2, 2); action 0 has (2, 3)"),
+    ("P", np.zeros(2), "P: must be an (A, S, S) array or a non-empty list of A (S, S) matrices, got str"),
+    ([np.eye(2), np.eye(2)], [np.eye(2)], "R: a per-transition reward needs 2 matrices of shape (2, 2), one per action"),
+    ([np.eye(2)], [np.eye(3)], "R: a per-transition reward needs 1 matrices of shape (2, 2), one per action"),
+    ([np.eye(2)], [], "R: must be an (A, S, S) array or a non-empty list of A (S, S) matrices, got list"),
+])
+def test_from_arrays_names_what_is_wrong(P, R, message):
+    with pytest.raises(ValueError) as error:
+        MDP.from_arrays(P, R, 0.9)
+    assert str(error.value) == message
+
+
+class Odd:
+    """A label that is no Python literal: stored as its text."""
+
+    def __repr__(self):
+        return "<odd>"
+
+    def __str__(self):
+        return "odd one"
+
+
+def test_save_and_load_round_trip_with_empty_last_rows_and_odd_labels(tmp_path):
+    from marl.mdp import load
+
+    mdp = masked_with_terminal_last()
+    mdp = MDP(mdp.P, mdp.R, mdp.gamma, mdp.terminal, [Odd(), (1, 2), "end"], mdp.action_labels, mdp.action_mask)
+    back = load(mdp.save(tmp_path / "m.npz"))
+    assert back.P.shape == (6, 3) and (back.P != mdp.P).nnz == 0
+    assert back.state_labels == ["odd one", (1, 2), "end"] and back.action_labels == ["go", "back"]
+    assert list(back.terminal) == [False, False, True] and back.action_mask.tolist() == mdp.action_mask.tolist()
+
+
+def test_save_and_load_name_the_bad_path(tmp_path):
+    from marl.mdp import load
+
+    with pytest.raises(ValueError) as error:
+        two_state().save(tmp_path / "m.json")
+    assert str(error.value) == f"path: an MDP file must end in .npz, got {str(tmp_path / 'm.json')!r}"
+    with pytest.raises(ValueError) as error:
+        load(tmp_path / "none.npz")
+    assert str(error.value) == f"path: no such MDP file {str(tmp_path / 'none.npz')!r}"
+    other = tmp_path / "other.npz"
+    np.savez(other, meta=np.array('{"format": "something else"}'))
+    with pytest.raises(ValueError) as error:
+        load(other)
+    assert str(error.value) == f"path: {str(other)!r} is not a 'marl-arena mdp v1' file (format 'something else')"
+
+
+def test_load_never_unpickles(tmp_path):
+    from marl.mdp import load
+
+    path = two_state().save(tmp_path / "m.npz")
+    with np.load(path) as f:
+        arrays = dict(f)
+    arrays["R"] = np.array([[1.0, 0.0], [3.0, object()]], dtype=object)  # a pickled array in an MDP file
+    np.savez(path, **arrays)
+    with pytest.raises(ValueError, match="allow_pickle"):
+        load(path)
+
+
+# --- bounds for any value vector -------------------------------------------------------------
+
+
+def test_bellman_error_bound_is_the_distance_to_v_star_not_the_policy_gap():
+    from marl.mdp import bellman_error_bound, policy_iteration
+
+    mdp = MDP.from_arrays(np.array([[[0.1, 0.9], [0.7, 0.3]], [[0.3, 0.7], [0.2, 0.8]]]),
+                          np.array([[0.3, 1.1], [2.7, -0.4]]), 0.9)
+    V = policy_iteration(mdp).V
+    shifted = V + 5.0  # its greedy policy is optimal (gap 0), but it is 5 away from V*
+    assert 5.0 - 1e-9 <= bellman_error_bound(mdp, shifted) <= 5.0 + 1e-6
+    assert bellman_error_bound(mdp, list(V)) < 1e-9
