@@ -43,11 +43,11 @@ def test_finite_horizon_error_bound_accumulates_each_stage_backup_error():
     bound = 0.0
     for t in range(39, -1, -1):
         bound = bound * growth + backup_error(mdp, float(np.abs(result.V[t + 1]).max()))
-    assert result.error_bound == pytest.approx(bound, rel=1e-12)
+    assert result.error_bound == pytest.approx(bound, rel=1e-12, abs=0.0)
     assert 0.0 < result.error_bound < 40 * backup_error(mdp, float(np.abs(result.V).max()))
     # the bound scales with the values: a millionth of the rewards, a millionth of the bound
     small = MDP.from_arrays(mdp.to_arrays(dense=True)[0], mdp.R * 1e-6, 0.9)
-    assert finite_horizon(small, 40).error_bound == pytest.approx(result.error_bound * 1e-6, rel=1e-6)
+    assert finite_horizon(small, 40).error_bound == pytest.approx(result.error_bound * 1e-6, rel=1e-6, abs=0.0)
 
 
 @pytest.mark.parametrize("horizon", [0, -1, 2.0, True, "3"])
@@ -106,6 +106,7 @@ def test_maze_layouts_differ_between_seeds():
 
     layouts = {maze_layout(6, seed).tobytes() for seed in range(6)}
     assert len(layouts) == 6
+    np.testing.assert_array_equal(maze_layout(6), maze_layout(6, 0))  # seed 0 by default
 
 
 def test_grid_mdp_moves_follow_the_shared_motion_model():
@@ -147,6 +148,8 @@ def test_grid_mdp_without_slip_stores_only_the_intended_moves():
     assert mdp.P.nnz == 6 * 4 and np.all(mdp.P.data == 1.0)
     with pytest.raises(ValueError, match=r"terminals: cell \(0, 0\) is not a free cell"):
         grid_mdp(free, {(0, 0): 1.0}, 0.0, 0.5)
+    default = grid_mdp(free, {}, 0.0, 0.5)  # slip 0.1 by default: 0.8 ahead, 0.1 to each side
+    assert default.P[0 * 4 + 3, 1] == pytest.approx(0.8) and default.P[0 * 4 + 3, 3] == pytest.approx(0.1)
 
 
 @pytest.mark.parametrize("n_states, seed", [(100, 0), (500, 4)])
@@ -494,3 +497,47 @@ def test_bellman_error_bound_is_the_distance_to_v_star_not_the_policy_gap():
     shifted = V + 5.0  # its greedy policy is optimal (gap 0), but it is 5 away from V*
     assert 5.0 - 1e-9 <= bellman_error_bound(mdp, shifted) <= 5.0 + 1e-6
     assert bellman_error_bound(mdp, list(V)) < 1e-9
+
+
+def test_save_and_load_keep_the_shape_when_no_move_enters_the_last_state(tmp_path):
+    from marl.mdp import load
+
+    P = np.zeros((1, 3, 3))
+    P[0, 0, 1], P[0, 1, 0], P[0, 2, 0] = 1.0, 1.0, 1.0  # nothing moves into state 2
+    mdp = MDP.from_arrays(P, np.array([1.0, 2.0, 3.0]), 0.5)
+    back = load(mdp.save(tmp_path / "m.npz"))
+    assert back.P.shape == (3, 3) and (back.P != mdp.P).nnz == 0
+
+
+def test_proper_policy_takes_the_action_that_leads_out():
+    from marl.mdp import proper_policy
+
+    # state 0: action 0 stays for ever, action 1 moves to 1; state 1: action 0 stays, action 1 ends (state 2)
+    P = np.zeros((2, 3, 3))
+    P[0, 0, 0], P[0, 1, 1] = 1.0, 1.0
+    P[1, 0, 1], P[1, 1, 2] = 1.0, 1.0
+    mdp = MDP.from_arrays(P, np.zeros((3, 2)), 1.0, terminal=np.array([False, False, True]))
+    np.testing.assert_array_equal(proper_policy(mdp), [1, 1, 0])
+    stuck = MDP.from_arrays(P[:1], np.zeros(3), 1.0, terminal=np.array([False, False, True]))
+    with pytest.raises(ValueError, match="no terminal state is reachable from state 0"):
+        proper_policy(stuck)
+
+
+def test_grid_mdp_without_border_walls_keeps_moves_off_the_edge_in_place():
+    from marl.mdp.examples import grid_mdp
+
+    free = np.ones((2, 2), dtype=bool)  # no wall around: the plan's edge blocks
+    mdp = grid_mdp(free, {(0, 0): 5.0}, 0.0, 0.9, slip=0.0)  # the first state can be terminal too
+    assert mdp.terminal.tolist() == [True, False, False, False] and np.all(mdp.R[0] == 5.0)
+    P = mdp.P.toarray()
+    # from (1, 1) = state 3: south and east run off the edge and stay; north reaches (0, 1), west (1, 0)
+    np.testing.assert_array_equal(P[3 * 4 + 1], [0, 0, 0, 1])
+    np.testing.assert_array_equal(P[3 * 4 + 3], [0, 0, 0, 1])
+    np.testing.assert_array_equal(P[3 * 4 + 0], [0, 1, 0, 0])
+    np.testing.assert_array_equal(P[3 * 4 + 2], [0, 0, 1, 0])
+    # from (0, 1) = state 1: north and east stay
+    np.testing.assert_array_equal(P[1 * 4 + 0], [0, 1, 0, 0])
+    np.testing.assert_array_equal(P[1 * 4 + 3], [0, 1, 0, 0])
+    # from (1, 0) = state 2: south and west stay
+    np.testing.assert_array_equal(P[2 * 4 + 1], [0, 0, 1, 0])
+    np.testing.assert_array_equal(P[2 * 4 + 2], [0, 0, 1, 0])
