@@ -197,6 +197,7 @@ def test_grid_maze_defaults():
     from marl.mdp import grid_maze
 
     mdp = grid_maze(200)
+    np.testing.assert_array_equal(mdp.terminal, grid_maze(200, seed=0).terminal)  # seed 0 by default
     assert mdp.gamma == 0.99
     assert np.any(np.isclose(mdp.P.data, 0.8)) and np.any(np.isclose(mdp.P.data, 0.1))
     assert np.sum(mdp.terminal) >= 2 and np.all(mdp.R[~mdp.terminal] == -0.01)
@@ -378,6 +379,7 @@ def test_near_optimal_actions_margins_and_ties():
     np.testing.assert_array_equal(near_optimal_actions(np.array([[1e6, 1e6 - 5e-7]])), [[True, True]])
     np.testing.assert_array_equal(near_optimal_actions(np.array([[1e6, 1e6 - 5e-6]])), [[True, False]])
     np.testing.assert_array_equal(near_optimal_actions(np.array([[0.0, -1.5e-12]])), [[True, False]])
+    np.testing.assert_array_equal(near_optimal_actions(np.array([[0.0, -1e-12]])), [[True, True]])  # the edge is in
     with pytest.raises(ValueError) as error:
         near_optimal_actions(np.zeros(3))
     assert str(error.value) == "source: must be a SolveResult or an (S, A) array of Q-values, got shape (3,)"
@@ -389,9 +391,9 @@ def test_near_optimal_actions_of_a_result_widen_by_twice_its_error_bound():
     from marl.mdp import near_optimal_actions
     from marl.mdp.backup import SolveResult
 
-    Q = np.array([[1.0, 0.99], [0.0, -0.035]])
+    Q = np.array([[1.0, 0.99], [0.0, -0.025]])
     result = SolveResult(np.zeros(2), np.zeros(2, dtype=np.int64), Q, 1, 0.0, 0.01, "test")
-    np.testing.assert_array_equal(near_optimal_actions(result), [[True, True], [True, False]])  # 0.01 <= 0.02 < 0.035
+    np.testing.assert_array_equal(near_optimal_actions(result), [[True, True], [True, False]])  # 0.01 <= 2 x 0.01 < 0.025
     np.testing.assert_array_equal(near_optimal_actions(result, margin=0.02), [[True, True], [True, True]])
 
 
