@@ -652,3 +652,102 @@ def test_iterative_evaluation_meets_its_tolerance(rewards, terminal, gamma, tol)
         approx = evaluate_policy(mdp, np.array(policy), method="iterative", tol=tol)
         scale = max(1.0, np.abs(mdp.R).max() / (1 - gamma))
         assert np.max(np.abs(approx - exact)) <= tol * scale
+
+
+# --- relative value iteration: the documented iteration, sweep by sweep ---------------------------
+
+
+def rvi_by_hand(mdp: MDP, sweeps: int, tau: float, ref: int):
+    """The iteration of marl.mdp.average's docstring, written out: the bracket [lo, hi] of the gain
+    after each sweep, widened by the round-off E of that sweep."""
+    from marl.mdp.backup import backup_error
+    from marl.mdp.model import UNIT
+
+    S, A = mdp.shape
+    s_min, s_max = mdp.row_sum_range
+    defect = max(1.0 - s_min, s_max - 1.0, 0.0)
+    h = np.zeros(S)
+    halves = []
+    for _ in range(sweeps):
+        Q = mdp.R_masked + (mdp.P @ h).reshape(S, A)
+        Th = Q.max(axis=1)
+        d = Th - h
+        scale = float(np.abs(h).max())
+        E = backup_error(mdp, scale) + defect * scale + UNIT * float(np.abs(d).max())
+        lo, hi = float(d.min()) - E, float(d.max()) + E
+        halves.append((hi - lo) / 2.0)
+        last_h = h
+        h = (1.0 - tau) * h + tau * Th
+        h -= h[ref]
+    policy = Q.argmax(axis=1)
+    gap = hi - float(np.min(Q[np.arange(S), policy] - last_h)) + E
+    return last_h, Q, d, lo, hi, halves, gap
+
+
+@pytest.mark.parametrize("sweeps, tau, ref", [(1, 0.5, 0), (2, 0.5, 0), (3, 0.3, 2), (5, 1.0, 1)])
+def test_relative_value_iteration_reports_the_bracket_of_its_last_sweep(sweeps, tau, ref):
+    from marl.mdp import relative_value_iteration
+    from marl.warnings import MarlWarning
+
+    mdp = three_states(gamma=1.0)
+    h, Q, d, lo, hi, halves, gap = rvi_by_hand(mdp, sweeps, tau, ref)
+    with pytest.warns(MarlWarning) as record:
+        result = relative_value_iteration(mdp, tol=1e-12, max_iter=sweeps, tau=tau, ref=ref)
+    assert result.converged is False and result.iterations == sweeps and result.method == "relative_value_iteration"
+    assert result.history == pytest.approx(halves, rel=1e-12, abs=0.0)
+    assert result.error_bound == pytest.approx((hi - lo) / 2.0, rel=1e-12, abs=0.0)
+    assert result.gain == pytest.approx(lo + (hi - lo) / 2.0, rel=1e-12, abs=0.0)
+    assert result.policy_gap == pytest.approx(gap, rel=1e-12, abs=0.0)
+    assert result.residual == pytest.approx(float(np.max(np.abs(d))), rel=1e-12, abs=0.0)
+    np.testing.assert_allclose(result.V, h, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(result.Q, Q, rtol=1e-12, atol=0.0)
+    message = str(record[0].message)
+    assert message.startswith(f"relative_value_iteration: {sweeps} sweeps did not reach tol=1e-12 (gain bound ")
+    assert f"(gain bound {(hi - lo) / 2:.3g};" in message and record[0].filename == __file__
+
+
+def test_relative_value_iteration_finds_the_best_gain():
+    from itertools import product
+
+    from marl.mdp import relative_value_iteration
+
+    mdp = three_states(gamma=1.0)
+    gains = []
+    for policy in product(range(2), repeat=3):  # every deterministic policy's gain, from its stationary distribution
+        P_pi = mdp.policy_matrix(np.array(policy)).toarray()
+        w, v = np.linalg.eig(P_pi.T)
+        pi = np.real(v[:, np.argmin(np.abs(w - 1))])
+        pi /= pi.sum()
+        gains.append(float(pi @ mdp.R[np.arange(3), list(policy)]))
+    best = max(gains)
+    result = relative_value_iteration(mdp)
+    assert result.converged is True and result.error_bound <= 1e-8
+    assert result.history[-1] == result.error_bound and result.iterations == len(result.history)
+    assert abs(result.gain - best) <= result.error_bound
+    assert result.history[-2] > 1e-8  # it stops at the first sweep within the default tol 1e-8
+    assert gains[int(np.ravel_multi_index(result.policy, (2, 2, 2)))] >= best - result.policy_gap
+    assert f"gain {result.gain:.10g} per step" in result.guarantee
+
+
+def test_relative_value_iteration_stopped_early_still_bounds_its_policy_gap():
+    """A bug the mutation run found: a run stopped by max_iter computed the policy gap with the bias
+    one sweep after the one its Q-values came from, and could claim less than the true gap."""
+    import warnings
+    from itertools import product
+
+    from marl.mdp import random_mdp, relative_value_iteration
+
+    mdp = random_mdp(4, 2, 2, gamma=1.0, seed=47)
+    gains = {}
+    for policy in product(range(2), repeat=4):
+        P_pi = mdp.policy_matrix(np.array(policy)).toarray()
+        w, v = np.linalg.eig(P_pi.T)
+        pi = np.real(v[:, np.argmin(np.abs(w - 1))])
+        gains[policy] = float(pi @ mdp.R[np.arange(4), list(policy)] / pi.sum())
+    best = max(gains.values())
+    for sweeps in (1, 2, 3):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            result = relative_value_iteration(mdp, tol=1e-12, max_iter=sweeps)
+        assert best - gains[tuple(int(a) for a in result.policy)] <= result.policy_gap + 1e-12
+        np.testing.assert_allclose(result.Q, mdp.R_masked + (mdp.P @ result.V).reshape(4, 2), rtol=1e-12)

@@ -49,6 +49,7 @@ def relative_value_iteration(mdp: MDP, tol: float = 1e-8, max_iter: int = 1_000_
     history: list[float] = []
     converged = False
     for sweep in range(1, max_iter + 1):
+        h_of_Q = h  # Q, the bracket and the policy gap below all belong to this h
         Q = mdp.R_masked + (mdp.P @ h).reshape(S, A)
         Th = max_over_actions(Q)
         d = Th - h
@@ -67,8 +68,8 @@ def relative_value_iteration(mdp: MDP, tol: float = 1e-8, max_iter: int = 1_000_
     gain = lo + (hi - lo) / 2.0
     bound = (hi - lo) / 2.0
     policy = greedy_policy(Q)
-    gap = hi - float(np.min(Q[np.arange(S), policy] - h)) + E
-    return SolveResult(h, policy, Q, sweep, float(np.max(np.abs(d))), bound, "relative_value_iteration", converged,
+    gap = hi - float(np.min(Q[np.arange(S), policy] - h_of_Q)) + E
+    return SolveResult(h_of_Q, policy, Q, sweep, float(np.max(np.abs(d))), bound, "relative_value_iteration", converged,
                        history, gap,
                        f"relative_value_iteration: |gain - g*| <= {bound:.3g} (proved, round-off included), gain "
                        f"{gain:.10g} per step; the returned policy's gain is within {gap:.3g} of g*", gain=gain)
