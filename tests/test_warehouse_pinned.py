@@ -1,1 +1,82 @@
-"""Tests that pin behaviour the mutation benchmark (benchmarks/mutation.py) found unpinned."""
+"""Behaviour of warehouse_v0 that the mutation benchmark (benchmarks/mutation.py) found unpinned:
+every observation field of a hand-placed scene (compiled kernels and numpy twins alike), the layout
+by name, what a step reports."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from envs.warehouse.warehouse import parallel_env
+
+# tiny:   C..M     (width 4, height 3; x east, y south; max(width, height) = 4, width * height = 12)
+#         .#..
+#         R...
+
+
+def scene(use_compiled: bool, **kwargs):
+    env = parallel_env(layout="tiny", n_robots=2, n_rays=4, **kwargs)
+    if not use_compiled and env.use_compiled:
+        env.use_compiled = False
+    return env
+
+
+@pytest.mark.parametrize("use_compiled", [True, False])
+def test_observation_fields_of_a_hand_placed_scene(use_compiled):
+    env = scene(use_compiled, n_neighbours=2, agent_id=True)
+    obs, infos = env.reset(seed=0, options={"start_cells": [(2, 0), (0, 2)], "loaded": [False, True]})
+    assert infos == {"robot_0": {"start_cell": (2, 0)}, "robot_1": {"start_cell": (0, 2)}}
+    layout = env.observation_layout
+    assert layout.names == ("position", "velocity", "loaded", "target_vector", "target_path", "rays_static",
+                            "rays_robots", "neighbours", "robot_id")
+    assert [size for _, _, size in layout.fields] == [2, 2, 1, 2, 1, 4, 4, 6, 2] and env.obs_size == 24
+    assert layout.columns("neighbours") == ("dx", "dy", "present")
+    assert env.observation_space("robot_0").shape == (24,)
+    o0, o1 = obs["robot_0"], obs["robot_1"]
+    take = lambda o, name: o[layout.slice(name)]  # noqa: E731
+    # robot_0: centre (0.5, 2.5), empty: target the Cutting cell (0, 0), centre (0.5, 0.5), 2 cells away
+    np.testing.assert_allclose(take(o0, "position"), [0.5 / 4, 2.5 / 3], rtol=1e-6)
+    np.testing.assert_array_equal(take(o0, "velocity"), [0, 0])
+    assert take(o0, "loaded")[0] == 0.0
+    np.testing.assert_allclose(take(o0, "target_vector"), [0.0, -2.0 / 4], atol=1e-7)
+    np.testing.assert_allclose(take(o0, "target_path"), [2 / 12], rtol=1e-6)
+    # rays east, north, west, south from the centre to the plan's edge, over ray_range 5
+    np.testing.assert_allclose(take(o0, "rays_static"), [3.5 / 5, 2.5 / 5, 0.5 / 5, 0.5 / 5], rtol=1e-6)
+    np.testing.assert_array_equal(take(o0, "rays_robots"), [1, 1, 1, 1])
+    np.testing.assert_allclose(take(o0, "neighbours"), [2.0 / 4, -2.0 / 4, 1, 0, 0, 0], atol=1e-7)
+    np.testing.assert_array_equal(take(o0, "robot_id"), [1, 0])
+    # robot_1: centre (2.5, 0.5), loaded: target the Makeup cell (0, 3), centre (3.5, 0.5), 1 cell away
+    np.testing.assert_allclose(take(o1, "position"), [2.5 / 4, 0.5 / 3], rtol=1e-6)
+    assert take(o1, "loaded")[0] == 1.0
+    np.testing.assert_allclose(take(o1, "target_vector"), [1.0 / 4, 0.0], atol=1e-7)
+    np.testing.assert_allclose(take(o1, "target_path"), [1 / 12], rtol=1e-6)
+    np.testing.assert_allclose(take(o1, "rays_static"), [1.5 / 5, 0.5 / 5, 2.5 / 5, 2.5 / 5], rtol=1e-6)
+    np.testing.assert_allclose(take(o1, "neighbours"), [-2.0 / 4, 2.0 / 4, 1, 0, 0, 0], atol=1e-7)
+    np.testing.assert_array_equal(take(o1, "robot_id"), [0, 1])
+    assert all(env.observation_space(a).contains(obs[a]) for a in env.agents)
+
+
+@pytest.mark.parametrize("use_compiled", [True, False])
+def test_robot_rays_see_the_other_robot_and_a_full_speed_step_reads_back(use_compiled):
+    env = scene(use_compiled, n_neighbours=1, continuous=True)
+    radius = env.config.agent_spec.radius
+    obs, _ = env.reset(seed=0, options={"start_cells": [(2, 0), (2, 3)]})
+    layout = env.observation_layout
+    # the other robot's near edge is 3 - radius away along the row, east for robot_0 and west for robot_1
+    np.testing.assert_allclose(obs["robot_0"][layout.slice("rays_robots")], [(3 - radius) / 5, 1, 1, 1], rtol=1e-6)
+    np.testing.assert_allclose(obs["robot_1"][layout.slice("rays_robots")], [1, 1, (3 - radius) / 5, 1], rtol=1e-6)
+    # robot_1, empty at (2, 3): Cutting is 5 cells away by path, at (0.5, 0.5)
+    np.testing.assert_allclose(obs["robot_1"][layout.slice("target_vector")], [-3.0 / 4, -2.0 / 4], rtol=1e-6)
+    np.testing.assert_allclose(obs["robot_1"][layout.slice("target_path")], [5 / 12], rtol=1e-6)
+    north = np.array([0.0, -1.0], dtype=np.float32)
+    obs, rewards, terms, truncs, infos = env.step({"robot_0": north, "robot_1": np.zeros(2, dtype=np.float32)})
+    o0 = obs["robot_0"]
+    np.testing.assert_allclose(o0[layout.slice("velocity")], [0.0, -1.0], atol=1e-3)  # top speed north, / top speed
+    assert infos["robot_0"] == {"deliveries": 0, "collisions": 0, "loaded": True, "cell": (0, 0)}  # picked up in Cutting
+    assert o0[layout.slice("loaded")][0] == 1.0
+    # now loaded: the target is Makeup (0, 3), 3 cells east
+    y = o0[layout.slice("position")][1] * 3
+    np.testing.assert_allclose(o0[layout.slice("target_vector")], [3.0 / 4, (0.5 - y) / 4], atol=1e-6)
+    np.testing.assert_allclose(o0[layout.slice("target_path")], [3 / 12], rtol=1e-6)
+    assert rewards == {"robot_0": pytest.approx(env.config.living_penalty), "robot_1": pytest.approx(env.config.living_penalty)}
+    assert terms == {"robot_0": False, "robot_1": False} and truncs == {"robot_0": False, "robot_1": False}
