@@ -176,7 +176,7 @@ def main() -> None:
     equivalent = {m: why for group in json.loads(EQUIVALENT_FILE.read_text()).values() for m, why in group.items()} \
         if EQUIVALENT_FILE.exists() else {}
     previous = json.loads(Path(args.out).read_text()).get("targets", {}) if Path(args.out).exists() else {}
-    rows = {k: v for k, v in previous.items() if k in TARGETS and k not in args.targets}
+    rows = {k: v for k, v in previous.items() if k in TARGETS and k not in args.targets and "equivalent" in v}
     for name in args.targets:
         folder = workdir / name
         folder.mkdir(parents=True, exist_ok=True)
