@@ -80,3 +80,32 @@ def test_robot_rays_see_the_other_robot_and_a_full_speed_step_reads_back(use_com
     np.testing.assert_allclose(o0[layout.slice("target_path")], [3 / 12], rtol=1e-6)
     assert rewards == {"robot_0": pytest.approx(env.config.living_penalty), "robot_1": pytest.approx(env.config.living_penalty)}
     assert terms == {"robot_0": False, "robot_1": False} and truncs == {"robot_0": False, "robot_1": False}
+
+
+@pytest.mark.parametrize("use_compiled", [True, False])
+def test_only_a_robot_that_enters_cutting_picks_up(use_compiled):
+    env = scene(use_compiled, n_neighbours=1)
+    env.reset(seed=0, options={"start_cells": [(0, 0), (2, 3)]})  # robot_0 starts on Cutting, empty
+    _, _, _, _, infos = env.step({"robot_0": 0, "robot_1": 1})  # robot_0 stays, robot_1 moves north
+    assert infos["robot_1"]["cell"] == (1, 3) and infos["robot_0"]["cell"] == (0, 0)  # (seed 0: no slip)
+    assert infos["robot_0"]["loaded"] is False and env.parts_picked == 0  # staying on Cutting picks nothing up
+    assert env.loaded == [False, False]
+
+
+def test_a_ragged_continuous_action_gets_the_clear_message():
+    env = scene(True, continuous=True)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions\['robot_0'\]: a continuous action must be 2 finite numbers in \[-1, 1\]"):
+        env.step({"robot_0": [[0.5, 0.5], [0.1]], "robot_1": np.zeros(2)})
+
+
+def test_the_aec_env_and_the_vector_env_take_the_keywords_and_defaults():
+    from envs.warehouse.warehouse import env as aec_env
+    from envs.warehouse.warehouse import vector_env
+
+    single = aec_env(layout="tiny", n_robots=1)
+    single.reset(seed=0)
+    assert single.possible_agents == ["robot_0"]
+    vec = vector_env(layout="tiny", n_robots=1)
+    assert vec.num_envs == 16  # 16 arenas of one robot by default
+    vec.close()
