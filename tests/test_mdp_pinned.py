@@ -751,3 +751,71 @@ def test_relative_value_iteration_stopped_early_still_bounds_its_policy_gap():
             result = relative_value_iteration(mdp, tol=1e-12, max_iter=sweeps)
         assert best - gains[tuple(int(a) for a in result.policy)] <= result.policy_gap + 1e-12
         np.testing.assert_allclose(result.Q, mdp.R_masked + (mdp.P @ result.V).reshape(4, 2), rtol=1e-12)
+
+
+# --- gamma = 1: certificates of policy iteration and the LP --------------------------------------
+
+
+def earning_path() -> MDP:
+    # 0 -a0-> 1 earns 1, 0 -a1-> end earns 0.5; 1 -a0-> end earns 2, 1 -a1-> end earns 0; end = 2.
+    P = np.zeros((2, 3, 3))
+    P[0, 0, 1], P[1, 0, 2], P[0, 1, 2], P[1, 1, 2] = 1.0, 1.0, 1.0, 1.0
+    return MDP.from_arrays(P, np.array([[1.0, 0.5], [2.0, 0.0], [0.0, 0.0]]), 1.0, terminal=np.array([False, False, True]))
+
+
+def paying_path() -> MDP:
+    # the same moves with costs: 0 -a0-> 1 costs 1, 0 -a1-> end costs 5; 1 -a0-> end costs 1, 1 -a1-> 0 costs 1.
+    P = np.zeros((2, 3, 3))
+    P[0, 0, 1], P[1, 0, 2], P[0, 1, 2], P[1, 1, 0] = 1.0, 1.0, 1.0, 1.0
+    return MDP.from_arrays(P, np.array([[-1.0, -5.0], [-1.0, -1.0], [0.0, 0.0]]), 1.0, terminal=np.array([False, False, True]))
+
+
+@pytest.mark.parametrize("solver", ["policy_iteration", "linear_programming"])
+def test_gamma_1_with_positive_rewards_certifies_against_the_policy(solver):
+    import marl.mdp as mdp_module
+
+    result = getattr(mdp_module, solver)(earning_path())
+    np.testing.assert_allclose(result.V, [3.0, 2.0, 0.0], atol=1e-9)
+    np.testing.assert_array_equal(result.policy[:2], [0, 0])
+    np.testing.assert_allclose(result.Q[:2], [[3.0, 0.5], [2.0, 0.0]], atol=1e-9)
+    assert result.method == solver and result.converged is True and result.history == []
+    assert isinstance(result.iterations, int) and result.iterations >= (solver == "policy_iteration")
+    assert isinstance(result.residual, float)
+    assert 0.0 < result.error_bound < 1e-9 and np.isnan(result.policy_gap)
+    assert result.guarantee.startswith(f"{solver} (gamma = 1): max|V - V_pi| <= {result.error_bound:.3g} for the returned policy")
+    assert "not certified independently" in result.guarantee
+
+
+@pytest.mark.parametrize("solver", ["policy_iteration", "linear_programming"])
+def test_gamma_1_with_costs_certifies_against_v_star(solver):
+    import marl.mdp as mdp_module
+
+    result = getattr(mdp_module, solver)(paying_path())
+    np.testing.assert_allclose(result.V, [-2.0, -1.0, 0.0], atol=1e-9)
+    np.testing.assert_array_equal(result.policy[:2], [0, 0])
+    assert result.method == solver and result.converged is True and result.history == []
+    assert 0.0 < result.error_bound < 1e-9
+    assert result.error_bound <= result.policy_gap < 1e-9  # V_pi is certified from below too: the gap adds its bound
+    assert result.guarantee.startswith(f"{solver} (gamma = 1): max|V - V*| <= {result.error_bound:.3g}")
+    assert "zero-reward end components collapsed" in result.guarantee
+
+
+def test_total_reward_bound_measures_the_distance_to_v_star():
+    from marl.mdp import bellman_error_bound
+
+    mdp = paying_path()
+    exact = np.array([-2.0, -1.0, 0.0])
+    assert bellman_error_bound(mdp, exact) < 1e-9
+    for shift in (0.25, -0.25, 3.0):
+        off = exact + np.array([shift, shift, 0.0])
+        assert abs(shift) - 1e-9 <= bellman_error_bound(mdp, off) <= abs(shift) + 1e-6
+
+
+def test_exit_layers_name_the_state_that_cannot_reach_an_exit():
+    from marl.mdp import proper_policy
+
+    P = np.zeros((1, 3, 3))
+    P[0, 1, 1], P[0, 2, 0] = 1.0, 1.0  # 0 is terminal, 2 reaches it, 1 loops for ever
+    mdp = MDP.from_arrays(P, np.zeros(3), 1.0, terminal=np.array([True, False, False]), state_labels=["end", "loop", "way"])
+    with pytest.raises(ValueError, match="no terminal state is reachable from state 'loop'"):
+        proper_policy(mdp)
