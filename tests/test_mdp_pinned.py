@@ -806,9 +806,19 @@ def test_total_reward_bound_measures_the_distance_to_v_star():
     mdp = paying_path()
     exact = np.array([-2.0, -1.0, 0.0])
     assert bellman_error_bound(mdp, exact) < 1e-9
-    for shift in (0.25, -0.25, 3.0):
+    for shift in (0.25, -0.25):
         off = exact + np.array([shift, shift, 0.0])
         assert abs(shift) - 1e-9 <= bellman_error_bound(mdp, off) <= abs(shift) + 1e-6
+
+
+def test_total_reward_bound_of_a_v_whose_greedy_policy_never_ends():
+    """A bug the mutation run found: at gamma = 1, a V whose greedy policy loops for ever (here
+    0 -> 1 -> 0) made bellman_error_bound raise "its linear system is singular" instead of falling
+    back to a proper policy as documented."""
+    from marl.mdp import bellman_error_bound
+
+    looping = np.array([1.0, 2.0, 0.0])  # V* + 3 off the exit: going round looks better than leaving
+    assert 3.0 - 1e-9 <= bellman_error_bound(paying_path(), looping) <= 3.0 + 1e-6
 
 
 def test_exit_layers_name_the_state_that_cannot_reach_an_exit():

@@ -471,7 +471,12 @@ def total_reward_bound(mdp: MDP, V: np.ndarray, max_iter: int = 100_000) -> floa
     from the certified value of V's greedy policy (or of a proper policy)."""
     ec = end_components(mdp)
     _, choice = ec.best(q_values(mdp, V))
-    V_pi, b = ec.evaluate(choice)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", spla.MatrixRankWarning)
+            V_pi, b = ec.evaluate(choice)
+    except ValueError:  # V's greedy policy never ends from some state: its system is singular
+        V_pi, b = V, float("inf")
     if not np.isfinite(b):
         V_pi, b = ec.evaluate(proper_choice(ec))
     floor = 1e-14 * max(1.0, float(np.abs(V).max(initial=0.0)))
