@@ -109,3 +109,33 @@ def test_the_aec_env_and_the_vector_env_take_the_keywords_and_defaults():
     vec = vector_env(layout="tiny", n_robots=1)
     assert vec.num_envs == 16  # 16 arenas of one robot by default
     vec.close()
+
+
+def test_a_move_counts_only_within_the_arrival_tolerance():
+    # eight move substeps leave the robot between 0.15 and 0.2 m short of the next cell's centre
+    for tolerance, moved in ((0.2, True), (0.15, False)):
+        env = parallel_env(layout="tiny", n_robots=1, slip=0.0, move_substeps=8, arrival_tolerance=tolerance)
+        env.reset(seed=0, options={"start_cells": [(2, 0)]})
+        _, _, _, _, infos = env.step({"robot_0": 4})  # east
+        assert infos["robot_0"]["cell"] == ((2, 1) if moved else (2, 0)), tolerance
+
+
+def test_a_whole_float_is_a_discrete_action():
+    env = parallel_env(layout="tiny", n_robots=1, slip=0.0)
+    env.reset(seed=0, options={"start_cells": [(2, 0)]})
+    _, _, _, _, infos = env.step({"robot_0": 4.0})  # east, as a float
+    assert infos["robot_0"]["cell"] == (2, 1)
+
+
+def test_frames_mark_the_contacts_of_a_collision():
+    from marl.render import CONTACT_RGB
+
+    env = parallel_env(layout="tiny", n_robots=2, slip=0.0, render_mode="rgb_array")
+    env.reset(seed=0, options={"start_cells": [(2, 0), (2, 1)]})
+    def red_pixels() -> int:
+        return int(np.all(env.render() == np.array(CONTACT_RGB, dtype=np.uint8), axis=-1).sum())
+
+    before = red_pixels()  # the legend's swatch only
+    env.step({"robot_0": 4, "robot_1": 3})  # head on: east into west
+    assert env.arena.contact_points
+    assert red_pixels() > before
