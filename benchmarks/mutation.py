@@ -187,12 +187,12 @@ def main() -> None:
         seconds = time.perf_counter() - t0 if not args.report_only else previous.get(name, {}).get("seconds", 0.0)
         r = rows[name] = collect(name, folder, equivalent, finished, seconds)
         before = previous.get(name, {})
-        if "survivors" in before and not args.report_only:  # what this run changed: survivors of the run before now killed
-            was = before.get("first_pass", {"survivors": sorted(before["survivors"]), "run": before.get("run")})
+        # the first pass (the run before, unless one is kept already): its survivors, and those killed since
+        was = before.get("first_pass") or ({"survivors": sorted(before["survivors"]), "run": before["run"]}
+                                           if "equivalent" in before and not args.report_only else None)
+        if was:
             r["first_pass"] = was
             r["killed_since_first_pass"] = sorted(m for m in was["survivors"] if m not in r["survivors"])
-        elif "first_pass" in before:
-            r["first_pass"], r["killed_since_first_pass"] = before["first_pass"], before.get("killed_since_first_pass", [])
         print(f"{name}: {r['killed']} killed, {r['equivalent']} equivalent, {r['missed']} missed of {r['run']}/"
               f"{r['mutants']} run ({'-' if r['score'] is None else format(r['score'], '.1%')}) in {r['seconds']:.0f} s",
               flush=True)
