@@ -190,6 +190,9 @@ def main() -> None:
         # the first pass (the run before, unless one is kept already): its survivors, and those killed since
         was = before.get("first_pass") or ({"survivors": sorted(before["survivors"]), "run": before["run"]}
                                            if "equivalent" in before and not args.report_only else None)
+        r["seconds_total"] = round(r["seconds"] + (before.get("seconds_total", before.get("seconds", 0.0))
+                                                   if "equivalent" in before and not args.report_only else 0.0), 1) \
+            if not args.report_only else before.get("seconds_total", r["seconds"])
         if was:
             r["first_pass"] = was
             r["killed_since_first_pass"] = sorted(m for m in was["survivors"] if m not in r["survivors"])
