@@ -139,3 +139,25 @@ def test_frames_mark_the_contacts_of_a_collision():
     env.step({"robot_0": 4, "robot_1": 3})  # head on: east into west
     assert env.arena.contact_points
     assert red_pixels() > before
+
+
+def test_the_vector_env_starts_each_arena_as_the_parallel_env_does():
+    from envs.warehouse.warehouse import vector_env
+
+    vec = vector_env(num_envs=2, layout="tiny", n_robots=2)
+    obs, _ = vec.reset(seed=5)
+    for k in range(2):  # arena k is seeded 5 + k; its robots fill slots 2k, 2k + 1
+        single = parallel_env(layout="tiny", n_robots=2)
+        expected, _ = single.reset(seed=5 + k)
+        np.testing.assert_array_equal(obs[2 * k], expected["robot_0"])
+        np.testing.assert_array_equal(obs[2 * k + 1], expected["robot_1"])
+    vec.close()
+
+
+def test_the_batch_task_may_start_with_every_part_on_a_robot():
+    env = parallel_env(layout="tiny", n_robots=2, task="batch", n_parts=2)
+    env.reset(seed=0, options={"start_cells": [(2, 0), (2, 3)], "loaded": [True, True]})
+    assert env.parts_waiting == 0 and env.loaded == [True, True]
+    with pytest.raises(ValueError, match=r"options\['loaded'\]: 2 robots start loaded, but the batch has only n_parts=1 parts"):
+        parallel_env(layout="tiny", n_robots=2, task="batch", n_parts=1).reset(
+            seed=0, options={"start_cells": [(2, 0), (2, 3)], "loaded": [True, True]})
