@@ -73,6 +73,9 @@ def test_robot_rays_see_the_other_robot_and_a_full_speed_step_reads_back(use_com
     o0 = obs["robot_0"]
     np.testing.assert_allclose(o0[layout.slice("velocity")], [0.0, -1.0], atol=1e-3)  # top speed north, / top speed
     assert infos["robot_0"] == {"deliveries": 0, "collisions": 0, "loaded": True, "cell": (0, 0)}  # picked up in Cutting
+    for info in infos.values():  # plain Python types, counts as ints
+        assert [type(info[k]) for k in ("deliveries", "collisions", "loaded")] == [int, int, bool]
+        assert [type(x) for x in info["cell"]] == [int, int]
     assert o0[layout.slice("loaded")][0] == 1.0
     # now loaded: the target is Makeup (0, 3), 3 cells east
     y = o0[layout.slice("position")][1] * 3
