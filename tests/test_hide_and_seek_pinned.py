@@ -77,3 +77,92 @@ def test_turning_and_a_diagonal_drive_read_back_in_the_observation():
     # a diagonal drive is shortened to top speed: x and y each at 1 / sqrt(2) of it
     np.testing.assert_allclose(obs["hider_0"][layout.slice("velocity")], [math.sqrt(0.5), math.sqrt(0.5)], atol=2e-3)
     np.testing.assert_allclose(obs["seeker_0"][layout.slice("velocity")], [0.0, 0.0], atol=1e-6)  # no drive: braked
+
+
+@pytest.mark.parametrize("options, message", [
+    ("x", "options: must be None or a dict, got 'x'"),
+    ({"agent_positions": 3}, "options['agent_positions']: must be a dict from agent name to a value, got 3"),
+    ({"agent_headings": [0.0]}, "options['agent_headings']: must be a dict from agent name to a value, got [0.0]"),
+    ({"agent_positions": {"nobody": (1, 1)}}, "options['agent_positions']: unknown agent 'nobody'; agents are ['hider_0', 'seeker_0']"),
+    ({"agent_headings": {"nobody": 1.0}}, "options['agent_headings']: unknown agent 'nobody'; agents are ['hider_0', 'seeker_0']"),
+    ({"agent_positions": {"hider_0": (1, np.nan)}}, "options['agent_positions']['hider_0']: must be a finite (x, y) pair, got (1, nan)"),
+    ({"agent_headings": {"hider_0": "a"}}, "options['agent_headings']['hider_0']: must be a finite number, got 'a'"),
+    ({"box_positions": [[1, 2, 3]]}, "options['box_positions']: must be finite numbers of shape (1, 2), got [[1, 2, 3]]"),
+    ({"box_angles": [1, 2]}, "options['box_angles']: must be finite numbers of shape (1,), got [1, 2]"),
+    ({"box_at_door_probability": 2}, "options['box_at_door_probability']: must lie in [0.0, 1.0], got 2"),
+])
+def test_bad_options_are_named(options, message):
+    env = parallel_env(n_hiders=1, n_seekers=1, n_boxes=1)
+    with pytest.raises(ValueError) as error:
+        env.reset(seed=0, options=options)
+    assert str(error.value) == message
+
+
+def test_options_place_agents_and_boxes_and_set_the_curriculum():
+    env = parallel_env(n_hiders=1, n_seekers=1, n_boxes=1)
+    env.reset(seed=0, options={"agent_positions": {"seeker_0": (8.5, 9.5)}, "agent_headings": {"seeker_0": 1.0},
+                               "box_positions": [[9.0, 3.0]], "box_angles": [0.5], "box_at_door_probability": 0.75,
+                               "unknown key": "ignored"})
+    np.testing.assert_allclose(env._positions[1], [8.5, 9.5], atol=1e-9)
+    np.testing.assert_allclose(env._headings[1], 1.0)
+    np.testing.assert_allclose(env._box_pos[0], [9.0, 3.0], atol=1e-9)
+    np.testing.assert_allclose(env._box_angle[0], 0.5, atol=1e-9)
+    assert env.box_at_door_probability == 0.75
+    env.box_at_door_probability = 0.25
+    assert env.box_at_door_probability == 0.25 and type(env.box_at_door_probability) is float
+    with pytest.raises(ValueError) as error:
+        env.box_at_door_probability = 1.5
+    assert str(error.value) == "box_at_door_probability: must lie in [0.0, 1.0], got 1.5"
+
+
+@pytest.mark.parametrize("action", [[1, 1, 1, 0, 3], "a", [1, 1, 1, 0], [1, 1, 1, 2, 0]])
+def test_bad_actions_are_named(action):
+    env = parallel_env(n_hiders=1, n_seekers=1, n_boxes=0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError) as error:
+        env.step({"hider_0": action, "seeker_0": IDLE})
+    assert str(error.value) == (f"actions['hider_0']: must be 5 integers in MultiDiscrete([3, 3, 3, 2, 3]) "
+                                f"(drive x, drive y, turn, grab, lock), got {action!r}")
+
+
+def test_a_list_action_and_an_array_action_do_the_same():
+    rows = []
+    for make in (list, np.array):
+        env = parallel_env(n_hiders=1, n_seekers=1, n_boxes=0, prep_fraction=0.0)
+        env.reset(seed=3)
+        obs, *_ = env.step({"hider_0": make([2, 0, 2, 0, 0]), "seeker_0": make([0, 2, 0, 0, 0])})
+        rows.append(np.concatenate([obs["hider_0"], obs["seeker_0"]]))
+    np.testing.assert_array_equal(rows[0], rows[1])
+
+
+def test_state_and_fort_need_a_reset_and_the_versions_and_wrappers():
+    from envs.hide_and_seek.hide_and_seek import env as aec_env
+    from envs.hide_and_seek.hide_and_seek import env_v0, parallel_env_v0, vector_env, vector_env_v0
+
+    fresh = parallel_env()
+    for read in (lambda: fresh.state(), lambda: fresh.fort_now):
+        with pytest.raises(RuntimeError, match="the env has no episode yet"):
+            read()
+    assert parallel_env().metadata["name"] == "hide_and_seek_v1"
+    assert parallel_env_v0().metadata["name"] == "hide_and_seek_v0"
+    for make in (vector_env, vector_env_v0):
+        vec = make()
+        assert vec.num_envs == 16 * 4  # 16 arenas of 2 hiders and 2 seekers by default
+        vec.close()
+    for make, name in ((aec_env, "hide_and_seek_v1"), (env_v0, "hide_and_seek_v0")):
+        aec = make(n_hiders=1, n_seekers=1, n_boxes=0)
+        aec.reset(seed=0)
+        assert aec.possible_agents == ["hider_0", "seeker_0"] and aec.metadata["name"] == name
+    small = vector_env(num_envs=2, n_hiders=1, n_seekers=1, n_boxes=0)
+    assert small.num_envs == 4
+    small.close()
+
+
+def test_use_compiled_is_the_senses_switch():
+    env = parallel_env(n_hiders=1, n_seekers=1, n_boxes=0)
+    if not env.use_compiled:
+        pytest.skip("numba is not installed: the compiled senses are off")
+    env.use_compiled = False
+    assert env.use_compiled is False and env._senses.use_compiled is False
+    env.use_compiled = True
+    assert env._senses.use_compiled is True
