@@ -829,3 +829,94 @@ def test_exit_layers_name_the_state_that_cannot_reach_an_exit():
     mdp = MDP.from_arrays(P, np.zeros(3), 1.0, terminal=np.array([True, False, False]), state_labels=["end", "loop", "way"])
     with pytest.raises(ValueError, match="no terminal state is reachable from state 'loop'"):
         proper_policy(mdp)
+
+
+# --- the MDP's own checks, message by message -----------------------------------------------------
+
+
+def small_parts():
+    import scipy.sparse as sp
+
+    P = sp.csr_array(np.array([[1.0, 0], [0, 1.0], [0.5, 0.5], [0, 1.0]]))
+    return P, np.array([[1.0, 0.0], [0.0, 2.0]])
+
+
+def _bad_cases():
+    import scipy.sparse as sp
+
+    P, _ = small_parts()
+    rows = lambda data: sp.csr_array(np.array(data))  # noqa: E731
+    return [
+        (dict(R=np.zeros((0, 2))), "R: must be a 2-d array of shape (n_states, n_actions) with both >= 1, got shape (0, 2)"),
+        (dict(R=np.zeros((2, 0))), "R: must be a 2-d array of shape (n_states, n_actions) with both >= 1, got shape (2, 0)"),
+        (dict(R=np.zeros(2)), "R: must be a 2-d array of shape (n_states, n_actions) with both >= 1, got shape (2,)"),
+        (dict(gamma=True), "gamma: must be a number in [0, 1], got True"),
+        (dict(gamma="0.5"), "gamma: must be a number in [0, 1], got '0.5'"),
+        (dict(gamma=1.01), "gamma: must be a number in [0, 1], got 1.01"),
+        (dict(gamma=-0.01), "gamma: must be a number in [0, 1], got -0.01"),
+        (dict(terminal=np.array([1, 0])), "terminal: must be a bool array of shape (2,), got int64 (2,)"),
+        (dict(terminal=np.array([True])), "terminal: must be a bool array of shape (2,), got bool (1,)"),
+        (dict(action_mask=np.ones((2, 2), dtype=int)), "action_mask: must be a bool array of shape (2, 2), got int64 (2, 2)"),
+        (dict(action_mask=np.ones((2, 1), dtype=bool)), "action_mask: must be a bool array of shape (2, 2), got bool (2, 1)"),
+        (dict(action_mask=np.array([[True, True], [False, False]]), state_labels=["s", "t"]),
+         "action_mask: every non-terminal state needs an action; state 't' has none"),
+        (dict(R=np.array([[np.inf, 0.0], [0.0, 0.0]])), "R: every expected reward must be a finite number"),
+        (dict(state_labels=["a"]), "state_labels: need 2 labels, got 1"),
+        (dict(action_labels=["x", "y", "z"]), "action_labels: need 2 labels, got 3"),
+        (dict(P=np.eye(4, 2)), "P: must be a scipy.sparse matrix of shape (4, 2), got ndarray"),
+        (dict(P=sp.csr_array(np.ones((3, 2)))), "P: shape must be (n_states * n_actions, n_states) = (4, 2) to match R, got (3, 2)"),
+        (dict(P=rows([[np.nan, 1.0], [0, 1.0], [0.5, 0.5], [0, 1.0]])), "P: every probability must be a finite number"),
+        (dict(P=rows([[1.5, -0.5], [0, 1.0], [0.5, 0.5], [0, 1.0]])), "P: probabilities must lie in [0, 1], got values in [-0.5, 1.5]"),
+        (dict(P=rows([[1.0, 0], [0, 1.0], [0.5, 0.5], [0, 0.9]]), state_labels=["s", "t"], action_labels=["x", "y"]),
+         "P: rows must sum to 1 within 1e-09; the row of state 't', action 'y' sums to 0.9 (1 bad rows in all)"),
+        (dict(terminal=np.array([False, True])),
+         "P: a terminal state's row must be empty (sum 0) within 1e-09; the row of state 1, action 0 sums to 1 (2 bad rows in all)"),
+    ]
+
+
+@pytest.mark.parametrize("index", range(21))
+def test_mdp_refuses_bad_parts_by_name(index):
+    P, R = small_parts()
+    kwargs, message = _bad_cases()[index]
+    args = dict(P=P, R=R, gamma=0.5)
+    args.update(kwargs)
+    with pytest.raises(ValueError) as error:
+        MDP(**args)
+    assert str(error.value) == message
+
+
+def test_mdp_accepts_the_edges_and_keeps_what_it_is_given():
+    import scipy.sparse as sp
+
+    P, R = small_parts()
+    for gamma in (0, 1.0, np.float32(0.5)):
+        assert type(MDP(P, R, gamma).gamma) is float
+    # a masked action's entries are ignored and stored as 0; a terminal's actions all exist
+    mask = np.array([[True, False], [True, True]])
+    mdp = MDP(P, np.array([[1.0, 9.0], [0.0, 2.0]]), 0.5, action_mask=mask)
+    assert mdp.R.tolist() == [[1.0, 0.0], [0.0, 2.0]] and mdp.P[1].nnz == 0 and mdp.P.nnz == 4
+    assert mdp.action_mask is not mask and mask.tolist() == [[True, False], [True, True]]  # the caller's mask is copied
+    assert mdp.R_masked.tolist() == [[1.0, -np.inf], [0.0, 2.0]]
+    duplicated = sp.coo_array((np.array([0.5, 0.5, 1.0, 0.5, 0.5, 1.0]), (np.array([0, 0, 1, 2, 2, 3]), np.array([0, 0, 1, 0, 1, 1]))), shape=(4, 2))
+    summed = MDP(duplicated.tocsr(), R, 0.5)
+    assert summed.P[0, 0] == 1.0 and summed.P.has_canonical_format
+    zeros = sp.csr_array((np.array([1.0, 0.0, 1.0, 0.5, 0.5, 1.0]), np.array([0, 1, 1, 0, 1, 1]), np.array([0, 2, 3, 5, 6])), shape=(4, 2))
+    assert MDP(zeros, R, 0.5).P.nnz == 5  # a stored zero is dropped
+    assert MDP(P, R, 0.5).state_labels == [0, 1] and MDP(P, R, 0.5).action_labels == [0, 1]
+
+
+@pytest.mark.parametrize("policy, message", [
+    (np.array([0, 1.0]), "policy: must be an integer array of shape (2,), got float64 (2,)"),
+    (np.array([0]), "policy: must be an integer array of shape (2,), got int64 (1,)"),
+    (np.array([0, 2]), "policy: actions must lie in [0, 1], got values in [0, 2]"),
+    (np.array([-1, 0]), "policy: actions must lie in [0, 1], got values in [-1, 0]"),
+    (np.array([1, 0]), "policy: state 's' takes action 'y', which its action_mask forbids"),
+])
+def test_check_policy_names_what_is_wrong(policy, message):
+    P, R = small_parts()
+    mdp = MDP(P, R, 0.5, state_labels=["s", "t"], action_labels=["x", "y"], action_mask=np.array([[True, False], [True, True]]))
+    with pytest.raises(ValueError) as error:
+        mdp.check_policy(policy)
+    assert str(error.value) == message
+    assert mdp.check_policy(np.array([0, 1], dtype=np.int32)).dtype == np.int64
+    np.testing.assert_array_equal(mdp.policy_rows(np.array([0, 1])), [0, 3])
