@@ -920,3 +920,72 @@ def test_check_policy_names_what_is_wrong(policy, message):
     assert str(error.value) == message
     assert mdp.check_policy(np.array([0, 1], dtype=np.int32)).dtype == np.int64
     np.testing.assert_array_equal(mdp.policy_rows(np.array([0, 1])), [0, 3])
+
+
+# --- evaluating given policies and the solvers' own checks ----------------------------------------
+
+
+def masked_two() -> MDP:
+    P, R = small_parts()
+    return MDP(P, R, 0.5, state_labels=["s", "t"], action_mask=np.array([[True, False], [True, True]]))
+
+
+@pytest.mark.parametrize("policy, message", [
+    (np.ones((2, 3)), "policy: a stochastic policy must be a (2, 2) array of probabilities, got float64 (2, 3)"),
+    (np.array([["a", "b"], ["c", "d"]]), "policy: a stochastic policy must be a (2, 2) array of probabilities, got <U1 (2, 2)"),
+    (np.array([[np.nan, 0], [0.5, 0.5]]), "policy: probabilities must be finite and >= 0"),
+    (np.array([[1.5, -0.5], [0.5, 0.5]]), "policy: probabilities must be finite and >= 0"),
+    (np.array([[0.9, 0], [0.5, 0.5]]), "policy: each state's probabilities must sum to 1; state 's' sums to 0.9"),
+    (np.array([[0.5, 0.5], [0.5, 0.5]]), "policy: state 's' gives probability to an action its action_mask forbids"),
+])
+def test_stochastic_policies_are_checked(policy, message):
+    from marl.mdp import evaluate_policy
+
+    with pytest.raises(ValueError) as error:
+        evaluate_policy(masked_two(), policy)
+    assert str(error.value) == message
+
+
+def test_stochastic_and_deterministic_values():
+    from marl.mdp import evaluate_policy
+
+    mdp = masked_two()
+    # s: stay, earning 1 (V = 2 at gamma 0.5); t: 1/4 of "x" (0 reward, to s/t evenly), 3/4 of "y" (2, stay in t)
+    # V_t = 0.25 * (0 + 0.5 * (2 + V_t) / 2) + 0.75 * (2 + 0.5 V_t)  =>  V_t = 26 / 9
+    np.testing.assert_allclose(evaluate_policy(mdp, np.array([[1.0, 0.0], [0.25, 0.75]])), [2.0, 26 / 9], rtol=1e-12)
+    np.testing.assert_allclose(evaluate_policy(mdp, np.array([[1, 0], [0, 1]])), [2.0, 4.0], rtol=1e-12)  # integer table
+    np.testing.assert_allclose(evaluate_policy(mdp, np.array([0, 1])), [2.0, 4.0], rtol=1e-12)
+    with pytest.raises(ValueError) as error:
+        evaluate_policy(mdp, np.array([0, 0]), method="lu")
+    assert str(error.value) == "method: must be one of 'auto', 'direct', 'iterative', got 'lu'"
+    with pytest.raises(ValueError) as error:
+        evaluate_policy(mdp.with_gamma(1.0), np.array([0, 0]))
+    assert str(error.value) == ("policy: at gamma = 1 a policy may loop forever only where it earns exactly 0; from state 's' "
+                                "it never reaches a terminal state and keeps earning 1")
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(tol=0), "tol: must be a positive finite number, got 0"),
+    (dict(tol=True), "tol: must be a positive finite number, got True"),
+    (dict(max_iter=0), "max_iter: must be a positive integer, got 0"),
+    (dict(max_iter=True), "max_iter: must be a positive integer, got True"),
+    (dict(method="x"), "method: must be one of ('jacobi', 'gauss-seidel'), got 'x'"),
+])
+def test_value_iteration_refuses_bad_input(kwargs, message):
+    from marl.mdp import value_iteration
+
+    with pytest.raises(ValueError) as error:
+        value_iteration(masked_two(), **kwargs)
+    assert str(error.value) == message
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(max_iter=0), "max_iter: must be a positive integer, got 0"),
+    (dict(method="x"), "method: must be one of 'auto', 'direct', 'iterative', got 'x'"),
+])
+def test_policy_iteration_refuses_bad_input(kwargs, message):
+    from marl.mdp import policy_iteration
+
+    with pytest.raises(ValueError) as error:
+        policy_iteration(masked_two(), **kwargs)
+    assert str(error.value) == message
