@@ -75,7 +75,7 @@ TARGETS = {
 EQUIVALENT_FILE = ROOT / "benchmarks" / "mutation_equivalent.json"
 #: mutmut's progress line: done/total, then killed, no tests, timeout, suspicious, survived, skipped.
 PROGRESS = re.compile(r"(\d+)/(\d+)\s+🎉 (\d+) 🫥 (\d+)\s+⏰ (\d+)\s+🤔 (\d+)\s+🙁 (\d+)\s+🔇 (\d+)")
-KILLED = {"killed", "timeout", "segfault", "caught by type check"}  # segfault: the CPU-time limit's SIGKILL
+KILLED = {"killed", "timeout", "segfault", "caught by type check", "killed by the new tests"}  # segfault: the CPU limit's SIGKILL
 
 
 def sync_copy(folder: Path) -> None:
@@ -94,8 +94,9 @@ def sync_copy(folder: Path) -> None:
         shutil.copy2(source, target)
 
 
-def run_mutmut(name: str, folder: Path, limit: float, children: int) -> bool:
-    """``mutmut run`` in the scratch copy, its output appended to ``<workdir>/<name>.log``; True if it finished."""
+def run_mutmut(name: str, folder: Path, limit: float, children: int, only: list[str] | None = None) -> bool:
+    """``mutmut run`` in the scratch copy, its output appended to ``<workdir>/<name>.log``; True if it finished.
+    ``only``: mutant names or fnmatch patterns to (re)run, nothing else."""
     module, tests, *skip = TARGETS[name]
     (folder / "setup.cfg").write_text(
         "[mutmut]\nsource_paths = " + module + "\npytest_add_cli_args_test_selection = " + "\n    ".join(tests)
@@ -107,7 +108,7 @@ def run_mutmut(name: str, folder: Path, limit: float, children: int) -> bool:
     with open(folder.parent / f"{name}.log", "a") as log:
         log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} mutmut run --max-children {children} ===\n")
         log.flush()
-        proc = subprocess.Popen([mutmut, "run", "--max-children", str(children)], cwd=folder, env=env,
+        proc = subprocess.Popen([mutmut, "run", "--max-children", str(children), *(only or [])], cwd=folder, env=env,
                                 stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         try:
             proc.wait(timeout=limit)
@@ -122,6 +123,85 @@ def run_mutmut(name: str, folder: Path, limit: float, children: int) -> bool:
             return False
 
 
+#: Runs in ``<scratch>/mutants``: the given test files against each listed mutant, forked after one import as
+#: mutmut does (MUTANT_UNDER_TEST selects the mutant). Tests that fail on the unmutated code (a bug fixed
+#: since the mutants were made) are left out. Prints "killed NAME" / "survived NAME" as it goes.
+RETEST_SCRIPT = r"""
+import json, os, shutil, sys
+sys.path.insert(0, os.getcwd())
+import pytest
+from mutmut.mutation import trampoline
+files, names = json.loads(sys.argv[1]), json.loads(sys.stdin.read())
+local = []
+for f in files:
+    dst = os.path.join("tests", "_retest_" + os.path.basename(f))
+    shutil.copy(f, dst)
+    local.append(dst)
+class Failures:
+    def __init__(self):
+        self.ids = []
+    def pytest_runtest_logreport(self, report):
+        if report.failed:
+            self.ids.append(report.nodeid)
+def run(name, extra):
+    pid = os.fork()
+    if pid == 0:
+        os.environ["MUTANT_UNDER_TEST"] = name
+        trampoline._mutant_under_test = name
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 1); os.dup2(null, 2)
+        os._exit(int(pytest.main(["-x", "-q", "-p", "no:cacheprovider", *extra, *local])))
+    return os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+failures = Failures()
+pytest.main(["-q", "-p", "no:cacheprovider", *local], plugins=[failures])
+deselect = [x for nodeid in failures.ids for x in ("--deselect", nodeid)]
+print("baseline-failures " + json.dumps(failures.ids), flush=True)
+for name in names:
+    code = run(name, deselect)
+    print(("survived " if code in (0, 5) else "killed ") + name, flush=True)
+for f in local:
+    os.remove(f)
+"""
+
+
+def retest(name: str, folder: Path, tests: list[str], limit: float) -> bool:
+    """Run ``tests`` (this tree's files) against every open survivor of the scratch copy not retested yet;
+    the verdicts go to ``<workdir>/<name>.retest.json``. True if every survivor got its verdict."""
+    record = folder.parent / f"{name}.retest.json"
+    done = json.loads(record.read_text()) if record.exists() else {"tests": tests, "verdicts": {}}
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    mutmut = str(Path(sys.executable).with_name("mutmut"))
+    listing = subprocess.run([mutmut, "results"], cwd=folder, env=env, capture_output=True, text=True, check=True).stdout
+    todo = [line.strip().rsplit(": ", 1)[0] for line in listing.splitlines()
+            if line.strip().endswith((": survived", ": no tests", ": suspicious"))]
+    todo = [m for m in todo if m not in done["verdicts"]]
+    proc = subprocess.Popen([sys.executable, "-c", RETEST_SCRIPT, json.dumps([str(ROOT / t) for t in tests])],
+                            cwd=folder / "mutants", env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    proc.stdin.write(json.dumps(todo))
+    proc.stdin.close()
+    t0, finished = time.perf_counter(), True
+    with open(folder.parent / f"{name}.log", "a") as log:
+        log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} retest of {len(todo)} survivors with {tests} ===\n")
+        for line in proc.stdout:
+            log.write(line)
+            log.flush()
+            verdict, _, mutant = line.strip().partition(" ")
+            if verdict == "baseline-failures":
+                done["left_out_failing_on_the_unmutated_code"] = json.loads(mutant)
+            elif verdict in ("killed", "survived"):
+                done["verdicts"][mutant] = verdict
+                if len(done["verdicts"]) % 10 == 0:
+                    record.write_text(json.dumps(done, indent=1, ensure_ascii=False))
+            if time.perf_counter() - t0 > limit:
+                os.killpg(proc.pid, signal.SIGKILL)
+                finished = False
+                break
+    proc.wait()
+    record.write_text(json.dumps(done, indent=1, ensure_ascii=False))
+    return finished
+
+
 def collect(name: str, folder: Path, equivalent: dict[str, str], finished: bool, seconds: float) -> dict:
     """Every mutant's verdict from the scratch copy, the survivors' diffs, and the counts."""
     module, tests, *skip = TARGETS[name]
@@ -130,6 +210,12 @@ def collect(name: str, folder: Path, equivalent: dict[str, str], finished: bool,
     listing = subprocess.run([mutmut, "results", "--all", "true"], cwd=folder, env=env, capture_output=True,
                              text=True, check=True).stdout
     status = dict(line.strip().rsplit(": ", 1) for line in listing.splitlines() if ": " in line)
+    record = folder.parent / f"{name}.retest.json"
+    retested = json.loads(record.read_text()) if record.exists() else {"verdicts": {}}
+    killed_by_new_tests = sorted(m for m, v in retested["verdicts"].items() if v == "killed" and m in status
+                                 and status[m] in ("survived", "no tests", "suspicious"))
+    for m in killed_by_new_tests:
+        status[m] = "killed by the new tests"
     open_ = sorted(m for m, s in status.items() if s in ("survived", "no tests", "suspicious"))
     script = ("import json, sys\nfrom mutmut.mutation.diff_apply import get_diff_for_mutant\n"
               "print(json.dumps({m: get_diff_for_mutant(m) for m in json.load(sys.stdin)}))")
@@ -155,6 +241,8 @@ def collect(name: str, folder: Path, equivalent: dict[str, str], finished: bool,
         "missed": n_missed, "not_run": not_run, "by_status": counts,
         "score": killed / (len(status) - not_run - n_equivalent) if len(status) - not_run - n_equivalent else None,
         "equivalent_but_killed": stale, "survivors": survivors,
+        "killed_by_new_tests": killed_by_new_tests,
+        "retest": {k: v for k, v in retested.items() if k != "verdicts"} | {"retested": len(retested["verdicts"])},
     }
 
 
@@ -170,6 +258,10 @@ def main() -> None:
     parser.add_argument("--children", type=int, default=1, help="mutants tested at once")
     parser.add_argument("--workdir", default="/tmp/marl-mutation", help="scratch copies, kept between runs")
     parser.add_argument("--report-only", action="store_true", help="no mutmut run: the table from the scratch copies")
+    parser.add_argument("--retest-with", nargs="+", metavar="TESTFILE", default=None,
+                        help="no mutmut run: these test files (new tests) against every survivor so far")
+    parser.add_argument("--no-sync", action="store_true",
+                        help="resume on the scratch copy as it is (the first pass's code and tests)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mutation.json"))
     args = parser.parse_args()
     workdir = Path(args.workdir)
@@ -181,10 +273,15 @@ def main() -> None:
         folder = workdir / name
         folder.mkdir(parents=True, exist_ok=True)
         t0, finished = time.perf_counter(), True
-        if not args.report_only:
-            sync_copy(folder)
+        if args.retest_with:
+            finished = retest(name, folder, args.retest_with, args.limit) and previous.get(name, {}).get("finished", False)
+        elif not args.report_only:
+            if not args.no_sync:
+                sync_copy(folder)
             finished = run_mutmut(name, folder, args.limit, args.children)
         seconds = time.perf_counter() - t0 if not args.report_only else previous.get(name, {}).get("seconds", 0.0)
+        if args.retest_with:
+            seconds = 0.0  # mutmut's own time only (the retest's is in the log)
         r = rows[name] = collect(name, folder, equivalent, finished, seconds)
         before = previous.get(name, {})
         # the first pass (the run before, unless one is kept already): its survivors, and those killed since
