@@ -164,3 +164,18 @@ def test_the_batch_task_may_start_with_every_part_on_a_robot():
     with pytest.raises(ValueError, match=r"options\['loaded'\]: 2 robots start loaded, but the batch has only n_parts=1 parts"):
         parallel_env(layout="tiny", n_robots=2, task="batch", n_parts=1).reset(
             seed=0, options={"start_cells": [(2, 0), (2, 3)], "loaded": [True, True]})
+
+
+def test_the_observation_space_bounds_are_the_documented_ranges():
+    env = parallel_env(layout="tiny", n_robots=2, n_rays=3, n_neighbours=2, agent_id=True)
+    space = env.observation_space("robot_0")
+    assert space.dtype == np.float32 and space.low.dtype == np.float32 and space.high.dtype == np.float32
+    layout = env.observation_layout
+    expected = {  # field: (low, high), from the module docstring's table
+        "position": ([0, 0], [1, 1]), "velocity": ([-2, -2], [2, 2]), "loaded": ([0], [1]),
+        "target_vector": ([-1, -1], [1, 1]), "target_path": ([0], [1]), "rays_static": ([0] * 3, [1] * 3),
+        "rays_robots": ([0] * 3, [1] * 3), "neighbours": ([-1, -1, 0] * 2, [1, 1, 1] * 2), "robot_id": ([0, 0], [1, 1]),
+    }
+    for name, (low, high) in expected.items():
+        np.testing.assert_array_equal(space.low[layout.slice(name)], low, err_msg=name)
+        np.testing.assert_array_equal(space.high[layout.slice(name)], high, err_msg=name)
