@@ -179,3 +179,27 @@ def test_the_observation_space_bounds_are_the_documented_ranges():
     for name, (low, high) in expected.items():
         np.testing.assert_array_equal(space.low[layout.slice(name)], low, err_msg=name)
         np.testing.assert_array_equal(space.high[layout.slice(name)], high, err_msg=name)
+
+
+def test_the_target_is_the_nearest_reachable_station_and_a_robot_on_one_aims_at_it():
+    # two rooms with their own Cutting and Makeup: a station behind the wall is unreachable, never the target
+    env = parallel_env(layout=["C.M#M.C", "...#..."], n_robots=2)
+    obs, _ = env.reset(seed=0, options={"start_cells": [(1, 1), (1, 5)]})
+    layout = env.observation_layout
+    span, cells = 7, 14
+    np.testing.assert_allclose(obs["robot_0"][layout.slice("target_vector")], [-1 / span, -1 / span], rtol=1e-6)
+    np.testing.assert_allclose(obs["robot_1"][layout.slice("target_vector")], [1 / span, -1 / span], rtol=1e-6)
+    for agent in env.agents:
+        np.testing.assert_allclose(obs[agent][layout.slice("target_path")], [2 / cells], rtol=1e-6)
+    # garment has a column of Cutting cells: an empty robot standing on one aims at that one (0 away)
+    garment = parallel_env(layout="garment", n_robots=1)
+    obs, _ = garment.reset(seed=0, options={"start_cells": [(2, 0)]})
+    layout = garment.observation_layout
+    np.testing.assert_array_equal(obs["robot_0"][layout.slice("target_vector")], [0, 0])
+    np.testing.assert_array_equal(obs["robot_0"][layout.slice("target_path")], [0])
+
+
+def test_the_compiled_kernels_are_on_whenever_numba_imports():
+    import importlib.util
+
+    assert parallel_env(layout="tiny", n_robots=1).use_compiled is (importlib.util.find_spec("numba") is not None)
