@@ -166,3 +166,62 @@ def test_use_compiled_is_the_senses_switch():
     assert env.use_compiled is False and env._senses.use_compiled is False
     env.use_compiled = True
     assert env._senses.use_compiled is True
+
+
+def plank_scene():
+    """A hider 2 m from the top left corners, facing east, a plank 1.2 m ahead of it (within reach, in sight)."""
+    env = parallel_env(n_hiders=1, n_seekers=1, n_boxes=1, prep_fraction=0.5, max_cycles=10)
+    env.reset(seed=0, options={"agent_positions": {"hider_0": (2.0, 2.0), "seeker_0": (10.0, 10.0)},
+                               "agent_headings": {"hider_0": 0.0, "seeker_0": 0.0},
+                               "box_positions": [[3.2, 2.0]], "box_angles": [0.0]})
+    return env
+
+
+def test_holding_a_box_is_one_grab_and_locking_it_shows_in_infos_and_state():
+    env = plank_scene()
+    for _ in range(3):  # grab held for three steps: one grab, the box held throughout
+        _, _, _, _, infos = env.step({"hider_0": np.array([1, 1, 1, 1, 0]), "seeker_0": IDLE})
+        assert infos["hider_0"]["holding"] == 0 and infos["hider_0"]["grabs"] == {"hider": 1, "seeker": 0}
+    _, _, _, _, infos = env.step({"hider_0": np.array([1, 1, 1, 0, 1]), "seeker_0": IDLE})  # let go, lock it
+    assert infos["hider_0"]["holding"] == -1 and infos["hider_0"]["locks"] == {"hider": 1, "seeker": 0}
+    assert infos["hider_0"]["locked_boxes"] == {"hider": 1, "seeker": 0}
+    state = env.state()
+    assert state.shape == env.state_space.shape == (2 + 2 * 8 + 8,) and state.dtype == np.float32
+    np.testing.assert_allclose(state[:2], [1.0, 4 / 10])  # still preparing (4 of 5 steps), time 4 / max_cycles
+    np.testing.assert_allclose(state[2:10], [1, 2 / 12, 2 / 12, 0, 0, 1, 0, 0], atol=1e-6)  # the hider, holding nothing
+    np.testing.assert_allclose(state[-8:], [3.2 / 12, 2 / 12, 0, 0, 1, 0, 1, 0], atol=1e-3)  # the plank, locked by hiders
+
+
+def test_state_needs_a_reset_with_its_own_name():
+    with pytest.raises(RuntimeError) as error:
+        parallel_env().state()
+    assert str(error.value) == "state(): the env has no episode yet (or was closed); call reset() first"
+
+
+def test_frames_follow_the_plan_of_each_episode_and_v0_draws_walls_by_cell():
+    from envs.hide_and_seek import drawing
+    from envs.hide_and_seek.hide_and_seek import parallel_env_v0
+
+    env = parallel_env(layout="rooms", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.render()
+    env.reset(seed=1)  # a new random plan
+    fresh = parallel_env(layout="rooms", render_mode="rgb_array")
+    fresh.reset(seed=1)
+    np.testing.assert_array_equal(env.render(), fresh.render())
+    v0 = parallel_env_v0(render_mode="rgb_array")
+    v0.reset(seed=0)
+    v0.render()
+    np.testing.assert_array_equal(np.asarray(v0._floor_cache[1]), np.asarray(drawing.floor(v0.plan)))  # thick walls: by cell
+    v1 = parallel_env(render_mode="rgb_array")
+    v1.reset(seed=0)
+    v1.render()
+    np.testing.assert_array_equal(np.asarray(v1._floor_cache[1]), np.asarray(drawing.floor(v1.plan, v1.arena.static_boxes)))
+
+
+def test_the_v0_vector_env_takes_the_keywords():
+    from envs.hide_and_seek.hide_and_seek import vector_env_v0
+
+    vec = vector_env_v0(num_envs=2, n_hiders=1, n_seekers=1, n_boxes=0)
+    assert vec.num_envs == 4
+    vec.close()
