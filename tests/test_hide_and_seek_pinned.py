@@ -225,3 +225,23 @@ def test_the_v0_vector_env_takes_the_keywords():
     vec = vector_env_v0(num_envs=2, n_hiders=1, n_seekers=1, n_boxes=0)
     assert vec.num_envs == 4
     vec.close()
+
+
+@pytest.mark.parametrize("bad", [np.array([1.5, 1, 1, 0, 0]), np.array([1, 1, 1, 0, 0, 0]), np.array([1, 1, 1, 0, 3])])
+def test_arrays_for_every_agent_are_checked_too(bad):
+    env = parallel_env(n_hiders=1, n_seekers=1, n_boxes=0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError) as error:
+        env.step({"hider_0": bad, "seeker_0": bad.copy()})
+    assert str(error.value).startswith("actions['hider_0']: must be 5 integers in MultiDiscrete([3, 3, 3, 2, 3])")
+
+
+def test_v0_refuses_v1_s_unlock_value():
+    from envs.hide_and_seek.hide_and_seek import parallel_env_v0
+
+    env = parallel_env_v0(n_hiders=1, n_seekers=1, n_boxes=0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError) as error:
+        env.step({"hider_0": [1, 1, 1, 0, 2], "seeker_0": [1, 1, 1, 0, 0]})
+    assert str(error.value) == ("actions['hider_0']: must be 5 integers in MultiDiscrete([3, 3, 3, 2, 2]) "
+                                "(drive x, drive y, turn, grab, lock), got [1, 1, 1, 0, 2]")
