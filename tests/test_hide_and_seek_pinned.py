@@ -245,3 +245,55 @@ def test_v0_refuses_v1_s_unlock_value():
         env.step({"hider_0": [1, 1, 1, 0, 2], "seeker_0": [1, 1, 1, 0, 0]})
     assert str(error.value) == ("actions['hider_0']: must be 5 integers in MultiDiscrete([3, 3, 3, 2, 2]) "
                                 "(drive x, drive y, turn, grab, lock), got [1, 1, 1, 0, 2]")
+
+
+def test_unlocking_takes_unlock_steps_in_a_row():
+    env = plank_scene()
+    _, _, _, _, infos = env.step({"hider_0": np.array([1, 1, 1, 0, 1]), "seeker_0": IDLE})
+    assert infos["hider_0"]["locked_boxes"] == {"hider": 1, "seeker": 0}
+    for k in range(1, env.config.unlock_steps + 1):
+        _, _, _, _, infos = env.step({"hider_0": np.array([1, 1, 1, 0, 2]), "seeker_0": IDLE})
+        unlocked = k == env.config.unlock_steps
+        assert infos["hider_0"]["locked_boxes"] == {"hider": 0 if unlocked else 1, "seeker": 0}, k
+        assert infos["hider_0"]["unlocks"] == {"hider": int(unlocked), "seeker": 0}, k
+
+
+def test_a_box_a_seeker_locks_counts_for_the_seekers():
+    env = parallel_env(n_hiders=1, n_seekers=1, n_boxes=1, prep_fraction=0.0, max_cycles=30)
+    env.reset(seed=0, options={"agent_positions": {"seeker_0": (2.0, 2.0), "hider_0": (10.0, 10.0)},
+                               "agent_headings": {"seeker_0": 0.0, "hider_0": 0.0},
+                               "box_positions": [[3.2, 2.0]], "box_angles": [0.0]})
+    _, _, _, _, infos = env.step({"seeker_0": np.array([1, 1, 1, 0, 1]), "hider_0": IDLE})
+    assert infos["hider_0"]["locked_boxes"] == {"hider": 0, "seeker": 1}
+    assert infos["hider_0"]["locks"] == {"hider": 0, "seeker": 1}
+
+
+def test_seen_is_per_hider():
+    env = parallel_env(n_hiders=2, n_seekers=1, n_boxes=0, prep_fraction=0.0)
+    _, infos = env.reset(seed=0, options={
+        "agent_positions": {"hider_0": (1.5, 1.5), "hider_1": (10.5, 10.5), "seeker_0": (4.5, 1.5)},
+        "agent_headings": {"seeker_0": math.pi, "hider_0": 0.0, "hider_1": 0.0}})
+    assert {a: infos[a]["seen"] for a in env.agents} == {"hider_0": True, "hider_1": False, "seeker_0": True}
+
+
+def test_a_new_plan_gets_its_own_walls():
+    from marl.floorplan import thin_wall_rectangles
+
+    env = parallel_env(layout="rooms")
+    for seed in (1, 2):
+        env.reset(seed=seed)
+        walls = thin_wall_rectangles(env.plan, env.config.wall_thickness)
+        np.testing.assert_array_equal(np.asarray(env.arena.static_boxes)[: len(walls)], walls)
+
+
+def test_the_vector_env_starts_each_arena_as_the_parallel_env_does():
+    from envs.hide_and_seek.hide_and_seek import vector_env
+
+    vec = vector_env(num_envs=2, n_hiders=1, n_seekers=1, n_boxes=1)
+    obs, _ = vec.reset(seed=5)
+    for k in range(2):
+        single = parallel_env(n_hiders=1, n_seekers=1, n_boxes=1)
+        expected, _ = single.reset(seed=5 + k)
+        np.testing.assert_array_equal(obs[2 * k], expected["hider_0"])
+        np.testing.assert_array_equal(obs[2 * k + 1], expected["seeker_0"])
+    vec.close()
