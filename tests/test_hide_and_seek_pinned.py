@@ -297,3 +297,19 @@ def test_the_vector_env_starts_each_arena_as_the_parallel_env_does():
         np.testing.assert_array_equal(obs[2 * k], expected["hider_0"])
         np.testing.assert_array_equal(obs[2 * k + 1], expected["seeker_0"])
     vec.close()
+
+
+def test_a_plank_reads_its_half_turn_symmetric_angle_and_one_preparation_step_counts():
+    env = parallel_env(n_hiders=1, n_seekers=1, n_boxes=1, prep_fraction=0.1, max_cycles=10)  # one preparation step
+    obs, infos = env.reset(seed=0, options={
+        "agent_positions": {"hider_0": (2.0, 2.0), "seeker_0": (10.0, 10.0)},
+        "agent_headings": {"hider_0": 0.0, "seeker_0": 0.0}, "box_positions": [[3.5, 2.0]], "box_angles": [math.pi / 4]})
+    layout = env.observation_layout
+    assert layout.columns("boxes")[5:7] == ("cos_2b", "sin_2b")
+    box = obs["hider_0"][layout.slice("boxes")]
+    np.testing.assert_allclose(box[:7], [1, 1.5 / 12, 0, 0, 0, 0, 1], atol=1e-6)  # a plank at 45 degrees: 2b = 90 degrees
+    assert infos["hider_0"]["preparation"] is True and obs["hider_0"][layout.slice("preparation")][0] == 1.0
+    _, rewards, _, _, infos = env.step({"hider_0": IDLE, "seeker_0": IDLE})
+    assert rewards == {"hider_0": 0.0, "seeker_0": 0.0} and infos["hider_0"]["preparation"] is True
+    _, rewards, _, _, infos = env.step({"hider_0": IDLE, "seeker_0": IDLE})
+    assert infos["hider_0"]["preparation"] is False
