@@ -203,3 +203,11 @@ def test_the_compiled_kernels_are_on_whenever_numba_imports():
     import importlib.util
 
     assert parallel_env(layout="tiny", n_robots=1).use_compiled is (importlib.util.find_spec("numba") is not None)
+
+
+def test_the_action_spaces():
+    from gymnasium import spaces
+
+    assert parallel_env(layout="tiny", n_robots=1).action_space("robot_0") == spaces.Discrete(5)
+    continuous = parallel_env(layout="tiny", n_robots=1, continuous=True).action_space("robot_0")
+    assert continuous == spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32) and continuous.dtype == np.float32
