@@ -313,3 +313,27 @@ def test_a_plank_reads_its_half_turn_symmetric_angle_and_one_preparation_step_co
     assert rewards == {"hider_0": 0.0, "seeker_0": 0.0} and infos["hider_0"]["preparation"] is True
     _, rewards, _, _, infos = env.step({"hider_0": IDLE, "seeker_0": IDLE})
     assert infos["hider_0"]["preparation"] is False
+
+
+def test_v1_takes_the_unlock_value_as_a_list():
+    env = parallel_env(n_hiders=1, n_seekers=1, n_boxes=0)
+    env.reset(seed=0)
+    env.step({"hider_0": [1, 1, 1, 0, 2], "seeker_0": [1, 1, 1, 0, 0]})  # 2 (hold to unlock) is a v1 lock value
+
+
+def test_boxes_spawn_in_the_room_even_when_hiders_spawn_on_the_plan():
+    for seed in range(5):
+        env = parallel_env(n_hiders=1, n_seekers=1, n_boxes=2, hider_spawn="plan", box_spawn="room")
+        env.reset(seed=seed)
+        cells = {(int(y), int(x)) for x, y in env._box_pos.tolist()}
+        assert cells <= env.room.cells, seed
+
+
+def test_seekers_are_pinned_rigid_through_a_single_preparation_step():
+    import pymunk
+
+    env = parallel_env(n_hiders=1, n_seekers=1, n_boxes=0, prep_fraction=0.1, max_cycles=10)  # one preparation step
+    env.reset(seed=0)
+    assert env.arena.bodies[1].body_type == pymunk.Body.KINEMATIC
+    env.step({"hider_0": IDLE, "seeker_0": IDLE})
+    assert env.arena.bodies[1].body_type == pymunk.Body.DYNAMIC  # let go when play starts
