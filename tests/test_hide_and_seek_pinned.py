@@ -337,3 +337,15 @@ def test_seekers_are_pinned_rigid_through_a_single_preparation_step():
     assert env.arena.bodies[1].body_type == pymunk.Body.KINEMATIC
     env.step({"hider_0": IDLE, "seeker_0": IDLE})
     assert env.arena.bodies[1].body_type == pymunk.Body.DYNAMIC  # let go when play starts
+
+
+def test_v0_locks_when_every_agent_presses_at_once():
+    from envs.hide_and_seek.hide_and_seek import parallel_env_v0
+
+    env = parallel_env_v0(n_hiders=1, n_seekers=1, n_boxes=1, prep_fraction=0.0)
+    env.reset(seed=0, options={"agent_positions": {"hider_0": (2.0, 2.0), "seeker_0": (10.0, 10.0)},
+                               "agent_headings": {"hider_0": 0.0, "seeker_0": 0.0},
+                               "box_positions": [[3.0, 2.0]], "box_angles": [0.0]})
+    press = np.array([1, 1, 1, 0, 1])
+    _, _, _, _, infos = env.step({"hider_0": press, "seeker_0": press.copy()})  # both press: the hider's box locks
+    assert infos["hider_0"]["locked_boxes"] == {"hider": 1, "seeker": 0}
