@@ -24,6 +24,7 @@ the reason).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import re
@@ -174,6 +175,10 @@ def retest(name: str, folder: Path, tests: list[str], limit: float) -> bool:
     listing = subprocess.run([mutmut, "results"], cwd=folder, env=env, capture_output=True, text=True, check=True).stdout
     todo = [line.strip().rsplit(": ", 1)[0] for line in listing.splitlines()
             if line.strip().endswith((": survived", ": no tests", ": suspicious"))]
+    digest = hashlib.sha256(b"".join((ROOT / t).read_bytes() for t in tests)).hexdigest()
+    if done.get("tests_sha256") != digest:  # the tests changed: what survived them before is tried again
+        done["verdicts"] = {m: v for m, v in done["verdicts"].items() if v == "killed"}
+        done["tests_sha256"], done["tests"] = digest, tests
     todo = [m for m in todo if m not in done["verdicts"]]
     proc = subprocess.Popen([sys.executable, "-c", RETEST_SCRIPT, json.dumps([str(ROOT / t) for t in tests])],
                             cwd=folder / "mutants", env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
