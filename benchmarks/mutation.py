@@ -176,7 +176,7 @@ def retest(name: str, folder: Path, tests: list[str], limit: float) -> bool:
     todo = [line.strip().rsplit(": ", 1)[0] for line in listing.splitlines()
             if line.strip().endswith((": survived", ": no tests", ": suspicious"))]
     digest = hashlib.sha256(b"".join((ROOT / t).read_bytes() for t in tests)).hexdigest()
-    if done.get("tests_sha256") != digest:  # the tests changed: what survived them before is tried again
+    if done.get("tests_sha256", digest) != digest:  # the tests changed: what survived them before is tried again
         done["verdicts"] = {m: v for m, v in done["verdicts"].items() if v == "killed"}
         done["tests_sha256"], done["tests"] = digest, tests
     todo = [m for m in todo if m not in done["verdicts"]]
