@@ -265,6 +265,8 @@ def main() -> None:
     parser.add_argument("--report-only", action="store_true", help="no mutmut run: the table from the scratch copies")
     parser.add_argument("--retest-with", nargs="+", metavar="TESTFILE", default=None,
                         help="no mutmut run: these test files (new tests) against every survivor so far")
+    parser.add_argument("--only", nargs="+", metavar="PATTERN", default=None,
+                        help="mutmut runs only the mutants matching these names or fnmatch patterns (run again)")
     parser.add_argument("--no-sync", action="store_true",
                         help="resume on the scratch copy as it is (the first pass's code and tests)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mutation.json"))
@@ -283,7 +285,7 @@ def main() -> None:
         elif not args.report_only:
             if not args.no_sync:
                 sync_copy(folder)
-            finished = run_mutmut(name, folder, args.limit, args.children)
+            finished = run_mutmut(name, folder, args.limit, args.children, args.only)
         seconds = time.perf_counter() - t0 if not args.report_only else previous.get(name, {}).get("seconds", 0.0)
         if args.retest_with:
             seconds = 0.0  # mutmut's own time only (the retest's is in the log)
