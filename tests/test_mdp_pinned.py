@@ -579,6 +579,7 @@ def test_modified_policy_iteration_counts_its_backups_and_meets_its_bound():
     (((0.3, 0.1), (-0.6, 0.2), (0.45, -0.25)), None),  # a negative reward: start at min R / (1 - gamma)
     (((0.3, 0.1), (0.6, 0.2), (0.45, 0.25)), None),  # rewards >= 0: start at 0
     (((0.3, 0.1), (-0.6, 0.2), (2.5, 2.5)), 2),  # a terminal state starts at its reward
+    (((0.3, 0.1), (-0.6, 0.2), (-2.5, -2.5)), 2),  # a terminal reward below every live one is no part of the start
 ])
 def test_modified_policy_iteration_starts_from_the_documented_lower_bound(rewards, terminal):
     from marl.mdp import modified_policy_iteration
@@ -607,6 +608,11 @@ def test_modified_policy_iteration_terminal_states_keep_their_own_rewards():
     mdp = MDP.from_arrays(P, np.array([0.0, 10.0, -4.0]), 0.5, terminal=np.array([False, True, True]))
     result = modified_policy_iteration(mdp, tol=1e-10, max_iter=3)
     np.testing.assert_allclose(result.V, [0.5 * (0.5 * 10 - 0.5 * 4), 10.0, -4.0], atol=1e-9)
+    from marl.warnings import MarlWarning
+
+    with pytest.warns(MarlWarning):  # one step from the start: terminals start at their own rewards, state 0 at 0
+        first = modified_policy_iteration(mdp, tol=1e-10, max_iter=1)
+    assert first.residual == pytest.approx(0.5 * (0.5 * 10 - 0.5 * 4), rel=1e-12, abs=0.0)
 
 
 @pytest.mark.parametrize("kwargs, message", [
@@ -628,8 +634,8 @@ def test_modified_policy_iteration_rejects_bad_input(kwargs, message):
 def test_modified_policy_iteration_default_tol_is_1e_8():
     from marl.mdp import modified_policy_iteration
 
-    result = modified_policy_iteration(three_states(gamma=0.99))
-    assert result.history[-1] <= 1e-8 < result.history[-2]
+    result = modified_policy_iteration(three_states(gamma=0.99), m=2)  # bounds 12, 0.12, ..., 1.1e-7, 1.1e-9
+    assert result.history[-1] <= 1e-8 < result.history[-2] and len(result.history) == 6
 
 
 # --- iterative policy evaluation ----------------------------------------------------------------
@@ -792,6 +798,8 @@ def test_gamma_1_with_costs_certifies_against_v_star(solver):
 
     result = getattr(mdp_module, solver)(paying_path())
     np.testing.assert_allclose(result.V, [-2.0, -1.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(result.Q[:2], [[-2.0, -5.0], [-1.0, -3.0]], atol=1e-9)
+    assert isinstance(result.iterations, int) and isinstance(result.residual, float)
     np.testing.assert_array_equal(result.policy[:2], [0, 0])
     assert result.method == solver and result.converged is True and result.history == []
     assert 0.0 < result.error_bound < 1e-9
