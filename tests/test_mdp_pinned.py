@@ -997,3 +997,10 @@ def test_policy_iteration_refuses_bad_input(kwargs, message):
     with pytest.raises(ValueError) as error:
         policy_iteration(masked_two(), **kwargs)
     assert str(error.value) == message
+
+
+def test_modified_policy_iteration_of_terminal_states_only():
+    from marl.mdp import modified_policy_iteration
+
+    mdp = MDP.from_arrays(np.zeros((1, 2, 2)), np.array([3.0, -1.0]), 0.9, terminal=np.array([True, True]))
+    np.testing.assert_allclose(modified_policy_iteration(mdp).V, [3.0, -1.0])
