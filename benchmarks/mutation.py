@@ -4,21 +4,28 @@ For each target, a scratch copy of the repository is kept in ``--workdir`` and `
 mutates the module (operators, constants, comparisons, arguments, returns) and runs the tests
 that cover each mutant; a mutant is *killed* when a test fails (or runs past mutmut's time
 limit). mutmut keeps every verdict in the scratch copy, so a run that is stopped (``--limit``,
-a cut-off) goes on where it stopped when started again, and after tests are added a rerun
-tests again only the survivors of the functions the new tests cover.
+a cut-off) goes on where it stopped when started again (``--no-sync`` keeps the first pass's
+code and tests: mutmut would otherwise throw away every verdict of a function whose test file
+changed).
+
+New tests meet the survivors through ``--retest-with``: the given test files run against every
+survivor, forked per mutant as mutmut does (tests that fail on the unmutated code, i.e. a bug
+fixed since the mutants were made, are left out); the verdicts are kept beside the scratch copy.
 
 Survivors are sorted by hand: an *equivalent* mutant behaves exactly like the original (no
 test can tell them apart); its name and the reason are listed in
 ``benchmarks/mutation_equivalent.json``. Every other survivor, and every mutant that no test
-runs, is *missed*. The score is killed / (mutants - equivalent).
+runs, is *missed*. The score is killed / (mutants run - equivalent).
 
     pip install mutmut   # (3.x; not a dependency of the package)
     python benchmarks/mutation.py [--targets mdp warehouse hide_and_seek motion] [--limit 3600]
+    python benchmarks/mutation.py --targets mdp --no-sync --limit 1200     # go on where it stopped
+    python benchmarks/mutation.py --targets mdp --retest-with tests/test_mdp_pinned.py
     python benchmarks/mutation.py --report-only      # the table again from the scratch copies
 
 Progress goes to ``<workdir>/<target>.log``. Prints a table and writes
 ``benchmarks/results/mutation.json`` (every survivor's diff, its verdict and, if equivalent,
-the reason).
+the reason; the first pass's survivors and those the new tests killed).
 """
 
 from __future__ import annotations
