@@ -55,6 +55,17 @@ LOCK_RULES = ("toggle", "hold_to_unlock")
 CURRICULUM_KNOBS = ("box_at_door_probability", "hider_room_probability")
 
 
+def check_knob(name: str, value, box_spawn: str, label: str | None = None) -> float:
+    """A curriculum knob's value as a float, checked (for the config, the env's setters and
+    ``reset(options=...)`` alike): a probability, and ``hider_room_probability`` above 0 only
+    with v1's spawns (``box_spawn="room"``). ``label``: the name the user gave (default ``name``)."""
+    label = name if label is None else label
+    check_number(label, value, 0.0, 1.0)
+    if name == "hider_room_probability" and value > 0 and box_spawn != "room":
+        raise ValueError(f"{label}: needs box_spawn='room' (v1's spawns), got box_spawn={box_spawn!r}")
+    return float(value)
+
+
 @dataclass(frozen=True)
 class HideAndSeekConfig:
     """Everything that defines a hide-and-seek instance (``hide_and_seek_v1``'s defaults).
@@ -185,7 +196,7 @@ class HideAndSeekConfig:
         if not isinstance(self.rigid_locks, (bool, np.bool_)):
             raise ValueError(f"rigid_locks: must be True or False, got {self.rigid_locks!r}")
         for knob in CURRICULUM_KNOBS:
-            check_number(knob, getattr(self, knob), 0.0, 1.0)
+            check_knob(knob, getattr(self, knob), self.box_spawn)
         check_number("unlock_steps", self.unlock_steps, 1, 10**6, integer=True)
         check_number("substeps", self.substeps, 1, 1000, integer=True)
         for name in ("turn_step", "box_friction", "box_friction_torque", "grab_reach", "grab_force"):
@@ -196,10 +207,6 @@ class HideAndSeekConfig:
             )
         self._check_physics()
         self._check_spawns(plan)
-        if self.hider_room_probability > 0 and self.box_spawn != "room":
-            raise ValueError(
-                f"hider_room_probability: needs box_spawn='room' (v1's spawns), got box_spawn={self.box_spawn!r}"
-            )
         needs_room = self.box_spawn == "room" or self.hider_spawn == "room" or self.random_doors
         if needs_room and self.room is None and not self._is_rooms_family:
             raise ValueError(

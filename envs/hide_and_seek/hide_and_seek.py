@@ -151,7 +151,7 @@ import numpy as np
 from gymnasium import spaces
 
 from marl.arena import Arena
-from marl.validation import check_finite_array, check_number
+from marl.validation import check_finite_array
 from marl.floorplan import thin_wall_rectangles
 from marl.sensing import Senses
 
@@ -160,12 +160,24 @@ from envs.vector import ArenaVectorEnv
 from envs.hide_and_seek import drawing, forts, layouts, spawns
 from envs.hide_and_seek.actions import IDLE, action_nvec, as_action, drive_velocities
 from envs.hide_and_seek.batch import HideAndSeekBatch
-from envs.hide_and_seek.config import CURRICULUM_KNOBS, RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config
+from envs.hide_and_seek.config import CURRICULUM_KNOBS, RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config, check_knob
 from envs.hide_and_seek.observations import Observer, global_state, state_space
 from envs.hide_and_seek.state import TEAMS, PublicState
 from envs.hide_and_seek.tools import BoxTools
 
 HIDER, SEEKER = 0, 1
+
+
+def _knob(name: str, doc: str) -> property:
+    """A curriculum knob as a property: read, or set between episodes (checked; it applies from the next reset)."""
+
+    def get(self) -> float:
+        return self._knob_values[name]
+
+    def set(self, value: float) -> None:
+        self._knob_values[name] = check_knob(name, value, self.config.box_spawn)
+
+    return property(get, set, doc=f"{doc}; set it between episodes, it applies from the next reset.")
 
 
 class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
@@ -213,8 +225,7 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         self._nvec = action_nvec(cfg.lock_rule)
         self._action_space = spaces.MultiDiscrete(self._nvec)
         self._floor_cache: tuple | None = None
-        self._door_probability = float(cfg.box_at_door_probability)
-        self._room_probability = float(cfg.hider_room_probability)
+        self._knob_values = {knob: float(getattr(cfg, knob)) for knob in CURRICULUM_KNOBS}
         self.arena: Arena | None = None
 
     @property
@@ -238,27 +249,8 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         """The observation's fields by name (the table of the module docstring)."""
         return self._observer.layout
 
-    @property
-    def box_at_door_probability(self) -> float:
-        """The curriculum knob (see the config); set it between episodes, it applies from the next reset."""
-        return self._door_probability
-
-    @box_at_door_probability.setter
-    def box_at_door_probability(self, value: float) -> None:
-        check_number("box_at_door_probability", value, 0.0, 1.0)
-        self._door_probability = float(value)
-
-    @property
-    def hider_room_probability(self) -> float:
-        """The second curriculum knob (see the config); applies from the next reset."""
-        return self._room_probability
-
-    @hider_room_probability.setter
-    def hider_room_probability(self, value: float) -> None:
-        check_number("hider_room_probability", value, 0.0, 1.0)
-        if value > 0 and self.config.box_spawn != "room":
-            raise ValueError(f"hider_room_probability: needs box_spawn='room' (v1's spawns), got box_spawn={self.config.box_spawn!r}")
-        self._room_probability = float(value)
+    box_at_door_probability = _knob("box_at_door_probability", "The door curriculum knob (see the config)")
+    hider_room_probability = _knob("hider_room_probability", "The hiders-in-the-room curriculum knob (see the config)")
 
     # --- reset -------------------------------------------------------------------------
 
@@ -269,7 +261,7 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         options = self._check_options(options)
         for knob in CURRICULUM_KNOBS:
             if knob in options:
-                setattr(self, knob, options[knob])
+                self._knob_values[knob] = float(options[knob])  # checked by _check_options
         self.plan = cfg.make_plan(self._rng)
         self.room = cfg.room
         if cfg.random_doors and self.room is not None:
@@ -280,7 +272,8 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
             agent_xy, box_xy, box_angles = spawns.plan_spawns(self.plan, cfg.n_hiders, cfg.n_seekers, cfg.n_boxes, self._rng)
         else:
             agent_xy, box_xy, box_angles = spawns.room_spawns(
-                cfg, self.plan, self.room, walls, self._rng, self._door_probability, self._room_probability
+                cfg, self.plan, self.room, walls, self._rng,
+                self._knob_values["box_at_door_probability"], self._knob_values["hider_room_probability"],
             )
         headings = self._rng.uniform(0.0, 2.0 * math.pi, cfg.n_agents)
         for name, xy in options.get("agent_positions", {}).items():
@@ -340,7 +333,7 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
                 check_finite_array(f"options[{key!r}]", options[key], shape, f"finite numbers of shape {shape}")
         for knob in CURRICULUM_KNOBS:
             if knob in options:
-                check_number(f"options[{knob!r}]", options[knob], 0.0, 1.0)
+                check_knob(knob, options[knob], cfg.box_spawn, label=f"options[{knob!r}]")
         return options
 
     # --- step: a short pipeline of named steps -------------------------------------------
