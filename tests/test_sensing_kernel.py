@@ -8,9 +8,6 @@ the same episode with the kernel on and off. Distances agree to 1e-12, booleans 
 """
 
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -211,9 +208,8 @@ def test_hide_and_seek_plays_the_same_episode_with_the_kernel_on_and_off(kwargs)
     assert any(seen) and not all(seen)
 
 
-def test_without_numba_hide_and_seek_senses_through_numpy_and_plays_the_same():
+def test_without_numba_hide_and_seek_senses_through_numpy_and_plays_the_same(plays_the_same_without_numba):
     script = (
-        "import sys; sys.modules['numba'] = None  # any 'import numba' now raises ImportError\n"
         "import numpy as np\n"
         "from envs import hide_and_seek_v0\n"
         "env = hide_and_seek_v0.parallel_env(max_cycles=40)\n"
@@ -224,15 +220,7 @@ def test_without_numba_hide_and_seek_senses_through_numpy_and_plays_the_same():
         "    obs, rewards, *_ = env.step({a: rng.integers(0, [3, 3, 3, 2, 2]) for a in env.agents})\n"
         "print(env.agent_positions.round(9).tolist(), rewards, [o.round(6).tolist() for o in obs.values()])\n"
     )
-    root = Path(__file__).resolve().parents[1]
-    fallback = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=root, timeout=120)
-    assert fallback.returncode == 0, fallback.stderr
-    compiled = subprocess.run(
-        [sys.executable, "-c", script.replace("sys.modules['numba'] = None", "pass").replace("assert not", "assert")],
-        capture_output=True, text=True, cwd=root, timeout=120,
-    )  # fmt: skip
-    assert compiled.returncode == 0, compiled.stderr
-    assert fallback.stdout == compiled.stdout
+    plays_the_same_without_numba(script)
 
 
 def test_the_batched_kernel_gives_every_arena_its_own_senses():

@@ -8,9 +8,6 @@ pickups and deliveries (and their delivery times) happen, with random moves
 mixed in so that they also collide and shove each other.
 """
 
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -70,10 +67,9 @@ def test_compiled_step_matches_the_numpy_twin(name):
         assert step_fast[1:] == step_reference[1:]  # rewards, terminations, truncations, infos
 
 
-def test_without_numba_the_numpy_twins_run():
+def test_without_numba_the_numpy_twins_run(plays_the_same_without_numba):
     """Where numba cannot be imported, the env falls back to numpy and gives the same episode."""
     script = (
-        "import sys; sys.modules['numba'] = None  # any 'import numba' now raises ImportError\n"
         "from envs import warehouse_v0\n"
         "env = warehouse_v0.parallel_env(layout='garment', n_robots=4, max_cycles=40)\n"
         "env.reset(seed=2)\n"
@@ -82,15 +78,7 @@ def test_without_numba_the_numpy_twins_run():
         "    env.step({a: (i + env.kpis()['steps']) % 5 for i, a in enumerate(env.agents)})\n"
         "print(env.robot_cells, env.kpis())\n"
     )
-    root = Path(__file__).resolve().parents[1]
-    fallback = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=root, timeout=120)
-    assert fallback.returncode == 0, fallback.stderr
-    compiled = subprocess.run(
-        [sys.executable, "-c", script.replace("sys.modules['numba'] = None", "pass").replace("assert not", "assert")],
-        capture_output=True, text=True, cwd=root, timeout=120,
-    )  # fmt: skip
-    assert compiled.returncode == 0, compiled.stderr
-    assert fallback.stdout == compiled.stdout
+    plays_the_same_without_numba(script)
 
 
 def test_arrivals_kernel_matches_the_twin_on_cell_borders_and_off_the_plan():
