@@ -132,8 +132,9 @@ class SelfPlayConfig(PPOConfig):
     and critic; team_networks: one set of those layers per team (:mod:`policies.team_networks`)
     instead of one shared set with the team as an input.
 
-    curriculum: ``(knob, start, end)`` triples: each knob the env lists in its ``knobs`` goes
-    linearly from ``start`` to ``end`` over the first ``curriculum_share`` of training, set on
+    curriculum: ``(knob, start, end)`` triples, or ``(knob, start, end, share)``: each knob the
+    env lists in its ``knobs`` goes linearly from ``start`` to ``end`` over the first ``share``
+    (default ``curriculum_share``) of training, set on
     every arena at the start of each rollout, so the last part trains on the default game the
     evaluation plays. The defaults anneal the door probability (``box_at_door_probability``:
     a plank starts across the door) and the chance that the hiders start in their room
@@ -162,9 +163,11 @@ class SelfPlayConfig(PPOConfig):
         check_number("final_ent_coef", self.final_ent_coef, 0.0, 10.0)
         check_number("curriculum_share", self.curriculum_share, 1e-9, 1.0)
         for entry in self.curriculum:
-            if not (isinstance(entry, (tuple, list)) and len(entry) == 3 and isinstance(entry[0], str)
-                    and is_number(entry[1]) and is_number(entry[2])):  # fmt: skip
-                raise ValueError(f"curriculum: every entry must be (knob name, start, end), got {entry!r}")
+            if not (isinstance(entry, (tuple, list)) and len(entry) in (3, 4) and isinstance(entry[0], str)
+                    and all(is_number(v) for v in entry[1:])):  # fmt: skip
+                raise ValueError(f"curriculum: every entry must be (knob name, start, end) or (knob name, start, end, share), got {entry!r}")
+            if len(entry) == 4:
+                check_number(f"curriculum[{entry[0]!r}] share", entry[3], 1e-9, 1.0)
 
     @classmethod
     def from_dict(cls, fields: dict) -> "SelfPlayConfig":
@@ -176,8 +179,10 @@ class SelfPlayConfig(PPOConfig):
 
     def knobs_at(self, progress: float) -> dict[str, float]:
         """Every curriculum knob's value when ``progress`` (agent-steps done / budget) of training is done."""
-        done = progress / self.curriculum_share
-        return {name: _linear(start, end, done) for name, start, end in self.curriculum}
+        knobs = {}
+        for name, start, end, *share in self.curriculum:
+            knobs[name] = _linear(start, end, progress / (share[0] if share else self.curriculum_share))
+        return knobs
 
     def ppo_kwargs(self) -> dict:
         """SB3 PPO's keywords for these fields (the learning rate as the annealing schedule)."""

@@ -121,6 +121,29 @@ def test_the_env_reports_a_fort_at_the_end_of_preparation():
     assert infos["hider_0"]["fort"] and infos["seeker_0"]["fort"]
 
 
+def test_the_fort_bonus_rewards_the_hiders_once_as_preparation_ends_and_only_for_a_fort():
+    pose, angle = forts.covering_pose(QUADRANT_DOOR, 0.3, (1.5, 0.5))
+    scene = {"agent_positions": {"hider_0": (4.4, 2.5)}, "agent_headings": {"hider_0": EAST},
+             "box_positions": [pose, (1.0, 4.5)], "box_angles": [angle, 0.0]}  # fmt: skip
+    for lock, expected in ((1, 2.5), (0, 0.0)):
+        env = hide_and_seek_v1.parallel_env(hider_spawn="room", max_cycles=20, prep_fraction=0.5, fort_bonus=2.5)
+        env.reset(seed=0, options=scene)
+        others = {a: IDLE for a in env.agents if a != "hider_0"}
+        prep_rewards = []
+        for step in range(10):
+            _, rewards, _, _, infos = env.step({"hider_0": act(lock=lock if step == 0 else 0), **others})
+            prep_rewards.append([rewards[a] for a in env.possible_agents])
+        assert infos["hider_0"]["preparation"] and infos["hider_0"]["fort"] == bool(lock)
+        assert prep_rewards[:9] == [[0.0] * 4] * 9  # nothing before the last step of preparation
+        assert prep_rewards[9] == [expected, expected, 0.0, 0.0]  # hiders only, once
+        assert infos["hider_0"]["team_return"] == {"hider": expected, "seeker": 0.0}
+    env.fort_bonus = 0.0
+    with pytest.raises(ValueError, match=r"fort_bonus: must lie in \[0.0, 1000.0\], got -1"):
+        env.fort_bonus = -1
+    with pytest.raises(ValueError, match=r"options\['fort_bonus'\]: must lie in \[0.0, 1000.0\]"):
+        env.reset(seed=0, options={"fort_bonus": 1e9})
+
+
 # --- locks ---------------------------------------------------------------------------------------
 
 
@@ -278,6 +301,28 @@ def test_the_curriculum_knob_starts_a_box_across_the_door_and_is_settable_betwee
     assert not np.allclose(env.box_positions[0], pose)
     with pytest.raises(ValueError, match=r"box_at_door_probability: must lie in \[0.0, 1.0\]"):
         env.box_at_door_probability = 1.5
+
+
+def test_the_door_distance_knob_starts_the_plank_in_front_of_the_door_within_the_distance():
+    env = hide_and_seek_v1.parallel_env(box_at_door_probability=1.0)
+    pose, angle = forts.covering_pose(env.room.doors[0], 0.3, (1.5, 0.5))
+    across = []
+    for seed in range(5):
+        env.reset(seed=seed)
+        across.append(env.box_positions.tolist())
+    env.box_door_distance = 2.0
+    shifts = []
+    for seed in range(30):
+        env.reset(seed=seed)
+        offset = pose - env.box_positions[0]
+        assert offset[1] == pytest.approx(0.0, abs=1e-12) and env.box_angles[0] == pytest.approx(angle)  # straight into the room
+        assert env.room.contains(env.box_positions).all()
+        shifts.append(offset[0])
+    assert 0.0 <= min(shifts) < 0.5 and 1.5 < max(shifts) <= 2.0  # spread over [0, 2] m, the door's normal is -x
+    env.reset(seed=0, options={"box_door_distance": 0.0})  # back to 0: across the door, the same draws as before
+    assert env.box_positions.tolist() == across[0]
+    with pytest.raises(ValueError, match=r"box_door_distance: must lie in \[0.0, 100.0\], got -0.5"):
+        env.box_door_distance = -0.5
 
 
 def test_the_room_knob_starts_the_hiders_inside_and_at_zero_replays_the_default_episodes():

@@ -177,6 +177,11 @@ def test_the_config_is_ppos_with_the_recipes_defaults_and_checks_its_own_fields(
     assert config.knobs_at(0.6) == config.knobs_at(1.0) == {"box_at_door_probability": 0.0, "hider_room_probability": 0.0}
     with pytest.raises(ValueError, match="curriculum: every entry must be"):
         SelfPlayConfig(curriculum=(("box_at_door_probability", 0.5),))
+    own_share = SelfPlayConfig(curriculum=(("box_at_door_probability", 1.0, 0.0), ("fort_bonus", 10.0, 0.0, 0.8)), curriculum_share=0.4)
+    assert own_share.knobs_at(0.2) == pytest.approx({"box_at_door_probability": 0.5, "fort_bonus": 7.5})
+    assert own_share.knobs_at(0.8) == own_share.knobs_at(1.0) == {"box_at_door_probability": 0.0, "fort_bonus": 0.0}
+    with pytest.raises(ValueError, match=r"curriculum\['fort_bonus'\] share: must lie in"):
+        SelfPlayConfig(curriculum=(("fort_bonus", 10.0, 0.0, 1.5),))
     with pytest.raises(ValueError, match="n_steps"):
         SelfPlayConfig(n_steps=0)
     with pytest.raises(ValueError, match="final_learning_rate"):

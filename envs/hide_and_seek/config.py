@@ -51,16 +51,19 @@ HIDER_SPAWNS = ("plan", "room", "anywhere")
 BOX_SPAWNS = ("plan", "room")
 #: How the lock component works (see the env's module docstring).
 LOCK_RULES = ("toggle", "hold_to_unlock")
-#: The curriculum knobs: probabilities in [0, 1], settable between episodes.
-CURRICULUM_KNOBS = ("box_at_door_probability", "hider_room_probability")
+#: The curriculum knobs, settable between episodes, and the values each may take: two
+#: probabilities, the fort bonus (a reward) and the door distance (metres).
+KNOB_RANGES = {"box_at_door_probability": (0.0, 1.0), "hider_room_probability": (0.0, 1.0), "fort_bonus": (0.0, 1000.0),
+               "box_door_distance": (0.0, 100.0)}
+CURRICULUM_KNOBS = tuple(KNOB_RANGES)
 
 
 def check_knob(name: str, value, box_spawn: str, label: str | None = None) -> float:
     """A curriculum knob's value as a float, checked (for the config, the env's setters and
-    ``reset(options=...)`` alike): a probability, and ``hider_room_probability`` above 0 only
-    with v1's spawns (``box_spawn="room"``). ``label``: the name the user gave (default ``name``)."""
+    ``reset(options=...)`` alike): within its KNOB_RANGES entry, and ``hider_room_probability``
+    above 0 only with v1's spawns (``box_spawn="room"``). ``label``: the name the user gave (default ``name``)."""
     label = name if label is None else label
-    check_number(label, value, 0.0, 1.0)
+    check_number(label, value, *KNOB_RANGES[name])
     if name == "hider_room_probability" and value > 0 and box_spawn != "room":
         raise ValueError(f"{label}: needs box_spawn='room' (v1's spawns), got box_spawn={box_spawn!r}")
     return float(value)
@@ -100,6 +103,12 @@ class HideAndSeekConfig:
         hiders start in their room whatever ``hider_spawn`` says (needs a room; ``box_spawn``
         "room"); settable between episodes like the first. At 0 (the default) no random draw
         is made, so seeds replay as before the knob existed.
+    fort_bonus: the third knob, a shaping reward for curricula: each hider gets it on the
+        step preparation ends if the room is a fort then (``infos["fort"]``), counted in
+        ``team_return``. 0 (the default) is v1's game: the only rewards are hidden or seen.
+    box_door_distance: the fourth knob, in metres: a box the door knob starts at a door lies
+        a random distance in [0, this] into the room in front of it (a start near the goal
+        that a schedule moves away); 0 (the default): across the door, and no random draw.
     lock_rule: one of LOCK_RULES; unlock_steps: steps the unlock must be held (hold_to_unlock).
     rigid_locks: locked boxes and frozen seekers become kinematic bodies (they do not move
         at all); False: they are held by unbreakable joints, which yield a little (the
@@ -148,6 +157,8 @@ class HideAndSeekConfig:
     random_doors: bool = False
     box_at_door_probability: float = 0.0
     hider_room_probability: float = 0.0
+    fort_bonus: float = 0.0
+    box_door_distance: float = 0.0
     lock_rule: str = "hold_to_unlock"
     unlock_steps: int = 5
     rigid_locks: bool = True

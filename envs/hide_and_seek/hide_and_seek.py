@@ -101,7 +101,9 @@ Rewards
     if no hider is seen by any seeker, else -1; each seeker the opposite. An
     agent whose centre is outside the plan rectangle (the play area: only a
     physics glitch or a hand-placed start gets it there) gets an extra
-    ``out_of_area_penalty`` (-10) per step. During preparation every reward is 0.
+    ``out_of_area_penalty`` (-10) per step. During preparation every reward is 0,
+    except the ``fort_bonus`` knob (0 by default): the hiders' reward on the step
+    preparation ends if their room is a fort then.
 
 Episode End
     No terminal state: the game runs for ``max_cycles`` steps, which truncates
@@ -129,15 +131,16 @@ Arguments
     keyword of :func:`parallel_env`. ``reset(options=...)`` may place the
     scene by hand: ``agent_positions`` / ``agent_headings`` (dicts from agent
     name to (x, y) / radians), ``box_positions`` / ``box_angles`` (one entry
-    per box); ``box_at_door_probability`` / ``hider_room_probability`` set the
-    curriculum knobs from this episode on; unnamed things keep their seeded random start; other keys are ignored.
+    per box); ``box_at_door_probability``, ``hider_room_probability``, ``fort_bonus`` and
+    ``box_door_distance`` set those curriculum knobs from this episode on; unnamed things keep
+    their seeded random start; other keys are ignored.
 
 Version History
     v1: thin walls and planks, room spawns, the hold-to-unlock lock, rigid locks and
         frozen seekers, 80-step episodes, 16 rays, plank orientation as cos 2b / sin 2b,
         random doors and the door curriculum, ``state()``, fort and chase statistics;
-        later the second curriculum knob ``hider_room_probability`` (0 by default:
-        v1's episodes unchanged).
+        later the curriculum knobs ``hider_room_probability``, ``fort_bonus`` and
+        ``box_door_distance`` (0 by default: v1's episodes unchanged).
     v0: initial release; later, locks and frozen seekers made rigid (a locked box
         yielded up to 1.8 cm to pushing: issue 12), ``rigid_locks=False`` for the old ones.
 """
@@ -251,6 +254,8 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
 
     box_at_door_probability = _knob("box_at_door_probability", "The door curriculum knob (see the config)")
     hider_room_probability = _knob("hider_room_probability", "The hiders-in-the-room curriculum knob (see the config)")
+    fort_bonus = _knob("fort_bonus", "The hiders' reward for a fort at the end of preparation (see the config)")
+    box_door_distance = _knob("box_door_distance", "How far in front of the door a door-start box may lie (see the config)")
 
     # --- reset -------------------------------------------------------------------------
 
@@ -273,7 +278,7 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         else:
             agent_xy, box_xy, box_angles = spawns.room_spawns(
                 cfg, self.plan, self.room, walls, self._rng,
-                self._knob_values["box_at_door_probability"], self._knob_values["hider_room_probability"],
+                *(self._knob_values[k] for k in ("box_at_door_probability", "hider_room_probability", "box_door_distance")),
             )
         headings = self._rng.uniform(0.0, 2.0 * math.pi, cfg.n_agents)
         for name, xy in options.get("agent_positions", {}).items():
@@ -355,8 +360,16 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
                 self._fort = self.fort_now
         self._sense()
         rewards = self._rewards(prep)
+        if prep and self._step_count == self._prep_steps and self._fort:
+            self._add_fort_bonus(rewards, self._team_return)
         self._last_prep = prep
         return rewards
+
+    def _add_fort_bonus(self, rewards: np.ndarray, team_return) -> None:
+        """The ``fort_bonus`` knob into the hiders' rewards and return (their room is a fort as preparation ends)."""
+        bonus = self._knob_values["fort_bonus"]
+        rewards[self._is_hider] += bonus
+        team_return[HIDER] += bonus
 
     def _parse_actions(self, actions: dict) -> np.ndarray:
         """Validate the action dict; one row of 5 integers per agent (in agent order)."""
