@@ -73,21 +73,22 @@ def train(args, config: SelfPlayConfig) -> None:
     envs = base_envs(vec)
     t0 = time.perf_counter()
     bar = tqdm(total=args.steps, initial=model.num_timesteps, unit="agent-step", desc="self-play", mininterval=30)
-    callback = schedules(config, args.steps, records, bar, envs)
+    callback = schedules(config, args.steps, records, bar, envs, clock=saved.get("curriculum_clock", 0))
     while model.num_timesteps < args.steps and time.perf_counter() - t0 < 60 * args.minutes:
         model.learn(min(args.chunk, args.steps - model.num_timesteps), callback=callback, reset_num_timesteps=False, tb_log_name="ppo")
         model.save(chunks / f"policy_{model.num_timesteps}.zip")
         elapsed = time.perf_counter() - t0
-        write_json(progress, {"agent_steps": model.num_timesteps, "curve": records, "train_seconds": saved["train_seconds"] + elapsed})
+        write_json(progress, {"agent_steps": model.num_timesteps, "curriculum_clock": callback.clock, "curve": records,
+                              "train_seconds": saved["train_seconds"] + elapsed})  # fmt: skip
         print(f"[{datetime.now():%H:%M:%S}] {model.num_timesteps:,} agent-steps, {elapsed / 60:.1f} min", flush=True)
     bar.close()
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=3_000_000, help="agent-steps budget (the schedules' length)")
-    parser.add_argument("--minutes", type=float, default=60.0, help="wall-clock cap on training")
-    parser.add_argument("--chunk", type=int, default=100_000, help="agent-steps between checkpoints")
+    parser.add_argument("--steps", type=int, default=70_000_000, help="agent-steps budget (the schedules' length)")
+    parser.add_argument("--minutes", type=float, default=100.0, help="wall-clock cap on training")
+    parser.add_argument("--chunk", type=int, default=1_000_000, help="agent-steps between checkpoints")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--work", default=str(ROOT / "runs" / "emergence"), help="training folder (checkpoints, TensorBoard)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "emergence"), help="the run folder to write")

@@ -33,6 +33,8 @@ PANELS = (
     ("hider_return", "hiders' return"),
     ("box_at_door_probability", "curriculum: P(box at door)"),
     ("hider_room_probability", "curriculum: P(hiders start in room)"),
+    ("box_door_distance", "curriculum: door-start distance (m)"),
+    ("fort_bonus", "curriculum: fort bonus"),
 )
 
 
@@ -60,8 +62,9 @@ def phases(records: list[dict], window: int) -> dict[str, int]:
     return {"chasing": int(steps[chasing]), "shelter": int(steps[shelter]), "final": int(steps[-1])}
 
 
-#: Episodes averaged into each point of the committed curve (the full curve stays in the training folder).
-CURVE_BIN = 20
+#: Episodes averaged into each point of the committed curve, at least (the full curve stays in the
+#: training folder); a long run's bins grow so that the curve has at most CURVE_POINTS points.
+CURVE_BIN, CURVE_POINTS = 20, 2000
 
 
 def binned(records: list[dict], size: int) -> list[dict]:
@@ -157,6 +160,7 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     records = progress["curve"]
     chunks = sorted((work / "chunks").glob("policy_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
     window = max(10, len(records) // 40)
+    curve_bin = max(CURVE_BIN, -(-len(records) // CURVE_POINTS))
     marks = phases(records, window)
     spec = TrainSpec(env="hide_and_seek", env_kwargs=dict(env_kwargs), algo="ppo", seed=args.seed, steps=progress["agent_steps"],
                      eval_episodes=args.eval_episodes, gif_steps=80)  # fmt: skip
@@ -181,7 +185,7 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
         "agent_steps": progress["agent_steps"], "train_seconds": progress.get("train_seconds"),
         "agent_steps_per_second": progress["agent_steps"] / progress["train_seconds"] if progress.get("train_seconds") else None,
         "phases": marks, "phase_gifs": gifs, "smoothing_window": window,
-        "curve_bin": CURVE_BIN, "curve": binned(records, CURVE_BIN),
+        "curve_bin": curve_bin, "curve": binned(records, curve_bin),
         "evaluation": {k: v for k, v in evaluation.items() if k != "table"},
     })  # fmt: skip
     print(evaluation["table"])

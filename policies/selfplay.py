@@ -125,27 +125,40 @@ class SelfPlayConfig(PPOConfig):
     """PPO hyper-parameters for hide_and_seek_v1's 80-step episodes on a 2-core CPU: the fields of
     :class:`policies.ppo.PPOConfig` (their meaning there) with the recipe's defaults, and its schedules.
 
-    n_envs 4 arenas (each one slot per agent), n_steps 160 per arena per rollout (two episodes),
-    minibatch 640, 4 epochs; gamma 0.98 (a 50-step horizon: the 48 steps of play) and gae_lambda
-    0.95; the learning rate annealed linearly from ``learning_rate`` to ``final_learning_rate``;
+    n_envs 16 arenas (each one slot per agent), n_steps 80 per arena per rollout (one episode),
+    minibatch 1,280 (a quarter of the rollout), 4 epochs: on the batched vector env this trains at
+    about 15k agent-steps per CPU-second; gamma 0.98 (a 50-step horizon: the 48 steps of play) and
+    gae_lambda 0.95; the learning rate annealed linearly from ``learning_rate`` to ``final_learning_rate``;
     the entropy bonus from ``ent_coef`` to ``final_ent_coef``; net_arch: hidden layers of actor
     and critic; team_networks: one set of those layers per team (:mod:`policies.team_networks`)
     instead of one shared set with the team as an input.
 
     curriculum: ``(knob, start, end)`` triples, or ``(knob, start, end, share)``: each knob the
     env lists in its ``knobs`` goes linearly from ``start`` to ``end`` over the first ``share``
-    (default ``curriculum_share``) of training, set on
-    every arena at the start of each rollout, so the last part trains on the default game the
-    evaluation plays. The defaults anneal the door probability (``box_at_door_probability``:
-    a plank starts across the door) and the chance that the hiders start in their room
-    (``hider_room_probability``) from 1 to 0 over the first 60%: hiders inside, planks across
-    the door, only "lock it" is left to find, because the first run, from 0.6 and hiders
-    anywhere, never locked a fort (docs/benchmarks.md).
+    (default ``curriculum_share``) of training, set on every arena at the start of each rollout,
+    so the last part trains on the default game the evaluation plays. The defaults start where a
+    fort is one step away and move the start back to the default game (why: docs/benchmarks.md,
+    the emergence runs): hiders in their room (``hider_room_probability`` 1 -> 0 over 70%), a
+    plank across the door (``box_at_door_probability`` 1 -> 0 over 70%) then further and further
+    in front of it (``box_door_distance`` 0 -> 4 m over 50%), and a reward for a fort at the end
+    of preparation (``fort_bonus`` 10 -> 0 over 80%), so that locking is worth learning before the
+    seekers are good enough to punish an unlocked door.
+
+    curriculum_gate: ``(record key, threshold, episodes)`` or None: the curriculum's clock runs
+    only while the mean of that figure (:data:`EPISODE_FIGURES`) over the last ``episodes``
+    finished episodes is at least ``threshold``, so the start moves away from the goal only as
+    fast as the hiders keep up (a reverse curriculum); None: the clock is training's own.
+    The default holds it while fewer than 40% of the last 400 episodes ended preparation as a fort.
+
+    default_game_share: the share of arenas (the last ones, rounded) that always play the
+    curriculum's end (the default game), so the seekers learn to chase hiders who start anywhere
+    and nothing learned there is forgotten while the rest follow the curriculum; the gate reads
+    only the curriculum arenas' episodes.
     """
 
-    n_envs: int = 4
-    n_steps: int = 160
-    batch_size: int = 640
+    n_envs: int = 16
+    n_steps: int = 80
+    batch_size: int = 1280
     n_epochs: int = 4
     learning_rate: float = 3e-4
     gamma: float = 0.98
@@ -153,8 +166,15 @@ class SelfPlayConfig(PPOConfig):
     net_arch: tuple[int, ...] = (128, 128)
     final_learning_rate: float = 1e-4
     final_ent_coef: float = 0.005
-    curriculum: tuple[tuple[str, float, float], ...] = (("box_at_door_probability", 1.0, 0.0), ("hider_room_probability", 1.0, 0.0))
-    curriculum_share: float = 0.6
+    curriculum: tuple[tuple, ...] = (
+        ("hider_room_probability", 1.0, 0.0),
+        ("box_at_door_probability", 1.0, 0.0),
+        ("box_door_distance", 0.0, 4.0, 0.5),
+        ("fort_bonus", 10.0, 0.0, 0.8),
+    )
+    curriculum_share: float = 0.7
+    curriculum_gate: tuple | None = ("fort", 0.4, 400)
+    default_game_share: float = 0.25
     team_networks: bool = False
 
     def __post_init__(self) -> None:
@@ -162,12 +182,18 @@ class SelfPlayConfig(PPOConfig):
         check_number("final_learning_rate", self.final_learning_rate, 1e-12, 10.0)
         check_number("final_ent_coef", self.final_ent_coef, 0.0, 10.0)
         check_number("curriculum_share", self.curriculum_share, 1e-9, 1.0)
+        check_number("default_game_share", self.default_game_share, 0.0, 1.0)
         for entry in self.curriculum:
             if not (isinstance(entry, (tuple, list)) and len(entry) in (3, 4) and isinstance(entry[0], str)
                     and all(is_number(v) for v in entry[1:])):  # fmt: skip
                 raise ValueError(f"curriculum: every entry must be (knob name, start, end) or (knob name, start, end, share), got {entry!r}")
             if len(entry) == 4:
                 check_number(f"curriculum[{entry[0]!r}] share", entry[3], 1e-9, 1.0)
+        gate = self.curriculum_gate
+        if gate is not None:
+            if not (isinstance(gate, (tuple, list)) and len(gate) == 3 and gate[0] in EPISODE_FIGURES and is_number(gate[1])):
+                raise ValueError(f"curriculum_gate: must be None or (one of {list(EPISODE_FIGURES)}, threshold, episodes), got {gate!r}")
+            check_number("curriculum_gate episodes", gate[2], 1, 10**6, integer=True)
 
     @classmethod
     def from_dict(cls, fields: dict) -> "SelfPlayConfig":
@@ -175,7 +201,14 @@ class SelfPlayConfig(PPOConfig):
         fields = dict(fields)
         if "curriculum" in fields:
             fields["curriculum"] = tuple(tuple(entry) for entry in fields["curriculum"])
+        if fields.get("curriculum_gate") is not None:
+            fields["curriculum_gate"] = tuple(fields["curriculum_gate"])
         return super().from_dict(fields)
+
+    @property
+    def curriculum_arenas(self) -> int:
+        """How many arenas (the first ones) follow the curriculum; the others play its end."""
+        return self.n_envs - int(round(self.default_game_share * self.n_envs))
 
     def knobs_at(self, progress: float) -> dict[str, float]:
         """Every curriculum knob's value when ``progress`` (agent-steps done / budget) of training is done."""
@@ -293,8 +326,12 @@ EPISODE_FIGURES = {
 }
 
 
-def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None, vec_envs=()):
+def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None, vec_envs=(), clock: int = 0):
     """The SB3 callback of the recipe (see the module docstring); ``records`` collects one dict per episode.
+
+    The curriculum follows the callback's ``clock`` (agent-steps; ``clock`` to resume from): it
+    advances with training, only while ``config.curriculum_gate`` is open; each record carries it
+    (``curriculum_clock``).
 
     ``vec_envs``: the envs whose knobs the curriculum sets (:func:`base_envs` of the training env;
     their knobs are set on each directly, which reaches the arenas of the batched vector env and
@@ -305,15 +342,32 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
 
     n_agents = len(vec_envs[0].possible_agents) if vec_envs else 1
 
+    gate = config.curriculum_gate
+    curriculum_arenas, end = config.curriculum_arenas, config.knobs_at(1.0)
+
     class Schedules(BaseCallback):
+        def _on_training_start(self) -> None:
+            self._last_steps = self.num_timesteps
+
+        def _gate_open(self) -> bool:
+            if gate is None:
+                return True
+            key, threshold, episodes = gate
+            recent = [r[key] for r in records[-4 * int(episodes) :] if r["curriculum_arena"]][-int(episodes) :]
+            return len(recent) == int(episodes) and float(np.mean(recent)) >= threshold
+
         def _on_rollout_start(self) -> None:
             done = self.num_timesteps / max(1, total_steps)
+            if self._gate_open():
+                self.clock += self.num_timesteps - self._last_steps
+            self._last_steps = self.num_timesteps
             self.model.ent_coef = _linear(config.ent_coef, config.final_ent_coef, done)
-            self._knobs = config.knobs_at(done)
-            for env in vec_envs:
-                for name, value in self._knobs.items():
+            self._knobs = config.knobs_at(self.clock / max(1, total_steps))
+            for k, env in enumerate(vec_envs):
+                for name, value in (self._knobs if k < curriculum_arenas else end).items():
                     setattr(env, name, value)
             self.logger.record("schedule/ent_coef", self.model.ent_coef)
+            self.logger.record("schedule/curriculum_clock", self.clock)
             for name, value in self._knobs.items():
                 self.logger.record(f"schedule/{name}", value)
 
@@ -324,7 +378,9 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
             for start in np.flatnonzero(dones[::n_agents]).tolist():
                 info = infos[start * n_agents]
                 # The knobs the episode was played with (the batched env's final info says; else the schedule's).
-                record = {"agent_steps": int(self.num_timesteps), **self._knobs, **info.get("knobs", {})}
+                playing = self._knobs if start < curriculum_arenas else end
+                record = {"agent_steps": int(self.num_timesteps), "curriculum_clock": int(self.clock),
+                          "curriculum_arena": start < curriculum_arenas, **playing, **info.get("knobs", {})}  # fmt: skip
                 record.update({key: float(read(info)) for key, read in EPISODE_FIGURES.items()})
                 records.append(record)
                 for key, value in record.items():
@@ -335,4 +391,6 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                     bar.set_postfix({k: f"{np.mean([r[k] for r in recent]):.2f}" for k in ("hider_return", "hidden_fraction", "fort")})
             return True
 
-    return Schedules()
+    callback = Schedules()
+    callback.clock = int(clock)
+    return callback

@@ -15,7 +15,7 @@ from envs.hide_and_seek import forts
 from policies.ppo import PPOConfig, SharedPPO
 from policies.selfplay import SelfPlayConfig, StateObservations, base_envs, schedules, selfplay_model, state_vector_env
 
-CONFIG = SelfPlayConfig(n_envs=2, n_steps=40, batch_size=80, n_epochs=1, net_arch=(16,), curriculum_share=1.0,
+CONFIG = SelfPlayConfig(n_envs=2, n_steps=40, batch_size=80, n_epochs=1, net_arch=(16,), curriculum_share=1.0, curriculum_gate=None,
                         curriculum=(("box_at_door_probability", 1.0, 0.0), ("hider_room_probability", 1.0, 0.0)))  # fmt: skip
 #: A policy saved by the recipe before it moved to the batched vector env (SuperSuit + StateObservations).
 SAVED = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "emergence" / "policy.zip"
@@ -112,6 +112,33 @@ def test_schedules_set_the_curriculum_on_every_arena_and_record_emergence_figure
     assert model.ent_coef < CONFIG.ent_coef
 
 
+@pytest.mark.parametrize("threshold, expected", [(1.1, [1.0] * 4), (0.0, [1.0, 0.75, 0.5, 0.25])])
+def test_the_gate_holds_the_curriculum_until_the_figure_is_reached(threshold, expected):
+    """Four rollouts of 80 agent-steps (one 20-step episode per arena); the clock runs only while the
+    gate is open: never (no hidden fraction reaches 1.1), or from the first two finished episodes on."""
+    config = SelfPlayConfig(n_envs=1, n_steps=20, batch_size=80, n_epochs=1, net_arch=(8,), curriculum_share=1.0,
+                            curriculum=(("box_at_door_probability", 1.0, 0.0),), curriculum_gate=("hidden_fraction", threshold, 1))  # fmt: skip
+    model, vec = selfplay_model(env_fn, config, seed=0)
+    envs, records, seen = base_envs(vec), [], []
+    callback = schedules(config, 320, records, vec_envs=envs)
+
+    class Watch(type(callback).__mro__[1]):  # BaseCallback: the knob each rollout starts with
+        def _on_rollout_start(self):
+            seen.append(envs[0].box_at_door_probability)
+
+        def _on_step(self):
+            return True
+
+    from stable_baselines3.common.callbacks import CallbackList
+
+    model.learn(320, callback=CallbackList([callback, Watch()]))
+    assert seen == expected
+    assert [r["curriculum_clock"] for r in records] == ([0] * 4 if threshold > 1 else [0, 80, 160, 240])
+    with pytest.raises(ValueError, match=r"curriculum_gate: must be None or \(one of \['hidden_fraction'"):
+        SelfPlayConfig(curriculum_gate=("wins", 0.5, 10))
+    assert SelfPlayConfig.from_dict({"curriculum_gate": ["fort", 0.4, 400]}).curriculum_gate == ("fort", 0.4, 400)
+
+
 def test_the_schedule_reaches_the_episodes_the_learner_plays():
     config = SelfPlayConfig(n_envs=2, n_steps=20, batch_size=40, n_epochs=1, net_arch=(8,), curriculum_share=1.0)
     model, vec = selfplay_model(env_fn, config, seed=0)
@@ -155,7 +182,7 @@ def test_the_supersuit_path_trains_the_same_network():
 def test_a_policy_saved_by_the_supersuit_recipe_loads_and_acts_the_same_on_the_batched_env():
     from stable_baselines3 import PPO
 
-    vec_model, vec = selfplay_model(hide_and_seek_v1.parallel_env, SelfPlayConfig(n_envs=2), seed=0)
+    vec_model, vec = selfplay_model(hide_and_seek_v1.parallel_env, SelfPlayConfig(n_envs=2, batch_size=160), seed=0)
     model = PPO.load(SAVED, env=vec, device="cpu")  # SB3 checks the spaces: the same as when it was saved
     obs = vec.reset()
     single = StateObservations(hide_and_seek_v1.parallel_env())
@@ -170,11 +197,14 @@ def test_a_policy_saved_by_the_supersuit_recipe_loads_and_acts_the_same_on_the_b
 
 def test_the_config_is_ppos_with_the_recipes_defaults_and_checks_its_own_fields():
     config = SelfPlayConfig()
-    assert isinstance(config, PPOConfig) and config.n_envs == 4 and config.gamma == 0.98 and config.vf_coef == PPOConfig().vf_coef
+    assert isinstance(config, PPOConfig) and config.n_envs == 16 and config.gamma == 0.98 and config.vf_coef == PPOConfig().vf_coef
     assert SelfPlayConfig.from_dict(asdict(config)) == config  # a run.json's "selfplay" reads back
-    assert config.knobs_at(0.0) == {"box_at_door_probability": 1.0, "hider_room_probability": 1.0}
-    assert config.knobs_at(0.3) == pytest.approx({"box_at_door_probability": 0.5, "hider_room_probability": 0.5})
-    assert config.knobs_at(0.6) == config.knobs_at(1.0) == {"box_at_door_probability": 0.0, "hider_room_probability": 0.0}
+    start = {"hider_room_probability": 1.0, "box_at_door_probability": 1.0, "box_door_distance": 0.0, "fort_bonus": 10.0}
+    assert config.knobs_at(0.0) == start
+    assert config.knobs_at(0.35) == pytest.approx({"hider_room_probability": 0.5, "box_at_door_probability": 0.5, "box_door_distance": 2.8,
+                                                   "fort_bonus": 10.0 * (1 - 0.35 / 0.8)})  # fmt: skip
+    end = {"hider_room_probability": 0.0, "box_at_door_probability": 0.0, "box_door_distance": 4.0, "fort_bonus": 0.0}
+    assert config.knobs_at(0.8) == config.knobs_at(1.0) == end  # the last 20%: the default game
     with pytest.raises(ValueError, match="curriculum: every entry must be"):
         SelfPlayConfig(curriculum=(("box_at_door_probability", 0.5),))
     own_share = SelfPlayConfig(curriculum=(("box_at_door_probability", 1.0, 0.0), ("fort_bonus", 10.0, 0.0, 0.8)), curriculum_share=0.4)
