@@ -13,7 +13,9 @@ run folder ``--out`` (default ``benchmarks/results/emergence/``), small enough t
   the curriculum's door probability) and the evaluation;
 - ``curves.png``: those figures over training, smoothed, with the phase ends marked;
 - ``evaluation.md`` / ``evaluation.json``: trained vs trained, random and every scripted
-  opponent, ``--eval-episodes`` stochastic episodes each, with standard errors;
+  opponent, ``--eval-episodes`` stochastic episodes each, with standard errors, on the default
+  game; ``evaluation_hiders_in_room.*`` the same with the hiders starting in their room, and
+  ``evaluation_curriculum_end.*`` at the start the curriculum had reached when training ended;
 - ``phase_*.gif``: an episode of the checkpoint at the end of each phase;
 - ``scripted.md`` / ``scripted.json``: the scripted hiders against the scripted seekers
   (the game's own check that it ranks strategies right); ``scripted_hiders_in_room.*``:

@@ -8,7 +8,7 @@ Kept apart from the training loop so the report can be redone from a training fo
 from __future__ import annotations
 
 import shutil
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -180,6 +180,15 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     evaluation = evaluate_run(spec, policy, args.eval_episodes)
     write_text(out.evaluation_md, evaluation["table"] + "\n")
     write_json(out.root / "evaluation.json", report.as_json(evaluation["rows"]))
+    # The same match-ups where the game is easier for a fort: hiders starting in their room, and
+    # the start the curriculum had reached when training ended (its knobs but the reward bonus).
+    last = next((r for r in reversed(records) if r.get("curriculum_arena", True)), records[-1])
+    reached = {k: last[k] for k in ("hider_room_probability", "box_at_door_probability", "box_door_distance") if k in last}
+    variants = {"hiders_in_room": {"hider_spawn": "room"}, "curriculum_end": reached}
+    for name, extra in variants.items():
+        variant = evaluate_run(replace(spec, env_kwargs={**spec.env_kwargs, **extra}), policy, args.eval_episodes)
+        write_text(out.root / f"evaluation_{name}.md", f"env: {extra}\n\n" + variant["table"] + "\n")
+        write_json(out.root / f"evaluation_{name}.json", {"env_kwargs": extra, **report.as_json(variant["rows"])})
     scripted = write_scripted(out.root, env_fn, args.scripted_episodes)
     write_json(out.metrics, {
         "agent_steps": progress["agent_steps"], "train_seconds": progress.get("train_seconds"),

@@ -174,7 +174,7 @@ class SelfPlayConfig(PPOConfig):
     )
     curriculum_share: float = 0.7
     curriculum_gate: tuple | None = ("fort", 0.4, 400)
-    default_game_share: float = 0.25
+    default_game_share: float = 0.0
     team_networks: bool = False
 
     def __post_init__(self) -> None:

@@ -139,6 +139,27 @@ def test_the_gate_holds_the_curriculum_until_the_figure_is_reached(threshold, ex
     assert SelfPlayConfig.from_dict({"curriculum_gate": ["fort", 0.4, 400]}).curriculum_gate == ("fort", 0.4, 400)
 
 
+def test_the_default_game_arenas_play_the_curriculums_end_and_the_gate_reads_only_the_others():
+    config = SelfPlayConfig(n_envs=4, n_steps=20, batch_size=80, n_epochs=1, net_arch=(8,), curriculum_share=1.0, default_game_share=0.5,
+                            curriculum=(("box_at_door_probability", 1.0, 0.0), ("fort_bonus", 4.0, 2.0)), curriculum_gate=("fort", 0.5, 2))  # fmt: skip
+    assert config.curriculum_arenas == 2
+    model, vec = selfplay_model(env_fn, config, seed=0)
+    envs, records = base_envs(vec), []
+    callback = schedules(config, 10**6, records, vec_envs=envs)
+    model.learn(640, callback=callback)  # two rollouts of one 20-step episode per arena
+    assert [(env.box_at_door_probability, env.fort_bonus) for env in envs] == [(1.0, 4.0)] * 2 + [(0.0, 2.0)] * 2
+    later = [r for r in records if r["agent_steps"] > 320]  # episodes started after the schedule set the knobs
+    assert [r["curriculum_arena"] for r in later] == [True, True, False, False]
+    assert [r["fort_bonus"] for r in later] == [4.0, 4.0, 2.0, 2.0]
+    # A fort in every default arena's episode must not open the gate: only the curriculum arenas count.
+    for r in records:
+        r["fort"] = 0.0 if r["curriculum_arena"] else 1.0
+    model.learn(640, callback=callback, reset_num_timesteps=False)
+    assert callback.clock == 0
+    with pytest.raises(ValueError, match=r"default_game_share: must lie in \[0.0, 1.0\]"):
+        SelfPlayConfig(default_game_share=1.5)
+
+
 def test_the_schedule_reaches_the_episodes_the_learner_plays():
     config = SelfPlayConfig(n_envs=2, n_steps=20, batch_size=40, n_epochs=1, net_arch=(8,), curriculum_share=1.0)
     model, vec = selfplay_model(env_fn, config, seed=0)
