@@ -3,7 +3,9 @@
 ``L`` is 2 under v0's toggling lock (0 nothing, 1 press) and 3 under v1's
 ``hold_to_unlock`` rule (0 nothing, 1 lock, 2 unlock); the meaning of each component is
 in the env's module docstring. :func:`as_action` turns whatever a user passed for one agent
-into its 5 integers, or None when it is not an action; :func:`drive_velocities` turns action
+into its 5 integers, or None when it is not an action; :func:`sampled_rows` and
+:func:`checked_rows` turn an action dict into rows (fast for sampled actions, with an error
+that names the agent otherwise); :func:`drive_velocities` turns action
 rows into the drive's commanded velocities (for one arena or a batch of them).
 """
 
@@ -46,6 +48,34 @@ def as_action(action, nvec: np.ndarray = ACTION_NVEC) -> np.ndarray | None:
     if (row < 0).any() or (row >= nvec).any():
         return None
     return row
+
+
+def sampled_rows(actions: dict, agents, nvec: np.ndarray) -> np.ndarray | None:
+    """(N, 5) rows in ``agents`` order when every agent acts with an in-range integer array
+    (as sampled from the action space: the common case, checked cheaply); else None."""
+    if len(actions) != len(agents):
+        return None
+    rows = [actions.get(agent) for agent in agents]
+    for row in rows:
+        if type(row) is not np.ndarray or row.dtype.kind not in "iu" or row.shape != (5,):
+            return None
+    commands = np.array(rows, dtype=np.int64)
+    return None if np.count_nonzero((commands < 0) | (commands >= nvec)) else commands
+
+
+def checked_rows(actions: dict, agent_index: dict, nvec: np.ndarray) -> np.ndarray:
+    """(N, 5) rows of an action dict whose keys are known agents (rows in ``agent_index`` order);
+    a value that is not an action raises ValueError naming its agent and the allowed values."""
+    commands = np.empty((len(agent_index), 5), dtype=np.int64)
+    for agent, action in actions.items():
+        row = as_action(action, nvec)
+        if row is None:
+            raise ValueError(
+                f"actions[{agent!r}]: must be 5 integers in MultiDiscrete({nvec.tolist()}) "
+                f"(drive x, drive y, turn, grab, lock), got {action!r}"
+            )
+        commands[agent_index[agent]] = row
+    return commands
 
 
 def drive_velocities(commands: np.ndarray, max_speed: float) -> np.ndarray:

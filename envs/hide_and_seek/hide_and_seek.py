@@ -161,7 +161,7 @@ from marl.sensing import Senses
 from envs.base import ArenaEnv, ObservationLayout, aec
 from envs.vector import ArenaVectorEnv
 from envs.hide_and_seek import drawing, forts, layouts, spawns
-from envs.hide_and_seek.actions import IDLE, action_nvec, as_action, drive_velocities
+from envs.hide_and_seek.actions import IDLE, action_nvec, checked_rows, drive_velocities, sampled_rows
 from envs.hide_and_seek.batch import HideAndSeekBatch
 from envs.hide_and_seek.config import CURRICULUM_KNOBS, RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config, check_knob
 from envs.hide_and_seek.observations import Observer, global_state, state_space
@@ -373,27 +373,10 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
 
     def _parse_actions(self, actions: dict) -> np.ndarray:
         """Validate the action dict; one row of 5 integers per agent (in agent order)."""
-        nvec = self._nvec
-        if len(actions) == len(self.possible_agents):
-            # Fast path: every agent acts with an integer array, as sampled from the action space.
-            rows = [actions.get(agent) for agent in self.possible_agents]
-            for row in rows:
-                if type(row) is not np.ndarray or row.dtype.kind not in "iu" or row.shape != (5,):
-                    break
-            else:
-                commands = np.array(rows, dtype=np.int64)
-                if not np.count_nonzero((commands < 0) | (commands >= nvec)):
-                    return commands
-        self._check_action_dict(actions)
-        commands = np.empty((len(self.possible_agents), 5), dtype=np.int64)
-        for agent, action in actions.items():
-            row = as_action(action, nvec)
-            if row is None:
-                raise ValueError(
-                    f"actions[{agent!r}]: must be 5 integers in MultiDiscrete({nvec.tolist()}) "
-                    f"(drive x, drive y, turn, grab, lock), got {action!r}"
-                )
-            commands[self._agent_index[agent]] = row
+        commands = sampled_rows(actions, self.possible_agents, self._nvec)
+        if commands is None:
+            self._check_action_dict(actions)
+            commands = checked_rows(actions, self._agent_index, self._nvec)
         return commands
 
     def _apply_actions(self, commands: np.ndarray) -> None:
