@@ -68,6 +68,16 @@ def _start(mdp: MDP, V0) -> np.ndarray:
     return V
 
 
+def _certify(mdp: MDP, V: np.ndarray, TV: np.ndarray, history: list) -> tuple[np.ndarray, float, float]:
+    """What one backup V -> TV proves (gamma < 1): the midpoint of MacQueen's box around V*, its
+    half-width (the error bound, appended to ``history``) and the residual max|TV - V|; the
+    stopping step of value iteration and modified policy iteration alike."""
+    lower, upper = macqueen_box(mdp, V, TV)
+    estimate, bound = midpoint(lower, upper)
+    history.append(bound)
+    return estimate, bound, float(np.max(np.abs(TV - V), initial=0.0))
+
+
 def value_iteration(mdp: MDP, tol: float = 1e-8, max_iter: int = 1_000_000, V0: np.ndarray | None = None,
                     method: str = "jacobi") -> SolveResult:
     """Value iteration with a stopping rule that proves ``max|V - V*| <= tol``.
@@ -99,10 +109,7 @@ def value_iteration(mdp: MDP, tol: float = 1e-8, max_iter: int = 1_000_000, V0: 
             nxt = TV
         else:
             TV, nxt = gauss_seidel_sweep(mdp, V)
-        lower, upper = macqueen_box(mdp, V, TV)
-        estimate, bound = midpoint(lower, upper)
-        history.append(bound)
-        residual = float(np.max(np.abs(TV - V), initial=0.0))
+        estimate, bound, residual = _certify(mdp, V, TV, history)
         if bound <= tol:
             converged = True
             break
@@ -224,10 +231,7 @@ def modified_policy_iteration(mdp: MDP, tol: float = 1e-8, m: int = 20, max_iter
         Q = q_values(mdp, V)
         TV = max_over_actions(Q)
         sweeps += 1
-        lower, upper = macqueen_box(mdp, V, TV)
-        estimate, bound = midpoint(lower, upper)
-        history.append(bound)
-        residual = float(np.max(np.abs(TV - V), initial=0.0))
+        estimate, bound, residual = _certify(mdp, V, TV, history)
         if bound <= tol:
             converged = True
             break
