@@ -35,6 +35,7 @@ PANELS = (
     ("hider_room_probability", "curriculum: P(hiders start in room)"),
     ("box_door_distance", "curriculum: door-start distance (m)"),
     ("fort_bonus", "curriculum: fort bonus"),
+    ("door_shaping", "curriculum: door shaping"),
 )
 
 

@@ -141,8 +141,10 @@ class SelfPlayConfig(PPOConfig):
     the emergence runs): hiders in their room (``hider_room_probability`` 1 -> 0 over 70%), a
     plank across the door (``box_at_door_probability`` 1 -> 0 over 70%) then further and further
     in front of it (``box_door_distance`` 0 -> 4 m over 50%), and a reward for a fort at the end
-    of preparation (``fort_bonus`` 10 -> 0 over 80%), so that locking is worth learning before the
-    seekers are good enough to punish an unlocked door.
+    of preparation (``fort_bonus`` 10 -> 0 over 80%) and for every metre the planks come closer
+    to covering the door in preparation (``door_shaping`` 2 -> 0 over 80%), so that pushing a
+    plank home and locking it are worth learning before the seekers are good enough to punish
+    an unlocked door.
 
     curriculum_gate: ``(record key, threshold, episodes)`` or None: the curriculum's clock runs
     only while the mean of that figure (:data:`EPISODE_FIGURES`) over the last ``episodes``
@@ -171,6 +173,7 @@ class SelfPlayConfig(PPOConfig):
         ("box_at_door_probability", 1.0, 0.0),
         ("box_door_distance", 0.0, 4.0, 0.5),
         ("fort_bonus", 10.0, 0.0, 0.8),
+        ("door_shaping", 2.0, 0.0, 0.8),
     )
     curriculum_share: float = 0.7
     curriculum_gate: tuple | None = ("fort", 0.4, 400)

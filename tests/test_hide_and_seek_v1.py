@@ -144,6 +144,28 @@ def test_the_fort_bonus_rewards_the_hiders_once_as_preparation_ends_and_only_for
         env.reset(seed=0, options={"fort_bonus": 1e9})
 
 
+def test_door_shaping_pays_the_hiders_for_bringing_a_plank_to_the_door_and_sums_to_the_potentials_change():
+    pose, angle = forts.covering_pose(QUADRANT_DOOR, 0.3, (1.5, 0.5))
+    start = (pose[0] - 1.0, pose[1])  # the plank 1 m in front of the door, along the wall; a hider behind it pushes east
+    scene = {"agent_positions": {"hider_0": (start[0] - 0.6, 2.5)}, "agent_headings": {"hider_0": EAST},
+             "box_positions": [start, (1.0, 4.5)], "box_angles": [angle, 0.0]}  # fmt: skip
+    env = hide_and_seek_v1.parallel_env(hider_spawn="room", max_cycles=20, prep_fraction=0.5, door_shaping=2.0)
+    env.reset(seed=0, options=scene)
+    before = forts.door_potential(env.room, 0.3, env.box_positions, env.box_angles, (1.5, 0.5))
+    others = {a: IDLE for a in env.agents if a != "hider_0"}
+    paid = []
+    for _ in range(10):
+        _, rewards, _, _, infos = env.step({"hider_0": act(drive_x=2), **others})
+        paid.append(rewards["hider_0"])
+        assert rewards["hider_0"] == rewards["hider_1"] and rewards["seeker_0"] == 0.0
+    after = forts.door_potential(env.room, 0.3, env.box_positions, env.box_angles, (1.5, 0.5))
+    assert before == pytest.approx(-1.0, abs=0.02) and after > -0.3  # pushed most of the way
+    assert sum(paid) == pytest.approx(2.0 * (after - before)) and sum(paid) > 1.4
+    assert infos["hider_0"]["team_return"]["hider"] == pytest.approx(sum(paid))
+    _, rewards, *_ = env.step({"hider_0": act(drive_x=2), **others})
+    assert rewards["hider_0"] in (-1.0, 1.0)  # play: no shaping
+
+
 # --- locks ---------------------------------------------------------------------------------------
 
 

@@ -143,12 +143,13 @@ def test_hide_and_seek_batch_plays_grabs_locks_and_unlocks_to_the_bit(module, kw
     assert all(used[key] for key in acted), used  # the rules did act: boxes were grabbed, locked (and unlocked)
 
 
-def test_hide_and_seek_batch_pays_the_fort_bonus_as_the_parallel_env_does():
-    """Hiders pressing lock beside a plank across the door: some arenas end preparation as a fort."""
+def test_hide_and_seek_batch_pays_the_fort_bonus_and_door_shaping_as_the_parallel_env_does():
+    """Hiders pressing lock beside a plank across the door: some arenas end preparation as a fort;
+    the planks move about, so the door shaping pays something in every preparation step."""
     K, seed, kwargs = 6, 3, {"max_cycles": 12, "prep_fraction": 0.5, "box_at_door_probability": 1.0,
                              "hider_room_probability": 1.0, "fort_bonus": 3.0}  # fmt: skip
-    vec = hide_and_seek_v1.vector_env(num_envs=K, **kwargs)
-    singles = [hide_and_seek_v1.parallel_env(**kwargs) for _ in range(K)]
+    vec = hide_and_seek_v1.vector_env(num_envs=K, door_shaping=2.0, **kwargs)
+    singles = [hide_and_seek_v1.parallel_env(door_shaping=2.0, **kwargs) for _ in range(K)]
     agents = singles[0].possible_agents
     N, nvec = len(agents), singles[0].action_space(agents[0]).nvec
     vec.reset(seed=seed)
@@ -160,7 +161,7 @@ def test_hide_and_seek_batch_pays_the_fort_bonus_as_the_parallel_env_does():
         actions = rng.integers(0, nvec, size=(K * N, 5))
         actions[:, 4] = 1  # lock whatever is within reach
         _, rewards, *_ = vec.step(actions)
-        bonus_steps += int(np.count_nonzero(rewards == 3.0))
+        bonus_steps += int(np.count_nonzero(rewards >= 2.5))  # the bonus, give or take a few cm of shaping
         for k, env in enumerate(singles):
             _, r, *_ = env.step({a: actions[k * N + i] for i, a in enumerate(agents)})
             assert rewards[k * N : (k + 1) * N].tolist() == [r[a] for a in agents]
@@ -184,12 +185,13 @@ def test_knobs_are_set_per_arena_and_apply_from_the_next_episode():
     for _ in range(4):
         *_, infos = vec.step(np.zeros((12, 5), dtype=np.int64) + [1, 1, 1, 0, 0])
     # The episode that just ended was played with the knobs of its start; the next has the new ones.
-    assert infos["final_info"][0]["knobs"] == {"box_at_door_probability": 0.0, "hider_room_probability": 0.0, "fort_bonus": 0.0, "box_door_distance": 0.0}
+    assert infos["final_info"][0]["knobs"] == {"box_at_door_probability": 0.0, "hider_room_probability": 0.0, "fort_bonus": 0.0, "box_door_distance": 0.0,
+                                                "door_shaping": 0.0}
     assert np.allclose(vec.envs[0].box_positions[0], pose, atol=1e-6)  # arena 0's next episode: a plank across the door
     assert not np.allclose(vec.envs[1].box_positions[0], pose, atol=1e-6)
     room = layouts.find_room(vec.envs[1].plan)
     assert all(room.contains(env.agent_positions[:2]).all() for env in vec.envs)  # every arena's hiders in their room
-    with pytest.raises(ValueError, match=r"knobs: 'gravity' is not a knob of this env; its knobs are \['box_at_door_probability', 'hider_room_probability', 'fort_bonus', 'box_door_distance'\]"):
+    with pytest.raises(ValueError, match=r"knobs: 'gravity' is not a knob of this env; its knobs are \['box_at_door_probability', 'hider_room_probability', 'fort_bonus', 'box_door_distance', 'door_shaping'\]"):
         vec.set_knobs({"gravity": 1.0})
     with pytest.raises(ValueError, match=r"knobs\['box_at_door_probability'\]: need one value per arena chosen \(3\), got 2"):
         vec.set_knobs({"box_at_door_probability": [0.1, 0.2]})

@@ -145,11 +145,14 @@ class HideAndSeekBatch:
             arena.step(cfg.substeps)
             agents[:], boxes[:] = arena.body_states()
         self.step_count += 1
-        forts = self._prep_bookkeeping(prep, moved_before) if moved_before is not None else ()
+        if moved_before is not None:
+            self._prep_bookkeeping(prep, moved_before)
         self._sense()
         rewards = self._rewards(prep)
-        for k in forts:
-            self.envs[k]._add_fort_bonus(rewards[k * N : (k + 1) * N], self.team_return[k])
+        for k in np.flatnonzero(prep).tolist():
+            env = self.envs[k]
+            if env.shapes_preparation:
+                env._shape_preparation(rewards[k * N : (k + 1) * N], self.team_return[k], bool(self.step_count[k] == self.first._prep_steps))
         self.last_prep[:] = prep
         return rewards
 
@@ -170,19 +173,14 @@ class HideAndSeekBatch:
         for env, row in zip(self.envs, pressed):
             env._lock_pressed = row
 
-    def _prep_bookkeeping(self, prep: np.ndarray, before: np.ndarray) -> list:
-        """Box movement in preparation; at its end, the seekers let go and the fort test.
-        Returns the arenas whose room is a fort as their preparation ends (for the fort bonus)."""
-        forts = []
+    def _prep_bookkeeping(self, prep: np.ndarray, before: np.ndarray) -> None:
+        """Box movement in preparation; at its end, the seekers let go and the fort test."""
         step = self.box_state[prep, :, :2] - before
         self.box_movement[prep] += np.hypot(step[..., 0], step[..., 1]).sum(axis=1)
         for k in np.flatnonzero(prep & (self.step_count == self.first._prep_steps)).tolist():
             env = self.envs[k]
             env._pin_seekers(False)
             env._fort = env.fort_now
-            if env._fort:
-                forts.append(k)
-        return forts
 
     def _sense(self) -> None:
         """Every arena's senses in one kernel call; who sees a hider, who is out of the play area."""

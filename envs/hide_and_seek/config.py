@@ -52,9 +52,10 @@ BOX_SPAWNS = ("plan", "room")
 #: How the lock component works (see the env's module docstring).
 LOCK_RULES = ("toggle", "hold_to_unlock")
 #: The curriculum knobs, settable between episodes, and the values each may take: two
-#: probabilities, the fort bonus (a reward) and the door distance (metres).
+#: probabilities, the fort bonus (a reward), the door distance (metres) and the door shaping
+#: (a reward per metre).
 KNOB_RANGES = {"box_at_door_probability": (0.0, 1.0), "hider_room_probability": (0.0, 1.0), "fort_bonus": (0.0, 1000.0),
-               "box_door_distance": (0.0, 100.0)}
+               "box_door_distance": (0.0, 100.0), "door_shaping": (0.0, 100.0)}
 CURRICULUM_KNOBS = tuple(KNOB_RANGES)
 
 
@@ -109,6 +110,10 @@ class HideAndSeekConfig:
     box_door_distance: the fourth knob, in metres: a box the door knob starts at a door lies
         a random distance in [0, this] into the room in front of it (a start near the goal
         that a schedule moves away); 0 (the default): across the door, and no random draw.
+    door_shaping: the fifth knob, a shaping reward per metre for curricula: in every preparation
+        step the hiders get this times the change of :func:`envs.hide_and_seek.forts.door_potential`
+        (a potential-based shaping: over preparation it sums to this times how much closer
+        the planks came to covering the doors); 0 (the default) is v1's game.
     lock_rule: one of LOCK_RULES; unlock_steps: steps the unlock must be held (hold_to_unlock).
     rigid_locks: locked boxes and frozen seekers become kinematic bodies (they do not move
         at all); False: they are held by unbreakable joints, which yield a little (the
@@ -159,6 +164,7 @@ class HideAndSeekConfig:
     hider_room_probability: float = 0.0
     fort_bonus: float = 0.0
     box_door_distance: float = 0.0
+    door_shaping: float = 0.0
     lock_rule: str = "hold_to_unlock"
     unlock_steps: int = 5
     rigid_locks: bool = True

@@ -10,7 +10,8 @@ the wall's normal are tried. A plank lying across the door against the wall (ins
 out) covers it; one that leaves a gap at a jamb, stands a hand's breadth off the wall,
 or is turned end-on does not. The room is a *fort* when every one of its doors is
 covered; the env records whether it was one at the end of the preparation phase
-(``fort`` in the infos; its mean over episodes is the fort rate).
+(``fort`` in the infos; its mean over episodes is the fort rate). :func:`door_potential`
+says how far the boxes are from that (for the curriculum's ``door_shaping``).
 """
 
 from __future__ import annotations
@@ -119,3 +120,18 @@ def covering_pose(door, wall_thickness: float, box_dimensions: tuple[float, floa
     centre = 0.5 * (a + b) + normal * (0.5 * width + gap)
     angle = 0.5 * np.pi if abs(b[1] - a[1]) > abs(b[0] - a[0]) else 0.0  # the long side along the opening
     return centre, angle
+
+
+def door_potential(room, wall_thickness: float, centres: np.ndarray, angles: np.ndarray, box_dimensions: tuple[float, float]) -> float:
+    """Minus how far the boxes are from covering the room's doors: per door, the distance (m) of the
+    nearest box from its :func:`covering_pose` (centre distance plus half the box's length times
+    the sine of its turn away from the pose's angle), summed over doors; 0 when every door has a
+    box lying in its covering pose, and 0 without a room or boxes."""
+    if room is None or not len(centres):
+        return 0.0
+    total = 0.0
+    for door in room.doors:
+        pose, angle = covering_pose(door, wall_thickness, box_dimensions)
+        gap = np.hypot(centres[:, 0] - pose[0], centres[:, 1] - pose[1]) + 0.5 * box_dimensions[0] * np.abs(np.sin(angles - angle))
+        total += float(gap.min())
+    return -total

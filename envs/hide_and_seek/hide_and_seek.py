@@ -102,8 +102,9 @@ Rewards
     agent whose centre is outside the plan rectangle (the play area: only a
     physics glitch or a hand-placed start gets it there) gets an extra
     ``out_of_area_penalty`` (-10) per step. During preparation every reward is 0,
-    except the ``fort_bonus`` knob (0 by default): the hiders' reward on the step
-    preparation ends if their room is a fort then.
+    except for the curriculum's shaping knobs (0 by default): ``fort_bonus`` on the
+    step preparation ends if the hiders' room is a fort then, ``door_shaping`` as the
+    planks come closer to covering the doors.
 
 Episode End
     No terminal state: the game runs for ``max_cycles`` steps, which truncates
@@ -131,16 +132,16 @@ Arguments
     keyword of :func:`parallel_env`. ``reset(options=...)`` may place the
     scene by hand: ``agent_positions`` / ``agent_headings`` (dicts from agent
     name to (x, y) / radians), ``box_positions`` / ``box_angles`` (one entry
-    per box); ``box_at_door_probability``, ``hider_room_probability``, ``fort_bonus`` and
-    ``box_door_distance`` set those curriculum knobs from this episode on; unnamed things keep
+    per box); ``box_at_door_probability``, ``hider_room_probability``, ``fort_bonus``,
+    ``box_door_distance`` and ``door_shaping`` set those curriculum knobs from this episode on; unnamed things keep
     their seeded random start; other keys are ignored.
 
 Version History
     v1: thin walls and planks, room spawns, the hold-to-unlock lock, rigid locks and
         frozen seekers, 80-step episodes, 16 rays, plank orientation as cos 2b / sin 2b,
         random doors and the door curriculum, ``state()``, fort and chase statistics;
-        later the curriculum knobs ``hider_room_probability``, ``fort_bonus`` and
-        ``box_door_distance`` (0 by default: v1's episodes unchanged).
+        later the curriculum knobs ``hider_room_probability``, ``fort_bonus``,
+        ``box_door_distance`` and ``door_shaping`` (0 by default: v1's episodes unchanged).
     v0: initial release; later, locks and frozen seekers made rigid (a locked box
         yielded up to 1.8 cm to pushing: issue 12), ``rigid_locks=False`` for the old ones.
 """
@@ -256,6 +257,7 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
     hider_room_probability = _knob("hider_room_probability", "The hiders-in-the-room curriculum knob (see the config)")
     fort_bonus = _knob("fort_bonus", "The hiders' reward for a fort at the end of preparation (see the config)")
     box_door_distance = _knob("box_door_distance", "How far in front of the door a door-start box may lie (see the config)")
+    door_shaping = _knob("door_shaping", "The hiders' reward per metre the planks come closer to the doors in preparation (see the config)")
 
     # --- reset -------------------------------------------------------------------------
 
@@ -314,6 +316,8 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         self._pin_seekers(self._prep_steps > 0)
         self.agents = list(self.possible_agents)
         self._read_state()
+        self._shaping = (self._knob_values["fort_bonus"], self._knob_values["door_shaping"])
+        self._potential = self._door_potential() if self._shaping[1] else 0.0
         self._sense()
         self._last_prep = self._prep_steps > 0
         return self._observe(), self._infos()
@@ -360,16 +364,32 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
                 self._fort = self.fort_now
         self._sense()
         rewards = self._rewards(prep)
-        if prep and self._step_count == self._prep_steps and self._fort:
-            self._add_fort_bonus(rewards, self._team_return)
+        if prep and self.shapes_preparation:
+            self._shape_preparation(rewards, self._team_return, self._step_count == self._prep_steps)
         self._last_prep = prep
         return rewards
 
-    def _add_fort_bonus(self, rewards: np.ndarray, team_return) -> None:
-        """The ``fort_bonus`` knob into the hiders' rewards and return (their room is a fort as preparation ends)."""
-        bonus = self._knob_values["fort_bonus"]
-        rewards[self._is_hider] += bonus
-        team_return[HIDER] += bonus
+    def _door_potential(self) -> float:
+        return forts.door_potential(self.room, self.config.wall_thickness, self._box_pos, self._box_angle, self.config.box_dimensions)
+
+    @property
+    def shapes_preparation(self) -> bool:
+        """This episode has a preparation-shaping knob on (``fort_bonus``, ``door_shaping``, as at its reset)."""
+        return self._shaping != (0.0, 0.0)
+
+    def _shape_preparation(self, rewards: np.ndarray, team_return, ended: bool) -> None:
+        """The curriculum's rewards of a preparation step (``ended``: its last), into the hiders'
+        rewards and return: ``door_shaping`` times the change of the door potential, and
+        ``fort_bonus`` on the step preparation ends if the room is a fort then."""
+        (bonus, shaping), gain = self._shaping, 0.0
+        if shaping:
+            potential = self._door_potential()
+            gain, self._potential = shaping * (potential - self._potential), potential
+        if ended and self._fort:
+            gain += bonus
+        if gain:
+            rewards[self._is_hider] += gain
+            team_return[HIDER] += gain
 
     def _parse_actions(self, actions: dict) -> np.ndarray:
         """Validate the action dict; one row of 5 integers per agent (in agent order)."""
