@@ -166,6 +166,7 @@ from envs.hide_and_seek.actions import IDLE, action_nvec, checked_rows, drive_ve
 from envs.hide_and_seek.batch import HideAndSeekBatch
 from envs.hide_and_seek.config import CURRICULUM_KNOBS, RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config, check_knob
 from envs.hide_and_seek.observations import Observer, global_state, state_space
+from envs.hide_and_seek.shaping import PreparationShaping
 from envs.hide_and_seek.state import TEAMS, PublicState
 from envs.hide_and_seek.tools import BoxTools
 
@@ -184,7 +185,7 @@ def _knob(name: str, doc: str) -> property:
     return property(get, set, doc=f"{doc}; set it between episodes, it applies from the next reset.")
 
 
-class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
+class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
     """Hiders vs seekers, v1. Build it with :func:`parallel_env` / :func:`env`."""
 
     config_class = HideAndSeekConfig
@@ -316,8 +317,7 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
         self._pin_seekers(self._prep_steps > 0)
         self.agents = list(self.possible_agents)
         self._read_state()
-        self._shaping = (self._knob_values["fort_bonus"], self._knob_values["door_shaping"])
-        self._potential = self._door_potential() if self._shaping[1] else 0.0
+        self._start_shaping()
         self._sense()
         self._last_prep = self._prep_steps > 0
         return self._observe(), self._infos()
@@ -368,28 +368,6 @@ class HideAndSeekEnv(BoxTools, PublicState, ArenaEnv):
             self._shape_preparation(rewards, self._team_return, self._step_count == self._prep_steps)
         self._last_prep = prep
         return rewards
-
-    def _door_potential(self) -> float:
-        return forts.door_potential(self.room, self.config.wall_thickness, self._box_pos, self._box_angle, self.config.box_dimensions)
-
-    @property
-    def shapes_preparation(self) -> bool:
-        """This episode has a preparation-shaping knob on (``fort_bonus``, ``door_shaping``, as at its reset)."""
-        return self._shaping != (0.0, 0.0)
-
-    def _shape_preparation(self, rewards: np.ndarray, team_return, ended: bool) -> None:
-        """The curriculum's rewards of a preparation step (``ended``: its last), into the hiders'
-        rewards and return: ``door_shaping`` times the change of the door potential, and
-        ``fort_bonus`` on the step preparation ends if the room is a fort then."""
-        (bonus, shaping), gain = self._shaping, 0.0
-        if shaping:
-            potential = self._door_potential()
-            gain, self._potential = shaping * (potential - self._potential), potential
-        if ended and self._fort:
-            gain += bonus
-        if gain:
-            rewards[self._is_hider] += gain
-            team_return[HIDER] += gain
 
     def _parse_actions(self, actions: dict) -> np.ndarray:
         """Validate the action dict; one row of 5 integers per agent (in agent order)."""
