@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import asdict
 from datetime import datetime
 from pathlib import Path
 
@@ -66,6 +67,11 @@ def train(args, config: SelfPlayConfig) -> None:
     progress = work / "progress.json"
     saved = read_json(progress, "progress") if progress.exists() else {"curve": [], "train_seconds": 0.0}
     records: list = saved["curve"]
+    # Every recipe this training folder has run with, from the agent-step it took over (a resume
+    # may change the recipe, e.g. --default-game-share; the report keeps them in run.json).
+    configs: list = saved.get("configs", [])
+    if not configs or configs[-1]["selfplay"] != asdict(config):
+        configs.append({"from_agent_steps": saved.get("agent_steps", 0), "selfplay": asdict(config)})
     model, vec = selfplay_model(env_fn, config, seed=args.seed, tensorboard_log=str(work / "tb"))
     latest = sorted(chunks.glob("policy_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
     if latest:
@@ -80,8 +86,8 @@ def train(args, config: SelfPlayConfig) -> None:
         model.learn(min(args.chunk, args.steps - model.num_timesteps), callback=callback, reset_num_timesteps=False, tb_log_name="ppo")
         model.save(chunks / f"policy_{model.num_timesteps}.zip")
         elapsed = time.perf_counter() - t0
-        write_json(progress, {"agent_steps": model.num_timesteps, "curriculum_clock": callback.clock, "curve": records,
-                              "train_seconds": saved["train_seconds"] + elapsed})  # fmt: skip
+        write_json(progress, {"agent_steps": model.num_timesteps, "curriculum_clock": callback.clock, "configs": configs,
+                              "curve": records, "train_seconds": saved["train_seconds"] + elapsed})  # fmt: skip
         print(f"[{datetime.now():%H:%M:%S}] {model.num_timesteps:,} agent-steps, {elapsed / 60:.1f} min", flush=True)
     bar.close()
 
@@ -98,6 +104,8 @@ def main(argv=None) -> int:
     parser.add_argument("--scripted-episodes", type=int, default=100, help="episodes per cell of the scripted players' table")
     parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
     parser.add_argument("--team-networks", action="store_true", help="one set of hidden layers per team (policies.team_networks)")
+    parser.add_argument("--default-game-share", type=float, default=SelfPlayConfig.default_game_share,
+                        help="share of arenas that always play the default game (SelfPlayConfig.default_game_share)")
     parser.add_argument("--scripted-only", action="store_true", help="only (re)write the scripted players' tables into --out")
     args = parser.parse_args(argv)
     import emergence_report  # beside this file
@@ -105,7 +113,7 @@ def main(argv=None) -> int:
     if args.scripted_only:
         emergence_report.write_scripted(Path(args.out), env_fn, args.scripted_episodes)
         return 0
-    config = SelfPlayConfig(team_networks=args.team_networks)
+    config = SelfPlayConfig(team_networks=args.team_networks, default_game_share=args.default_game_share)
     if not args.report_only:
         train(args, config)
 

@@ -166,7 +166,9 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     spec = TrainSpec(env="hide_and_seek", env_kwargs=dict(env_kwargs), algo="ppo", seed=args.seed, steps=progress["agent_steps"],
                      eval_episodes=args.eval_episodes, gif_steps=80)  # fmt: skip
     shutil.copyfile(chunks[-1], out.policy)
-    write_json(out.run_json, {"spec": asdict(spec), "selfplay": asdict(config), "created": datetime.now(timezone.utc).isoformat(),
+    write_json(out.run_json, {"spec": asdict(spec), "selfplay": progress["configs"][-1]["selfplay"] if progress.get("configs") else asdict(config),
+                              "selfplay_history": progress.get("configs", []),
+                              "created": datetime.now(timezone.utc).isoformat(),
                               "note": "trained by benchmarks/emergence.py (policies.selfplay); marl eval reads it"})  # fmt: skip
     plot_curves(out.root / "curves.png", records, marks, window)
 
