@@ -31,7 +31,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from datetime import datetime
 from pathlib import Path
 
@@ -104,6 +104,7 @@ def main(argv=None) -> int:
     parser.add_argument("--scripted-episodes", type=int, default=100, help="episodes per cell of the scripted players' table")
     parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
     parser.add_argument("--team-networks", action="store_true", help="one set of hidden layers per team (policies.team_networks)")
+    parser.add_argument("--door-shaping", type=float, default=None, help="the door shaping's start value (the recipe's: 2 per metre)")
     parser.add_argument("--default-game-share", type=float, default=SelfPlayConfig.default_game_share,
                         help="share of arenas that always play the default game (SelfPlayConfig.default_game_share)")
     parser.add_argument("--scripted-only", action="store_true", help="only (re)write the scripted players' tables into --out")
@@ -114,6 +115,9 @@ def main(argv=None) -> int:
         emergence_report.write_scripted(Path(args.out), env_fn, args.scripted_episodes)
         return 0
     config = SelfPlayConfig(team_networks=args.team_networks, default_game_share=args.default_game_share)
+    if args.door_shaping is not None:  # the door shaping's start (annealed as the recipe anneals it)
+        curriculum = tuple((*c[:1], args.door_shaping, *c[2:]) if c[0] == "door_shaping" else c for c in config.curriculum)
+        config = replace(config, curriculum=curriculum)
     if not args.report_only:
         train(args, config)
 
