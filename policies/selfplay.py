@@ -140,7 +140,9 @@ class SelfPlayConfig(PPOConfig):
     fort is one step away and move the start back to the default game (why: docs/benchmarks.md,
     the emergence runs): hiders in their room (``hider_room_probability`` 1 -> 0 over 70%), a
     plank across the door (``box_at_door_probability`` 1 -> 0 over 70%) then further and further
-    in front of it (``box_door_distance`` 0 -> 4 m over 50%), and a reward for a fort at the end
+    in front of it (``box_door_distance`` 0 -> 4 m over 50%; once past 0.1 m, never closer than
+    that, ``box_door_min_distance``: a plank 5 cm off the wall is a fort when locked where it
+    lies, which taught the runs before to lock at once and never push), and a reward for a fort at the end
     of preparation (``fort_bonus`` 10 -> 0 over 80%) and for every metre the planks come closer
     to covering the door in preparation (``door_shaping`` 2 -> 0 over 80%), so that pushing a
     plank home and locking it are worth learning before the seekers are good enough to punish
@@ -172,6 +174,7 @@ class SelfPlayConfig(PPOConfig):
         ("hider_room_probability", 1.0, 0.0),
         ("box_at_door_probability", 1.0, 0.0),
         ("box_door_distance", 0.0, 4.0, 0.5),
+        ("box_door_min_distance", 0.1, 0.1),
         ("fort_bonus", 10.0, 0.0, 0.8),
         ("door_shaping", 2.0, 0.0, 0.8),
     )

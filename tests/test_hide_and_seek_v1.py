@@ -343,6 +343,12 @@ def test_the_door_distance_knob_starts_the_plank_in_front_of_the_door_within_the
     assert 0.0 <= min(shifts) < 0.5 and 1.5 < max(shifts) <= 2.0  # spread over [0, 2] m, the door's normal is -x
     env.reset(seed=0, options={"box_door_distance": 0.0})  # back to 0: across the door, the same draws as before
     assert env.box_positions.tolist() == across[0]
+    env.reset(seed=0, options={"box_door_distance": 0.5, "box_door_min_distance": 0.3})
+    shifts = []
+    for seed in range(20):
+        env.reset(seed=seed)
+        shifts.append(pose[0] - env.box_positions[0][0])
+    assert 0.3 <= min(shifts) < 0.35 and 0.45 < max(shifts) <= 0.5  # never closer than the least distance
     with pytest.raises(ValueError, match=r"box_door_distance: must lie in \[0.0, 100.0\], got -0.5"):
         env.box_door_distance = -0.5
 

@@ -52,10 +52,10 @@ BOX_SPAWNS = ("plan", "room")
 #: How the lock component works (see the env's module docstring).
 LOCK_RULES = ("toggle", "hold_to_unlock")
 #: The curriculum knobs, settable between episodes, and the values each may take: two
-#: probabilities, the fort bonus (a reward), the door distance (metres) and the door shaping
+#: probabilities, the fort bonus (a reward), the door distances (metres) and the door shaping
 #: (a reward per metre).
 KNOB_RANGES = {"box_at_door_probability": (0.0, 1.0), "hider_room_probability": (0.0, 1.0), "fort_bonus": (0.0, 1000.0),
-               "box_door_distance": (0.0, 100.0), "door_shaping": (0.0, 100.0)}
+               "box_door_distance": (0.0, 100.0), "box_door_min_distance": (0.0, 100.0), "door_shaping": (0.0, 100.0)}
 CURRICULUM_KNOBS = tuple(KNOB_RANGES)
 
 
@@ -110,6 +110,8 @@ class HideAndSeekConfig:
     box_door_distance: the fourth knob, in metres: a box the door knob starts at a door lies
         a random distance in [0, this] into the room in front of it (a start near the goal
         that a schedule moves away); 0 (the default): across the door, and no random draw.
+        ``box_door_min_distance`` (a knob too, 0 by default): the least of that distance (as long
+        as it is below ``box_door_distance``), so a start is never a lock away from a fort.
     door_shaping: the fifth knob, a shaping reward per metre for curricula: in every preparation
         step the hiders get this times the change of :func:`envs.hide_and_seek.forts.door_potential`
         (a potential-based shaping: over preparation it sums to this times how much closer
@@ -164,6 +166,7 @@ class HideAndSeekConfig:
     hider_room_probability: float = 0.0
     fort_bonus: float = 0.0
     box_door_distance: float = 0.0
+    box_door_min_distance: float = 0.0
     door_shaping: float = 0.0
     lock_rule: str = "hold_to_unlock"
     unlock_steps: int = 5

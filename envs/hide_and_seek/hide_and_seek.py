@@ -132,16 +132,18 @@ Arguments
     keyword of :func:`parallel_env`. ``reset(options=...)`` may place the
     scene by hand: ``agent_positions`` / ``agent_headings`` (dicts from agent
     name to (x, y) / radians), ``box_positions`` / ``box_angles`` (one entry
-    per box); ``box_at_door_probability``, ``hider_room_probability``, ``fort_bonus``,
-    ``box_door_distance`` and ``door_shaping`` set those curriculum knobs from this episode on; unnamed things keep
-    their seeded random start; other keys are ignored.
+    per box); any of the curriculum knobs (``knobs``: ``box_at_door_probability``,
+    ``hider_room_probability``, ``fort_bonus``, ``box_door_distance``,
+    ``box_door_min_distance``, ``door_shaping``) sets it from this episode on; unnamed
+    things keep their seeded random start; other keys are ignored.
 
 Version History
     v1: thin walls and planks, room spawns, the hold-to-unlock lock, rigid locks and
         frozen seekers, 80-step episodes, 16 rays, plank orientation as cos 2b / sin 2b,
         random doors and the door curriculum, ``state()``, fort and chase statistics;
         later the curriculum knobs ``hider_room_probability``, ``fort_bonus``,
-        ``box_door_distance`` and ``door_shaping`` (0 by default: v1's episodes unchanged).
+        ``box_door_distance``, ``box_door_min_distance`` and ``door_shaping`` (0 by default:
+        v1's episodes unchanged).
     v0: initial release; later, locks and frozen seekers made rigid (a locked box
         yielded up to 1.8 cm to pushing: issue 12), ``rigid_locks=False`` for the old ones.
 """
@@ -258,6 +260,7 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
     hider_room_probability = _knob("hider_room_probability", "The hiders-in-the-room curriculum knob (see the config)")
     fort_bonus = _knob("fort_bonus", "The hiders' reward for a fort at the end of preparation (see the config)")
     box_door_distance = _knob("box_door_distance", "How far in front of the door a door-start box may lie (see the config)")
+    box_door_min_distance = _knob("box_door_min_distance", "How far in front of the door a door-start box lies at least (see the config)")
     door_shaping = _knob("door_shaping", "The hiders' reward per metre the planks come closer to the doors in preparation (see the config)")
 
     # --- reset -------------------------------------------------------------------------
@@ -281,7 +284,7 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
         else:
             agent_xy, box_xy, box_angles = spawns.room_spawns(
                 cfg, self.plan, self.room, walls, self._rng,
-                *(self._knob_values[k] for k in ("box_at_door_probability", "hider_room_probability", "box_door_distance")),
+                *(self._knob_values[k] for k in ("box_at_door_probability", "hider_room_probability", "box_door_distance", "box_door_min_distance")),
             )
         headings = self._rng.uniform(0.0, 2.0 * math.pi, cfg.n_agents)
         for name, xy in options.get("agent_positions", {}).items():

@@ -58,16 +58,18 @@ def _overlaps(a, b, margin: float) -> bool:
     return a[0] < b[2] + margin and b[0] < a[2] + margin and a[1] < b[3] + margin and b[1] < a[3] + margin
 
 
-def _near_door(door, wall_thickness: float, dims, distance: float, static: list, boxes: list, rng) -> tuple[np.ndarray, float]:
+def _near_door(door, wall_thickness: float, dims, distance: float, static: list, boxes: list, rng,
+               min_distance: float = 0.0) -> tuple[np.ndarray, float]:  # fmt: skip
     """A box lying across ``door`` inside the room, moved into the room by a random distance in
-    [0, ``distance``] m along the door's normal (the first of TRIES draws that keeps it clear of
-    walls and boxes; none: across the door). ``distance`` 0 draws nothing."""
+    [min(``min_distance``, ``distance``), ``distance``] m along the door's normal (the first of
+    TRIES draws that keeps it clear of walls and boxes; none: across the door). ``distance`` 0
+    draws nothing."""
     centre, angle = forts.covering_pose(door, wall_thickness, dims)
     if distance <= 0:
         return centre, angle
     normal = door.opening(wall_thickness)[2]
     for _ in range(TRIES):
-        moved = centre + normal * rng.uniform(0.0, distance)
+        moved = centre + normal * rng.uniform(min(min_distance, distance), distance)
         box = _aabb(moved, angle, dims)
         if not any(_overlaps(box, w, CLEARANCE) for w in static) and not any(_overlaps(box, _aabb(c, a, dims), CLEARANCE) for c, a in boxes):
             return moved, angle
@@ -75,12 +77,13 @@ def _near_door(door, wall_thickness: float, dims, distance: float, static: list,
 
 
 def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Generator, door_probability: float,
-                room_probability: float = 0.0, door_distance: float = 0.0):  # fmt: skip
+                room_probability: float = 0.0, door_distance: float = 0.0, door_min_distance: float = 0.0):  # fmt: skip
     """v1: (agent centres (N, 2), box centres (B, 2), box angles (B,)) as the module docstring says.
 
     ``room_probability`` > 0 draws once whether the hiders start in the room; at 0 nothing is
     drawn, so the generator's stream (and every seed's episode) is the same as without it.
-    ``door_distance``: how far into the room a box that starts at a door may lie (:func:`_near_door`)."""
+    ``door_distance`` / ``door_min_distance``: how far into the room a box that starts at a door
+    lies at most / at least (:func:`_near_door`)."""
     dims = cfg.box_dimensions
     static = [tuple(w) for w in walls.tolist()] + [(-1.0, -1.0, plan.width + 1.0, 0.0), (-1.0, plan.height, plan.width + 1.0, plan.height + 1.0),
                                                    (-1.0, 0.0, 0.0, plan.height), (plan.width, 0.0, plan.width + 1.0, plan.height)]  # fmt: skip
@@ -89,7 +92,7 @@ def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Ge
         doors = list(room.doors) if room is not None else []
         for door in doors:
             if len(boxes) < cfg.n_boxes and rng.random() < door_probability:
-                boxes.append(_near_door(door, cfg.wall_thickness, dims, door_distance, static, boxes, rng))
+                boxes.append(_near_door(door, cfg.wall_thickness, dims, door_distance, static, boxes, rng, door_min_distance))
         room_cells = sorted(room.cells) if room is not None else list(plan.free_cells)  # 'rooms': no one room
         while len(boxes) < cfg.n_boxes:
             for _ in range(TRIES):
