@@ -198,3 +198,79 @@ def closest_move(direction) -> tuple[int, int]:
         return float(d @ direction) / max(float(np.hypot(*d)), 1e-9)
 
     return max((m for m in MOVES if m != (1, 1)), key=cosine)
+
+
+#: Legs: the plank's centre counts as level with the door within this lateral distance (m).
+LEVEL = 0.12
+#: Depth (m, centre from the door's wall face into the room) from which a plank may travel sideways and turn.
+DEPTH_LO = 1.0
+#: Clearance (m) from its centre to every wall a plank needs to turn in place (its half-diagonal is 0.79 m).
+TURN_CLEAR = 0.8
+#: The builder starts a leg's carry once its push is within SQUARE (rad) of the leg's line, and
+#: carries on while within KEEP_PUSH pushing or KEEP_PULL pulling (measured: a push holds its
+#: angle within about 10 degrees and slews beyond 20; a pull holds within about 24).
+SQUARE, KEEP_PUSH, KEEP_PULL = 0.12, 0.2, 0.35
+#: Cost of turning a held plank in place, steps to start and stop plus steps per radian, and of
+#: carrying it, steps per metre (measured: about 35 degrees a step; 0.4 m a step).
+TURN_OVERHEAD, TURN_STEPS, CARRY_STEPS = 1.0, 2.0, 2.5
+
+
+def angle_between(u, v) -> float:
+    """The unsigned angle (rad) between the directions of vectors ``u`` and ``v``."""
+    return abs(wrap(math.atan2(v[1], v[0]) - math.atan2(u[1], u[0])))
+
+
+def turn_cost(angle: float) -> float:
+    """Steps to turn a held plank by ``angle`` radians in place (none within :data:`SQUARE`)."""
+    return TURN_OVERHEAD + TURN_STEPS * angle if angle > SQUARE else 0.0
+
+
+def plan_leg(centre, push, poses: dict, clear, inside) -> tuple[float, np.ndarray, np.ndarray, str]:
+    """The next leg of the plank's way to the door: (cost in steps, ``pushed``, ``move``, kind).
+
+    ``push`` is the unit vector from the builder to the plank's centre (it holds the middle of
+    a long face, so the plank lies across ``push``): the plank moves straight only along that
+    line, pushed (move = push) or pulled (move = -push). A leg turns the plank in place until
+    ``push`` is ``pushed`` (one of the eight drive directions), then carries it along ``move``.
+    Kinds: ``"final"``, from level with the door, the broadside push onto the wall (pushed =
+    move = towards the wall); ``"side"``, before it, a carry straight along the wall or 45
+    degrees off it, pushed or pulled, whichever is cheapest in turning (this leg's and the
+    final's) and carrying, ending :data:`DEPTH_LO` or more from the wall with room to turn
+    (``clear(point)``: metres from ``point`` to the nearest wall; ``inside(point)``: in the
+    room); ``"free"``, where it may not turn (too near a wall) and no leg goes without turning,
+    a short carry along the line it lies on towards open floor.
+    """
+    normal, along = poses["normal"], poses["along"]
+    centre = np.asarray(centre, dtype=np.float64)
+    offset = centre - poses["mid"]
+    lateral, depth = float(offset @ along), float(offset @ normal)
+    final = -normal
+    may_turn = clear(centre) >= TURN_CLEAR
+    best = None
+    if abs(lateral) < LEVEL:
+        turn = angle_between(push, final)
+        if may_turn or turn <= SQUARE:
+            best = (turn_cost(turn) + CARRY_STEPS * depth, final, final, "final")
+    else:
+        sign = -math.copysign(1.0, lateral)
+        for slant in (0.0, 1.0, -1.0):
+            move = sign * along + slant * normal
+            move = move / float(np.hypot(*move))
+            distance = abs(lateral) / abs(float(move @ along))
+            end = centre + distance * move
+            end_depth = float((end - poses["mid"]) @ normal)
+            if end_depth < DEPTH_LO or not inside(end) or clear(end) < TURN_CLEAR:
+                continue
+            for pushed in (move, -move):
+                turn = angle_between(push, pushed)
+                if turn > SQUARE and not may_turn:
+                    continue
+                cost = turn_cost(turn) + turn_cost(angle_between(pushed, final)) + CARRY_STEPS * (distance + end_depth)
+                if best is None or cost < best[0]:
+                    best = (cost, pushed, move, "side")
+    if best is None:  # no leg from here: carry it, as it lies, the way that gains most room
+        line = np.array(closest_move(push), dtype=np.float64) - 1.0
+        line = line / float(np.hypot(*line))
+        way = max((line, -line), key=lambda m: clear(centre + 0.5 * m) - (0.0 if inside(centre + 0.5 * m) else 9.0))
+        best = (99.0, line, way, "free")
+    return best
