@@ -213,29 +213,6 @@ class FortBuildingHiders(HidingHiders):
     #: pushed slanted as it lies, it would slew (seeds 1000-1099: 0.90 hidden with this, 0.85
     #: without; held-out seeds 2000-2099: 0.86 and 0.84).
     AIM_DEPTH, AIM_ALONG = 1.0, 0.7
-    #: On the final leg the plank stays level with the door within this lateral distance (m).
-    STAY_LEVEL = 0.25
-    #: On the wall, a plank is slid along it to cover the door only from this lateral distance (m)
-    #: or nearer (both its ends then lie on the wall beyond the jambs; from farther its leading
-    #: end would swing into the doorway), and a leg is planned afresh after LEG_STEPS steps.
-    SLIDE_LEVEL, LEG_STEPS = 0.22, 10
-    #: Seconds of its velocity a builder carrying a plank coasts on in a step (measured: braking
-    #: from 2.5 m/s it still goes 0.33 m).
-    COAST = 0.13
-    #: The last CREEP (m) of a sideways leg go one move at a time from standing (no overshoot).
-    CREEP = 0.5
-    #: Depth (m, centre from the wall face) below which the plank lies on the wall (half its width and a little).
-    AT_WALL = 0.32
-    #: Within NEAR_WALL (m) of the wall the final push carries on while within KEEP_NEAR (rad) of
-    #: square: the wall squares what is left.
-    NEAR_WALL, KEEP_NEAR = 1.0, 0.6
-    #: Depth (m) of the strip in front of the door a plank crosses on its final push.
-    WAY_DEPTH = 1.0
-    #: Depth (m, centre from the wall face) at which the final leg waits while a hider is outside.
-    WAIT_DEPTH = 1.2
-    #: Squaring a plank: walk round it while more than FAST_TURN (rad) off; nearer, single moves
-    #: from standing (below STILL m/s): across while more than NUDGE off, slanted into it within.
-    FAST_TURN, NUDGE, STILL = 0.9, 0.45, 0.3
 
     def __init__(self, env, seed: int = 0):
         super().__init__(env, seed)
@@ -266,8 +243,7 @@ class FortBuildingHiders(HidingHiders):
         jobs, hiders, boxes = {}, list(self.hiders()), list(range(len(env.box_positions)))
         for door in room.doors:
             poses = plank_handling.door_poses(door, env.config.wall_thickness, env.config.box_dimensions)
-            blocking = [b for b in boxes if self._in_the_way(b, poses)]  # a plank on the door's spot must be the one
-            options = [(self._job_cost(h, b, side, poses), int(h), b, side) for h in hiders for b in (blocking or boxes) for side in (1, -1)]
+            options = [(self._job_cost(h, b, side, poses), int(h), b, side) for h in hiders for b in boxes for side in (1, -1)]
             if not options:
                 break
             _, hider, box, side = min(options)
@@ -275,17 +251,6 @@ class FortBuildingHiders(HidingHiders):
             hiders.remove(hider)
             boxes.remove(box)
         return jobs
-
-    def _in_the_way(self, box: int, poses: dict) -> bool:
-        """True when plank ``box`` lies where a plank pushed across the door goes (the strip along the
-        wall in front of the door, a plank length wide and WAY_DEPTH deep)."""
-        env = self.env
-        centre, angle, half = env.box_positions[box], float(env.box_angles[box]), env.box_half_extents[box]
-        corners = np.array([[sx * half[0], sy * half[1]] for sx in (-1, 0, 1) for sy in (-1, 0, 1)])
-        points = centre + corners @ plank_handling.rotation(angle).T
-        normal, along = poses["normal"], poses["along"]
-        depth, lateral = (points - poses["mid"]) @ normal, (points - poses["mid"]) @ along
-        return bool(((depth < self.WAY_DEPTH) & (np.abs(lateral) < env.config.box_dimensions[0] * 0.5 + 0.1)).any())
 
     def _stage(self, poses: dict, box: int) -> np.ndarray:
         """Where the plank is parked while the door stays open: flat on the wall, one plank length
@@ -431,85 +396,30 @@ class FortBuildingHiders(HidingHiders):
         return self._move(i, self._best_move(i, to_face), centre)
 
     def _carry(self, i: int, job: dict) -> np.ndarray:
-        """One step of the held plank's way across the door, leg by leg (:func:`policies.plank_handling.plan_leg`):
-        square it to the leg's line (:meth:`_square`), carry it along the line; on the final leg
-        (broadside onto the wall) wait :attr:`WAIT_DEPTH` off the wall while some hider is still
-        outside; lock it as soon as it covers the door."""
+        """Turn the held plank along the wall, push it flat against the wall and slide it to the
+        parking spot, or across the door once every other hider is in; lock it as soon as it covers the door."""
         env = self.env
         box, door, poses = job["box"], job["door"], job["poses"]
         centre, half = env.box_positions[box], env.box_half_extents
         covered = forts.door_covered(door, env.config.wall_thickness, centre[None], env.box_angles[box : box + 1], half[box : box + 1], env.arena.static_boxes)
         if covered:  # lock it where it lies; no push this step, so it is not sunk in the wall
             return self._move(i, (1, 1), centre, grab=1, lock=self.LOCK)
-        position = env.agent_positions[i]
-        push = (centre - position) / max(float(np.hypot(*(centre - position))), 1e-9)
         normal, along = poses["normal"], poses["along"]
-        lateral, depth = float((centre - poses["mid"]) @ along), float((centre - poses["mid"]) @ normal)
-        speed = float(np.hypot(*self._velocity[i]))
-        walls, room = env.arena.static_boxes, env.room
+        goal = poses["cover"] if self._others_inside(i, poses) else job["stage"]
+        slide = self._slide(float((goal - centre) @ along), float(self._velocity[i] @ along))
+        depth = float((centre - poses["mid"]) @ normal) - 0.5 * env.config.box_dimensions[1]
+        press = 0.0 if depth < 0.02 and slide else 1.0  # flat on the wall: slide without pressing
+        command = -normal * press + slide * along
+        aim = None  # the angle to turn it to first: along the wall, or (far off it) in line with a slanted push
+        if press and slide and depth > self.AIM_DEPTH and abs(float((goal - centre) @ along)) > self.AIM_ALONG:
+            grip = plank_handling.to_local(env.agent_positions[i], centre, float(env.box_angles[box]))
+            aim = plank_handling.wrap(math.atan2(command[1], command[0]) - math.atan2(-grip[1], -grip[0]))
+        turn = self._turn(i, job, aim)
+        if turn is not None:
+            return turn
+        return self._move(i, tuple(1 + int(np.sign(round(float(c), 6))) for c in command), centre, grab=1)
 
-        def clear(point) -> float:
-            return float(plank_handling.clearance(point, walls)[0])
-
-        leg = job.get("leg")
-        if leg is not None:  # is the leg done (or spoilt)?
-            _, pushed, move, kind = leg
-            if kind == "side" and ((abs(lateral) < plank_handling.LEVEL and speed < self.STILL) or lateral * float(move @ along) > 0.1):
-                leg = None
-            elif kind == "final" and abs(lateral) > self.STAY_LEVEL:
-                leg = None
-            elif kind == "free" and clear(centre) >= plank_handling.TURN_CLEAR + 0.05:
-                leg = None
-            elif job["leg_steps"] > self.LEG_STEPS:  # stuck: try again from here
-                leg = None
-        if leg is None:
-            leg = plank_handling.plan_leg(centre, push, poses, clear, lambda q: bool(room.contains(q)[0]))
-            job["leg"], job["carrying"], job["leg_steps"] = leg, False, 0
-        _, pushed, move, kind = leg
-        job["leg_steps"] += 1
-        error = plank_handling.angle_between(push, pushed)
-        keep = plank_handling.KEEP_PULL if float(pushed @ move) < 0 else plank_handling.KEEP_PUSH
-        if kind == "final" and depth < self.NEAR_WALL:
-            keep = self.KEEP_NEAR  # the wall squares it from here
-        if error > (keep if job["carrying"] else plank_handling.SQUARE):
-            job["carrying"] = False
-            if clear(centre) < plank_handling.TURN_CLEAR - 0.1 and kind != "free":
-                job["leg"] = None  # no room to turn it here: another leg
-            return self._square(i, centre, push, pushed, speed)
-        job["carrying"] = True
-        if kind == "final":
-            if not self._others_inside(i, poses) and depth <= self.WAIT_DEPTH:
-                job["leg_steps"] = 0
-                return self._move(i, (1, 1), centre, grab=1)
-            if depth < self.AT_WALL:  # on the wall but not over the door: slide it along, pressed flat
-                if abs(lateral) > self.SLIDE_LEVEL:  # its leading end would swing into the doorway
-                    job["leg"] = None
-                    return self._move(i, plank_handling.closest_move(normal), centre, grab=1)
-                move = -normal - math.copysign(1.0, lateral) * along
-        elif kind == "side":  # drive on unless braking now stops it nearer the end of the leg
-            left = abs(lateral) / abs(float(move @ along))
-            moving = float(self._velocity[i] @ move)
-            driven = plank_handling.COMMAND_SHARE * env.config.max_speed * env.config.step_seconds + self.COAST * moving
-            creep = left < self.CREEP and speed >= self.STILL  # near the end: one move at a time from standing
-            if abs(lateral) < plank_handling.LEVEL or creep or abs(left - driven) >= abs(left - self.COAST * moving):
-                return self._move(i, (1, 1), centre, grab=1)
-        return self._move(i, plank_handling.closest_move(move), centre, grab=1)
-
-    def _square(self, i: int, centre, push, pushed, speed: float) -> np.ndarray:
-        """One step of turning the held plank about its centre until the builder's push is ``pushed``:
-        walking round it while far off (about 40 degrees a step), then, from standing, single
-        moves across the line to the centre (about 35 degrees) or slanted into it (about 15)."""
-        error = plank_handling.wrap(math.atan2(pushed[1], pushed[0]) - math.atan2(push[1], push[0]))
-        r = centre - self.env.agent_positions[i]
-        across = np.array([r[1], -r[0]]) * math.copysign(1.0, error)  # turns the push towards ``pushed``
-        if abs(error) <= self.FAST_TURN:
-            if speed >= self.STILL:
-                return self._move(i, (1, 1), centre, grab=1)
-            if abs(error) <= self.NUDGE:
-                across = across + r
-        return self._move(i, plank_handling.closest_move(across), centre, grab=1)
-
-    def _turn(self, i: int, job: dict, aim: float | None = None, tolerance: float | None = None):
+    def _turn(self, i: int, job: dict, aim: float | None = None):
         """One step of turning the held plank until its long side lies along the wall (or to the
         angle ``aim``), walking round its centre, braking as it swings near, moving it towards
         open floor if it jams; None once it is within :attr:`TURN_FIRST` (pushing it flat on
@@ -521,7 +431,7 @@ class FortBuildingHiders(HidingHiders):
         turning = plank_handling.wrap(angle - job.get("angle_before", angle))  # radians in the last step
         job["angle_before"] = angle
         error = plank_handling.wrap(goal_angle - angle)
-        if abs(error) <= (self.TURN_FIRST if tolerance is None else tolerance):
+        if abs(error) <= self.TURN_FIRST:
             job["turning"] = False
             return None
         if turning * error > 0 and abs(error) < self.TURN_BRAKE * abs(turning) + 0.1:
