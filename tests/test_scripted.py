@@ -30,7 +30,8 @@ def test_scripted_fort_builders_from_natural_starts_in_the_room():
     """Default v1 quadrant (planks spawned anywhere in the room, no curriculum) with the hiders
     spawned in their room: from these natural starts the builders move a plank across the door
     and lock it, hidden >= 0.9 of play from the raiders over 20 seeded episodes (0.97 measured;
-    0.97 over seeds 1000-1099). Hiders that only hide get 0.27 on the same starts."""
+    0.956 +- 0.010 over seeds 1000-1199, 0.915 +- 0.014 over held-out seeds 3000-3199, so these
+    20 seeds are a kind draw and the margin is thin). Hiders that only hide get 0.27 on the same starts."""
     fraction, fort = hidden(FortBuildingHiders, RaidingSeekers, 20, hider_spawn="room")
     assert fraction >= 0.9
     assert fort >= 0.3  # most forts are already locked when preparation ends (0.45 measured)
@@ -38,10 +39,10 @@ def test_scripted_fort_builders_from_natural_starts_in_the_room():
 
 def test_scripted_fort_builders_from_natural_starts_anywhere():
     """All v1 defaults, hiders spawned anywhere: the builders are hidden 0.80 of play from the
-    raiders over these 20 episodes (0.90 over seeds 1000-1099, which the script was tuned on;
-    0.86 over seeds 2000-2099), short of the issue's 0.9 on these (see docs/benchmarks.md: the
-    plank work, not the walk to the room, is what falls short); the test holds them to a
-    margin below that, far above hiders that only hide (0.21 here)."""
+    raiders over these 20 episodes (0.884 +- 0.016 over seeds 1000-1199, which the script was
+    tuned on; 0.870 +- 0.014 over held-out seeds 3000-3199), short of the issue's 0.9 (see
+    docs/benchmarks.md: the plank work, not the walk to the room, is what falls short); the
+    test holds them to a margin below that, far above hiders that only hide (0.21 here)."""
     fraction, _ = hidden(FortBuildingHiders, RaidingSeekers, 20)
     assert fraction >= 0.75
 
