@@ -104,7 +104,7 @@ def main(argv=None) -> int:
     parser.add_argument("--scripted-episodes", type=int, default=100, help="episodes per cell of the scripted players' table")
     parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
     parser.add_argument("--team-networks", action="store_true", help="one set of hidden layers per team (policies.team_networks)")
-    parser.add_argument("--door-shaping", type=float, default=None, help="the door shaping's start value (the recipe's: 2 per metre)")
+    parser.add_argument("--door-shaping", type=float, default=None, help="the door shaping's start value (the recipe's: 20 per metre)")
     parser.add_argument("--default-game-share", type=float, default=SelfPlayConfig.default_game_share,
                         help="share of arenas that always play the default game (SelfPlayConfig.default_game_share)")
     parser.add_argument("--scripted-only", action="store_true", help="only (re)write the scripted players' tables into --out")

@@ -144,7 +144,7 @@ class SelfPlayConfig(PPOConfig):
     that, ``box_door_min_distance``: a plank 5 cm off the wall is a fort when locked where it
     lies, which taught the runs before to lock at once and never push), and a reward for a fort at the end
     of preparation (``fort_bonus`` 10 -> 0 over 80%) and for every metre the planks come closer
-    to covering the door in preparation (``door_shaping`` 2 -> 0 over 80%), so that pushing a
+    to covering the door in preparation (``door_shaping`` 20 -> 0 over 80%), so that pushing a
     plank home and locking it are worth learning before the seekers are good enough to punish
     an unlocked door.
 
@@ -154,10 +154,10 @@ class SelfPlayConfig(PPOConfig):
     fast as the hiders keep up (a reverse curriculum); None: the clock is training's own.
     The default holds it while fewer than 40% of the last 400 episodes ended preparation as a fort.
 
-    default_game_share: the share of arenas (the last ones, rounded) that always play the
-    curriculum's end (the default game), so the seekers learn to chase hiders who start anywhere
-    and nothing learned there is forgotten while the rest follow the curriculum; the gate reads
-    only the curriculum arenas' episodes.
+    default_game_share: the share of arenas (the last ones, rounded) that play the curriculum's
+    end (the default game) once the gate has first opened, so the seekers learn to chase hiders
+    who start anywhere while the rest follow the curriculum; the gate reads only the curriculum
+    arenas' episodes. (With them from the first step, the hiders never took to locking.)
     """
 
     n_envs: int = 16
@@ -176,11 +176,11 @@ class SelfPlayConfig(PPOConfig):
         ("box_door_distance", 0.0, 4.0, 0.5),
         ("box_door_min_distance", 0.1, 0.1),
         ("fort_bonus", 10.0, 0.0, 0.8),
-        ("door_shaping", 2.0, 0.0, 0.8),
+        ("door_shaping", 20.0, 0.0, 0.8),
     )
     curriculum_share: float = 0.7
     curriculum_gate: tuple | None = ("fort", 0.4, 400)
-    default_game_share: float = 0.0
+    default_game_share: float = 0.25
     team_networks: bool = False
 
     def __post_init__(self) -> None:
@@ -349,11 +349,20 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
     n_agents = len(vec_envs[0].possible_agents) if vec_envs else 1
 
     gate = config.curriculum_gate
-    curriculum_arenas, end = config.curriculum_arenas, config.knobs_at(1.0)
+    end = config.knobs_at(1.0)
+    n_arenas = len(vec_envs)
 
     class Schedules(BaseCallback):
         def _on_training_start(self) -> None:
-            self._last_steps = self.num_timesteps
+            if not hasattr(self, "_set_on"):  # the first learn() call (later ones continue the same training)
+                self._last_steps = self.num_timesteps
+                # Per arena: whether the knobs set last / those of the episode in play are the curriculum's.
+                self._set_on, self._in_play = [True] * n_arenas, [True] * n_arenas
+
+        def _curriculum_arenas(self) -> int:
+            # The default-game arenas join once the gate has first opened (the clock has started):
+            # with them from the start, no fort ever took off (docs/benchmarks.md).
+            return config.curriculum_arenas if self.clock > 0 else n_arenas
 
         def _gate_open(self) -> bool:
             if gate is None:
@@ -369,8 +378,9 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
             self._last_steps = self.num_timesteps
             self.model.ent_coef = _linear(config.ent_coef, config.final_ent_coef, done)
             self._knobs = config.knobs_at(self.clock / max(1, total_steps))
-            for k, env in enumerate(vec_envs):
-                for name, value in (self._knobs if k < curriculum_arenas else end).items():
+            self._set_on = [k < self._curriculum_arenas() for k in range(n_arenas)]
+            for env, on in zip(vec_envs, self._set_on):
+                for name, value in (self._knobs if on else end).items():
                     setattr(env, name, value)
             self.logger.record("schedule/ent_coef", self.model.ent_coef)
             self.logger.record("schedule/curriculum_clock", self.clock)
@@ -384,9 +394,11 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
             for start in np.flatnonzero(dones[::n_agents]).tolist():
                 info = infos[start * n_agents]
                 # The knobs the episode was played with (the batched env's final info says; else the schedule's).
-                playing = self._knobs if start < curriculum_arenas else end
+                on = self._in_play[start] if start < n_arenas else True
+                if start < n_arenas:
+                    self._in_play[start] = self._set_on[start]  # the arena's next episode began with the knobs set last
                 record = {"agent_steps": int(self.num_timesteps), "curriculum_clock": int(self.clock),
-                          "curriculum_arena": start < curriculum_arenas, **playing, **info.get("knobs", {})}  # fmt: skip
+                          "curriculum_arena": on, **(self._knobs if on else end), **info.get("knobs", {})}  # fmt: skip
                 record.update({key: float(read(info)) for key, read in EPISODE_FIGURES.items()})
                 records.append(record)
                 for key, value in record.items():

@@ -139,25 +139,39 @@ def test_the_gate_holds_the_curriculum_until_the_figure_is_reached(threshold, ex
     assert SelfPlayConfig.from_dict({"curriculum_gate": ["fort", 0.4, 400]}).curriculum_gate == ("fort", 0.4, 400)
 
 
-def test_the_default_game_arenas_play_the_curriculums_end_and_the_gate_reads_only_the_others():
+def test_the_default_game_arenas_join_once_the_clock_runs_and_play_the_curriculums_end():
     config = SelfPlayConfig(n_envs=4, n_steps=20, batch_size=80, n_epochs=1, net_arch=(8,), curriculum_share=1.0, default_game_share=0.5,
-                            curriculum=(("box_at_door_probability", 1.0, 0.0), ("fort_bonus", 4.0, 2.0)), curriculum_gate=("fort", 0.5, 2))  # fmt: skip
+                            curriculum=(("box_at_door_probability", 1.0, 0.0), ("fort_bonus", 4.0, 2.0)), curriculum_gate=None)  # fmt: skip
     assert config.curriculum_arenas == 2
     model, vec = selfplay_model(env_fn, config, seed=0)
     envs, records = base_envs(vec), []
-    callback = schedules(config, 10**6, records, vec_envs=envs)
-    model.learn(640, callback=callback)  # two rollouts of one 20-step episode per arena
-    assert [(env.box_at_door_probability, env.fort_bonus) for env in envs] == [(1.0, 4.0)] * 2 + [(0.0, 2.0)] * 2
-    later = [r for r in records if r["agent_steps"] > 320]  # episodes started after the schedule set the knobs
-    assert [r["curriculum_arena"] for r in later] == [True, True, False, False]
-    assert [r["fort_bonus"] for r in later] == [4.0, 4.0, 2.0, 2.0]
-    # A fort in every default arena's episode must not open the gate: only the curriculum arenas count.
-    for r in records:
-        r["fort"] = 0.0 if r["curriculum_arena"] else 1.0
-    model.learn(640, callback=callback, reset_num_timesteps=False)
-    assert callback.clock == 0
+    model.learn(960, callback=schedules(config, 10**7, records, vec_envs=envs))  # three rollouts of one 20-step episode per arena
+    knobs = [(env.box_at_door_probability, env.fort_bonus) for env in envs]
+    assert knobs[:2] == [pytest.approx((1.0, 4.0), abs=1e-3)] * 2 and knobs[2:] == [(0.0, 2.0)] * 2
+    # Episode batches: at the env's default knobs (before any schedule), then the curriculum's start in
+    # every arena (the clock was 0 when they were set), then the split the running clock brought.
+    assert [r["curriculum_arena"] for r in records] == [True] * 8 + [True, True, False, False]
+    assert [r["fort_bonus"] for r in records] == pytest.approx([0.0] * 4 + [4.0] * 4 + [4.0, 4.0, 2.0, 2.0], abs=1e-3)
     with pytest.raises(ValueError, match=r"default_game_share: must lie in \[0.0, 1.0\]"):
         SelfPlayConfig(default_game_share=1.5)
+
+
+def test_the_gate_reads_only_the_curriculum_arenas_episodes():
+    config = SelfPlayConfig(n_envs=4, n_steps=20, batch_size=80, n_epochs=1, net_arch=(8,), curriculum_share=1.0, default_game_share=0.5,
+                            curriculum=(("box_at_door_probability", 1.0, 0.0),), curriculum_gate=("fort", 1.0, 2))  # fmt: skip
+    model, vec = selfplay_model(env_fn, config, seed=0)
+    envs, records = base_envs(vec), []
+    callback = schedules(config, 10**6, records, vec_envs=envs)
+    model.learn(640, callback=callback)
+    assert callback.clock == 0 and all(r["curriculum_arena"] for r in records)  # no default arenas before the gate opens
+    for i, r in enumerate(records):  # forts only in (pretend) default-game episodes: the gate must stay shut
+        r["curriculum_arena"], r["fort"] = i % 2 == 0, float(i % 2)
+    model.learn(640, callback=callback, reset_num_timesteps=False)
+    assert callback.clock == 0
+    for r in records:
+        r["fort"] = 1.0
+    model.learn(640, callback=callback, reset_num_timesteps=False)
+    assert callback.clock > 0
 
 
 def test_the_schedule_reaches_the_episodes_the_learner_plays():
@@ -221,11 +235,11 @@ def test_the_config_is_ppos_with_the_recipes_defaults_and_checks_its_own_fields(
     assert isinstance(config, PPOConfig) and config.n_envs == 16 and config.gamma == 0.98 and config.vf_coef == PPOConfig().vf_coef
     assert SelfPlayConfig.from_dict(asdict(config)) == config  # a run.json's "selfplay" reads back
     start = {"hider_room_probability": 1.0, "box_at_door_probability": 1.0, "box_door_distance": 0.0, "box_door_min_distance": 0.1,
-             "fort_bonus": 10.0, "door_shaping": 2.0}
+             "fort_bonus": 10.0, "door_shaping": 20.0}
     assert config.knobs_at(0.0) == start
     assert config.knobs_at(0.35) == pytest.approx({"hider_room_probability": 0.5, "box_at_door_probability": 0.5, "box_door_distance": 2.8,
                                                    "box_door_min_distance": 0.1,
-                                                   "fort_bonus": 10.0 * (1 - 0.35 / 0.8), "door_shaping": 2.0 * (1 - 0.35 / 0.8)})  # fmt: skip
+                                                   "fort_bonus": 10.0 * (1 - 0.35 / 0.8), "door_shaping": 20.0 * (1 - 0.35 / 0.8)})  # fmt: skip
     end = {"hider_room_probability": 0.0, "box_at_door_probability": 0.0, "box_door_distance": 4.0, "box_door_min_distance": 0.1,
            "fort_bonus": 0.0, "door_shaping": 0.0}
     assert config.knobs_at(0.8) == config.knobs_at(1.0) == end  # the last 20%: the default game
