@@ -49,18 +49,29 @@ def smooth(values, window: int) -> np.ndarray:
     return np.convolve(padded, kernel, mode="valid")
 
 
+def split(records: list[dict]) -> dict[str, list[dict]]:
+    """The episodes of the curriculum's arenas and of the default-game arenas (a run's records say
+    which, ``curriculum_arena``; records without it are the curriculum's)."""
+    groups = {"curriculum arenas": [r for r in records if r.get("curriculum_arena", True)],
+              "default-game arenas": [r for r in records if not r.get("curriculum_arena", True)]}  # fmt: skip
+    return {name: group for name, group in groups.items() if group}
+
+
 def phases(records: list[dict], window: int) -> dict[str, int]:
-    """Phase ends (agent-steps), read off the smoothed curves (see :mod:`benchmarks.emergence`)."""
-    steps = np.array([r["agent_steps"] for r in records])
-    hidden = smooth([r["hidden_fraction"] for r in records], window)
-    fort = smooth([r["fort"] for r in records], window)
-    chasing = int(np.argmin(hidden))
-    after = slice(chasing, len(records))
-    if fort[after].max() > 0.05:
-        shelter = chasing + int(np.argmax(fort[after]))
+    """Phase ends (agent-steps), read off the smoothed curves (see :mod:`benchmarks.emergence`): chasing
+    on the default game's episodes when the run had default-game arenas (else on all), shelter on the
+    curriculum's episodes after it."""
+    groups = split(records)
+    game = groups.get("default-game arenas", records)
+    hidden = smooth([r["hidden_fraction"] for r in game], window)
+    chasing = int(game[int(np.argmin(hidden))]["agent_steps"])
+    shelter_group = [r for r in groups.get("curriculum arenas", records) if r["agent_steps"] >= chasing] or records[-1:]
+    fort = smooth([r["fort"] for r in shelter_group], window)
+    if fort.max() > 0.05:
+        shelter = shelter_group[int(np.argmax(fort))]["agent_steps"]
     else:
-        shelter = chasing + int(np.argmax(hidden[after]))
-    return {"chasing": int(steps[chasing]), "shelter": int(steps[shelter]), "final": int(steps[-1])}
+        shelter = shelter_group[int(np.argmax(smooth([r["hidden_fraction"] for r in shelter_group], window)))]["agent_steps"]
+    return {"chasing": chasing, "shelter": int(shelter), "final": int(records[-1]["agent_steps"])}
 
 
 #: Episodes averaged into each point of the committed curve, at least (the full curve stays in the
@@ -84,12 +95,14 @@ def plot_curves(path: Path, records: list[dict], marks: dict[str, int], window: 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    xs = [r["agent_steps"] for r in records]
+    groups = split(records)
+    colours = {"curriculum arenas": "#204a87", "default-game arenas": "#ce5c00"}
     fig, axes = plt.subplots(len(PANELS), 1, figsize=(8, 1.9 * len(PANELS)), sharex=True)
     for ax, (key, label) in zip(axes, PANELS):
-        ys = [r.get(key, np.nan) for r in records]
-        ax.plot(xs, ys, color="#3465a4", lw=0.6, alpha=0.25, label="per episode")
-        ax.plot(xs, smooth(ys, window), color="#204a87", lw=2.0, label=f"mean of {window} episodes")
+        for name, group in groups.items():
+            xs, ys = [r["agent_steps"] for r in group], [r.get(key, np.nan) for r in group]
+            ax.plot(xs, smooth(ys, max(1, window * len(group) // len(records))), color=colours[name], lw=1.8,
+                    label=f"{name} (mean of {max(1, window * len(group) // len(records))} episodes)")  # fmt: skip
         for name, step in marks.items():
             ax.axvline(step, color="#cc0000" if name != "final" else "#555555", ls="--", lw=1.0)
         ax.set_ylabel(label, fontsize=8)
@@ -160,7 +173,7 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     progress = read_json(work / "progress.json", "progress")
     records = progress["curve"]
     chunks = sorted((work / "chunks").glob("policy_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
-    window = max(10, len(records) // 40)
+    window = max(10, len(records) // 200)
     curve_bin = max(CURVE_BIN, -(-len(records) // CURVE_POINTS))
     marks = phases(records, window)
     spec = TrainSpec(env="hide_and_seek", env_kwargs=dict(env_kwargs), algo="ppo", seed=args.seed, steps=progress["agent_steps"],
