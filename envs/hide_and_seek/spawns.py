@@ -58,6 +58,13 @@ def _overlaps(a, b, margin: float) -> bool:
     return a[0] < b[2] + margin and b[0] < a[2] + margin and a[1] < b[3] + margin and b[1] < a[3] + margin
 
 
+def _fits(box, static: list, boxes: list, dims) -> bool:
+    """The box (an AABB) keeps CLEARANCE from every wall and every box placed so far."""
+    return not any(_overlaps(box, w, CLEARANCE) for w in static) and not any(
+        _overlaps(box, _aabb(c, a, dims), CLEARANCE) for c, a in boxes
+    )
+
+
 def _near_door(door, wall_thickness: float, dims, distance: float, static: list, boxes: list, rng,
                min_distance: float = 0.0) -> tuple[np.ndarray, float]:  # fmt: skip
     """A box lying across ``door`` inside the room, moved into the room by a random distance in
@@ -71,7 +78,7 @@ def _near_door(door, wall_thickness: float, dims, distance: float, static: list,
     for _ in range(TRIES):
         moved = centre + normal * rng.uniform(min(min_distance, distance), distance)
         box = _aabb(moved, angle, dims)
-        if not any(_overlaps(box, w, CLEARANCE) for w in static) and not any(_overlaps(box, _aabb(c, a, dims), CLEARANCE) for c, a in boxes):
+        if _fits(box, static, boxes, dims):
             return moved, angle
     return centre, angle
 
@@ -100,9 +107,7 @@ def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Ge
                 centre = np.array(cell_centre(cell)) + rng.uniform(-0.5, 0.5, 2)
                 angle = 0.5 * math.pi if rng.random() < 0.5 else 0.0
                 box = _aabb(centre, angle, dims)
-                if not any(_overlaps(box, w, CLEARANCE) for w in static) and not any(
-                    _overlaps(box, _aabb(c, a, dims), CLEARANCE) for c, a in boxes
-                ):
+                if _fits(box, static, boxes, dims):
                     boxes.append((centre, angle))
                     break
             else:
