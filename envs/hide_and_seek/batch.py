@@ -64,6 +64,7 @@ class HideAndSeekBatch:
         self.hider_seen = np.zeros(K, dtype=bool)
         self.last_prep = np.zeros(K, dtype=bool)
         self.unlocking = np.zeros(K, dtype=bool)  # some agent of the arena is part-way through an unlock
+        self.shaping = np.zeros(K, dtype=bool)  # the arena's episode has a preparation-shaping knob on
         self.radii = np.zeros(K * N)
         self.half_extents = np.zeros((K * B, 2))
         self._static: list = [None] * K
@@ -108,6 +109,7 @@ class HideAndSeekBatch:
         self.box_movement[k] = env._box_movement_prep
         self.team_return[k] = env._team_return
         self.hider_seen[k], self.last_prep[k], self.unlocking[k] = env._hider_seen, env._last_prep, False
+        self.shaping[k] = env.shapes_preparation
         self.radii[rows] = env.arena.radii
         self.half_extents[k * b : (k + 1) * b] = env.arena.box_half_extents
         self._static[k] = env.arena.static_boxes  # each reset builds a new arena (and maybe new walls)
@@ -149,10 +151,9 @@ class HideAndSeekBatch:
             self._prep_bookkeeping(prep, moved_before)
         self._sense()
         rewards = self._rewards(prep)
-        for k in np.flatnonzero(prep).tolist():
-            env = self.envs[k]
-            if env.shapes_preparation:
-                env._shape_preparation(rewards[k * N : (k + 1) * N], self.team_return[k], bool(self.step_count[k] == self.first._prep_steps))
+        for k in np.flatnonzero(prep & self.shaping).tolist():
+            ended = bool(self.step_count[k] == self.first._prep_steps)
+            self.envs[k]._shape_preparation(rewards[k * N : (k + 1) * N], self.team_return[k], ended)
         self.last_prep[:] = prep
         return rewards
 
