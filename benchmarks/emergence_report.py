@@ -98,11 +98,12 @@ def plot_curves(path: Path, records: list[dict], marks: dict[str, int], window: 
     groups = split(records)
     colours = {"curriculum arenas": "#204a87", "default-game arenas": "#ce5c00"}
     fig, axes = plt.subplots(len(PANELS), 1, figsize=(8, 1.9 * len(PANELS)), sharex=True)
+    # Each group smoothed over its share of the window, so both lines span the same stretch of training.
+    windows = {name: max(1, window * len(group) // len(records)) for name, group in groups.items()}
     for ax, (key, label) in zip(axes, PANELS):
         for name, group in groups.items():
             xs, ys = [r["agent_steps"] for r in group], [r.get(key, np.nan) for r in group]
-            ax.plot(xs, smooth(ys, max(1, window * len(group) // len(records))), color=colours[name], lw=1.8,
-                    label=f"{name} (mean of {max(1, window * len(group) // len(records))} episodes)")  # fmt: skip
+            ax.plot(xs, smooth(ys, windows[name]), color=colours[name], lw=1.8, label=f"{name} (mean of {windows[name]} episodes)")
         for name, step in marks.items():
             ax.axvline(step, color="#cc0000" if name != "final" else "#555555", ls="--", lw=1.0)
         ax.set_ylabel(label, fontsize=8)
