@@ -35,6 +35,27 @@ except ImportError:  # numba missing or broken on this platform: every caller ke
     njit = None
 
 
+def _slab_nearest_py(boxes, start, stop, ox, oy, inv_x, inv_y):
+    """Distance from (ox, oy) along a ray (given by its inverse direction) to the nearest of
+    ``boxes[start:stop]`` (axis-aligned rectangles x0, y0, x1, y1), inf when it hits none: the
+    slab test of :func:`marl.geometry.slab_distances`, shared by the kernels below."""
+    best = math.inf
+    for b in range(start, stop):
+        tx0 = (boxes[b, 0] - ox) * inv_x
+        tx1 = (boxes[b, 2] - ox) * inv_x
+        ty0 = (boxes[b, 1] - oy) * inv_y
+        ty1 = (boxes[b, 3] - oy) * inv_y
+        near = max(max(min(tx0, tx1), min(ty0, ty1)), 0.0)
+        far = min(max(tx0, tx1), max(ty0, ty1))
+        if far >= near and near < best:
+            best = near
+    return best
+
+
+#: Inlined into each kernel that calls it (numba), so the loops compile as before.
+_slab_nearest = njit(inline="always")(_slab_nearest_py) if njit is not None else None
+
+
 def _cast_fan(centres, radii, directions, inverse, boxes, n_rays, max_range, static, agents):
     """Fill ``static`` and ``agents`` (n_agents, n_rays) with the first-hit distances of every ray.
 
@@ -51,18 +72,7 @@ def _cast_fan(centres, radii, directions, inverse, boxes, n_rays, max_range, sta
         oy = centres[i, 1]
         for k in range(n_rays):
             m = i * n_rays + k
-            ix = inverse[m, 0]
-            iy = inverse[m, 1]
-            best = math.inf
-            for b in range(boxes.shape[0]):
-                tx0 = (boxes[b, 0] - ox) * ix
-                tx1 = (boxes[b, 2] - ox) * ix
-                ty0 = (boxes[b, 1] - oy) * iy
-                ty1 = (boxes[b, 3] - oy) * iy
-                near = max(max(min(tx0, tx1), min(ty0, ty1)), 0.0)
-                far = min(max(tx0, tx1), max(ty0, ty1))
-                if far >= near and near < best:
-                    best = near
+            best = _slab_nearest(boxes, 0, boxes.shape[0], ox, oy, inverse[m, 0], inverse[m, 1])
             static[i, k] = min(best, max_range)
     if n_rays == 0:
         return
@@ -341,16 +351,7 @@ def _sense_arenas(static_boxes, static_start, positions, radii, headings, box_ce
                     dy = sy * scale
                 inv_x = 1.0 / (1e-12 if dx == 0.0 else dx)
                 inv_y = 1.0 / (1e-12 if dy == 0.0 else dy)
-                best = math.inf
-                for k in range(s0, s0 + n_static):  # the slab test of marl.geometry.slab_distances
-                    tx0 = (static_boxes[k, 0] - ox) * inv_x
-                    tx1 = (static_boxes[k, 2] - ox) * inv_x
-                    ty0 = (static_boxes[k, 1] - oy) * inv_y
-                    ty1 = (static_boxes[k, 3] - oy) * inv_y
-                    near = max(max(min(tx0, tx1), min(ty0, ty1)), 0.0)
-                    far = min(max(tx0, tx1), max(ty0, ty1))
-                    if far >= near and near < best:
-                        best = near
+                best = _slab_nearest(static_boxes, s0, s0 + n_static, ox, oy, inv_x, inv_y)
                 own_box = target - n  # a sight line to box b is not stopped by b's own edges
                 for e in range(4 * n_boxes):  # the ray-segment test of marl.geometry.segment_distances
                     if e // 4 == own_box:
