@@ -415,21 +415,38 @@ class Arena:
         pivot.max_force, gear.max_force = spec.friction_force, spec.friction_torque
         pivot.max_bias = gear.max_bias = 0.0
 
-    def join_agent_to_box(self, agent: int, box: int, max_force: float) -> pymunk.PivotJoint:
+    def join_agent_to_box(
+        self, agent: int, box: int, max_force: float, max_torque: float | None = None
+    ) -> tuple[pymunk.Constraint, ...]:
         """Pin agent ``agent`` to box ``box`` where they are now (a pivot at the agent's centre).
 
-        The box may still turn about that point; ``max_force`` caps the joint's pull.
-        Remove the joint with :meth:`remove_joint`.
+        ``max_torque=None``: the box may still turn about that point. Otherwise a gear joint
+        also holds the box at its present angle (the agent never spins, so this is the
+        box's own angle; :meth:`turn_held_box` turns it), with at most ``max_torque`` N m.
+        ``max_force`` caps the pivot's pull. Returns the joints, for :meth:`turn_held_box`
+        and :meth:`remove_joints`.
         """
         a, b = self.bodies[agent], self.box_bodies[box]
-        joint = pymunk.PivotJoint(a, b, tuple(a.position))
-        joint.max_force = max_force
-        joint.collide_bodies = True
-        self.space.add(joint)
-        return joint
+        pivot = pymunk.PivotJoint(a, b, tuple(a.position))
+        pivot.max_force = max_force
+        pivot.collide_bodies = True
+        joints: tuple[pymunk.Constraint, ...] = (pivot,)
+        if max_torque is not None:
+            gear = pymunk.GearJoint(a, b, b.angle - a.angle, 1.0)
+            gear.max_force = max_torque
+            gear.collide_bodies = True
+            joints = (pivot, gear)
+        self.space.add(*joints)
+        return joints
 
-    def remove_joint(self, joint: pymunk.Constraint) -> None:
-        self.space.remove(joint)
+    @staticmethod
+    def turn_held_box(joints: tuple[pymunk.Constraint, ...], angle: float) -> None:
+        """Turn the angle a weld grab (:meth:`join_agent_to_box` with a torque) holds its box at by ``angle`` rad."""
+        if len(joints) > 1:
+            joints[1].phase += angle
+
+    def remove_joints(self, joints: tuple[pymunk.Constraint, ...]) -> None:
+        self.space.remove(*joints)
 
     def box_wall_overlap(self, index: int) -> float:
         """How deep (m) box ``index`` overlaps the walls now: 0.0 when it touches none."""

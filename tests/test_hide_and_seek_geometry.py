@@ -73,14 +73,14 @@ def test_box_friction_freeze_and_grab_joint_in_the_arena():
     assert arena.positions()[0, 0] == pytest.approx(frozen_at - 0.4 - 0.3, abs=0.01)  # the agent is stopped by it
     assert abs(box_body.position.x - frozen_at) < 1e-3
     arena.unfreeze_box(box)
-    joint = arena.join_agent_to_box(agent, box, max_force=100.0)
+    joints = arena.join_agent_to_box(agent, box, max_force=100.0)
     arena.drive_with_velocity(np.array([[-1.0, 0.0]]))
     before = box_body.position.x
     arena.step(25)  # 1 s: 30 N against 20 N of friction on 5 kg, then 1 m/s
     assert box_body.position.x < before - 0.3  # pulled back west with the agent
     assert box_body.position.x - arena.positions()[0, 0] == pytest.approx(0.7, abs=0.05)
-    arena.remove_joint(joint)
-    assert joint not in arena.space.constraints
+    arena.remove_joints(joints)
+    assert not set(joints) & set(arena.space.constraints)
 
 
 @pytest.mark.parametrize("n_boxes", [3, 10])

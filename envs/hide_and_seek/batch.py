@@ -138,6 +138,9 @@ class HideAndSeekBatch:
         turning = np.flatnonzero(np.count_nonzero(turn, axis=1))
         if len(turning):
             self.headings[turning] = np.mod(self.headings[turning] + turn[turning] * cfg.turn_step, 2.0 * math.pi)
+            if cfg.grab_joint == "weld":
+                for k in turning.tolist():
+                    self.envs[k]._turn_held_boxes(turn[k])
         self._use_tools(commands)
         velocities = drive_velocities(commands, self.first._spec.max_speed)
         moved_before = self.box_state[prep, :, :2].copy() if prep.any() else None

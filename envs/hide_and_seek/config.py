@@ -51,6 +51,8 @@ HIDER_SPAWNS = ("plan", "room", "anywhere")
 BOX_SPAWNS = ("plan", "room")
 #: How the lock component works (see the env's module docstring).
 LOCK_RULES = ("toggle", "hold_to_unlock")
+#: How a grab holds a box: at a point it turns freely about, or at a fixed angle to the holder's heading.
+GRAB_JOINTS = ("pivot", "weld")
 #: The curriculum knobs, settable between episodes, and the values each may take: two
 #: probabilities, the fort bonus (a reward), the door distances (metres) and the door shaping
 #: (a reward per metre).
@@ -117,6 +119,10 @@ class HideAndSeekConfig:
         (a potential-based shaping: over preparation it sums to this times how much closer
         the planks came to covering the doors); 0 (the default) is v1's game.
     lock_rule: one of LOCK_RULES; unlock_steps: steps the unlock must be held (hold_to_unlock).
+    grab_joint: one of GRAB_JOINTS: ``"pivot"`` pins the box to the agent's centre and lets it
+        turn freely about that point (a pushed plank swings round); ``"weld"`` also holds the
+        box's angle to the agent's heading (mae_envs' grab), so a held plank travels without
+        turning and turns when its holder turns. ``grab_torque``: the weld's largest torque.
     rigid_locks: locked boxes and frozen seekers become kinematic bodies (they do not move
         at all); False: they are held by unbreakable joints, which yield a little (the
         first release of v0; kept only to replay its episodes).
@@ -153,9 +159,12 @@ class HideAndSeekConfig:
     box_friction: float = 10.0
     box_friction_torque: float = 2.5
     #: Grab: the largest gap (m) between an agent's surface and a box it may grab or
-    #: lock, and the grab joint's largest force (N).
+    #: lock, the grab joint's largest force (N), how it holds the box (GRAB_JOINTS) and,
+    #: for a weld, the largest torque (N m) that keeps the box's angle to the heading.
     grab_reach: float = 0.4
     grab_force: float = 100.0
+    grab_joint: str = "pivot"
+    grab_torque: float = 20.0
     #: The game's rules and shapes (v1; see the class docstring).
     wall_thickness: float = 0.3
     box_shape: tuple[float, float] | None = (1.5, 0.5)
@@ -208,6 +217,7 @@ class HideAndSeekConfig:
             ("hider_spawn", self.hider_spawn, HIDER_SPAWNS),
             ("box_spawn", self.box_spawn, BOX_SPAWNS),
             ("lock_rule", self.lock_rule, LOCK_RULES),
+            ("grab_joint", self.grab_joint, GRAB_JOINTS),
         ):
             if value not in allowed:
                 raise ValueError(f"{name}: must be one of {list(allowed)}, got {value!r}")
@@ -219,7 +229,7 @@ class HideAndSeekConfig:
             check_knob(knob, getattr(self, knob), self.box_spawn)
         check_number("unlock_steps", self.unlock_steps, 1, 10**6, integer=True)
         check_number("substeps", self.substeps, 1, 1000, integer=True)
-        for name in ("turn_step", "box_friction", "box_friction_torque", "grab_reach", "grab_force"):
+        for name in ("turn_step", "box_friction", "box_friction_torque", "grab_reach", "grab_force", "grab_torque"):
             check_number(name, getattr(self, name), 0.0, 1e6)
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ValueError(

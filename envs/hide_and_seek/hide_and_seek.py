@@ -385,6 +385,7 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
         turn = commands[:, 2] - 1
         if np.count_nonzero(turn):
             self._headings = np.mod(self._headings + turn * self.config.turn_step, 2.0 * math.pi)
+            self._turn_held_boxes(turn)
         self._use_tools(commands)
         self.arena.drive_with_velocity(drive_velocities(commands, self._spec.max_speed))  # pinned seekers stay put
 

@@ -3,7 +3,9 @@
 Kept apart from the step pipeline so each rule reads on its own. The rules:
 
 - **grab** (component 3): 1 takes hold of the nearest unlocked box the agent sees within
-  ``grab_reach`` (a pivot joint) and keeps it while 1; 0 lets go.
+  ``grab_reach`` and keeps it while 1; 0 lets go. ``grab_joint="pivot"``: a pivot joint at
+  the agent's centre, about which the box turns freely; ``"weld"``: a gear joint also holds
+  the box's angle, and each turn of the holder turns the box with it.
 - **lock, v0** (``lock_rule="toggle"``, component 4 in {0, 1}): a press (1 after 0)
   toggles the nearest box seen within reach: unlocked -> locked for the presser's team;
   locked by its own team -> unlocked; locked by the other team -> left alone.
@@ -138,11 +140,19 @@ class BoxTools:
                 continue
             box = self._nearest(near[i], free)
             if box is not None:
-                self._grab_joints[i] = self.arena.join_agent_to_box(i, box, self.config.grab_force)
+                torque = self.config.grab_torque if self.config.grab_joint == "weld" else None
+                self._grab_joints[i] = self.arena.join_agent_to_box(i, box, self.config.grab_force, torque)
                 self._holding[i] = box
                 self._grabs[int(self._team[i])] += 1
 
+    def _turn_held_boxes(self, turns: np.ndarray) -> None:
+        """Each agent's turn this step (-1, 0, 1 per agent) turns the box it holds by a weld grab."""
+        if self.config.grab_joint != "weld":
+            return
+        for i in np.flatnonzero(turns * (self._holding >= 0)).tolist():
+            self.arena.turn_held_box(self._grab_joints[i], float(turns[i]) * self.config.turn_step)
+
     def _release(self, i: int) -> None:
-        self.arena.remove_joint(self._grab_joints[i])
+        self.arena.remove_joints(self._grab_joints[i])
         self._grab_joints[i] = None
         self._holding[i] = -1
