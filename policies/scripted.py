@@ -33,6 +33,7 @@ from marl.geometry import point_rectangle_distances
 
 from envs.hide_and_seek import forts
 from policies import plank_handling
+from policies.plank_carrying import WeldCarrying
 
 #: Distance (m) within which a waypoint counts as reached.
 ARRIVED = 0.15
@@ -175,7 +176,7 @@ class HidingHiders(_Team):
         return self.action(i, move_to=self.waypoint(position, target), face=(target[0] - 1.0, target[1] - 1.0), deadband=0.1)
 
 
-class FortBuildingHiders(HidingHiders):
+class FortBuildingHiders(WeldCarrying, HidingHiders):
     """One hider per door pushes a plank flat across it and locks it once every hider is inside.
 
     The plan (:mod:`policies.plank_handling` gives the physics behind each move):
@@ -298,7 +299,8 @@ class FortBuildingHiders(HidingHiders):
             return self.action(i, face=centre)
         held = env.holding[agent]
         if held == box:
-            return self._carry(i, job)
+            return self._carry_welded(i, job) if env.config.grab_joint == "weld" else self._carry(i, job)
+        job.pop("weld", None)  # a weld's bookkeeping lasts as long as its grab
         if held >= 0:  # took the wrong plank: let go
             return self.action(i, face=centre)
         if math.isinf(self._job_cost(i, box, job["side"], job["poses"])):

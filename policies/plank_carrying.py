@@ -1,0 +1,161 @@
+"""How a scripted hider carries a plank across a door with a weld grab (``grab_joint="weld"``).
+
+With the weld (:mod:`envs.hide_and_seek.tools`) a held plank keeps its angle to its
+holder's heading: it travels with the holder as one rigid piece, and each turn action
+swings it by ``turn_step`` about the holder's centre. That makes the fort a matter of
+bookkeeping rather than of friction (compare :mod:`policies.plank_handling`, the pivot
+grab's moves), in four moves of :class:`WeldCarrying`:
+
+- **turn**: the builder holds the plank by the middle of a long face; it turns (the turn
+  action, whole steps) until the plank lies along the door's wall with the builder on the
+  room side. A heading changes by whole ``turn_step`` s, so the angle the weld holds is
+  known exactly (:func:`held_angle`); planks spawn axis-aligned, so the goal is reached
+  to the bit. The way round whose sweep (the plank swinging about the builder) stays clear
+  of walls and the other planks is chosen; with neither clear, the builder first carries
+  the plank towards the room's middle;
+- **carry**: the builder drives so that the plank's centre goes to the parking spot beside
+  the door (while some hider is still outside) or the covering pose across it: a braking
+  controller per axis (along the wall, and towards it) on the shared velocity;
+- **press**: a plank knocked off its angle is pressed flat on the wall (the wall beats the
+  weld's torque), then let go and taken again, so the weld holds the flat angle from then on;
+- **lock** as soon as the plank covers the door (the fort test of
+  :mod:`envs.hide_and_seek.forts`), with no push that step; the lock releases the grab.
+
+Every step reads the public state again (positions, headings, angles, velocities).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from marl.floorplan import cell_centre
+from marl.geometry import point_rectangle_distances
+
+from envs.hide_and_seek import forts
+from policies import plank_handling
+from policies.plank_handling import rotation, wrap
+
+#: Local points (units of the half extents) on a plank's outline that the sweep test checks.
+_OUTLINE = np.array(
+    [(x, y) for x in np.linspace(-1.0, 1.0, 7) for y in (-1.0, 1.0)] + [(x, y) for x in (-1.0, 1.0) for y in (-0.5, 0.0, 0.5)]
+)
+
+
+def held_angle(grip: dict, heading: float) -> float:
+    """The box angle (Pymunk's, clockwise on the page) a weld taken at ``grip`` (the holder's heading and
+    the box's angle then) holds at ``heading``: a heading grows counter-clockwise, so the box turns back."""
+    return grip["angle"] - (heading - grip["heading"])
+
+
+def outline(centre, angle: float, half_extents) -> np.ndarray:
+    """(P, 2) points on the outline of a box at ``centre`` turned by ``angle``."""
+    return np.asarray(centre) + (_OUTLINE * np.asarray(half_extents)) @ rotation(angle).T
+
+
+class WeldCarrying:
+    """The weld moves of :class:`policies.scripted.FortBuildingHiders` (see the module docstring).
+
+    A mixin: it uses the builder's ``env``, ``_others_inside``, ``_slide``, ``_best_move`` and
+    ``jobs``; each job keeps its weld's bookkeeping under ``"weld"`` (dropped when the grab is)."""
+
+    #: Angle error (rad) within which a held plank counts as turned.
+    ALIGNED = 0.06
+    #: Gap (m) a swinging plank must keep from walls and other planks.
+    SWEEP_GAP = 0.03
+    #: Depth (m) off the wall face above which the plank is pushed at the wall.
+    FLAT = 0.015
+    #: Steps a plank may lie off the weld's angle (knocked, or flattened on the wall) before it is taken again.
+    SLIP_STEPS = 3
+
+    def _carry_welded(self, i: int, job: dict) -> np.ndarray:
+        env = self.env
+        box, poses = job["box"], job["poses"]
+        position, heading = env.agent_positions[i], float(env.agent_headings[i])
+        centre, angle, half = env.box_positions[box], float(env.box_angles[box]), env.box_half_extents[box]
+        weld = job.get("weld")
+        if weld is None:  # just taken: the weld holds the plank at this angle to this heading
+            weld = job["weld"] = {"heading": heading, "angle": angle, "slip": 0, "way": 0}
+        covered = forts.door_covered(job["door"], env.config.wall_thickness, centre[None], np.array([angle]), half[None], env.arena.static_boxes)
+        if covered and self._others_inside(i, poses):  # lock it where it lies; no push and no turn this step
+            return self._welded_action(1, 1, lock=self.LOCK)
+        goal = plank_handling.goal_angle(plank_handling.to_local(position, centre, angle), poses["normal"])
+        held = held_angle(weld, heading)
+        remaining = self._turn_left(weld, wrap(goal - held))
+        if abs(remaining) > 0.5 * env.config.turn_step:
+            way = int(np.sign(remaining))
+            if weld["way"] == 0:  # choose the way round once: the one whose sweep is clear
+                for option in (remaining, remaining - way * 2.0 * math.pi):
+                    if self._sweep_clear(i, box, option):
+                        weld["way"] = int(np.sign(option))
+                        break
+                else:
+                    return self._to_open_floor(i, box)
+            remaining = self._turn_left(weld, wrap(goal - held))
+            if abs(remaining) > 0.5 * env.config.turn_step:  # the box turns by minus the heading's turn
+                return self._welded_action(1, 1, turn=1 - int(np.sign(remaining)))
+        weld["way"] = 0
+        if abs(wrap(angle - held)) > self.ALIGNED:  # the plank lags the weld, or something holds it off
+            weld["slip"] += 1
+            if weld["slip"] > self.SLIP_STEPS:
+                return self._welded_action(1, 1, grab=0)  # let go; it is taken again at the angle it has
+            return self._welded_action(1, 1)  # wait for it to swing home
+        weld["slip"] = 0
+        return self._press(i, job, centre)
+
+    def _turn_left(self, weld: dict, short: float) -> float:
+        """The box turn (rad) still to make, the chosen way round (``short``: the shorter way's;
+        within half a turn step of the goal the turn is done, whichever side it lies)."""
+        way = weld["way"]
+        if way and short * way < 0 and abs(short) > 0.5 * self.env.config.turn_step:
+            return short + way * 2.0 * math.pi
+        return short
+
+    def _press(self, i: int, job: dict, centre: np.ndarray) -> np.ndarray:
+        """Drive the plank to its goal: the parking spot while a hider is outside, else the
+        covering pose; along the wall and towards it, braking on each axis."""
+        env, poses = self.env, job["poses"]
+        normal, along = poses["normal"], poses["along"]
+        goal = poses["cover"] if self._others_inside(i, poses) else job["stage"]
+        velocity = self._velocity[i]
+        depth = float((centre - poses["mid"]) @ normal) - 0.5 * env.config.box_dimensions[1]
+        # aim PRESS past the wall face (the wall stops it), braking on the way
+        towards = self._slide(depth + plank_handling.PRESS, float(velocity @ -normal)) if depth > self.FLAT else 0.0
+        sideways = self._slide(float((goal - centre) @ along), float(velocity @ along))
+        if depth > 1.0 and abs(sideways):  # far off the wall: head for a spot in front of the goal
+            target = goal + normal * 0.5
+            direction = target - centre
+            return self._welded_action(*plank_handling.closest_move(direction))
+        command = -normal * towards + sideways * along
+        dx, dy = (1 + int(np.sign(round(float(c), 6))) for c in command)
+        return self._welded_action(dx, dy)
+
+    def _sweep_clear(self, i: int, box: int, turn: float) -> bool:
+        """True when the plank held by agent ``i`` swings by ``turn`` rad (box angle) about the agent
+        without coming within :attr:`SWEEP_GAP` of a wall or another plank."""
+        env = self.env
+        pivot, centre, angle = env.agent_positions[i], env.box_positions[box], float(env.box_angles[box])
+        half = env.box_half_extents[box]
+        others = [k for k in range(len(env.box_positions)) if k != box]
+        points = []
+        for t in np.linspace(0.0, turn, max(2, int(math.ceil(abs(turn) / 0.15)) + 1)):
+            points.append(outline(pivot + rotation(t) @ (centre - pivot), angle + t, half))
+        points = np.concatenate(points)
+        if plank_handling.clearance(points, env.arena.static_boxes).min() < self.SWEEP_GAP:
+            return False
+        if others:
+            gaps = point_rectangle_distances(points, env.box_positions[others], env.box_angles[others], env.box_half_extents[others])
+            return float(gaps.min()) >= self.SWEEP_GAP
+        return True
+
+    def _to_open_floor(self, i: int, box: int) -> np.ndarray:
+        """Carry the plank (without turning it) towards the middle of the room, where it can swing round."""
+        env = self.env
+        middle = np.mean([cell_centre(c) for c in env.room.cells], axis=0)
+        away = middle - env.box_positions[box]
+        return self._welded_action(*plank_handling.closest_move(away))
+
+    def _welded_action(self, dx: int, dy: int, turn: int = 1, grab: int = 1, lock: int = 0) -> np.ndarray:
+        """An action for a holder: no turn unless asked (a turn swings the plank)."""
+        return np.array([dx, dy, turn, grab, lock], dtype=np.int64)
