@@ -86,12 +86,13 @@ class WeldCarrying:
         if abs(remaining) > 0.5 * env.config.turn_step:
             way = int(np.sign(remaining))
             if weld["way"] == 0:  # choose the way round once: the one whose sweep is clear
-                for option in (remaining, remaining - way * 2.0 * math.pi):
+                options = (remaining, remaining - way * 2.0 * math.pi)
+                for option in options:
                     if self._sweep_clear(i, box, option):
                         weld["way"] = int(np.sign(option))
                         break
                 else:
-                    return self._to_open_floor(i, box)
+                    return self._to_turn_spot(i, box, options, job)
             remaining = self._turn_left(weld, wrap(goal - held))
             if abs(remaining) > 0.5 * env.config.turn_step:  # the box turns by minus the heading's turn
                 return self._welded_action(1, 1, turn=1 - int(np.sign(remaining)))
@@ -131,30 +132,60 @@ class WeldCarrying:
         dx, dy = (1 + int(np.sign(round(float(c), 6))) for c in command)
         return self._welded_action(dx, dy)
 
-    def _sweep_clear(self, i: int, box: int, turn: float) -> bool:
-        """True when the plank held by agent ``i`` swings by ``turn`` rad (box angle) about the agent
-        without coming within :attr:`SWEEP_GAP` of a wall or another plank."""
+    def _swept(self, i: int, box: int, turn: float) -> np.ndarray:
+        """(M, 2) points, relative to agent ``i``, that the outline of the plank it holds passes
+        through as it swings by ``turn`` rad (box angle) about the agent."""
         env = self.env
         pivot, centre, angle = env.agent_positions[i], env.box_positions[box], float(env.box_angles[box])
         half = env.box_half_extents[box]
-        others = [k for k in range(len(env.box_positions)) if k != box]
-        points = []
-        for t in np.linspace(0.0, turn, max(2, int(math.ceil(abs(turn) / 0.15)) + 1)):
-            points.append(outline(pivot + rotation(t) @ (centre - pivot), angle + t, half))
-        points = np.concatenate(points)
-        if plank_handling.clearance(points, env.arena.static_boxes).min() < self.SWEEP_GAP:
-            return False
-        if others:
-            gaps = point_rectangle_distances(points, env.box_positions[others], env.box_angles[others], env.box_half_extents[others])
-            return float(gaps.min()) >= self.SWEEP_GAP
-        return True
+        steps = np.linspace(0.0, turn, max(2, int(math.ceil(abs(turn) / 0.15)) + 1))
+        return np.concatenate([outline(rotation(t) @ (centre - pivot), angle + t, half) for t in steps])
 
-    def _to_open_floor(self, i: int, box: int) -> np.ndarray:
-        """Carry the plank (without turning it) towards the middle of the room, where it can swing round."""
+    def _clear(self, box: int, points: np.ndarray) -> np.ndarray:
+        """(C,) for (C, M, 2) points: True where all M keep :attr:`SWEEP_GAP` from the walls and the other planks."""
         env = self.env
-        middle = np.mean([cell_centre(c) for c in env.room.cells], axis=0)
-        away = middle - env.box_positions[box]
-        return self._welded_action(*plank_handling.closest_move(away))
+        flat = points.reshape(-1, 2)
+        gaps = plank_handling.clearance(flat, env.arena.static_boxes)
+        others = [k for k in range(len(env.box_positions)) if k != box]
+        if others:
+            planks = point_rectangle_distances(flat, env.box_positions[others], env.box_angles[others], env.box_half_extents[others])
+            gaps = np.minimum(gaps, planks.min(axis=1))
+        return (gaps.reshape(points.shape[:2]) >= self.SWEEP_GAP).all(axis=1)
+
+    def _sweep_clear(self, i: int, box: int, turn: float) -> bool:
+        """True when the plank held by agent ``i`` swings by ``turn`` rad (box angle) about the agent
+        without coming within :attr:`SWEEP_GAP` of a wall or another plank."""
+        swept = self.env.agent_positions[i] + self._swept(i, box, turn)
+        return bool(self._clear(box, swept[None])[0])
+
+    def _to_turn_spot(self, i: int, box: int, turns: tuple[float, float], job: dict) -> np.ndarray:
+        """Carry the plank (without turning it) to the nearest spot where it can swing round one of the
+        ways ``turns``: on a grid of spots around the agent, inside the room and clear of walls, the one
+        with the least walk plus a third of the distance the turned plank then lies from its goal."""
+        env = self.env
+        position, centre = env.agent_positions[i], env.box_positions[box]
+        radius = float(env.arena.radii[i])
+        offsets = np.stack(np.meshgrid(*(np.arange(-2.0, 2.01, 0.25),) * 2), axis=-1).reshape(-1, 2)
+        spots = position + offsets
+        ok = env.room.contains(spots) & (plank_handling.clearance(spots, env.arena.static_boxes) >= radius + 0.02)
+        offsets, spots = offsets[ok], spots[ok]
+        goal = job["stage"] if not self._others_inside(i, job["poses"]) else job["poses"]["cover"]
+        best, target = math.inf, None
+        for turn in turns:
+            swept = self._swept(i, box, turn)
+            clear = self._clear(box, spots[:, None, :] + swept[None])
+            if clear.any():
+                turned = spots[clear] + rotation(turn) @ (centre - position)
+                cost = np.hypot(*offsets[clear].T) + np.hypot(*(turned - goal).T) / 3.0
+                k = int(np.argmin(cost))
+                if cost[k] < best:
+                    best, target = float(cost[k]), spots[clear][k]
+        if target is None:  # nowhere: towards the middle of the room
+            target = np.mean([cell_centre(c) for c in env.room.cells], axis=0)
+        velocity = self._velocity[i]
+        dx = self._slide(float(target[0] - position[0]), float(velocity[0]))
+        dy = self._slide(float(target[1] - position[1]), float(velocity[1]))
+        return self._welded_action(1 + int(dx), 1 + int(dy))
 
     def _welded_action(self, dx: int, dy: int, turn: int = 1, grab: int = 1, lock: int = 0) -> np.ndarray:
         """An action for a holder: no turn unless asked (a turn swings the plank)."""
