@@ -69,6 +69,22 @@ class WeldCarrying:
     #: Steps a plank may lie off the weld's angle (knocked, or flattened on the wall) before it is taken again.
     SLIP_STEPS = 3
 
+    def _grip_welded(self, i: int, job: dict) -> np.ndarray:
+        """Walk to the plank's face and grab it (the builder's grip); from outside the room, first
+        straight in through the door, pushing aside whatever lies in the doorway (a plank just inside
+        it would otherwise shut its builder out)."""
+        env, poses = self.env, job["poses"]
+        position = env.agent_positions[i]
+        if env.room.contains(position)[0]:
+            return self._grip(i, job)
+        inside = poses["mid"] + poses["normal"] * self.INSIDE
+        if float(np.hypot(*(position - poses["mid"]))) > 1.0:  # on the way: by the plan, walls the only obstacles
+            goal = self.navigator.waypoint(position, inside)
+            walls, radius = env.arena.static_boxes, float(env.arena.radii[i])
+            move = self._best_move(i, lambda q: float(np.hypot(*(q - goal))) + (10.0 if plank_handling.clearance(q, walls)[0] < radius - 0.03 else 0.0))
+            return self._move(i, move, env.box_positions[job["box"]])
+        return self._move(i, plank_handling.closest_move(inside - position), env.box_positions[job["box"]])
+
     def _carry_welded(self, i: int, job: dict) -> np.ndarray:
         env = self.env
         box, poses = job["box"], job["poses"]

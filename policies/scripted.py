@@ -308,7 +308,7 @@ class FortBuildingHiders(WeldCarrying, HidingHiders):
             if i not in self.jobs:
                 return self._hide(i)
             job = self.jobs[i]
-        return self._grip(i, job)
+        return self._grip_welded(i, job) if env.config.grab_joint == "weld" else self._grip(i, job)
 
     def _along(self, job: dict, point) -> float:
         """How far ``point`` lies along the door's wall from the door's middle."""
