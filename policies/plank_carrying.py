@@ -60,6 +60,8 @@ class WeldCarrying:
     A mixin: it uses the builder's ``env``, ``_others_inside``, ``_slide``, ``_best_move`` and
     ``jobs``; each job keeps its weld's bookkeeping under ``"weld"`` (dropped when the grab is)."""
 
+    #: Steps without progress after which a builder on its way to the plank steps aside.
+    STUCK_STEPS = 4
     #: Angle error (rad) within which a held plank counts as turned.
     ALIGNED = 0.06
     #: Gap (m) a swinging plank must keep from walls and other planks.
@@ -71,25 +73,48 @@ class WeldCarrying:
 
     def _grip_welded(self, i: int, job: dict) -> np.ndarray:
         """Walk to the plank's face and grab it (the builder's grip); from outside the room, first
-        straight in through the door, pushing aside whatever lies in the doorway (a plank just inside
-        it would otherwise shut its builder out)."""
-        env, poses = self.env, job["poses"]
+        in through the door, pushing in a plank that lies in the doorway (a plank just inside it
+        would otherwise shut its builder out). A builder that has not got anywhere in
+        :attr:`STUCK_STEPS` steps (against another plank, or face to face with the other hider in
+        the doorway) steps aside for two steps, to a side drawn from the team's generator."""
+        env = self.env
         position = env.agent_positions[i]
-        if env.room.contains(position)[0]:
-            return self._grip(i, job)
+        centre = env.box_positions[job["box"]]
+        track = job.setdefault("track", [])
+        track.append(position.copy())
+        del track[: -self.STUCK_STEPS - 1]
+        if job.get("dodge"):
+            job["dodge"] -= 1
+            return self._move(i, job["dodge_move"], centre)
+        action = self._grip(i, job) if env.room.contains(position)[0] else self._enter(i, job["poses"], centre)
+        moving = action[3] == 0 and (action[0] != 1 or action[1] != 1)
+        if moving and len(track) > self.STUCK_STEPS and float(np.hypot(*(track[-1] - track[0]))) < 0.1:
+            heading = action[:2].astype(np.float64) - 1.0
+            aside = rotation(math.copysign(0.5 * math.pi, self.rng.random() - 0.5)) @ heading
+            job["dodge"], job["dodge_move"] = 1, plank_handling.closest_move(aside)
+            track.clear()
+            return self._move(i, job["dodge_move"], centre)
+        return action
+
+    def _enter(self, i: int, poses: dict, face) -> np.ndarray:
+        """From outside the room: by the plan (walls the only obstacles) to the door, then straight in."""
+        env = self.env
+        position = env.agent_positions[i]
         inside = poses["mid"] + poses["normal"] * self.INSIDE
-        if float(np.hypot(*(position - poses["mid"]))) > 1.0:  # on the way: by the plan, walls the only obstacles
+        offset = float((position - poses["mid"]) @ poses["along"])
+        if float(np.hypot(*(position - poses["mid"]))) > 1.0 or abs(offset) > 0.3:
             goal = self.navigator.waypoint(position, inside)
             walls, radius = env.arena.static_boxes, float(env.arena.radii[i])
             move = self._best_move(i, lambda q: float(np.hypot(*(q - goal))) + (10.0 if plank_handling.clearance(q, walls)[0] < radius - 0.03 else 0.0))
-            return self._move(i, move, env.box_positions[job["box"]])
-        return self._move(i, plank_handling.closest_move(inside - position), env.box_positions[job["box"]])
+            return self._move(i, move, face)
+        return self._move(i, plank_handling.closest_move(inside - position), face)
 
     def _carry_welded(self, i: int, job: dict) -> np.ndarray:
         env = self.env
         box, poses = job["box"], job["poses"]
         position, heading = env.agent_positions[i], float(env.agent_headings[i])
         centre, angle, half = env.box_positions[box], float(env.box_angles[box]), env.box_half_extents[box]
+        job.pop("track", None)
         weld = job.get("weld")
         if weld is None:  # just taken: the weld holds the plank at this angle to this heading
             weld = job["weld"] = {"heading": heading, "angle": angle, "slip": 0, "way": 0}
