@@ -47,6 +47,26 @@ def test_scripted_fort_builders_from_natural_starts_anywhere():
     assert fraction >= 0.75
 
 
+def test_weld_fort_builders_from_natural_starts_anywhere():
+    """All v1 defaults but the weld grab (``grab_joint="weld"``: a held plank keeps its angle and
+    turns with its holder), hiders spawned anywhere: the builders carry a plank to the door and
+    lock it, hidden >= 0.9 of play from the raiders over these 20 episodes (0.973 measured, fort
+    rate at the end of preparation 0.45; 0.984 +- 0.007 over seeds 1000-1199, which the script
+    was tuned on, and 0.982 +- 0.007 over held-out seeds 3000-3199, against 0.884 and 0.870 for
+    the pivot grab's builders). Hiders that only hide get 0.21 on the same starts."""
+    fraction, fort = hidden(FortBuildingHiders, RaidingSeekers, 20, grab_joint="weld")
+    assert fraction >= 0.9
+    assert fort >= 0.3
+
+
+def test_weld_fort_builders_close_the_door_in_preparation_from_the_room():
+    """Weld grab, hiders spawned in their room: the fort stands when preparation ends in nearly
+    every episode (all 8 here; 0.95 of seeds 1000-1199) and the hiders are never seen (1.0 here,
+    0.998 over seeds 1000-1199)."""
+    fraction, fort = hidden(FortBuildingHiders, RaidingSeekers, 8, grab_joint="weld", hider_spawn="room")
+    assert fraction >= 0.95 and fort >= 0.75
+
+
 def test_raiders_find_hiders_that_only_hide():
     fraction, fort = hidden(HidingHiders, RaidingSeekers, 6, hider_spawn="room")
     assert fraction < 0.6 and fort == 0.0
@@ -66,10 +86,12 @@ def test_each_scripted_team_acts_for_its_own_agents_only():
 
 
 def test_fort_builders_play_every_variant_with_valid_actions():
-    """No room ('rooms' layout), no planks, random doors with three hiders, v0's thick walls:
-    the builders fall back to hiding where there is nothing to build and always send valid actions."""
+    """No room ('rooms' layout), no planks, random doors with three hiders, v0's thick walls, and
+    the weld grab with random doors and with no room: the builders fall back to hiding where there is nothing to build and always send valid actions."""
     variants = ((hide_and_seek_v1, {"layout": "rooms"}), (hide_and_seek_v1, {"n_boxes": 0}),
-                (hide_and_seek_v1, {"random_doors": True, "n_hiders": 3}), (hide_and_seek_v0, {"max_cycles": 40}))  # fmt: skip
+                (hide_and_seek_v1, {"random_doors": True, "n_hiders": 3}), (hide_and_seek_v0, {"max_cycles": 40}),
+                (hide_and_seek_v1, {"random_doors": True, "n_hiders": 3, "grab_joint": "weld"}),
+                (hide_and_seek_v1, {"layout": "rooms", "grab_joint": "weld"}))  # fmt: skip
     for module, kwargs in variants:
         env = module.parallel_env(**kwargs)
         observations, _ = env.reset(seed=3)
