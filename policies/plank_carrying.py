@@ -2,24 +2,29 @@
 
 With the weld (:mod:`envs.hide_and_seek.tools`) a held plank keeps its angle to its
 holder's heading: it travels with the holder as one rigid piece, and each turn action
-swings it by ``turn_step`` about the holder's centre. That makes the fort a matter of
-bookkeeping rather than of friction (compare :mod:`policies.plank_handling`, the pivot
-grab's moves), in four moves of :class:`WeldCarrying`:
+swings it by ``turn_step`` about the holder's centre (lagging a step or two: the weld's
+torque is capped). That makes the fort a matter of bookkeeping rather than of friction
+(compare :mod:`policies.plank_handling`, the pivot grab's moves). The moves of
+:class:`WeldCarrying`, for :class:`policies.scripted.FortBuildingHiders`:
 
-- **turn**: the builder holds the plank by the middle of a long face; it turns (the turn
-  action, whole steps) until the plank lies along the door's wall with the builder on the
-  room side. A heading changes by whole ``turn_step`` s, so the angle the weld holds is
-  known exactly (:func:`held_angle`); planks spawn axis-aligned, so the goal is reached
-  to the bit. The way round whose sweep (the plank swinging about the builder) stays clear
-  of walls and the other planks is chosen; with neither clear, the builder first carries
-  the plank towards the room's middle;
-- **carry**: the builder drives so that the plank's centre goes to the parking spot beside
-  the door (while some hider is still outside) or the covering pose across it: a braking
-  controller per axis (along the wall, and towards it) on the shared velocity;
-- **press**: a plank knocked off its angle is pressed flat on the wall (the wall beats the
-  weld's torque), then let go and taken again, so the weld holds the flat angle from then on;
-- **lock** as soon as the plank covers the door (the fort test of
-  :mod:`envs.hide_and_seek.forts`), with no push that step; the lock releases the grab.
+- **enter**: a builder outside the room walks to the door by the plan and then straight in
+  along the door's axis, pushing in a plank that lies in the doorway (it would otherwise
+  shut its own builder out); one that gets nowhere for a few steps (another plank in the
+  way, the other hider face to face in the doorway) steps aside;
+- **grip**: as with the pivot, the middle of a long face, the plank in sight;
+- **turn**: whole turn steps until the plank lies along the door's wall with the builder on
+  the room side. A heading changes by whole steps, so the angle the weld holds is known
+  exactly (:func:`held_angle`) and planks spawn axis-aligned: the goal angle is reached,
+  not approached. The plank swings about the builder, so the way round whose sweep stays
+  clear of walls and the other planks is taken; with neither clear, the builder first
+  carries the plank to the nearest spot where one is;
+- **carry**: the plank's centre is driven to the parking spot beside the door (while some
+  hider is still outside: the door stays open for it) or the covering pose across it,
+  with a braking controller on each axis (along the wall, and towards it) on the shared
+  velocity. A plank held off the weld's angle for a few steps (knocked, or pressed flat on
+  a wall) is let go and taken again, so the weld holds the angle it has;
+- **lock** once the plank covers the door (the fort test of :mod:`envs.hide_and_seek.forts`)
+  and every other hider is in, with no push that step; the lock releases the grab.
 
 Every step reads the public state again (positions, headings, angles, velocities).
 """
@@ -110,6 +115,8 @@ class WeldCarrying:
         return self._move(i, plank_handling.closest_move(inside - position), face)
 
     def _carry_welded(self, i: int, job: dict) -> np.ndarray:
+        """One step with the plank held: lock it if it covers the door and everyone is in, else
+        turn it (by the held angle, not the lagging real one), wait for it to swing home, or carry it."""
         env = self.env
         box, poses = job["box"], job["poses"]
         position, heading = env.agent_positions[i], float(env.agent_headings[i])

@@ -14,7 +14,9 @@ fields) and acting for the agents of their team that appear in the observation d
 - :class:`FortBuildingHiders`: one hider per door grabs a plank by the middle of a long
   face, turns it along the door's wall, pushes it flat against the wall beside the door
   and, once the other hiders are in, slides it across the door and locks it (the moves and
-  their physics: :mod:`policies.plank_handling`); the other hiders hide in the room.
+  their physics: :mod:`policies.plank_handling`); the other hiders hide in the room. With
+  the weld grab (``grab_joint="weld"``) the builder carries the plank instead, turning it
+  with its own turns (:mod:`policies.plank_carrying`).
 
 They are the yardsticks of the evaluation (``marl eval``: trained hiders against each
 scripted seeker team and the other way round) and of the game itself: the ranking
@@ -197,6 +199,13 @@ class FortBuildingHiders(WeldCarrying, HidingHiders):
 
     Every step starts again from the public state (positions, angles, velocities from
     ``state()``), so a knock or a slip is corrected, not compounded.
+
+    With ``env.config.grab_joint == "weld"`` steps 2-4 are :class:`policies.plank_carrying.WeldCarrying`'s:
+    in through the door along its axis, grip as above, then turn the held plank by whole turn
+    steps (it swings about the builder, so the way round that clears the walls is chosen, or the
+    plank is first carried where it can swing), carry it to the parking spot or across the door,
+    and lock. Against the raiders from anywhere starts: 0.98 hidden (held-out seeds), against
+    0.87 with the pivot grab.
     """
 
     #: Distance (m) inside the door's wall face a hider must be before the door is closed on it.
