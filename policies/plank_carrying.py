@@ -73,6 +73,8 @@ class WeldCarrying:
     SWEEP_GAP = 0.03
     #: Depth (m) off the wall face above which the plank is pushed at the wall.
     FLAT = 0.015
+    #: Steps a builder pushes a skewed plank flat on the wall with its body, the grab let go.
+    FLATTEN_STEPS = 2
     #: Steps a plank may lie off the weld's angle (knocked, or flattened on the wall) before it is taken again.
     SLIP_STEPS = 3
 
@@ -88,6 +90,11 @@ class WeldCarrying:
         track = job.setdefault("track", [])
         track.append(position.copy())
         del track[: -self.STUCK_STEPS - 1]
+        if self._lockable_now(i, job):  # it covers the door as it lies (pushed flat, say): lock it
+            return self._move(i, (1, 1), centre, lock=self.LOCK)
+        if job.get("flatten"):  # just let go of a skewed plank on the wall: push it flat
+            job["flatten"] -= 1
+            return self._move(i, plank_handling.closest_move(-job["poses"]["normal"]), centre)
         if job.get("dodge"):
             job["dodge"] -= 1
             return self._move(i, job["dodge_move"], centre)
@@ -100,6 +107,20 @@ class WeldCarrying:
             track.clear()
             return self._move(i, job["dodge_move"], centre)
         return action
+
+    def _lockable_now(self, i: int, job: dict) -> bool:
+        """True when agent ``i``, not holding its plank, may lock it where it lies: it covers the door,
+        every other hider is in, and it is the nearest plank in reach and sight (the one a lock takes)."""
+        env, box = self.env, job["box"]
+        if not env.sees_boxes[i, box] or not self._others_inside(i, job["poses"]):
+            return False
+        gaps = point_rectangle_distances(env.agent_positions[i][None], env.box_positions, env.box_angles, env.box_half_extents)[0]
+        gaps = gaps - float(env.arena.radii[i])
+        seen = np.flatnonzero(env.sees_boxes[i])
+        if gaps[box] > env.config.grab_reach - 0.02 or int(seen[np.argmin(gaps[seen])]) != box:
+            return False
+        centre, angle, half = env.box_positions[box], env.box_angles[box : box + 1], env.box_half_extents[box : box + 1]
+        return forts.door_covered(job["door"], env.config.wall_thickness, centre[None], angle, half, env.arena.static_boxes)
 
     def _enter(self, i: int, poses: dict, face) -> np.ndarray:
         """From outside the room: by the plan (walls the only obstacles) to the door, then straight in."""
@@ -151,7 +172,17 @@ class WeldCarrying:
                 return self._welded_action(1, 1, grab=0)  # let go; it is taken again at the angle it has
             return self._welded_action(1, 1)  # wait for it to swing home
         weld["slip"] = 0
+        if abs(wrap(goal - angle)) > self.ALIGNED and self._on_wall(centre, angle, half, poses):
+            # skewed by less than a turn step and stopped on the wall: the weld holds the skew,
+            # so let go and push it flat with the body (the grip takes it again afterwards)
+            job["flatten"] = self.FLATTEN_STEPS
+            return self._welded_action(1, 1, grab=0)
         return self._press(i, job, centre)
+
+    def _on_wall(self, centre, angle: float, half, poses: dict) -> bool:
+        """True when the plank touches the door's wall face (some point of its outline within 2 cm)."""
+        depth = (outline(centre, angle, half) - poses["mid"]) @ poses["normal"]
+        return float(depth.min()) < 0.02
 
     def _turn_left(self, weld: dict, short: float) -> float:
         """The box turn (rad) still to make, the chosen way round (``short``: the shorter way's;
