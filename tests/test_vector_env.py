@@ -108,6 +108,8 @@ def test_accepted_actions_move_the_robots():
     [
         pytest.param(hide_and_seek_v1, {"max_cycles": 30, "box_at_door_probability": 1.0, "hider_room_probability": 1.0},
                      ("grabs", "locks", "unlocks"), id="v1"),
+        pytest.param(hide_and_seek_v1, {"max_cycles": 30, "box_at_door_probability": 1.0, "hider_room_probability": 1.0, "grab_joint": "weld"},
+                     ("grabs", "locks"), id="v1-weld"),  # held boxes turned with their holders' turns
         pytest.param(hide_and_seek_v0, {"max_cycles": 30, "prep_fraction": 0.2, "rigid_locks": False}, ("grabs", "locks"), id="v0-joint-locks"),
     ],
 )  # fmt: skip
