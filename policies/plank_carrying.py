@@ -83,7 +83,8 @@ class WeldCarrying:
         in through the door, pushing in a plank that lies in the doorway (a plank just inside it
         would otherwise shut its builder out). A builder that has not got anywhere in
         :attr:`STUCK_STEPS` steps (against another plank, or face to face with the other hider in
-        the doorway) steps aside for two steps, to a side drawn from the team's generator."""
+        the doorway) steps aside for two steps, to one side and the next time to the other (a rule
+        of the episode alone, so an episode plays the same whatever was played before it)."""
         env = self.env
         position = env.agent_positions[i]
         centre = env.box_positions[job["box"]]
@@ -102,7 +103,8 @@ class WeldCarrying:
         moving = action[3] == 0 and (action[0] != 1 or action[1] != 1)
         if moving and len(track) > self.STUCK_STEPS and float(np.hypot(*(track[-1] - track[0]))) < 0.1:
             heading = action[:2].astype(np.float64) - 1.0
-            aside = rotation(math.copysign(0.5 * math.pi, self.rng.random() - 0.5)) @ heading
+            job["dodges"] = job.get("dodges", 0) + 1  # to the left first, then each time the other side
+            aside = rotation(0.5 * math.pi if job["dodges"] % 2 else -0.5 * math.pi) @ heading
             job["dodge"], job["dodge_move"] = 1, plank_handling.closest_move(aside)
             track.clear()
             return self._move(i, job["dodge_move"], centre)
