@@ -204,8 +204,8 @@ class FortBuildingHiders(WeldCarrying, HidingHiders):
     in through the door along its axis, grip as above, then turn the held plank by whole turn
     steps (it swings about the builder, so the way round that clears the walls is chosen, or the
     plank is first carried where it can swing), carry it to the parking spot or across the door,
-    and lock. Against the raiders from anywhere starts: 0.98 hidden (held-out seeds), against
-    0.87 with the pivot grab.
+    and lock. Against the raiders from anywhere starts: 0.97 hidden (held-out seeds 3000-3199),
+    against 0.87 with the pivot grab.
     """
 
     #: Distance (m) inside the door's wall face a hider must be before the door is closed on it.

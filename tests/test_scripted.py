@@ -9,14 +9,20 @@ from policies.registry import opponents
 from policies.scripted import ChasingSeekers, FortBuildingHiders, HidingHiders, RaidingSeekers
 
 
-def hidden(hiders, seekers, episodes, **kwargs):
+def played(hiders, seekers, episodes, seed=500, **kwargs):
+    """(hidden fraction, fort) of each of ``episodes`` seeded episodes, one pair of teams playing them all."""
     def make(env):
         h, s = hiders(env), seekers(env)
         return TeamPolicy({a: h if a.startswith("hider") else s for a in env.possible_agents})
 
-    records = run_episodes(make, lambda: hide_and_seek_v1.parallel_env(**kwargs), episodes, seed=500)
+    records = run_episodes(make, lambda: hide_and_seek_v1.parallel_env(**kwargs), episodes, seed=seed)
     infos = [r["final_infos"]["hider_0"] for r in records]
-    return float(np.mean([i["hidden_fraction"] for i in infos])), float(np.mean([i["fort"] for i in infos]))
+    return [i["hidden_fraction"] for i in infos], [float(i["fort"]) for i in infos]
+
+
+def hidden(hiders, seekers, episodes, **kwargs):
+    fractions, forts = played(hiders, seekers, episodes, **kwargs)
+    return float(np.mean(fractions)), float(np.mean(forts))
 
 
 def test_scripted_fort_builders_stay_hidden_from_raiders():
@@ -50,19 +56,23 @@ def test_scripted_fort_builders_from_natural_starts_anywhere():
 def test_weld_fort_builders_from_natural_starts_anywhere():
     """All v1 defaults but the weld grab (``grab_joint="weld"``: a held plank keeps its angle and
     turns with its holder), hiders spawned anywhere: the builders carry a plank to the door and
-    lock it, hidden >= 0.9 of play from the raiders over these 20 episodes (0.973 measured, fort
-    rate at the end of preparation 0.45; 0.984 +- 0.007 over seeds 1000-1199, which the script
-    was tuned on, and 0.982 +- 0.007 over held-out seeds 3000-3199, against 0.884 and 0.870 for
+    lock it, hidden >= 0.9 of play from the raiders over these 20 episodes (0.980 measured, fort
+    rate at the end of preparation 0.50; 0.988 +- 0.005 over seeds 1000-1199, which the script
+    was tuned on, and 0.969 +- 0.010 over held-out seeds 3000-3199, against 0.884 and 0.870 for
     the pivot grab's builders). Hiders that only hide get 0.21 on the same starts."""
-    fraction, fort = hidden(FortBuildingHiders, RaidingSeekers, 20, grab_joint="weld")
-    assert fraction >= 0.9
-    assert fort >= 0.3
+    fractions, forts = played(FortBuildingHiders, RaidingSeekers, 20, grab_joint="weld")
+    assert np.mean(fractions) >= 0.9
+    assert np.mean(forts) >= 0.3
+    # The builders keep nothing from one episode to the next: the run's most eventful episode plays the same alone.
+    k = int(np.argmin(fractions))
+    alone, _ = played(FortBuildingHiders, RaidingSeekers, 1, seed=500 + k, grab_joint="weld")
+    assert alone == [fractions[k]]
 
 
 def test_weld_fort_builders_close_the_door_in_preparation_from_the_room():
     """Weld grab, hiders spawned in their room: the fort stands when preparation ends in nearly
-    every episode (all 8 here; 0.95 of seeds 1000-1199) and the hiders are never seen (1.0 here,
-    0.998 over seeds 1000-1199)."""
+    every episode (all 8 here; 0.95 of seeds 1000-1199, 0.92 of held-out 3000-3199) and the hiders
+    are hardly ever seen (1.0 here and over seeds 1000-1199, 0.992 over 3000-3199)."""
     fraction, fort = hidden(FortBuildingHiders, RaidingSeekers, 8, grab_joint="weld", hider_spawn="room")
     assert fraction >= 0.95 and fort >= 0.75
 
