@@ -104,7 +104,10 @@ def main(argv=None) -> int:
     parser.add_argument("--scripted-episodes", type=int, default=100, help="episodes per cell of the scripted players' table")
     parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
     parser.add_argument("--team-networks", action="store_true", help="one set of hidden layers per team (policies.team_networks)")
-    parser.add_argument("--door-shaping", type=float, default=None, help="the door shaping's start value (the recipe's: 20 per metre)")
+    parser.add_argument("--door-shaping", type=float, default=None,
+                        help="door shaping per metre at the start, annealed to 0 over 80%% of the curriculum (the recipe has none)")
+    parser.add_argument("--grab-joint", choices=("pivot", "weld"), default=None,
+                        help="the env's grab_joint (default: hide_and_seek_v1's); kept in run.json's env_kwargs")
     parser.add_argument("--default-game-share", type=float, default=SelfPlayConfig.default_game_share,
                         help="share of arenas that always play the default game (SelfPlayConfig.default_game_share)")
     parser.add_argument("--scripted-only", action="store_true", help="only (re)write the scripted players' tables into --out")
@@ -115,9 +118,11 @@ def main(argv=None) -> int:
         emergence_report.write_scripted(Path(args.out), env_fn, args.scripted_episodes)
         return 0
     config = SelfPlayConfig(team_networks=args.team_networks, default_game_share=args.default_game_share)
-    if args.door_shaping is not None:  # the door shaping's start (annealed as the recipe anneals it)
-        curriculum = tuple((*c[:1], args.door_shaping, *c[2:]) if c[0] == "door_shaping" else c for c in config.curriculum)
-        config = replace(config, curriculum=curriculum)
+    if args.door_shaping is not None:  # annealed like the fort bonus
+        curriculum = tuple(c for c in config.curriculum if c[0] != "door_shaping")
+        config = replace(config, curriculum=(*curriculum, ("door_shaping", args.door_shaping, 0.0, 0.8)))
+    if args.grab_joint is not None:
+        ENV_KWARGS["grab_joint"] = args.grab_joint
     if not args.report_only:
         train(args, config)
 

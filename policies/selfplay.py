@@ -136,17 +136,18 @@ class SelfPlayConfig(PPOConfig):
     curriculum: ``(knob, start, end)`` triples, or ``(knob, start, end, share)``: each knob the
     env lists in its ``knobs`` goes linearly from ``start`` to ``end`` over the first ``share``
     (default ``curriculum_share``) of training, set on every arena at the start of each rollout,
-    so the last part trains on the default game the evaluation plays. The defaults start where a
-    fort is one step away and move the start back to the default game (why: docs/benchmarks.md,
-    the emergence runs): hiders in their room (``hider_room_probability`` 1 -> 0 over 70%), a
-    plank across the door (``box_at_door_probability`` 1 -> 0 over 70%) then further and further
-    in front of it (``box_door_distance`` 0 -> 4 m over 50%; once past 0.1 m, never closer than
-    that, ``box_door_min_distance``: a plank 5 cm off the wall is a fort when locked where it
-    lies, which taught the runs before to lock at once and never push), and a reward for a fort at the end
-    of preparation (``fort_bonus`` 10 -> 0 over 80%) and for every metre the planks come closer
-    to covering the door in preparation (``door_shaping`` 20 -> 0 over 80%), so that pushing a
-    plank home and locking it are worth learning before the seekers are good enough to punish
-    an unlocked door.
+    so the last part trains on the default game the evaluation plays. The defaults start a short
+    push from a fort and move the start back to the default game (why: docs/benchmarks.md, the
+    emergence runs and pilots): hiders in their room (``hider_room_probability`` 1 -> 0 over
+    70%), a plank in front of the door (``box_at_door_probability`` 1 -> 0 over 70%), 0.05 to
+    0.15 m off the wall at first, then further and further (``box_door_distance`` 0.15 -> 4 m
+    over 50%, never closer than ``box_door_min_distance`` 0.05 m: a plank across the door is a
+    fort when locked where it lies, which taught earlier runs to lock at once and never push),
+    and a reward for a fort at the end of preparation (``fort_bonus`` 30 -> 0 over 80%), so
+    that pushing a plank home and locking it are worth learning before the seekers are good
+    enough to punish an unlocked door. (No ``door_shaping``: from starts this close to the
+    goal, most pushes move a plank away, so the shaping taught the pilots to leave the planks
+    alone; a bonus of 10 was too weak to be found.)
 
     curriculum_gate: ``(record key, threshold, episodes)`` or None: the curriculum's clock runs
     only while the mean of that figure (:data:`EPISODE_FIGURES`) over the last ``episodes``
@@ -173,10 +174,9 @@ class SelfPlayConfig(PPOConfig):
     curriculum: tuple[tuple, ...] = (
         ("hider_room_probability", 1.0, 0.0),
         ("box_at_door_probability", 1.0, 0.0),
-        ("box_door_distance", 0.0, 4.0, 0.5),
-        ("box_door_min_distance", 0.1, 0.1),
-        ("fort_bonus", 10.0, 0.0, 0.8),
-        ("door_shaping", 20.0, 0.0, 0.8),
+        ("box_door_distance", 0.15, 4.0, 0.5),
+        ("box_door_min_distance", 0.05, 0.05),
+        ("fort_bonus", 30.0, 0.0, 0.8),
     )
     curriculum_share: float = 0.7
     curriculum_gate: tuple | None = ("fort", 0.4, 400)

@@ -183,8 +183,9 @@ def test_the_schedule_reaches_the_episodes_the_learner_plays():
         assert env.box_at_door_probability == 1.0 and env.hider_room_probability == 1.0
         env.reset(seed=5)
         assert env.room.contains(env.agent_positions[:2]).all()  # the hiders start in their room
-        assert bool(forts.covering_pose(env.room.doors[0], env.config.wall_thickness, env.config.box_dimensions)[0].tolist()
-                    in [b.tolist() for b in env.box_positions])  # a plank starts across the door
+        pose, _ = forts.covering_pose(env.room.doors[0], env.config.wall_thickness, env.config.box_dimensions)
+        offsets = [float(np.hypot(*(b - pose))) for b in env.box_positions]
+        assert any(0.05 <= d <= 0.15 for d in offsets)  # a plank starts 5 to 15 cm in front of the door
 
 
 def test_a_saved_model_acts_on_bare_observations(trained):
@@ -234,14 +235,14 @@ def test_the_config_is_ppos_with_the_recipes_defaults_and_checks_its_own_fields(
     config = SelfPlayConfig()
     assert isinstance(config, PPOConfig) and config.n_envs == 16 and config.gamma == 0.98 and config.vf_coef == PPOConfig().vf_coef
     assert SelfPlayConfig.from_dict(asdict(config)) == config  # a run.json's "selfplay" reads back
-    start = {"hider_room_probability": 1.0, "box_at_door_probability": 1.0, "box_door_distance": 0.0, "box_door_min_distance": 0.1,
-             "fort_bonus": 10.0, "door_shaping": 20.0}
+    start = {"hider_room_probability": 1.0, "box_at_door_probability": 1.0, "box_door_distance": 0.15, "box_door_min_distance": 0.05,
+             "fort_bonus": 30.0}
     assert config.knobs_at(0.0) == start
-    assert config.knobs_at(0.35) == pytest.approx({"hider_room_probability": 0.5, "box_at_door_probability": 0.5, "box_door_distance": 2.8,
-                                                   "box_door_min_distance": 0.1,
-                                                   "fort_bonus": 10.0 * (1 - 0.35 / 0.8), "door_shaping": 20.0 * (1 - 0.35 / 0.8)})  # fmt: skip
-    end = {"hider_room_probability": 0.0, "box_at_door_probability": 0.0, "box_door_distance": 4.0, "box_door_min_distance": 0.1,
-           "fort_bonus": 0.0, "door_shaping": 0.0}
+    assert config.knobs_at(0.35) == pytest.approx({"hider_room_probability": 0.5, "box_at_door_probability": 0.5,
+                                                   "box_door_distance": 0.15 + 3.85 * 0.7, "box_door_min_distance": 0.05,
+                                                   "fort_bonus": 30.0 * (1 - 0.35 / 0.8)})  # fmt: skip
+    end = {"hider_room_probability": 0.0, "box_at_door_probability": 0.0, "box_door_distance": 4.0, "box_door_min_distance": 0.05,
+           "fort_bonus": 0.0}
     assert config.knobs_at(0.8) == config.knobs_at(1.0) == end  # the last 20%: the default game
     with pytest.raises(ValueError, match="curriculum: every entry must be"):
         SelfPlayConfig(curriculum=(("box_at_door_probability", 0.5),))
