@@ -102,7 +102,8 @@ def selfplay_rate(steps: int) -> dict:
     t0 = time.process_time()
     model.learn(steps, callback=schedules(config, steps, [], vec_envs=base_envs(vec)))
     seconds = time.process_time() - t0
-    return {"case": "self-play recipe (policies.selfplay), hide_and_seek_v1 2v2", "agent_steps": int(model.num_timesteps),
+    case = f"self-play recipe (policies.selfplay), hide_and_seek_v1 2v2, {config.n_envs} arenas x {config.n_steps} steps"
+    return {"case": case, "arenas": config.n_envs, "agent_steps": int(model.num_timesteps),
             "train_cpu_s": seconds, "agent_steps_per_cpu_s": model.num_timesteps / seconds}  # fmt: skip
 
 
@@ -159,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
             training.append(result)
             print(f"{name:48s} {result['agent_steps_per_cpu_s']:>9,.0f} agent-steps / CPU-s, env {100 * result['env_share']:.0f}% of it")
         result = selfplay_rate(args.train_steps)
-        env_only = max(env_rate(hide_and_seek_v1, {}, 4, "batched", 200) for _ in range(args.repeats))
+        env_only = max(env_rate(hide_and_seek_v1, {}, result["arenas"], "batched", 200) for _ in range(args.repeats))
         result["env_share"] = min(1.0, result["agent_steps"] / env_only / result["train_cpu_s"])
         training.append(result)
         print(f"{result['case']:48s} {result['agent_steps_per_cpu_s']:>9,.0f} agent-steps / CPU-s, env {100 * result['env_share']:.0f}% of it")

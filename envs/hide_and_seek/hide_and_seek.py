@@ -8,7 +8,9 @@ Description
     Agents are dynamic circles with a heading; boxes are heavy dynamic
     rectangles with top-down floor friction (they stop when nobody pushes them);
     walls are static. An agent can *grab* a box it sees within reach (a Pymunk
-    pivot joint pins the box to it until released) and *lock* it (the box is
+    pivot joint pins the box to it until released; with ``grab_joint="weld"`` a
+    gear joint also holds the box's angle to the agent's heading, as mae's grab)
+    and *lock* it (the box is
     frozen in place; only the team that locked it can unlock it). Seekers are
     frozen during the preparation phase, the first ``prep_fraction`` of the
     episode, which hiders may use to build a shelter; afterwards hiders are
@@ -34,7 +36,9 @@ Action Space
                      by ``turn_step`` radians
     3       0, 1     grab: 1 grabs the nearest box it sees within
                      ``grab_reach`` (if not locked) and holds it while 1;
-                     0 releases it
+                     0 releases it (``grab_joint``: "pivot", the box
+                     turns freely about the agent; "weld", it keeps its
+                     angle and a turn of the holder turns it too)
     4       0, 1, 2  lock (v1): 0 nothing; 1 locks the nearest unlocked box
                      seen within reach for the agent's team; 2, held
                      ``unlock_steps`` (5) steps in a row, unlocks the nearest
