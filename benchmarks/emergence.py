@@ -110,6 +110,8 @@ def main(argv=None) -> int:
                         help="the env's grab_joint (default: hide_and_seek_v1's); kept in run.json's env_kwargs")
     parser.add_argument("--default-game-share", type=float, default=SelfPlayConfig.default_game_share,
                         help="share of arenas that always play the default game (SelfPlayConfig.default_game_share)")
+    parser.add_argument("--gate-threshold", type=float, default=SelfPlayConfig.curriculum_gate[1],
+                        help="the fort rate the curriculum's clock needs to run (SelfPlayConfig.curriculum_gate)")
     parser.add_argument("--scripted-only", action="store_true", help="only (re)write the scripted players' tables into --out")
     args = parser.parse_args(argv)
     import emergence_report  # beside this file
@@ -117,7 +119,9 @@ def main(argv=None) -> int:
     if args.scripted_only:
         emergence_report.write_scripted(Path(args.out), env_fn, args.scripted_episodes)
         return 0
-    config = SelfPlayConfig(team_networks=args.team_networks, default_game_share=args.default_game_share)
+    key, _, episodes = SelfPlayConfig.curriculum_gate
+    config = SelfPlayConfig(team_networks=args.team_networks, default_game_share=args.default_game_share,
+                            curriculum_gate=(key, args.gate_threshold, episodes))
     if args.door_shaping is not None:  # annealed like the fort bonus
         curriculum = tuple(c for c in config.curriculum if c[0] != "door_shaping")
         config = replace(config, curriculum=(*curriculum, ("door_shaping", args.door_shaping, 0.0, 0.8)))

@@ -153,7 +153,8 @@ class SelfPlayConfig(PPOConfig):
     only while the mean of that figure (:data:`EPISODE_FIGURES`) over the last ``episodes``
     finished episodes is at least ``threshold``, so the start moves away from the goal only as
     fast as the hiders keep up (a reverse curriculum); None: the clock is training's own.
-    The default holds it while fewer than 40% of the last 400 episodes ended preparation as a fort.
+    The default holds it while fewer than 30% of the last 400 episodes ended preparation as a fort
+    (at 40% it never opened in 10M agent-steps of the fourth run: the forts plateaued at 0.35).
 
     default_game_share: the share of arenas (the last ones, rounded) that play the curriculum's
     end (the default game) once the gate has first opened, so the seekers learn to chase hiders
@@ -179,7 +180,7 @@ class SelfPlayConfig(PPOConfig):
         ("fort_bonus", 30.0, 0.0, 0.8),
     )
     curriculum_share: float = 0.7
-    curriculum_gate: tuple | None = ("fort", 0.4, 400)
+    curriculum_gate: tuple | None = ("fort", 0.3, 400)
     default_game_share: float = 0.25
     team_networks: bool = False
 

@@ -146,11 +146,14 @@ class BoxTools:
                 self._grabs[int(self._team[i])] += 1
 
     def _turn_held_boxes(self, turns: np.ndarray) -> None:
-        """Each agent's turn this step (-1, 0, 1 per agent) turns the box it holds by a weld grab."""
+        """Each agent's turn this step (-1, 0, 1 per agent) turns the box it holds by a weld grab.
+
+        A heading grows counter-clockwise on the page, a Pymunk angle clockwise (y grows
+        south), so the box turns by minus the heading's change: it swings round with its holder."""
         if self.config.grab_joint != "weld":
             return
         for i in np.flatnonzero(turns * (self._holding >= 0)).tolist():
-            self.arena.turn_held_box(self._grab_joints[i], float(turns[i]) * self.config.turn_step)
+            self.arena.turn_held_box(self._grab_joints[i], -float(turns[i]) * self.config.turn_step)
 
     def _release(self, i: int) -> None:
         self.arena.remove_joints(self._grab_joints[i])
