@@ -157,9 +157,11 @@ class SelfPlayConfig(PPOConfig):
     (at 40% it never opened in 10M agent-steps of the fourth run: the forts plateaued at 0.35).
 
     default_game_share: the share of arenas (the last ones, rounded) that play the curriculum's
-    end (the default game) once the gate has first opened, so the seekers learn to chase hiders
-    who start anywhere while the rest follow the curriculum; the gate reads only the curriculum
-    arenas' episodes. (With them from the first step, the hiders never took to locking.)
+    end (the default game) once the curriculum's clock has run ``default_game_clock`` agent-steps
+    (and at least one), so the seekers learn to chase hiders who start anywhere while the rest
+    follow the curriculum; the gate reads only the curriculum arenas' episodes. (With them from
+    the first step, the hiders never took to locking; joining at the gate's first opening, they
+    came in with forts still at 0.1-0.3 and the forts fell to 0.03.)
     """
 
     n_envs: int = 16
@@ -182,6 +184,7 @@ class SelfPlayConfig(PPOConfig):
     curriculum_share: float = 0.7
     curriculum_gate: tuple | None = ("fort", 0.3, 400)
     default_game_share: float = 0.25
+    default_game_clock: int = 2_000_000
     team_networks: bool = False
 
     def __post_init__(self) -> None:
@@ -190,6 +193,7 @@ class SelfPlayConfig(PPOConfig):
         check_number("final_ent_coef", self.final_ent_coef, 0.0, 10.0)
         check_number("curriculum_share", self.curriculum_share, 1e-9, 1.0)
         check_number("default_game_share", self.default_game_share, 0.0, 1.0)
+        check_number("default_game_clock", self.default_game_clock, 0, 10**15, integer=True)
         for entry in self.curriculum:
             if not (isinstance(entry, (tuple, list)) and len(entry) in (3, 4) and isinstance(entry[0], str)
                     and all(is_number(v) for v in entry[1:])):  # fmt: skip
@@ -361,9 +365,9 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                 self._set_on, self._in_play = [True] * n_arenas, [True] * n_arenas
 
         def _curriculum_arenas(self) -> int:
-            # The default-game arenas join once the gate has first opened (the clock has started):
-            # with them from the start, no fort ever took off (docs/benchmarks.md).
-            return config.curriculum_arenas if self.clock > 0 else n_arenas
+            # The default-game arenas join once the clock has run a while: with them from the start,
+            # no fort ever took off (docs/benchmarks.md).
+            return config.curriculum_arenas if self.clock >= max(1, config.default_game_clock) else n_arenas
 
         def _gate_open(self) -> bool:
             if gate is None:

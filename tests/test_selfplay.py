@@ -3,7 +3,7 @@ on every arena and record the emergence figures; the batched vector env gives Su
 policies saved by either path load and act the same."""
 
 import json
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -141,7 +141,8 @@ def test_the_gate_holds_the_curriculum_until_the_figure_is_reached(threshold, ex
 
 def test_the_default_game_arenas_join_once_the_clock_runs_and_play_the_curriculums_end():
     config = SelfPlayConfig(n_envs=4, n_steps=20, batch_size=80, n_epochs=1, net_arch=(8,), curriculum_share=1.0, default_game_share=0.5,
-                            curriculum=(("box_at_door_probability", 1.0, 0.0), ("fort_bonus", 4.0, 2.0)), curriculum_gate=None)  # fmt: skip
+                            curriculum=(("box_at_door_probability", 1.0, 0.0), ("fort_bonus", 4.0, 2.0)), curriculum_gate=None,
+                            default_game_clock=1)  # fmt: skip
     assert config.curriculum_arenas == 2
     model, vec = selfplay_model(env_fn, config, seed=0)
     envs, records = base_envs(vec), []
@@ -154,11 +155,17 @@ def test_the_default_game_arenas_join_once_the_clock_runs_and_play_the_curriculu
     assert [r["fort_bonus"] for r in records] == pytest.approx([0.0] * 4 + [4.0] * 4 + [4.0, 4.0, 2.0, 2.0], abs=1e-3)
     with pytest.raises(ValueError, match=r"default_game_share: must lie in \[0.0, 1.0\]"):
         SelfPlayConfig(default_game_share=1.5)
+    later = replace(config, default_game_clock=500)  # the clock runs 320 agent-steps a rollout: the arenas split at 640
+    model, vec = selfplay_model(env_fn, later, seed=0)
+    records = []
+    model.learn(1280, callback=schedules(later, 10**7, records, vec_envs=base_envs(vec)))
+    assert [r["curriculum_arena"] for r in records] == [True] * 12 + [True, True, False, False]
 
 
 def test_the_gate_reads_only_the_curriculum_arenas_episodes():
     config = SelfPlayConfig(n_envs=4, n_steps=20, batch_size=80, n_epochs=1, net_arch=(8,), curriculum_share=1.0, default_game_share=0.5,
-                            curriculum=(("box_at_door_probability", 1.0, 0.0),), curriculum_gate=("fort", 1.0, 2))  # fmt: skip
+                            curriculum=(("box_at_door_probability", 1.0, 0.0),), curriculum_gate=("fort", 1.0, 2),
+                            default_game_clock=1)  # fmt: skip
     model, vec = selfplay_model(env_fn, config, seed=0)
     envs, records = base_envs(vec), []
     callback = schedules(config, 10**6, records, vec_envs=envs)

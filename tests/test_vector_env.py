@@ -104,15 +104,20 @@ def test_accepted_actions_move_the_robots():
 
 
 @pytest.mark.parametrize(
-    "module, kwargs, acted",
+    "module, kwargs, acted, action_seed",
     [
         pytest.param(hide_and_seek_v1, {"max_cycles": 30, "box_at_door_probability": 1.0, "hider_room_probability": 1.0},
-                     ("grabs", "locks", "unlocks"), id="v1"),
-        pytest.param(hide_and_seek_v0, {"max_cycles": 30, "prep_fraction": 0.2, "rigid_locks": False}, ("grabs", "locks"), id="v0-joint-locks"),
+                     ("grabs", "locks", "unlocks"), 6, id="v1"),
+        pytest.param(hide_and_seek_v1, {"max_cycles": 30, "box_at_door_probability": 1.0, "hider_room_probability": 1.0,
+                                        "grab_joint": "pivot"}, ("grabs", "locks", "unlocks"), 5, id="v1-pivot-grab"),
+        pytest.param(hide_and_seek_v0, {"max_cycles": 30, "prep_fraction": 0.2, "rigid_locks": False}, ("grabs", "locks"), 5,
+                     id="v0-joint-locks"),
     ],
 )  # fmt: skip
-def test_hide_and_seek_batch_plays_grabs_locks_and_unlocks_to_the_bit(module, kwargs, acted):
-    """Actions that grab, lock and unlock most of the time (the batch's per-arena rules), across an autoreset."""
+def test_hide_and_seek_batch_plays_grabs_locks_and_unlocks_to_the_bit(module, kwargs, acted, action_seed):
+    """Actions that grab, lock and unlock most of the time (the batch's per-arena rules; v1's weld
+    grab turns held planks with their holders), across an autoreset. ``action_seed``: one whose
+    random actions do unlock a box in this short run."""
     K, seed = 4, 11
     vec = module.vector_env(num_envs=K, **kwargs)
     assert type(vec._batch).__name__ == "HideAndSeekBatch"
@@ -122,7 +127,7 @@ def test_hide_and_seek_batch_plays_grabs_locks_and_unlocks_to_the_bit(module, kw
     obs, _ = vec.reset(seed=seed)
     for k, env in enumerate(singles):
         env.reset(seed=seed + k)
-    rng = np.random.default_rng(5)
+    rng = np.random.default_rng(action_seed)
     used = {"grabs": 0, "locks": 0, "unlocks": 0}
     for _ in range(2 * kwargs["max_cycles"] + 2):
         actions = rng.integers(0, nvec, size=(K * N, 5))

@@ -2,7 +2,7 @@
 
 :class:`HideAndSeekConfig` holds ``hide_and_seek_v1``'s defaults; :class:`HideAndSeekV0Config`
 is the same code with ``hide_and_seek_v0``'s defaults (thick walls, square boxes, spawns
-from the plan, the toggling lock), so v0 plays as it always did, except that its locks and
+from the plan, the toggling lock, the pivot grab), so v0 plays as it always did, except that its locks and
 frozen seekers are rigid now (the first release's joint-held ones yielded: a defect;
 ``rigid_locks=False`` brings them back, to replay old episodes to the bit).
 
@@ -24,6 +24,11 @@ Why v1's defaults (after OpenAI's quadrant game, mae_envs, and what a random sta
 - ``box_mass=2``, ``box_friction=10``: a plank one agent tows at near full speed, so a fort
   fits in the 6.4 s of preparation (v0's boxes took three times as long to move).
 - ``rigid_locks=True``: locked boxes and frozen seekers are kinematic bodies: nothing moves them.
+- ``grab_joint="weld"``: a held plank keeps its angle to its holder's heading (mae's grab), so
+  one hider carries it flat to the door and turns it with its own turn. With v0's pivot grab
+  a held plank turned freely about the hand, and scripted builders got it flat across the
+  door in time only often enough for 0.87 hidden against raiders (held-out seeds); with the
+  weld, 0.98 (docs/benchmarks.md, the emergence section).
 """
 
 from __future__ import annotations
@@ -163,7 +168,7 @@ class HideAndSeekConfig:
     #: for a weld, the largest torque (N m) that keeps the box's angle to the heading.
     grab_reach: float = 0.4
     grab_force: float = 100.0
-    grab_joint: str = "pivot"
+    grab_joint: str = "weld"
     grab_torque: float = 20.0
     #: The game's rules and shapes (v1; see the class docstring).
     wall_thickness: float = 0.3
@@ -366,7 +371,7 @@ class HideAndSeekConfig:
 @dataclass(frozen=True)
 class HideAndSeekV0Config(HideAndSeekConfig):
     """``hide_and_seek_v0``: the same fields, v0's defaults (thick walls, 0.9 m square boxes
-    on the plan's B cells, hiders on their H cells, 240 steps, 30 rays, a lock that toggles
+    on the plan's B cells, hiders on their H cells, 240 steps, 30 rays, the pivot grab, a lock that toggles
     on each press). Locks and frozen seekers are rigid, as in v1: the first release held
     them by joints that yield a little (issue 12: locked boxes moved up to 1.8 cm), a
     defect fixed here; ``rigid_locks=False`` replays that release's episodes to the bit."""
@@ -381,5 +386,6 @@ class HideAndSeekV0Config(HideAndSeekConfig):
     hider_spawn: str = "plan"
     box_spawn: str = "plan"
     lock_rule: str = "toggle"
+    grab_joint: str = "pivot"
 
     VERSION: ClassVar[int] = 0
