@@ -136,28 +136,32 @@ class SelfPlayConfig(PPOConfig):
     curriculum: ``(knob, start, end)`` triples, or ``(knob, start, end, share)``: each knob the
     env lists in its ``knobs`` goes linearly from ``start`` to ``end`` over the first ``share``
     (default ``curriculum_share``) of training, set on every arena at the start of each rollout,
-    so the last part trains on the default game the evaluation plays. The defaults start where a
-    fort is one step away and move the start back to the default game (why: docs/benchmarks.md,
-    the emergence runs): hiders in their room (``hider_room_probability`` 1 -> 0 over 70%), a
-    plank across the door (``box_at_door_probability`` 1 -> 0 over 70%) then further and further
-    in front of it (``box_door_distance`` 0 -> 4 m over 50%; once past 0.1 m, never closer than
-    that, ``box_door_min_distance``: a plank 5 cm off the wall is a fort when locked where it
-    lies, which taught the runs before to lock at once and never push), and a reward for a fort at the end
-    of preparation (``fort_bonus`` 10 -> 0 over 80%) and for every metre the planks come closer
-    to covering the door in preparation (``door_shaping`` 20 -> 0 over 80%), so that pushing a
-    plank home and locking it are worth learning before the seekers are good enough to punish
-    an unlocked door.
+    so the last part trains on the default game the evaluation plays. The defaults start a short
+    push from a fort and move the start back to the default game (why: docs/benchmarks.md, the
+    emergence runs and pilots): hiders in their room (``hider_room_probability`` 1 -> 0 over
+    70%), a plank in front of the door (``box_at_door_probability`` 1 -> 0 over 70%), 0.05 to
+    0.15 m off the wall at first, then further and further (``box_door_distance`` 0.15 -> 4 m
+    over 50%, never closer than ``box_door_min_distance`` 0.05 m: a plank across the door is a
+    fort when locked where it lies, which taught earlier runs to lock at once and never push),
+    and a reward for a fort at the end of preparation (``fort_bonus`` 30 -> 0 over 80%), so
+    that pushing a plank home and locking it are worth learning before the seekers are good
+    enough to punish an unlocked door. (No ``door_shaping``: from starts this close to the
+    goal, most pushes move a plank away, so the shaping taught the pilots to leave the planks
+    alone; a bonus of 10 was too weak to be found.)
 
     curriculum_gate: ``(record key, threshold, episodes)`` or None: the curriculum's clock runs
     only while the mean of that figure (:data:`EPISODE_FIGURES`) over the last ``episodes``
     finished episodes is at least ``threshold``, so the start moves away from the goal only as
     fast as the hiders keep up (a reverse curriculum); None: the clock is training's own.
-    The default holds it while fewer than 40% of the last 400 episodes ended preparation as a fort.
+    The default holds it while fewer than 30% of the last 400 episodes ended preparation as a fort
+    (at 40% it never opened in 10M agent-steps of the fourth run: the forts plateaued at 0.35).
 
     default_game_share: the share of arenas (the last ones, rounded) that play the curriculum's
-    end (the default game) once the gate has first opened, so the seekers learn to chase hiders
-    who start anywhere while the rest follow the curriculum; the gate reads only the curriculum
-    arenas' episodes. (With them from the first step, the hiders never took to locking.)
+    end (the default game) once the curriculum's clock has run ``default_game_clock`` agent-steps
+    (and at least one), so the seekers learn to chase hiders who start anywhere while the rest
+    follow the curriculum; the gate reads only the curriculum arenas' episodes. (With them from
+    the first step, the hiders never took to locking; joining at the gate's first opening, they
+    came in with forts still at 0.1-0.3 and the forts fell to 0.03.)
     """
 
     n_envs: int = 16
@@ -173,14 +177,14 @@ class SelfPlayConfig(PPOConfig):
     curriculum: tuple[tuple, ...] = (
         ("hider_room_probability", 1.0, 0.0),
         ("box_at_door_probability", 1.0, 0.0),
-        ("box_door_distance", 0.0, 4.0, 0.5),
-        ("box_door_min_distance", 0.1, 0.1),
-        ("fort_bonus", 10.0, 0.0, 0.8),
-        ("door_shaping", 20.0, 0.0, 0.8),
+        ("box_door_distance", 0.15, 4.0, 0.5),
+        ("box_door_min_distance", 0.05, 0.05),
+        ("fort_bonus", 30.0, 0.0, 0.8),
     )
     curriculum_share: float = 0.7
-    curriculum_gate: tuple | None = ("fort", 0.4, 400)
+    curriculum_gate: tuple | None = ("fort", 0.3, 400)
     default_game_share: float = 0.25
+    default_game_clock: int = 2_000_000
     team_networks: bool = False
 
     def __post_init__(self) -> None:
@@ -189,6 +193,7 @@ class SelfPlayConfig(PPOConfig):
         check_number("final_ent_coef", self.final_ent_coef, 0.0, 10.0)
         check_number("curriculum_share", self.curriculum_share, 1e-9, 1.0)
         check_number("default_game_share", self.default_game_share, 0.0, 1.0)
+        check_number("default_game_clock", self.default_game_clock, 0, 10**15, integer=True)
         for entry in self.curriculum:
             if not (isinstance(entry, (tuple, list)) and len(entry) in (3, 4) and isinstance(entry[0], str)
                     and all(is_number(v) for v in entry[1:])):  # fmt: skip
@@ -360,9 +365,9 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                 self._set_on, self._in_play = [True] * n_arenas, [True] * n_arenas
 
         def _curriculum_arenas(self) -> int:
-            # The default-game arenas join once the gate has first opened (the clock has started):
-            # with them from the start, no fort ever took off (docs/benchmarks.md).
-            return config.curriculum_arenas if self.clock > 0 else n_arenas
+            # The default-game arenas join once the clock has run a while: with them from the start,
+            # no fort ever took off (docs/benchmarks.md).
+            return config.curriculum_arenas if self.clock >= max(1, config.default_game_clock) else n_arenas
 
         def _gate_open(self) -> bool:
             if gate is None:

@@ -3,7 +3,7 @@ on every arena and record the emergence figures; the batched vector env gives Su
 policies saved by either path load and act the same."""
 
 import json
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -141,7 +141,8 @@ def test_the_gate_holds_the_curriculum_until_the_figure_is_reached(threshold, ex
 
 def test_the_default_game_arenas_join_once_the_clock_runs_and_play_the_curriculums_end():
     config = SelfPlayConfig(n_envs=4, n_steps=20, batch_size=80, n_epochs=1, net_arch=(8,), curriculum_share=1.0, default_game_share=0.5,
-                            curriculum=(("box_at_door_probability", 1.0, 0.0), ("fort_bonus", 4.0, 2.0)), curriculum_gate=None)  # fmt: skip
+                            curriculum=(("box_at_door_probability", 1.0, 0.0), ("fort_bonus", 4.0, 2.0)), curriculum_gate=None,
+                            default_game_clock=1)  # fmt: skip
     assert config.curriculum_arenas == 2
     model, vec = selfplay_model(env_fn, config, seed=0)
     envs, records = base_envs(vec), []
@@ -154,11 +155,17 @@ def test_the_default_game_arenas_join_once_the_clock_runs_and_play_the_curriculu
     assert [r["fort_bonus"] for r in records] == pytest.approx([0.0] * 4 + [4.0] * 4 + [4.0, 4.0, 2.0, 2.0], abs=1e-3)
     with pytest.raises(ValueError, match=r"default_game_share: must lie in \[0.0, 1.0\]"):
         SelfPlayConfig(default_game_share=1.5)
+    later = replace(config, default_game_clock=500)  # the clock runs 320 agent-steps a rollout: the arenas split at 640
+    model, vec = selfplay_model(env_fn, later, seed=0)
+    records = []
+    model.learn(1280, callback=schedules(later, 10**7, records, vec_envs=base_envs(vec)))
+    assert [r["curriculum_arena"] for r in records] == [True] * 12 + [True, True, False, False]
 
 
 def test_the_gate_reads_only_the_curriculum_arenas_episodes():
     config = SelfPlayConfig(n_envs=4, n_steps=20, batch_size=80, n_epochs=1, net_arch=(8,), curriculum_share=1.0, default_game_share=0.5,
-                            curriculum=(("box_at_door_probability", 1.0, 0.0),), curriculum_gate=("fort", 1.0, 2))  # fmt: skip
+                            curriculum=(("box_at_door_probability", 1.0, 0.0),), curriculum_gate=("fort", 1.0, 2),
+                            default_game_clock=1)  # fmt: skip
     model, vec = selfplay_model(env_fn, config, seed=0)
     envs, records = base_envs(vec), []
     callback = schedules(config, 10**6, records, vec_envs=envs)
@@ -183,8 +190,9 @@ def test_the_schedule_reaches_the_episodes_the_learner_plays():
         assert env.box_at_door_probability == 1.0 and env.hider_room_probability == 1.0
         env.reset(seed=5)
         assert env.room.contains(env.agent_positions[:2]).all()  # the hiders start in their room
-        assert bool(forts.covering_pose(env.room.doors[0], env.config.wall_thickness, env.config.box_dimensions)[0].tolist()
-                    in [b.tolist() for b in env.box_positions])  # a plank starts across the door
+        pose, _ = forts.covering_pose(env.room.doors[0], env.config.wall_thickness, env.config.box_dimensions)
+        offsets = [float(np.hypot(*(b - pose))) for b in env.box_positions]
+        assert any(0.05 <= d <= 0.15 for d in offsets)  # a plank starts 5 to 15 cm in front of the door
 
 
 def test_a_saved_model_acts_on_bare_observations(trained):
@@ -234,14 +242,14 @@ def test_the_config_is_ppos_with_the_recipes_defaults_and_checks_its_own_fields(
     config = SelfPlayConfig()
     assert isinstance(config, PPOConfig) and config.n_envs == 16 and config.gamma == 0.98 and config.vf_coef == PPOConfig().vf_coef
     assert SelfPlayConfig.from_dict(asdict(config)) == config  # a run.json's "selfplay" reads back
-    start = {"hider_room_probability": 1.0, "box_at_door_probability": 1.0, "box_door_distance": 0.0, "box_door_min_distance": 0.1,
-             "fort_bonus": 10.0, "door_shaping": 20.0}
+    start = {"hider_room_probability": 1.0, "box_at_door_probability": 1.0, "box_door_distance": 0.15, "box_door_min_distance": 0.05,
+             "fort_bonus": 30.0}
     assert config.knobs_at(0.0) == start
-    assert config.knobs_at(0.35) == pytest.approx({"hider_room_probability": 0.5, "box_at_door_probability": 0.5, "box_door_distance": 2.8,
-                                                   "box_door_min_distance": 0.1,
-                                                   "fort_bonus": 10.0 * (1 - 0.35 / 0.8), "door_shaping": 20.0 * (1 - 0.35 / 0.8)})  # fmt: skip
-    end = {"hider_room_probability": 0.0, "box_at_door_probability": 0.0, "box_door_distance": 4.0, "box_door_min_distance": 0.1,
-           "fort_bonus": 0.0, "door_shaping": 0.0}
+    assert config.knobs_at(0.35) == pytest.approx({"hider_room_probability": 0.5, "box_at_door_probability": 0.5,
+                                                   "box_door_distance": 0.15 + 3.85 * 0.7, "box_door_min_distance": 0.05,
+                                                   "fort_bonus": 30.0 * (1 - 0.35 / 0.8)})  # fmt: skip
+    end = {"hider_room_probability": 0.0, "box_at_door_probability": 0.0, "box_door_distance": 4.0, "box_door_min_distance": 0.05,
+           "fort_bonus": 0.0}
     assert config.knobs_at(0.8) == config.knobs_at(1.0) == end  # the last 20%: the default game
     with pytest.raises(ValueError, match="curriculum: every entry must be"):
         SelfPlayConfig(curriculum=(("box_at_door_probability", 0.5),))
