@@ -26,54 +26,56 @@ def hidden(hiders, seekers, episodes, **kwargs):
 
 
 def test_scripted_fort_builders_stay_hidden_from_raiders():
-    """Default quadrant, hiders spawned in their room, the planks starting across the door (the
-    curriculum's easiest start): the builders lock the door in preparation and stay hidden."""
-    fraction, fort = hidden(FortBuildingHiders, RaidingSeekers, 6, hider_spawn="room", box_at_door_probability=1.0)
+    """The pivot grab (v0's, ``grab_joint="pivot"``) on the default quadrant, hiders spawned in their
+    room, the planks starting across the door (the curriculum's easiest start): the builders lock
+    the door in preparation and stay hidden."""
+    fraction, fort = hidden(FortBuildingHiders, RaidingSeekers, 6, hider_spawn="room", box_at_door_probability=1.0, grab_joint="pivot")
     assert fraction >= 0.9 and fort >= 0.5
 
 
 def test_scripted_fort_builders_from_natural_starts_in_the_room():
-    """Default v1 quadrant (planks spawned anywhere in the room, no curriculum) with the hiders
-    spawned in their room: from these natural starts the builders move a plank across the door
+    """The pivot grab on the v1 quadrant (planks spawned anywhere in the room, no curriculum) with the
+    hiders spawned in their room: from these natural starts the builders push a plank across the door
     and lock it, hidden >= 0.9 of play from the raiders over 20 seeded episodes (0.97 measured;
     0.956 +- 0.010 over seeds 1000-1199, 0.915 +- 0.014 over held-out seeds 3000-3199, so these
     20 seeds are a kind draw and the margin is thin). Hiders that only hide get 0.27 on the same starts."""
-    fraction, fort = hidden(FortBuildingHiders, RaidingSeekers, 20, hider_spawn="room")
+    fraction, fort = hidden(FortBuildingHiders, RaidingSeekers, 20, hider_spawn="room", grab_joint="pivot")
     assert fraction >= 0.9
     assert fort >= 0.3  # most forts are already locked when preparation ends (0.45 measured)
 
 
 def test_scripted_fort_builders_from_natural_starts_anywhere():
-    """All v1 defaults, hiders spawned anywhere: the builders are hidden 0.80 of play from the
-    raiders over these 20 episodes (0.884 +- 0.016 over seeds 1000-1199, which the script was
-    tuned on; 0.870 +- 0.014 over held-out seeds 3000-3199), short of the issue's 0.9 (see
-    docs/benchmarks.md: the plank work, not the walk to the room, is what falls short); the
-    test holds them to a margin below that, far above hiders that only hide (0.21 here)."""
-    fraction, _ = hidden(FortBuildingHiders, RaidingSeekers, 20)
+    """The pivot grab, all other v1 defaults, hiders spawned anywhere: the builders are hidden 0.80
+    of play from the raiders over these 20 episodes (0.884 +- 0.016 over seeds 1000-1199, which the
+    script was tuned on; 0.870 +- 0.014 over held-out seeds 3000-3199), short of the issue's 0.9 (a
+    plank turns freely about the hand: docs/benchmarks.md); the test holds them to a margin below
+    that, far above hiders that only hide (0.21 here). With v1's weld grab: the next test."""
+    fraction, _ = hidden(FortBuildingHiders, RaidingSeekers, 20, grab_joint="pivot")
     assert fraction >= 0.75
 
 
 def test_weld_fort_builders_from_natural_starts_anywhere():
-    """All v1 defaults but the weld grab (``grab_joint="weld"``: a held plank keeps its angle and
-    turns with its holder), hiders spawned anywhere: the builders carry a plank to the door and
-    lock it, hidden >= 0.9 of play from the raiders over these 20 episodes (0.980 measured, fort
+    """The issue's test: all v1 defaults (the weld grab: a held plank keeps its angle and turns with
+    its holder), hiders spawned anywhere: the builders carry a plank to the door and lock it,
+    hidden >= 0.9 of play from the raiders over these 20 episodes (0.980 measured, fort
     rate at the end of preparation 0.50; 0.988 +- 0.005 over seeds 1000-1199, which the script
     was tuned on, and 0.969 +- 0.010 over held-out seeds 3000-3199, against 0.884 and 0.870 for
     the pivot grab's builders). Hiders that only hide get 0.21 on the same starts."""
-    fractions, forts = played(FortBuildingHiders, RaidingSeekers, 20, grab_joint="weld")
+    assert hide_and_seek_v1.parallel_env().config.grab_joint == "weld"  # v1's default
+    fractions, forts = played(FortBuildingHiders, RaidingSeekers, 20)
     assert np.mean(fractions) >= 0.9
     assert np.mean(forts) >= 0.3
     # The builders keep nothing from one episode to the next: the run's most eventful episode plays the same alone.
     k = int(np.argmin(fractions))
-    alone, _ = played(FortBuildingHiders, RaidingSeekers, 1, seed=500 + k, grab_joint="weld")
+    alone, _ = played(FortBuildingHiders, RaidingSeekers, 1, seed=500 + k)
     assert alone == [fractions[k]]
 
 
 def test_weld_fort_builders_close_the_door_in_preparation_from_the_room():
-    """Weld grab, hiders spawned in their room: the fort stands when preparation ends in nearly
+    """v1 (the weld grab), hiders spawned in their room: the fort stands when preparation ends in nearly
     every episode (all 8 here; 0.95 of seeds 1000-1199, 0.92 of held-out 3000-3199) and the hiders
     are hardly ever seen (1.0 here and over seeds 1000-1199, 0.992 over 3000-3199)."""
-    fraction, fort = hidden(FortBuildingHiders, RaidingSeekers, 8, grab_joint="weld", hider_spawn="room")
+    fraction, fort = hidden(FortBuildingHiders, RaidingSeekers, 8, hider_spawn="room")
     assert fraction >= 0.95 and fort >= 0.75
 
 
@@ -96,12 +98,13 @@ def test_each_scripted_team_acts_for_its_own_agents_only():
 
 
 def test_fort_builders_play_every_variant_with_valid_actions():
-    """No room ('rooms' layout), no planks, random doors with three hiders, v0's thick walls, and
-    the weld grab with random doors and with no room: the builders fall back to hiding where there is nothing to build and always send valid actions."""
+    """No room ('rooms' layout), no planks, random doors with three hiders, v0's thick walls (and
+    the first and third with the pivot grab too): the builders fall back to hiding where there is
+    nothing to build and always send valid actions."""
     variants = ((hide_and_seek_v1, {"layout": "rooms"}), (hide_and_seek_v1, {"n_boxes": 0}),
                 (hide_and_seek_v1, {"random_doors": True, "n_hiders": 3}), (hide_and_seek_v0, {"max_cycles": 40}),
-                (hide_and_seek_v1, {"random_doors": True, "n_hiders": 3, "grab_joint": "weld"}),
-                (hide_and_seek_v1, {"layout": "rooms", "grab_joint": "weld"}))  # fmt: skip
+                (hide_and_seek_v1, {"random_doors": True, "n_hiders": 3, "grab_joint": "pivot"}),
+                (hide_and_seek_v1, {"layout": "rooms", "grab_joint": "pivot"}))  # fmt: skip
     for module, kwargs in variants:
         env = module.parallel_env(**kwargs)
         observations, _ = env.reset(seed=3)

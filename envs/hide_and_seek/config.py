@@ -28,7 +28,7 @@ Why v1's defaults (after OpenAI's quadrant game, mae_envs, and what a random sta
   one hider carries it flat to the door and turns it with its own turn. With v0's pivot grab
   a held plank turned freely about the hand, and scripted builders got it flat across the
   door in time only often enough for 0.87 hidden against raiders (held-out seeds); with the
-  weld, 0.98 (docs/benchmarks.md, the emergence section).
+  weld, 0.97 (0.969 +- 0.010 over held-out seeds 3000-3199; docs/benchmarks.md, the emergence section).
 """
 
 from __future__ import annotations
