@@ -153,8 +153,9 @@ class SelfPlayConfig(PPOConfig):
     only while the mean of that figure (:data:`EPISODE_FIGURES`) over the last ``episodes``
     finished episodes is at least ``threshold``, so the start moves away from the goal only as
     fast as the hiders keep up (a reverse curriculum); None: the clock is training's own.
-    The default holds it while fewer than 30% of the last 400 episodes ended preparation as a fort
-    (at 40% it never opened in 10M agent-steps of the fourth run: the forts plateaued at 0.35).
+    The default holds it while fewer than 20% of the last 400 episodes ended preparation as a fort:
+    from the recipe's start the forts plateau at 0.25-0.35, so at 40% the clock never ran (10M
+    agent-steps) and at 30% it ran 0.9M of the first 8M (docs/benchmarks.md, the fourth run).
 
     default_game_share: the share of arenas (the last ones, rounded) that play the curriculum's
     end (the default game) once the curriculum's clock has run ``default_game_clock`` agent-steps
@@ -182,7 +183,7 @@ class SelfPlayConfig(PPOConfig):
         ("fort_bonus", 30.0, 0.0, 0.8),
     )
     curriculum_share: float = 0.7
-    curriculum_gate: tuple | None = ("fort", 0.3, 400)
+    curriculum_gate: tuple | None = ("fort", 0.2, 400)
     default_game_share: float = 0.25
     default_game_clock: int = 2_000_000
     team_networks: bool = False
