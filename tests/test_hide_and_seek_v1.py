@@ -388,6 +388,8 @@ def test_the_room_knob_starts_the_hiders_inside_and_at_zero_replays_the_default_
         ({"box_shape": (1.5,)}, r"box_shape: must be None or \(length, width\)"),
         ({"hider_spawn": "attic"}, r"hider_spawn: must be one of \['plan', 'room', 'anywhere'\]"),
         ({"lock_rule": "sticky"}, r"lock_rule: must be one of"),
+        ({"grab_joint": "glue"}, r"grab_joint: must be one of \['pivot', 'weld'\], got 'glue'"),
+        ({"grab_torque": -1.0}, r"grab_torque: must lie in"),
         ({"layout": OPEN, "n_hiders": 1, "n_seekers": 1}, r"'room' spawns and random doors need a plan"),
     ],
 )
