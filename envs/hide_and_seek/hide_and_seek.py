@@ -20,8 +20,8 @@ Description
     v1 (this module's default, :class:`HideAndSeekEnv`) is a game where a fort can be
     built: thin walls with one-cell doors that a plank (1.5 x 0.5 m) covers from inside
     the hiders' room, planks spawned in the room, hiders spawned anywhere, a grab that
-    holds a plank's angle, a lock that random play does not undo, 80-step episodes, rigid locks, a curriculum knob and the
-    unmasked ``state()`` for a critic; :mod:`envs.hide_and_seek.config` gives each default
+    holds a plank's angle, a lock that random play does not undo, 80-step episodes,
+    rigid locks, curriculum knobs and the unmasked ``state()`` for a critic; :mod:`envs.hide_and_seek.config` gives each default
     its reason. v0 (:class:`HideAndSeekV0Env`, ``envs.hide_and_seek_v0``) is the same code
     with v0's config and replays v0's seeds exactly.
 
