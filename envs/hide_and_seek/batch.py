@@ -138,8 +138,8 @@ class HideAndSeekBatch:
         turning = np.flatnonzero(np.count_nonzero(turn, axis=1))
         if len(turning):
             self.headings[turning] = np.mod(self.headings[turning] + turn[turning] * cfg.turn_step, 2.0 * math.pi)
-            if cfg.grab_joint == "weld":
-                for k in turning.tolist():
+            if cfg.grab_joint == "weld":  # only arenas where an agent turns with a box in hand
+                for k in np.flatnonzero(((turn != 0) & (self.holding >= 0)).any(axis=1)).tolist():
                     self.envs[k]._turn_held_boxes(turn[k])
         self._use_tools(commands)
         velocities = drive_velocities(commands, self.first._spec.max_speed)
