@@ -43,6 +43,7 @@ for folder in (ROOT, ROOT / "benchmarks"):
     if str(folder) not in sys.path:
         sys.path.insert(0, str(folder))
 
+from envs.hide_and_seek.config import GRAB_JOINTS  # noqa: E402
 from marl.files import read_json, write_json  # noqa: E402
 from policies.selfplay import SelfPlayConfig, base_envs, schedules, selfplay_model  # noqa: E402
 
@@ -106,7 +107,7 @@ def main(argv=None) -> int:
     parser.add_argument("--team-networks", action="store_true", help="one set of hidden layers per team (policies.team_networks)")
     parser.add_argument("--door-shaping", type=float, default=None,
                         help="door shaping per metre at the start, annealed to 0 over 80%% of the curriculum (the recipe has none)")
-    parser.add_argument("--grab-joint", choices=("pivot", "weld"), default=None,
+    parser.add_argument("--grab-joint", choices=GRAB_JOINTS, default=None,
                         help="the env's grab_joint (default: hide_and_seek_v1's); kept in run.json's env_kwargs")
     parser.add_argument("--default-game-share", type=float, default=SelfPlayConfig.default_game_share,
                         help="share of arenas that always play the default game (SelfPlayConfig.default_game_share)")
