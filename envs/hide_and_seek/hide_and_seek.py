@@ -10,20 +10,19 @@ Description
     walls are static. An agent can *grab* a box it sees within reach (a Pymunk
     pivot joint pins the box to it until released; with ``grab_joint="weld"``,
     v1's default, a gear joint also holds the box's angle to the agent's heading,
-    as mae's grab)
-    and *lock* it (the box is
-    frozen in place; only the team that locked it can unlock it). Seekers are
-    frozen during the preparation phase, the first ``prep_fraction`` of the
-    episode, which hiders may use to build a shelter; afterwards hiders are
-    rewarded for staying out of every seeker's sight.
+    as mae's grab) and *lock* it (the box is frozen in place; only the team that
+    locked it can unlock it). Seekers are frozen during the preparation phase,
+    the first ``prep_fraction`` of the episode, which hiders may use to build a
+    shelter; afterwards hiders are rewarded for staying out of every seeker's sight.
 
     v1 (this module's default, :class:`HideAndSeekEnv`) is a game where a fort can be
     built: thin walls with one-cell doors that a plank (1.5 x 0.5 m) covers from inside
     the hiders' room, planks spawned in the room, hiders spawned anywhere, a grab that
     holds a plank's angle, a lock that random play does not undo, 80-step episodes,
-    rigid locks, curriculum knobs and the unmasked ``state()`` for a critic; :mod:`envs.hide_and_seek.config` gives each default
-    its reason. v0 (:class:`HideAndSeekV0Env`, ``envs.hide_and_seek_v0``) is the same code
-    with v0's config and replays v0's seeds exactly.
+    rigid locks, curriculum knobs and the unmasked ``state()`` for a critic;
+    :mod:`envs.hide_and_seek.config` gives each default its reason. v0
+    (:class:`HideAndSeekV0Env`, ``envs.hide_and_seek_v0``) is the same code with
+    v0's config and replays v0's seeds exactly.
 
 Action Space
     ``MultiDiscrete([3, 3, 3, 2, 3])`` per agent (v0: ``[3, 3, 3, 2, 2]``):
