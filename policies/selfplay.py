@@ -140,10 +140,12 @@ class SelfPlayConfig(PPOConfig):
     push from a fort and move the start back to the default game (why: docs/benchmarks.md, the
     emergence runs and pilots): hiders in their room (``hider_room_probability`` 1 -> 0 over
     70%), a plank in front of the door (``box_at_door_probability`` 1 -> 0 over 70%), 0.05 to
-    0.15 m off the wall at first, then further and further (``box_door_distance`` 0.15 -> 4 m
-    over 50%, never closer than ``box_door_min_distance`` 0.05 m: a plank across the door is a
-    fort when locked where it lies, which taught earlier runs to lock at once and never push),
-    and a reward for a fort at the end of preparation (``fort_bonus`` 30 -> 0 over 80%), so
+    0.15 m off its covering pose at first, then further and further (``box_door_distance``
+    0.15 -> 4 m over 50%, never closer than ``box_door_min_distance`` 0.05 m, meant to keep a
+    plank from starting as a fort when locked where it lies; but the fort test passes a plank up
+    to about 0.1 m off its pose, so at this nearest start locking at once is a fort in about half
+    the episodes, and that is most of what the fourth run learned there: docs/benchmarks.md,
+    "After the fourth run"), and a reward for a fort at the end of preparation (``fort_bonus`` 30 -> 0 over 80%), so
     that pushing a plank home and locking it are worth learning before the seekers are good
     enough to punish an unlocked door. (No ``door_shaping``: from starts this close to the
     goal, most pushes move a plank away, so the shaping taught the pilots to leave the planks

@@ -89,6 +89,10 @@ HALF = np.array([[0.75, 0.25]])
         ((4.99, 2.79), math.pi / 2 + 0.16, False),  # tilted, its north end off the jamb (a scripted builder's near miss)
         ((4.85, 2.5), math.pi / 2, False),  # 0.25 m off the wall
         ((5.05, 2.5), math.pi / 2, True),  # 5 cm off the wall
+        # The test's tolerance, which a curriculum's nearest start must lie beyond (docs/benchmarks.md,
+        # "After the fourth run"): 8 cm further out than the covering pose still covers, 10 cm does not.
+        ((5.00, 2.5), math.pi / 2, True),
+        ((4.98, 2.5), math.pi / 2, False),
         ((4.6, 2.5), 0.0, False),  # end-on to the door
         ((5.08, 2.5), math.pi / 2 + 0.4, False),  # turned: its ends leave the wall
     ],
