@@ -90,7 +90,9 @@ HALF = np.array([[0.75, 0.25]])
         ((4.85, 2.5), math.pi / 2, False),  # 0.25 m off the wall
         ((5.05, 2.5), math.pi / 2, True),  # 5 cm off the wall
         # The test's tolerance, which a curriculum's nearest start must lie beyond (docs/benchmarks.md,
-        # "After the fourth run"): 8 cm further out than the covering pose still covers, 10 cm does not.
+        # "After the fourth run"): 8 cm further out than the covering pose still covers, 10 cm does not
+        # (the plan's walls alone; the env's test also counts the boundary walls, which stop a few of
+        # the most slanted sight lines, so there 10 cm still covers and 11 cm does not).
         ((5.00, 2.5), math.pi / 2, True),
         ((4.98, 2.5), math.pi / 2, False),
         ((4.6, 2.5), 0.0, False),  # end-on to the door
