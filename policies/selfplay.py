@@ -139,13 +139,13 @@ class SelfPlayConfig(PPOConfig):
     so the last part trains on the default game the evaluation plays. The defaults start a short
     push from a fort and move the start back to the default game (why: docs/benchmarks.md, the
     emergence runs and pilots): hiders in their room (``hider_room_probability`` 1 -> 0 over
-    70%), a plank in front of the door (``box_at_door_probability`` 1 -> 0 over 70%), 0.05 to
-    0.15 m off its covering pose at first, then further and further (``box_door_distance``
-    0.15 -> 4 m over 50%, never closer than ``box_door_min_distance`` 0.05 m, meant to keep a
-    plank from starting as a fort when locked where it lies; but the fort test passes a plank up
-    to about 0.1 m off its pose, so at this nearest start locking at once is a fort in about half
-    the episodes, and that is most of what the fourth run learned there: docs/benchmarks.md,
-    "After the fourth run"), and a reward for a fort at the end of preparation (``fort_bonus`` 30 -> 0 over 80%), so
+    70%), a plank in front of the door (``box_at_door_probability`` 1 -> 0 over 70%), 0.12 to
+    0.2 m off its covering pose at first, then further and further (``box_door_distance``
+    0.2 -> 4 m over 50%, never closer than ``box_door_min_distance`` 0.12 m: the fort test
+    passes a plank up to 0.10 m off its pose, so from 0.12 m locking it where it lies is never a
+    fort and only a push pays; the fourth run started at 0.05-0.15 m, where locking at once was a
+    fort in half the episodes, and learned little else: docs/benchmarks.md, "After the fourth
+    run"), and a reward for a fort at the end of preparation (``fort_bonus`` 30 -> 0 over 80%), so
     that pushing a plank home and locking it are worth learning before the seekers are good
     enough to punish an unlocked door. (No ``door_shaping``: from starts this close to the
     goal, most pushes move a plank away, so the shaping taught the pilots to leave the planks
@@ -155,9 +155,9 @@ class SelfPlayConfig(PPOConfig):
     only while the mean of that figure (:data:`EPISODE_FIGURES`) over the last ``episodes``
     finished episodes is at least ``threshold``, so the start moves away from the goal only as
     fast as the hiders keep up (a reverse curriculum); None: the clock is training's own.
-    The default holds it while fewer than 20% of the last 400 episodes ended preparation as a fort:
-    from the recipe's start the forts plateau at 0.25-0.35, so at 40% the clock never ran (10M
-    agent-steps) and at 30% it ran 0.9M of the first 8M (docs/benchmarks.md, the fourth run).
+    The default holds it while fewer than 15% of the last 400 episodes ended preparation as a fort:
+    from the recipe's start (0.12-0.2 m) a pilot's forts were 0.01 until 5M agent-steps and
+    0.14-0.16 at 8.6-9M, so the clock waits for the push to be learned (docs/benchmarks.md).
 
     default_game_share: the share of arenas (the last ones, rounded) that play the curriculum's
     end (the default game) once the curriculum's clock has run ``default_game_clock`` agent-steps
@@ -180,12 +180,12 @@ class SelfPlayConfig(PPOConfig):
     curriculum: tuple[tuple, ...] = (
         ("hider_room_probability", 1.0, 0.0),
         ("box_at_door_probability", 1.0, 0.0),
-        ("box_door_distance", 0.15, 4.0, 0.5),
-        ("box_door_min_distance", 0.05, 0.05),
+        ("box_door_distance", 0.2, 4.0, 0.5),
+        ("box_door_min_distance", 0.12, 0.12),
         ("fort_bonus", 30.0, 0.0, 0.8),
     )
     curriculum_share: float = 0.7
-    curriculum_gate: tuple | None = ("fort", 0.2, 400)
+    curriculum_gate: tuple | None = ("fort", 0.15, 400)
     default_game_share: float = 0.25
     default_game_clock: int = 2_000_000
     team_networks: bool = False

@@ -192,7 +192,7 @@ def test_the_schedule_reaches_the_episodes_the_learner_plays():
         assert env.room.contains(env.agent_positions[:2]).all()  # the hiders start in their room
         pose, _ = forts.covering_pose(env.room.doors[0], env.config.wall_thickness, env.config.box_dimensions)
         offsets = [float(np.hypot(*(b - pose))) for b in env.box_positions]
-        assert any(0.05 <= d <= 0.15 for d in offsets)  # a plank starts 5 to 15 cm in front of the door
+        assert any(0.12 <= d <= 0.2 for d in offsets)  # a plank starts 12 to 20 cm in front of the door
 
 
 def test_a_saved_model_acts_on_bare_observations(trained):
@@ -242,13 +242,13 @@ def test_the_config_is_ppos_with_the_recipes_defaults_and_checks_its_own_fields(
     config = SelfPlayConfig()
     assert isinstance(config, PPOConfig) and config.n_envs == 16 and config.gamma == 0.98 and config.vf_coef == PPOConfig().vf_coef
     assert SelfPlayConfig.from_dict(asdict(config)) == config  # a run.json's "selfplay" reads back
-    start = {"hider_room_probability": 1.0, "box_at_door_probability": 1.0, "box_door_distance": 0.15, "box_door_min_distance": 0.05,
+    start = {"hider_room_probability": 1.0, "box_at_door_probability": 1.0, "box_door_distance": 0.2, "box_door_min_distance": 0.12,
              "fort_bonus": 30.0}
     assert config.knobs_at(0.0) == start
     assert config.knobs_at(0.35) == pytest.approx({"hider_room_probability": 0.5, "box_at_door_probability": 0.5,
-                                                   "box_door_distance": 0.15 + 3.85 * 0.7, "box_door_min_distance": 0.05,
+                                                   "box_door_distance": 0.2 + 3.8 * 0.7, "box_door_min_distance": 0.12,
                                                    "fort_bonus": 30.0 * (1 - 0.35 / 0.8)})  # fmt: skip
-    end = {"hider_room_probability": 0.0, "box_at_door_probability": 0.0, "box_door_distance": 4.0, "box_door_min_distance": 0.05,
+    end = {"hider_room_probability": 0.0, "box_at_door_probability": 0.0, "box_door_distance": 4.0, "box_door_min_distance": 0.12,
            "fort_bonus": 0.0}
     assert config.knobs_at(0.8) == config.knobs_at(1.0) == end  # the last 20%: the default game
     with pytest.raises(ValueError, match="curriculum: every entry must be"):
@@ -302,3 +302,29 @@ def test_the_committed_emergence_run_is_one_marl_eval_reads(capsys):
     assert main(["eval", str(folder), "--episodes", "1", "--json"]) == 0
     matchups = json.loads(capsys.readouterr().out)["matchups"]
     assert {m["hiders"] for m in matchups} >= {"trained", "random", "hiding", "fort-building"}
+
+
+def test_the_recipes_nearest_start_is_never_a_fort_when_locked_where_the_plank_lies():
+    """The curriculum's first start must need a push: the fort test passes a plank up to 0.10 m off its
+    covering pose, and a start inside that taught the fourth run to lock at once (docs/benchmarks.md)."""
+    env = hide_and_seek_v1.parallel_env(**{k: v for k, v in SelfPlayConfig().knobs_at(0.0).items() if k != "fort_bonus"})
+    for seed in range(60):
+        env.reset(seed=seed)
+        door = env.room.doors[0]
+        pose, _ = forts.covering_pose(door, env.config.wall_thickness, env.config.box_dimensions)
+        nearest = int(np.argmin(np.hypot(*(env.box_positions - pose).T)))
+        locked = np.arange(len(env.box_positions)) == nearest
+        assert not forts.is_fort(env.room, env.config.wall_thickness, env.box_positions, env.box_angles,
+                                 env.arena.box_half_extents, locked, env.arena.static_boxes)  # fmt: skip
+    # ... while the fourth run's start (0.05-0.15 m) was one in about half the episodes.
+    old = hide_and_seek_v1.parallel_env(hider_room_probability=1.0, box_at_door_probability=1.0, box_door_distance=0.15,
+                                        box_door_min_distance=0.05)  # fmt: skip
+    hits = 0
+    for seed in range(60):
+        old.reset(seed=seed)
+        pose, _ = forts.covering_pose(old.room.doors[0], old.config.wall_thickness, old.config.box_dimensions)
+        nearest = int(np.argmin(np.hypot(*(old.box_positions - pose).T)))
+        locked = np.arange(len(old.box_positions)) == nearest
+        hits += forts.is_fort(old.room, old.config.wall_thickness, old.box_positions, old.box_angles, old.arena.box_half_extents,
+                              locked, old.arena.static_boxes)  # fmt: skip
+    assert 15 <= hits <= 45

@@ -118,7 +118,8 @@ class HideAndSeekConfig:
         a random distance in [0, this] into the room in front of it (a start near the goal
         that a schedule moves away); 0 (the default): across the door, and no random draw.
         ``box_door_min_distance`` (a knob too, 0 by default): the least of that distance (as long
-        as it is below ``box_door_distance``), so a start is never a lock away from a fort.
+        as it is below ``box_door_distance``): at 0.11 m or more a plank never starts a lock away
+        from a fort (the fort test passes a plank up to 0.10 m off its covering pose).
     door_shaping: the fifth knob, a shaping reward per metre for curricula: in every preparation
         step the hiders get this times the change of :func:`envs.hide_and_seek.forts.door_potential`
         (a potential-based shaping: over preparation it sums to this times how much closer
