@@ -83,6 +83,7 @@ def collect_demonstrations(env_fn, episodes: int, seed: int, gamma: float, hider
         final = infos[env.possible_agents[0]]
         forts.append(float(final["fort"]))
         hidden.append(float(final["hidden_fraction"]))
+    env.close()
     return Demonstrations(np.asarray(observations, dtype=np.float32), np.asarray(actions, dtype=np.int64),
                           np.asarray(returns, dtype=np.float32), np.asarray(forts), np.asarray(hidden))  # fmt: skip
 
