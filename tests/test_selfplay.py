@@ -17,7 +17,7 @@ from policies.selfplay import SelfPlayConfig, StateObservations, base_envs, sche
 
 CONFIG = SelfPlayConfig(n_envs=2, n_steps=40, batch_size=80, n_epochs=1, net_arch=(16,), curriculum_share=1.0, curriculum_gate=None,
                         curriculum=(("box_at_door_probability", 1.0, 0.0), ("hider_room_probability", 1.0, 0.0)))  # fmt: skip
-#: A policy saved by the recipe before it moved to the batched vector env (SuperSuit + StateObservations).
+#: The committed emergence run's policy: what users `marl eval`, so it must keep loading and acting as saved.
 SAVED = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "emergence" / "policy.zip"
 
 
@@ -222,7 +222,7 @@ def test_the_supersuit_path_trains_the_same_network():
 
 
 @pytest.mark.skipif(not SAVED.exists(), reason="the emergence run folder is not committed here")
-def test_a_policy_saved_by_the_supersuit_recipe_loads_and_acts_the_same_on_the_batched_env():
+def test_the_committed_policy_loads_and_acts_the_same_on_the_batched_env_and_on_bare_observations():
     from stable_baselines3 import PPO
 
     vec_model, vec = selfplay_model(hide_and_seek_v1.parallel_env, SelfPlayConfig(n_envs=2, batch_size=160), seed=0)
