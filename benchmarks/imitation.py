@@ -27,7 +27,6 @@ stochastic episodes (standard errors). Prints a table and writes ``--out`` (JSON
 from __future__ import annotations
 
 import argparse
-import math
 import platform
 import sys
 import time
@@ -39,9 +38,11 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from envs.hide_and_seek import report  # noqa: E402
 from marl.evaluate import TeamPolicy, markdown_table, run_episodes  # noqa: E402
 from marl.files import write_json  # noqa: E402
 from policies.imitation import Demonstrations, action_agreement, clone, collect_demonstrations  # noqa: E402
+from policies.ppo import SharedPPO  # noqa: E402
 from policies.scripted import FortBuildingHiders, RaidingSeekers  # noqa: E402
 from policies.selfplay import SelfPlayConfig, StateObservations, selfplay_model  # noqa: E402
 
@@ -54,20 +55,6 @@ def env_fn():
     return hide_and_seek_v1.parallel_env()
 
 
-class Clone:
-    """A cloned SB3 model as a policy over ``[observation | state]`` vectors (the demonstrations' layout)."""
-
-    def __init__(self, model):
-        self.model = model
-
-    def act(self, observations, deterministic: bool = False):
-        names = list(observations)
-        if not names:
-            return {}
-        actions, _ = self.model.predict(np.stack([observations[a] for a in names]), deterministic=deterministic)
-        return dict(zip(names, actions))
-
-
 def against_raiders(hiders, episodes: int) -> dict:
     """Hidden fraction and fort rate of ``hiders`` (``env -> policy``) against the raiders, stochastic play."""
 
@@ -76,12 +63,8 @@ def against_raiders(hiders, episodes: int) -> dict:
         return TeamPolicy({a: h if a.startswith("hider") else s for a in env.possible_agents})
 
     records = run_episodes(team, lambda: StateObservations(env_fn()), episodes, seed=EVAL_SEED, deterministic=False)
-    first = [next(iter(r["final_infos"].values())) for r in records]
-    out = {}
-    for key, values in (("hidden_fraction", [f["hidden_fraction"] for f in first]), ("fort_rate", [float(f["fort"]) for f in first])):
-        values = np.asarray(values, dtype=float)
-        out[key], out[f"{key}_se"] = float(values.mean()), float(values.std(ddof=1) / math.sqrt(len(values)))
-    return out
+    figures = report.summarise(records)
+    return {key: figures[key] for key in ("hidden_fraction", "hidden_fraction_se", "fort_rate", "fort_rate_se")}
 
 
 def recipe_model(config: SelfPlayConfig, reads_state: bool):
@@ -131,7 +114,7 @@ def main(argv=None) -> int:
 
     def row(name, model, history):
         rows[name] = {"agreement": action_agreement(model, held_out).round(4).tolist(), "final_nll": history[-1]["nll"],
-                      **against_raiders(lambda env: Clone(model), args.eval_episodes)}  # fmt: skip
+                      **against_raiders(lambda env: SharedPPO(model), args.eval_episodes)}  # fmt: skip
         print(f"{name}: {rows[name]} ({time.perf_counter() - t0:.0f} s)", flush=True)
 
     masked = recipe_model(config, reads_state=False)
@@ -139,7 +122,7 @@ def main(argv=None) -> int:
     if args.dagger_rounds:
         aggregate, history = demos, []
         for k in range(args.dagger_rounds):
-            visited = collect_demonstrations(env_fn, args.dagger_episodes, DAGGER_SEED + 1000 * k, config.gamma, learner=Clone(masked))
+            visited = collect_demonstrations(env_fn, args.dagger_episodes, DAGGER_SEED + 1000 * k, config.gamma, learner=SharedPPO(masked))
             aggregate = joined(aggregate, visited)
             history = clone(masked, aggregate, epochs=max(1, args.epochs // 3), seed=k + 1)
         row(f"recipe actor + {args.dagger_rounds} DAgger rounds", masked, history)
