@@ -304,27 +304,21 @@ def test_the_committed_emergence_run_is_one_marl_eval_reads(capsys):
     assert {m["hiders"] for m in matchups} >= {"trained", "random", "hiding", "fort-building"}
 
 
+def _fort_if_locked_where_it_lies(env, seed: int) -> bool:
+    """Whether the plank nearest the door's covering pose, locked by the hiders where it starts, makes a fort."""
+    env.reset(seed=seed)
+    pose, _ = forts.covering_pose(env.room.doors[0], env.config.wall_thickness, env.config.box_dimensions)
+    locked = np.arange(len(env.box_positions)) == int(np.argmin(np.hypot(*(env.box_positions - pose).T)))
+    return forts.is_fort(env.room, env.config.wall_thickness, env.box_positions, env.box_angles, env.arena.box_half_extents,
+                         locked, env.arena.static_boxes)  # fmt: skip
+
+
 def test_the_recipes_nearest_start_is_never_a_fort_when_locked_where_the_plank_lies():
     """The curriculum's first start must need a push: the fort test passes a plank up to 0.10 m off its
     covering pose, and a start inside that taught the fourth run to lock at once (docs/benchmarks.md)."""
     env = hide_and_seek_v1.parallel_env(**{k: v for k, v in SelfPlayConfig().knobs_at(0.0).items() if k != "fort_bonus"})
-    for seed in range(60):
-        env.reset(seed=seed)
-        door = env.room.doors[0]
-        pose, _ = forts.covering_pose(door, env.config.wall_thickness, env.config.box_dimensions)
-        nearest = int(np.argmin(np.hypot(*(env.box_positions - pose).T)))
-        locked = np.arange(len(env.box_positions)) == nearest
-        assert not forts.is_fort(env.room, env.config.wall_thickness, env.box_positions, env.box_angles,
-                                 env.arena.box_half_extents, locked, env.arena.static_boxes)  # fmt: skip
+    assert not any(_fort_if_locked_where_it_lies(env, seed) for seed in range(60))
     # ... while the fourth run's start (0.05-0.15 m) was one in about half the episodes.
     old = hide_and_seek_v1.parallel_env(hider_room_probability=1.0, box_at_door_probability=1.0, box_door_distance=0.15,
                                         box_door_min_distance=0.05)  # fmt: skip
-    hits = 0
-    for seed in range(60):
-        old.reset(seed=seed)
-        pose, _ = forts.covering_pose(old.room.doors[0], old.config.wall_thickness, old.config.box_dimensions)
-        nearest = int(np.argmin(np.hypot(*(old.box_positions - pose).T)))
-        locked = np.arange(len(old.box_positions)) == nearest
-        hits += forts.is_fort(old.room, old.config.wall_thickness, old.box_positions, old.box_angles, old.arena.box_half_extents,
-                              locked, old.arena.static_boxes)  # fmt: skip
-    assert 15 <= hits <= 45
+    assert 15 <= sum(_fort_if_locked_where_it_lies(old, seed) for seed in range(60)) <= 45
