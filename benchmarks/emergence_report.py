@@ -200,7 +200,8 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     # The same match-ups where the game is easier for a fort: hiders starting in their room, and
     # the start the curriculum had reached when training ended (its knobs but the reward bonus).
     last = next((r for r in reversed(records) if r.get("curriculum_arena", True)), records[-1])
-    knobs = ("hider_room_probability", "box_at_door_probability", "box_door_distance", "box_door_min_distance")
+    knobs = ("hider_room_probability", "box_at_door_probability", "box_door_distance", "box_door_min_distance",
+             "hider_behind_box_probability")
     reached = {k: last[k] for k in knobs if k in last}
     variants = {"hiders_in_room": {"hider_spawn": "room"}, "curriculum_end": reached}
     for name, extra in variants.items():

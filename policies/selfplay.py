@@ -145,7 +145,10 @@ class SelfPlayConfig(PPOConfig):
     passes a plank up to 0.10 m off its pose, so from 0.12 m locking it where it lies is never a
     fort and only a push pays; the fourth run started at 0.05-0.15 m, where locking at once was a
     fort in half the episodes, and learned little else: docs/benchmarks.md, "After the fourth
-    run"), and a reward for a fort at the end of preparation (``fort_bonus`` 30 -> 0 over 80%), so
+    run"), a hider starting just behind that plank, facing the door (``hider_behind_box_probability``
+    1 -> 0 over 50%: in a pilot that start learned forts about twice as fast, 0.23-0.32 by 3.5-4M
+    agent-steps against 0.06 at 6M; near-random play makes a fort from it at 0.2 m in 16% of
+    episodes), and a reward for a fort at the end of preparation (``fort_bonus`` 30 -> 0 over 80%), so
     that pushing a plank home and locking it are worth learning before the seekers are good
     enough to punish an unlocked door. (No ``door_shaping``: from starts this close to the
     goal, most pushes move a plank away, so the shaping taught the pilots to leave the planks
@@ -182,6 +185,7 @@ class SelfPlayConfig(PPOConfig):
         ("box_at_door_probability", 1.0, 0.0),
         ("box_door_distance", 0.2, 4.0, 0.5),
         ("box_door_min_distance", 0.12, 0.12),
+        ("hider_behind_box_probability", 1.0, 0.0, 0.5),
         ("fort_bonus", 30.0, 0.0, 0.8),
     )
     curriculum_share: float = 0.7

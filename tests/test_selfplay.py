@@ -243,13 +243,13 @@ def test_the_config_is_ppos_with_the_recipes_defaults_and_checks_its_own_fields(
     assert isinstance(config, PPOConfig) and config.n_envs == 16 and config.gamma == 0.98 and config.vf_coef == PPOConfig().vf_coef
     assert SelfPlayConfig.from_dict(asdict(config)) == config  # a run.json's "selfplay" reads back
     start = {"hider_room_probability": 1.0, "box_at_door_probability": 1.0, "box_door_distance": 0.2, "box_door_min_distance": 0.12,
-             "fort_bonus": 30.0}
+             "hider_behind_box_probability": 1.0, "fort_bonus": 30.0}
     assert config.knobs_at(0.0) == start
     assert config.knobs_at(0.35) == pytest.approx({"hider_room_probability": 0.5, "box_at_door_probability": 0.5,
                                                    "box_door_distance": 0.2 + 3.8 * 0.7, "box_door_min_distance": 0.12,
-                                                   "fort_bonus": 30.0 * (1 - 0.35 / 0.8)})  # fmt: skip
+                                                   "hider_behind_box_probability": 0.3, "fort_bonus": 30.0 * (1 - 0.35 / 0.8)})  # fmt: skip
     end = {"hider_room_probability": 0.0, "box_at_door_probability": 0.0, "box_door_distance": 4.0, "box_door_min_distance": 0.12,
-           "fort_bonus": 0.0}
+           "hider_behind_box_probability": 0.0, "fort_bonus": 0.0}
     assert config.knobs_at(0.8) == config.knobs_at(1.0) == end  # the last 20%: the default game
     with pytest.raises(ValueError, match="curriculum: every entry must be"):
         SelfPlayConfig(curriculum=(("box_at_door_probability", 0.5),))

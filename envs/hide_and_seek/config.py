@@ -58,21 +58,24 @@ BOX_SPAWNS = ("plan", "room")
 LOCK_RULES = ("toggle", "hold_to_unlock")
 #: How a grab holds a box: at a point it turns freely about, or at a fixed angle to the holder's heading.
 GRAB_JOINTS = ("pivot", "weld")
-#: The curriculum knobs, settable between episodes, and the values each may take: two
+#: The curriculum knobs, settable between episodes, and the values each may take: three
 #: probabilities, the fort bonus (a reward), the door distances (metres) and the door shaping
 #: (a reward per metre).
 KNOB_RANGES = {"box_at_door_probability": (0.0, 1.0), "hider_room_probability": (0.0, 1.0), "fort_bonus": (0.0, 1000.0),
-               "box_door_distance": (0.0, 100.0), "box_door_min_distance": (0.0, 100.0), "door_shaping": (0.0, 100.0)}
+               "box_door_distance": (0.0, 100.0), "box_door_min_distance": (0.0, 100.0), "door_shaping": (0.0, 100.0),
+               "hider_behind_box_probability": (0.0, 1.0)}
+#: The knobs that place things by v1's spawns, so a value above 0 needs ``box_spawn="room"``.
+ROOM_SPAWN_KNOBS = ("hider_room_probability", "hider_behind_box_probability")
 CURRICULUM_KNOBS = tuple(KNOB_RANGES)
 
 
 def check_knob(name: str, value, box_spawn: str, label: str | None = None) -> float:
     """A curriculum knob's value as a float, checked (for the config, the env's setters and
-    ``reset(options=...)`` alike): within its KNOB_RANGES entry, and ``hider_room_probability``
+    ``reset(options=...)`` alike): within its KNOB_RANGES entry, and those of ROOM_SPAWN_KNOBS
     above 0 only with v1's spawns (``box_spawn="room"``). ``label``: the name the user gave (default ``name``)."""
     label = name if label is None else label
     check_number(label, value, *KNOB_RANGES[name])
-    if name == "hider_room_probability" and value > 0 and box_spawn != "room":
+    if name in ROOM_SPAWN_KNOBS and value > 0 and box_spawn != "room":
         raise ValueError(f"{label}: needs box_spawn='room' (v1's spawns), got box_spawn={box_spawn!r}")
     return float(value)
 
@@ -120,6 +123,10 @@ class HideAndSeekConfig:
         ``box_door_min_distance`` (a knob too, 0 by default): the least of that distance (as long
         as it is below ``box_door_distance``): at 0.11 m or more a plank never starts a lock away
         from a fort (the fort test passes a plank up to 0.10 m off its covering pose).
+    hider_behind_box_probability: a knob too (0 by default): the chance, per episode with a
+        door-start box, that the first hider starts just behind that box (on the room side,
+        0.05 m from its face) facing the door, one push from a fort; where that spot is not
+        clear of walls, boxes and agents it keeps its cell. At 0 no random draw is made.
     door_shaping: the fifth knob, a shaping reward per metre for curricula: in every preparation
         step the hiders get this times the change of :func:`envs.hide_and_seek.forts.door_potential`
         (a potential-based shaping: over preparation it sums to this times how much closer
@@ -183,6 +190,7 @@ class HideAndSeekConfig:
     box_door_distance: float = 0.0
     box_door_min_distance: float = 0.0
     door_shaping: float = 0.0
+    hider_behind_box_probability: float = 0.0
     lock_rule: str = "hold_to_unlock"
     unlock_steps: int = 5
     rigid_locks: bool = True

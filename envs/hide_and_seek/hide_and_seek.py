@@ -138,7 +138,7 @@ Arguments
     name to (x, y) / radians), ``box_positions`` / ``box_angles`` (one entry
     per box); any of the curriculum knobs (``knobs``: ``box_at_door_probability``,
     ``hider_room_probability``, ``fort_bonus``, ``box_door_distance``,
-    ``box_door_min_distance``, ``door_shaping``) sets it from this episode on; unnamed
+    ``box_door_min_distance``, ``door_shaping``, ``hider_behind_box_probability``) sets it from this episode on; unnamed
     things keep their seeded random start; other keys are ignored.
 
 Version History
@@ -146,8 +146,8 @@ Version History
         frozen seekers, 80-step episodes, 16 rays, plank orientation as cos 2b / sin 2b,
         random doors and the door curriculum, ``state()``, fort and chase statistics;
         later the curriculum knobs ``hider_room_probability``, ``fort_bonus``,
-        ``box_door_distance``, ``box_door_min_distance`` and ``door_shaping`` (0 by default:
-        v1's episodes unchanged).
+        ``box_door_distance``, ``box_door_min_distance``, ``door_shaping`` and
+        ``hider_behind_box_probability`` (0 by default: v1's episodes unchanged).
     v0: initial release; later, locks and frozen seekers made rigid (a locked box
         yielded up to 1.8 cm to pushing: issue 12), ``rigid_locks=False`` for the old ones.
 """
@@ -266,6 +266,7 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
     box_door_distance = _knob("box_door_distance", "How far in front of the door a door-start box may lie (see the config)")
     box_door_min_distance = _knob("box_door_min_distance", "How far in front of the door a door-start box lies at least (see the config)")
     door_shaping = _knob("door_shaping", "The hiders' reward per metre the planks come closer to the doors in preparation (see the config)")
+    hider_behind_box_probability = _knob("hider_behind_box_probability", "The chance that a hider starts behind the door-start box (see the config)")
 
     # --- reset -------------------------------------------------------------------------
 
@@ -284,13 +285,16 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
             self.room = layouts.find_room(self.plan)
         walls = cfg.walls if self.plan is cfg.plan else thin_wall_rectangles(self.plan, cfg.wall_thickness)
         if cfg.hider_spawn == "plan" and cfg.box_spawn == "plan":
-            agent_xy, box_xy, box_angles = spawns.plan_spawns(self.plan, cfg.n_hiders, cfg.n_seekers, cfg.n_boxes, self._rng)
+            agent_xy, box_xy, box_angles, facing = spawns.plan_spawns(self.plan, cfg.n_hiders, cfg.n_seekers, cfg.n_boxes, self._rng)
         else:
-            agent_xy, box_xy, box_angles = spawns.room_spawns(
+            agent_xy, box_xy, box_angles, facing = spawns.room_spawns(
                 cfg, self.plan, self.room, walls, self._rng,
-                *(self._knob_values[k] for k in ("box_at_door_probability", "hider_room_probability", "box_door_distance", "box_door_min_distance")),
-            )
+                *(self._knob_values[k] for k in ("box_at_door_probability", "hider_room_probability", "box_door_distance",
+                                                 "box_door_min_distance", "hider_behind_box_probability")),
+            )  # fmt: skip
         headings = self._rng.uniform(0.0, 2.0 * math.pi, cfg.n_agents)
+        for index, heading in facing.items():
+            headings[index] = heading
         for name, xy in options.get("agent_positions", {}).items():
             agent_xy[self._agent_index[name]] = xy
         for name, angle in options.get("agent_headings", {}).items():

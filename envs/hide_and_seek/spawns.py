@@ -7,7 +7,12 @@ along x or y, clear of walls and of each other; with the curriculum's probabilit
 starts lying across a door instead, or up to the curriculum's ``box_door_distance`` in
 front of it), then agents on free cells no box covers: hiders on
 their plan cells, in their room or anywhere (``hider_spawn``; in the room with the
-curriculum's ``hider_room_probability``), seekers on their plan cells or anywhere.
+curriculum's ``hider_room_probability``), seekers on their plan cells or anywhere; with the
+curriculum's ``hider_behind_box_probability`` the first hider starts instead just behind the
+first door-start box, facing the door (:func:`_behind`).
+
+Both return (agent centres (N, 2), box centres (B, 2), box angles (B,), headings): headings
+maps an agent's index to the heading it must start with; the others' are the env's random draw.
 """
 
 from __future__ import annotations
@@ -45,7 +50,7 @@ def plan_spawns(plan: FloorPlan, n_hiders: int, n_seekers: int, n_boxes: int, rn
     agents = chosen[HIDER_SPAWN] + chosen[SEEKER_SPAWN]
     agent_xy = np.array([cell_centre(c) for c in agents], dtype=np.float64).reshape(-1, 2)
     box_xy = np.array([cell_centre(c) for c in chosen[BOX]], dtype=np.float64).reshape(-1, 2)
-    return agent_xy, box_xy, np.zeros(n_boxes)
+    return agent_xy, box_xy, np.zeros(n_boxes), {}
 
 
 def _aabb(centre, angle: float, dims) -> tuple[float, float, float, float]:
@@ -83,23 +88,55 @@ def _near_door(door, wall_thickness: float, dims, distance: float, static: list,
     return centre, angle
 
 
+def _square(centre, half: float) -> tuple[float, float, float, float]:
+    return centre[0] - half, centre[1] - half, centre[0] + half, centre[1] + half
+
+
+def _behind(boxes: list, normal, cfg, static: list):
+    """Where a hider starts behind the first of ``boxes`` (a door-start box): on the room side of
+    it, ``CLEARANCE`` from its face along the door's ``normal``, facing the door (centre,
+    heading); None where that spot is not clear of the walls or the other boxes by ``CLEARANCE``."""
+    r = cfg.agent_radius
+    spot = np.asarray(boxes[0][0], dtype=np.float64) + normal * (0.5 * min(cfg.box_dimensions) + r + CLEARANCE)
+    if any(_overlaps(_square(spot, r), w, CLEARANCE) for w in static):
+        return None
+    if len(boxes) > 1:
+        centres, angles = np.array([c for c, _ in boxes[1:]]), np.array([a for _, a in boxes[1:]])
+        half = np.tile(0.5 * np.array(cfg.box_dimensions), (len(boxes) - 1, 1))
+        if point_rectangle_distances(spot[None], centres, angles, half).min() < r + CLEARANCE:
+            return None
+    return spot, math.atan2(-normal[1], -normal[0]) % (2.0 * math.pi)
+
+
 def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Generator, door_probability: float,
-                room_probability: float = 0.0, door_distance: float = 0.0, door_min_distance: float = 0.0):  # fmt: skip
-    """v1: (agent centres (N, 2), box centres (B, 2), box angles (B,)) as the module docstring says.
+                room_probability: float = 0.0, door_distance: float = 0.0, door_min_distance: float = 0.0,
+                behind_probability: float = 0.0):  # fmt: skip
+    """v1: (agent centres (N, 2), box centres (B, 2), box angles (B,), headings) as the module docstring says.
 
     ``room_probability`` > 0 draws once whether the hiders start in the room; at 0 nothing is
     drawn, so the generator's stream (and every seed's episode) is the same as without it.
     ``door_distance`` / ``door_min_distance``: how far into the room a box that starts at a door
-    lies at most / at least (:func:`_near_door`)."""
+    lies at most / at least (:func:`_near_door`). ``behind_probability`` > 0 with a door-start
+    box draws once (after the door-start boxes) whether the first hider starts behind that box
+    (:func:`_behind`; the other boxes and agents then keep clear of it; where the spot is not
+    clear, it keeps its cell); at 0 nothing is drawn."""
     dims = cfg.box_dimensions
     static = [tuple(w) for w in walls.tolist()] + [(-1.0, -1.0, plan.width + 1.0, 0.0), (-1.0, plan.height, plan.width + 1.0, plan.height + 1.0),
                                                    (-1.0, 0.0, 0.0, plan.height), (plan.width, 0.0, plan.width + 1.0, plan.height)]  # fmt: skip
     boxes: list[tuple[np.ndarray, float]] = []
+    door_normals: list[np.ndarray] = []  # the door's normal of each door-start box (the first boxes)
+    behind = None  # (centre, heading) of the first hider behind the first door-start box
+    keep_out = static  # what a box spawned in the room keeps clear of
     if cfg.box_spawn == "room":
         doors = list(room.doors) if room is not None else []
         for door in doors:
             if len(boxes) < cfg.n_boxes and rng.random() < door_probability:
                 boxes.append(_near_door(door, cfg.wall_thickness, dims, door_distance, static, boxes, rng, door_min_distance))
+                door_normals.append(door.opening(cfg.wall_thickness)[2])
+        if behind_probability > 0 and boxes and rng.random() < behind_probability:
+            behind = _behind(boxes, door_normals[0], cfg, static)
+            if behind is not None:
+                keep_out = static + [_square(behind[0], cfg.agent_radius)]
         room_cells = sorted(room.cells) if room is not None else list(plan.free_cells)  # 'rooms': no one room
         while len(boxes) < cfg.n_boxes:
             for _ in range(TRIES):
@@ -107,7 +144,7 @@ def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Ge
                 centre = np.array(cell_centre(cell)) + rng.uniform(-0.5, 0.5, 2)
                 angle = 0.5 * math.pi if rng.random() < 0.5 else 0.0
                 box = _aabb(centre, angle, dims)
-                if _fits(box, static, boxes, dims):
+                if _fits(box, keep_out, boxes, dims):
                     boxes.append((centre, angle))
                     break
             else:
@@ -123,8 +160,11 @@ def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Ge
     def clear(cells: list) -> list[bool]:  # all the cells' distances in one batch
         if not len(boxes) or not cells:
             return [True] * len(cells)
-        gap = point_rectangle_distances(np.array([cell_centre(c) for c in cells]), box_xy, box_angles, half)
-        return (gap.min(axis=1) >= cfg.agent_radius + CLEARANCE).tolist()
+        centres = np.array([cell_centre(c) for c in cells])
+        ok = point_rectangle_distances(centres, box_xy, box_angles, half).min(axis=1) >= cfg.agent_radius + CLEARANCE
+        if behind is not None:  # and of the hider behind the door-start box
+            ok &= np.hypot(*(centres - behind[0]).T) >= 2 * cfg.agent_radius + CLEARANCE
+        return ok.tolist()
 
     used: set = set()
 
@@ -150,4 +190,7 @@ def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Ge
     hiders = pick(hider_cells, cfg.n_hiders, "hider")
     seekers = pick(plan.cells(SEEKER_SPAWN) or free, cfg.n_seekers, "seeker")
     agent_xy = np.array([cell_centre(c) for c in hiders + seekers], dtype=np.float64).reshape(-1, 2)
-    return agent_xy, box_xy, box_angles
+    headings = {}
+    if behind is not None:
+        agent_xy[0], headings[0] = behind
+    return agent_xy, box_xy, box_angles, headings
