@@ -11,6 +11,7 @@ from pettingzoo.test import parallel_api_test
 from envs import hide_and_seek_v0, hide_and_seek_v1
 from envs.hide_and_seek import forts, layouts
 from marl import floorplan
+from marl.geometry import point_rectangle_distances
 
 EAST, NORTH, WEST, SOUTH = 0.0, math.pi / 2, math.pi, -math.pi / 2
 OPEN = ["........", "........", "........", "........", "........"]
@@ -378,6 +379,49 @@ def test_the_room_knob_starts_the_hiders_inside_and_at_zero_replays_the_default_
         inside.hider_room_probability = -0.1
     with pytest.raises(ValueError, match=r"hider_room_probability: needs box_spawn='room'"):
         hide_and_seek_v1.parallel_env(box_spawn="plan", hider_room_probability=0.5)
+
+
+def test_the_behind_knob_starts_a_hider_one_push_from_a_fort_and_at_zero_or_with_no_door_box_draws_nothing():
+    near_door = {"box_at_door_probability": 1.0, "hider_room_probability": 1.0, "box_door_distance": 0.2, "box_door_min_distance": 0.12}
+    behind = hide_and_seek_v1.parallel_env(**near_door, hider_behind_box_probability=1.0)
+    forts_after_a_push, forts_idle = [], []
+    for seed in range(8):
+        behind.reset(seed=seed)
+        hider, plank = behind.agent_positions[0], behind.box_positions[0]
+        # On the room side of the plank (the door's normal is -x here), 0.05 m from its face, facing the door.
+        assert hider.tolist() == pytest.approx([plank[0] - (0.25 + 0.3 + 0.05), plank[1]]) and behind.agent_headings[0] == EAST
+        assert np.hypot(*(behind.agent_positions[1:] - hider).T).min() >= 0.65  # the other agents keep clear of it
+        gap = point_rectangle_distances(hider[None], behind.box_positions[1:], behind.box_angles[1:], np.array([[0.75, 0.25]]))
+        assert gap.min() >= 0.35  # and so does the other plank
+        for pushes, out in ((6, forts_after_a_push), (0, forts_idle)):
+            behind.reset(seed=seed)
+            for t in range(32):  # the preparation phase: push east, then hold the lock
+                actions = {agent: IDLE for agent in behind.agents}
+                actions["hider_0"] = act(drive_x=2) if t < pushes else act(lock=1) if t < pushes + 4 else IDLE
+                infos = behind.step(actions)[-1]
+            out.append(infos["hider_0"]["fort"])
+    assert all(forts_after_a_push) and not any(forts_idle)  # a push from 0.12-0.2 m makes it, locking where it lies does not
+
+    plain, zero = hide_and_seek_v1.parallel_env(**near_door), hide_and_seek_v1.parallel_env(**near_door, hider_behind_box_probability=0.0)
+    no_door_box = hide_and_seek_v1.parallel_env(hider_behind_box_probability=1.0)
+    for seed in range(5):
+        plain.reset(seed=seed)
+        zero.reset(seed=seed)
+        no_door_box.reset(seed=seed)
+        default = hide_and_seek_v1.parallel_env()
+        default.reset(seed=seed)
+        assert zero.agent_positions.tolist() == plain.agent_positions.tolist() and zero.box_positions.tolist() == plain.box_positions.tolist()
+        assert no_door_box.agent_positions.tolist() == default.agent_positions.tolist()  # no door-start box: no draw
+    half = hide_and_seek_v1.parallel_env(**near_door, hider_behind_box_probability=0.5)
+    starts = []
+    for seed in range(40):
+        half.reset(seed=seed)
+        starts.append(bool(np.hypot(*(half.agent_positions[0] - half.box_positions[0])) < 0.61))
+    assert 10 <= sum(starts) <= 30
+    with pytest.raises(ValueError, match=r"hider_behind_box_probability: must lie in \[0.0, 1.0\], got 2"):
+        behind.hider_behind_box_probability = 2
+    with pytest.raises(ValueError, match=r"hider_behind_box_probability: needs box_spawn='room'"):
+        hide_and_seek_v1.parallel_env(box_spawn="plan", hider_behind_box_probability=0.5)
 
 
 # --- configuration ----------------------------------------------------------------------------------
