@@ -16,6 +16,10 @@ run folder ``--out`` (default ``benchmarks/results/emergence/``), small enough t
   opponent, ``--eval-episodes`` stochastic episodes each, with standard errors, on the default
   game; ``evaluation_hiders_in_room.*`` the same with the hiders starting in their room, and
   ``evaluation_curriculum_end.*`` at the start the curriculum had reached when training ended;
+- ``targets.png`` / ``targets.md`` / ``targets.json``: the issue's three targets over training
+  (random hiders vs the trained seekers, trained vs trained forts, trained hiders vs the
+  raiders), ``--target-episodes`` stochastic episodes on the default game at each of
+  ``--target-checkpoints`` checkpoints spread over the run;
 - ``phase_*.gif``: an episode of the checkpoint at the end of each phase;
 - ``scripted.md`` / ``scripted.json``: the scripted hiders against the scripted seekers
   (the game's own check that it ranks strategies right); ``scripted_hiders_in_room.*``:
@@ -102,6 +106,8 @@ def main(argv=None) -> int:
     parser.add_argument("--work", default=str(ROOT / "runs" / "emergence"), help="training folder (checkpoints, TensorBoard)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "emergence"), help="the run folder to write")
     parser.add_argument("--eval-episodes", type=int, default=100, help="stochastic episodes per evaluation match-up")
+    parser.add_argument("--target-checkpoints", type=int, default=10, help="checkpoints, evenly spread, evaluated in the targets' match-ups")
+    parser.add_argument("--target-episodes", type=int, default=50, help="stochastic episodes per target match-up and checkpoint")
     parser.add_argument("--scripted-episodes", type=int, default=100, help="episodes per cell of the scripted players' table")
     parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
     parser.add_argument("--team-networks", action="store_true", help="one set of hidden layers per team (policies.team_networks)")

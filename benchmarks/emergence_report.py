@@ -13,6 +13,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from marl import render as rendering
 from marl.evaluate import TeamPolicy, run_episodes
@@ -34,6 +35,7 @@ PANELS = (
     ("box_at_door_probability", "curriculum: P(box at door)"),
     ("hider_room_probability", "curriculum: P(hiders start in room)"),
     ("box_door_distance", "curriculum: door-start distance (m)"),
+    ("hider_behind_box_probability", "curriculum: P(hider behind plank)"),
     ("fort_bonus", "curriculum: fort bonus"),
     ("door_shaping", "curriculum: door shaping"),
 )
@@ -118,6 +120,86 @@ def plot_curves(path: Path, records: list[dict], marks: dict[str, int], window: 
         return write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
     finally:
         plt.close(fig)
+
+
+#: The issue's targets, each read off one match-up on the default game: (name, match-up, figure,
+#: the target's bound, "<=" or ">="). Phase 1: trained seekers hold random hiders down; phase 2:
+#: forts against the trained seekers, and trained hiders hidden from the room raiders.
+TARGETS = (
+    ("phase 1: random hiders vs the trained seekers", "random vs trained", "hidden_fraction", 0.3, "<="),
+    ("phase 2: trained vs trained", "trained vs trained", "fort_rate", 0.5, ">="),
+    ("phase 2: the trained hiders vs the raiders", "trained vs raiding", "hidden_fraction", 0.7, ">="),
+)
+FIGURE_LABELS = {"hidden_fraction": "hidden fraction", "fort_rate": "fort rate"}
+
+
+def spread(chunks: list[Path], count: int) -> list[Path]:
+    """``count`` checkpoints evenly spread over ``chunks`` (in training order), the last always among them."""
+    if count >= len(chunks):
+        return list(chunks)
+    picks = np.linspace(0, len(chunks) - 1, count).round().astype(int)
+    return [chunks[k] for k in dict.fromkeys(picks.tolist())]
+
+
+def target_curve(chunks: list[Path], env_fn, episodes: int, count: int, seed: int) -> list[dict]:
+    """The targets over training: every checkpoint of :func:`spread` in each TARGETS match-up,
+    ``episodes`` stochastic episodes on the default game (the same seeds at every checkpoint,
+    so the points differ by the policy alone); one dict per checkpoint (agent-steps, and per
+    match-up its summary from the env's report)."""
+    import torch
+
+    from envs.hide_and_seek import report
+
+    probe = env_fn()
+    players = opponents(probe)
+    points = []
+    for chunk in tqdm(spread(chunks, count), desc="targets over training"):
+        policy = SharedPPO.load(chunk)
+        rows = report.matchups(policy, report.TRAINED, RandomPolicy(probe, seed=seed), probe, opponents=players)
+        point = {"agent_steps": int(chunk.stem.split("_")[1])}
+        for matchup in dict.fromkeys(m for _, m, *_ in TARGETS):
+            torch.manual_seed(seed)
+            point[matchup] = report.summarise(run_episodes(rows[matchup], env_fn, episodes, seed, deterministic=False))
+        points.append(point)
+    return points
+
+
+def plot_targets(path: Path, points: list[dict], marks: dict[str, int]) -> Path:
+    """One panel per target: the figure at each checkpoint (± its standard error), the target's bound dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(TARGETS), 1, figsize=(8, 2.2 * len(TARGETS)), sharex=True)
+    xs = [p["agent_steps"] for p in points]
+    for ax, (label, matchup, key, bound, sense) in zip(axes, TARGETS):
+        ys = [p[matchup][key] for p in points]
+        ax.errorbar(xs, ys, yerr=[p[matchup][f"{key}_se"] for p in points], marker="o", ms=3, lw=1.5, color="#204a87", capsize=2)
+        ax.axhline(bound, color="#4e9a06", ls="--", lw=1.0, label=f"target {sense} {bound}")
+        for name, step in marks.items():
+            ax.axvline(step, color="#cc0000" if name != "final" else "#555555", ls=":", lw=1.0)
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_ylabel(FIGURE_LABELS[key], fontsize=8)
+        ax.set_title(label, fontsize=9, loc="left")
+        ax.legend(loc="upper right", fontsize=7)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("agent-steps (checkpoints; the default game, stochastic play)")
+    fig.tight_layout()
+    try:
+        return write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
+    finally:
+        plt.close(fig)
+
+
+def targets_markdown(points: list[dict], episodes: int) -> str:
+    header = "| agent-steps | " + " | ".join(f"{label}: {FIGURE_LABELS[key]}" for label, _, key, *_ in TARGETS) + " |"
+    lines = [header, "|---" * (len(TARGETS) + 1) + "|"]
+    for p in points:
+        cells = [f"{p[m][k]:.2f} ± {p[m][f'{k}_se']:.2f}" for _, m, k, *_ in TARGETS]
+        lines.append(f"| {p['agent_steps']:,} | " + " | ".join(cells) + " |")
+    bounds = "; ".join(f"{m}: {FIGURE_LABELS[k]} {sense} {bound}" for _, m, k, bound, sense in TARGETS)
+    return "\n".join(lines) + f"\n\n({episodes} stochastic episodes per cell, the same seeds at every checkpoint; targets: {bounds})"
 
 
 def gif(policy, env_fn, path: Path, seed: int) -> Path:
@@ -208,6 +290,11 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
         variant = evaluate_run(replace(spec, env_kwargs={**spec.env_kwargs, **extra}), policy, args.eval_episodes)
         write_text(out.root / f"evaluation_{name}.md", f"env: {extra}\n\n" + variant["table"] + "\n")
         write_json(out.root / f"evaluation_{name}.json", {"env_kwargs": extra, **report.as_json(variant["rows"])})
+    points = target_curve(chunks, env_fn, args.target_episodes, args.target_checkpoints, 30_000 + args.seed)
+    plot_targets(out.root / "targets.png", points, marks)
+    write_json(out.root / "targets.json", {"episodes": args.target_episodes, "targets": [dict(zip(("label", "matchup", "figure", "bound", "sense"), t)) for t in TARGETS],
+                                          "checkpoints": points})  # fmt: skip
+    write_text(out.root / "targets.md", targets_markdown(points, args.target_episodes) + "\n")
     scripted = write_scripted(out.root, env_fn, args.scripted_episodes)
     write_json(out.metrics, {
         "agent_steps": progress["agent_steps"], "train_seconds": progress.get("train_seconds"),
