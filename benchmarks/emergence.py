@@ -119,6 +119,8 @@ def main(argv=None) -> int:
                         help="share of arenas that always play the default game (SelfPlayConfig.default_game_share)")
     parser.add_argument("--gate-threshold", type=float, default=SelfPlayConfig.curriculum_gate[1],
                         help="the fort rate the curriculum's clock needs to run (SelfPlayConfig.curriculum_gate)")
+    parser.add_argument("--advantage-groups", action="store_true",
+                        help="standardise the curriculum's and the default game's advantages apart (SelfPlayConfig.advantage_groups)")
     parser.add_argument("--scripted-only", action="store_true", help="only (re)write the scripted players' tables into --out")
     args = parser.parse_args(argv)
     import emergence_report  # beside this file
@@ -127,7 +129,7 @@ def main(argv=None) -> int:
         emergence_report.write_scripted(Path(args.out), env_fn, args.scripted_episodes)
         return 0
     key, _, episodes = SelfPlayConfig.curriculum_gate
-    config = SelfPlayConfig(team_networks=args.team_networks, default_game_share=args.default_game_share,
+    config = SelfPlayConfig(team_networks=args.team_networks, default_game_share=args.default_game_share, advantage_groups=args.advantage_groups,
                             curriculum_gate=(key, args.gate_threshold, episodes))
     if args.door_shaping is not None:  # annealed like the fort bonus
         curriculum = tuple(c for c in config.curriculum if c[0] != "door_shaping")

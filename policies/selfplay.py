@@ -168,6 +168,13 @@ class SelfPlayConfig(PPOConfig):
     follow the curriculum; the gate reads only the curriculum arenas' episodes. (With them from
     the first step, the hiders never took to locking; joining at the gate's first opening, they
     came in with forts still at 0.1-0.3 and the forts fell to 0.03.)
+
+    advantage_groups: standardise the advantages of the curriculum arenas' steps and of the
+    default-game arenas' steps apart (each to mean 0, standard deviation 1) after each rollout,
+    before SB3's own per-minibatch normalisation, so that the default game's wide returns (a
+    hider seen or not for 48 steps) do not shrink the curriculum's narrower ones (the fort
+    bonus): the idea of per-task normalisation in multi-task RL (PopArt, Hessel et al. 2019)
+    applied to the advantages. False (the default): SB3's normalisation only.
     """
 
     n_envs: int = 16
@@ -193,9 +200,12 @@ class SelfPlayConfig(PPOConfig):
     default_game_share: float = 0.25
     default_game_clock: int = 2_000_000
     team_networks: bool = False
+    advantage_groups: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if not isinstance(self.advantage_groups, bool):
+            raise ValueError(f"advantage_groups: must be True or False, got {self.advantage_groups!r}")
         check_number("final_learning_rate", self.final_learning_rate, 1e-12, 10.0)
         check_number("final_ent_coef", self.final_ent_coef, 0.0, 10.0)
         check_number("curriculum_share", self.curriculum_share, 1e-9, 1.0)
@@ -344,6 +354,18 @@ EPISODE_FIGURES = {
 }
 
 
+def standardise_groups(advantages: np.ndarray, curriculum: np.ndarray, n_agents: int) -> None:
+    """In place: ``advantages`` (steps, arenas * n_agents slots) standardised within each group of
+    steps (``curriculum`` (steps, arenas): whether the step's arena played the curriculum; every
+    slot of an arena shares its arena's group). A group of one value is only centred."""
+    groups = np.repeat(np.asarray(curriculum, dtype=bool), n_agents, axis=1)
+    for group in (groups, ~groups):
+        values = advantages[group]
+        if values.size:
+            std = values.std()
+            advantages[group] = (values - values.mean()) / (std if std > 1e-8 else 1.0)
+
+
 def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None, vec_envs=(), clock: int = 0):
     """The SB3 callback of the recipe (see the module docstring); ``records`` collects one dict per episode.
 
@@ -370,6 +392,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                 self._last_steps = self.num_timesteps
                 # Per arena: whether the knobs set last / those of the episode in play are the curriculum's.
                 self._set_on, self._in_play = [True] * n_arenas, [True] * n_arenas
+            self._step_groups: list = []  # per step of the rollout: each arena's _in_play
 
         def _curriculum_arenas(self) -> int:
             # The default-game arenas join once the clock has run a while: with them from the start,
@@ -388,6 +411,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
             if self._gate_open():
                 self.clock += self.num_timesteps - self._last_steps
             self._last_steps = self.num_timesteps
+            self._step_groups = []
             self.model.ent_coef = _linear(config.ent_coef, config.final_ent_coef, done)
             self._knobs = config.knobs_at(self.clock / max(1, total_steps))
             self._set_on = [k < self._curriculum_arenas() for k in range(n_arenas)]
@@ -403,6 +427,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
             if bar is not None:
                 bar.update(self.training_env.num_envs)
             dones, infos = self.locals["dones"], self.locals["infos"]
+            self._step_groups.append(list(self._in_play))  # the step belongs to the episode in play
             for start in np.flatnonzero(dones[::n_agents]).tolist():
                 info = infos[start * n_agents]
                 # The knobs the episode was played with (the batched env's final info says; else the schedule's).
@@ -420,6 +445,10 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                     recent = records[-20:]
                     bar.set_postfix({k: f"{np.mean([r[k] for r in recent]):.2f}" for k in ("hider_return", "hidden_fraction", "fort")})
             return True
+
+        def _on_rollout_end(self) -> None:
+            if config.advantage_groups and self._step_groups:
+                standardise_groups(self.model.rollout_buffer.advantages, np.array(self._step_groups), n_agents)
 
     callback = Schedules()
     callback.clock = int(clock)

@@ -13,7 +13,7 @@ import torch
 from envs import hide_and_seek_v1
 from envs.hide_and_seek import forts
 from policies.ppo import PPOConfig, SharedPPO
-from policies.selfplay import SelfPlayConfig, StateObservations, base_envs, schedules, selfplay_model, state_vector_env
+from policies.selfplay import SelfPlayConfig, StateObservations, base_envs, schedules, selfplay_model, standardise_groups, state_vector_env
 
 CONFIG = SelfPlayConfig(n_envs=2, n_steps=40, batch_size=80, n_epochs=1, net_arch=(16,), curriculum_share=1.0, curriculum_gate=None,
                         curriculum=(("box_at_door_probability", 1.0, 0.0), ("hider_room_probability", 1.0, 0.0)))  # fmt: skip
@@ -160,6 +160,41 @@ def test_the_default_game_arenas_join_once_the_clock_runs_and_play_the_curriculu
     records = []
     model.learn(1280, callback=schedules(later, 10**7, records, vec_envs=base_envs(vec)))
     assert [r["curriculum_arena"] for r in records] == [True] * 12 + [True, True, False, False]
+
+
+def test_advantage_groups_standardise_the_curriculum_and_the_default_game_apart():
+    """After each rollout the buffer's advantages are standardised within each arena group (one
+    20-step episode per rollout: rollout 1 all curriculum, rollouts 2-3 arenas 0-1 curriculum, 2-3 default)."""
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+    def standardised(values) -> bool:
+        return abs(values.mean()) < 1e-5 and abs(values.std() - 1.0) < 1e-5
+
+    for on in (True, False):
+        config = SelfPlayConfig(n_envs=4, n_steps=20, batch_size=80, n_epochs=1, net_arch=(8,), curriculum_share=1.0, default_game_share=0.5,
+                                curriculum=(("box_at_door_probability", 1.0, 0.0),), curriculum_gate=None, default_game_clock=1,
+                                advantage_groups=on)  # fmt: skip
+        model, vec = selfplay_model(env_fn, config, seed=0)
+        seen = []
+
+        class Watch(BaseCallback):  # after the schedules: the advantages PPO trains on
+            def _on_rollout_end(self):
+                seen.append(self.model.rollout_buffer.advantages.copy())
+
+            def _on_step(self):
+                return True
+
+        model.learn(960, callback=CallbackList([schedules(config, 10**7, [], vec_envs=base_envs(vec)), Watch()]))
+        assert [a.shape for a in seen] == [(20, 16)] * 3  # 20 steps x 16 slots, 4 slots per arena
+        groups = [seen[0], seen[-1][:, :8], seen[-1][:, 8:]]  # all curriculum; then arenas 0-1 and 2-3
+        assert [standardised(g) for g in groups] == ([True] * 3 if on else [False] * 3)
+
+    rows = np.concatenate([np.full((3, 4), 10.0), np.arange(12.0).reshape(3, 4)], axis=1)  # a constant group, a spread one
+    standardise_groups(rows, np.array([[True, False]] * 3), 4)
+    assert rows[:, :4].tolist() == [[0.0] * 4] * 3  # a group of one value is only centred
+    assert rows[:, 4:].mean() == pytest.approx(0.0) and rows[:, 4:].std() == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="advantage_groups: must be True or False, got 'yes'"):
+        SelfPlayConfig(advantage_groups="yes")
 
 
 def test_the_gate_reads_only_the_curriculum_arenas_episodes():
