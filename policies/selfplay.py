@@ -127,7 +127,7 @@ class SelfPlayConfig(PPOConfig):
 
     n_envs 16 arenas (each one slot per agent), n_steps 80 per arena per rollout (one episode),
     minibatch 1,280 (a quarter of the rollout), 4 epochs: on the batched vector env this trains at
-    about 15k agent-steps per CPU-second; gamma 0.98 (a 50-step horizon: the 48 steps of play) and
+    8k-15k agent-steps per CPU-second (the emergence runs: docs/benchmarks.md); gamma 0.98 (a 50-step horizon: the 48 steps of play) and
     gae_lambda 0.95; the learning rate annealed linearly from ``learning_rate`` to ``final_learning_rate``;
     the entropy bonus from ``ent_coef`` to ``final_ent_coef``; net_arch: hidden layers of actor
     and critic; team_networks: one set of those layers per team (:mod:`policies.team_networks`)
@@ -167,14 +167,20 @@ class SelfPlayConfig(PPOConfig):
     (and at least one), so the seekers learn to chase hiders who start anywhere while the rest
     follow the curriculum; the gate reads only the curriculum arenas' episodes. (With them from
     the first step, the hiders never took to locking; joining at the gate's first opening, they
-    came in with forts still at 0.1-0.3 and the forts fell to 0.03.)
+    came in with forts still at 0.1-0.3 and the forts fell to 0.03. Joining at 2M of clock they
+    still cost the curriculum its forts for a long while: 0.12-0.15 -> 0.00-0.03 for 13M
+    agent-steps in the fifth run and for 30M in the sixth, where a pilot without them held
+    0.06-0.15 over the same stretch: docs/benchmarks.md.)
 
     advantage_groups: standardise the advantages of the curriculum arenas' steps and of the
     default-game arenas' steps apart (each to mean 0, standard deviation 1) after each rollout,
     before SB3's own per-minibatch normalisation, so that the default game's wide returns (a
     hider seen or not for 48 steps) do not shrink the curriculum's narrower ones (the fort
     bonus): the idea of per-task normalisation in multi-task RL (PopArt, Hessel et al. 2019)
-    applied to the advantages. False (the default): SB3's normalisation only.
+    applied to the advantages. False (the default): SB3's normalisation only. (A pilot with it,
+    seed 0 of the sixth run's recipe: the curriculum's forts fell from 0.12 to 0.01 within 2M
+    agent-steps of the default-game arenas joining, as without it; so the advantages' scale is
+    not what wipes them.)
     """
 
     n_envs: int = 16
