@@ -65,6 +65,8 @@ def train(args, config: SelfPlayConfig) -> None:
     import torch
     from stable_baselines3 import PPO
 
+    import emergence_report  # beside this file
+
     torch.set_num_threads(1)
     work = Path(args.work)
     chunks = work / "chunks"
@@ -78,7 +80,7 @@ def train(args, config: SelfPlayConfig) -> None:
     if not configs or configs[-1]["selfplay"] != asdict(config):
         configs.append({"from_agent_steps": saved.get("agent_steps", 0), "selfplay": asdict(config)})
     model, vec = selfplay_model(env_fn, config, seed=args.seed, tensorboard_log=str(work / "tb"))
-    latest = sorted(chunks.glob("policy_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    latest = sorted(chunks.glob("policy_*.zip"), key=emergence_report.chunk_agent_steps)
     if latest:
         model = PPO.load(latest[-1], env=vec, device="cpu")
         model.tensorboard_log = str(work / "tb")

@@ -41,6 +41,11 @@ PANELS = (
 )
 
 
+def chunk_agent_steps(chunk: Path) -> int:
+    """The agent-steps a training folder's checkpoint ``policy_<agent-steps>.zip`` was saved at."""
+    return int(chunk.stem.split("_")[1])
+
+
 def smooth(values, window: int) -> np.ndarray:
     values = np.asarray(values, dtype=np.float64)
     if len(values) < 2:
@@ -156,7 +161,7 @@ def target_curve(chunks: list[Path], env_fn, episodes: int, count: int, seed: in
     for chunk in tqdm(spread(chunks, count), desc="targets over training"):
         policy = SharedPPO.load(chunk)
         rows = report.matchups(policy, report.TRAINED, RandomPolicy(probe, seed=seed), probe, opponents=players)
-        point = {"agent_steps": int(chunk.stem.split("_")[1])}
+        point = {"agent_steps": chunk_agent_steps(chunk)}
         for matchup in dict.fromkeys(m for _, m, *_ in TARGETS):
             torch.manual_seed(seed)
             point[matchup] = report.summarise(run_episodes(rows[matchup], env_fn, episodes, seed, deterministic=False))
@@ -255,7 +260,7 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     out.root.mkdir(parents=True, exist_ok=True)
     progress = read_json(work / "progress.json", "progress")
     records = progress["curve"]
-    chunks = sorted((work / "chunks").glob("policy_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    chunks = sorted((work / "chunks").glob("policy_*.zip"), key=chunk_agent_steps)
     window = max(10, len(records) // 200)
     curve_bin = max(CURVE_BIN, -(-len(records) // CURVE_POINTS))
     marks = phases(records, window)
@@ -269,12 +274,12 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     plot_curves(out.root / "curves.png", records, marks, window)
 
     def checkpoint_at(step: int) -> Path:
-        return min(chunks, key=lambda p: abs(int(p.stem.split("_")[1]) - step))
+        return min(chunks, key=lambda p: abs(chunk_agent_steps(p) - step))
 
     gifs = {}
     for name, step in marks.items():
         chunk = checkpoint_at(step)
-        gifs[name] = {"agent_steps": int(chunk.stem.split("_")[1]), "gif": gif(SharedPPO.load(chunk), lambda **kw: env_fn(**kw), out.root / f"phase_{name}.gif", 20_000 + args.seed).name}
+        gifs[name] = {"agent_steps": chunk_agent_steps(chunk), "gif": gif(SharedPPO.load(chunk), lambda **kw: env_fn(**kw), out.root / f"phase_{name}.gif", 20_000 + args.seed).name}
     policy = SharedPPO.load(out.policy)
     evaluation = evaluate_run(spec, policy, args.eval_episodes)
     write_text(out.evaluation_md, evaluation["table"] + "\n")

@@ -398,7 +398,6 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                 self._last_steps = self.num_timesteps
                 # Per arena: whether the knobs set last / those of the episode in play are the curriculum's.
                 self._set_on, self._in_play = [True] * n_arenas, [True] * n_arenas
-            self._step_groups: list = []  # per step of the rollout: each arena's _in_play
 
         def _curriculum_arenas(self) -> int:
             # The default-game arenas join once the clock has run a while: with them from the start,
@@ -417,7 +416,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
             if self._gate_open():
                 self.clock += self.num_timesteps - self._last_steps
             self._last_steps = self.num_timesteps
-            self._step_groups = []
+            self._step_groups: list = []  # advantage_groups: per step of the rollout, each arena's _in_play
             self.model.ent_coef = _linear(config.ent_coef, config.final_ent_coef, done)
             self._knobs = config.knobs_at(self.clock / max(1, total_steps))
             self._set_on = [k < self._curriculum_arenas() for k in range(n_arenas)]
@@ -433,7 +432,8 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
             if bar is not None:
                 bar.update(self.training_env.num_envs)
             dones, infos = self.locals["dones"], self.locals["infos"]
-            self._step_groups.append(list(self._in_play))  # the step belongs to the episode in play
+            if config.advantage_groups:
+                self._step_groups.append(list(self._in_play))  # the step belongs to the episode in play
             for start in np.flatnonzero(dones[::n_agents]).tolist():
                 info = infos[start * n_agents]
                 # The knobs the episode was played with (the batched env's final info says; else the schedule's).

@@ -88,17 +88,13 @@ def _near_door(door, wall_thickness: float, dims, distance: float, static: list,
     return centre, angle
 
 
-def _square(centre, half: float) -> tuple[float, float, float, float]:
-    return centre[0] - half, centre[1] - half, centre[0] + half, centre[1] + half
-
-
 def _behind(boxes: list, normal, cfg, static: list):
     """Where a hider starts behind the first of ``boxes`` (a door-start box): on the room side of
     it, ``CLEARANCE`` from its face along the door's ``normal``, facing the door (centre,
     heading); None where that spot is not clear of the walls or the other boxes by ``CLEARANCE``."""
     r = cfg.agent_radius
     spot = np.asarray(boxes[0][0], dtype=np.float64) + normal * (0.5 * min(cfg.box_dimensions) + r + CLEARANCE)
-    if any(_overlaps(_square(spot, r), w, CLEARANCE) for w in static):
+    if any(_overlaps(_aabb(spot, 0.0, (2 * r, 2 * r)), w, CLEARANCE) for w in static):
         return None
     if len(boxes) > 1:
         centres, angles = np.array([c for c, _ in boxes[1:]]), np.array([a for _, a in boxes[1:]])
@@ -136,7 +132,7 @@ def room_spawns(cfg, plan: FloorPlan, room, walls: np.ndarray, rng: np.random.Ge
         if behind_probability > 0 and boxes and rng.random() < behind_probability:
             behind = _behind(boxes, door_normals[0], cfg, static)
             if behind is not None:
-                keep_out = static + [_square(behind[0], cfg.agent_radius)]
+                keep_out = static + [_aabb(behind[0], 0.0, (2 * cfg.agent_radius, 2 * cfg.agent_radius))]
         room_cells = sorted(room.cells) if room is not None else list(plan.free_cells)  # 'rooms': no one room
         while len(boxes) < cfg.n_boxes:
             for _ in range(TRIES):
