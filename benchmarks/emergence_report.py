@@ -56,20 +56,29 @@ def smooth(values, window: int) -> np.ndarray:
     return np.convolve(padded, kernel, mode="valid")
 
 
+#: The opponent pool's arenas (:mod:`policies.opponent_pool`) by who played their hiders.
+POOL_GROUPS = {"random": "pool arenas: random hiders", "past": "pool arenas: past hiders"}
+
+
 def split(records: list[dict]) -> dict[str, list[dict]]:
-    """The episodes of the curriculum's arenas and of the default-game arenas (a run's records say
-    which, ``curriculum_arena``; records without it are the curriculum's)."""
-    groups = {"curriculum arenas": [r for r in records if r.get("curriculum_arena", True)],
-              "default-game arenas": [r for r in records if not r.get("curriculum_arena", True)]}  # fmt: skip
+    """The episodes of the curriculum's arenas, of the default-game arenas, and of the opponent
+    pool's arenas by their hiders (a run's records say which, ``curriculum_arena`` and
+    ``hider_opponent``; records without them are the curriculum's, the learner's)."""
+    learner = [r for r in records if r.get("hider_opponent", "learner") == "learner"]
+    groups = {"curriculum arenas": [r for r in learner if r.get("curriculum_arena", True)],
+              "default-game arenas": [r for r in learner if not r.get("curriculum_arena", True)]}  # fmt: skip
+    for opponent, name in POOL_GROUPS.items():
+        groups[name] = [r for r in records if r.get("hider_opponent") == opponent]
     return {name: group for name, group in groups.items() if group}
 
 
 def phases(records: list[dict], window: int) -> dict[str, int]:
     """Phase ends (agent-steps), read off the smoothed curves (see :mod:`benchmarks.emergence`): chasing
-    on the default game's episodes when the run had default-game arenas (else on all), shelter on the
-    curriculum's episodes after it."""
+    on the opponent pool's random-hider episodes when the run had them, else on the default game's
+    episodes when it had default-game arenas, else on all; shelter on the curriculum's episodes after it."""
     groups = split(records)
-    game = groups.get("default-game arenas", records)
+    # Phase 1 is the seekers against hiders who do not learn: the pool's random hiders where it had them.
+    game = groups.get(POOL_GROUPS["random"], groups.get("default-game arenas", records))
     hidden = smooth([r["hidden_fraction"] for r in game], window)
     chasing = int(game[int(np.argmin(hidden))]["agent_steps"])
     shelter_group = [r for r in groups.get("curriculum arenas", records) if r["agent_steps"] >= chasing] or records[-1:]
@@ -91,7 +100,7 @@ def binned(records: list[dict], size: int) -> list[dict]:
     out = []
     for start in range(0, len(records), size):
         group = records[start : start + size]
-        point = {key: float(np.mean([r[key] for r in group])) for key in group[0] if key != "agent_steps"}
+        point = {key: float(np.mean([r[key] for r in group])) for key in group[0] if key not in ("agent_steps", "hider_opponent")}
         out.append({"agent_steps": group[-1]["agent_steps"], "episodes": len(group), **point})
     return out
 
@@ -103,7 +112,7 @@ def plot_curves(path: Path, records: list[dict], marks: dict[str, int], window: 
     import matplotlib.pyplot as plt
 
     groups = split(records)
-    colours = {"curriculum arenas": "#204a87", "default-game arenas": "#ce5c00"}
+    colours = {"curriculum arenas": "#204a87", "default-game arenas": "#ce5c00", POOL_GROUPS["random"]: "#4e9a06", POOL_GROUPS["past"]: "#75507b"}
     fig, axes = plt.subplots(len(PANELS), 1, figsize=(8, 1.9 * len(PANELS)), sharex=True)
     # Each group smoothed over its share of the window, so both lines span the same stretch of training.
     windows = {name: max(1, window * len(group) // len(records)) for name, group in groups.items()}
@@ -301,11 +310,15 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
                                           "checkpoints": points})  # fmt: skip
     write_text(out.root / "targets.md", targets_markdown(points, args.target_episodes) + "\n")
     scripted = write_scripted(out.root, env_fn, args.scripted_episodes)
+    # The opponent pool's episodes (their hiders were not the learner's) binned apart.
+    pools = {opponent: [r for r in records if r.get("hider_opponent") == opponent] for opponent in POOL_GROUPS}
+    pools = {opponent: group for opponent, group in pools.items() if group}
     write_json(out.metrics, {
         "agent_steps": progress["agent_steps"], "train_seconds": progress.get("train_seconds"),
         "agent_steps_per_second": progress["agent_steps"] / progress["train_seconds"] if progress.get("train_seconds") else None,
         "phases": marks, "phase_gifs": gifs, "smoothing_window": window,
-        "curve_bin": curve_bin, "curve": binned(records, curve_bin),
+        "curve_bin": curve_bin, "curve": binned([r for r in records if "hider_opponent" not in r or r["hider_opponent"] == "learner"], curve_bin),
+        **({"pool_curves": {opponent: binned(group, curve_bin) for opponent, group in pools.items()}} if pools else {}),
         "evaluation": {k: v for k, v in evaluation.items() if k != "table"},
     })  # fmt: skip
     print(evaluation["table"])

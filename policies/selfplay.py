@@ -181,6 +181,14 @@ class SelfPlayConfig(PPOConfig):
     seed 0 of the sixth run's recipe: the curriculum's forts fell from 0.12 to 0.01 within 2M
     agent-steps of the default-game arenas joining, as without it; so the advantages' scale is
     not what wipes them.)
+
+    pool_arenas: how many arenas (the last ones, of the default-game arenas) play the default game
+    from the first step with hiders from an opponent pool (:mod:`policies.opponent_pool`): random
+    play with probability ``pool_random_share``, else a frozen copy of the learner taken every
+    ``pool_snapshot_every`` agent-steps; the learner's hiders there are not trained on, its
+    seekers are. 0 (the default): pure self-play. (Why: in the sixth run the seekers held random
+    hiders to 0.11 hidden at 20-25M agent-steps, then specialised on the trained hiders and let
+    random ones stay hidden 0.56 at the end: docs/benchmarks.md.)
     """
 
     n_envs: int = 16
@@ -207,6 +215,9 @@ class SelfPlayConfig(PPOConfig):
     default_game_clock: int = 2_000_000
     team_networks: bool = False
     advantage_groups: bool = False
+    pool_arenas: int = 0
+    pool_random_share: float = 0.5
+    pool_snapshot_every: int = 2_000_000
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -217,6 +228,9 @@ class SelfPlayConfig(PPOConfig):
         check_number("curriculum_share", self.curriculum_share, 1e-9, 1.0)
         check_number("default_game_share", self.default_game_share, 0.0, 1.0)
         check_number("default_game_clock", self.default_game_clock, 0, 10**15, integer=True)
+        check_number("pool_arenas (at most the default-game arenas, round(default_game_share * n_envs))", self.pool_arenas, 0, self.n_envs - self.curriculum_arenas, integer=True)
+        check_number("pool_random_share", self.pool_random_share, 0.0, 1.0)
+        check_number("pool_snapshot_every", self.pool_snapshot_every, 1, 10**15, integer=True)
         for entry in self.curriculum:
             if not (isinstance(entry, (tuple, list)) and len(entry) in (3, 4) and isinstance(entry[0], str)
                     and all(is_number(v) for v in entry[1:])):  # fmt: skip
@@ -302,9 +316,17 @@ def selfplay_model(env_fn, config: SelfPlayConfig, seed: int = 0, tensorboard_lo
         probe = StateObservations(env_fn())
         actor_size = probe.actor_size
         vec = make_vec_env(lambda: StateObservations(env_fn()), config.n_envs, seed)
+    extra = {}
+    if config.pool_arenas:
+        from policies.opponent_pool import HiderPool, PoolRolloutBuffer
+
+        arenas = range(config.n_envs - config.pool_arenas, config.n_envs)
+        vec = HiderPool(vec, probe, arenas, config.pool_random_share, seed=seed)
+        extra["rollout_buffer_class"] = PoolRolloutBuffer
     model = PPO(
         StateCriticPolicy,
         vec,
+        **extra,
         policy_kwargs={"actor_size": actor_size, "net_arch": list(config.net_arch), **_team_kwargs(probe, config)},
         tensorboard_log=tensorboard_log,
         seed=seed,
@@ -346,6 +368,15 @@ def base_envs(vec) -> list:
     return found[::-1]
 
 
+def hider_pool(vec):
+    """The :class:`policies.opponent_pool.HiderPool` among ``vec``'s wrappers, or None."""
+    while vec is not None:
+        if type(vec).__name__ == "HiderPool":
+            return vec
+        vec = getattr(vec, "venv", None)
+    return None
+
+
 #: The emergence figures recorded per finished episode: (record key, how to read it from a final info).
 EPISODE_FIGURES = {
     "hidden_fraction": lambda info: info["hidden_fraction"],
@@ -383,6 +414,11 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
     their knobs are set on each directly, which reaches the arenas of the batched vector env and
     the copies SuperSuit holds alike). A finished episode is read from the final info of its
     arena's first slot (the vector env's ``final_info``, SB3's info of that slot).
+
+    With ``config.pool_arenas``, the training env's :func:`hider_pool`: the callback snapshots
+    the learner into it every ``config.pool_snapshot_every`` agent-steps, draws its
+    opponents each rollout, leaves its replaced slots out of the rollout buffer, and records
+    who played each episode's hiders (``hider_opponent``).
     """
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -397,7 +433,12 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
             if not hasattr(self, "_set_on"):  # the first learn() call (later ones continue the same training)
                 self._last_steps = self.num_timesteps
                 # Per arena: whether the knobs set last / those of the episode in play are the curriculum's.
-                self._set_on, self._in_play = [True] * n_arenas, [True] * n_arenas
+                self._set_on = [k < n_arenas - config.pool_arenas for k in range(n_arenas)]
+                self._in_play = list(self._set_on)
+                self._next_snapshot = self.num_timesteps + config.pool_snapshot_every
+                self.pool = hider_pool(self.training_env) if config.pool_arenas else None
+                if config.pool_arenas and self.pool is None:
+                    raise ValueError("pool_arenas: the training env has no HiderPool (build it with selfplay_model)")
 
         def _curriculum_arenas(self) -> int:
             # The default-game arenas join once the clock has run a while: with them from the start,
@@ -419,7 +460,13 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
             self._step_groups: list = []  # advantage_groups: per step of the rollout, each arena's _in_play
             self.model.ent_coef = _linear(config.ent_coef, config.final_ent_coef, done)
             self._knobs = config.knobs_at(self.clock / max(1, total_steps))
-            self._set_on = [k < self._curriculum_arenas() for k in range(n_arenas)]
+            # The pool's arenas (the last ones) play the default game from the first step.
+            self._set_on = [k < min(self._curriculum_arenas(), n_arenas - config.pool_arenas) for k in range(n_arenas)]
+            if self.pool is not None:
+                if self.num_timesteps >= self._next_snapshot:
+                    self.pool.snapshot(self.model)
+                    self._next_snapshot += config.pool_snapshot_every
+                self.pool.draw()
             for env, on in zip(vec_envs, self._set_on):
                 for name, value in (self._knobs if on else end).items():
                     setattr(env, name, value)
@@ -434,6 +481,8 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
             dones, infos = self.locals["dones"], self.locals["infos"]
             if config.advantage_groups:
                 self._step_groups.append(list(self._in_play))  # the step belongs to the episode in play
+            if self.pool is not None:
+                self.model.rollout_buffer.leave_out(self.pool.replaced)
             for start in np.flatnonzero(dones[::n_agents]).tolist():
                 info = infos[start * n_agents]
                 # The knobs the episode was played with (the batched env's final info says; else the schedule's).
@@ -442,11 +491,15 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                     self._in_play[start] = self._set_on[start]  # the arena's next episode began with the knobs set last
                 record = {"agent_steps": int(self.num_timesteps), "curriculum_clock": int(self.clock),
                           "curriculum_arena": on, **(self._knobs if on else end), **info.get("knobs", {})}  # fmt: skip
+                if self.pool is not None:
+                    record["hider_opponent"] = self.pool.finished[start]
                 record.update({key: float(read(info)) for key, read in EPISODE_FIGURES.items()})
                 records.append(record)
+                opponent = record.get("hider_opponent", "learner")
+                group = "episode" if opponent == "learner" else f"episode_{opponent}_hiders"
                 for key, value in record.items():
-                    if key != "agent_steps":
-                        self.logger.record_mean(f"episode/{key}", value)
+                    if key not in ("agent_steps", "hider_opponent"):
+                        self.logger.record_mean(f"{group}/{key}", value)
                 if bar is not None:
                     recent = records[-20:]
                     bar.set_postfix({k: f"{np.mean([r[k] for r in recent]):.2f}" for k in ("hider_return", "hidden_fraction", "fort")})

@@ -1,0 +1,128 @@
+"""Hiders from an opponent pool in a few self-play arenas, so the seekers keep meeting play they
+have stopped seeing from the learner (fictitious self-play, as OpenAI Five's past selves).
+
+In self-play the seekers learn against the hiders of the moment. In the sixth emergence run
+(docs/benchmarks.md) they held random hiders to 0.11 hidden at 20-25M agent-steps, then
+specialised on the trained hiders' room-and-plank play and let random hiders stay hidden 0.56 by
+the end. In the pool arenas the hiders' actions come instead from uniformly random play or from
+a frozen copy of the learner taken earlier in training; the seekers there are the learner and
+learn as everywhere else.
+
+- :class:`HiderPool` (an SB3 ``VecEnvWrapper``) replaces the actions of the pool arenas' hider
+  slots. It draws each arena's opponent at the start of each rollout (random with probability
+  ``random_share``, else one of the snapshots, uniformly), and an arena takes up its new
+  opponent when its episode ends, so every episode is played against one opponent.
+- :class:`PoolRolloutBuffer` (an SB3 ``RolloutBuffer``) leaves the steps of those replaced
+  slots out of the minibatches: the learner never trains on actions it did not take.
+
+The snapshots live in memory: a resumed training starts its pool again from the loaded policy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+from policies.random_policy import RandomPolicy
+
+#: What played an arena's hiders: the learner itself, random play, or a snapshot of the learner.
+LEARNER, RANDOM, PAST = "learner", "random", "past"
+
+
+class HiderPool(VecEnvWrapper):
+    """``venv`` (one slot per agent, ``n_agents`` per arena, arena after arena) with the hiders of
+    ``arenas`` played by the pool (see the module docstring); ``env`` gives the agents' names
+    (those starting ``hider``) and action spaces; ``seed`` seeds the draws and the random play."""
+
+    def __init__(self, venv, env, arenas, random_share: float, seed: int = 0):
+        super().__init__(venv)
+        agents = list(env.possible_agents)
+        self.n_agents = len(agents)
+        self.hiders = [agents[j] for j in range(self.n_agents) if agents[j].startswith("hider")]
+        self._hider_offsets = [j for j in range(self.n_agents) if agents[j].startswith("hider")]
+        self.arenas = sorted(int(k) for k in arenas)
+        if any(not 0 <= k < venv.num_envs // self.n_agents for k in self.arenas):
+            raise ValueError(f"arenas: must lie in [0, {venv.num_envs // self.n_agents}), got {self.arenas}")
+        self.random_share = float(random_share)
+        self.rng = np.random.default_rng(seed)
+        self.random_players = {k: RandomPolicy(env, seed=seed + 1 + k) for k in self.arenas}
+        self.snapshots: list = []
+        #: Per pool arena: the opponent of the episode in play, the one drawn for its next episode,
+        #: and the one the episode that ended at the last step was played against.
+        self.playing = {k: (RANDOM, None) for k in self.arenas}
+        self._next = dict(self.playing)
+        self.finished = {k: LEARNER for k in range(venv.num_envs // self.n_agents)}
+        self.replaced = np.zeros(venv.num_envs, dtype=bool)
+        self._observations = None
+
+    def snapshot(self, model) -> None:
+        """Keep a frozen copy of ``model``'s policy (an SB3 algorithm's) as a pool opponent."""
+        frozen = model.policy_class(model.observation_space, model.action_space, lambda _: 0.0, **model.policy_kwargs)
+        frozen.load_state_dict(model.policy.state_dict())
+        frozen.set_training_mode(False)
+        self.snapshots.append(frozen)
+
+    def draw(self) -> None:
+        """Each pool arena's opponent for its next episode."""
+        for k in self.arenas:
+            if not self.snapshots or self.rng.random() < self.random_share:
+                self._next[k] = (RANDOM, None)
+            else:
+                self._next[k] = (PAST, self.snapshots[int(self.rng.integers(len(self.snapshots)))])
+
+    def _slots(self, k: int) -> list[int]:
+        return [k * self.n_agents + j for j in self._hider_offsets]
+
+    def reset(self):
+        self._observations = self.venv.reset()
+        self.playing = dict(self._next)
+        return self._observations
+
+    def step_async(self, actions) -> None:
+        actions = np.array(actions, copy=True)
+        self.replaced[:] = False
+        for k, (kind, frozen) in self.playing.items():
+            slots = self._slots(k)
+            if kind == RANDOM:
+                chosen = self.random_players[k].act({agent: None for agent in self.hiders})
+                actions[slots] = np.stack([chosen[agent] for agent in self.hiders])
+            else:
+                actions[slots], _ = frozen.predict(self._observations[slots], deterministic=False)
+            self.replaced[slots] = True
+        self.venv.step_async(actions)
+
+    def step_wait(self):
+        observations, rewards, dones, infos = self.venv.step_wait()
+        self._observations = observations
+        for k in range(len(self.finished)):
+            if dones[k * self.n_agents]:
+                self.finished[k] = self.playing[k][0] if k in self.playing else LEARNER
+                if k in self.playing:
+                    self.playing[k] = self._next[k]
+        return observations, rewards, dones, infos
+
+
+class PoolRolloutBuffer(RolloutBuffer):
+    """SB3's rollout buffer whose minibatches leave out the steps marked with :meth:`leave_out`."""
+
+    def reset(self) -> None:
+        super().reset()
+        self.trained = np.ones((self.buffer_size, self.n_envs), dtype=bool)
+
+    def leave_out(self, slots: np.ndarray) -> None:
+        """Leave ``slots`` (a bool per slot) of the step about to be added out of training."""
+        self.trained[self.pos, np.asarray(slots, dtype=bool)] = False
+
+    def get(self, batch_size: int | None = None):
+        # As RolloutBuffer.get, over the kept steps only (in the flattened order: slot-major).
+        assert self.full, ""
+        if not self.generator_ready:
+            for tensor in ("observations", "actions", "values", "log_probs", "advantages", "returns"):
+                self.__dict__[tensor] = self.swap_and_flatten(self.__dict__[tensor])
+            self.generator_ready = True
+        kept = np.flatnonzero(self.trained.swapaxes(0, 1).reshape(-1))
+        indices = kept[np.random.permutation(len(kept))]
+        batch_size = batch_size or len(indices)
+        for start in range(0, len(indices), batch_size):
+            yield self._get_samples(indices[start : start + batch_size])
