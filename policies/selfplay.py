@@ -20,7 +20,9 @@ curriculum schedules and the emergence statistics logged as training goes.
   team, the hiders' return) into a :class:`policies.training.Curve` and TensorBoard.
 
 ``SelfPlayConfig(team_networks=True)`` gives each team its own hidden layers inside the
-same model (:mod:`policies.team_networks`), instead of one network with the team as a feature.
+same model (:mod:`policies.team_networks`), instead of one network with the team as a feature;
+``SelfPlayConfig(pool_arenas=n)`` has the hiders of n arenas played by random play or past
+selves (:mod:`policies.opponent_pool`), so the seekers keep meeting more than today's hiders.
 """
 
 from __future__ import annotations
@@ -502,7 +504,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                         self.logger.record_mean(f"{group}/{key}", value)
                 if bar is not None:
                     recent = records[-20:]
-                    bar.set_postfix({k: f"{np.mean([r[k] for r in recent]):.2f}" for k in ("hider_return", "hidden_fraction", "fort")})
+                    bar.set_postfix({k: f"{np.mean([r[k] for r in recent]):.2f}" for k in ("hider_return", "hidden_fraction", "fort")}, refresh=False)
             return True
 
         def _on_rollout_end(self) -> None:
