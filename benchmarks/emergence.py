@@ -123,8 +123,8 @@ def main(argv=None) -> int:
                         help="the fort rate the curriculum's clock needs to run (SelfPlayConfig.curriculum_gate)")
     parser.add_argument("--advantage-groups", action="store_true",
                         help="standardise the curriculum's and the default game's advantages apart (SelfPlayConfig.advantage_groups)")
-    parser.add_argument("--pool-arenas", type=int, default=SelfPlayConfig.pool_arenas,
-                        help="arenas whose hiders come from the opponent pool: random play or past selves (SelfPlayConfig.pool_arenas)")
+    parser.add_argument("--pool-share", type=float, default=SelfPlayConfig.pool_share,
+                        help="share of arenas whose hiders come from the opponent pool: random play or past selves (SelfPlayConfig.pool_share)")
     parser.add_argument("--pool-random-share", type=float, default=SelfPlayConfig.pool_random_share,
                         help="the pool's share of random play (SelfPlayConfig.pool_random_share)")
     parser.add_argument("--scripted-only", action="store_true", help="only (re)write the scripted players' tables into --out")
@@ -136,7 +136,7 @@ def main(argv=None) -> int:
         return 0
     key, _, episodes = SelfPlayConfig.curriculum_gate
     config = SelfPlayConfig(team_networks=args.team_networks, default_game_share=args.default_game_share, advantage_groups=args.advantage_groups,
-                            pool_arenas=args.pool_arenas, pool_random_share=args.pool_random_share,
+                            pool_share=args.pool_share, pool_random_share=args.pool_random_share,
                             curriculum_gate=(key, args.gate_threshold, episodes))
     if args.door_shaping is not None:  # annealed like the fort bonus
         curriculum = tuple(c for c in config.curriculum if c[0] != "door_shaping")

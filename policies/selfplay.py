@@ -21,7 +21,7 @@ curriculum schedules and the emergence statistics logged as training goes.
 
 ``SelfPlayConfig(team_networks=True)`` gives each team its own hidden layers inside the
 same model (:mod:`policies.team_networks`), instead of one network with the team as a feature;
-``SelfPlayConfig(pool_arenas=n)`` has the hiders of n arenas played by random play or past
+``SelfPlayConfig(pool_share=x)`` has the hiders of a share x of the arenas played by random play or past
 selves (:mod:`policies.opponent_pool`), so the seekers keep meeting more than today's hiders.
 """
 
@@ -184,8 +184,8 @@ class SelfPlayConfig(PPOConfig):
     agent-steps of the default-game arenas joining, as without it; so the advantages' scale is
     not what wipes them.)
 
-    pool_arenas: how many arenas (the last ones, of the default-game arenas) play the default game
-    from the first step with hiders from an opponent pool (:mod:`policies.opponent_pool`): random
+    pool_share: the share of arenas (the last ones, rounded: :attr:`pool_arenas`, among the
+    default-game arenas) that play the default game from the first step with hiders from an opponent pool (:mod:`policies.opponent_pool`): random
     play with probability ``pool_random_share``, else a frozen copy of the learner taken every
     ``pool_snapshot_every`` agent-steps; the learner's hiders there are not trained on, its
     seekers are. 0 (the default): pure self-play. (Why: in the sixth run the seekers held random
@@ -217,7 +217,7 @@ class SelfPlayConfig(PPOConfig):
     default_game_clock: int = 2_000_000
     team_networks: bool = False
     advantage_groups: bool = False
-    pool_arenas: int = 0
+    pool_share: float = 0.0
     pool_random_share: float = 0.5
     pool_snapshot_every: int = 2_000_000
 
@@ -230,7 +230,11 @@ class SelfPlayConfig(PPOConfig):
         check_number("curriculum_share", self.curriculum_share, 1e-9, 1.0)
         check_number("default_game_share", self.default_game_share, 0.0, 1.0)
         check_number("default_game_clock", self.default_game_clock, 0, 10**15, integer=True)
-        check_number("pool_arenas (at most the default-game arenas, round(default_game_share * n_envs))", self.pool_arenas, 0, self.n_envs - self.curriculum_arenas, integer=True)
+        check_number("pool_share", self.pool_share, 0.0, 1.0)
+        if self.pool_arenas > self.n_envs - self.curriculum_arenas:
+            raise ValueError(f"pool_share: its {self.pool_arenas} arenas (round(pool_share * n_envs)) must be among the "
+                             f"{self.n_envs - self.curriculum_arenas} default-game arenas (round(default_game_share * n_envs)), "
+                             f"got pool_share={self.pool_share!r} with default_game_share={self.default_game_share!r}")  # fmt: skip
         check_number("pool_random_share", self.pool_random_share, 0.0, 1.0)
         check_number("pool_snapshot_every", self.pool_snapshot_every, 1, 10**15, integer=True)
         for entry in self.curriculum:
@@ -259,6 +263,11 @@ class SelfPlayConfig(PPOConfig):
     def curriculum_arenas(self) -> int:
         """How many arenas (the first ones) follow the curriculum; the others play its end."""
         return self.n_envs - int(round(self.default_game_share * self.n_envs))
+
+    @property
+    def pool_arenas(self) -> int:
+        """How many arenas (the last ones) have their hiders played by the opponent pool."""
+        return int(round(self.pool_share * self.n_envs))
 
     def knobs_at(self, progress: float) -> dict[str, float]:
         """Every curriculum knob's value when ``progress`` (agent-steps done / budget) of training is done."""
@@ -417,7 +426,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
     the copies SuperSuit holds alike). A finished episode is read from the final info of its
     arena's first slot (the vector env's ``final_info``, SB3's info of that slot).
 
-    With ``config.pool_arenas``, the training env's :func:`hider_pool`: the callback snapshots
+    With ``config.pool_share``, the training env's :func:`hider_pool`: the callback snapshots
     the learner into it every ``config.pool_snapshot_every`` agent-steps, draws its
     opponents each rollout, leaves its replaced slots out of the rollout buffer, and records
     who played each episode's hiders (``hider_opponent``).
@@ -440,7 +449,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                 self._next_snapshot = self.num_timesteps + config.pool_snapshot_every
                 self.pool = hider_pool(self.training_env) if config.pool_arenas else None
                 if config.pool_arenas and self.pool is None:
-                    raise ValueError("pool_arenas: the training env has no HiderPool (build it with selfplay_model)")
+                    raise ValueError("pool_share: the training env has no HiderPool (build it with selfplay_model)")
 
         def _curriculum_arenas(self) -> int:
             # The default-game arenas join once the clock has run a while: with them from the start,

@@ -16,7 +16,7 @@ from policies.selfplay import SelfPlayConfig, base_envs, hider_pool, schedules, 
 #: default game (from a clock of 1), 3 the pool's, which takes a snapshot every rollout.
 CONFIG = SelfPlayConfig(n_envs=4, n_steps=20, batch_size=80, n_epochs=1, net_arch=(8,), curriculum_share=1.0, default_game_share=0.5,
                         curriculum=(("box_at_door_probability", 1.0, 0.0),), curriculum_gate=None, default_game_clock=1,
-                        pool_arenas=1, pool_snapshot_every=320)  # fmt: skip
+                        pool_share=0.25, pool_snapshot_every=320)  # fmt: skip
 
 
 def env_fn():
@@ -102,10 +102,13 @@ def test_the_buffer_yields_only_the_steps_kept_for_training():
 
 
 def test_bad_pool_settings_are_refused_by_name():
-    with pytest.raises(ValueError, match=r"pool_arenas \(at most the default-game arenas.*must lie in \[0, 4\], got 5"):
-        SelfPlayConfig(pool_arenas=5)
-    with pytest.raises(ValueError, match=r"pool_arenas.*must lie in \[0, 0\]"):
-        SelfPlayConfig(pool_arenas=1, default_game_share=0.0)
+    with pytest.raises(ValueError, match=r"pool_share: its 5 arenas \(round\(pool_share \* n_envs\)\) must be among the 4 default-game arenas"):
+        SelfPlayConfig(pool_share=0.3125)
+    with pytest.raises(ValueError, match=r"pool_share: its 1 arenas .* among the 0 default-game arenas .* got pool_share=0.0625 with default_game_share=0.0"):
+        SelfPlayConfig(pool_share=0.0625, default_game_share=0.0)
+    with pytest.raises(ValueError, match=r"pool_share: must lie in \[0.0, 1.0\]"):
+        SelfPlayConfig(pool_share=-0.1)
+    assert SelfPlayConfig(pool_share=0.125).pool_arenas == 2 and SelfPlayConfig(n_envs=2, pool_share=0.125).pool_arenas == 0
     with pytest.raises(ValueError, match=r"pool_random_share: must lie in \[0.0, 1.0\]"):
         SelfPlayConfig(pool_random_share=1.5)
     with pytest.raises(ValueError, match="pool_snapshot_every: must lie in"):
