@@ -112,7 +112,8 @@ def main(argv=None) -> int:
     parser.add_argument("--target-episodes", type=int, default=50, help="stochastic episodes per target match-up and checkpoint")
     parser.add_argument("--scripted-episodes", type=int, default=100, help="episodes per cell of the scripted players' table")
     parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
-    parser.add_argument("--team-networks", action="store_true", help="one set of hidden layers per team (policies.team_networks)")
+    parser.add_argument("--team-networks", action=argparse.BooleanOptionalAction, default=SelfPlayConfig.team_networks,
+                        help="one set of hidden layers per team, or one shared set (SelfPlayConfig.team_networks, policies.team_networks)")
     parser.add_argument("--door-shaping", type=float, default=None,
                         help="door shaping per metre at the start, annealed to 0 over 80%% of the curriculum (the recipe has none)")
     parser.add_argument("--grab-joint", choices=GRAB_JOINTS, default=None,

@@ -106,7 +106,8 @@ def main(argv=None) -> int:
 
     torch.set_num_threads(1)
     arch = tuple(int(x) for x in args.arch.split(","))
-    config = SelfPlayConfig(net_arch=arch, curriculum=(), curriculum_gate=None, default_game_share=0.0)
+    # The recipe's network as it was when this benchmark was measured: one shared set of layers, no pool.
+    config = SelfPlayConfig(net_arch=arch, curriculum=(), curriculum_gate=None, default_game_share=0.0, pool_share=0.0, team_networks=False)
     t0 = time.perf_counter()
     demos = collect_demonstrations(env_fn, args.episodes, DEMO_SEED, config.gamma)
     held_out = hiders_only(collect_demonstrations(env_fn, 30, HELD_OUT_SEED, config.gamma, progress=False))

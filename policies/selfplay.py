@@ -133,7 +133,10 @@ class SelfPlayConfig(PPOConfig):
     gae_lambda 0.95; the learning rate annealed linearly from ``learning_rate`` to ``final_learning_rate``;
     the entropy bonus from ``ent_coef`` to ``final_ent_coef``; net_arch: hidden layers of actor
     and critic; team_networks: one set of those layers per team (:mod:`policies.team_networks`)
-    instead of one shared set with the team as an input.
+    instead of one shared set with the team as an input (the default since the seventh emergence
+    run: with the opponent pool below and one shared set, the seekers' training against the pool's
+    hiders cost the curriculum's hiders their forts, 0.16 -> 0.05 within 4M agent-steps, before
+    any default-game arena had joined; with a set per team they held 0.12-0.15: docs/benchmarks.md).
 
     curriculum: ``(knob, start, end)`` triples, or ``(knob, start, end, share)``: each knob the
     env lists in its ``knobs`` goes linearly from ``start`` to ``end`` over the first ``share``
@@ -188,9 +191,10 @@ class SelfPlayConfig(PPOConfig):
     default-game arenas) that play the default game from the first step with hiders from an opponent pool (:mod:`policies.opponent_pool`): random
     play with probability ``pool_random_share``, else a frozen copy of the learner taken every
     ``pool_snapshot_every`` agent-steps; the learner's hiders there are not trained on, its
-    seekers are. 0 (the default): pure self-play. (Why: in the sixth run the seekers held random
-    hiders to 0.11 hidden at 20-25M agent-steps, then specialised on the trained hiders and let
-    random ones stay hidden 0.56 at the end: docs/benchmarks.md.)
+    seekers are. 0: pure self-play. The default 0.125 gives 2 of the 16 arenas, half of them
+    random play, a snapshot every 2M agent-steps. (Why: in the sixth run, pure self-play, the
+    seekers held random hiders to 0.11 hidden at 20-25M agent-steps, then specialised on the
+    trained hiders and let random ones stay hidden 0.56 at the end: docs/benchmarks.md.)
     """
 
     n_envs: int = 16
@@ -215,9 +219,9 @@ class SelfPlayConfig(PPOConfig):
     curriculum_gate: tuple | None = ("fort", 0.15, 400)
     default_game_share: float = 0.25
     default_game_clock: int = 2_000_000
-    team_networks: bool = False
+    team_networks: bool = True
     advantage_groups: bool = False
-    pool_share: float = 0.0
+    pool_share: float = 0.125
     pool_random_share: float = 0.5
     pool_snapshot_every: int = 2_000_000
 
