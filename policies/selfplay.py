@@ -194,7 +194,9 @@ class SelfPlayConfig(PPOConfig):
     seekers are. 0: pure self-play. The default 0.125 gives 2 of the 16 arenas, half of them
     random play, a snapshot every 2M agent-steps. (Why: in the sixth run, pure self-play, the
     seekers held random hiders to 0.11 hidden at 20-25M agent-steps, then specialised on the
-    trained hiders and let random ones stay hidden 0.56 at the end: docs/benchmarks.md.)
+    trained hiders and let random ones stay hidden 0.56 at the end; in the seventh, with the pool
+    and team_networks, they held them to 0.07-0.16 at every checkpoint, 0.07 at the end, in two
+    seeds: docs/benchmarks.md.)
     """
 
     n_envs: int = 16
