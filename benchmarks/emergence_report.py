@@ -60,11 +60,16 @@ def smooth(values, window: int) -> np.ndarray:
 POOL_GROUPS = {"random": "pool arenas: random hiders", "past": "pool arenas: past hiders"}
 
 
+def learner_episodes(records: list[dict]) -> list[dict]:
+    """The episodes whose hiders were the learner's (all but the opponent pool's)."""
+    return [r for r in records if r.get("hider_opponent", "learner") == "learner"]
+
+
 def split(records: list[dict]) -> dict[str, list[dict]]:
     """The episodes of the curriculum's arenas, of the default-game arenas, and of the opponent
     pool's arenas by their hiders (a run's records say which, ``curriculum_arena`` and
     ``hider_opponent``; records without them are the curriculum's, the learner's)."""
-    learner = [r for r in records if r.get("hider_opponent", "learner") == "learner"]
+    learner = learner_episodes(records)
     groups = {"curriculum arenas": [r for r in learner if r.get("curriculum_arena", True)],
               "default-game arenas": [r for r in learner if not r.get("curriculum_arena", True)]}  # fmt: skip
     for opponent, name in POOL_GROUPS.items():
@@ -311,13 +316,13 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     write_text(out.root / "targets.md", targets_markdown(points, args.target_episodes) + "\n")
     scripted = write_scripted(out.root, env_fn, args.scripted_episodes)
     # The opponent pool's episodes (their hiders were not the learner's) binned apart.
-    pools = {opponent: [r for r in records if r.get("hider_opponent") == opponent] for opponent in POOL_GROUPS}
-    pools = {opponent: group for opponent, group in pools.items() if group}
+    groups = split(records)
+    pools = {opponent: groups[name] for opponent, name in POOL_GROUPS.items() if name in groups}
     write_json(out.metrics, {
         "agent_steps": progress["agent_steps"], "train_seconds": progress.get("train_seconds"),
         "agent_steps_per_second": progress["agent_steps"] / progress["train_seconds"] if progress.get("train_seconds") else None,
         "phases": marks, "phase_gifs": gifs, "smoothing_window": window,
-        "curve_bin": curve_bin, "curve": binned([r for r in records if "hider_opponent" not in r or r["hider_opponent"] == "learner"], curve_bin),
+        "curve_bin": curve_bin, "curve": binned(learner_episodes(records), curve_bin),
         **({"pool_curves": {opponent: binned(group, curve_bin) for opponent, group in pools.items()}} if pools else {}),
         "evaluation": {k: v for k, v in evaluation.items() if k != "table"},
     })  # fmt: skip
