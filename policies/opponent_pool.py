@@ -39,20 +39,21 @@ class HiderPool(VecEnvWrapper):
         super().__init__(venv)
         agents = list(env.possible_agents)
         self.n_agents = len(agents)
-        self.hiders = [agents[j] for j in range(self.n_agents) if agents[j].startswith("hider")]
-        self._hider_offsets = [j for j in range(self.n_agents) if agents[j].startswith("hider")]
+        self._hider_offsets = [j for j, agent in enumerate(agents) if agent.startswith("hider")]
+        self.hiders = [agents[j] for j in self._hider_offsets]
         self.arenas = sorted(int(k) for k in arenas)
-        if any(not 0 <= k < venv.num_envs // self.n_agents for k in self.arenas):
-            raise ValueError(f"arenas: must lie in [0, {venv.num_envs // self.n_agents}), got {self.arenas}")
+        n_arenas = venv.num_envs // self.n_agents
+        if any(not 0 <= k < n_arenas for k in self.arenas):
+            raise ValueError(f"arenas: must lie in [0, {n_arenas}), got {self.arenas}")
         self.random_share = float(random_share)
         self.rng = np.random.default_rng(seed)
         self.random_players = {k: RandomPolicy(env, seed=seed + 1 + k) for k in self.arenas}
         self.snapshots: list = []
         #: Per pool arena: the opponent of the episode in play, the one drawn for its next episode,
-        #: and the one the episode that ended at the last step was played against.
+        #: and the one its last finished episode was played against (see :meth:`finished_against`).
         self.playing = {k: (RANDOM, None) for k in self.arenas}
         self._next = dict(self.playing)
-        self.finished = {k: LEARNER for k in range(venv.num_envs // self.n_agents)}
+        self._finished = {k: RANDOM for k in self.arenas}
         self.replaced = np.zeros(venv.num_envs, dtype=bool)
         self._observations = None
 
@@ -70,6 +71,10 @@ class HiderPool(VecEnvWrapper):
                 self._next[k] = (RANDOM, None)
             else:
                 self._next[k] = (PAST, self.snapshots[int(self.rng.integers(len(self.snapshots)))])
+
+    def finished_against(self, k: int) -> str:
+        """Who played the hiders of arena ``k``'s last finished episode: LEARNER outside the pool."""
+        return self._finished.get(k, LEARNER)
 
     def _slots(self, k: int) -> list[int]:
         return [k * self.n_agents + j for j in self._hider_offsets]
@@ -95,11 +100,10 @@ class HiderPool(VecEnvWrapper):
     def step_wait(self):
         observations, rewards, dones, infos = self.venv.step_wait()
         self._observations = observations
-        for k in range(len(self.finished)):
+        for k in self.arenas:
             if dones[k * self.n_agents]:
-                self.finished[k] = self.playing[k][0] if k in self.playing else LEARNER
-                if k in self.playing:
-                    self.playing[k] = self._next[k]
+                self._finished[k] = self.playing[k][0]
+                self.playing[k] = self._next[k]
         return observations, rewards, dones, infos
 
 

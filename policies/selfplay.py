@@ -387,8 +387,10 @@ def base_envs(vec) -> list:
 
 def hider_pool(vec):
     """The :class:`policies.opponent_pool.HiderPool` among ``vec``'s wrappers, or None."""
+    from policies.opponent_pool import HiderPool
+
     while vec is not None:
-        if type(vec).__name__ == "HiderPool":
+        if isinstance(vec, HiderPool):
             return vec
         vec = getattr(vec, "venv", None)
     return None
@@ -509,7 +511,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                 record = {"agent_steps": int(self.num_timesteps), "curriculum_clock": int(self.clock),
                           "curriculum_arena": on, **(self._knobs if on else end), **info.get("knobs", {})}  # fmt: skip
                 if self.pool is not None:
-                    record["hider_opponent"] = self.pool.finished[start]
+                    record["hider_opponent"] = self.pool.finished_against(start)
                 record.update({key: float(read(info)) for key, read in EPISODE_FIGURES.items()})
                 records.append(record)
                 opponent = record.get("hider_opponent", "learner")

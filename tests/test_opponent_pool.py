@@ -80,7 +80,7 @@ def test_a_past_self_is_frozen_and_taken_up_when_the_episode_ends():
         pool.step_async(np.zeros((8, 5), dtype=np.int64))
         assert pool.playing[1][0] == RANDOM
         observations, _, dones, _ = pool.step_wait()
-    assert dones.all() and pool.finished[1] == RANDOM and pool.playing[1] == (PAST, frozen)
+    assert dones.all() and pool.finished_against(1) == RANDOM and pool.playing[1] == (PAST, frozen)
     torch.manual_seed(7)
     pool.step_async(np.zeros((8, 5), dtype=np.int64))
     torch.manual_seed(7)
