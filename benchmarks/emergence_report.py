@@ -20,6 +20,7 @@ from marl import render as rendering
 from marl.evaluate import TeamPolicy, run_episodes
 from marl.files import read_json, write_atomic, write_json, write_text
 from marl.runs import RunDir
+from policies.opponent_pool import LEARNER, PAST, RANDOM
 from policies.ppo import SharedPPO
 from policies.random_policy import RandomPolicy
 from policies.registry import opponents
@@ -58,12 +59,12 @@ def smooth(values, window: int) -> np.ndarray:
 
 
 #: The opponent pool's arenas (:mod:`policies.opponent_pool`) by who played their hiders.
-POOL_GROUPS = {"random": "pool arenas: random hiders", "past": "pool arenas: past hiders"}
+POOL_GROUPS = {RANDOM: "pool arenas: random hiders", PAST: "pool arenas: past hiders"}
 
 
 def learner_episodes(records: list[dict]) -> list[dict]:
     """The episodes whose hiders were the learner's (all but the opponent pool's)."""
-    return [r for r in records if r.get("hider_opponent", "learner") == "learner"]
+    return [r for r in records if r.get("hider_opponent", LEARNER) == LEARNER]
 
 
 def split(records: list[dict]) -> dict[str, list[dict]]:
@@ -84,7 +85,7 @@ def phases(records: list[dict], window: int) -> dict[str, int]:
     episodes when it had default-game arenas, else on all; shelter on the curriculum's episodes after it."""
     groups = split(records)
     # Phase 1 is the seekers against hiders who do not learn: the pool's random hiders where it had them.
-    game = groups.get(POOL_GROUPS["random"], groups.get("default-game arenas", records))
+    game = groups.get(POOL_GROUPS[RANDOM], groups.get("default-game arenas", records))
     hidden = smooth([r["hidden_fraction"] for r in game], window)
     chasing = int(game[int(np.argmin(hidden))]["agent_steps"])
     shelter_group = [r for r in groups.get("curriculum arenas", records) if r["agent_steps"] >= chasing] or records[-1:]
@@ -118,7 +119,7 @@ def plot_curves(path: Path, records: list[dict], marks: dict[str, int], window: 
     import matplotlib.pyplot as plt
 
     groups = split(records)
-    colours = {"curriculum arenas": "#204a87", "default-game arenas": "#ce5c00", POOL_GROUPS["random"]: "#4e9a06", POOL_GROUPS["past"]: "#75507b"}
+    colours = {"curriculum arenas": "#204a87", "default-game arenas": "#ce5c00", POOL_GROUPS[RANDOM]: "#4e9a06", POOL_GROUPS[PAST]: "#75507b"}
     fig, axes = plt.subplots(len(PANELS), 1, figsize=(8, 1.9 * len(PANELS)), sharex=True)
     # Each group smoothed over its share of the window, so both lines span the same stretch of training.
     windows = {name: max(1, window * len(group) // len(records)) for name, group in groups.items()}

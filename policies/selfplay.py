@@ -457,6 +457,8 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
     """
     from stable_baselines3.common.callbacks import BaseCallback
 
+    from policies.opponent_pool import LEARNER
+
     n_agents = len(vec_envs[0].possible_agents) if vec_envs else 1
 
     gate = config.curriculum_gate
@@ -535,8 +537,8 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                     record["hider_opponent"] = self.pool.finished_against(start)
                 record.update({key: float(read(info)) for key, read in EPISODE_FIGURES.items()})
                 records.append(record)
-                opponent = record.get("hider_opponent", "learner")
-                group = "episode" if opponent == "learner" else f"episode_{opponent}_hiders"
+                opponent = record.get("hider_opponent", LEARNER)
+                group = "episode" if opponent == LEARNER else f"episode_{opponent}_hiders"
                 for key, value in record.items():
                     if key not in ("agent_steps", "hider_opponent"):
                         self.logger.record_mean(f"{group}/{key}", value)
