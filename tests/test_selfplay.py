@@ -339,13 +339,14 @@ def test_team_networks_send_each_teams_gradient_to_its_own_layers_only(tmp_path)
     assert {a: x.tolist() for a, x in reloaded.items()} == {a: x.tolist() for a, x in original.items()}
 
 
-def test_the_committed_emergence_run_is_one_marl_eval_reads(capsys):
-    """Its policy's critic read state() as well: it fits the bare env (the actor's view) and
+@pytest.mark.parametrize("name", ["emergence", "emergence_resumed"])
+def test_the_committed_emergence_runs_are_ones_marl_eval_reads(capsys, name):
+    """Their policies' critics read state() as well: each fits the bare env (the actor's view) and
     marl eval plays every match-up with it; a run.json naming another env is refused."""
     from marl.app.cli import main
     from marl.app.training import load_run
 
-    folder = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "emergence"
+    folder = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / name
     spec, policy = load_run(folder)
     assert policy.mismatch(hide_and_seek_v1.parallel_env()) is None
     assert "state" in policy.mismatch(hide_and_seek_v1.parallel_env(n_boxes=3))  # another state size
