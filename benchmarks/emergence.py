@@ -4,7 +4,8 @@ One command (``python benchmarks/emergence.py``) trains the recipe of :mod:`poli
 (one shared network, the team an observation feature, a critic that reads ``state()``,
 entropy / learning-rate / door-curriculum schedules) for ``--steps`` agent-steps or
 ``--minutes`` of wall time, whichever comes first, checkpointing every ``--chunk``
-agent-steps into ``--work`` (resumable: run it again to continue). Then it writes the
+agent-steps into ``--work`` (resumable: run it again to continue; the opponent pool's
+snapshots are kept there too, in ``pool/``, so a resumed training keeps its past selves). Then it writes the
 run folder ``--out`` (default ``benchmarks/results/emergence/``), small enough to commit:
 
 - ``run.json``, ``policy.zip``: a run ``marl eval`` reads (``marl eval benchmarks/results/emergence``);
@@ -20,7 +21,9 @@ run folder ``--out`` (default ``benchmarks/results/emergence/``), small enough t
   (random hiders vs the trained seekers, trained vs trained forts, trained hiders vs the
   raiders), ``--target-episodes`` stochastic episodes on the default game at each of
   ``--target-checkpoints`` checkpoints spread over the run;
-- ``phase_*.gif``: an episode of the checkpoint at the end of each phase;
+- ``phase_*.gif``: an episode of the checkpoint at the end of each phase, one GIF per checkpoint
+  (phases whose ends pick the same checkpoint share the first one's GIF: ``metrics.json``'s
+  ``phase_gifs`` names it and ``shared_with``);
 - ``scripted.md`` / ``scripted.json``: the scripted hiders against the scripted seekers
   (the game's own check that it ranks strategies right); ``scripted_hiders_in_room.*``:
   the same with the hiders spawned in their room. ``--scripted-only`` rewrites just these.
@@ -49,7 +52,7 @@ for folder in (ROOT, ROOT / "benchmarks"):
 
 from envs.hide_and_seek.config import GRAB_JOINTS  # noqa: E402
 from marl.files import read_json, write_json  # noqa: E402
-from policies.selfplay import SelfPlayConfig, base_envs, schedules, selfplay_model  # noqa: E402
+from policies.selfplay import SelfPlayConfig, base_envs, hider_pool, schedules, selfplay_model  # noqa: E402
 
 ENV_KWARGS: dict = {}  # hide_and_seek_v1's defaults: the quadrant, 2 v 2, 2 planks, 80 steps
 
@@ -60,8 +63,11 @@ def env_fn(**extra):
     return hide_and_seek_v1.parallel_env(**ENV_KWARGS, **extra)
 
 
-def train(args, config: SelfPlayConfig) -> None:
-    """Train (or continue) in ``args.work`` until the budget or the time cap; a checkpoint per chunk."""
+def train(args, config: SelfPlayConfig):
+    """Train (or continue) in ``args.work`` until the budget or the time cap; a checkpoint per chunk
+    (``chunks/policy_<agent-steps>.zip``, then ``progress.json``: the curve, the curriculum's clock
+    and, with an opponent pool, its snapshots' files in ``pool/`` and the next snapshot's agent-step,
+    all read back on a resume). Returns the trained SB3 model."""
     import torch
     from stable_baselines3 import PPO
 
@@ -84,19 +90,25 @@ def train(args, config: SelfPlayConfig) -> None:
     if latest:
         model = PPO.load(latest[-1], env=vec, device="cpu")
         model.tensorboard_log = str(work / "tb")
+    pool, pool_folder, saved_pool = hider_pool(vec), work / "pool", saved.get("pool", {})
+    if latest and pool is not None:
+        pool.load(pool_folder, saved_pool.get("snapshots", []), model)
     records = [r for r in records if r["agent_steps"] <= model.num_timesteps]
     envs = base_envs(vec)
     t0 = time.perf_counter()
     bar = tqdm(total=args.steps, initial=model.num_timesteps, unit="agent-step", desc="self-play", mininterval=30)
-    callback = schedules(config, args.steps, records, bar, envs, clock=saved.get("curriculum_clock", 0))
+    callback = schedules(config, args.steps, records, bar, envs, clock=saved.get("curriculum_clock", 0),
+                         next_snapshot=saved_pool.get("next_snapshot") if latest else None)  # fmt: skip
     while model.num_timesteps < args.steps and time.perf_counter() - t0 < 60 * args.minutes:
         model.learn(min(args.chunk, args.steps - model.num_timesteps), callback=callback, reset_num_timesteps=False, tb_log_name="ppo")
         model.save(chunks / f"policy_{model.num_timesteps}.zip")
         elapsed = time.perf_counter() - t0
+        pooled = {"pool": {"snapshots": pool.save(pool_folder), "next_snapshot": callback.next_snapshot}} if pool is not None else {}
         write_json(progress, {"agent_steps": model.num_timesteps, "curriculum_clock": callback.clock, "configs": configs,
-                              "curve": records, "train_seconds": saved["train_seconds"] + elapsed})  # fmt: skip
+                              "curve": records, "train_seconds": saved["train_seconds"] + elapsed, **pooled})  # fmt: skip
         print(f"[{datetime.now():%H:%M:%S}] {model.num_timesteps:,} agent-steps, {elapsed / 60:.1f} min", flush=True)
     bar.close()
+    return model
 
 
 def main(argv=None) -> int:

@@ -1,5 +1,6 @@
 """The run folder of the emergence benchmark (:mod:`benchmarks.emergence`): curves with the
-phases marked, the evaluation table, a GIF per phase end, and the scripted players' table.
+phases marked, the evaluation table, a GIF per phase end (one per checkpoint: see
+:func:`phase_gifs`), and the scripted players' table.
 
 Kept apart from the training loop so the report can be redone from a training folder
 (``python benchmarks/emergence.py --report-only``).
@@ -234,6 +235,21 @@ def gif(policy, env_fn, path: Path, seed: int) -> Path:
     return rendering.save_gif(frames[::2], path, fps=env.metadata["render_fps"] // 2)
 
 
+def phase_gifs(picks: dict[str, Path]) -> dict[str, dict]:
+    """Per phase (``picks``: the checkpoint each phase end shows, in phase order), the entry the
+    metrics list: the checkpoint's agent-steps and the GIF file that plays it. One GIF per
+    checkpoint: a phase whose checkpoint an earlier phase already shows (two marks nearest the
+    same checkpoint) names that phase's GIF and ``shared_with`` it, instead of a second,
+    identical file of its own."""
+    entries, first = {}, {}
+    for name, chunk in picks.items():
+        owner = first.setdefault(chunk, name)
+        entries[name] = {"agent_steps": chunk_agent_steps(chunk), "gif": f"phase_{owner}.gif"}
+        if owner != name:
+            entries[name]["shared_with"] = owner
+    return entries
+
+
 def scripted_table(env_fn, episodes: int, seed: int = 1000) -> dict:
     """The game's own check: every scripted hider team against every scripted seeker team (and random)."""
     probe = env_fn()
@@ -292,10 +308,14 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     def checkpoint_at(step: int) -> Path:
         return min(chunks, key=lambda p: abs(chunk_agent_steps(p) - step))
 
-    gifs = {}
-    for name, step in marks.items():
-        chunk = checkpoint_at(step)
-        gifs[name] = {"agent_steps": chunk_agent_steps(chunk), "gif": gif(SharedPPO.load(chunk), lambda **kw: env_fn(**kw), out.root / f"phase_{name}.gif", 20_000 + args.seed).name}
+    picks = {name: checkpoint_at(step) for name, step in marks.items()}
+    gifs = phase_gifs(picks)
+    for name, entry in gifs.items():
+        if "shared_with" in entry:
+            # No file of its own: one left by an earlier report into this folder would contradict the metrics.
+            (out.root / f"phase_{name}.gif").unlink(missing_ok=True)
+        else:
+            gif(SharedPPO.load(picks[name]), lambda **kw: env_fn(**kw), out.root / entry["gif"], 20_000 + args.seed)
     policy = SharedPPO.load(out.policy)
     evaluation = evaluate_run(spec, policy, args.eval_episodes)
     write_text(out.evaluation_md, evaluation["table"] + "\n")

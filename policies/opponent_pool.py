@@ -15,15 +15,22 @@ learn as everywhere else.
 - :class:`PoolRolloutBuffer` (an SB3 ``RolloutBuffer``) leaves the steps of those replaced
   slots out of the minibatches: the learner never trains on actions it did not take.
 
-The snapshots live in memory: a resumed training starts its pool again from the loaded policy.
+The snapshots live in memory while training runs; :meth:`HiderPool.save` writes each one, once,
+as a small file of its weights (``snapshot_<agent-steps>.pt``) and :meth:`HiderPool.load` reads
+them back, so a training resumed from a checkpoint (``benchmarks/emergence.py``, which saves the
+pool with each checkpoint) plays against the same past selves instead of starting its pool again.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import torch
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
+from marl.files import write_atomic
 from policies.random_policy import RandomPolicy
 
 #: What played an arena's hiders: the learner itself, random play, or a snapshot of the learner.
@@ -49,6 +56,9 @@ class HiderPool(VecEnvWrapper):
         self.rng = np.random.default_rng(seed)
         self.random_players = {k: RandomPolicy(env, seed=seed + 1 + k) for k in self.arenas}
         self.snapshots: list = []
+        #: The learner's agent-steps when each snapshot was taken (their files' names), oldest first.
+        self.snapshot_steps: list[int] = []
+        self._on_disk: set[int] = set()  # the snapshots (by agent-steps) whose file holds this pool's copy
         #: Per pool arena: the opponent of the episode in play, the one drawn for its next episode,
         #: and the one its last finished episode was played against (see :meth:`finished_against`).
         self.playing = {k: (RANDOM, None) for k in self.arenas}
@@ -59,10 +69,40 @@ class HiderPool(VecEnvWrapper):
 
     def snapshot(self, model) -> None:
         """Keep a frozen copy of ``model``'s policy (an SB3 algorithm's) as a pool opponent."""
+        self._keep(model, model.policy.state_dict(), int(model.num_timesteps))
+
+    def _keep(self, model, state_dict: dict, agent_steps: int) -> None:
+        # A fresh policy of model's class and spaces holding a copy of those weights (no optimiser steps: rate 0).
         frozen = model.policy_class(model.observation_space, model.action_space, lambda _: 0.0, **model.policy_kwargs)
-        frozen.load_state_dict(model.policy.state_dict())
+        frozen.load_state_dict(state_dict)
         frozen.set_training_mode(False)
         self.snapshots.append(frozen)
+        self.snapshot_steps.append(agent_steps)
+
+    def save(self, folder) -> list[str]:
+        """Write every snapshot not yet in ``folder`` there as ``snapshot_<agent-steps>.pt`` (its
+        agent-steps and weights, atomically); returns all the snapshots' file names, oldest first,
+        what :meth:`load` takes. Each file is written once (a snapshot never changes), so saving
+        with every checkpoint costs one small file per new snapshot; a file of that name already
+        there but not this pool's (left by a training that crashed before it recorded it) is replaced."""
+        folder = Path(folder)
+        names = []
+        for frozen, steps in zip(self.snapshots, self.snapshot_steps):
+            name = f"snapshot_{steps}.pt"
+            if steps not in self._on_disk:
+                content = {"agent_steps": steps, "state_dict": frozen.state_dict()}
+                write_atomic(folder / name, lambda tmp, content=content: torch.save(content, tmp))
+                self._on_disk.add(steps)
+            names.append(name)
+        return names
+
+    def load(self, folder, names, model) -> None:
+        """Add the snapshots :meth:`save` wrote as ``names`` in ``folder`` (oldest first) to the pool,
+        as frozen policies of ``model``'s policy class and spaces (the training's learner)."""
+        for name in names:
+            content = torch.load(Path(folder) / name, map_location=model.device, weights_only=True)
+            self._keep(model, content["state_dict"], int(content["agent_steps"]))
+            self._on_disk.add(int(content["agent_steps"]))
 
     def draw(self) -> None:
         """Each pool arena's opponent for its next episode."""

@@ -432,7 +432,8 @@ def standardise_groups(advantages: np.ndarray, curriculum: np.ndarray, n_agents:
             advantages[group] = (values - values.mean()) / (std if std > 1e-8 else 1.0)
 
 
-def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None, vec_envs=(), clock: int = 0):
+def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None, vec_envs=(), clock: int = 0,
+              next_snapshot: int | None = None):
     """The SB3 callback of the recipe (see the module docstring); ``records`` collects one dict per episode.
 
     The entropy bonus and the learning rate follow the agent-steps done out of ``total_steps``,
@@ -453,7 +454,9 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
     With ``config.pool_share``, the training env's :func:`hider_pool`: the callback snapshots
     the learner into it every ``config.pool_snapshot_every`` agent-steps, draws its
     opponents each rollout, leaves its replaced slots out of the rollout buffer, and records
-    who played each episode's hiders (``hider_opponent``).
+    who played each episode's hiders (``hider_opponent``). The callback's ``next_snapshot`` is the
+    agent-step of the next snapshot (``next_snapshot`` to resume from; None: ``pool_snapshot_every``
+    after the first ``learn()`` call's start), so a resumed training keeps the cadence.
     """
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -472,7 +475,8 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                 # Per arena: whether the knobs set last / those of the episode in play are the curriculum's.
                 self._set_on = [k < n_arenas - config.pool_arenas for k in range(n_arenas)]
                 self._in_play = list(self._set_on)
-                self._next_snapshot = self.num_timesteps + config.pool_snapshot_every
+                if self.next_snapshot is None:
+                    self.next_snapshot = self.num_timesteps + config.pool_snapshot_every
                 self.pool = hider_pool(self.training_env) if config.pool_arenas else None
                 if config.pool_arenas and self.pool is None:
                     raise ValueError("pool_share: the training env has no HiderPool (build it with selfplay_model)")
@@ -504,9 +508,9 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
             # The pool's arenas (the last ones) play the default game from the first step.
             self._set_on = [k < min(self._curriculum_arenas(), n_arenas - config.pool_arenas) for k in range(n_arenas)]
             if self.pool is not None:
-                if self.num_timesteps >= self._next_snapshot:
+                if self.num_timesteps >= self.next_snapshot:
                     self.pool.snapshot(self.model)
-                    self._next_snapshot += config.pool_snapshot_every
+                    self.next_snapshot += config.pool_snapshot_every
                 self.pool.draw()
             for env, on in zip(vec_envs, self._set_on):
                 for name, value in (self._knobs if on else end).items():
@@ -553,4 +557,5 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
 
     callback = Schedules()
     callback.clock = int(clock)
+    callback.next_snapshot = None if next_snapshot is None else int(next_snapshot)
     return callback
