@@ -27,6 +27,10 @@ class RandomPolicy(Policy):
         self.seed = seed
         self.rng = np.random.default_rng(seed)
 
+    def restart(self) -> None:
+        """Start the stream again from ``seed`` (an evaluation does, before each row it plays)."""
+        self.rng = np.random.default_rng(self.seed)
+
     def _sample(self, space):
         if isinstance(space, spaces.Discrete):
             return int(space.start + self.rng.integers(space.n))

@@ -26,7 +26,7 @@ from policies.fleet_planner import FleetPlanner
 from policies.iql import IndependentQ, IQLConfig, IQLLearner
 from policies.planner import ValueIterationPolicy
 from policies.ppo import PPOConfig, PPOLearner, SharedPPO
-from policies.scripted import ChasingSeekers, FortBuildingHiders, HidingHiders, RaidingSeekers
+from policies.scripted import ChasingSeekers, FortBuildingHiders, HidingHiders, RaidingAroundBoxes, RaidingSeekers
 from policies.training import ALGOS
 
 
@@ -118,6 +118,7 @@ def algo_config(algo: str, args) -> dict:
 OPPONENTS: dict[str, type] = {
     "chasing": ChasingSeekers,
     "raiding": RaidingSeekers,
+    "raiding-around-boxes": RaidingAroundBoxes,
     "hiding": HidingHiders,
     "fort-building": FortBuildingHiders,
 }

@@ -1,6 +1,6 @@
 """Scripted reference players for hide-and-seek, written against the env's public state.
 
-Four team policies, each built from the env it plays (``policy = ChasingSeekers(env)``:
+Five team policies, each built from the env it plays (``policy = ChasingSeekers(env)``:
 they read ``agent_positions``, ``agent_headings``, ``box_positions``, ``box_angles``,
 ``box_locks``, ``holding``, ``plan``, ``room``, ``in_preparation`` and ``state()``, never private
 fields) and acting for the agents of their team that appear in the observation dict:
@@ -8,7 +8,10 @@ fields) and acting for the agents of their team that appear in the observation d
 - :class:`ChasingSeekers`: each seeker drives straight at the nearest hider and faces
   it; no path planning, so a wall between them stops it.
 - :class:`RaidingSeekers`: each seeker follows the shortest path over the floor plan
-  (through doors) to the nearest hider and faces it: it raids the room.
+  (through doors) to the nearest hider and faces it: it raids the room. The plan knows the
+  walls only, so a box in its way stops it.
+- :class:`RaidingAroundBoxes`: raiders that also go round the boxes as they stand (a finer
+  grid: :mod:`policies.box_paths`), so only a shelter that closes the way in keeps them out.
 - :class:`HidingHiders`: each hider walks into the hiders' room, to a cell as far from
   its doors as possible, and stays there facing a wall.
 - :class:`FortBuildingHiders`: one hider per door grabs a plank by the middle of a long
@@ -34,7 +37,7 @@ from marl.floorplan import cell_centre, cell_of
 from marl.geometry import point_rectangle_distances
 
 from envs.hide_and_seek import forts
-from policies import plank_handling
+from policies import box_paths, plank_handling
 from policies.plank_carrying import WeldCarrying
 
 #: Distance (m) within which a waypoint counts as reached.
@@ -152,6 +155,45 @@ class RaidingSeekers(_Team):
         hiders = self.hiders()
         target = positions[hiders[np.argmin(np.hypot(*(positions[hiders] - positions[i]).T))]]
         return self.action(i, move_to=self.waypoint(positions[i], target), face=target)
+
+
+class RaidingAroundBoxes(RaidingSeekers):
+    """Raiders that go round the boxes too: each seeker takes the shortest way, past walls and
+    the boxes as they stand, to the nearest hider it can reach (:mod:`policies.box_paths`), and
+    faces it. Where the boxes leave no way to any hider (a locked plank across the door) it
+    raids as :class:`RaidingSeekers` do, pressing on the plank along the plan's path.
+
+    The yardstick for shelters: against :class:`RaidingSeekers` a plank anywhere between hider
+    and raider keeps the hider out of sight, since the plan knows no boxes; against these only a
+    shelter that closes every way in does."""
+
+    def __init__(self, env, seed: int = 0):
+        super().__init__(env, seed)
+        self._paths_key, self._paths = None, None
+        self._free = None
+
+    def _begin(self, observations) -> None:
+        env = self.env
+        walls = env.arena.static_boxes
+        key = (env.plan.rows, walls.tobytes())
+        if key != self._paths_key:
+            self._paths_key = key
+            self._paths = box_paths.BoxPaths(env.plan.height, env.plan.width, walls, env.config.agent_radius)
+        self._free = self._paths.free(env.box_positions, env.box_angles, env.box_half_extents)
+
+    def _action(self, agent, i):
+        positions, paths = self.env.agent_positions, self._paths
+        distances, predecessors = paths.search(self._free, positions[i])
+        touch = 2.0 * self.env.config.agent_radius
+        best = None
+        for h in self.hiders():
+            cell, gap = paths.nearest_reachable(distances, positions[h])
+            if gap <= touch and (best is None or distances[cell] < distances[best[0]]):
+                best = (cell, h)
+        if best is None:
+            return super()._action(agent, i)
+        cell, h = best
+        return self.action(i, move_to=paths.aim(predecessors, cell), face=positions[h])
 
 
 class HidingHiders(_Team):

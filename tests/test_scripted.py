@@ -6,7 +6,7 @@ from envs import hide_and_seek_v0, hide_and_seek_v1
 from marl.evaluate import TeamPolicy, run_episodes
 from policies.random_policy import RandomPolicy
 from policies.registry import opponents
-from policies.scripted import ChasingSeekers, FortBuildingHiders, HidingHiders, RaidingSeekers
+from policies.scripted import ChasingSeekers, FortBuildingHiders, HidingHiders, RaidingAroundBoxes, RaidingSeekers
 
 
 def played(hiders, seekers, episodes, seed=500, **kwargs):
@@ -134,3 +134,47 @@ def test_navigator_walks_straight_where_walls_allow_and_through_the_door():
     assert not np.allclose(first, goal) and segment_clear(start, first, walls, 0.33)
     length = navigator.length(start, goal)
     assert float(np.hypot(*(goal - start))) < length < 0.9 * float(np.abs(goal - start).sum())
+
+
+def plank_between(seekers):
+    """A hider just behind a plank it has locked, in an open 8 x 5 m floor; a seeker 3 m off on the
+    plank's other side, facing it: whether the seeker sees the hider at each of 40 play steps."""
+    import math
+
+    env = hide_and_seek_v1.parallel_env(layout=["........"] * 5, n_hiders=1, n_seekers=1, n_boxes=1, prep_fraction=0.0,
+                                        max_cycles=200, box_spawn="plan", hider_spawn="plan")  # fmt: skip
+    observations, _ = env.reset(seed=0, options={
+        "agent_positions": {"hider_0": (4.65, 2.5), "seeker_0": (1.0, 2.5)},
+        "agent_headings": {"hider_0": math.pi, "seeker_0": 0.0},
+        "box_positions": [(4.0, 2.5)], "box_angles": [math.pi / 2],
+    })  # fmt: skip
+    seeker, seen = seekers(env), []
+    for step in range(40):
+        actions = seeker.act(observations)
+        actions["hider_0"] = np.array([1, 1, 1, 0, 1 if step == 0 else 0])  # lock the plank, then stand still
+        observations, *_ = env.step(actions)
+        seen.append(bool(env.sees_agents[1, 0]))
+    assert env.box_locks == ["hider"]
+    return seen
+
+
+def test_raiders_around_boxes_walk_round_a_plank_the_plan_raiders_press_on():
+    """The plan's raiders take the straight way (no walls in it), meet the plank and press on it,
+    never seeing the hider behind; the raiders that path round boxes go past its end and see
+    the hider within a few steps, and keep it in sight."""
+    assert not any(plank_between(RaidingSeekers))
+    seen = plank_between(RaidingAroundBoxes)
+    assert seen.index(True) <= 12
+    assert sum(seen) >= 25
+
+
+def test_raiders_around_boxes_are_stopped_by_a_fort_only():
+    """On the default quadrant (seeds 1000-1011) the fort builders still keep these raiders out
+    where the door is locked when preparation ends; hiders that only hide, and random ones, are
+    found at least as well as by the plan's raiders."""
+    fractions, forts = played(FortBuildingHiders, RaidingAroundBoxes, 12, seed=1000)
+    locked = [f for f, fort in zip(fractions, forts) if fort]
+    assert len(locked) >= 4 and min(locked) >= 0.95
+    around, _ = hidden(HidingHiders, RaidingAroundBoxes, 8, hider_spawn="room")
+    plan, _ = hidden(HidingHiders, RaidingSeekers, 8, hider_spawn="room")
+    assert around <= plan + 0.05 and around < 0.6

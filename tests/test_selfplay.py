@@ -373,3 +373,18 @@ def test_the_recipes_nearest_start_is_never_a_fort_when_locked_where_the_plank_l
     old = hide_and_seek_v1.parallel_env(hider_room_probability=1.0, box_at_door_probability=1.0, box_door_distance=0.15,
                                         box_door_min_distance=0.05)  # fmt: skip
     assert 15 <= sum(_fort_if_locked_where_it_lies(old, seed) for seed in range(60)) <= 45
+
+
+def test_an_evaluation_rows_figures_do_not_hang_on_the_rows_before_it(monkeypatch):
+    """Stochastic trained players and random ones draw from streams every row starts again: with a
+    scripted opponent taken out of the registry, every other row plays the same episodes."""
+    from marl.app.training import evaluate_run, load_run
+    from policies import registry
+
+    spec, policy = load_run(Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "emergence_resumed")
+    every = evaluate_run(spec, policy, 2, progress=False)["rows"]
+    monkeypatch.delitem(registry.OPPONENTS, "chasing")
+    fewer = evaluate_run(spec, policy, 2, progress=False)["rows"]
+    assert "trained vs chasing" in every and "trained vs chasing" not in fewer
+    assert set(fewer) == set(every) - {"trained vs chasing"}
+    assert all(fewer[name] == every[name] for name in fewer)

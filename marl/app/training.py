@@ -209,6 +209,16 @@ def load_run(folder: str | Path, what: str = "run") -> tuple[TrainSpec, object]:
     return spec, policy
 
 
+def _torch_seeder():
+    """``seed -> None`` that seeds torch's generator, which stochastic trained policies sample
+    from (a no-op where torch is not installed: then no torch policy plays)."""
+    try:
+        import torch
+    except ImportError:
+        return lambda _seed: None
+    return torch.manual_seed
+
+
 def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True, seed: int | None = None,
                  traffic_png: Path | None = None) -> dict:  # fmt: skip
     """The evaluation of a trained policy: the env report's match-ups (with the scripted team
@@ -216,7 +226,10 @@ def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True, 
     serve the env, ``episodes`` seeded episodes each, summarised and tabulated by the env's report.
 
     ``seed``: of the first episode (default ``10_000 + spec.seed``: never a training seed); an
-    env's report may ask for stochastic play (``EVAL_DETERMINISTIC = False``). When the report
+    env's report may ask for stochastic play (``EVAL_DETERMINISTIC = False``; torch's generator is
+    then seeded with ``seed``). Each row starts from the same random state (torch's, the random
+    players'), so its figures are the same whatever rows come before it: a new scripted opponent
+    leaves the other rows' figures as they were. When the report
     offers ``traffic_recorder(env)`` (the warehouse's), every row's episodes are recorded too:
     the maps go into the result (``"traffic"``) and, given ``traffic_png``, one picture
     (:func:`marl.heatmap.save_traffic_map`)."""
@@ -226,13 +239,7 @@ def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True, 
     random_policy = RandomPolicy(probe, seed=spec.seed)
     seed = 10_000 + spec.seed if seed is None else seed  # evaluation episodes never reuse training seeds
     deterministic = getattr(report, "EVAL_DETERMINISTIC", True)
-    if not deterministic:
-        try:  # stochastic trained policies sample from torch's generator: seed it too
-            import torch
-        except ImportError:  # no torch, no torch policy to seed
-            pass
-        else:
-            torch.manual_seed(seed)
+    seed_torch = _torch_seeder() if not deterministic else (lambda _seed: None)
     opponents = policies.opponents(probe)
     extra = {"opponents": opponents} if opponents else {}
     rows_policies = report.matchups(policy, f"trained ({spec.algo})", random_policy, probe, **extra)
@@ -241,6 +248,10 @@ def evaluate_run(spec: TrainSpec, policy, episodes: int, progress: bool = True, 
     rows, traffic = {}, {}
     for name, p in rows_policies.items():
         recorder = traffic[name] = make_recorder(probe) if make_recorder is not None else None
+        # Every row from the same random state (torch's, the random players'): its figures do not
+        # hang on the rows played before it.
+        seed_torch(seed)
+        random_policy.restart()
         records = run_episodes(p, env_fn, episodes, seed, deterministic=deterministic, desc=f"eval {name}" if progress else None, recorder=recorder)
         rows[name] = report.summarise(records)
     references = report.references(spec.env_kwargs)

@@ -1,0 +1,113 @@
+"""Shortest paths round the boxes as well as the walls, on a grid finer than the floor plan.
+
+:class:`policies.scripted.RaidingSeekers` follow the plan's cells, which know the walls only:
+a plank standing between a raider and a hider stops the raider, which presses on it and never
+looks round it. The resumed emergence runs' hiders learned exactly that (docs/benchmarks.md,
+"The eighth run resumed"): hidden 0.81 against the raiders with a plank locked in the door in
+a quarter of the episodes. :class:`BoxPaths` plans on cells of ``RESOLUTION`` metres instead,
+free where an agent's disc touches no wall and no box as they stand this step, so a raider
+walks round a loose plank and only a shelter that leaves no way in keeps it out.
+
+The search is scipy's Dijkstra over the free cells, 8-connected (a diagonal step only where
+both cells beside it are free, so no path cuts a corner), steps of 1 and sqrt(2) cells.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from marl.geometry import point_rectangle_distances
+
+#: Side of a path cell, in metres: four to a plan cell, so a 1 m door keeps a lane for a 0.3 m
+#: agent (its free centres lie more than ``radius + CLEARANCE`` from both door posts).
+RESOLUTION = 0.25
+#: Room kept between an agent's disc and a wall or box on a path (metres).
+CLEARANCE = 0.02
+#: How many path cells ahead a mover aims (1 m): far enough to drive straight along a lane,
+#: near enough not to cut round a box's corner.
+LOOKAHEAD = 4
+
+_STEPS = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)]
+
+
+class BoxPaths:
+    """Shortest paths for an agent of ``radius`` metres over a ``height`` x ``width`` metre arena
+    whose walls are ``walls`` (``x0, y0, x1, y1`` rows, as ``Arena.static_boxes``)."""
+
+    def __init__(self, height: float, width: float, walls: np.ndarray, radius: float):
+        self.shape = (int(math.ceil(height / RESOLUTION)), int(math.ceil(width / RESOLUTION)))
+        rows, cols = np.indices(self.shape)
+        self.centres = np.stack([(cols.ravel() + 0.5) * RESOLUTION, (rows.ravel() + 0.5) * RESOLUTION], axis=1)
+        self.reach = radius + CLEARANCE
+        inside = (self.centres >= self.reach).all(axis=1) & (self.centres <= np.array([width, height]) - self.reach).all(axis=1)
+        walls = np.asarray(walls, dtype=np.float64).reshape(-1, 4)
+        if len(walls):
+            centres, half = 0.5 * (walls[:, :2] + walls[:, 2:]), 0.5 * (walls[:, 2:] - walls[:, :2])
+            inside &= point_rectangle_distances(self.centres, centres, np.zeros(len(walls)), half).min(axis=1) > self.reach
+        self.wall_free = inside
+        self._edges = self._all_edges()
+
+    def _all_edges(self) -> tuple[np.ndarray, ...]:
+        """Every step between grid neighbours: (from, to, the two cells beside a diagonal, length)."""
+        h, w = self.shape
+        index = np.arange(h * w).reshape(h, w)
+        parts = []
+        for dr, dc in _STEPS:
+            r0, r1 = max(0, -dr), h - max(0, dr)
+            c0, c1 = max(0, -dc), w - max(0, dc)
+            src = index[r0:r1, c0:c1].ravel()
+            dst = index[r0 + dr : r1 + dr, c0 + dc : c1 + dc].ravel()
+            # Beside a diagonal step: the two cells it passes between (for a straight step, itself).
+            side_a = index[r0 + dr : r1 + dr, c0:c1].ravel()
+            side_b = index[r0:r1, c0 + dc : c1 + dc].ravel()
+            parts.append((src, dst, side_a, side_b, np.full(len(src), math.hypot(dr, dc))))
+        return tuple(np.concatenate(column) for column in zip(*parts))
+
+    def cell(self, point) -> int:
+        """The path cell (flat index) holding ``point`` (x, y), clipped to the grid."""
+        col = min(max(int(point[0] / RESOLUTION), 0), self.shape[1] - 1)
+        row = min(max(int(point[1] / RESOLUTION), 0), self.shape[0] - 1)
+        return row * self.shape[1] + col
+
+    def free(self, box_positions, box_angles, box_half_extents) -> np.ndarray:
+        """(cells,) bool: where an agent's centre may pass with the boxes as given."""
+        free = self.wall_free.copy()
+        if len(box_positions):
+            gaps = point_rectangle_distances(self.centres, np.asarray(box_positions, dtype=np.float64),
+                                             np.asarray(box_angles, dtype=np.float64), np.asarray(box_half_extents, dtype=np.float64))  # fmt: skip
+            free &= gaps.min(axis=1) > self.reach
+        return free
+
+    def search(self, free: np.ndarray, start) -> tuple[np.ndarray, np.ndarray]:
+        """Path lengths (path cells; inf where unreachable) and predecessors from ``start`` (x, y)
+        over ``free`` cells; the start's own cell counts as free (an agent pressed on a box)."""
+        free = free.copy()
+        source = self.cell(start)
+        free[source] = True
+        src, dst, side_a, side_b, length = self._edges
+        keep = free[src] & free[dst] & free[side_a] & free[side_b]
+        n = free.size
+        graph = csr_matrix((length[keep], (src[keep], dst[keep])), shape=(n, n))
+        return dijkstra(graph, indices=source, return_predecessors=True)
+
+    def nearest_reachable(self, distances: np.ndarray, point) -> tuple[int, float]:
+        """The reachable cell nearest ``point`` (x, y) and its distance from it in metres (inf: none)."""
+        reachable = np.flatnonzero(np.isfinite(distances))
+        if not len(reachable):
+            return -1, math.inf
+        gaps = np.hypot(*(self.centres[reachable] - np.asarray(point, dtype=np.float64)).T)
+        k = int(np.argmin(gaps))
+        return int(reachable[k]), float(gaps[k])
+
+    def aim(self, predecessors: np.ndarray, goal: int, lookahead: int = LOOKAHEAD) -> np.ndarray:
+        """The point (x, y) to drive at: the centre of the path cell ``lookahead`` steps from the
+        start on the way to cell ``goal`` (the goal itself when it is nearer)."""
+        path = [goal]
+        while predecessors[path[-1]] >= 0:
+            path.append(int(predecessors[path[-1]]))
+        path.reverse()  # start ... goal
+        return self.centres[path[min(lookahead, len(path) - 1)]]
