@@ -19,7 +19,8 @@ run folder ``--out`` (default ``benchmarks/results/emergence/``), small enough t
   ``evaluation_curriculum_end.*`` at the start the curriculum had reached when training ended;
 - ``targets.png`` / ``targets.md`` / ``targets.json``: the issue's three targets over training
   (random hiders vs the trained seekers, trained vs trained forts, trained hiders vs the
-  raiders), ``--target-episodes`` stochastic episodes on the default game at each of
+  raiders) and the raiders' target again against the raiders that go round boxes,
+  ``--target-episodes`` stochastic episodes on the default game at each of
   ``--target-checkpoints`` checkpoints spread over the run;
 - ``phase_*.gif``: an episode of the checkpoint at the end of each phase, one GIF per checkpoint
   (phases whose ends pick the same checkpoint share the first one's GIF: ``metrics.json``'s
@@ -27,6 +28,9 @@ run folder ``--out`` (default ``benchmarks/results/emergence/``), small enough t
 - ``scripted.md`` / ``scripted.json``: the scripted hiders against the scripted seekers
   (the game's own check that it ranks strategies right); ``scripted_hiders_in_room.*``:
   the same with the hiders spawned in their room. ``--scripted-only`` rewrites just these.
+
+``--evaluation-only`` evaluates a written run folder again as the code stands (after a scripted
+opponent is added, say): its evaluations, and its targets where ``--work`` still holds its checkpoints.
 
 Phases, read off the smoothed curves: *chasing* ends where the hidden fraction is
 lowest; *shelter* ends where the fort rate (or, with no fort, the hidden fraction)
@@ -141,11 +145,16 @@ def main(argv=None) -> int:
     parser.add_argument("--pool-random-share", type=float, default=SelfPlayConfig.pool_random_share,
                         help="the pool's share of random play (SelfPlayConfig.pool_random_share)")
     parser.add_argument("--scripted-only", action="store_true", help="only (re)write the scripted players' tables into --out")
+    parser.add_argument("--evaluation-only", action="store_true",
+                        help="evaluate the run folder --out again as the code stands (and its targets over training where --work holds its checkpoints); curves and GIFs stay")
     args = parser.parse_args(argv)
     import emergence_report  # beside this file
 
     if args.scripted_only:
         emergence_report.write_scripted(Path(args.out), env_fn, args.scripted_episodes)
+        return 0
+    if args.evaluation_only:
+        emergence_report.reevaluate(args, env_fn)
         return 0
     key, _, episodes = SelfPlayConfig.curriculum_gate
     config = SelfPlayConfig(team_networks=args.team_networks, default_game_share=args.default_game_share, advantage_groups=args.advantage_groups,

@@ -151,6 +151,9 @@ TARGETS = (
     ("phase 1: random hiders vs the trained seekers", "random vs trained", "hidden_fraction", 0.3, "<="),
     ("phase 2: trained vs trained", "trained vs trained", "fort_rate", 0.5, ">="),
     ("phase 2: the trained hiders vs the raiders", "trained vs raiding", "hidden_fraction", 0.7, ">="),
+    # Not the issue's: the raiders above follow the plan, which knows no boxes, so a plank anywhere
+    # between them and a hider keeps it unseen; these go round the boxes (policies.box_paths).
+    ("phase 2: the trained hiders vs the raiders that go round boxes", "trained vs raiding-around-boxes", "hidden_fraction", 0.7, ">="),
 )
 FIGURE_LABELS = {"hidden_fraction": "hidden fraction", "fort_rate": "fort rate"}
 
@@ -285,9 +288,6 @@ def scripted_markdown(table: dict) -> str:
 
 
 def write(args, config, env_fn, env_kwargs: dict) -> None:
-    from marl.app.training import evaluate_run
-    from envs.hide_and_seek import report
-
     work, out = Path(args.work), RunDir(Path(args.out))
     out.root.mkdir(parents=True, exist_ok=True)
     progress = read_json(work / "progress.json", "progress")
@@ -316,24 +316,12 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
             (out.root / f"phase_{name}.gif").unlink(missing_ok=True)
         else:
             gif(SharedPPO.load(picks[name]), lambda **kw: env_fn(**kw), out.root / entry["gif"], 20_000 + args.seed)
-    policy = SharedPPO.load(out.policy)
-    evaluation = evaluate_run(spec, policy, args.eval_episodes)
-    write_text(out.evaluation_md, evaluation["table"] + "\n")
-    write_json(out.root / "evaluation.json", report.as_json(evaluation["rows"]))
     # The same match-ups where the game is easier for a fort: hiders starting in their room, and
     # the start the curriculum had reached when training ended (its knobs but the reward bonus).
     last = next((r for r in reversed(records) if r.get("curriculum_arena", True)), records[-1])
     reached = {k: last[k] for k in SPAWN_KNOBS if k in last}
-    variants = {"hiders_in_room": {"hider_spawn": "room"}, "curriculum_end": reached}
-    for name, extra in variants.items():
-        variant = evaluate_run(replace(spec, env_kwargs={**spec.env_kwargs, **extra}), policy, args.eval_episodes)
-        write_text(out.root / f"evaluation_{name}.md", f"env: {extra}\n\n" + variant["table"] + "\n")
-        write_json(out.root / f"evaluation_{name}.json", {"env_kwargs": extra, **report.as_json(variant["rows"])})
-    points = target_curve(chunks, env_fn, args.target_episodes, args.target_checkpoints, 30_000 + args.seed)
-    plot_targets(out.root / "targets.png", points, marks)
-    write_json(out.root / "targets.json", {"episodes": args.target_episodes, "targets": [dict(zip(("label", "matchup", "figure", "bound", "sense"), t)) for t in TARGETS],
-                                          "checkpoints": points})  # fmt: skip
-    write_text(out.root / "targets.md", targets_markdown(points, args.target_episodes) + "\n")
+    evaluation = write_evaluations(out.root, spec, SharedPPO.load(out.policy), args.eval_episodes, reached)
+    write_targets(out.root, chunks, env_fn, args.target_episodes, args.target_checkpoints, 30_000 + args.seed, marks)
     scripted = write_scripted(out.root, env_fn, args.scripted_episodes)
     # The opponent pool's episodes (their hiders were not the learner's) binned apart.
     groups = split(records)
@@ -348,6 +336,58 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     })  # fmt: skip
     print(evaluation["table"])
     print(scripted_markdown(scripted))
+
+
+def write_evaluations(root: Path, spec: TrainSpec, policy, episodes: int, reached: dict) -> dict:
+    """``policy``'s evaluation (``marl eval``'s match-ups, ``episodes`` each) into ``root``:
+    ``evaluation.md`` / ``.json`` on ``spec``'s game, ``evaluation_hiders_in_room.*`` with the
+    hiders spawned in their room and ``evaluation_curriculum_end.*`` at ``reached`` (the spawn
+    knobs where the curriculum stood); returns the first evaluation."""
+    from marl.app.training import evaluate_run
+    from envs.hide_and_seek import report
+
+    evaluation = evaluate_run(spec, policy, episodes)
+    write_text(root / "evaluation.md", evaluation["table"] + "\n")
+    write_json(root / "evaluation.json", report.as_json(evaluation["rows"]))
+    for name, extra in {"hiders_in_room": {"hider_spawn": "room"}, "curriculum_end": reached}.items():
+        variant = evaluate_run(replace(spec, env_kwargs={**spec.env_kwargs, **extra}), policy, episodes)
+        write_text(root / f"evaluation_{name}.md", f"env: {extra}\n\n" + variant["table"] + "\n")
+        write_json(root / f"evaluation_{name}.json", {"env_kwargs": extra, **report.as_json(variant["rows"])})
+    return evaluation
+
+
+def write_targets(root: Path, chunks: list[Path], env_fn, episodes: int, count: int, seed: int, marks: dict) -> list[dict]:
+    """The targets over training (:func:`target_curve` of ``chunks``) into ``root``: ``targets.json``,
+    ``targets.md`` and ``targets.png`` (``marks``: the phase ends drawn on it)."""
+    points = target_curve(chunks, env_fn, episodes, count, seed)
+    plot_targets(root / "targets.png", points, marks)
+    write_json(root / "targets.json", {"episodes": episodes, "targets": [dict(zip(("label", "matchup", "figure", "bound", "sense"), t)) for t in TARGETS],
+                                       "checkpoints": points})  # fmt: skip
+    write_text(root / "targets.md", targets_markdown(points, episodes) + "\n")
+    return points
+
+
+def reevaluate(args, env_fn) -> None:
+    """Evaluate the run folder ``args.out`` again as the code stands (after a scripted opponent
+    was added, say), leaving training's curves and GIFs as they are: its evaluations (the same
+    variants, the curriculum's end read back from ``evaluation_curriculum_end.json``) and the
+    evaluation in ``metrics.json``; and, where ``args.work`` still holds the run's checkpoints
+    (its ``progress.json`` at the folder's agent-steps), the targets over training."""
+    from marl.app.training import load_run
+
+    out = RunDir(Path(args.out))
+    spec, policy = load_run(out.root)
+    reached = read_json(out.root / "evaluation_curriculum_end.json", "evaluation_curriculum_end")["env_kwargs"]
+    evaluation = write_evaluations(out.root, spec, policy, args.eval_episodes, reached)
+    metrics = read_json(out.metrics, "metrics")
+    write_json(out.metrics, {**metrics, "evaluation": {k: v for k, v in evaluation.items() if k != "table"}})
+    work = Path(args.work)
+    if (work / "progress.json").is_file() and read_json(work / "progress.json", "progress")["agent_steps"] == metrics["agent_steps"]:
+        chunks = sorted((work / "chunks").glob("policy_*.zip"), key=chunk_agent_steps)
+        write_targets(out.root, chunks, env_fn, args.target_episodes, args.target_checkpoints, 30_000 + spec.seed, metrics["phases"])
+    else:
+        print(f"targets over training left as they are: {work} does not hold this run's checkpoints")
+    print(evaluation["table"])
 
 
 def write_scripted(root: Path, env_fn, episodes: int) -> dict:
