@@ -379,12 +379,16 @@ def reevaluate(args, env_fn) -> None:
     spec, policy = load_run(out.root)
     reached = read_json(out.root / "evaluation_curriculum_end.json", "evaluation_curriculum_end")["env_kwargs"]
     evaluation = write_evaluations(out.root, spec, policy, args.eval_episodes, reached)
-    metrics = read_json(out.metrics, "metrics")
-    write_json(out.metrics, {**metrics, "evaluation": {k: v for k, v in evaluation.items() if k != "table"}})
+    if out.metrics.is_file():  # a report cut short after its targets has none
+        metrics = read_json(out.metrics, "metrics")
+        write_json(out.metrics, {**metrics, "evaluation": {k: v for k, v in evaluation.items() if k != "table"}})
     work = Path(args.work)
-    if (work / "progress.json").is_file() and read_json(work / "progress.json", "progress")["agent_steps"] == metrics["agent_steps"]:
+    progress = read_json(work / "progress.json", "progress") if (work / "progress.json").is_file() else None
+    if progress is not None and progress["agent_steps"] == spec.steps:
+        records = progress["curve"]
         chunks = sorted((work / "chunks").glob("policy_*.zip"), key=chunk_agent_steps)
-        write_targets(out.root, chunks, env_fn, args.target_episodes, args.target_checkpoints, 30_000 + spec.seed, metrics["phases"])
+        marks = phases(records, max(10, len(records) // 200))  # as write() marks them
+        write_targets(out.root, chunks, env_fn, args.target_episodes, args.target_checkpoints, 30_000 + spec.seed, marks)
     else:
         print(f"targets over training left as they are: {work} does not hold this run's checkpoints")
     print(evaluation["table"])
