@@ -178,3 +178,23 @@ def test_raiders_around_boxes_are_stopped_by_a_fort_only():
     around, _ = hidden(HidingHiders, RaidingAroundBoxes, 8, hider_spawn="room")
     plan, _ = hidden(HidingHiders, RaidingSeekers, 8, hider_spawn="room")
     assert around <= plan + 0.05 and around < 0.6
+
+
+def test_raiders_around_boxes_play_every_variant_with_valid_actions():
+    """The generated 'rooms' plans, random doors, v0's thick walls and square boxes, no boxes at all:
+    full episodes of valid seeker actions (the fine grid is built from each reset's walls)."""
+    variants = ((hide_and_seek_v1, {"layout": "rooms"}), (hide_and_seek_v1, {"random_doors": True, "n_hiders": 3}),
+                (hide_and_seek_v0, {"max_cycles": 60}), (hide_and_seek_v1, {"n_boxes": 0}))  # fmt: skip
+    for module, kwargs in variants:
+        env = module.parallel_env(**kwargs)
+        seekers, hiders = RaidingAroundBoxes(env), RandomPolicy(env, seed=4)
+        for seed in (3, 4):  # a second reset: a new plan for 'rooms', new doors
+            observations, _ = env.reset(seed=seed)
+            steps = 0
+            while env.agents:
+                actions = {**hiders.act({a: o for a, o in observations.items() if a.startswith("hider")}), **seekers.act(observations)}
+                assert sorted(actions) == sorted(env.agents), kwargs
+                assert all(env.action_space(a).contains(x) for a, x in actions.items()), kwargs
+                observations, *_ = env.step(actions)
+                steps += 1
+            assert steps == env.config.max_cycles, kwargs
