@@ -151,8 +151,8 @@ TARGETS = (
     ("phase 1: random hiders vs the trained seekers", "random vs trained", "hidden_fraction", 0.3, "<="),
     ("phase 2: trained vs trained", "trained vs trained", "fort_rate", 0.5, ">="),
     ("phase 2: the trained hiders vs the raiders", "trained vs raiding", "hidden_fraction", 0.7, ">="),
-    # Not the issue's: the raiders above follow the plan, which knows no boxes, so a plank anywhere
-    # between them and a hider keeps it unseen; these go round the boxes (policies.box_paths).
+    # Not the issue's: the raiders above follow the plan, which knows no boxes, so a plank in their
+    # way stops them; these go round the boxes as they stand (policies.box_paths).
     ("phase 2: the trained hiders vs the raiders that go round boxes", "trained vs raiding-around-boxes", "hidden_fraction", 0.7, ">="),
 )
 FIGURE_LABELS = {"hidden_fraction": "hidden fraction", "fort_rate": "fort rate"}

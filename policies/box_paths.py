@@ -2,11 +2,10 @@
 
 :class:`policies.scripted.RaidingSeekers` follow the plan's cells, which know the walls only:
 a plank standing between a raider and a hider stops the raider, which presses on it and never
-looks round it. The resumed emergence runs' hiders learned exactly that (docs/benchmarks.md,
-"The eighth run resumed"): hidden 0.81 against the raiders with a plank locked in the door in
-a quarter of the episodes. :class:`BoxPaths` plans on cells of ``RESOLUTION`` metres instead,
-free where an agent's disc touches no wall and no box as they stand this step, so a raider
-walks round a loose plank and only a shelter that leaves no way in keeps it out.
+looks round it (``tests/test_scripted.py`` sets up that scene). :class:`BoxPaths` plans on
+cells of ``RESOLUTION`` metres instead, free where an agent's disc touches no wall and no box
+as they stand this step, so a raider walks round a loose plank and only a shelter that leaves
+no way in keeps it out.
 
 The search is scipy's Dijkstra over the free cells, 8-connected (a diagonal step only where
 both cells beside it are free, so no path cuts a corner), steps of 1 and sqrt(2) cells.

@@ -105,6 +105,21 @@ def segment_clear(a, b, walls: np.ndarray, margin: float) -> bool:
     return bool((clearance(points, walls) >= margin).all())
 
 
+def free_cell_near(plan, point, walls: np.ndarray):
+    """The plan's free cell holding ``point`` (x, y), or, where that cell is a wall cell (with thin
+    walls most of one is floor: an agent can stand in it), the free neighbour (of eight) whose
+    centre ``point`` reaches in a straight line without crossing one of ``walls`` (``x0, y0, x1,
+    y1`` rows), the nearest such; the nearest free neighbour when none is in line; None when no
+    neighbour is free. (The straight line keeps an agent against a thin wall on its own side.)"""
+    cell = cell_of(*point)
+    if plan.is_free(cell):
+        return cell
+    options = [(cell[0] + dr, cell[1] + dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+    options = sorted((c for c in options if plan.is_free(c)), key=lambda c: float(np.hypot(*(np.array(cell_centre(c)) - point))))
+    in_line = [c for c in options if segment_clear(point, cell_centre(c), walls, 1e-9)]
+    return (in_line or options or [None])[0]
+
+
 class Navigator:
     """Any-angle paths over a floor plan with thin walls: the 4-connected cell path, pulled straight.
 
@@ -117,14 +132,7 @@ class Navigator:
         self._maps: dict = {}
 
     def _free_cell(self, point):
-        """The free cell holding ``point``, or (thin walls: a wall cell is mostly floor) the free
-        neighbour nearest to it; None when there is none."""
-        cell = cell_of(*point)
-        if self.plan.is_free(cell):
-            return cell
-        options = [(cell[0] + dr, cell[1] + dc) for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))]
-        options = [c for c in options if self.plan.is_free(c)]
-        return min(options, key=lambda c: float(np.hypot(*(np.array(cell_centre(c)) - point))), default=None)
+        return free_cell_near(self.plan, point, self.walls)
 
     def _cell_path(self, here, there) -> list:
         if there not in self._maps:

@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from marl.floorplan import cell_centre, cell_of
+from marl.floorplan import cell_centre
 from marl.geometry import point_rectangle_distances
 
 from envs.hide_and_seek import forts
@@ -94,10 +94,14 @@ class _Team:
         return self._maps[cell]
 
     def waypoint(self, position, goal) -> tuple[float, float]:
-        """Where to head next on the shortest 4-connected path over the plan from ``position`` to ``goal``."""
-        plan = self.env.plan
-        here, there = cell_of(*position), cell_of(*goal)
-        if here == there or not plan.is_free(here) or not plan.is_free(there):
+        """Where to head next on the shortest 4-connected path over the plan from ``position`` to
+        ``goal``. A point in a wall cell (with thin walls an agent can stand in one, against the
+        wall) counts as in the free cell beside it on its side of the wall
+        (:func:`policies.plank_handling.free_cell_near`): heading straight for a hider there
+        would press on the wall for good."""
+        plan, walls = self.env.plan, self.env.arena.static_boxes
+        here, there = plank_handling.free_cell_near(plan, position, walls), plank_handling.free_cell_near(plan, goal, walls)
+        if here is None or there is None or here == there:
             return tuple(goal)
         dist = self.distance_map(there)
         if dist[here] < 0:
@@ -163,9 +167,10 @@ class RaidingAroundBoxes(RaidingSeekers):
     faces it. Where the boxes leave no way to any hider (a locked plank across the door) it
     raids as :class:`RaidingSeekers` do, pressing on the plank along the plan's path.
 
-    The yardstick for shelters: against :class:`RaidingSeekers` a plank anywhere between hider
-    and raider keeps the hider out of sight, since the plan knows no boxes; against these only a
-    shelter that closes every way in does."""
+    The stricter yardstick for shelters: a plank in the way of a :class:`RaidingSeekers` raider
+    stops it, since the plan knows no boxes (and a fort locked late still pays against it:
+    the raider presses on the plank being slid across); against these only a shelter that
+    closes every way in does."""
 
     def __init__(self, env, seed: int = 0):
         super().__init__(env, seed)

@@ -198,3 +198,28 @@ def test_raiders_around_boxes_play_every_variant_with_valid_actions():
                 observations, *_ = env.step(actions)
                 steps += 1
             assert steps == env.config.max_cycles, kwargs
+
+
+def test_raiders_reach_hiders_standing_in_a_wall_cell_of_the_plan():
+    """With v1's thin walls an agent can stand in a wall cell of the plan (the 0.3 m wall runs along
+    its centre line): here both hiders stand in the room's south-east corner, one in the east
+    wall's cell and one in the south wall's, each a raider just across the wall outside. Raiders
+    that took that cell for the goal drove straight at the hider and pressed on the wall for the
+    whole episode (never seen, as the resumed emergence run's hiders found); they now take the
+    free cell on the hider's side of the wall, go in by the door and see them."""
+    from policies.plank_handling import free_cell_near
+
+    env = hide_and_seek_v1.parallel_env(prep_fraction=0.0)
+    observations, _ = env.reset(seed=0, options={
+        "agent_positions": {"hider_0": (5.0, 4.6), "hider_1": (4.6, 5.0), "seeker_0": (6.3, 4.6), "seeker_1": (4.6, 6.3)},
+        "box_positions": [(9.0, 9.0), (9.0, 10.5)], "box_angles": [0.0, 0.0],
+    })  # fmt: skip
+    walls = env.arena.static_boxes
+    assert not env.plan.is_free((4, 5)) and free_cell_near(env.plan, (5.0, 4.6), walls) == (4, 4)  # the room's side
+    assert free_cell_near(env.plan, (5.95, 4.6), walls) == (4, 6)  # the same wall cell, from outside
+    raiders, seen = RaidingSeekers(env), []
+    while env.agents:
+        actions = {**raiders.act(observations), "hider_0": np.array([1, 1, 1, 0, 0]), "hider_1": np.array([1, 1, 1, 0, 0])}
+        observations, *_ = env.step(actions)
+        seen.append(bool(env.sees_agents[np.ix_(~env.is_hider, env.is_hider)].any()))
+    assert seen.index(True) <= 15 and sum(seen) >= 60
