@@ -97,6 +97,20 @@ def test_each_scripted_team_acts_for_its_own_agents_only():
     assert sorted(random_actions) == sorted(env.agents)
 
 
+def play_checking_actions(env, seed: int, teams, label) -> None:
+    """One whole episode of ``teams`` (each acting for its own agents): every step gives each live
+    agent exactly one action its space holds, and the episode runs its ``max_cycles``."""
+    observations, _ = env.reset(seed=seed)
+    steps = 0
+    while env.agents:
+        actions = {agent: action for team in teams for agent, action in team.act(observations).items()}
+        assert sorted(actions) == sorted(env.agents), label
+        assert all(env.action_space(a).contains(x) for a, x in actions.items()), label
+        observations, *_ = env.step(actions)
+        steps += 1
+    assert steps == env.config.max_cycles, label
+
+
 def test_fort_builders_play_every_variant_with_valid_actions():
     """No room ('rooms' layout), no planks, random doors with three hiders, v0's thick walls (and
     the first and third with the pivot grab too): the builders fall back to hiding where there is
@@ -107,16 +121,7 @@ def test_fort_builders_play_every_variant_with_valid_actions():
                 (hide_and_seek_v1, {"layout": "rooms", "grab_joint": "pivot"}))  # fmt: skip
     for module, kwargs in variants:
         env = module.parallel_env(**kwargs)
-        observations, _ = env.reset(seed=3)
-        hiders, seekers = FortBuildingHiders(env), RaidingSeekers(env)
-        steps = 0
-        while env.agents:
-            actions = {**hiders.act(observations), **seekers.act(observations)}
-            assert sorted(actions) == sorted(env.agents), kwargs
-            assert all(env.action_space(a).contains(x) for a, x in actions.items()), kwargs
-            observations, *_ = env.step(actions)
-            steps += 1
-        assert steps == env.config.max_cycles, kwargs
+        play_checking_actions(env, 3, [FortBuildingHiders(env), RaidingSeekers(env)], kwargs)
 
 
 def test_navigator_walks_straight_where_walls_allow_and_through_the_door():
@@ -187,17 +192,10 @@ def test_raiders_around_boxes_play_every_variant_with_valid_actions():
                 (hide_and_seek_v0, {"max_cycles": 60}), (hide_and_seek_v1, {"n_boxes": 0}))  # fmt: skip
     for module, kwargs in variants:
         env = module.parallel_env(**kwargs)
-        seekers, hiders = RaidingAroundBoxes(env), RandomPolicy(env, seed=4)
+        hiders, seekers = RandomPolicy(env, seed=4), RaidingAroundBoxes(env)
+        teams = [TeamPolicy({a: hiders if a.startswith("hider") else seekers for a in env.possible_agents})]
         for seed in (3, 4):  # a second reset: a new plan for 'rooms', new doors
-            observations, _ = env.reset(seed=seed)
-            steps = 0
-            while env.agents:
-                actions = {**hiders.act({a: o for a, o in observations.items() if a.startswith("hider")}), **seekers.act(observations)}
-                assert sorted(actions) == sorted(env.agents), kwargs
-                assert all(env.action_space(a).contains(x) for a, x in actions.items()), kwargs
-                observations, *_ = env.step(actions)
-                steps += 1
-            assert steps == env.config.max_cycles, kwargs
+            play_checking_actions(env, seed, teams, kwargs)
 
 
 def test_raiders_reach_hiders_standing_in_a_wall_cell_of_the_plan():
