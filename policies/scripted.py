@@ -2,8 +2,9 @@
 
 Five team policies, each built from the env it plays (``policy = ChasingSeekers(env)``:
 they read ``agent_positions``, ``agent_headings``, ``box_positions``, ``box_angles``,
-``box_locks``, ``holding``, ``plan``, ``room``, ``in_preparation`` and ``state()``, never private
-fields) and acting for the agents of their team that appear in the observation dict:
+``box_half_extents``, ``box_locks``, ``holding``, ``plan``, ``room``, ``in_preparation`` and
+``state()``, never private fields) and acting for the agents of their team that appear in the
+observation dict:
 
 - :class:`ChasingSeekers`: each seeker drives straight at the nearest hider and faces
   it; no path planning, so a wall between them stops it.
