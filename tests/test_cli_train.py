@@ -149,7 +149,7 @@ def test_train_and_eval_hide_and_seek(tmp_path):
     rows = json.loads((out / "metrics.json").read_text())["evaluation"]["rows"]
     assert set(rows) == {
         "trained vs trained", "trained vs random", "random vs trained", "random vs random",
-        "trained vs chasing", "trained vs raiding", "hiding vs trained", "fort-building vs trained",
+        "trained vs chasing", "trained vs raiding", "trained vs raiding-around-boxes", "hiding vs trained", "fort-building vs trained",
     }  # fmt: skip
     # The recorded figures are those of the seeded evaluation episodes, replayed here in-process.
     from marl.app.training import evaluate_run, load_run
@@ -164,7 +164,7 @@ def test_train_and_eval_hide_and_seek(tmp_path):
     assert result.returncode == 0, result.stderr
     matchups = json.loads(result.stdout)["matchups"]
     assert [(m["hiders"], m["seekers"]) for m in matchups][:4] == [("trained", "trained"), ("trained", "random"), ("random", "trained"), ("random", "random")]
-    assert len(matchups) == 8 and all(m["episodes"] == 3 and m["hidden_fraction_se"] >= 0 and 0 <= m["fort_rate"] <= 1 for m in matchups)
+    assert len(matchups) == len(rows) and all(m["episodes"] == 3 and m["hidden_fraction_se"] >= 0 and 0 <= m["fort_rate"] <= 1 for m in matchups)
     again = json.loads(marl("eval", str(out), "--episodes", "3", "--seed", "5", "--json").stdout)["matchups"]
     assert again == matchups  # stochastic play, seeded: the same figures
     from envs.hide_and_seek import report

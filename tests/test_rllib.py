@@ -200,7 +200,7 @@ def test_hide_and_seek_one_iteration_sampling_in_the_driver_then_eval(tmp_path):
     assert metrics["curve"] and all("hidden_fraction" in r for r in metrics["curve"])
     assert set(metrics["evaluation"]["rows"]) == {
         "trained vs trained", "trained vs random", "random vs trained", "random vs random",
-        "trained vs chasing", "trained vs raiding", "hiding vs trained", "fort-building vs trained",
+        "trained vs chasing", "trained vs raiding", "trained vs raiding-around-boxes", "hiding vs trained", "fort-building vs trained",
     }  # fmt: skip
     result = marl("eval", str(out), "--episodes", "1")
     assert result.returncode == 0, result.stderr[-3000:]
