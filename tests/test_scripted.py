@@ -221,3 +221,26 @@ def test_raiders_reach_hiders_standing_in_a_wall_cell_of_the_plan():
         observations, *_ = env.step(actions)
         seen.append(bool(env.sees_agents[np.ix_(~env.is_hider, env.is_hider)].any()))
     assert seen.index(True) <= 15 and sum(seen) >= 60
+
+
+def test_no_spot_in_the_room_hides_a_still_hider_from_either_raider():
+    """A sweep for blind spots: a hider standing still anywhere in the quadrant's room (a 9 x 9
+    grid of poses from wall to wall, the wall cells' strips included), the one raider starting
+    outside, the planks out of the way: every pose is seen within 40 steps. Before the raiders
+    were mended, 9 of a 6 x 6 sweep along the east and south walls were never seen."""
+    spots = np.linspace(0.35, 5.0, 9)
+    for raiders in (RaidingSeekers, RaidingAroundBoxes):
+        env = hide_and_seek_v1.parallel_env(prep_fraction=0.0, n_hiders=1, n_seekers=1, max_cycles=40)
+        blind = []
+        for x in spots:
+            for y in spots:
+                observations, _ = env.reset(seed=0, options={
+                    "agent_positions": {"hider_0": (x, y), "seeker_0": (8.5, 8.5)},
+                    "box_positions": [(9.0, 2.0), (10.0, 4.0)], "box_angles": [0.0, 0.0],
+                })  # fmt: skip
+                seeker = raiders(env)
+                while env.agents and not env.sees_agents[1, 0]:
+                    observations, *_ = env.step({**seeker.act(observations), "hider_0": np.array([1, 1, 1, 0, 0])})
+                if not env.sees_agents[1, 0]:
+                    blind.append((round(float(x), 2), round(float(y), 2)))
+        assert blind == [], (raiders.__name__, blind)
