@@ -90,7 +90,7 @@ def train(args, config: SelfPlayConfig):
     if not configs or configs[-1]["selfplay"] != asdict(config):
         configs.append({"from_agent_steps": saved.get("agent_steps", 0), "selfplay": asdict(config)})
     model, vec = selfplay_model(env_fn, config, seed=args.seed, tensorboard_log=str(work / "tb"))
-    latest = sorted(chunks.glob("policy_*.zip"), key=emergence_report.chunk_agent_steps)
+    latest = emergence_report.checkpoints(work)
     if latest:
         model = PPO.load(latest[-1], env=vec, device="cpu")
         model.tensorboard_log = str(work / "tb")

@@ -49,6 +49,16 @@ def chunk_agent_steps(chunk: Path) -> int:
     return int(chunk.stem.split("_")[1])
 
 
+def checkpoints(work: Path) -> list[Path]:
+    """The training folder ``work``'s checkpoints (``chunks/policy_*.zip``), oldest first."""
+    return sorted((Path(work) / "chunks").glob("policy_*.zip"), key=chunk_agent_steps)
+
+
+def smoothing_window(records: list[dict]) -> int:
+    """Episodes per point of the smoothed curves the phases are read off (a 200th of the run, at least 10)."""
+    return max(10, len(records) // 200)
+
+
 def smooth(values, window: int) -> np.ndarray:
     values = np.asarray(values, dtype=np.float64)
     if len(values) < 2:
@@ -292,8 +302,8 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     out.root.mkdir(parents=True, exist_ok=True)
     progress = read_json(work / "progress.json", "progress")
     records = progress["curve"]
-    chunks = sorted((work / "chunks").glob("policy_*.zip"), key=chunk_agent_steps)
-    window = max(10, len(records) // 200)
+    chunks = checkpoints(work)
+    window = smoothing_window(records)
     curve_bin = max(CURVE_BIN, -(-len(records) // CURVE_POINTS))
     marks = phases(records, window)
     spec = TrainSpec(env="hide_and_seek", env_kwargs=dict(env_kwargs), algo="ppo", seed=args.seed, steps=progress["agent_steps"],
@@ -386,9 +396,8 @@ def reevaluate(args, env_fn) -> None:
     progress = read_json(work / "progress.json", "progress") if (work / "progress.json").is_file() else None
     if progress is not None and progress["agent_steps"] == spec.steps:
         records = progress["curve"]
-        chunks = sorted((work / "chunks").glob("policy_*.zip"), key=chunk_agent_steps)
-        marks = phases(records, max(10, len(records) // 200))  # as write() marks them
-        write_targets(out.root, chunks, env_fn, args.target_episodes, args.target_checkpoints, 30_000 + spec.seed, marks)
+        marks = phases(records, smoothing_window(records))
+        write_targets(out.root, checkpoints(work), env_fn, args.target_episodes, args.target_checkpoints, 30_000 + spec.seed, marks)
     else:
         print(f"targets over training left as they are: {work} does not hold this run's checkpoints")
     print(evaluation["table"])
