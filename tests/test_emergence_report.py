@@ -1,17 +1,12 @@
 """The emergence benchmark's report (benchmarks/emergence_report.py): the GIFs of the phase ends."""
 
-import importlib.util
 from pathlib import Path
 
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "emergence_report.py"
-_spec = importlib.util.spec_from_file_location("emergence_report", _PATH)
-emergence_report = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(emergence_report)
 
-
-def test_phases_at_the_same_checkpoint_share_one_gif():
+def test_phases_at_the_same_checkpoint_share_one_gif(benchmark_script):
     """Two phase ends nearest the same checkpoint get one GIF: the later phase names the earlier's
     file and says whose it is; a phase at a checkpoint of its own keeps its own file."""
+    emergence_report = benchmark_script("emergence_report")
     early, late = Path("chunks/policy_1000000.zip"), Path("chunks/policy_3000000.zip")
     assert emergence_report.phase_gifs({"chasing": early, "shelter": late, "final": late}) == {
         "chasing": {"agent_steps": 1_000_000, "gif": "phase_chasing.gif"},

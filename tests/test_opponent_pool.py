@@ -1,10 +1,8 @@
 """The opponent pool of the self-play recipe: in its arenas the hiders are random play or a frozen
 past learner, one opponent per episode, on the default game; their steps are left out of training."""
 
-import importlib.util
 import json
 from argparse import Namespace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -45,20 +43,11 @@ def test_the_pool_plays_its_arenas_hiders_on_the_default_game_and_they_are_not_t
     assert trained.shape == (20, 16) and not trained[:, 12:14].any() and trained[:, :12].all() and trained[:, 14:].all()
 
 
-def _emergence_benchmark():
-    """benchmarks/emergence.py as a module (it is a script, outside the packages)."""
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "emergence.py"
-    spec = importlib.util.spec_from_file_location("emergence_benchmark", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_a_resumed_emergence_training_keeps_the_pools_snapshots_and_their_cadence(tmp_path):
+def test_a_resumed_emergence_training_keeps_the_pools_snapshots_and_their_cadence(tmp_path, benchmark_script):
     """benchmarks/emergence.py trained to 960 agent-steps, then run again on the same folder to
     1,600: the resumed pool starts with the first run's snapshots, tensor for tensor, and takes
     the next ones on the same 320-step cadence (an unbroken run's 320, 640, 960, 1280)."""
-    emergence = _emergence_benchmark()
+    emergence = benchmark_script("emergence")
     args = Namespace(work=str(tmp_path), chunk=640, seed=0, minutes=10.0)  # CONFIG's rollouts: 320 agent-steps
     first = hider_pool(emergence.train(Namespace(**vars(args), steps=960), CONFIG).get_env())
     assert first.snapshot_steps == [320, 640]

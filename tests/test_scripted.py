@@ -3,6 +3,7 @@
 import numpy as np
 
 from envs import hide_and_seek_v0, hide_and_seek_v1
+from envs.hide_and_seek.actions import IDLE, LOCK
 from marl.evaluate import TeamPolicy, run_episodes
 from policies.random_policy import RandomPolicy
 from policies.registry import opponents
@@ -156,7 +157,7 @@ def plank_between(seekers):
     seeker, seen = seekers(env), []
     for step in range(40):
         actions = seeker.act(observations)
-        actions["hider_0"] = np.array([1, 1, 1, 0, 1 if step == 0 else 0])  # lock the plank, then stand still
+        actions["hider_0"] = np.array([1, 1, 1, 0, LOCK]) if step == 0 else IDLE  # lock the plank, then stand still
         observations, *_ = env.step(actions)
         seen.append(bool(env.sees_agents[1, 0]))
     assert env.box_locks == ["hider"]
@@ -217,7 +218,7 @@ def test_raiders_reach_hiders_standing_in_a_wall_cell_of_the_plan():
     assert free_cell_near(env.plan, (5.95, 4.6), walls) == (4, 6)  # the same wall cell, from outside
     raiders, seen = RaidingSeekers(env), []
     while env.agents:
-        actions = {**raiders.act(observations), "hider_0": np.array([1, 1, 1, 0, 0]), "hider_1": np.array([1, 1, 1, 0, 0])}
+        actions = {**raiders.act(observations), "hider_0": IDLE, "hider_1": IDLE}
         observations, *_ = env.step(actions)
         seen.append(bool(env.sees_agents[np.ix_(~env.is_hider, env.is_hider)].any()))
     assert seen.index(True) <= 15 and sum(seen) >= 60
@@ -240,7 +241,7 @@ def test_no_spot_in_the_room_hides_a_still_hider_from_either_raider():
                 })  # fmt: skip
                 seeker = raiders(env)
                 while env.agents and not env.sees_agents[1, 0]:
-                    observations, *_ = env.step({**seeker.act(observations), "hider_0": np.array([1, 1, 1, 0, 0])})
+                    observations, *_ = env.step({**seeker.act(observations), "hider_0": IDLE})
                 if not env.sees_agents[1, 0]:
                     blind.append((round(float(x), 2), round(float(y), 2)))
         assert blind == [], (raiders.__name__, blind)
