@@ -1,6 +1,6 @@
 """Emergence benchmark: PPO self-play on hide_and_seek_v1's quadrant, with the phases marked.
 
-One command (``python benchmarks/emergence.py``) trains the recipe of :mod:`policies.selfplay`
+One command (``python benchmarks/emergence.py``) trains the recipe of :mod:`policies.hide_and_seek.selfplay`
 (one shared network, the team an observation feature, a critic that reads ``state()``,
 entropy / learning-rate / door-curriculum schedules) for ``--steps`` agent-steps or
 ``--minutes`` of wall time, whichever comes first, checkpointing every ``--chunk``
@@ -56,7 +56,7 @@ for folder in (ROOT, ROOT / "benchmarks"):
 
 from envs.hide_and_seek.config import GRAB_JOINTS  # noqa: E402
 from marl.files import read_json, write_json  # noqa: E402
-from policies.selfplay import SelfPlayConfig, base_envs, hider_pool, schedules, selfplay_model  # noqa: E402
+from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, hider_pool, schedules, selfplay_model  # noqa: E402
 
 ENV_KWARGS: dict = {}  # hide_and_seek_v1's defaults: the quadrant, 2 v 2, 2 planks, 80 steps
 
@@ -129,7 +129,7 @@ def main(argv=None) -> int:
     parser.add_argument("--scripted-episodes", type=int, default=100, help="episodes per cell of the scripted players' table")
     parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
     parser.add_argument("--team-networks", action=argparse.BooleanOptionalAction, default=SelfPlayConfig.team_networks,
-                        help="one set of hidden layers per team, or one shared set (SelfPlayConfig.team_networks, policies.team_networks)")
+                        help="one set of hidden layers per team, or one shared set (SelfPlayConfig.team_networks, policies.hide_and_seek.team_networks)")
     parser.add_argument("--door-shaping", type=float, default=None,
                         help="door shaping per metre at the start, annealed to 0 over 80%% of the curriculum (the recipe has none)")
     parser.add_argument("--grab-joint", choices=GRAB_JOINTS, default=None,

@@ -21,7 +21,7 @@ from marl import render as rendering
 from marl.evaluate import TeamPolicy, run_episodes
 from marl.files import read_json, write_atomic, write_json, write_text
 from marl.runs import RunDir
-from policies.opponent_pool import LEARNER, PAST, RANDOM
+from policies.hide_and_seek.opponent_pool import LEARNER, PAST, RANDOM
 from policies.ppo import SharedPPO
 from policies.random_policy import RandomPolicy
 from policies.registry import opponents
@@ -69,7 +69,7 @@ def smooth(values, window: int) -> np.ndarray:
     return np.convolve(padded, kernel, mode="valid")
 
 
-#: The opponent pool's arenas (:mod:`policies.opponent_pool`) by who played their hiders.
+#: The opponent pool's arenas (:mod:`policies.hide_and_seek.opponent_pool`) by who played their hiders.
 POOL_GROUPS = {RANDOM: "pool arenas: random hiders", PAST: "pool arenas: past hiders"}
 
 
@@ -162,7 +162,7 @@ TARGETS = (
     ("phase 2: trained vs trained", "trained vs trained", "fort_rate", 0.5, ">="),
     ("phase 2: the trained hiders vs the raiders", "trained vs raiding", "hidden_fraction", 0.7, ">="),
     # Not the issue's: the raiders above follow the plan, which knows no boxes, so a plank in their
-    # way stops them; these go round the boxes as they stand (policies.box_paths).
+    # way stops them; these go round the boxes as they stand (policies.hide_and_seek.box_paths).
     ("phase 2: the trained hiders vs the raiders that go round boxes", "trained vs raiding-around-boxes", "hidden_fraction", 0.7, ">="),
 )
 FIGURE_LABELS = {"hidden_fraction": "hidden fraction", "fort_rate": "fort rate"}
@@ -312,7 +312,7 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     write_json(out.run_json, {"spec": asdict(spec), "selfplay": progress["configs"][-1]["selfplay"] if progress.get("configs") else asdict(config),
                               "selfplay_history": progress.get("configs", []),
                               "created": datetime.now(timezone.utc).isoformat(),
-                              "note": "trained by benchmarks/emergence.py (policies.selfplay); marl eval reads it"})  # fmt: skip
+                              "note": "trained by benchmarks/emergence.py (policies.hide_and_seek.selfplay); marl eval reads it"})  # fmt: skip
     plot_curves(out.root / "curves.png", records, marks, window)
 
     def checkpoint_at(step: int) -> Path:

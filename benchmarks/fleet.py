@@ -37,8 +37,8 @@ from envs.warehouse import mdp, report
 from marl.evaluate import run_episodes
 from marl.files import write_json
 from marl.heatmap import TrafficRecorder, save_traffic_map
-from policies.fleet_planner import FleetPlanner
-from policies.planner import ValueIterationPolicy
+from policies.warehouse.fleet_planner import FleetPlanner
+from policies.warehouse.planner import ValueIterationPolicy
 from policies.random_policy import RandomPolicy
 
 CASES = (("garment", 4), ("garment", 8), ("large", 32))

@@ -4,8 +4,8 @@ The emergence runs (``benchmarks/emergence.py``) learn forts from scratch and pl
 the scripted builders. A warm start (clone the builders, then self-play) was the next thing to
 try; this benchmark measures its first half: whether the recipe's actor (the masked observation,
 no memory) can reproduce the builders at all. Each row clones a fresh model of the recipe
-(:func:`policies.selfplay.selfplay_model`, ``--arch`` hidden layers) on the same demonstrations
-(:func:`policies.imitation.collect_demonstrations`: the fort builders against the raiders,
+(:func:`policies.hide_and_seek.selfplay.selfplay_model`, ``--arch`` hidden layers) on the same demonstrations
+(:func:`policies.hide_and_seek.imitation.collect_demonstrations`: the fort builders against the raiders,
 ``--episodes`` episodes; both teams are cloned, as the shared network plays both), then plays
 its hiders against the raiders:
 
@@ -41,10 +41,10 @@ if str(ROOT) not in sys.path:
 from envs.hide_and_seek import report  # noqa: E402
 from marl.evaluate import TeamPolicy, markdown_table, run_episodes  # noqa: E402
 from marl.files import write_json  # noqa: E402
-from policies.imitation import Demonstrations, action_agreement, clone, collect_demonstrations  # noqa: E402
+from policies.hide_and_seek.imitation import Demonstrations, action_agreement, clone, collect_demonstrations  # noqa: E402
 from policies.ppo import SharedPPO  # noqa: E402
-from policies.scripted import FortBuildingHiders, RaidingSeekers  # noqa: E402
-from policies.selfplay import SelfPlayConfig, StateObservations, selfplay_model  # noqa: E402
+from policies.hide_and_seek.scripted import FortBuildingHiders, RaidingSeekers  # noqa: E402
+from policies.hide_and_seek.selfplay import SelfPlayConfig, StateObservations, selfplay_model  # noqa: E402
 
 DEMO_SEED, HELD_OUT_SEED, EVAL_SEED, DAGGER_SEED = 50_000, 90_000, 20_000, 60_000
 
@@ -74,7 +74,7 @@ def recipe_model(config: SelfPlayConfig, reads_state: bool):
         return model
     from stable_baselines3 import PPO
 
-    from policies.selfplay import StateCriticPolicy
+    from policies.hide_and_seek.selfplay import StateCriticPolicy
 
     size = int(vec.observation_space.shape[0])
     return PPO(StateCriticPolicy, vec, policy_kwargs={"actor_size": size, "net_arch": list(config.net_arch)},

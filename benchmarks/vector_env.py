@@ -13,7 +13,7 @@ Env alone (seeded random actions, what a learner sees through SB3's ``VecEnv``):
 
 Training (``--train``): the README's main job (PPO, garment, 4 robots), IQL on the same env
 and hide-and-seek PPO (``marl train``), each for ``--train-steps`` agent-steps on the batched
-env, and the self-play recipe of :mod:`policies.selfplay` (state critic, 128 x 128 networks,
+env, and the self-play recipe of :mod:`policies.hide_and_seek.selfplay` (state critic, 128 x 128 networks,
 the emergence benchmark's settings); CPU time of the whole learner, and the env's share of
 it (the env alone's CPU time per agent-step times the agent-steps trained, over the training
 CPU time). Every figure is CPU time of this process (``time.process_time``), so other load
@@ -94,15 +94,15 @@ def parallel_rate(kwargs: dict, steps: int) -> float:
 
 
 def selfplay_rate(steps: int) -> dict:
-    """Agent-steps per CPU-second of the self-play recipe (policies.selfplay) training on hide_and_seek_v1."""
-    from policies.selfplay import SelfPlayConfig, base_envs, schedules, selfplay_model
+    """Agent-steps per CPU-second of the self-play recipe (policies.hide_and_seek.selfplay) training on hide_and_seek_v1."""
+    from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, schedules, selfplay_model
 
     config = SelfPlayConfig()
     model, vec = selfplay_model(hide_and_seek_v1.parallel_env, config, seed=0)
     t0 = time.process_time()
     model.learn(steps, callback=schedules(config, steps, [], vec_envs=base_envs(vec)))
     seconds = time.process_time() - t0
-    case = f"self-play recipe (policies.selfplay), hide_and_seek_v1 2v2, {config.n_envs} arenas x {config.n_steps} steps"
+    case = f"self-play recipe (policies.hide_and_seek.selfplay), hide_and_seek_v1 2v2, {config.n_envs} arenas x {config.n_steps} steps"
     return {"case": case, "arenas": config.n_envs, "agent_steps": int(model.num_timesteps),
             "train_cpu_s": seconds, "agent_steps_per_cpu_s": model.num_timesteps / seconds}  # fmt: skip
 

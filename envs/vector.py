@@ -34,8 +34,8 @@ would no longer play the parallel env's trajectories to the bit.
   finished episode's final info carries the values it was played with (``knobs``).
 - **with_state**: each slot's observation is the agent's observation followed by the env's
   ``state()`` (the same for every agent of the arena), for a critic that reads the whole
-  state (:mod:`policies.selfplay`); ``actor_size`` is where the state begins. It is the
-  vector :func:`policies.selfplay.StateObservations` gives through SuperSuit, value for value.
+  state (:mod:`policies.hide_and_seek.selfplay`); ``actor_size`` is where the state begins. It is the
+  vector :func:`policies.hide_and_seek.selfplay.StateObservations` gives through SuperSuit, value for value.
 """
 
 from __future__ import annotations

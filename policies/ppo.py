@@ -29,6 +29,7 @@ from gymnasium import spaces
 from marl.files import write_atomic
 from marl.validation import check_integer_at_least, check_number, is_number
 from policies.base import Policy, check_policy_file
+from policies.players import old_module_paths
 
 
 @dataclass(frozen=True)
@@ -206,7 +207,7 @@ class SharedPPO(Policy):
         batch = np.stack([observations[a] for a in names])
         size = getattr(self.model.policy, "actor_input_size", None)
         if size is not None and batch.shape[1] == size:
-            # An asymmetric actor-critic (policies.selfplay): the actor reads only the
+            # An asymmetric actor-critic (policies.hide_and_seek.selfplay): the actor reads only the
             # observation, so the state inputs the critic trained on are padded with zeros.
             batch = np.pad(batch, ((0, 0), (0, self.model.observation_space.shape[0] - size)))
         actions, _ = self.model.predict(batch, deterministic=deterministic)
@@ -253,7 +254,8 @@ class SharedPPO(Policy):
         path = check_policy_file(path, "policy")
         env = make_vec_env(env_fn, (config or PPOConfig()).n_envs, seed, vector_env_fn, workers) if env_fn is not None else None
         try:
-            model = PPO.load(path, env=env, device="cpu", **kwargs)
+            with old_module_paths():  # a model saved before its classes' modules moved
+                model = PPO.load(path, env=env, device="cpu", **kwargs)
         except Exception as error:  # SB3 raises many kinds for a damaged zip
             raise ValueError(f"policy: {str(path)!r} is not a readable PPO model ({type(error).__name__}: {error})") from None
         return cls(model)

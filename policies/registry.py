@@ -9,9 +9,9 @@ Each algorithm also names its hyper-parameter dataclass and the CLI options mapp
 fields (:class:`marl.options.Option`: defaults read from the dataclass), which ``marl train``
 offers and :func:`algo_config` turns into the run's ``algo_config``.
 
-:data:`BASELINES` are the reference planners an evaluation table shows beside the
-trained policy and random play; each says for itself which envs it serves
-(``applies_to(env)``), so no env is named here.
+The reference planners (:func:`baselines`) an evaluation table shows beside the trained
+policy and random play, and the scripted team players (:func:`opponents`), come from the
+env's own policy package (:mod:`policies.players`), so no env is named here.
 """
 
 from __future__ import annotations
@@ -22,11 +22,9 @@ from pathlib import Path
 
 from marl import options as cli_options
 from marl.options import FROM_CONFIG, Option, config_default, int_tuple
-from policies.fleet_planner import FleetPlanner
+from policies import players
 from policies.iql import IndependentQ, IQLConfig, IQLLearner
-from policies.planner import ValueIterationPolicy
 from policies.ppo import PPOConfig, PPOLearner, SharedPPO
-from policies.scripted import ChasingSeekers, FortBuildingHiders, HidingHiders, RaidingAroundBoxes, RaidingSeekers
 from policies.training import ALGOS
 
 
@@ -81,13 +79,6 @@ ALGORITHMS: dict[str, Algorithm] = {
 }  # fmt: skip
 assert set(ALGORITHMS) == set(ALGOS), "every algorithm a run may name has a learner and a policy"
 
-#: Reference planners, by evaluation-table row name.
-BASELINES: dict[str, type] = {
-    # Each robot follows the exact single-robot optimum and ignores the others: the cost of congestion.
-    "value iteration (each robot alone)": ValueIterationPolicy,
-    # Prioritized cooperative A* with a space-time reservation table: what real fleets run.
-    "fleet planner (cooperative A*)": FleetPlanner,
-}
 
 
 def add_options(parser) -> None:
@@ -113,20 +104,10 @@ def algo_config(algo: str, args) -> dict:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in config.items()}
 
 
-#: Scripted team players (hide-and-seek's reference opponents), by short name; each plays
-#: one team (its ``team``) and says which envs it serves (``applies_to(env)``).
-OPPONENTS: dict[str, type] = {
-    "chasing": ChasingSeekers,
-    "raiding": RaidingSeekers,
-    "raiding-around-boxes": RaidingAroundBoxes,
-    "hiding": HidingHiders,
-    "fort-building": FortBuildingHiders,
-}
-
-
 def opponents(env) -> dict[str, type]:
-    """The scripted team players that serve ``env`` (name -> ``env -> policy`` factory with a ``team``)."""
-    return {name: player for name, player in OPPONENTS.items() if player.applies_to(env)}
+    """The scripted team players of ``env``'s players (name -> ``env -> policy`` factory with a ``team``)."""
+    found = players.players_of(env)
+    return {} if found is None else {name: player for name, player in found.opponents.items() if player.applies_to(env)}
 
 
 def learner(spec, run, checkpoint: Path | None, **options):
@@ -156,5 +137,6 @@ def load_policy(algo: str, path: Path):
 
 
 def baselines(env) -> dict[str, type]:
-    """The reference planners that serve ``env`` (row name -> ``env -> policy`` factory)."""
-    return {name: planner for name, planner in BASELINES.items() if planner.applies_to(env)}
+    """The reference planners of ``env``'s players that accept it (row name -> ``env -> policy`` factory)."""
+    found = players.players_of(env)
+    return {} if found is None else {name: planner for name, planner in found.baselines.items() if planner.applies_to(env)}

@@ -9,7 +9,7 @@ slots of arenas that just finished carry anything in their info dicts.
 
 ``truncation_is_terminal=True`` leaves ``"TimeLimit.truncated"`` out, so SB3 does not bootstrap a
 time-limit end from the final observation's value: right for a game of fixed length whose
-observation carries the time (hide-and-seek's self-play recipe, :mod:`policies.selfplay`, as
+observation carries the time (hide-and-seek's self-play recipe, :mod:`policies.hide_and_seek.selfplay`, as
 SuperSuit's wrapper, which never sets it, trained it).
 
 Seeding follows SB3: ``seed(s)`` (which PPO calls with its own seed) applies at the next

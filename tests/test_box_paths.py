@@ -1,12 +1,12 @@
-"""The raiders' fine-grid paths round walls and boxes (policies/box_paths.py)."""
+"""The raiders' fine-grid paths round walls and boxes (policies/hide_and_seek/box_paths.py)."""
 
 import math
 
 import numpy as np
 
 from envs import hide_and_seek_v1
-from policies.box_paths import RESOLUTION, BoxPaths
-from policies.plank_handling import door_poses
+from policies.hide_and_seek.box_paths import RESOLUTION, BoxPaths
+from policies.hide_and_seek.plank_handling import door_poses
 
 
 def quadrant():

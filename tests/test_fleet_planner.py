@@ -1,4 +1,4 @@
-"""policies.fleet_planner: the single-robot optimum when alone, conflict-free plans, no deadlock head-on."""
+"""policies.warehouse.fleet_planner: the single-robot optimum when alone, conflict-free plans, no deadlock head-on."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from envs import warehouse_v0
-from policies.fleet_planner import FleetPlanner
-from policies.planner import ValueIterationPolicy
+from policies.warehouse.fleet_planner import FleetPlanner
+from policies.warehouse.planner import ValueIterationPolicy
 
 #: A one-lane corridor from Cutting to Makeup with one side pocket above column 3.
 CORRIDOR = ["###.####", "C......M"]

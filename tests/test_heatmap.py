@@ -10,7 +10,7 @@ from envs import warehouse_v0
 from envs.warehouse import report
 from marl import evaluate as ev
 from marl.heatmap import TrafficRecorder, save_traffic_map
-from policies.planner import ValueIterationPolicy
+from policies.warehouse.planner import ValueIterationPolicy
 from policies.random_policy import RandomPolicy
 
 

@@ -533,7 +533,7 @@ def test_frames_draw_seeker_sight_lines_to_seen_hiders_only_a_seen_ring_thin_wal
 
 
 def test_the_batched_vector_env_takes_the_curriculum_between_episodes():
-    from policies.selfplay import base_envs
+    from policies.hide_and_seek.selfplay import base_envs
 
     vec = hide_and_seek_v1.vector_env(num_envs=2, max_cycles=5)
     vec.set_options({"box_at_door_probability": 1.0})

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from envs import hide_and_seek_v1
-from policies.imitation import _discounted, action_agreement, clone, collect_demonstrations
-from policies.selfplay import SelfPlayConfig, StateObservations, selfplay_model
+from policies.hide_and_seek.imitation import _discounted, action_agreement, clone, collect_demonstrations
+from policies.hide_and_seek.selfplay import SelfPlayConfig, StateObservations, selfplay_model
 
 CONFIG = SelfPlayConfig(n_envs=2, n_steps=40, batch_size=80, n_epochs=1, net_arch=(32,), curriculum=(), curriculum_gate=None,
                         default_game_share=0.0)  # fmt: skip

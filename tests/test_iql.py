@@ -6,7 +6,7 @@ import pytest
 from envs import warehouse_v0
 from envs.warehouse.mdp import extract
 from marl.mdp import evaluate_policy, value_iteration
-from policies.encoders import WarehouseStateEncoder
+from policies.warehouse.encoder import WarehouseStateEncoder
 from policies.iql import IndependentQ, IQLConfig
 
 GAMMA = 0.95

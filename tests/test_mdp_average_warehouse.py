@@ -8,7 +8,7 @@ import pytest
 
 from envs import warehouse_v0
 from envs.warehouse import mdp as extract
-from policies.planner import ValueIterationPolicy
+from policies.warehouse.planner import ValueIterationPolicy
 
 STEPS = 12_000
 BATCHES = 20

@@ -1,4 +1,4 @@
-"""policies.planner: the VI policy's simulated return matches V(start), and nothing tried beats it."""
+"""policies.warehouse.planner: the VI policy's simulated return matches V(start), and nothing tried beats it."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from envs import warehouse_v0
-from policies.planner import NearestStationPolicy, ValueIterationPolicy
+from policies.warehouse.planner import NearestStationPolicy, ValueIterationPolicy
 from policies.random_policy import RandomPolicy
 
 GAMMA = 0.9

@@ -7,7 +7,7 @@ from envs.hide_and_seek.actions import IDLE, LOCK
 from marl.evaluate import TeamPolicy, run_episodes
 from policies.random_policy import RandomPolicy
 from policies.registry import opponents
-from policies.scripted import ChasingSeekers, FortBuildingHiders, HidingHiders, RaidingAroundBoxes, RaidingSeekers
+from policies.hide_and_seek.scripted import ChasingSeekers, FortBuildingHiders, HidingHiders, RaidingAroundBoxes, RaidingSeekers
 
 
 def played(hiders, seekers, episodes, seed=500, **kwargs):
@@ -128,7 +128,7 @@ def test_fort_builders_play_every_variant_with_valid_actions():
 def test_navigator_walks_straight_where_walls_allow_and_through_the_door():
     """The builders' any-angle paths: straight when clear, through the door otherwise, and
     shorter than the 4-connected cell path they straighten (which costs up to 40% more steps)."""
-    from policies.plank_handling import Navigator, segment_clear
+    from policies.hide_and_seek.plank_handling import Navigator, segment_clear
 
     env = hide_and_seek_v1.parallel_env()
     env.reset(seed=0)
@@ -206,7 +206,7 @@ def test_raiders_reach_hiders_standing_in_a_wall_cell_of_the_plan():
     that took that cell for the goal drove straight at the hider and pressed on the wall for the
     whole episode (never seen, as the resumed emergence run's hiders found); they now take the
     free cell on the hider's side of the wall, go in by the door and see them."""
-    from policies.plank_handling import free_cell_near
+    from policies.hide_and_seek.plank_handling import free_cell_near
 
     env = hide_and_seek_v1.parallel_env(prep_fraction=0.0)
     observations, _ = env.reset(seed=0, options={

@@ -13,7 +13,7 @@ import torch
 from envs import hide_and_seek_v1
 from envs.hide_and_seek import forts
 from policies.ppo import PPOConfig, SharedPPO
-from policies.selfplay import SelfPlayConfig, StateObservations, base_envs, schedules, selfplay_model, standardise_groups, state_vector_env
+from policies.hide_and_seek.selfplay import SelfPlayConfig, StateObservations, base_envs, schedules, selfplay_model, standardise_groups, state_vector_env
 
 CONFIG = SelfPlayConfig(n_envs=2, n_steps=40, batch_size=80, n_epochs=1, net_arch=(16,), curriculum_share=1.0, curriculum_gate=None,
                         curriculum=(("box_at_door_probability", 1.0, 0.0), ("hider_room_probability", 1.0, 0.0)))  # fmt: skip
@@ -379,11 +379,11 @@ def test_an_evaluation_rows_figures_do_not_hang_on_the_rows_before_it(monkeypatc
     """Stochastic trained players and random ones draw from streams every row starts again: with a
     scripted opponent taken out of the registry, every other row plays the same episodes."""
     from marl.app.training import evaluate_run, load_run
-    from policies import registry
+    from policies.hide_and_seek.players import PLAYERS
 
     spec, policy = load_run(Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "emergence_resumed")
     every = evaluate_run(spec, policy, 2, progress=False)["rows"]
-    monkeypatch.delitem(registry.OPPONENTS, "chasing")
+    monkeypatch.delitem(PLAYERS.opponents, "chasing")
     fewer = evaluate_run(spec, policy, 2, progress=False)["rows"]
     assert "trained vs chasing" in every and "trained vs chasing" not in fewer
     assert set(fewer) == set(every) - {"trained vs chasing"}

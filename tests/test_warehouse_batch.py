@@ -9,8 +9,8 @@ from pettingzoo.test import parallel_api_test
 from envs import warehouse_v0
 from envs.warehouse import mdp, report
 from marl.evaluate import run_episodes
-from policies.fleet_planner import FleetPlanner
-from policies.planner import NearestStationPolicy, ValueIterationPolicy
+from policies.warehouse.fleet_planner import FleetPlanner
+from policies.warehouse.planner import NearestStationPolicy, ValueIterationPolicy
 
 
 def play(env, policy, seed=0, options=None, check=None):

@@ -14,7 +14,7 @@ import pytest
 
 from envs import warehouse_v0
 from envs.warehouse import kernels
-from policies.planner import NearestStationPolicy
+from policies.warehouse.planner import NearestStationPolicy
 
 CASES = {
     "garment, 8 robots": dict(layout="garment", n_robots=8),

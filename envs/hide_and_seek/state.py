@@ -1,6 +1,6 @@
 """The public state of a hide-and-seek episode, read-only, as a mixin of :class:`envs.hide_and_seek.hide_and_seek.HideAndSeekEnv`.
 
-Scripted players (:mod:`policies.scripted`), drawing and analysis tools read these
+Scripted players (:mod:`policies.hide_and_seek.scripted`), drawing and analysis tools read these
 properties, never the env's private fields; each is a copy, and each raises a clear
 RuntimeError before the first ``reset()`` (or after ``close()``).
 """

@@ -1,10 +1,10 @@
 """How a scripted hider moves a plank across a door with the pivot grab: geometry on the env's public state.
 
 With ``grab_joint="pivot"`` (v0's grab, and v1's before the weld; the weld's moves are
-:mod:`policies.plank_carrying`) the grab is a pivot joint at the agent's centre
+:mod:`policies.hide_and_seek.plank_carrying`) the grab is a pivot joint at the agent's centre
 (``envs.hide_and_seek.tools``), so how a held plank moves depends on where the agent took
 hold of it. Holding it by the middle of a long face, as
-:class:`policies.scripted.FortBuildingHiders` does, three moves work on
+:class:`policies.hide_and_seek.scripted.FortBuildingHiders` does, three moves work on
 ``hide_and_seek_v1`` with the pivot (measured; the reasons):
 
 - **push broadside**: driving towards the plank's centre pushes it flat ahead. Its floor

@@ -4,8 +4,8 @@ With the weld (:mod:`envs.hide_and_seek.tools`) a held plank keeps its angle to 
 holder's heading: it travels with the holder as one rigid piece, and each turn action
 swings it by ``turn_step`` about the holder's centre (lagging a step or two: the weld's
 torque is capped). That makes the fort a matter of bookkeeping rather than of friction
-(compare :mod:`policies.plank_handling`, the pivot grab's moves). The moves of
-:class:`WeldCarrying`, for :class:`policies.scripted.FortBuildingHiders`:
+(compare :mod:`policies.hide_and_seek.plank_handling`, the pivot grab's moves). The moves of
+:class:`WeldCarrying`, for :class:`policies.hide_and_seek.scripted.FortBuildingHiders`:
 
 - **enter**: a builder outside the room walks to the door by the plan and then straight in
   along the door's axis, pushing in a plank that lies in the doorway (it would otherwise
@@ -39,8 +39,8 @@ from marl.floorplan import cell_centre
 from marl.geometry import point_rectangle_distances
 
 from envs.hide_and_seek import forts
-from policies import plank_handling
-from policies.plank_handling import rotation, wrap
+from policies.hide_and_seek import plank_handling
+from policies.hide_and_seek.plank_handling import rotation, wrap
 
 #: Local points (units of the half extents) on a plank's outline that the sweep test checks.
 _OUTLINE = np.array(
@@ -60,7 +60,7 @@ def outline(centre, angle: float, half_extents) -> np.ndarray:
 
 
 class WeldCarrying:
-    """The weld moves of :class:`policies.scripted.FortBuildingHiders` (see the module docstring).
+    """The weld moves of :class:`policies.hide_and_seek.scripted.FortBuildingHiders` (see the module docstring).
 
     A mixin: it uses the builder's ``env``, ``_others_inside``, ``_slide``, ``_best_move`` and
     ``jobs``; each job keeps its weld's bookkeeping under ``"weld"`` (dropped when the grab is)."""

@@ -1,14 +1,14 @@
 """Behaviour cloning from scripted players: a warm start for the self-play recipe.
 
-The self-play recipe (:mod:`policies.selfplay`) learns forts from scratch and, at this
+The self-play recipe (:mod:`policies.hide_and_seek.selfplay`) learns forts from scratch and, at this
 machine's budget, plateaus well short of the scripted fort builders. A warm start answers
 a different question than emergence does: once a network *has* the fort skill, does PPO
 self-play keep it, and what do the seekers learn against it? So the two are reported apart,
 and a warm-started run says so in its ``run.json``.
 
 - :func:`collect_demonstrations` plays scripted teams (by default the fort builders against
-  the raiders, :mod:`policies.scripted`) on the env the recipe trains on, with the state
-  appended to each observation as in training (:func:`policies.selfplay.StateObservations`),
+  the raiders, :mod:`policies.hide_and_seek.scripted`) on the env the recipe trains on, with the state
+  appended to each observation as in training (:func:`policies.hide_and_seek.selfplay.StateObservations`),
   and keeps every agent's ``(observation, action, discounted return)`` of every step;
 - :func:`clone` fits a recipe model's actor to those actions (the log-likelihood of the
   demonstrated action, SB3's ``evaluate_actions``) and its critic to the returns (so that
@@ -45,14 +45,14 @@ class Demonstrations:
 
 def collect_demonstrations(env_fn, episodes: int, seed: int, gamma: float, hiders=None, seekers=None, learner=None,
                            progress: bool = True) -> Demonstrations:  # fmt: skip
-    """``episodes`` episodes of ``hiders`` against ``seekers`` (classes of :mod:`policies.scripted`;
+    """``episodes`` episodes of ``hiders`` against ``seekers`` (classes of :mod:`policies.hide_and_seek.scripted`;
     default the fort builders against the raiders) on ``env_fn()``, seeds ``seed, seed + 1, ...``.
 
     ``learner`` (a policy, e.g. the model being cloned): it plays the hiders, stochastically, while
     the scripted hiders still say what they would do at every step (their action is the label kept):
     DAgger's rounds, which teach the learner to recover from the states its own mistakes lead to."""
-    from policies.scripted import FortBuildingHiders, RaidingSeekers
-    from policies.selfplay import StateObservations
+    from policies.hide_and_seek.scripted import FortBuildingHiders, RaidingSeekers
+    from policies.hide_and_seek.selfplay import StateObservations
 
     check_integer_at_least("episodes", episodes, 1)
     check_number("gamma", gamma, 0.0, 1.0)

@@ -20,9 +20,9 @@ curriculum schedules and the emergence statistics logged as training goes.
   team, the hiders' return) into a :class:`policies.training.Curve` and TensorBoard.
 
 ``SelfPlayConfig(team_networks=True)`` gives each team its own hidden layers inside the
-same model (:mod:`policies.team_networks`), instead of one network with the team as a feature;
+same model (:mod:`policies.hide_and_seek.team_networks`), instead of one network with the team as a feature;
 ``SelfPlayConfig(pool_share=x)`` has the hiders of a share x of the arenas played by random play or past
-selves (:mod:`policies.opponent_pool`), so the seekers keep meeting more than today's hiders.
+selves (:mod:`policies.hide_and_seek.opponent_pool`), so the seekers keep meeting more than today's hiders.
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ def _state_critic_policy_class():
         def _build_mlp_extractor(self) -> None:
             if self.team_feature is None:
                 return super()._build_mlp_extractor()
-            from policies.team_networks import team_split_mlp_class
+            from policies.hide_and_seek.team_networks import team_split_mlp_class
 
             self.mlp_extractor = team_split_mlp_class()(
                 self.features_dim, self.net_arch, self.activation_fn, self.device, self.team_feature
@@ -132,7 +132,7 @@ class SelfPlayConfig(PPOConfig):
     8k-15k agent-steps per CPU-second (the emergence runs: docs/benchmarks.md); gamma 0.98 (a 50-step horizon: the 48 steps of play) and
     gae_lambda 0.95; the learning rate annealed linearly from ``learning_rate`` to ``final_learning_rate``;
     the entropy bonus from ``ent_coef`` to ``final_ent_coef``; net_arch: hidden layers of actor
-    and critic; team_networks: one set of those layers per team (:mod:`policies.team_networks`)
+    and critic; team_networks: one set of those layers per team (:mod:`policies.hide_and_seek.team_networks`)
     instead of one shared set with the team as an input (the default since the seventh emergence
     run: with the opponent pool below and one shared set, the seekers' training against the pool's
     hiders cost the curriculum's hiders their forts, 0.16 -> 0.05 within 4M agent-steps, before
@@ -194,7 +194,7 @@ class SelfPlayConfig(PPOConfig):
     not what wipes them.)
 
     pool_share: the share of arenas (the last ones, rounded: :attr:`pool_arenas`, among the
-    default-game arenas) that play the default game from the first step with hiders from an opponent pool (:mod:`policies.opponent_pool`): random
+    default-game arenas) that play the default game from the first step with hiders from an opponent pool (:mod:`policies.hide_and_seek.opponent_pool`): random
     play with probability ``pool_random_share``, else a frozen copy of the learner taken every
     ``pool_snapshot_every`` agent-steps; the learner's hiders there are not trained on, its
     seekers are. 0: pure self-play. The default 0.125 gives 2 of the 16 arenas, half of them
@@ -345,7 +345,7 @@ def selfplay_model(env_fn, config: SelfPlayConfig, seed: int = 0, tensorboard_lo
         vec = make_vec_env(lambda: StateObservations(env_fn()), config.n_envs, seed)
     extra = {}
     if config.pool_arenas:
-        from policies.opponent_pool import HiderPool, PoolRolloutBuffer
+        from policies.hide_and_seek.opponent_pool import HiderPool, PoolRolloutBuffer
 
         arenas = range(config.n_envs - config.pool_arenas, config.n_envs)
         vec = HiderPool(vec, probe, arenas, config.pool_random_share, seed=seed)
@@ -396,8 +396,8 @@ def base_envs(vec) -> list:
 
 
 def hider_pool(vec):
-    """The :class:`policies.opponent_pool.HiderPool` among ``vec``'s wrappers, or None."""
-    from policies.opponent_pool import HiderPool
+    """The :class:`policies.hide_and_seek.opponent_pool.HiderPool` among ``vec``'s wrappers, or None."""
+    from policies.hide_and_seek.opponent_pool import HiderPool
 
     while vec is not None:
         if isinstance(vec, HiderPool):
@@ -460,7 +460,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
     """
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from policies.opponent_pool import LEARNER
+    from policies.hide_and_seek.opponent_pool import LEARNER
 
     n_agents = len(vec_envs[0].possible_agents) if vec_envs else 1
 

@@ -11,7 +11,7 @@ with ``flag`` the observation's team feature (1 for a hider, 0 for a seeker), so
 sample's gradient reaches only its own team's layers; the output layers that SB3 puts on
 top (action logits, value) read that concatenation, so their weights split the same
 way and only their biases are shared. It is a drop-in for SB3's ``MlpExtractor``:
-:class:`policies.selfplay.StateCriticPolicy` uses it when given ``team_feature``
+:class:`policies.hide_and_seek.selfplay.StateCriticPolicy` uses it when given ``team_feature``
 (the recipe's ``SelfPlayConfig(team_networks=True)``). One SB3 model, one ``policy.zip``:
 ``marl eval`` and the run folder work as for the shared network, while each team learns
 with its own parameters (the Adam optimizer is one, its moments per parameter).

@@ -1,6 +1,6 @@
 """Windowed cooperative A* on a floor plan: space-time search against a reservation table.
 
-The search behind :class:`policies.fleet_planner.FleetPlanner` (after D. Silver,
+The search behind :class:`policies.warehouse.fleet_planner.FleetPlanner` (after D. Silver,
 "Cooperative Pathfinding", AIIDE 2005: WHCA*). Robots plan one after another, in
 priority order; each plans a path of at most ``window`` steps through space *and
 time* that avoids what the robots before it have reserved, then reserves it:

@@ -1,6 +1,6 @@
 """Shortest paths round the boxes as well as the walls, on a grid finer than the floor plan.
 
-:class:`policies.scripted.RaidingSeekers` follow the plan's cells, which know the walls only:
+:class:`policies.hide_and_seek.scripted.RaidingSeekers` follow the plan's cells, which know the walls only:
 a plank standing between a raider and a hider stops the raider, which presses on it and never
 looks round it (``tests/test_scripted.py`` sets up that scene). :class:`BoxPaths` plans on
 cells of ``RESOLUTION`` metres instead, free where an agent's disc touches no wall and no box

@@ -2,7 +2,7 @@
 
 :class:`FleetPlanner` is what real warehouse fleets run, in its textbook form
 (windowed hierarchical cooperative A*, D. Silver, "Cooperative Pathfinding",
-AIIDE 2005; the search lives in :mod:`policies.cooperative_astar`). Every env step:
+AIIDE 2005; the search lives in :mod:`policies.warehouse.cooperative_astar`). Every env step:
 
 1. **Goals.** An empty robot heads for Cutting (``C``), a loaded one for Makeup
    (``M``): any station cell of that kind, entered (the env picks up and
@@ -46,7 +46,7 @@ possible: a livelock in a plan where two boosted robots each block the other's
 only way out, e.g. two robots meeting head-on in a dead-end corridor with no
 pocket within the window (no planner can solve that one either).
 
-State access: like :class:`policies.planner.ValueIterationPolicy` it reads the
+State access: like :class:`policies.warehouse.planner.ValueIterationPolicy` it reads the
 env's public state (``env.robot_cells``, ``env.loaded``, ``env.plan``,
 ``env.config.slip`` and, for the batch task, ``env.parts_waiting``) after each
 ``reset`` / ``step``; ``act`` must be called with observations of that env.
@@ -65,7 +65,7 @@ from marl.files import write_atomic
 from marl.floorplan import DROP, PICKUP
 from marl.validation import check_number
 from policies.base import Policy, check_policy_file
-from policies.cooperative_astar import SpaceTimeGrid, reserve
+from policies.warehouse.cooperative_astar import SpaceTimeGrid, reserve
 
 FORMAT = "marl-arena fleet planner v1"
 

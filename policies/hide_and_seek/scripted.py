@@ -12,15 +12,15 @@ observation dict:
   (through doors) to the nearest hider and faces it: it raids the room. The plan knows the
   walls only, so a box in its way stops it.
 - :class:`RaidingAroundBoxes`: raiders that also go round the boxes as they stand (a finer
-  grid: :mod:`policies.box_paths`), so only a shelter that closes the way in keeps them out.
+  grid: :mod:`policies.hide_and_seek.box_paths`), so only a shelter that closes the way in keeps them out.
 - :class:`HidingHiders`: each hider walks into the hiders' room, to a cell as far from
   its doors as possible, and stays there facing a wall.
 - :class:`FortBuildingHiders`: one hider per door grabs a plank by the middle of a long
   face, turns it along the door's wall, pushes it flat against the wall beside the door
   and, once the other hiders are in, slides it across the door and locks it (the moves and
-  their physics: :mod:`policies.plank_handling`); the other hiders hide in the room. With
+  their physics: :mod:`policies.hide_and_seek.plank_handling`); the other hiders hide in the room. With
   the weld grab (``grab_joint="weld"``) the builder carries the plank instead, turning it
-  with its own turns (:mod:`policies.plank_carrying`).
+  with its own turns (:mod:`policies.hide_and_seek.plank_carrying`).
 
 They are the yardsticks of the evaluation (``marl eval``: trained hiders against each
 scripted seeker team and the other way round) and of the game itself: the ranking
@@ -38,8 +38,8 @@ from marl.floorplan import cell_centre
 from marl.geometry import point_rectangle_distances
 
 from envs.hide_and_seek import forts
-from policies import box_paths, plank_handling
-from policies.plank_carrying import WeldCarrying
+from policies.hide_and_seek import box_paths, plank_handling
+from policies.hide_and_seek.plank_carrying import WeldCarrying
 
 #: Distance (m) within which a waypoint counts as reached.
 ARRIVED = 0.15
@@ -98,7 +98,7 @@ class _Team:
         """Where to head next on the shortest 4-connected path over the plan from ``position`` to
         ``goal``. A point in a wall cell (with thin walls an agent can stand in one, against the
         wall) counts as in the free cell beside it on its side of the wall
-        (:func:`policies.plank_handling.free_cell_near`): heading straight for a hider there
+        (:func:`policies.hide_and_seek.plank_handling.free_cell_near`): heading straight for a hider there
         would press on the wall for good."""
         plan, walls = self.env.plan, self.env.arena.static_boxes
         here, there = plank_handling.free_cell_near(plan, position, walls), plank_handling.free_cell_near(plan, goal, walls)
@@ -164,7 +164,7 @@ class RaidingSeekers(_Team):
 
 class RaidingAroundBoxes(RaidingSeekers):
     """Raiders that go round the boxes too: each seeker takes the shortest way, past walls and
-    the boxes as they stand, to the nearest hider it can reach (:mod:`policies.box_paths`), and
+    the boxes as they stand, to the nearest hider it can reach (:mod:`policies.hide_and_seek.box_paths`), and
     faces it. Where the boxes leave no way to any hider (a locked plank across the door) it
     raids as :class:`RaidingSeekers` do, pressing on the plank along the plan's path.
 
@@ -229,7 +229,7 @@ class HidingHiders(_Team):
 class FortBuildingHiders(WeldCarrying, HidingHiders):
     """One hider per door pushes a plank flat across it and locks it once every hider is inside.
 
-    The plan (:mod:`policies.plank_handling` gives the physics behind each move):
+    The plan (:mod:`policies.hide_and_seek.plank_handling` gives the physics behind each move):
 
     1. *Jobs*, once per episode: for each door, the hider, plank and long face with the
        cheapest job (walk to that face + turn the plank + push it to the door); the other
@@ -248,7 +248,7 @@ class FortBuildingHiders(WeldCarrying, HidingHiders):
     Every step starts again from the public state (positions, angles, velocities from
     ``state()``), so a knock or a slip is corrected, not compounded.
 
-    With ``env.config.grab_joint == "weld"`` steps 2-4 are :class:`policies.plank_carrying.WeldCarrying`'s:
+    With ``env.config.grab_joint == "weld"`` steps 2-4 are :class:`policies.hide_and_seek.plank_carrying.WeldCarrying`'s:
     in through the door along its axis, grip as above, then turn the held plank by whole turn
     steps (it swings about the builder, so the way round that clears the walls is chosen, or the
     plank is first carried where it can swing), carry it to the parking spot or across the door,
