@@ -141,7 +141,7 @@ def test_state_and_fort_need_a_reset_and_the_versions_and_wrappers():
 
     fresh = parallel_env()
     for read in (lambda: fresh.state(), lambda: fresh.fort_now):
-        with pytest.raises(RuntimeError, match="the env has no episode yet"):
+        with pytest.raises(RuntimeError, match=r"called before reset\(\) \(or after close\(\)\); call reset\(\) first$"):
             read()
     assert parallel_env().metadata["name"] == "hide_and_seek_v1"
     assert parallel_env_v0().metadata["name"] == "hide_and_seek_v0"
@@ -195,7 +195,7 @@ def test_holding_a_box_is_one_grab_and_locking_it_shows_in_infos_and_state():
 def test_state_needs_a_reset_with_its_own_name():
     with pytest.raises(RuntimeError) as error:
         parallel_env().state()
-    assert str(error.value) == "state(): the env has no episode yet (or was closed); call reset() first"
+    assert str(error.value) == "state() called before reset() (or after close()); call reset() first"
 
 
 def test_frames_follow_the_plan_of_each_episode_and_v0_draws_walls_by_cell():

@@ -295,7 +295,7 @@ def test_state_is_the_unmasked_scene():
 def test_properties_before_reset_say_what_to_call():
     env = hide_and_seek_v1.parallel_env()
     for name in ("agent_positions", "box_locks", "holding", "sees_agents", "box_positions", "fort_now"):
-        with pytest.raises(RuntimeError, match=rf"{name}: the env has no episode yet .*call reset\(\) first"):
+        with pytest.raises(RuntimeError, match=rf"^{name} called before reset\(\) \(or after close\(\)\); call reset\(\) first$"):
             getattr(env, name)
     with pytest.raises(RuntimeError, match="call reset"):
         env.state()

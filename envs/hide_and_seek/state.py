@@ -16,10 +16,6 @@ TEAMS = ("hider", "seeker")
 class PublicState:
     """The read-only state properties (see the module docstring)."""
 
-    def _require_reset(self, what: str) -> None:
-        if self.arena is None:
-            raise RuntimeError(f"{what}: the env has no episode yet (or was closed); call reset() first")
-
     @property
     def agent_positions(self) -> np.ndarray:
         """(N, 2) agent centres in metres, a copy."""
