@@ -124,85 +124,34 @@ StateCriticPolicy = _state_critic_policy_class()
 
 @dataclass(frozen=True)
 class SelfPlayConfig(PPOConfig):
-    """PPO hyper-parameters for hide_and_seek_v1's 80-step episodes on a 2-core CPU: the fields of
-    :class:`policies.ppo.PPOConfig` (their meaning there) with the recipe's defaults, and its schedules.
+    """PPO hyper-parameters and schedules of hide_and_seek_v1's self-play recipe (the emergence benchmark).
 
-    n_envs 16 arenas (each one slot per agent), n_steps 80 per arena per rollout (one episode),
-    minibatch 1,280 (a quarter of the rollout), 4 epochs: on the batched vector env this trains at
-    8k-15k agent-steps per CPU-second (the emergence runs: docs/benchmarks.md); gamma 0.98 (a 50-step horizon: the 48 steps of play) and
-    gae_lambda 0.95; the learning rate annealed linearly from ``learning_rate`` to ``final_learning_rate``;
-    the entropy bonus from ``ent_coef`` to ``final_ent_coef``; net_arch: hidden layers of actor
-    and critic; team_networks: one set of those layers per team (:mod:`policies.hide_and_seek.team_networks`)
-    instead of one shared set with the team as an input (the default since the seventh emergence
-    run: with the opponent pool below and one shared set, the seekers' training against the pool's
-    hiders cost the curriculum's hiders their forts, 0.16 -> 0.05 within 4M agent-steps, before
-    any default-game arena had joined; with a set per team they held 0.12-0.15: docs/benchmarks.md).
+    The fields of :class:`policies.ppo.PPOConfig` mean what they mean there; the defaults here are
+    the recipe's: 16 arenas x 80 steps per rollout (one episode), minibatch 1,280, 4 epochs,
+    gamma 0.98 (a horizon of about the 48 play steps), hidden layers 128-128. Why each default is
+    what it is, with the runs that set it: ``docs/experiments/2026-12-emergence.md``.
 
-    curriculum: ``(knob, start, end)`` triples, or ``(knob, start, end, share)``: each knob the
-    env lists in its ``knobs`` goes linearly from ``start`` to ``end`` over the first ``share``
-    (default ``curriculum_share``) of training, set on every arena at the start of each rollout,
-    so the last part trains on the default game the evaluation plays. The defaults start a short
-    push from a fort and move the start back to the default game (why: docs/benchmarks.md, the
-    emergence runs and pilots): hiders in their room (``hider_room_probability`` 1 -> 0 over
-    70%), a plank in front of the door (``box_at_door_probability`` 1 -> 0 over 70%), 0.12 to
-    0.2 m off its covering pose at first, then further and further (``box_door_distance``
-    0.2 -> 4 m over 50%, never closer than ``box_door_min_distance`` 0.12 m: the fort test
-    passes a plank up to 0.10 m off its pose, so from 0.12 m locking it where it lies is never a
-    fort and only a push pays; the fourth run started at 0.05-0.15 m, where locking at once was a
-    fort in half the episodes, and learned little else: docs/benchmarks.md, "After the fourth
-    run"), a hider starting just behind that plank, facing the door (``hider_behind_box_probability``
-    1 -> 0 over 50%: in a pilot that start learned forts about twice as fast, 0.23-0.32 by 3.5-4M
-    agent-steps against 0.06 at 6M; near-random play makes a fort from it at 0.2 m in 16% of
-    episodes), and a reward for a fort at the end of preparation (``fort_bonus`` 30 -> 0 over 80%), so
-    that pushing a plank home and locking it are worth learning before the seekers are good
-    enough to punish an unlocked door. (No ``door_shaping``: from starts this close to the
-    goal, most pushes move a plank away, so the shaping taught the pilots to leave the planks
-    alone; a bonus of 10 was too weak to be found.)
-
-    curriculum_gate: ``(record key, threshold, episodes)`` or None: the curriculum's clock runs
-    only while the mean of that figure (:data:`EPISODE_FIGURES`) over the last ``episodes``
-    finished episodes is at least ``threshold``, so the start moves away from the goal only as
-    fast as the hiders keep up (a reverse curriculum); None: the clock is training's own.
-    The default holds it while fewer than 15% of the last 400 episodes ended preparation as a fort:
-    from the recipe's start (0.12-0.2 m) a pilot's forts were 0.01 until 5M agent-steps and
-    0.14-0.16 at 8.6-9M, so the clock waits for the push to be learned (docs/benchmarks.md).
-
-    default_game_share: the share of arenas (the last ones, rounded) that play the curriculum's
-    end (the default game) once the curriculum's clock has run ``default_game_clock`` agent-steps
-    (and at least one), so the seekers learn to chase hiders who start anywhere while the rest
-    follow the curriculum; the gate reads only the curriculum arenas' episodes. (With them from
-    the first step, the hiders never took to locking; joining at the gate's first opening, they
-    came in with forts still at 0.1-0.3 and the forts fell to 0.03. Joining at 2M of clock they
-    still cost the curriculum its forts for a long while: 0.12-0.15 -> 0.00-0.03 for 13M
-    agent-steps in the fifth run and for 30M in the sixth, where a pilot without them held
-    0.06-0.15 over the same stretch: docs/benchmarks.md.) The default 0.125 makes the
-    default-game arenas exactly the opponent pool's (``pool_share``), so the learner's hiders
-    train on the curriculum alone and its seekers on both. (Seed 0, the first 10M agent-steps:
-    with 0.25, the pool's 2 arenas and 2 where the learner's hiders played the default game, the
-    curriculum's forts sagged to 0.10-0.12 and its clock ran 3.1M; with 0.125 they held
-    0.16-0.19 and the clock ran 6.8M. The eighth run, with 0.125, ran it 18.2M of 26.1M, and
-    its seed 1 likewise: docs/benchmarks.md.)
-
-    advantage_groups: standardise the advantages of the curriculum arenas' steps and of the
-    default-game arenas' steps apart (each to mean 0, standard deviation 1) after each rollout,
-    before SB3's own per-minibatch normalisation, so that the default game's wide returns (a
-    hider seen or not for 48 steps) do not shrink the curriculum's narrower ones (the fort
-    bonus): the idea of per-task normalisation in multi-task RL (PopArt, Hessel et al. 2019)
-    applied to the advantages. False (the default): SB3's normalisation only. (A pilot with it,
-    seed 0 of the sixth run's recipe: the curriculum's forts fell from 0.12 to 0.01 within 2M
-    agent-steps of the default-game arenas joining, as without it; so the advantages' scale is
-    not what wipes them.)
-
-    pool_share: the share of arenas (the last ones, rounded: :attr:`pool_arenas`, among the
-    default-game arenas) that play the default game from the first step with hiders from an opponent pool (:mod:`policies.hide_and_seek.opponent_pool`): random
-    play with probability ``pool_random_share``, else a frozen copy of the learner taken every
-    ``pool_snapshot_every`` agent-steps; the learner's hiders there are not trained on, its
-    seekers are. 0: pure self-play. The default 0.125 gives 2 of the 16 arenas, half of them
-    random play, a snapshot every 2M agent-steps. (Why: in the sixth run, pure self-play, the
-    seekers held random hiders to 0.11 hidden at 20-25M agent-steps, then specialised on the
-    trained hiders and let random ones stay hidden 0.56 at the end; in the seventh, with the pool
-    and team_networks, they held them to 0.07-0.16 at every checkpoint, 0.07 at the end, in two
-    seeds: docs/benchmarks.md.)
+    final_learning_rate: the learning rate falls linearly from ``learning_rate`` to this over the budget.
+    final_ent_coef: the entropy bonus falls linearly from ``ent_coef`` to this over the budget.
+    curriculum: ``(knob, start, end)`` or ``(knob, start, end, share)`` per curriculum knob of the
+        env (its ``knobs``): linear from start to end over the first ``share`` (default
+        ``curriculum_share``) of the curriculum's clock, set on every curriculum arena at each rollout.
+    curriculum_share: the share of the clock over which a knob without its own share reaches its end.
+    curriculum_gate: ``(record key, threshold, episodes)``: the clock runs only while the mean of that
+        figure (:data:`EPISODE_FIGURES`) over the last ``episodes`` curriculum episodes is at least
+        ``threshold`` (a reverse curriculum); None: the clock is training's own agent-steps.
+    default_game_share: the share of arenas (the last ones) that play the default game once the
+        clock has run ``default_game_clock`` agent-steps; the gate reads only the other arenas.
+    default_game_clock: agent-steps of clock before the default-game arenas start.
+    team_networks: one set of hidden layers per team (:mod:`policies.hide_and_seek.team_networks`)
+        instead of one shared set with the team as an input.
+    advantage_groups: standardise the curriculum arenas' and the default-game arenas' advantages
+        apart after each rollout (before SB3's per-minibatch normalisation).
+    pool_share: the share of arenas (the last ones, among the default-game arenas) whose hiders
+        are an opponent pool (:mod:`policies.hide_and_seek.opponent_pool`) playing the default
+        game from the first step; the learner trains only its seekers there. 0: pure self-play.
+    pool_random_share: the chance that a pool episode's hiders are random play, else a past snapshot.
+    pool_snapshot_every: agent-steps between the snapshots of the learner the pool keeps.
     """
 
     n_envs: int = 16
