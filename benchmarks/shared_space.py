@@ -36,6 +36,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from envs.warehouse.config import WarehouseConfig  # noqa: E402
+from envs.warehouse import layouts as warehouse_layouts  # noqa: E402
 from marl import floorplan  # noqa: E402
 from marl.arena import Arena  # noqa: E402
 from marl.files import write_json  # noqa: E402
@@ -55,12 +56,12 @@ def tiled_plan(plan: floorplan.FloorPlan, k: int) -> tuple[floorplan.FloorPlan, 
         for j in range(across):
             if len(offsets) < k:
                 offsets.append((i * (plan.height + 1), j * (plan.width + 1)))
-    return floorplan.parse(rows, name=f"{plan.name} x{k}"), offsets
+    return floorplan.parse(rows, name=f"{plan.name} x{k}", extra_chars=warehouse_layouts.CHARS), offsets
 
 
 def build(cfg: WarehouseConfig, k: int, shared: bool) -> list[Arena]:
     plan = cfg.plan
-    spawn = plan.cells(floorplan.ROBOT_SPAWN)[: cfg.n_robots]
+    spawn = plan.cells(warehouse_layouts.ROBOT_SPAWN)[: cfg.n_robots]
     if not shared:
         arenas = [Arena(plan, dt=cfg.dt) for _ in range(k)]
         for arena in arenas:

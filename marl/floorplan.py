@@ -1,11 +1,11 @@
-"""Text floor plans: one character a cell, shared by every env and the MDP layer.
+"""Text floor plans: one character a cell, the format every env and the MDP layer share.
 
-A floor plan is a list of equal-length rows, top row first. Characters:
-
-``.`` floor, ``#`` wall or rack (static obstacle), ``C`` pickup station
-(Cutting department), ``M`` drop station (Makeup department), ``R`` robot
-spawn, ``H`` / ``S`` hider / seeker spawn, ``B`` box. Grid-world specs add
-their own terminal characters (see :mod:`marl.gridworld`).
+A floor plan is a list of equal-length rows, top row first. The core knows two
+characters, ``.`` floor and ``#`` wall (a static obstacle); each env adds its own
+(the warehouse's stations and robot spawns, hide-and-seek's team spawns and boxes: see
+``envs/<env>/layouts.py``) through ``extra_chars``, and names its own built-in plans
+(:func:`load` resolves a name against the table an env passes). Grid-world specs add
+their terminal characters the same way (see :mod:`marl.gridworld`).
 
 Coordinates: a cell is ``(row, col)`` with row 0 at the top. In the world
 (metres, one cell = 1 m) the centre of cell ``(row, col)`` is
@@ -17,6 +17,7 @@ with a boundary wall, so a plan need not draw its own border.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -24,15 +25,9 @@ import numpy as np
 
 WALL = "#"
 FLOOR = "."
-PICKUP = "C"
-DROP = "M"
-ROBOT_SPAWN = "R"
-HIDER_SPAWN = "H"
-SEEKER_SPAWN = "S"
-BOX = "B"
 
-#: Characters every plan may use.
-BASE_CHARS = frozenset({WALL, FLOOR, PICKUP, DROP, ROBOT_SPAWN, HIDER_SPAWN, SEEKER_SPAWN, BOX})
+#: Characters every plan may use; an env adds its own (``FloorPlan.extra_chars``).
+BASE_CHARS = frozenset({WALL, FLOOR})
 
 #: The four grid neighbours as (d_row, d_col), in the order north, south, west, east.
 NEIGHBOUR_OFFSETS = ((-1, 0), (1, 0), (0, -1), (0, 1))
@@ -44,8 +39,10 @@ Cell = tuple[int, int]
 class FloorPlan:
     """A parsed, validated floor plan.
 
-    Build one with :func:`parse` (text) or :func:`builtin` (a named default);
-    the constructor validates ``rows`` itself, so a hand-built plan is checked too.
+    Build one with :func:`parse` (text) or :func:`load` (a layout argument: a name from an
+    env's table, text or rows); the constructor validates ``rows`` itself, so a hand-built
+    plan is checked too. ``extra_chars``: the characters beyond ``.`` and ``#`` the plan's
+    env gives a meaning (its stations, spawns, boxes).
     """
 
     rows: tuple[str, ...]
@@ -191,74 +188,25 @@ def parse(text: str | list[str] | tuple[str, ...], name: str = "custom", extra_c
     return FloorPlan(tuple(lines), name=name, extra_chars=frozenset(extra_chars))
 
 
-# --- built-in layouts -------------------------------------------------------------
+def load(layout: str | list[str] | tuple[str, ...] | FloorPlan, builtins: Mapping[str, str] | None = None,
+         extra_chars: str = "") -> FloorPlan:
+    """Resolve an env's ``layout`` argument: a FloorPlan, a name from the env's table ``builtins``
+    (name -> plan text), or plan text/rows, parsed with the env's ``extra_chars``.
 
-_BUILTIN: dict[str, str] = {
-    # The teaching case: the course's 3 x 4 grid with one obstacle at (2, 2)
-    # (column 2, row 2 counted from the bottom left), Cutting top left,
-    # Makeup top right, one robot waking up bottom left.
-    "tiny": """
-        C..M
-        .#..
-        R...
-    """,
-    # The garment factory: Cutting on the west wall, Makeup on the east wall,
-    # four racks in between with aisles, eight spawn cells in the middle bay.
-    "garment": """
-        ....................
-        C..................M
-        C..######..######..M
-        C..................M
-        C..RRRR......RRRR..M
-        C..................M
-        C..######..######..M
-        C..................M
-        ....................
-    """,
-    # Room for scaling: 48 spawn cells, four departments, long racks.
-    "large": """
-        ..................................
-        C................................M
-        C..##########......##########....M
-        C................................M
-        C..RRRRRRRRRRRR....RRRRRRRRRRRR..M
-        C................................M
-        C..##########......##########....M
-        C................................M
-        C..RRRRRRRRRRRR....RRRRRRRRRRRR..M
-        C................................M
-        C..##########......##########....M
-        C................................M
-        ..................................
-    """,
-}
-
-
-def builtin_names() -> tuple[str, ...]:
-    """Names of the built-in layouts, sorted."""
-    return tuple(sorted(_BUILTIN))
-
-
-def builtin(name: str) -> FloorPlan:
-    """The built-in layout called ``name``; a clear error lists the known names."""
-    if name not in _BUILTIN:
-        raise ValueError(f"layout: unknown layout {name!r}; built-in layouts are {list(builtin_names())}")
-    return parse(_BUILTIN[name], name=name)
-
-
-def load(layout: str | list[str] | tuple[str, ...] | FloorPlan) -> FloorPlan:
-    """Resolve a ``layout`` argument: a FloorPlan, a built-in name, or plan text/rows.
-
-    A one-line string is a built-in name unless it is made only of plan
-    characters (``"C..M"`` is a one-row plan; ``"garmnet"`` an unknown name).
+    A one-line string is a built-in name unless it is made only of plan characters
+    (``"C..M"`` is a one-row warehouse plan; ``"garmnet"`` an unknown name, whose error lists
+    the names the env knows).
     """
     if isinstance(layout, FloorPlan):
         return layout
+    builtins = {} if builtins is None else builtins
     if isinstance(layout, str) and "\n" not in layout.strip():
         text = layout.strip()
-        if text in _BUILTIN or not text or not set(text) <= BASE_CHARS:
-            return builtin(text)
-    return parse(layout)
+        if text in builtins:
+            return parse(builtins[text], name=text, extra_chars=extra_chars)
+        if not text or not set(text) <= BASE_CHARS | set(extra_chars):
+            raise ValueError(f"layout: unknown layout {text!r}; built-in layouts are {sorted(builtins)}")
+    return parse(layout, extra_chars=extra_chars)
 
 
 def thin_wall_rectangles(plan: FloorPlan, thickness: float) -> np.ndarray:

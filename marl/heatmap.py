@@ -13,7 +13,7 @@ collision counts once on each robot's cell, as the env's collision figures do.
 policy: occupancy (% of steps a robot is on the cell) and collisions begun per
 1,000 env steps. Each column shares one colour scale across policies, so the
 rows compare directly. The panels are :mod:`marl.valuemap` panels (the same
-colour ramp, walls and station outlines as the value maps of ``marl solve``).
+colour ramp, walls and the env's station outlines as the value maps of ``marl solve``).
 """
 
 from __future__ import annotations
@@ -39,6 +39,8 @@ class TrafficRecorder:
     """
 
     plan: FloorPlan
+    #: Cell character -> outline colour on the map (an env's stations), see :class:`marl.valuemap.Panel`.
+    outlines: dict = field(default_factory=dict)
     occupancy: np.ndarray = field(init=False)
     collisions: np.ndarray = field(init=False)
     steps: int = field(init=False, default=0)
@@ -101,9 +103,9 @@ def draw_traffic(recorders: dict[str, TrafficRecorder], scale: int = 40) -> Imag
     """Occupancy (left) and collisions (right) of each named recorder, one row per name."""
     if not recorders:
         raise ValueError("recorders: need at least one policy's traffic to draw")
-    left = [Panel(f"{name}: robot on cell, % of steps", r.plan, r.occupancy_percent(), _no_actions(r.plan))
+    left = [Panel(f"{name}: robot on cell, % of steps", r.plan, r.occupancy_percent(), _no_actions(r.plan), outlines=r.outlines)
             for name, r in recorders.items()]  # fmt: skip
-    right = [Panel(f"{name}: collisions / 1,000 steps", r.plan, r.collisions_per_1000_steps(), _no_actions(r.plan))
+    right = [Panel(f"{name}: collisions / 1,000 steps", r.plan, r.collisions_per_1000_steps(), _no_actions(r.plan), outlines=r.outlines)
              for name, r in recorders.items()]  # fmt: skip
     images = [draw_panels(left, scale=scale), draw_panels(right, scale=scale)]
     out = Image.new("RGB", (sum(i.width for i in images), max(i.height for i in images)), BACKGROUND)

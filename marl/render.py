@@ -10,14 +10,14 @@ interrupted dump never leaves a half-written frame behind.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw
 
 from marl.files import write_atomic
-from marl.floorplan import DROP, PICKUP, WALL, FloorPlan
+from marl.floorplan import WALL, FloorPlan
 
 #: Pixels per metre (per cell) in rendered frames.
 DEFAULT_SCALE = 32
@@ -25,13 +25,12 @@ DEFAULT_SCALE = 32
 FLOOR_RGB = (236, 236, 230)
 GRID_RGB = (214, 214, 206)
 WALL_RGB = (70, 72, 80)
-PICKUP_RGB = (120, 170, 235)  # Cutting department
-DROP_RGB = (130, 205, 140)  # Makeup department
-LOAD_RGB = (245, 190, 60)  # a garment part being carried
+LOAD_RGB = (245, 190, 60)  # the mark of an agent carrying something (a warehouse robot's part)
 CONTACT_RGB = (230, 40, 40)
-#: Robot colours: none may be mistaken for a station (Cutting blue, Makeup green), the carried
-#: part (gold) or the red collision dot; each lies at least 40 CIELAB units (Delta E 1976)
-#: from those, 30 from the floor and walls (tests/test_frame_legend.py measures it).
+#: Agent colours: none may be mistaken for the carried mark (gold), the red contact dot or an
+#: env's station colours (the warehouse's Cutting blue and Makeup green); each lies at least 40
+#: CIELAB units (Delta E 1976) from those, 30 from the floor and walls (tests/test_frame_legend.py
+#: measures it).
 ROBOT_PALETTE = (
     (150, 90, 160),
     (143, 89, 2),
@@ -48,25 +47,19 @@ CAPTION_TEXT_RGB = (30, 30, 30)
 #: Height (pixels) of one line of a caption band.
 CAPTION_LINE = 14
 
-#: The warehouse legend: (what, colour, shape) for :func:`with_caption`.
-WAREHOUSE_LEGEND = (
-    ("Cutting (pick up)", PICKUP_RGB, "square"),
-    ("Makeup (deliver)", DROP_RGB, "square"),
-    ("part carried", LOAD_RGB, "square"),
-    ("collision", CONTACT_RGB, "dot"),
-)
-
-_CELL_COLOURS = {WALL: WALL_RGB, PICKUP: PICKUP_RGB, DROP: DROP_RGB}
+#: Cell colours of a plan with no colours of its own: walls dark, everything else floor.
+WALL_COLOURS = {WALL: WALL_RGB}
 
 
-def draw_floor(plan: FloorPlan, scale: int = DEFAULT_SCALE) -> Image.Image:
-    """The static layer: floor, grid lines, walls/racks and stations."""
+def draw_floor(plan: FloorPlan, scale: int = DEFAULT_SCALE, cell_colours: Mapping[str, tuple[int, int, int]] = WALL_COLOURS) -> Image.Image:
+    """The static layer: floor, grid lines, and each cell in its character's colour from
+    ``cell_colours`` (an env adds its stations to the walls; other cells are floor)."""
     image = Image.new("RGB", (plan.width * scale, plan.height * scale), FLOOR_RGB)
     draw = ImageDraw.Draw(image)
     for r, row in enumerate(plan.rows):
         for c, ch in enumerate(row):
             box = (c * scale, r * scale, (c + 1) * scale - 1, (r + 1) * scale - 1)
-            draw.rectangle(box, fill=_CELL_COLOURS.get(ch, FLOOR_RGB), outline=GRID_RGB)
+            draw.rectangle(box, fill=cell_colours.get(ch, FLOOR_RGB), outline=GRID_RGB)
     return image
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from marl.floorplan import DROP, PICKUP, WALL, FloorPlan
+from marl.floorplan import WALL, FloorPlan
 from marl.files import write_atomic
 
 #: Anchors of a viridis-like ramp, low to high.
@@ -23,7 +23,6 @@ RAMP = np.array([(68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253
 WALL_RGB = (60, 62, 70)
 BACKGROUND = (255, 255, 255)
 TEXT_RGB = (20, 20, 20)
-STATION_OUTLINE = {PICKUP: (40, 90, 200), DROP: (30, 140, 60)}
 TERMINAL_OUTLINE = (200, 30, 30)
 
 #: Unit direction (dx, dy) in image coordinates (y down) per action name.
@@ -39,6 +38,8 @@ class Panel:
     values: np.ndarray
     actions: list[list[str | None]]
     terminals: set = field(default_factory=set)  # cells outlined as terminal
+    #: Cell character -> outline colour: an env's stations (e.g. the warehouse's Cutting and Makeup).
+    outlines: dict = field(default_factory=dict)
 
 
 def colour(value: float, low: float, high: float) -> tuple[int, int, int]:
@@ -105,7 +106,7 @@ def draw_panels(panels: list[Panel], scale: int = 56) -> Image.Image:
                     draw.rectangle(box, fill=WALL_RGB)
                     continue
                 fill = colour(value, low, high)
-                outline = TERMINAL_OUTLINE if (r, c) in panel.terminals else STATION_OUTLINE.get(ch, (255, 255, 255))
+                outline = TERMINAL_OUTLINE if (r, c) in panel.terminals else panel.outlines.get(ch, (255, 255, 255))
                 draw.rectangle(box, fill=fill, outline=outline, width=3 if outline != (255, 255, 255) else 1)
                 ink = _text_colour(fill)
                 cx, cy = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from envs.warehouse import layouts as warehouse_layouts
 from marl import floorplan as fp
 from marl.arena import AgentSpec, Arena
 from marl.geometry import ray_box_distances, ray_circle_distances
@@ -104,7 +105,7 @@ def test_ray_fan_matches_single_ray_geometry_in_a_corridor():
 def test_compiled_ray_kernel_matches_numpy():
     from marl import kernels
 
-    plan = fp.builtin("garment")
+    plan = warehouse_layouts.builtin("garment")
     arena = Arena(plan, dt=0.03)
     rng = np.random.default_rng(11)
     cells = [plan.free_cells[i] for i in rng.choice(len(plan.free_cells), 8, replace=False)]

@@ -7,6 +7,7 @@ import pytest
 
 from envs import warehouse_v0
 from marl import plots
+from envs.warehouse import drawing
 from marl import render as rendering
 
 
@@ -26,8 +27,8 @@ def delta_e(a, b) -> float:
 
 @pytest.mark.parametrize("colour", rendering.ROBOT_PALETTE)
 def test_robot_colours_cannot_be_mistaken_for_stations_parts_or_collisions(colour):
-    for name in ("PICKUP_RGB", "DROP_RGB", "LOAD_RGB", "CONTACT_RGB"):
-        assert delta_e(colour, getattr(rendering, name)) >= 40, name
+    for name, source in (("PICKUP_RGB", drawing), ("DROP_RGB", drawing), ("LOAD_RGB", rendering), ("CONTACT_RGB", rendering)):
+        assert delta_e(colour, getattr(source, name)) >= 40, name
     for name in ("FLOOR_RGB", "WALL_RGB"):
         assert delta_e(colour, getattr(rendering, name)) >= 30, name
     others = [c for c in rendering.ROBOT_PALETTE if c != colour]
@@ -55,7 +56,7 @@ def test_frames_carry_a_caption_band_with_a_legend_below_the_floor():
     assert len(band) >= rendering.CAPTION_LINE  # a band below the plan ...
     colours = {tuple(c) for c in band.reshape(-1, 3)}
     assert rendering.CAPTION_RGB in colours and rendering.CAPTION_TEXT_RGB in colours  # ... with text
-    for _, colour, _ in rendering.WAREHOUSE_LEGEND:
+    for _, colour, _ in drawing.LEGEND:
         assert colour in colours  # ... and a swatch of every legend entry
     assert (band.reshape(-1, 3) != rendering.CAPTION_RGB).any(axis=1).mean() < 0.5  # mostly background
 

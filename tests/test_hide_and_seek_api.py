@@ -5,6 +5,7 @@ import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 from envs import hide_and_seek_v0
+from envs.warehouse import layouts as warehouse_layouts
 
 OPEN_PLAN = """
     H.......S
@@ -13,11 +14,14 @@ OPEN_PLAN = """
     H.......S
 """
 
+GARMENT_FLOOR = [row.replace("C", ".").replace("M", ".").replace("R", ".") for row in warehouse_layouts.LAYOUTS["garment"].split()]
+
 ENV_KWARGS = [
     pytest.param({"layout": "quadrant"}, id="quadrant-2v2"),
     pytest.param({"layout": "rooms", "max_cycles": 60}, id="rooms-2v2"),
     pytest.param({"layout": OPEN_PLAN, "n_hiders": 1, "n_seekers": 2, "n_boxes": 1, "max_cycles": 40}, id="text-plan-1v2"),
-    pytest.param({"layout": "garment", "n_hiders": 3, "n_seekers": 2, "n_boxes": 0, "n_rays": 8, "max_cycles": 40}, id="garment-3v2-no-boxes"),
+    # The warehouse's garment floor (its racks as walls) drawn as a hide-and-seek plan: each env names only its own layouts.
+    pytest.param({"layout": GARMENT_FLOOR, "n_hiders": 3, "n_seekers": 2, "n_boxes": 0, "n_rays": 8, "max_cycles": 40}, id="garment-3v2-no-boxes"),
     pytest.param({"n_hiders": 1, "n_seekers": 1, "n_rays": 0, "vision_range": 3.0, "max_cycles": 30}, id="1v1-no-rays-short-sight"),
 ]
 

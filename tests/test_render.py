@@ -6,6 +6,7 @@ import numpy as np
 from PIL import Image
 
 from envs import warehouse_v0
+from envs.warehouse import drawing
 from marl import render as rendering
 from marl.files import write_atomic
 
@@ -46,7 +47,7 @@ def test_frames_show_walls_stations_and_robots():
     env, fs = frames(0)
     frame = fs[-1]
     colours = {tuple(c) for c in frame.reshape(-1, 3)}
-    assert rendering.WALL_RGB in colours and rendering.PICKUP_RGB in colours and rendering.DROP_RGB in colours
+    assert rendering.WALL_RGB in colours and drawing.PICKUP_RGB in colours and drawing.DROP_RGB in colours
     for i in range(4):
         assert rendering.robot_colour(i) in colours
     assert frame.std() > 10  # not blank

@@ -41,7 +41,7 @@ class BeaconEnv(ArenaEnv):
     def __init__(self, **kwargs):
         self.config = self._build_config(BeaconConfig, kwargs)
         self.render_mode = self.config.render_mode
-        self.plan = floorplan.load(self.config.layout)
+        self.plan = floorplan.load(self.config.layout, {"tiny": "C..M\n.#..\nR..."}, extra_chars="CMR")
         self._beacon = np.array(floorplan.cell_centre(self.plan.cells("M")[0]))
         self._set_agents([f"walker_{i}" for i in range(self.config.n_walkers)])
         self.observation_layout = ObservationLayout.of(("position", 2), ("to_beacon", 2))

@@ -11,7 +11,7 @@ import pytest
 
 from envs import warehouse_v0
 from marl.arena import AgentSpec, thinnest_wall
-from marl.floorplan import load
+from envs.warehouse.layouts import resolve as load
 
 
 def wall_clearance(env) -> np.ndarray:

@@ -1,11 +1,11 @@
 """The warehouse's station rules: pick up / deliver on entering, the delivery potential."""
 
 from envs.warehouse.stations import after_move, delivery_potential
-from marl import floorplan as fp
+from envs.warehouse import layouts
 
 
 def test_delivery_potential_counts_the_path_left_in_the_cycle():
-    plan = fp.builtin("tiny")
+    plan = layouts.builtin("tiny")
     empty, loaded = delivery_potential(plan)
     # Shortest Cutting -> Makeup path on tiny: 3 cells along the top row.
     assert empty[2, 0] == -(2 + 3) and empty[0, 0] == -3
@@ -14,7 +14,7 @@ def test_delivery_potential_counts_the_path_left_in_the_cycle():
 
 
 def test_after_move_picks_on_entering_cutting_and_delivers_on_entering_makeup():
-    plan = fp.builtin("tiny")  # C..M / .#.. / R...
+    plan = layouts.builtin("tiny")  # C..M / .#.. / R...
     assert after_move(plan, (0, 1), False, (0, 0)) == (True, False)  # enters Cutting empty: picks up
     assert after_move(plan, (0, 1), True, (0, 0)) == (True, False)  # enters Cutting loaded: nothing
     assert after_move(plan, (0, 2), True, (0, 3)) == (False, True)  # enters Makeup loaded: delivers

@@ -43,7 +43,8 @@ import numpy as np
 from marl import floorplan
 from marl.validation import check_number, is_number
 from marl.arena import AgentSpec, BoxSpec
-from marl.floorplan import BOX, HIDER_SPAWN, SEEKER_SPAWN, FloorPlan
+from envs.hide_and_seek.layouts import BOX, HIDER_SPAWN, SEEKER_SPAWN
+from marl.floorplan import FloorPlan
 
 from envs.hide_and_seek import layouts
 

@@ -1,8 +1,8 @@
-"""Floor plans of ``hide_and_seek_v0``: the fixed ``quadrant`` room and the per-seed ``rooms`` generator.
+"""Floor plans of hide-and-seek: its characters, the fixed ``quadrant`` room and the per-seed ``rooms`` generator.
 
-Both names belong to this env (:func:`resolve` knows them; the core's table of
-built-in plans is left alone, so which layouts exist never depends on what was
-imported first); the warehouse's built-in plans work here too. ``rooms`` is not one plan but
+Beyond the core's ``.`` floor and ``#`` wall (:mod:`marl.floorplan`), a hide-and-seek plan
+has ``H`` / ``S`` hider / seeker spawn cells and ``B`` box cells. Both names belong to this
+env (:func:`resolve` knows them). ``rooms`` is not one plan but
 a family: :func:`rooms_plan` draws a fresh one from the episode's generator
 at every reset, always of the same size and with the same number of free
 cells, so observation scaling and spawn-count checks do not depend on the seed.
@@ -15,7 +15,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from marl import floorplan
-from marl.floorplan import FLOOR, HIDER_SPAWN, WALL, FloorPlan
+from marl.floorplan import FLOOR, WALL, FloorPlan
+
+HIDER_SPAWN = "H"
+SEEKER_SPAWN = "S"
+BOX = "B"
+#: The characters a hide-and-seek plan adds to the core's floor and wall.
+CHARS = HIDER_SPAWN + SEEKER_SPAWN + BOX
 
 #: A 5 x 5 room in the top-left corner of a 12 x 12 arena, one door (row 2) in its
 #: east wall. Hiders spawn inside (``H``), seekers outside (``S``); two box cells
@@ -61,7 +67,7 @@ def rooms_plan(rng: np.random.Generator, size: int = ROOMS_SIZE) -> FloorPlan:
     grid[int(rng.integers(row + 1, size)), col] = FLOOR
     grid[row, int(rng.integers(0, col))] = FLOOR
     grid[row, int(rng.integers(col + 1, size))] = FLOOR
-    return floorplan.parse(["".join(r) for r in grid], name=ROOMS)
+    return floorplan.parse(["".join(r) for r in grid], name=ROOMS, extra_chars=CHARS)
 
 
 def resolve(layout, rng: np.random.Generator | None = None) -> FloorPlan:
@@ -69,14 +75,12 @@ def resolve(layout, rng: np.random.Generator | None = None) -> FloorPlan:
     name = layout.strip() if isinstance(layout, str) else None
     if name == ROOMS:
         return rooms_plan(np.random.default_rng(0) if rng is None else rng)
-    if name in LAYOUTS:
-        return floorplan.parse(LAYOUTS[name], name=name)
-    if name is not None and "\n" not in name and name not in floorplan.builtin_names():
+    if name is not None and "\n" not in name and name not in LAYOUTS and not set(name) <= floorplan.BASE_CHARS | set(CHARS):
         raise ValueError(
-            f"layout: unknown layout {layout!r}; layouts are {[ROOMS, *LAYOUTS, *floorplan.builtin_names()]}, "
-            f"a floor plan as text, or a FloorPlan"
+            f"layout: unknown layout {layout!r}; layouts are {[ROOMS, *LAYOUTS]}, "
+            f"a floor plan as text (characters {''.join(sorted(floorplan.BASE_CHARS | set(CHARS)))!r}), or a FloorPlan"
         )
-    return floorplan.load(layout)
+    return floorplan.load(layout, LAYOUTS, CHARS)
 
 
 # --- the hiders' room and its doors (hide_and_seek_v1) -------------------------------------
@@ -167,7 +171,7 @@ def find_room(plan: FloorPlan) -> Room | None:
     closed = [list(row) for row in plan.rows]
     for door in doors:
         closed[door.cell[0]][door.cell[1]] = WALL
-    closed_plan = floorplan.parse(["".join(row) for row in closed], name=plan.name)
+    closed_plan = floorplan.parse(["".join(row) for row in closed], name=plan.name, extra_chars=CHARS)
     candidates = []
     for r, c in closed_plan.cells(WALL):
         for dr, dc in floorplan.NEIGHBOUR_OFFSETS:
@@ -195,4 +199,4 @@ def with_random_doors(plan: FloorPlan, room: Room, rng: np.random.Generator) -> 
             chosen.append((r, c))
     for r, c in chosen:
         grid[r][c] = FLOOR
-    return floorplan.parse(["".join(row) for row in grid], name=plan.name)
+    return floorplan.parse(["".join(row) for row in grid], name=plan.name, extra_chars=CHARS)

@@ -22,7 +22,8 @@ import math
 import numpy as np
 
 from marl.geometry import point_rectangle_distances
-from marl.floorplan import BOX, HIDER_SPAWN, SEEKER_SPAWN, FloorPlan, cell_centre
+from envs.hide_and_seek.layouts import BOX, HIDER_SPAWN, SEEKER_SPAWN
+from marl.floorplan import FloorPlan, cell_centre
 
 from envs.hide_and_seek import forts
 

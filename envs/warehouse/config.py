@@ -5,10 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
-from marl import floorplan
+from envs.warehouse import layouts
 from marl.validation import check_number
 from marl.arena import AgentSpec, check_substep_travel
-from marl.floorplan import DROP, PICKUP, ROBOT_SPAWN, FloorPlan
+from envs.warehouse.layouts import DROP, PICKUP, ROBOT_SPAWN
+from marl.floorplan import FloorPlan
 from marl.motion import DEFAULT_SLIP, check_slip
 
 RENDER_MODES = ("rgb_array",)
@@ -140,7 +141,7 @@ class WarehouseConfig:
 
     @cached_property
     def plan(self) -> FloorPlan:
-        return floorplan.load(self.layout)
+        return layouts.resolve(self.layout)
 
     @property
     def spawn_cells(self) -> list[tuple[int, int]]:

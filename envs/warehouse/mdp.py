@@ -36,7 +36,8 @@ from scipy.sparse.csgraph import breadth_first_order
 from envs.warehouse.config import WarehouseConfig
 from envs.warehouse.stations import after_move, delivery_potential
 from marl import motion
-from marl.floorplan import ROBOT_SPAWN, Cell, FloorPlan
+from envs.warehouse.layouts import ROBOT_SPAWN
+from marl.floorplan import Cell, FloorPlan
 from marl.mdp import MDP, reaching, relative_value_iteration, value_iteration
 
 ACTION_NAMES: tuple[str, ...] = tuple(a.name.lower() for a in motion.Action)

@@ -15,6 +15,7 @@ import numpy as np
 
 from envs.warehouse.mdp import batch_reference, upper_reference
 from marl.evaluate import markdown_table
+from envs.warehouse import drawing
 from marl.heatmap import TrafficRecorder
 
 #: The headline figure of an episode: (key, axis label).
@@ -108,7 +109,7 @@ def batch_table(rows: dict[str, dict], reference: dict | None) -> str:
 
 def traffic_recorder(env) -> TrafficRecorder:
     """Counts where the robots of ``env`` stand and collide, step by step (:mod:`marl.heatmap`)."""
-    return TrafficRecorder(env.plan)
+    return TrafficRecorder(env.plan, outlines=drawing.STATION_OUTLINES)
 
 
 def curve_references(evaluation: dict) -> dict[str, float]:

@@ -13,7 +13,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from marl.floorplan import ROBOT_SPAWN, FloorPlan
+from envs.warehouse.layouts import ROBOT_SPAWN
+from marl.floorplan import FloorPlan
 from marl.validation import is_number
 
 

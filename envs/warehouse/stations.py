@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from marl.floorplan import DROP, PICKUP, Cell, FloorPlan
+from envs.warehouse.layouts import DROP, PICKUP
+from marl.floorplan import Cell, FloorPlan
 
 
 def after_move(plan: FloorPlan, cell: Cell, loaded: bool, nxt: Cell) -> tuple[bool, bool]:

@@ -87,14 +87,15 @@ import numpy as np
 from gymnasium import spaces
 
 from marl import kernels
-from marl import render as rendering
 from marl.arena import Arena
 from marl.sensing import RayFan
-from marl.floorplan import DROP, PICKUP, cell_centre
+from envs.warehouse.layouts import DROP, PICKUP
+from marl.floorplan import cell_centre
 from marl.motion import OFFSET_XY, sample_directions
 
 from envs.base import ArenaEnv, ObservationLayout, aec, needs_reset
 from envs.vector import ArenaVectorEnv
+from envs.warehouse import drawing
 from envs.warehouse import kernels as step_kernels
 from envs.warehouse.batch import WarehouseBatch
 from envs.warehouse.config import RENDER_MODES, WarehouseConfig
@@ -505,13 +506,9 @@ class WarehouseEnv(ArenaEnv):
 
     def _draw(self) -> np.ndarray:
         if self._floor_image is None:
-            self._floor_image = rendering.draw_floor(self.plan)
-        frame = rendering.draw_agents(
-            self._floor_image, self._positions, self.arena.radii, self._loaded, self.arena.contact_points
-        )
-        kpis = self.kpis()
-        status = (f"step {self._step_count}/{self.config.max_cycles}", f"deliveries {kpis['deliveries']}", f"collisions {kpis['collisions']}")
-        return rendering.with_caption(frame, status, rendering.WAREHOUSE_LEGEND)
+            self._floor_image = drawing.floor(self.plan)
+        return drawing.frame(self._floor_image, self._positions, self.arena.radii, self._loaded, self.arena.contact_points,
+                             self._step_count, self.config.max_cycles, self.kpis())  # fmt: skip
 
 
 def _is_numeric(action) -> bool:

@@ -62,7 +62,7 @@ from pathlib import Path
 import numpy as np
 
 from marl.files import write_atomic
-from marl.floorplan import DROP, PICKUP
+from envs.warehouse.layouts import DROP, PICKUP
 from marl.validation import check_number
 from policies.base import Policy, check_policy_file
 from policies.warehouse.cooperative_astar import SpaceTimeGrid, reserve

@@ -27,7 +27,7 @@ import numpy as np
 
 from marl import motion
 from envs.warehouse.mdp import DEFAULT_GAMMA, WarehouseMDP, extract
-from marl.floorplan import DROP, PICKUP
+from envs.warehouse.layouts import DROP, PICKUP
 from marl.mdp import SolveResult, policy_iteration, value_iteration
 from marl.files import write_atomic
 from policies.base import Policy, check_policy_file
