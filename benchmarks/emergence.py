@@ -35,28 +35,34 @@ opponent is added, say): its evaluations, and its targets where ``--work`` still
 Phases, read off the smoothed curves: *chasing* ends where the hidden fraction is
 lowest; *shelter* ends where the fort rate (or, with no fort, the hidden fraction)
 peaks after it; *final* is the last checkpoint.
+
+The training loop (resumable) and the reading of its curve (phases, targets, GIFs, the scripted
+table) are :mod:`policies.hide_and_seek.emergence`; this script adds the command line and writes
+the run folder.
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
-import time
 from dataclasses import asdict, replace
-from datetime import datetime
+from datetime import datetime, timezone
 from pathlib import Path
 
-import numpy as np
-from tqdm import tqdm
-
 ROOT = Path(__file__).resolve().parents[1]
-for folder in (ROOT, ROOT / "benchmarks"):
-    if str(folder) not in sys.path:
-        sys.path.insert(0, str(folder))
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
 
-from envs.hide_and_seek.config import GRAB_JOINTS  # noqa: E402
-from marl.files import read_json, write_json  # noqa: E402
-from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, hider_pool, schedules, selfplay_model  # noqa: E402
+from envs.hide_and_seek.config import GRAB_JOINTS, SPAWN_KNOBS  # noqa: E402
+from marl.files import read_json, write_json, write_text  # noqa: E402
+from marl.runs import RunDir  # noqa: E402
+from policies.hide_and_seek.emergence import (CURVE_BIN, CURVE_POINTS, POOL_GROUPS, TARGETS, binned, checkpoints, chunk_agent_steps, gif,  # noqa: E402
+                                              learner_episodes, phase_gifs, phases, plot_curves, plot_targets, scripted_markdown,
+                                              scripted_table, smoothing_window, split, target_curve, targets_markdown, train)  # fmt: skip
+from policies.hide_and_seek.selfplay import SelfPlayConfig  # noqa: E402
+from policies.ppo import SharedPPO  # noqa: E402
+from policies.training import TrainSpec  # noqa: E402
 
 ENV_KWARGS: dict = {}  # hide_and_seek_v1's defaults: the quadrant, 2 v 2, 2 planks, 80 steps
 
@@ -67,52 +73,129 @@ def env_fn(**extra):
     return hide_and_seek_v1.parallel_env(**ENV_KWARGS, **extra)
 
 
-def train(args, config: SelfPlayConfig):
-    """Train (or continue) in ``args.work`` until the budget or the time cap; a checkpoint per chunk
-    (``chunks/policy_<agent-steps>.zip``, then ``progress.json``: the curve, the curriculum's clock
-    and, with an opponent pool, its snapshots' files in ``pool/`` and the next snapshot's agent-step,
-    all read back on a resume). Returns the trained SB3 model."""
-    import torch
-    from stable_baselines3 import PPO
+# --- the run folder ----------------------------------------------------------------------------
 
-    import emergence_report  # beside this file
 
-    torch.set_num_threads(1)
+def write(args, config, env_fn, env_kwargs: dict) -> None:
+    work, out = Path(args.work), RunDir(Path(args.out))
+    out.root.mkdir(parents=True, exist_ok=True)
+    progress = read_json(work / "progress.json", "progress")
+    records = progress["curve"]
+    chunks = checkpoints(work)
+    window = smoothing_window(records)
+    curve_bin = max(CURVE_BIN, -(-len(records) // CURVE_POINTS))
+    marks = phases(records, window)
+    spec = TrainSpec(env="hide_and_seek", env_kwargs=dict(env_kwargs), algo="ppo", seed=args.seed, steps=progress["agent_steps"],
+                     eval_episodes=args.eval_episodes, gif_steps=80)  # fmt: skip
+    shutil.copyfile(chunks[-1], out.policy)
+    write_json(out.run_json, {"spec": asdict(spec), "selfplay": progress["configs"][-1]["selfplay"] if progress.get("configs") else asdict(config),
+                              "selfplay_history": progress.get("configs", []),
+                              "created": datetime.now(timezone.utc).isoformat(),
+                              "note": "trained by benchmarks/emergence.py (policies.hide_and_seek.selfplay); marl eval reads it"})  # fmt: skip
+    plot_curves(out.root / "curves.png", records, marks, window)
+
+    def checkpoint_at(step: int) -> Path:
+        return min(chunks, key=lambda p: abs(chunk_agent_steps(p) - step))
+
+    picks = {name: checkpoint_at(step) for name, step in marks.items()}
+    gifs = phase_gifs(picks)
+    for name, entry in gifs.items():
+        if "shared_with" in entry:
+            # No file of its own: one left by an earlier report into this folder would contradict the metrics.
+            (out.root / f"phase_{name}.gif").unlink(missing_ok=True)
+        else:
+            gif(SharedPPO.load(picks[name]), lambda **kw: env_fn(**kw), out.root / entry["gif"], 20_000 + args.seed)
+    # The same match-ups where the game is easier for a fort: hiders starting in their room, and
+    # the start the curriculum had reached when training ended (its knobs but the reward bonus).
+    last = next((r for r in reversed(records) if r.get("curriculum_arena", True)), records[-1])
+    reached = {k: last[k] for k in SPAWN_KNOBS if k in last}
+    evaluation = write_evaluations(out.root, spec, SharedPPO.load(out.policy), args.eval_episodes, reached)
+    write_targets(out.root, chunks, env_fn, args.target_episodes, args.target_checkpoints, 30_000 + args.seed, marks)
+    scripted = write_scripted(out.root, env_fn, args.scripted_episodes)
+    # The opponent pool's episodes (their hiders were not the learner's) binned apart.
+    groups = split(records)
+    pools = {opponent: groups[name] for opponent, name in POOL_GROUPS.items() if name in groups}
+    write_json(out.metrics, {
+        "agent_steps": progress["agent_steps"], "train_seconds": progress.get("train_seconds"),
+        "agent_steps_per_second": progress["agent_steps"] / progress["train_seconds"] if progress.get("train_seconds") else None,
+        "phases": marks, "phase_gifs": gifs, "smoothing_window": window,
+        "curve_bin": curve_bin, "curve": binned(learner_episodes(records), curve_bin),
+        **({"pool_curves": {opponent: binned(group, curve_bin) for opponent, group in pools.items()}} if pools else {}),
+        "evaluation": {k: v for k, v in evaluation.items() if k != "table"},
+    })  # fmt: skip
+    print(evaluation["table"])
+    print(scripted_markdown(scripted))
+
+
+def write_evaluations(root: Path, spec: TrainSpec, policy, episodes: int, reached: dict) -> dict:
+    """``policy``'s evaluation (``marl eval``'s match-ups, ``episodes`` each) into ``root``:
+    ``evaluation.md`` / ``.json`` on ``spec``'s game, ``evaluation_hiders_in_room.*`` with the
+    hiders spawned in their room and ``evaluation_curriculum_end.*`` at ``reached`` (the spawn
+    knobs where the curriculum stood); returns the first evaluation."""
+    from marl.app.training import evaluate_run
+    from envs.hide_and_seek import report
+
+    evaluation = evaluate_run(spec, policy, episodes)
+    write_text(root / "evaluation.md", evaluation["table"] + "\n")
+    write_json(root / "evaluation.json", report.as_json(evaluation["rows"]))
+    for name, extra in {"hiders_in_room": {"hider_spawn": "room"}, "curriculum_end": reached}.items():
+        variant = evaluate_run(replace(spec, env_kwargs={**spec.env_kwargs, **extra}), policy, episodes)
+        write_text(root / f"evaluation_{name}.md", f"env: {extra}\n\n" + variant["table"] + "\n")
+        write_json(root / f"evaluation_{name}.json", {"env_kwargs": extra, **report.as_json(variant["rows"])})
+    return evaluation
+
+
+def write_targets(root: Path, chunks: list[Path], env_fn, episodes: int, count: int, seed: int, marks: dict) -> list[dict]:
+    """The targets over training (:func:`target_curve` of ``chunks``) into ``root``: ``targets.json``,
+    ``targets.md`` and ``targets.png`` (``marks``: the phase ends drawn on it)."""
+    points = target_curve(chunks, env_fn, episodes, count, seed)
+    plot_targets(root / "targets.png", points, marks)
+    write_json(root / "targets.json", {"episodes": episodes, "targets": [dict(zip(("label", "matchup", "figure", "bound", "sense"), t)) for t in TARGETS],
+                                       "checkpoints": points})  # fmt: skip
+    write_text(root / "targets.md", targets_markdown(points, episodes) + "\n")
+    return points
+
+
+def reevaluate(args, env_fn) -> None:
+    """Evaluate the run folder ``args.out`` again as the code stands (after a scripted opponent
+    was added, say), leaving training's curves and GIFs as they are: its evaluations (the same
+    variants, the curriculum's end read back from ``evaluation_curriculum_end.json``) and the
+    evaluation in ``metrics.json``; and, where ``args.work`` still holds the run's checkpoints
+    (its ``progress.json`` at the folder's agent-steps), the targets over training."""
+    from marl.app.training import load_run
+
+    out = RunDir(Path(args.out))
+    spec, policy = load_run(out.root)
+    reached = read_json(out.root / "evaluation_curriculum_end.json", "evaluation_curriculum_end")["env_kwargs"]
+    evaluation = write_evaluations(out.root, spec, policy, args.eval_episodes, reached)
+    if out.metrics.is_file():  # a report cut short after its targets has none
+        metrics = read_json(out.metrics, "metrics")
+        write_json(out.metrics, {**metrics, "evaluation": {k: v for k, v in evaluation.items() if k != "table"}})
     work = Path(args.work)
-    chunks = work / "chunks"
-    chunks.mkdir(parents=True, exist_ok=True)
-    progress = work / "progress.json"
-    saved = read_json(progress, "progress") if progress.exists() else {"curve": [], "train_seconds": 0.0}
-    records: list = saved["curve"]
-    # Every recipe this training folder has run with, from the agent-step it took over (a resume
-    # may change the recipe, e.g. --default-game-share; the report keeps them in run.json).
-    configs: list = saved.get("configs", [])
-    if not configs or configs[-1]["selfplay"] != asdict(config):
-        configs.append({"from_agent_steps": saved.get("agent_steps", 0), "selfplay": asdict(config)})
-    model, vec = selfplay_model(env_fn, config, seed=args.seed, tensorboard_log=str(work / "tb"))
-    latest = emergence_report.checkpoints(work)
-    if latest:
-        model = PPO.load(latest[-1], env=vec, device="cpu")
-        model.tensorboard_log = str(work / "tb")
-    pool, pool_folder, saved_pool = hider_pool(vec), work / "pool", saved.get("pool", {})
-    if latest and pool is not None:
-        pool.load(pool_folder, saved_pool.get("snapshots", []), model)
-    records = [r for r in records if r["agent_steps"] <= model.num_timesteps]
-    envs = base_envs(vec)
-    t0 = time.perf_counter()
-    bar = tqdm(total=args.steps, initial=model.num_timesteps, unit="agent-step", desc="self-play", mininterval=30)
-    callback = schedules(config, args.steps, records, bar, envs, clock=saved.get("curriculum_clock", 0),
-                         next_snapshot=saved_pool.get("next_snapshot") if latest else None)  # fmt: skip
-    while model.num_timesteps < args.steps and time.perf_counter() - t0 < 60 * args.minutes:
-        model.learn(min(args.chunk, args.steps - model.num_timesteps), callback=callback, reset_num_timesteps=False, tb_log_name="ppo")
-        model.save(chunks / f"policy_{model.num_timesteps}.zip")
-        elapsed = time.perf_counter() - t0
-        pooled = {"pool": {"snapshots": pool.save(pool_folder), "next_snapshot": callback.next_snapshot}} if pool is not None else {}
-        write_json(progress, {"agent_steps": model.num_timesteps, "curriculum_clock": callback.clock, "configs": configs,
-                              "curve": records, "train_seconds": saved["train_seconds"] + elapsed, **pooled})  # fmt: skip
-        print(f"[{datetime.now():%H:%M:%S}] {model.num_timesteps:,} agent-steps, {elapsed / 60:.1f} min", flush=True)
-    bar.close()
-    return model
+    progress = read_json(work / "progress.json", "progress") if (work / "progress.json").is_file() else None
+    if progress is not None and progress["agent_steps"] == spec.steps:
+        records = progress["curve"]
+        marks = phases(records, smoothing_window(records))
+        write_targets(out.root, checkpoints(work), env_fn, args.target_episodes, args.target_checkpoints, 30_000 + spec.seed, marks)
+    else:
+        print(f"targets over training left as they are: {work} does not hold this run's checkpoints")
+    print(evaluation["table"])
+
+
+def write_scripted(root: Path, env_fn, episodes: int) -> dict:
+    """The scripted players' tables into ``root``: ``scripted.json`` / ``.md`` (the env's own
+    spawns) and ``scripted_hiders_in_room.json`` / ``.md`` (``hider_spawn="room"``, v0's start);
+    returns the first."""
+    tables = {}
+    for name, extra in (("scripted", {}), ("scripted_hiders_in_room", {"hider_spawn": "room"})):
+        table = scripted_table(lambda extra=extra, **kw: env_fn(**extra, **kw), episodes)
+        write_json(root / f"{name}.json", table)
+        write_text(root / f"{name}.md", scripted_markdown(table) + "\n")
+        tables[name] = table
+    return tables["scripted"]
+
+
+# --- the command ---------------------------------------------------------------------------------
 
 
 def main(argv=None) -> int:
@@ -148,13 +231,11 @@ def main(argv=None) -> int:
     parser.add_argument("--evaluation-only", action="store_true",
                         help="evaluate the run folder --out again as the code stands (and its targets over training where --work holds its checkpoints); curves and GIFs stay")
     args = parser.parse_args(argv)
-    import emergence_report  # beside this file
-
     if args.scripted_only:
-        emergence_report.write_scripted(Path(args.out), env_fn, args.scripted_episodes)
+        write_scripted(Path(args.out), env_fn, args.scripted_episodes)
         return 0
     if args.evaluation_only:
-        emergence_report.reevaluate(args, env_fn)
+        reevaluate(args, env_fn)
         return 0
     key, _, episodes = SelfPlayConfig.curriculum_gate
     config = SelfPlayConfig(team_networks=args.team_networks, default_game_share=args.default_game_share, advantage_groups=args.advantage_groups,
@@ -166,9 +247,9 @@ def main(argv=None) -> int:
     if args.grab_joint is not None:
         ENV_KWARGS["grab_joint"] = args.grab_joint
     if not args.report_only:
-        train(args, config)
+        train(args.work, config, env_fn, steps=args.steps, chunk=args.chunk, seed=args.seed, minutes=args.minutes)
 
-    emergence_report.write(args, config, env_fn, ENV_KWARGS)
+    write(args, config, env_fn, ENV_KWARGS)
     return 0
 
 

@@ -4,7 +4,7 @@
         --out benchmarks/results/two_node_ray.json
 
 Needs root, ``ip netns`` and ``unshare``, and the extras ``train`` and ``distributed``. The
-cluster is :class:`ray_netns.TwoNodeCluster`: a Ray head at 10.77.15.1 and a worker node at
+cluster is :class:`policies.rllib_netns.TwoNodeCluster`: a Ray head at 10.77.15.1 and a worker node at
 10.77.15.2, each in its own network and PID namespace, joined by a veth pair, token
 authentication, the ports of docs/distributed.md. Every case builds a fresh cluster and
 runs ``marl train warehouse --backend rllib --address 10.77.15.1:6379 --env-runners 2``
@@ -44,8 +44,11 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import ray_netns  # noqa: E402  (the cluster harness beside this file)
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from policies import rllib_netns  # noqa: E402  (the cluster harness)
 
 CASES = ("one_node", "two_nodes", "worker_lost", "head_lost")
 ROBOTS, MAX_CYCLES, ROLLOUT_ENV_STEPS = 4, 500, 1024
@@ -53,13 +56,13 @@ ROBOTS, MAX_CYCLES, ROLLOUT_ENV_STEPS = 4, 500, 1024
 
 def train_args(out: Path, steps: int, robots: int, extra: tuple = ()) -> list[str]:
     return [
-        "train", "warehouse", "--backend", "rllib", "--address", ray_netns.ADDRESS, "--env-runners", "2",
+        "train", "warehouse", "--backend", "rllib", "--address", rllib_netns.ADDRESS, "--env-runners", "2",
         "--envs-per-runner", "2", "--steps", str(steps), "--out", str(out), "--layout", "garment",
         "--robots", str(robots), "--max-cycles", str(MAX_CYCLES), "--eval-episodes", "2", "--gif-steps", "50", *extra,
     ]
 
 
-def _placement(cluster: ray_netns.TwoNodeCluster) -> dict[str, list[str]]:
+def _placement(cluster: rllib_netns.TwoNodeCluster) -> dict[str, list[str]]:
     """Every env runner of the training job: the node addresses it ran on, in order."""
     history = cluster.runner_history()
     return {actor: [e["node_ip"] for e in entries if e["state"] == "ALIVE"] for actor, entries in history.items()}
@@ -76,7 +79,7 @@ def _metrics(out: Path) -> dict:
 
 
 def run_plain(case: str, steps: int, robots: int) -> dict:
-    with ray_netns.TwoNodeCluster(head_cpus=2, worker_cpus=2, worker=case == "two_nodes") as cluster:
+    with rllib_netns.TwoNodeCluster(head_cpus=2, worker_cpus=2, worker=case == "two_nodes") as cluster:
         out = cluster.workdir / "run"
         t0 = time.time()
         train = cluster.marl(*train_args(out, steps, robots))
@@ -99,7 +102,7 @@ def run_plain(case: str, steps: int, robots: int) -> dict:
 def run_worker_lost(steps: int, robots: int, kill_at: float) -> dict:
     per_iteration = ROLLOUT_ENV_STEPS * robots
     kill_steps = max(per_iteration, int(steps * kill_at) // per_iteration * per_iteration)
-    with ray_netns.TwoNodeCluster(head_cpus=2, worker_cpus=2) as cluster:
+    with rllib_netns.TwoNodeCluster(head_cpus=2, worker_cpus=2) as cluster:
         out = cluster.workdir / "run"
         t0 = time.time()
         train = cluster.marl(*train_args(out, steps, robots))
@@ -110,7 +113,7 @@ def run_worker_lost(steps: int, robots: int, kill_at: float) -> dict:
             raise RuntimeError(f"worker_lost: marl train failed ({code}):\n{train.stderr[-3000:]}")
         history = cluster.runner_history()
         restarted = [e for entries in history.values() for e in entries if e["restarts"] > 0 and e["state"] == "ALIVE"]
-        dead = cluster.node_death_time(ray_netns.WORKER_IP)
+        dead = cluster.node_death_time(rllib_netns.WORKER_IP)
         times = [t for t, s in train.progress if s > 0]
         after = [t for t in times if t > killed]
         before = _iteration_seconds([p for p in train.progress if p[0] <= killed])
@@ -135,7 +138,7 @@ def run_worker_lost(steps: int, robots: int, kill_at: float) -> dict:
 def run_head_lost(steps: int, robots: int) -> dict:
     per_iteration = ROLLOUT_ENV_STEPS * robots
     every = max(per_iteration, steps // 4)
-    with ray_netns.TwoNodeCluster(head_cpus=2, worker_cpus=2) as cluster:
+    with rllib_netns.TwoNodeCluster(head_cpus=2, worker_cpus=2) as cluster:
         out = cluster.workdir / "run"
         train = cluster.marl(*train_args(out, steps, robots, ("--checkpoint-every", str(every))))
         first_checkpoint = -(-every // per_iteration) * per_iteration
@@ -194,7 +197,7 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--out", default="benchmarks/results/two_node_ray.json")
     args = parser.parse_args(argv)
-    reason = ray_netns.netns_unavailable()
+    reason = rllib_netns.netns_unavailable()
     if reason:
         print(f"two_node_ray: {reason}", file=sys.stderr)
         return 2

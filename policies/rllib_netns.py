@@ -1,7 +1,10 @@
 """A real two-node Ray cluster on one Linux machine: two network namespaces joined by a veth pair.
 
-Used by ``benchmarks/two_node_ray.py`` and ``tests/test_two_node_ray.py``; needs root (or
-CAP_SYS_ADMIN + CAP_NET_ADMIN), ``ip netns`` (iproute2) and ``unshare`` (util-linux).
+The harness of ``benchmarks/two_node_ray.py`` and ``tests/test_two_node_ray.py``, and a way to try
+the two-node recipe of ``docs/distributed.md`` on one machine; needs root (or CAP_SYS_ADMIN +
+CAP_NET_ADMIN), ``ip netns`` (iproute2) and ``unshare`` (util-linux), and Ray (the ``distributed``
+extra) on the nodes. It imports nothing of the project: the nodes and the drivers it starts
+(``marl train --backend rllib --address ...``) do.
 
 What :class:`TwoNodeCluster` builds:
 
@@ -60,7 +63,10 @@ NODE_PORTS = [
 ]
 NAME_PATTERN = re.compile(r"^m2n-(\d+)-(head|worker)$")
 RAY_CLI = str(Path(sys.executable).with_name("ray"))
+#: The folder that holds the project's packages, put on the nodes' PYTHONPATH.
 REPO = Path(__file__).resolve().parent.parent
+#: This module, run as the monitor (``python -m policies.rllib_netns --watch ADDRESS``).
+MODULE = "policies.rllib_netns"
 
 
 def netns_unavailable() -> str | None:
@@ -334,7 +340,7 @@ class TwoNodeCluster:
         self.stale_removed = remove_stale_namespaces()
         self._make_namespaces()
         self.nodes["head"] = self._node("head", [f"--head", f"--port={GCS_PORT}", f"--num-cpus={self.head_cpus}", "--include-dashboard=false"])
-        self.monitor = self.run([sys.executable, str(Path(__file__).resolve()), "--watch", ADDRESS], role="head")
+        self.monitor = self.run([sys.executable, "-m", MODULE, "--watch", ADDRESS], role="head")
         self.wait_for(lambda s: self._alive_ips(s) == {HEAD_IP}, timeout, "the head did not come up")
         if worker:
             self.start_worker(timeout)

@@ -1,6 +1,5 @@
 """Shared test set-up: headless always, and small helpers."""
 
-import importlib.util
 import os
 import subprocess
 import sys
@@ -34,16 +33,3 @@ def plays_the_same_without_numba():
 
     return check
 
-
-@pytest.fixture
-def benchmark_script():
-    """``load(name)``: the script ``benchmarks/<name>.py`` as a module (the benchmarks are scripts,
-    outside the packages)."""
-
-    def load(name: str):
-        spec = importlib.util.spec_from_file_location(f"benchmark_{name}", Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module
-
-    return load

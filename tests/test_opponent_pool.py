@@ -2,7 +2,6 @@
 past learner, one opponent per episode, on the default game; their steps are left out of training."""
 
 import json
-from argparse import Namespace
 
 import numpy as np
 import pytest
@@ -10,6 +9,7 @@ import torch
 from gymnasium import spaces
 
 from envs import hide_and_seek_v1
+from policies.hide_and_seek import emergence
 from policies.hide_and_seek.opponent_pool import PAST, RANDOM, HiderPool, PoolRolloutBuffer
 from policies.random_policy import RandomPolicy
 from policies.sb3_vec_env import SB3VectorEnv
@@ -43,19 +43,19 @@ def test_the_pool_plays_its_arenas_hiders_on_the_default_game_and_they_are_not_t
     assert trained.shape == (20, 16) and not trained[:, 12:14].any() and trained[:, :12].all() and trained[:, 14:].all()
 
 
-def test_a_resumed_emergence_training_keeps_the_pools_snapshots_and_their_cadence(tmp_path, benchmark_script):
-    """benchmarks/emergence.py trained to 960 agent-steps, then run again on the same folder to
-    1,600: the resumed pool starts with the first run's snapshots, tensor for tensor, and takes
-    the next ones on the same 320-step cadence (an unbroken run's 320, 640, 960, 1280)."""
-    emergence = benchmark_script("emergence")
-    args = Namespace(work=str(tmp_path), chunk=640, seed=0, minutes=10.0)  # CONFIG's rollouts: 320 agent-steps
-    first = hider_pool(emergence.train(Namespace(**vars(args), steps=960), CONFIG).get_env())
+def test_a_resumed_emergence_training_keeps_the_pools_snapshots_and_their_cadence(tmp_path):
+    """The emergence training (policies.hide_and_seek.emergence.train, on hide_and_seek_v1's defaults)
+    to 960 agent-steps, then run again on the same folder to 1,600: the resumed pool starts with the
+    first run's snapshots, tensor for tensor, and takes the next ones on the same 320-step cadence
+    (an unbroken run's 320, 640, 960, 1280)."""
+    args = dict(work=str(tmp_path), chunk=640, seed=0, minutes=10.0)  # CONFIG's rollouts: 320 agent-steps
+    first = hider_pool(emergence.train(config=CONFIG, steps=960, **args).get_env())
     assert first.snapshot_steps == [320, 640]
     before = [{k: v.clone() for k, v in frozen.state_dict().items()} for frozen in first.snapshots]
     saved = json.loads((tmp_path / "progress.json").read_text())["pool"]
     assert saved == {"snapshots": ["snapshot_320.pt", "snapshot_640.pt"], "next_snapshot": 960}
 
-    resumed = hider_pool(emergence.train(Namespace(**vars(args), steps=1600), CONFIG).get_env())
+    resumed = hider_pool(emergence.train(config=CONFIG, steps=1600, **args).get_env())
     assert resumed is not first and resumed.snapshot_steps == [320, 640, 960, 1280]
     for old, frozen in zip(before, resumed.snapshots):
         now = frozen.state_dict()

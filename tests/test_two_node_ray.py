@@ -1,6 +1,6 @@
 """``marl train --backend rllib --address`` on two real Ray nodes, one of them lost mid-run.
 
-The cluster is ``benchmarks/ray_netns.py``'s: a head at 10.77.15.1 and a worker node at
+The cluster is :class:`policies.rllib_netns.TwoNodeCluster`: a head at 10.77.15.1 and a worker node at
 10.77.15.2, each in its own network and PID namespace, joined by a veth pair, with token
 authentication; the driver runs in the head's namespace, as on a real head machine. Skipped
 where network namespaces cannot be made (not root, no ``ip netns``) or Ray RLlib is not
@@ -16,7 +16,6 @@ driver gives up on a lost head after 5 s (``RAY_gcs_rpc_server_reconnect_timeout
 default 60 s). ``benchmarks/two_node_ray.py`` measures the defaults.
 """
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -24,16 +23,14 @@ from pathlib import Path
 
 import pytest
 
+from policies import rllib_netns
+
 pytest.importorskip("ray.rllib", reason="Ray RLlib is the optional extra marl-arena[distributed]")
 
-_spec = importlib.util.spec_from_file_location("ray_netns", Path(__file__).resolve().parent.parent / "benchmarks" / "ray_netns.py")
-ray_netns = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(ray_netns)
-
-_WHY_NOT = ray_netns.netns_unavailable()
+_WHY_NOT = rllib_netns.netns_unavailable()
 pytestmark = pytest.mark.skipif(_WHY_NOT is not None, reason=f"two Ray nodes need network namespaces: {_WHY_NOT}")
 
-HEAD, WORKER = ray_netns.HEAD_IP, ray_netns.WORKER_IP
+HEAD, WORKER = rllib_netns.HEAD_IP, rllib_netns.WORKER_IP
 ITERATION = 1024 * 2  # agent-steps per PPO iteration: 1024 env steps x 2 robots
 WAREHOUSE = ["--layout", "garment", "--robots", "2", "--max-cycles", "100"]
 QUICK = ["--eval-episodes", "1", "--gif-steps", "10"]
@@ -42,7 +39,7 @@ FAST_DETECTION = {"RAY_health_check_period_ms": "1000", "RAY_health_check_failur
 
 def train(cluster, out: Path, steps: int, *extra: str, env=None):
     return cluster.marl(
-        "train", "warehouse", "--backend", "rllib", "--address", ray_netns.ADDRESS, "--env-runners", "2",
+        "train", "warehouse", "--backend", "rllib", "--address", rllib_netns.ADDRESS, "--env-runners", "2",
         "--steps", str(steps), "--out", str(out), *WAREHOUSE, *QUICK, *extra, env=env,
     )
 
@@ -55,7 +52,7 @@ def runners_of_last_job(cluster) -> dict[str, list[dict]]:
 
 @pytest.fixture(scope="module")
 def cluster():
-    with ray_netns.TwoNodeCluster(head_cpus=2, worker_cpus=2, node_env=FAST_DETECTION) as built:
+    with rllib_netns.TwoNodeCluster(head_cpus=2, worker_cpus=2, node_env=FAST_DETECTION) as built:
         yield built
 
 
@@ -140,6 +137,6 @@ def test_teardown_leaves_no_namespace_and_no_process(cluster):
     assert report["seconds"] < 60
     listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
     assert not any(name in listed for name in cluster.netns.values())
-    assert ray_netns.processes_in(inodes) == []
+    assert rllib_netns.processes_in(inodes) == []
     assert all(command.process.poll() is not None for command in cluster.commands)
     assert not cluster.workdir.exists()

@@ -1,31 +1,51 @@
-"""The run folder of the emergence benchmark (:mod:`benchmarks.emergence`): curves with the
-phases marked, the evaluation table, a GIF per phase end (one per checkpoint: see
-:func:`phase_gifs`), and the scripted players' table.
+"""The emergence recipe's training and its reading: PPO self-play on hide_and_seek_v1 (the recipe of
+:mod:`policies.hide_and_seek.selfplay`), trained in chunks into a training folder that a second run
+continues, and the curve, phases, targets and GIFs read off that folder.
 
-Kept apart from the training loop so the report can be redone from a training folder
-(``python benchmarks/emergence.py --report-only``).
+A training folder (``work``) holds ``chunks/policy_<agent-steps>.zip`` (a checkpoint per chunk),
+``progress.json`` (the curve: one record per training episode; the curriculum's clock; every recipe
+the folder ran with; the opponent pool's snapshot files and the agent-step of its next snapshot),
+``pool/`` (those snapshots) and ``tb/`` (TensorBoard). :func:`train` continues from the last
+checkpoint, the pool's snapshots and the schedules' clocks as they were saved.
+
+Reading the curve: :func:`phases` (the phase ends, off the smoothed curves: *chasing* ends where
+the hidden fraction is lowest; *shelter* where the fort rate, or with no fort the hidden fraction,
+peaks after it; *final* is the last checkpoint), :func:`plot_curves`, :func:`binned`; the targets
+over training (:data:`TARGETS`, :func:`target_curve`, :func:`plot_targets`); one GIF per phase end
+(:func:`phase_gifs`, :func:`gif`); and the scripted players' table (:func:`scripted_table`), the
+game's own check that it ranks strategies right.
+
+``benchmarks/experiments/emergence.py`` is the benchmark built on it: one command that trains and
+writes a run folder ``marl eval`` reads.
 """
 
 from __future__ import annotations
 
-import shutil
-from dataclasses import asdict, replace
-from datetime import datetime, timezone
+import math
+import time
+from dataclasses import asdict
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from envs.hide_and_seek.config import SPAWN_KNOBS
 from marl import render as rendering
 from marl.evaluate import TeamPolicy, run_episodes
-from marl.files import read_json, write_atomic, write_json, write_text
-from marl.runs import RunDir
+from marl.files import read_json, write_atomic, write_json
 from policies.hide_and_seek.opponent_pool import LEARNER, PAST, RANDOM
+from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, hider_pool, schedules, selfplay_model
 from policies.ppo import SharedPPO
 from policies.random_policy import RandomPolicy
 from policies.registry import opponents
-from policies.training import TrainSpec
+
+
+def default_env(**kwargs):
+    """hide_and_seek_v1's parallel env with its defaults (the quadrant, 2 v 2, 2 planks, 80 steps), ``kwargs`` on top."""
+    from envs import hide_and_seek_v1
+
+    return hide_and_seek_v1.parallel_env(**kwargs)
+
 
 #: Curve panels: (record key, label).
 PANELS = (
@@ -53,6 +73,55 @@ def checkpoints(work: Path) -> list[Path]:
     """The training folder ``work``'s checkpoints (``chunks/policy_*.zip``), oldest first."""
     return sorted((Path(work) / "chunks").glob("policy_*.zip"), key=chunk_agent_steps)
 
+
+
+
+def train(work: Path | str, config: SelfPlayConfig, env_fn=default_env, steps: int = 70_000_000, chunk: int = 1_000_000,
+          seed: int = 0, minutes: float = math.inf):
+    """Train the recipe ``config`` on ``env_fn()`` arenas (or continue the training in ``work``) until
+    ``steps`` agent-steps (the schedules' length) or ``minutes`` of wall time. A checkpoint per
+    ``chunk`` agent-steps (``chunks/policy_<agent-steps>.zip``, then ``progress.json``: the curve, the
+    curriculum's clock, the recipes and, with an opponent pool, its snapshots' files in ``pool/`` and
+    the next snapshot's agent-step, all read back on a resume). Returns the trained SB3 model."""
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    work = Path(work)
+    chunks = work / "chunks"
+    chunks.mkdir(parents=True, exist_ok=True)
+    progress = work / "progress.json"
+    saved = read_json(progress, "progress") if progress.exists() else {"curve": [], "train_seconds": 0.0}
+    records: list = saved["curve"]
+    # Every recipe this training folder has run with, from the agent-step it took over (a resume
+    # may change the recipe, e.g. its default_game_share; the benchmark keeps them in run.json).
+    configs: list = saved.get("configs", [])
+    if not configs or configs[-1]["selfplay"] != asdict(config):
+        configs.append({"from_agent_steps": saved.get("agent_steps", 0), "selfplay": asdict(config)})
+    model, vec = selfplay_model(env_fn, config, seed=seed, tensorboard_log=str(work / "tb"))
+    latest = checkpoints(work)
+    if latest:
+        model = PPO.load(latest[-1], env=vec, device="cpu")
+        model.tensorboard_log = str(work / "tb")
+    pool, pool_folder, saved_pool = hider_pool(vec), work / "pool", saved.get("pool", {})
+    if latest and pool is not None:
+        pool.load(pool_folder, saved_pool.get("snapshots", []), model)
+    records = [r for r in records if r["agent_steps"] <= model.num_timesteps]
+    envs = base_envs(vec)
+    t0 = time.perf_counter()
+    bar = tqdm(total=steps, initial=model.num_timesteps, unit="agent-step", desc="self-play", mininterval=30)
+    callback = schedules(config, steps, records, bar, envs, clock=saved.get("curriculum_clock", 0),
+                         next_snapshot=saved_pool.get("next_snapshot") if latest else None)  # fmt: skip
+    while model.num_timesteps < steps and time.perf_counter() - t0 < 60 * minutes:
+        model.learn(min(chunk, steps - model.num_timesteps), callback=callback, reset_num_timesteps=False, tb_log_name="ppo")
+        model.save(chunks / f"policy_{model.num_timesteps}.zip")
+        elapsed = time.perf_counter() - t0
+        pooled = {"pool": {"snapshots": pool.save(pool_folder), "next_snapshot": callback.next_snapshot}} if pool is not None else {}
+        write_json(progress, {"agent_steps": model.num_timesteps, "curriculum_clock": callback.clock, "configs": configs,
+                              "curve": records, "train_seconds": saved["train_seconds"] + elapsed, **pooled})  # fmt: skip
+        print(f"[{datetime.now():%H:%M:%S}] {model.num_timesteps:,} agent-steps, {elapsed / 60:.1f} min", flush=True)
+    bar.close()
+    return model
 
 def smoothing_window(records: list[dict]) -> int:
     """Episodes per point of the smoothed curves the phases are read off (a 200th of the run, at least 10)."""
@@ -91,7 +160,7 @@ def split(records: list[dict]) -> dict[str, list[dict]]:
 
 
 def phases(records: list[dict], window: int) -> dict[str, int]:
-    """Phase ends (agent-steps), read off the smoothed curves (see :mod:`benchmarks.emergence`): chasing
+    """Phase ends (agent-steps), read off the smoothed curves (see the module docstring): chasing
     on the opponent pool's random-hider episodes when the run had them, else on the default game's
     episodes when it had default-game arenas, else on all; shelter on the curriculum's episodes after it."""
     groups = split(records)
@@ -295,122 +364,3 @@ def scripted_markdown(table: dict) -> str:
         cells = [f"{rows[f'{h} vs {s}']['hidden_fraction']:.2f} ± {rows[f'{h} vs {s}']['hidden_fraction_se']:.2f} (fort {rows[f'{h} vs {s}']['fort_rate']:.2f})" for s in seekers]
         lines.append(f"| {h} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
-
-
-def write(args, config, env_fn, env_kwargs: dict) -> None:
-    work, out = Path(args.work), RunDir(Path(args.out))
-    out.root.mkdir(parents=True, exist_ok=True)
-    progress = read_json(work / "progress.json", "progress")
-    records = progress["curve"]
-    chunks = checkpoints(work)
-    window = smoothing_window(records)
-    curve_bin = max(CURVE_BIN, -(-len(records) // CURVE_POINTS))
-    marks = phases(records, window)
-    spec = TrainSpec(env="hide_and_seek", env_kwargs=dict(env_kwargs), algo="ppo", seed=args.seed, steps=progress["agent_steps"],
-                     eval_episodes=args.eval_episodes, gif_steps=80)  # fmt: skip
-    shutil.copyfile(chunks[-1], out.policy)
-    write_json(out.run_json, {"spec": asdict(spec), "selfplay": progress["configs"][-1]["selfplay"] if progress.get("configs") else asdict(config),
-                              "selfplay_history": progress.get("configs", []),
-                              "created": datetime.now(timezone.utc).isoformat(),
-                              "note": "trained by benchmarks/emergence.py (policies.hide_and_seek.selfplay); marl eval reads it"})  # fmt: skip
-    plot_curves(out.root / "curves.png", records, marks, window)
-
-    def checkpoint_at(step: int) -> Path:
-        return min(chunks, key=lambda p: abs(chunk_agent_steps(p) - step))
-
-    picks = {name: checkpoint_at(step) for name, step in marks.items()}
-    gifs = phase_gifs(picks)
-    for name, entry in gifs.items():
-        if "shared_with" in entry:
-            # No file of its own: one left by an earlier report into this folder would contradict the metrics.
-            (out.root / f"phase_{name}.gif").unlink(missing_ok=True)
-        else:
-            gif(SharedPPO.load(picks[name]), lambda **kw: env_fn(**kw), out.root / entry["gif"], 20_000 + args.seed)
-    # The same match-ups where the game is easier for a fort: hiders starting in their room, and
-    # the start the curriculum had reached when training ended (its knobs but the reward bonus).
-    last = next((r for r in reversed(records) if r.get("curriculum_arena", True)), records[-1])
-    reached = {k: last[k] for k in SPAWN_KNOBS if k in last}
-    evaluation = write_evaluations(out.root, spec, SharedPPO.load(out.policy), args.eval_episodes, reached)
-    write_targets(out.root, chunks, env_fn, args.target_episodes, args.target_checkpoints, 30_000 + args.seed, marks)
-    scripted = write_scripted(out.root, env_fn, args.scripted_episodes)
-    # The opponent pool's episodes (their hiders were not the learner's) binned apart.
-    groups = split(records)
-    pools = {opponent: groups[name] for opponent, name in POOL_GROUPS.items() if name in groups}
-    write_json(out.metrics, {
-        "agent_steps": progress["agent_steps"], "train_seconds": progress.get("train_seconds"),
-        "agent_steps_per_second": progress["agent_steps"] / progress["train_seconds"] if progress.get("train_seconds") else None,
-        "phases": marks, "phase_gifs": gifs, "smoothing_window": window,
-        "curve_bin": curve_bin, "curve": binned(learner_episodes(records), curve_bin),
-        **({"pool_curves": {opponent: binned(group, curve_bin) for opponent, group in pools.items()}} if pools else {}),
-        "evaluation": {k: v for k, v in evaluation.items() if k != "table"},
-    })  # fmt: skip
-    print(evaluation["table"])
-    print(scripted_markdown(scripted))
-
-
-def write_evaluations(root: Path, spec: TrainSpec, policy, episodes: int, reached: dict) -> dict:
-    """``policy``'s evaluation (``marl eval``'s match-ups, ``episodes`` each) into ``root``:
-    ``evaluation.md`` / ``.json`` on ``spec``'s game, ``evaluation_hiders_in_room.*`` with the
-    hiders spawned in their room and ``evaluation_curriculum_end.*`` at ``reached`` (the spawn
-    knobs where the curriculum stood); returns the first evaluation."""
-    from marl.app.training import evaluate_run
-    from envs.hide_and_seek import report
-
-    evaluation = evaluate_run(spec, policy, episodes)
-    write_text(root / "evaluation.md", evaluation["table"] + "\n")
-    write_json(root / "evaluation.json", report.as_json(evaluation["rows"]))
-    for name, extra in {"hiders_in_room": {"hider_spawn": "room"}, "curriculum_end": reached}.items():
-        variant = evaluate_run(replace(spec, env_kwargs={**spec.env_kwargs, **extra}), policy, episodes)
-        write_text(root / f"evaluation_{name}.md", f"env: {extra}\n\n" + variant["table"] + "\n")
-        write_json(root / f"evaluation_{name}.json", {"env_kwargs": extra, **report.as_json(variant["rows"])})
-    return evaluation
-
-
-def write_targets(root: Path, chunks: list[Path], env_fn, episodes: int, count: int, seed: int, marks: dict) -> list[dict]:
-    """The targets over training (:func:`target_curve` of ``chunks``) into ``root``: ``targets.json``,
-    ``targets.md`` and ``targets.png`` (``marks``: the phase ends drawn on it)."""
-    points = target_curve(chunks, env_fn, episodes, count, seed)
-    plot_targets(root / "targets.png", points, marks)
-    write_json(root / "targets.json", {"episodes": episodes, "targets": [dict(zip(("label", "matchup", "figure", "bound", "sense"), t)) for t in TARGETS],
-                                       "checkpoints": points})  # fmt: skip
-    write_text(root / "targets.md", targets_markdown(points, episodes) + "\n")
-    return points
-
-
-def reevaluate(args, env_fn) -> None:
-    """Evaluate the run folder ``args.out`` again as the code stands (after a scripted opponent
-    was added, say), leaving training's curves and GIFs as they are: its evaluations (the same
-    variants, the curriculum's end read back from ``evaluation_curriculum_end.json``) and the
-    evaluation in ``metrics.json``; and, where ``args.work`` still holds the run's checkpoints
-    (its ``progress.json`` at the folder's agent-steps), the targets over training."""
-    from marl.app.training import load_run
-
-    out = RunDir(Path(args.out))
-    spec, policy = load_run(out.root)
-    reached = read_json(out.root / "evaluation_curriculum_end.json", "evaluation_curriculum_end")["env_kwargs"]
-    evaluation = write_evaluations(out.root, spec, policy, args.eval_episodes, reached)
-    if out.metrics.is_file():  # a report cut short after its targets has none
-        metrics = read_json(out.metrics, "metrics")
-        write_json(out.metrics, {**metrics, "evaluation": {k: v for k, v in evaluation.items() if k != "table"}})
-    work = Path(args.work)
-    progress = read_json(work / "progress.json", "progress") if (work / "progress.json").is_file() else None
-    if progress is not None and progress["agent_steps"] == spec.steps:
-        records = progress["curve"]
-        marks = phases(records, smoothing_window(records))
-        write_targets(out.root, checkpoints(work), env_fn, args.target_episodes, args.target_checkpoints, 30_000 + spec.seed, marks)
-    else:
-        print(f"targets over training left as they are: {work} does not hold this run's checkpoints")
-    print(evaluation["table"])
-
-
-def write_scripted(root: Path, env_fn, episodes: int) -> dict:
-    """The scripted players' tables into ``root``: ``scripted.json`` / ``.md`` (the env's own
-    spawns) and ``scripted_hiders_in_room.json`` / ``.md`` (``hider_spawn="room"``, v0's start);
-    returns the first."""
-    tables = {}
-    for name, extra in (("scripted", {}), ("scripted_hiders_in_room", {"hider_spawn": "room"})):
-        table = scripted_table(lambda extra=extra, **kw: env_fn(**extra, **kw), episodes)
-        write_json(root / f"{name}.json", table)
-        write_text(root / f"{name}.md", scripted_markdown(table) + "\n")
-        tables[name] = table
-    return tables["scripted"]
