@@ -1,6 +1,6 @@
 """Can the self-play recipe's network imitate the scripted fort builders? Behaviour cloning on hide_and_seek_v1.
 
-The emergence runs (``benchmarks/emergence.py``) learn forts from scratch and plateau far below
+The emergence runs (``benchmarks/experiments/emergence.py``) learn forts from scratch and plateau far below
 the scripted builders. A warm start (clone the builders, then self-play) was the next thing to
 try; this benchmark measures its first half: whether the recipe's actor (the masked observation,
 no memory) can reproduce the builders at all. Each row clones a fresh model of the recipe
@@ -21,7 +21,7 @@ whose demonstrated action is the clone's most likely one, per action component: 
 turn, grab, lock), then hidden fraction and fort rate against the raiders over ``--eval-episodes``
 stochastic episodes (standard errors). Prints a table and writes ``--out`` (JSON).
 
-    python benchmarks/imitation.py [--episodes 1000] [--epochs 60] [--arch 256,256] [--out benchmarks/results/imitation.json]
+    python benchmarks/experiments/imitation.py [--episodes 1000] [--epochs 60] [--arch 256,256] [--out benchmarks/results/imitation.json]
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository (this file: benchmarks/<group>/<name>.py)
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 

@@ -1,6 +1,6 @@
 """Emergence benchmark: PPO self-play on hide_and_seek_v1's quadrant, with the phases marked.
 
-One command (``python benchmarks/emergence.py``) trains the recipe of :mod:`policies.hide_and_seek.selfplay`
+One command (``python benchmarks/experiments/emergence.py``) trains the recipe of :mod:`policies.hide_and_seek.selfplay`
 (one shared network, the team an observation feature, a critic that reads ``state()``,
 entropy / learning-rate / door-curriculum schedules) for ``--steps`` agent-steps or
 ``--minutes`` of wall time, whichever comes first, checkpointing every ``--chunk``
@@ -50,7 +50,7 @@ from dataclasses import asdict, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository (this file: benchmarks/<group>/<name>.py)
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
@@ -91,7 +91,7 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     write_json(out.run_json, {"spec": asdict(spec), "selfplay": progress["configs"][-1]["selfplay"] if progress.get("configs") else asdict(config),
                               "selfplay_history": progress.get("configs", []),
                               "created": datetime.now(timezone.utc).isoformat(),
-                              "note": "trained by benchmarks/emergence.py (policies.hide_and_seek.selfplay); marl eval reads it"})  # fmt: skip
+                              "note": "trained by benchmarks/experiments/emergence.py (policies.hide_and_seek.selfplay); marl eval reads it"})  # fmt: skip
     plot_curves(out.root / "curves.png", records, marks, window)
 
     def checkpoint_at(step: int) -> Path:

@@ -8,7 +8,7 @@ machine falls on both alike, and reports per run: the training loop's wall secon
 CPU seconds, and the load average before it. The figure of merit is wall-clock: workers
 spend more CPU in all (each step crosses a pipe), and only pay where a core is idle.
 
-    python benchmarks/workers.py [--steps 200000] [--workers 1 2] [--repeats 2]
+    python benchmarks/speed/workers.py [--steps 200000] [--workers 1 2] [--repeats 2]
 
 Prints a table and writes ``benchmarks/results/workers.json``.
 """
@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository (this file: benchmarks/<group>/<name>.py)
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 

@@ -16,7 +16,7 @@ arena 0 in the shared space plays the same trajectory to the bit as on its own (
 be expected to: the broad phase orders contacts differently, and positions far from the
 origin round differently).
 
-    python benchmarks/shared_space.py [--arenas 16 64] [--robots 4] [--steps 300]
+    python benchmarks/speed/shared_space.py [--arenas 16 64] [--robots 4] [--steps 300]
 
 Prints a table (microseconds of CPU per agent-step, fastest of ``--repeats``) and writes
 ``benchmarks/results/shared_space.json``.
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository (this file: benchmarks/<group>/<name>.py)
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 

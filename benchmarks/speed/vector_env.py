@@ -8,7 +8,7 @@ Env alone (seeded random actions, what a learner sees through SB3's ``VecEnv``):
   ``SharedPPO`` took before the batched env and still takes for other PettingZoo envs).
 
 - ``parallel_env`` (hide-and-seek only): one PettingZoo ``parallel_env`` stepped with action
-  dicts, as a user steps it (the case of ``benchmarks/throughput.py``: v0's quadrant, no
+  dicts, as a user steps it (the case of ``benchmarks/speed/throughput.py``: v0's quadrant, no
   preparation phase, so seekers move from the first step).
 
 Training (``--train``): the README's main job (PPO, garment, 4 robots), IQL on the same env
@@ -19,7 +19,7 @@ it (the env alone's CPU time per agent-step times the agent-steps trained, over 
 CPU time). Every figure is CPU time of this process (``time.process_time``), so other load
 on a shared machine does not enter it.
 
-    python benchmarks/vector_env.py [--steps 400] [--repeats 3] [--train] [--out benchmarks/results/vector_env.json]
+    python benchmarks/speed/vector_env.py [--steps 400] [--repeats 3] [--train] [--out benchmarks/results/vector_env.json]
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ CASES = {
     "hide_and_seek quadrant, 2v2, 16 arenas": (hide_and_seek_v0, {}, 16),
     "hide_and_seek_v1 quadrant, 2v2, 16 arenas": (hide_and_seek_v1, {}, 16),
 }
-#: One parallel_env, stepped with action dicts: benchmarks/throughput.py's hide-and-seek case.
+#: One parallel_env, stepped with action dicts: benchmarks/speed/throughput.py's hide-and-seek case.
 PARALLEL_CASE = ("hide_and_seek quadrant, 2v2, one parallel_env", {"n_rays": 30, "prep_fraction": 0.0})
 
 

@@ -1,6 +1,6 @@
 """RLlib vs SB3: shared-policy PPO on warehouse_v0 garment, same network, hyper-parameters and budget.
 
-    python benchmarks/rllib_vs_sb3.py --steps 200000 --out benchmarks/results/rllib_vs_sb3.json
+    python benchmarks/speed/rllib_vs_sb3.py --steps 200000 --out benchmarks/results/rllib_vs_sb3.json
 
 Needs the extras ``train`` and ``distributed`` (one venv holds both backends). Each case runs
 in a fresh subprocess, so start-up and memory are its own:
@@ -20,7 +20,7 @@ Figures per case:
 - ``agent_steps_per_s``: training throughput after the first iteration (rollouts + updates);
 - ``deliveries_per_episode``: the trained policy, deterministic, on ``--eval-episodes``
   evaluation episodes (seeds never used in training); ``curve_deliveries``: the mean of the last
-  10 training episodes (stochastic actions, with shaping);
+  10 training episodes (stochastic actions, with shaping; null, "n/a" in the table, when none ended);
 - ``peak_memory_mib``: the peak, over the run, of the summed PSS (proportional set size: shared
   pages split between their users) of the process and every process it started (Ray's GCS,
   raylet, workers...), sampled every 0.25 s.
@@ -163,7 +163,7 @@ def table(results: list[dict]) -> str:
     for r in results:
         lines.append(
             f"| {r['case']} | {r['agent_steps_per_s']:,.0f} | {r['first_iteration_s']:.1f} | {r['deliveries_per_episode']:.2f} "
-            f"| {r['curve_deliveries']:.2f} | {r['peak_memory_mib']:,.0f} |"
+            f"| {'n/a' if r['curve_deliveries'] is None else format(r['curve_deliveries'], '.2f')} | {r['peak_memory_mib']:,.0f} |"
         )
     return "\n".join(lines)
 
@@ -197,5 +197,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repository
     main()

@@ -27,8 +27,8 @@ error max|V - V*| against the reference: policy iteration where it runs, else va
 iteration to a proved 1e-10 (the row says which). Prints a Markdown table and writes
 ``benchmarks/results/mdp_solvers.json``.
 
-    python benchmarks/mdp_solvers.py                     # everything (about half an hour on 2 cores)
-    python benchmarks/mdp_solvers.py --cases maze --sizes 10000
+    python benchmarks/speed/mdp_solvers.py                     # everything (about half an hour on 2 cores)
+    python benchmarks/speed/mdp_solvers.py --cases maze --sizes 10000
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ from marl.mdp import (
     value_iteration,
 )
 
-RESULTS = Path(__file__).parent / "results" / "mdp_solvers.json"
+RESULTS = Path(__file__).resolve().parents[1] / "results" / "mdp_solvers.json"  # benchmarks/results/
 
 #: The most states each solver is run on, per case kind (a longer run is predictable and too slow).
 LIMITS = {

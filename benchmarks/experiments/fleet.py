@@ -18,7 +18,7 @@ optimum (deliveries) and 40 / robots x its expected cycle (makespan).
 Writes ``benchmarks/results/fleet.json`` and one traffic map per case
 (``benchmarks/results/fleet/traffic_LAYOUT_ROBOTS.png``), and prints the table::
 
-    python benchmarks/fleet.py [--episodes 10] [--batch-episodes 5] [--runs DIR]
+    python benchmarks/experiments/fleet.py [--episodes 10] [--batch-episodes 5] [--runs DIR]
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Distributed training on two real Ray nodes (two network namespaces), and a node lost mid-run.
 
-    sudo PYTHONPATH=. .venv/bin/python benchmarks/two_node_ray.py --steps 81920 \\
+    sudo PYTHONPATH=. .venv/bin/python benchmarks/tools/two_node_ray.py --steps 81920 \\
         --out benchmarks/results/two_node_ray.json
 
 Needs root, ``ip netns`` and ``unshare``, and the extras ``train`` and ``distributed``. The
@@ -44,7 +44,7 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository (this file: benchmarks/<group>/<name>.py)
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 

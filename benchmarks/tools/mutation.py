@@ -14,14 +14,14 @@ fixed since the mutants were made, are left out); the verdicts are kept beside t
 
 Survivors are sorted by hand: an *equivalent* mutant behaves exactly like the original (no
 test can tell them apart); its name and the reason are listed in
-``benchmarks/mutation_equivalent.json``. Every other survivor, and every mutant that no test
+``benchmarks/tools/mutation_equivalent.json``. Every other survivor, and every mutant that no test
 runs, is *missed*. The score is killed / (mutants run - equivalent).
 
     pip install mutmut   # (3.x; not a dependency of the package)
-    python benchmarks/mutation.py [--targets mdp warehouse hide_and_seek motion] [--limit 3600]
-    python benchmarks/mutation.py --targets mdp --no-sync --limit 1200     # go on where it stopped
-    python benchmarks/mutation.py --targets mdp --retest-with tests/test_mdp_pinned.py
-    python benchmarks/mutation.py --report-only      # the table again from the scratch copies
+    python benchmarks/tools/mutation.py [--targets mdp warehouse hide_and_seek motion] [--limit 3600]
+    python benchmarks/tools/mutation.py --targets mdp --no-sync --limit 1200     # go on where it stopped
+    python benchmarks/tools/mutation.py --targets mdp --retest-with tests/test_mdp_pinned.py
+    python benchmarks/tools/mutation.py --report-only      # the table again from the scratch copies
 
 Progress goes to ``<workdir>/<target>.log``. Prints a table and writes
 ``benchmarks/results/mutation.json`` (every survivor's diff, its verdict and, if equivalent,
@@ -42,7 +42,7 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository (this file: benchmarks/<group>/<name>.py)
 sys.path.insert(0, str(ROOT))
 
 from marl.files import write_json  # noqa: E402
@@ -76,11 +76,11 @@ TARGETS = {
         "tests/test_sensing_kernel.py", "tests/test_hide_and_seek_pinned.py",
     ]),
     "motion": ("marl/motion.py", [
-        "tests/test_motion.py", "tests/test_warehouse_dynamics.py", "tests/test_gridworld.py", "tests/test_motion_pinned.py",
+        "tests/test_motion.py", "tests/test_warehouse_dynamics.py", "tests/test_gridworld.py",
     ]),
 }
 
-EQUIVALENT_FILE = ROOT / "benchmarks" / "mutation_equivalent.json"
+EQUIVALENT_FILE = Path(__file__).resolve().with_name("mutation_equivalent.json")
 #: mutmut's progress line: done/total, then killed, no tests, timeout, suspicious, survived, skipped.
 PROGRESS = re.compile(r"(\d+)/(\d+)\s+🎉 (\d+) 🫥 (\d+)\s+⏰ (\d+)\s+🤔 (\d+)\s+🙁 (\d+)\s+🔇 (\d+)")
 KILLED = {"killed", "timeout", "segfault", "caught by type check", "killed by the new tests"}  # segfault: the CPU limit's SIGKILL

@@ -15,7 +15,7 @@ Runs, each through the same code as ``marl train`` (run folders under ``--out``)
 Writes ``learning.json``, ``learning_curves.png`` and the run folders into
 ``--out``, and replaces the "Learning" section of ``docs/benchmarks.md``.
 
-    python benchmarks/learning.py [--warehouse-steps 500000] [--hs-steps 1000000] [--out benchmarks/results/learning]
+    python benchmarks/experiments/learning.py [--warehouse-steps 500000] [--hs-steps 1000000] [--out benchmarks/results/learning]
 """
 
 from __future__ import annotations
@@ -137,7 +137,7 @@ def _plot(results: dict, path: Path) -> None:
 
 
 def _markdown(results: dict, args) -> str:
-    lines = [SECTION_START, "## Learning", "", f"`python benchmarks/learning.py --warehouse-steps {args.warehouse_steps} --hs-steps {args.hs_steps} --eval-episodes {args.eval_episodes}` "
+    lines = [SECTION_START, "## Learning", "", f"`python benchmarks/experiments/learning.py --warehouse-steps {args.warehouse_steps} --hs-steps {args.hs_steps} --eval-episodes {args.eval_episodes}` "
              f"(seed {args.seed}; 2-core machine, Python {results['python']}{_when(results)}). Curves: `{args.out}/learning_curves.png`. "
              "Throughput is agent-steps per CPU-second of the training loop (rollouts and updates; `metrics.json`'s `train_cpu_seconds`), "
              "the env share its env alone (the batched vector env under random actions) over that.", ""]

@@ -14,7 +14,7 @@ env-steps per second, agent-steps per CPU-second (``time.process_time``)
 and the env / bare ratio; prints a table and writes JSON (with every run's
 CPU seconds).
 
-    python benchmarks/throughput.py [--steps 5000] [--repeats 3] [--cases warehouse hide_and_seek scaling]
+    python benchmarks/speed/throughput.py [--steps 5000] [--repeats 3] [--cases warehouse hide_and_seek scaling]
                                     [--out benchmarks/results/throughput.json]
 """
 

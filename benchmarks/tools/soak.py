@@ -15,7 +15,7 @@ doors and door curriculum). After every step:
 
 Each violation is counted by kind, with the first few examples (config, seed, step, size).
 
-    python benchmarks/soak.py [--steps 1000000] [--seed 0]
+    python benchmarks/tools/soak.py [--steps 1000000] [--seed 0]
 
 Prints a table and writes ``benchmarks/results/soak.json``.
 """
@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository (this file: benchmarks/<group>/<name>.py)
 sys.path.insert(0, str(ROOT))
 
 from envs import hide_and_seek_v0, hide_and_seek_v1, warehouse_v0  # noqa: E402
