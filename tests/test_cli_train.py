@@ -1,17 +1,31 @@
-"""``marl train`` / ``marl eval`` end to end by subprocess, checkpoints, resume, and their errors."""
+"""``marl train`` / ``marl eval`` end to end, checkpoints, resume, and their errors; a training
+budget rounded up to whole pieces (and said so); ``--agent-id`` from the flag to the policy's input.
+By subprocess, as a user runs it, except where a test reads the trained policy in-process."""
 
 import json
+import re
 import signal
 import subprocess
 import sys
 import time
 
+from envs import warehouse_v0
+from marl.app.cli import main
+from policies.ppo import SharedPPO
 
 TINY = ["--layout", "tiny", "--robots", "1", "--max-cycles", "100", "--no-progress"]
+QUICK = ["--eval-episodes", "1", "--gif-steps", "2"]
 
 
 def marl(*args, timeout=600):
     return subprocess.run([sys.executable, "-m", "marl.app.cli", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def marl_in_process(*args, capsys):
+    """Run ``marl ARGS`` in this process: (exit status, stdout, stderr)."""
+    status = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return status, out, err
 
 
 def test_train_iql_then_eval(tmp_path):
@@ -170,3 +184,45 @@ def test_train_and_eval_hide_and_seek(tmp_path):
     from envs.hide_and_seek import report
 
     assert report.EVAL_EPISODES == 100 and report.EVAL_DETERMINISTIC is False
+
+
+# --- budgets and --agent-id ---------------------------------------------------------------------
+
+
+def test_iql_budget_rounds_up_to_whole_env_steps_and_says_so(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["train", "warehouse", "--algo", "iql", "--steps", "1001", "--out", out, *QUICK,
+            "--layout", "tiny", "--robots", "2", "--max-cycles", "100", "--no-progress"]
+    status, _, err = marl_in_process(*args, capsys=capsys)
+    assert status == 0, err
+    assert "--steps 1,001: iql trains in pieces of 2 agent-steps (a PPO rollout, or one step of every agent), so this run trains 1,002 agent-steps" in err
+    assert json.loads((out / "metrics.json").read_text())["agent_steps"] == 1002
+
+
+def test_ppo_budget_is_whole_rollouts_said_before_training_and_the_bar_ends_at_it(tmp_path):
+    out = tmp_path / "ppo"
+    # 1 robot, 2 envs x 512 steps: rollouts of 1,024 agent-steps, so 1,500 becomes 2,048.
+    result = subprocess.run([sys.executable, "-m", "marl.app.cli", "train", "warehouse", "--algo", "ppo", "--steps", "1500",
+                             "--out", str(out), *QUICK, "--layout", "tiny", "--robots", "1", "--max-cycles", "100"],
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    said = "--steps 1,500: ppo trains in pieces of 1,024 agent-steps (a PPO rollout, or one step of every agent), so this run trains 2,048 agent-steps"
+    assert said in result.stderr
+    bar = result.stderr[result.stderr.index(said):]
+    assert bar.index(said) < bar.index("train ppo on warehouse")  # said before the bar starts
+    shown = [(int(n), int(total)) for n, total in re.findall(r"train ppo on warehouse: +\d+%\|[^|]*\| *(\d+)/(\d+) ", bar)]
+    assert shown[-1] == (2048, 2048)
+    assert all(total == 2048 and n <= 2048 for n, total in shown)
+    assert json.loads((out / "metrics.json").read_text())["agent_steps"] == 2048
+
+
+def test_train_with_agent_id_records_it_and_widens_the_policy_input(tmp_path, capsys):
+    out = tmp_path / "run"
+    status = main(["train", "warehouse", "--algo", "ppo", "--steps", "1000", "--out", str(out), "--layout", "tiny", "--robots", "2", "--max-cycles", "100", "--no-progress", *QUICK, "--agent-id"])
+    assert status == 0, capsys.readouterr().err
+    assert json.loads((out / "run.json").read_text())["spec"]["env_kwargs"]["agent_id"] is True
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=2)  # the same env without ids
+    policy = SharedPPO.load(out / "policy.zip")
+    assert policy.model.observation_space.shape == (env.obs_size + 2,)
+    first_layer = next(iter(policy.model.policy.mlp_extractor.policy_net.parameters()))
+    assert first_layer.shape[1] == env.obs_size + 2

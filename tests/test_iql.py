@@ -1,4 +1,5 @@
-"""Independent Q-learners: convergence to the exact optimum on the teaching layout, and persistence."""
+"""Independent Q-learners: convergence to the exact optimum on the teaching layout, what each
+exploration strategy tries, persistence, and a resumed run seeding its own episodes."""
 
 import numpy as np
 import pytest
@@ -6,8 +7,10 @@ import pytest
 from envs import warehouse_v0
 from envs.warehouse.mdp import extract
 from marl.mdp import evaluate_policy, value_iteration
+from marl.runs import RunDir
+from policies.iql import IndependentQ, IQLConfig, IQLLearner
+from policies.training import Curve, TrainSpec
 from policies.warehouse.encoder import WarehouseStateEncoder
-from policies.iql import IndependentQ, IQLConfig
 
 GAMMA = 0.95
 
@@ -58,6 +61,29 @@ def test_exploration_strategies_differ_in_what_they_try():
     assert not np.array_equal(counts["epsilon"], counts["ucb"])
 
 
+def test_each_exploration_strategy_does_what_it_says():
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=1, max_cycles=50)
+    counts, tables = {}, {}
+    for exploration in ("epsilon", "optimistic", "ucb"):
+        learner = IndependentQ.for_env(env, IQLConfig(exploration=exploration, epsilon_decay_steps=10**6), seed=0)
+        learner.learn(env, 300, seed=0, progress=False)
+        counts[exploration], tables[exploration] = learner.counts[0], learner.q[0]
+    # UCB tries every action of a state before repeating any.
+    c = counts["ucb"]
+    visited = c.sum(axis=1) >= 5
+    assert visited.sum() >= 10 and np.all(c[visited].min(axis=1) >= 1)
+    # Optimistic starts: untried actions keep their optimistic value, so they look best until
+    # tried (only a delivery's reward can beat them): states seen 5 times tried most actions.
+    c, q = counts["optimistic"], tables["optimistic"]
+    assert np.all(q[c == 0] == IQLConfig().optimistic_value) and np.all(q[c > 0] < IQLConfig().optimistic_value + 1.0)
+    visited = c.sum(axis=1) >= 5
+    assert visited.sum() >= 10 and np.mean((c[visited] > 0).sum(axis=1)) >= 4.0
+    # Epsilon-greedy at epsilon ~ 1 picks actions uniformly at random, whatever the values.
+    shares = counts["epsilon"].sum(axis=0) / counts["epsilon"].sum()
+    assert np.all(np.abs(shares - 0.2) < 0.07), shares
+    assert not np.array_equal(counts["epsilon"], counts["ucb"])
+
+
 def test_occupancy_bits_see_a_neighbour():
     env = warehouse_v0.parallel_env(layout=["C...M"], n_robots=2)
     obs, _ = env.reset(seed=0, options={"start_cells": [(0, 1), (0, 2)]})
@@ -83,6 +109,40 @@ def test_save_load_round_trip_and_corrupt_file(tmp_path):
         IndependentQ.load(tmp_path / "bad.zip")
     with pytest.raises(ValueError, match="policy: no file at"):
         IndependentQ.load(tmp_path / "missing.zip")
+
+
+def test_a_resumed_iql_run_does_not_replay_the_first_seeds(tmp_path):
+    spec = TrainSpec(env="warehouse", env_kwargs={"layout": "tiny", "n_robots": 1, "max_cycles": 50}, algo="iql", seed=3, steps=600)
+    run = RunDir(tmp_path)
+    seeds = []
+
+    def spy(learner):
+        reset = learner.env.reset
+
+        def recording_reset(seed=None, options=None):
+            seeds.append(seed)
+            return reset(seed=seed, options=options)
+
+        learner.env.reset = recording_reset
+        return learner
+
+    fresh = spy(IQLLearner(spec, run, None))
+    fresh.train_chunk(300, Curve("warehouse"), _Bar())
+    fresh.policy.save(tmp_path / "ckpt.zip")
+    assert seeds[0] == 3 and all(s is None for s in seeds[1:])  # one seeded reset, then the stream runs on
+    seeds.clear()
+    resumed = spy(IQLLearner(spec, run, tmp_path / "ckpt.zip"))
+    resumed.train_chunk(300, Curve("warehouse"), _Bar())
+    assert seeds[0] == 3 + 300  # a seed of its own, from the steps done: not the first episode's again
+    assert all(s is None for s in seeds[1:])
+
+
+class _Bar:
+    def update(self, n):
+        pass
+
+    def set_postfix(self, *args, **kwargs):
+        pass
 
 
 @pytest.mark.parametrize(

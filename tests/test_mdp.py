@@ -80,6 +80,15 @@ def test_q_values_is_one_backup():
     np.testing.assert_allclose(Q, [[8.0, 25 / 3], [9.0, -1 + 25 / 3], [10.0, 10.0]], atol=1e-12)
 
 
+def test_q_values_discount_the_next_state_value():
+    # s0: a0 -> s1 (reward 1), a1 -> s0 or s1 (1/2 each, reward 0); s1 absorbing, reward 2.
+    P = np.array([[0, 1], [0.5, 0.5], [0, 1], [0, 1]], dtype=float)
+    mdp = MDP(sp.csr_array(P), np.array([[1.0, 0.0], [2.0, 2.0]]), 0.9)
+    V = np.array([3.0, 20.0])
+    Q = q_values(mdp, V)
+    np.testing.assert_allclose(Q, [[1 + 0.9 * 20, 0.9 * (0.5 * 3 + 0.5 * 20)], [2 + 0.9 * 20, 2 + 0.9 * 20]], atol=1e-12)
+
+
 def test_ties_go_to_the_lowest_action():
     Q = np.array([[1.0, 1.0, 0.5], [0.0, 2.0, 2.0 + 1e-15], [3.0, 2.0, 1.0]])
     assert list(greedy_policy(Q)) == [0, 1, 0]

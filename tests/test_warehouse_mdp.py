@@ -1,4 +1,5 @@
-"""envs.warehouse.mdp: the warehouse MDP by hand, against the physics simulator, and its delivery cycle."""
+"""envs.warehouse.mdp: the warehouse MDP by hand, against the physics simulator, its delivery cycle,
+and the upper reference of a fleet (robots times one robot's)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import pytest
 from scipy import sparse, stats
 
 from marl import motion
-from envs.warehouse.mdp import delivery_cycle, extract
+from envs.warehouse.mdp import delivery_cycle, extract, upper_reference
 from envs.warehouse.mdp_check import sample_transitions
 from marl.mdp import value_iteration
 
@@ -121,6 +122,18 @@ def test_delivery_cycle_without_slip_is_the_path_length():
 def test_delivery_cycle_rejects_a_policy_that_never_delivers(tiny):
     with pytest.raises(ValueError, match="never delivers"):
         delivery_cycle(tiny, np.zeros(tiny.mdp.n_states, dtype=np.int64))  # always stay
+
+
+def test_the_upper_reference_of_a_fleet_is_robots_times_one_robot():
+    # Without slip one robot on tiny delivers at steps 5, 11, 17, ...: 16 times in 100 steps.
+    one = upper_reference({"layout": "tiny", "n_robots": 1, "max_cycles": 100, "slip": 0.0})
+    assert one["deliveries_per_episode"] == pytest.approx(16.0, abs=1e-6)
+    for n in (2, 3, 7):
+        fleet = upper_reference({"layout": "tiny", "n_robots": n, "max_cycles": 100, "slip": 0.0})
+        assert fleet["single_robot_deliveries_per_episode"] == pytest.approx(16.0, abs=1e-6)
+        assert fleet["deliveries_per_episode"] == pytest.approx(16.0 * n, abs=1e-6)
+    # No n_robots given: the env's default fleet (4 robots).
+    assert upper_reference({"layout": "tiny", "max_cycles": 100, "slip": 0.0})["deliveries_per_episode"] == pytest.approx(64.0, abs=1e-6)
 
 
 # --- the physics simulator agrees with the MDP --------------------------------------------------

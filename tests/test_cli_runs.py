@@ -1,9 +1,13 @@
-"""``marl`` on the mistakes and accidents of a first hour (issue 12): Ctrl-C, two trainings into one
-folder, ``--out`` a file, a hand-edited run.json, budgets that do not divide, the wording of errors,
-a finished run resumed. Signals and locks by subprocess; the rest through ``main()`` in-process."""
+"""``marl`` on run folders: one training at a time (the lock, and a lock a dead process left),
+Ctrl-C saving a checkpoint and printing the command that resumes it, ``--out`` that is a file,
+run.json edited by hand (or from before the trained spec was recorded) refused naming the
+mismatch, resuming (a finished run does nothing; two resumes of one checkpoint agree), and
+``marl eval`` on a folder of runs and by default. Signals and locks by subprocess; the rest
+through ``main()`` in-process."""
 
 import json
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -49,8 +53,6 @@ def iql_run(tmp_path_factory):
 
 
 def copy_run(src, dst):
-    import shutil
-
     shutil.copytree(src, dst)
     return dst
 
@@ -61,7 +63,7 @@ def edit_run_json(folder, edit):
     (folder / "run.json").write_text(json.dumps(data))
 
 
-# --- Ctrl-C and the lock ------------------------------------------------------------------------
+# --- one training at a time, Ctrl-C, --out ---------------------------------------------------
 
 
 def test_ctrl_c_saves_a_checkpoint_says_how_to_resume_and_exits_130(tmp_path, capsys):
@@ -164,55 +166,35 @@ def test_a_run_from_before_the_record_is_checked_against_the_policy_itself(iql_r
     assert status == 2 and "the policy's state encoder does not fit the env (it differs in ['height', 'width']" in err
 
 
-# --- budgets, wording, finished runs -------------------------------------------------------------
+# --- resuming ------------------------------------------------------------------------------------
 
 
-def test_iql_budget_rounds_up_to_whole_env_steps_and_says_so(tmp_path, capsys):
-    out = tmp_path / "run"
-    args = ["train", "warehouse", "--algo", "iql", "--steps", "1001", "--out", out, *QUICK,
-            "--layout", "tiny", "--robots", "2", "--max-cycles", "100", "--no-progress"]
-    status, _, err = marl(*args, capsys=capsys)
+def test_resume_of_a_finished_run_says_it_is_complete_and_does_nothing(iql_run, tmp_path, capsys):
+    folder = copy_run(iql_run, tmp_path / "run")
+    before = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+    status, out, err = marl("train", "warehouse", "--out", folder, "--resume", "--no-progress", capsys=capsys)
     assert status == 0, err
-    assert "--steps 1,001: iql trains in pieces of 2 agent-steps (a PPO rollout, or one step of every agent), so this run trains 1,002 agent-steps" in err
-    assert json.loads((out / "metrics.json").read_text())["agent_steps"] == 1002
+    assert out.strip() == f"{folder} is complete: it trained 1,000 agent-steps of its budget of 1,000; nothing to do (give --resume a larger --steps to train on)"
+    assert "trained" not in err and "eval" not in err
+    assert {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()} == before  # not a byte rewritten
 
 
-def test_ppo_budget_is_whole_rollouts_said_before_training_and_the_bar_ends_at_it(tmp_path):
-    out = tmp_path / "ppo"
-    # 1 robot, 2 envs x 512 steps: rollouts of 1,024 agent-steps, so 1,500 becomes 2,048.
-    result = subprocess.run([sys.executable, "-m", "marl.app.cli", "train", "warehouse", "--algo", "ppo", "--steps", "1500",
-                             "--out", str(out), *QUICK, "--layout", "tiny", "--robots", "1", "--max-cycles", "100"],
-                            capture_output=True, text=True, timeout=600)
-    assert result.returncode == 0, result.stderr
-    said = "--steps 1,500: ppo trains in pieces of 1,024 agent-steps (a PPO rollout, or one step of every agent), so this run trains 2,048 agent-steps"
-    assert said in result.stderr
-    bar = result.stderr[result.stderr.index(said):]
-    assert bar.index(said) < bar.index("train ppo on warehouse")  # said before the bar starts
-    shown = [(int(n), int(total)) for n, total in re.findall(r"train ppo on warehouse: +\d+%\|[^|]*\| *(\d+)/(\d+) ", bar)]
-    assert shown[-1] == (2048, 2048)
-    assert all(total == 2048 and n <= 2048 for n, total in shown)
-    assert json.loads((out / "metrics.json").read_text())["agent_steps"] == 2048
+def test_two_resumes_from_one_checkpoint_give_identical_metrics(tmp_path, capsys):
+    base = tmp_path / "base"
+    assert main(["train", "warehouse", "--algo", "iql", "--steps", "800", "--checkpoint-every", "400", "--out", str(base), *TINY, *QUICK]) == 0
+    metrics = []
+    for name in ("a", "b"):
+        folder = shutil.copytree(base, tmp_path / name)
+        assert main(["train", "warehouse", "--out", str(folder), "--resume", "--steps", "1600", "--no-progress"]) == 0
+        data = json.loads((folder / "metrics.json").read_text())
+        metrics.append({k: v for k, v in data.items() if k not in ("train_seconds", "train_cpu_seconds", "agent_steps_per_second")})
+    capsys.readouterr()
+    assert metrics[0]["agent_steps"] == 1600 and metrics[0]["resumed_from_agent_steps"] == 800
+    assert metrics[0] == metrics[1]
+    assert (tmp_path / "a" / "policy.zip").read_bytes() != b""
 
 
-@pytest.mark.parametrize(
-    "args, message",
-    [
-        (["train", "warehouse", "--robots", "0"], "marl train: error: --robots: must lie in [1, 1000000], got 0"),
-        (["render", "warehouse", "--robots", "0"], "marl render: error: --robots: must lie in [1, 1000000], got 0"),
-        (["train", "warehouse", "--layout", "tiny", "--robots", "12"], "--robots: layout 'tiny' has 11 free cells, so --robots must lie in [1, 11], got 12"),
-        (["render", "warehouse", "--max-cycles", "0"], "marl render: error: --max-cycles: must lie in [1, 1000000000], got 0"),
-        (["train", "warehouse", "--steps", "0"], "marl train: error: --steps: must be an integer >= 1, got 0"),
-        (["render", "warehouse", "--steps", "0"], "marl render: error: --steps: must be an integer >= 1, got 0"),
-        (["render", "warehouse", "--seed", "-1"], "marl render: error: --seed: must be an integer >= 0, got -1"),
-        (["train", "warehouse", "--seed", "-1"], "marl train: error: --seed: must be an integer >= 0, got -1"),
-        (["eval", "runs-nowhere", "--episodes", "0"], "marl eval: error: --episodes: must be an integer >= 1, got 0"),
-    ],
-)
-def test_errors_name_the_flag_in_one_wording(tmp_path, capsys, args, message):
-    status, _, err = marl(*args, "--out", tmp_path / "o", capsys=capsys) if args[0] != "eval" else marl(*args, capsys=capsys)
-    assert status == 2
-    assert err.strip() == message or message in err, err
-    assert "n_robots" not in err and "max_cycles" not in err
+# --- marl eval -----------------------------------------------------------------------------------
 
 
 def test_eval_of_a_folder_of_runs_says_it_is_not_a_run_folder(iql_run, capsys):
@@ -228,13 +210,3 @@ def test_eval_defaults_to_the_five_episodes_of_the_readme(iql_run, capsys):
     assert {row["episodes"] for row in json.loads(out)["rows"].values()} == {5}
     readme = (__import__("pathlib").Path(__file__).parents[1] / "README.md").read_text()
     assert "5 evaluation episodes" in readme
-
-
-def test_resume_of_a_finished_run_says_it_is_complete_and_does_nothing(iql_run, tmp_path, capsys):
-    folder = copy_run(iql_run, tmp_path / "run")
-    before = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
-    status, out, err = marl("train", "warehouse", "--out", folder, "--resume", "--no-progress", capsys=capsys)
-    assert status == 0, err
-    assert out.strip() == f"{folder} is complete: it trained 1,000 agent-steps of its budget of 1,000; nothing to do (give --resume a larger --steps to train on)"
-    assert "trained" not in err and "eval" not in err
-    assert {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()} == before  # not a byte rewritten
