@@ -1,6 +1,6 @@
 """A real two-node Ray cluster on one Linux machine: two network namespaces joined by a veth pair.
 
-The harness of ``benchmarks/two_node_ray.py`` and ``tests/test_two_node_ray.py``, and a way to try
+The harness of ``benchmarks/tools/two_node_ray.py`` and ``tests/test_two_node_ray.py``, and a way to try
 the two-node recipe of ``docs/distributed.md`` on one machine; needs root (or CAP_SYS_ADMIN +
 CAP_NET_ADMIN), ``ip netns`` (iproute2) and ``unshare`` (util-linux), and Ray (the ``distributed``
 extra) on the nodes. It imports nothing of the project: the nodes and the drivers it starts

@@ -1,4 +1,4 @@
-"""Behaviour of hide_and_seek_v1 that the mutation benchmark (benchmarks/mutation.py) found unpinned:
+"""Behaviour of hide_and_seek_v1 that the mutation benchmark (benchmarks/tools/mutation.py) found unpinned:
 rewards and infos through preparation and play, turning and diagonal drives, options and actions
 refused with their messages."""
 

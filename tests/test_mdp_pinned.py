@@ -1,4 +1,4 @@
-"""Behaviour of marl.mdp that the mutation benchmark (benchmarks/mutation.py) found unpinned:
+"""Behaviour of marl.mdp that the mutation benchmark (benchmarks/tools/mutation.py) found unpinned:
 every field of a solver's result, the bad-input messages, the example MDPs' structure."""
 
 from __future__ import annotations

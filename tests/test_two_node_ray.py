@@ -13,7 +13,7 @@ The file takes about 3 minutes on our shared 2-core machine (5 under a load aver
 To keep it there, the nodes detect a dead peer in about 3 s
 (``RAY_health_check_period_ms=1000``, 3 failures; Ray's defaults take about 15 s) and the
 driver gives up on a lost head after 5 s (``RAY_gcs_rpc_server_reconnect_timeout_s``;
-default 60 s). ``benchmarks/two_node_ray.py`` measures the defaults.
+default 60 s). ``benchmarks/tools/two_node_ray.py`` measures the defaults.
 """
 
 import json

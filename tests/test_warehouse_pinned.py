@@ -1,4 +1,4 @@
-"""Behaviour of warehouse_v0 that the mutation benchmark (benchmarks/mutation.py) found unpinned:
+"""Behaviour of warehouse_v0 that the mutation benchmark (benchmarks/tools/mutation.py) found unpinned:
 every observation field of a hand-placed scene (compiled kernels and numpy twins alike), the layout
 by name, what a step reports."""
 

@@ -17,7 +17,7 @@ learn as everywhere else.
 
 The snapshots live in memory while training runs; :meth:`HiderPool.save` writes each one, once,
 as a small file of its weights (``snapshot_<agent-steps>.pt``) and :meth:`HiderPool.load` reads
-them back, so a training resumed from a checkpoint (``benchmarks/emergence.py``, which saves the
+them back, so a training resumed from a checkpoint (``benchmarks/experiments/emergence.py``, which saves the
 pool with each checkpoint) plays against the same past selves instead of starting its pool again.
 """
 
