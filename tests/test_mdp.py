@@ -1,4 +1,5 @@
-"""marl.mdp: hand-checked MDPs, guaranteed stopping, VI = PI = evaluate_policy, validation."""
+"""marl.mdp: hand-checked MDPs, guaranteed stopping, the error bound of any value vector, VI = PI =
+evaluate_policy, proper policies, validation (the MDP's and the solvers' arguments)."""
 
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ from marl.mdp import (
     value_iteration,
 )
 from marl.warnings import MarlWarning
+from mdp_cases import masked_two
 
 
 def mdp_from_dense(P: list[list[list[float]]], R, gamma, terminal=None) -> MDP:
@@ -146,6 +148,17 @@ def test_bellman_error_bound_holds_for_arbitrary_values():
     assert np.max(np.abs(V - [25 / 3, 9.0, 10.0])) <= bellman_error_bound(mdp, V)
 
 
+def test_bellman_error_bound_is_the_distance_to_v_star_not_the_policy_gap():
+    from marl.mdp import bellman_error_bound, policy_iteration
+
+    mdp = MDP.from_arrays(np.array([[[0.1, 0.9], [0.7, 0.3]], [[0.3, 0.7], [0.2, 0.8]]]),
+                          np.array([[0.3, 1.1], [2.7, -0.4]]), 0.9)
+    V = policy_iteration(mdp).V
+    shifted = V + 5.0  # its greedy policy is optimal (gap 0), but it is 5 away from V*
+    assert 5.0 - 1e-9 <= bellman_error_bound(mdp, shifted) <= 5.0 + 1e-6
+    assert bellman_error_bound(mdp, list(V)) < 1e-9
+
+
 def test_max_iter_reached_warns_and_says_not_converged():
     with pytest.warns(MarlWarning, match="did not reach"):
         result = value_iteration(slow_chain(0.999), tol=1e-9, max_iter=5)
@@ -204,6 +217,30 @@ def test_proper_policy_reaches_an_exit():
     mdp = three_state_episodic()
     V = evaluate_policy(mdp, proper_policy(mdp))  # would be singular for an improper policy
     assert np.all(np.isfinite(V))
+
+
+def test_proper_policy_takes_the_action_that_leads_out():
+    from marl.mdp import proper_policy
+
+    # state 0: action 0 stays for ever, action 1 moves to 1; state 1: action 0 stays, action 1 ends (state 2)
+    P = np.zeros((2, 3, 3))
+    P[0, 0, 0], P[0, 1, 1] = 1.0, 1.0
+    P[1, 0, 1], P[1, 1, 2] = 1.0, 1.0
+    mdp = MDP.from_arrays(P, np.zeros((3, 2)), 1.0, terminal=np.array([False, False, True]))
+    np.testing.assert_array_equal(proper_policy(mdp), [1, 1, 0])
+    stuck = MDP.from_arrays(P[:1], np.zeros(3), 1.0, terminal=np.array([False, False, True]))
+    with pytest.raises(ValueError, match="no terminal state is reachable from state 0"):
+        proper_policy(stuck)
+
+
+def test_exit_layers_name_the_state_that_cannot_reach_an_exit():
+    from marl.mdp import proper_policy
+
+    P = np.zeros((1, 3, 3))
+    P[0, 1, 1], P[0, 2, 0] = 1.0, 1.0  # 0 is terminal, 2 reaches it, 1 loops for ever
+    mdp = MDP.from_arrays(P, np.zeros(3), 1.0, terminal=np.array([True, False, False]), state_labels=["end", "loop", "way"])
+    with pytest.raises(ValueError, match="no terminal state is reachable from state 'loop'"):
+        proper_policy(mdp)
 
 
 # --- validation -------------------------------------------------------------------------------
@@ -278,3 +315,30 @@ def test_bad_policies(policy, message):
 def test_bad_tol():
     with pytest.raises(ValueError, match="tol: must be a positive"):
         value_iteration(two_state_discounted(), tol=0)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(tol=0), "tol: must be a positive finite number, got 0"),
+    (dict(tol=True), "tol: must be a positive finite number, got True"),
+    (dict(max_iter=0), "max_iter: must be a positive integer, got 0"),
+    (dict(max_iter=True), "max_iter: must be a positive integer, got True"),
+    (dict(method="x"), "method: must be one of ('jacobi', 'gauss-seidel'), got 'x'"),
+])
+def test_value_iteration_refuses_bad_input(kwargs, message):
+    from marl.mdp import value_iteration
+
+    with pytest.raises(ValueError) as error:
+        value_iteration(masked_two(), **kwargs)
+    assert str(error.value) == message
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(max_iter=0), "max_iter: must be a positive integer, got 0"),
+    (dict(method="x"), "method: must be one of 'auto', 'direct', 'iterative', got 'x'"),
+])
+def test_policy_iteration_refuses_bad_input(kwargs, message):
+    from marl.mdp import policy_iteration
+
+    with pytest.raises(ValueError) as error:
+        policy_iteration(masked_two(), **kwargs)
+    assert str(error.value) == message

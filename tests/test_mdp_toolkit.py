@@ -1,5 +1,6 @@
-"""marl.mdp as a toolkit: pymdptoolbox layouts in and out, .npz files, action masks, Gauss-Seidel,
-modified policy iteration, LP, finite horizon, average reward, stochastic policies, near-optimal actions."""
+"""marl.mdp as a toolkit: pymdptoolbox layouts in and out, .npz files, action masks, the solvers
+agreeing (LP, PI, VI, modified PI, Gauss-Seidel), stochastic policies, Q-values and near-optimal
+actions (margins, ties, a result's error bound)."""
 
 from __future__ import annotations
 
@@ -21,7 +22,6 @@ from marl.mdp import (
     policy_iteration,
     policy_q_values,
     random_mdp,
-    relative_value_iteration,
     value_iteration,
 )
 
@@ -146,45 +146,6 @@ def test_gauss_seidel_needs_fewer_sweeps_on_a_long_chain():
     assert np.max(np.abs(gs.V - jacobi.V)) <= gs.error_bound + jacobi.error_bound
 
 
-# --- finite horizon ---------------------------------------------------------------------------
-
-
-def test_finite_horizon_matches_a_hand_computed_two_state_case():
-    # Stay earns 1 in s0 and 3 in s1; moving earns 0. V3 = 0.
-    # t=2: s0 max(1, 0) = 1 (stay), s1 max(3, 0) = 3.  t=1: s0 max(1+1, 0+3) = 3 (move), s1 max(3+3, 0+1) = 6.
-    # t=0: s0 max(1+3, 0+6) = 6 (move), s1 max(3+6, 0+3) = 9.
-    result = finite_horizon(two_state(), 3)
-    np.testing.assert_allclose(result.V, [[6, 9], [3, 6], [1, 3], [0, 0]])
-    np.testing.assert_array_equal(result.policy, [[1, 0], [1, 0], [0, 0]])  # not stationary: s0 stays at the end
-    assert result.Q.shape == (3, 2, 2) and result.error_bound < 1e-13
-    with pytest.raises(ValueError, match="horizon: must be a positive integer"):
-        finite_horizon(two_state(), 0)
-
-
-# --- average reward ---------------------------------------------------------------------------
-
-
-def test_average_reward_of_a_hand_computed_two_state_cycle():
-    # s0 -> s1 earns 1 (one action); s1: a0 -> s0 earns 3, a1 stays and earns 1.5.
-    # The cycle earns (1 + 3) / 2 = 2 per step (period 2), staying earns 1.5: g* = 2, h(s1) - h(s0) = 1.
-    P = sp.csr_array(np.array([[0, 1], [0, 1], [1, 0], [0, 1]], dtype=float))
-    mdp = MDP(P, np.array([[1.0, 1.0], [3.0, 1.5]]), 0.99, action_mask=np.array([[True, False], [True, True]]))
-    result = relative_value_iteration(mdp, tol=1e-10)
-    assert result.gain == pytest.approx(2.0, abs=1e-10) and result.error_bound <= 1e-10
-    np.testing.assert_allclose(result.V, [0.0, 1.0], atol=1e-9)
-    assert list(result.policy) == [0, 0] and result.policy_gap <= 1e-9
-    with pytest.raises(ValueError, match="average reward needs an MDP without terminal states"):
-        relative_value_iteration(chain(5))
-
-
-def test_average_reward_agrees_with_the_discounted_limit():
-    mdp = forest(S=5, p=0.1, gamma=0.9)
-    result = relative_value_iteration(mdp, tol=1e-10)
-    # (1 - gamma) V*_gamma -> g* as gamma -> 1 (Puterman Cor. 8.2.5)
-    near = policy_iteration(mdp.with_gamma(0.99999))
-    assert np.max(np.abs((1 - 0.99999) * near.V - result.gain)) < 1e-3
-
-
 # --- policies given as tables, Q-values, near-optimal actions ----------------------------------
 
 
@@ -211,6 +172,35 @@ def test_q_values_and_near_optimal_actions():
     np.testing.assert_array_equal(near_optimal_actions(Q, margin=0.6), [[True, True], [True, False]])
     with pytest.raises(ValueError, match="margin: must be a finite number >= 0"):
         near_optimal_actions(Q, margin=-1)
+
+
+def test_near_optimal_actions_margins_and_ties():
+    from marl.mdp import near_optimal_actions
+
+    Q = np.array([[1.0, 0.5, 1.0], [2.0, -np.inf, 1.9]])
+    np.testing.assert_array_equal(near_optimal_actions(Q), [[True, False, True], [True, False, False]])
+    np.testing.assert_array_equal(near_optimal_actions(Q, margin=0.1), [[True, False, True], [True, False, True]])
+    np.testing.assert_array_equal(near_optimal_actions([[3, 2]], margin=1), [[True, True]])  # ints, exactly on the margin
+    # the round-off slack is relative: 1e-12 of a large value, 1e-12 absolute near zero
+    np.testing.assert_array_equal(near_optimal_actions(np.array([[1e6, 1e6 - 5e-7]])), [[True, True]])
+    np.testing.assert_array_equal(near_optimal_actions(np.array([[1e6, 1e6 - 5e-6]])), [[True, False]])
+    np.testing.assert_array_equal(near_optimal_actions(np.array([[0.0, -1.5e-12]])), [[True, False]])
+    np.testing.assert_array_equal(near_optimal_actions(np.array([[0.0, -1e-12]])), [[True, True]])  # the edge is in
+    with pytest.raises(ValueError) as error:
+        near_optimal_actions(np.zeros(3))
+    assert str(error.value) == "source: must be a SolveResult or an (S, A) array of Q-values, got shape (3,)"
+    with pytest.raises(ValueError, match=r"margin: must be a finite number >= 0, got True"):
+        near_optimal_actions(Q, margin=True)
+
+
+def test_near_optimal_actions_of_a_result_widen_by_twice_its_error_bound():
+    from marl.mdp import near_optimal_actions
+    from marl.mdp.backup import SolveResult
+
+    Q = np.array([[1.0, 0.99], [0.0, -0.025]])
+    result = SolveResult(np.zeros(2), np.zeros(2, dtype=np.int64), Q, 1, 0.0, 0.01, "test")
+    np.testing.assert_array_equal(near_optimal_actions(result), [[True, True], [True, False]])  # 0.01 <= 2 x 0.01 < 0.025
+    np.testing.assert_array_equal(near_optimal_actions(result, margin=0.02), [[True, True], [True, True]])
 
 
 def test_forest_matches_pymdptoolbox():

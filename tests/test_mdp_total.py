@@ -1,5 +1,7 @@
 """marl.mdp at gamma = 1: goal-only problems (the gambler, AIMA's 4x3 world with R = 0), end
-components, refusal of ill-posed problems, and interval iteration's certificate."""
+components, refusal of ill-posed problems, the certificates of policy iteration and the LP (against
+the policy when rewards are positive, against V* with costs), the error bound of any V, and
+interval iteration's certificate."""
 
 from __future__ import annotations
 
@@ -142,6 +144,76 @@ def test_a_state_without_any_exit_is_refused():
     mdp = dense_mdp([[[0, 1, 0]], [[1, 0, 0]], [[0, 0, 0]]], [[-1], [-1], [0]], np.array([False, False, True]))
     with pytest.raises(ValueError, match="no terminal state is reachable from state 0"):
         end_components(mdp)
+
+
+# --- certificates of policy iteration and the LP; the bound of any V ---------------------------------
+
+
+def earning_path() -> MDP:
+    # 0 -a0-> 1 earns 1, 0 -a1-> end earns 0.5; 1 -a0-> end earns 2, 1 -a1-> end earns 0; end = 2.
+    P = np.zeros((2, 3, 3))
+    P[0, 0, 1], P[1, 0, 2], P[0, 1, 2], P[1, 1, 2] = 1.0, 1.0, 1.0, 1.0
+    return MDP.from_arrays(P, np.array([[1.0, 0.5], [2.0, 0.0], [0.0, 0.0]]), 1.0, terminal=np.array([False, False, True]))
+
+
+def paying_path() -> MDP:
+    # the same moves with costs: 0 -a0-> 1 costs 1, 0 -a1-> end costs 5; 1 -a0-> end costs 1, 1 -a1-> 0 costs 1.
+    P = np.zeros((2, 3, 3))
+    P[0, 0, 1], P[1, 0, 2], P[0, 1, 2], P[1, 1, 0] = 1.0, 1.0, 1.0, 1.0
+    return MDP.from_arrays(P, np.array([[-1.0, -5.0], [-1.0, -1.0], [0.0, 0.0]]), 1.0, terminal=np.array([False, False, True]))
+
+
+@pytest.mark.parametrize("solver", ["policy_iteration", "linear_programming"])
+def test_gamma_1_with_positive_rewards_certifies_against_the_policy(solver):
+    import marl.mdp as mdp_module
+
+    result = getattr(mdp_module, solver)(earning_path())
+    np.testing.assert_allclose(result.V, [3.0, 2.0, 0.0], atol=1e-9)
+    np.testing.assert_array_equal(result.policy[:2], [0, 0])
+    np.testing.assert_allclose(result.Q[:2], [[3.0, 0.5], [2.0, 0.0]], atol=1e-9)
+    assert result.method == solver and result.converged is True and result.history == []
+    assert isinstance(result.iterations, int) and result.iterations >= (solver == "policy_iteration")
+    assert isinstance(result.residual, float)
+    assert 0.0 < result.error_bound < 1e-9 and np.isnan(result.policy_gap)
+    assert result.guarantee.startswith(f"{solver} (gamma = 1): max|V - V_pi| <= {result.error_bound:.3g} for the returned policy")
+    assert "not certified independently" in result.guarantee
+
+
+@pytest.mark.parametrize("solver", ["policy_iteration", "linear_programming"])
+def test_gamma_1_with_costs_certifies_against_v_star(solver):
+    import marl.mdp as mdp_module
+
+    result = getattr(mdp_module, solver)(paying_path())
+    np.testing.assert_allclose(result.V, [-2.0, -1.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(result.Q[:2], [[-2.0, -5.0], [-1.0, -3.0]], atol=1e-9)
+    assert isinstance(result.iterations, int) and isinstance(result.residual, float)
+    np.testing.assert_array_equal(result.policy[:2], [0, 0])
+    assert result.method == solver and result.converged is True and result.history == []
+    assert 0.0 < result.error_bound < 1e-9
+    assert result.error_bound <= result.policy_gap < 1e-9  # V_pi is certified from below too: the gap adds its bound
+    assert result.guarantee.startswith(f"{solver} (gamma = 1): max|V - V*| <= {result.error_bound:.3g}")
+    assert "zero-reward end components collapsed" in result.guarantee
+
+
+def test_total_reward_bound_measures_the_distance_to_v_star():
+    from marl.mdp import bellman_error_bound
+
+    mdp = paying_path()
+    exact = np.array([-2.0, -1.0, 0.0])
+    assert bellman_error_bound(mdp, exact) < 1e-9
+    for shift in (0.25, -0.25):
+        off = exact + np.array([shift, shift, 0.0])
+        assert abs(shift) - 1e-9 <= bellman_error_bound(mdp, off) <= abs(shift) + 1e-6
+
+
+def test_total_reward_bound_of_a_v_whose_greedy_policy_never_ends():
+    """A bug the mutation run found: at gamma = 1, a V whose greedy policy loops for ever (here
+    0 -> 1 -> 0) made bellman_error_bound raise "its linear system is singular" instead of falling
+    back to a proper policy as documented."""
+    from marl.mdp import bellman_error_bound
+
+    looping = np.array([1.0, 2.0, 0.0])  # V* + 3 off the exit: going round looks better than leaving
+    assert 3.0 - 1e-9 <= bellman_error_bound(paying_path(), looping) <= 3.0 + 1e-6
 
 
 # --- interval iteration brackets V* on random MDPs with end components ---------------------------
