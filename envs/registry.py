@@ -1,7 +1,9 @@
 """The envs the ``marl`` command knows, by short name: one :class:`EnvEntry` each.
 
-An entry carries everything the application needs from an env, and the env supplies it
-from its own package, so adding an env is one folder plus one :func:`register` call:
+An entry carries everything the application and the generic learners need from an env, and
+each env declares its entries in its own folder (``envs/<env>/registration.py``, a tuple
+``ENTRIES``), which this module finds by walking ``envs/``; so adding an env is one folder,
+and no code outside it names the env or imports its modules:
 
 - ``module``: the versioned env module (``parallel_env(**kwargs)``, ``env(**kwargs)``, and,
   where the env has one, a batched ``vector_env(num_envs, **kwargs)``), imported only when
@@ -9,23 +11,25 @@ from its own package, so adding an env is one folder plus one :func:`register` c
 - ``config``: its config dataclass (``"package.module:Class"``); CLI defaults are read
   from its fields, never repeated here;
 - ``report``: the module that tells how to read and judge an episode (see :class:`Report`);
-- ``options``: its CLI options (:class:`marl.options.Option`), each mapped to a config field.
+- ``options``: its CLI options (:class:`marl.options.Option`), each mapped to a config field;
+- ``solver``: where the env has an exact solution (``marl solve NAME``), the module with its
+  ``solve(**parameters)`` and the ``OPTIONS`` the command offers for them.
 
-An env's observation layout is the env's own ``observation_layout`` property
+What plays an env (its tabular encoder, reference planners, scripted opponents) is the
+policy side's and lives in ``policies/<env>/`` (:mod:`policies.players`). An env's
+observation layout is the env's own ``observation_layout`` property
 (:class:`envs.base.ObservationLayout`).
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib
+import pkgutil
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Protocol
 
-from marl import floorplan
-from marl.options import FROM_CONFIG, Option, config_default, flag_named
-from marl.options import add_options as add_option_groups
+import envs
+from marl.options import FROM_CONFIG, LAYOUT, MAX_CYCLES, Option, config_default  # noqa: F401 (LAYOUT, MAX_CYCLES: for entries)
 
 
 class Report(Protocol):
@@ -68,6 +72,7 @@ class EnvEntry:
     config: str
     report: str
     options: tuple[Option, ...] = ()
+    solver: str | None = None
 
     def load(self):
         """The versioned env module."""
@@ -97,38 +102,9 @@ class EnvEntry:
     def default(self, option: Option):
         return self.config_default(option.field) if option.default is FROM_CONFIG else option.default
 
-    def check_kwargs(self, kwargs: dict) -> None:
-        """Build the config of ``kwargs`` once, so a bad value is refused before anything runs, and in
-        the words the user typed: a config field that a CLI option sets is named by its flag
-        (``--robots: must lie in ...``, not ``n_robots: ...``)."""
-        try:
-            self.config_class()(**kwargs)
-        except ValueError as error:
-            raise ValueError(self.in_flag_words(str(error))) from None
-
-    def in_flag_words(self, message: str) -> str:
-        """``message`` with the config fields the CLI options set named by their flags."""
-        return flag_named(message, self.options)
-
-    def kwargs(self, args: argparse.Namespace, train: bool = False) -> dict:
-        """The ``parallel_env`` keywords of parsed CLI arguments: the evaluated env's, or
-        (``train=True``) the training-only overrides."""
-        out = {}
-        for option in self.options:
-            if option.train_only != train:
-                continue
-            value = getattr(args, option.dest, None)
-            default = self.default(option)
-            if value is None:
-                value = default
-            if isinstance(default, bool) and not value:
-                continue  # flags are recorded only when given
-            if option.train_only and value == self.config_default(option.field):
-                continue  # a training override equal to the env's own value changes nothing
-            if isinstance(value, str) and option.parse is not None:
-                value = option.parse(value)
-            out[option.field] = value
-        return out
+    def load_solver(self):
+        """The module of the env's exact solution (``solve``, ``OPTIONS``), or None."""
+        return None if self.solver is None else importlib.import_module(self.solver)
 
 
 ENVS: dict[str, EnvEntry] = {}
@@ -151,76 +127,20 @@ def make_parallel_env(env_name: str, env_kwargs: dict):
     return get(env_name).parallel_env(**env_kwargs)
 
 
-def add_options(parser: argparse.ArgumentParser, train: bool = False) -> None:
-    """Every registered env's CLI options (training-only ones too when ``train``), each flag once."""
-    add_option_groups(parser, ENVS.values(), "options of every env", keep=lambda option: train or not option.train_only)
-
-
-def layout_argument(value: str):
-    """A built-in layout name, or the path of a text file holding a floor plan (returned as its rows).
-
-    Rows, not text, so that a one-row plan is never mistaken for a layout name
-    and run.json can record the plan itself.
-    """
-    path = Path(value)
-    if path.suffix == ".txt" or path.is_file():
-        if not path.is_file():
-            raise ValueError(f"--layout: no such floor-plan file {value!r}")
+def _discover() -> None:
+    """Register the ``ENTRIES`` of every env package's ``registration`` module, in package-name order."""
+    for info in sorted(pkgutil.iter_modules(envs.__path__), key=lambda info: info.name):
+        if not info.ispkg:
+            continue
+        name = f"{envs.__name__}.{info.name}.registration"
         try:
-            text = path.read_text()
-        except (OSError, UnicodeDecodeError) as error:
-            raise ValueError(f"--layout: cannot read floor-plan file {value!r} ({error})") from None
-        return list(floorplan.parse(text, name=path.stem, extra_chars="").rows)
-    return value
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as error:
+            if error.name == name:
+                continue  # a package that registers no env
+            raise
+        for entry in module.ENTRIES:
+            register(entry)
 
 
-def _integer(flag: str, value: str) -> int:
-    try:
-        return int(value)
-    except ValueError:
-        raise ValueError(f"{flag}: must be an integer, got {value!r}") from None
-
-
-LAYOUT = Option("--layout", "layout", "built-in layout or a plan file", parse=layout_argument)
-MAX_CYCLES = Option("--max-cycles", "max_cycles", "steps per episode")
-
-register(EnvEntry(
-    name="warehouse",
-    module="envs.warehouse_v0",
-    config="envs.warehouse.config:WarehouseConfig",
-    report="envs.warehouse.report",
-    options=(
-        LAYOUT,
-        Option("--robots", "n_robots", "fleet size"),
-        MAX_CYCLES,
-        Option("--slip", "slip", "probability of veering to each side"),
-        Option("--agent-id", "agent_id", "observations end with a one-hot robot id (for a shared policy)"),
-        Option("--task", "task", "continuing (parts never run out) or batch (--parts parts; the episode ends when all are delivered)"),
-        Option("--parts", "n_parts", "parts in the batch (--task batch only)", parse=lambda value: _integer("--parts", value)),
-        Option("--shaping", "shaping", "potential-based shaping while training, 0 = off", train_only=True, default=0.02),
-    ),
-))  # fmt: skip
-HIDE_AND_SEEK_OPTIONS = (
-    LAYOUT,
-    Option("--hiders", "n_hiders", "hider team size"),
-    Option("--seekers", "n_seekers", "seeker team size"),
-    Option("--boxes", "n_boxes", "movable boxes"),
-    MAX_CYCLES,
-    Option("--prep-fraction", "prep_fraction", "share of the episode seekers are frozen"),
-    Option("--rays", "n_rays", "range-finder rays per agent"),
-)
-# `marl train hide_and_seek` is v1, the game where forts can emerge; v0 stays for its old runs.
-register(EnvEntry(
-    name="hide_and_seek",
-    module="envs.hide_and_seek_v1",
-    config="envs.hide_and_seek.config:HideAndSeekConfig",
-    report="envs.hide_and_seek.report",
-    options=(*HIDE_AND_SEEK_OPTIONS, Option("--random-doors", "random_doors", "redraw the room's doors (1 or 2) at every reset")),
-))  # fmt: skip
-register(EnvEntry(
-    name="hide_and_seek_v0",
-    module="envs.hide_and_seek_v0",
-    config="envs.hide_and_seek.config:HideAndSeekV0Config",
-    report="envs.hide_and_seek.report",
-    options=HIDE_AND_SEEK_OPTIONS,
-))  # fmt: skip
+_discover()

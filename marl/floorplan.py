@@ -20,6 +20,7 @@ from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
+from pathlib import Path
 
 import numpy as np
 
@@ -207,6 +208,28 @@ def load(layout: str | list[str] | tuple[str, ...] | FloorPlan, builtins: Mappin
         if not text or not set(text) <= BASE_CHARS | set(extra_chars):
             raise ValueError(f"layout: unknown layout {text!r}; built-in layouts are {sorted(builtins)}")
     return parse(layout, extra_chars=extra_chars)
+
+
+def layout_argument(value: str):
+    """A layout as a user types it: a name (returned as is), or the path of a text file holding a
+    floor plan (returned as its rows, leading and trailing whitespace and blank lines dropped).
+
+    Rows, not text, so that a one-row plan is never mistaken for a layout name and a run can
+    record the plan itself; the env checks the characters when it builds the plan.
+    """
+    path = Path(value)
+    if path.suffix == ".txt" or path.is_file():
+        if not path.is_file():
+            raise ValueError(f"layout: no such floor-plan file {value!r}")
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as error:
+            raise ValueError(f"layout: cannot read floor-plan file {value!r} ({error})") from None
+        rows = [line.strip() for line in text.strip().splitlines() if line.strip()]
+        if not rows:
+            raise ValueError(f"layout: the floor-plan file {value!r} holds no rows")
+        return rows
+    return value
 
 
 def thin_wall_rectangles(plan: FloorPlan, thickness: float) -> np.ndarray:

@@ -97,7 +97,7 @@ class RunDir:
 
 
 @contextmanager
-def locked(folder: Path, flag: str = "--out"):
+def locked(folder: Path, flag: str = "out"):
     """Hold the run folder ``folder`` (made if missing) for one writer: a second one gets a
     ValueError naming ``flag`` and the holder's pid.
 

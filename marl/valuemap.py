@@ -129,6 +129,6 @@ def save_value_map(path: str | os.PathLike, panels: list[Panel], scale: int = 56
     """Draw the panels and write a PNG atomically."""
     path = Path(path)
     if path.suffix.lower() != ".png":
-        raise ValueError(f"--plot: the picture is a PNG; give a path ending in .png, got {str(path)!r}")
+        raise ValueError(f"plot: the picture is a PNG; give a path ending in .png, got {str(path)!r}")
     image = draw_panels(panels, scale=scale)
     return write_atomic(path, lambda tmp: image.save(tmp, format="PNG"))

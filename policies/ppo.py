@@ -105,7 +105,7 @@ def make_vec_env(env_fn, n_envs: int, seed: int, vector_env_fn=None, workers: in
     from stable_baselines3.common.vec_env import VecMonitor  # SB3 is the optional extra 'train'
 
     if vector_env_fn is None and workers > 1:
-        raise ValueError("--workers: needs an env with a batched vector env (warehouse, hide_and_seek)")
+        raise ValueError("workers: more than one worker needs an env with a batched vector env (vector_env)")
     if vector_env_fn is not None:
         from policies.sb3_vec_env import SB3VectorEnv, SubprocSB3VectorEnv  # imports SB3
 

@@ -7,7 +7,7 @@ learner of a spec, :func:`load_policy` reads back what a run saved.
 
 Each algorithm also names its hyper-parameter dataclass and the CLI options mapped to its
 fields (:class:`marl.options.Option`: defaults read from the dataclass), which ``marl train``
-offers and :func:`algo_config` turns into the run's ``algo_config``.
+offers and turns into the run's ``algo_config`` (:func:`marl.app.options.algo_config`).
 
 The reference planners (:func:`baselines`) an evaluation table shows beside the trained
 policy and random play, and the scripted team players (:func:`opponents`), come from the
@@ -20,7 +20,6 @@ import importlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from marl import options as cli_options
 from marl.options import FROM_CONFIG, Option, config_default, int_tuple
 from policies import players
 from policies.iql import IndependentQ, IQLConfig, IQLLearner
@@ -79,29 +78,6 @@ ALGORITHMS: dict[str, Algorithm] = {
 }  # fmt: skip
 assert set(ALGORITHMS) == set(ALGOS), "every algorithm a run may name has a learner and a policy"
 
-
-
-def add_options(parser) -> None:
-    """Every algorithm's hyper-parameter options (``--gamma`` and the like once, for all)."""
-    cli_options.add_options(parser, [a for a in ALGORITHMS.values() if a.config is not None], "options of every algorithm")
-
-
-def algo_config(algo: str, args) -> dict:
-    """The ``algo_config`` of a run from the options given on the command line (validated; an
-    error names the flag). Options of other algorithms are refused."""
-    algorithm = ALGORITHMS[algo]
-    mine = {option.flag for option in algorithm.options}
-    for other in ALGORITHMS.values():
-        for option in other.options:
-            if option.flag not in mine and getattr(args, option.dest, None) is not None:
-                raise ValueError(f"{option.flag}: an option of --algo {other.name}, not of {algo}")
-    config = cli_options.given(algorithm.options, args)
-    if algorithm.config is not None:
-        try:
-            algorithm.config(**config)
-        except ValueError as error:
-            raise ValueError(cli_options.flag_named(str(error), algorithm.options)) from None
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in config.items()}
 
 
 def opponents(env) -> dict[str, type]:

@@ -50,14 +50,14 @@ class TrainSpec:
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
-            raise ValueError(f"--algo: must be one of {list(ALGOS)}, got {self.algo!r}")
+            raise ValueError(f"algo: must be one of {list(ALGOS)}, got {self.algo!r}")
         env_registry.get(self.env)
         for name, value, low in (
-            ("--steps", self.steps, 1),
-            ("--seed", self.seed, 0),
-            ("--checkpoint-every", self.checkpoint_every, 0),
-            ("--eval-episodes", self.eval_episodes, 1),
-            ("--gif-steps", self.gif_steps, 0),
+            ("steps", self.steps, 1),
+            ("seed", self.seed, 0),
+            ("checkpoint_every", self.checkpoint_every, 0),
+            ("eval_episodes", self.eval_episodes, 1),
+            ("gif_steps", self.gif_steps, 0),
         ):
             check_integer_at_least(name, value, low)
 

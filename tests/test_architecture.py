@@ -124,3 +124,71 @@ def test_the_checker_sees_a_cycle_and_a_wrong_direction(tmp_path):
 def test_no_source_file_over_600_lines(module):
     lines = len(MODULES[module].read_text().splitlines())
     assert lines <= MAX_LINES, f"{MODULES[module].relative_to(ROOT)} has {lines} lines (at most {MAX_LINES})"
+
+
+# --- an env is a folder ---------------------------------------------------------------------------
+
+#: Every env package (``envs/<env>/``); its own code lives there, in ``policies/<env>/`` and in its
+#: versioned shims (``envs/<env>_v0.py``, PettingZoo style).
+ENV_NAMES = sorted(p.name for p in (ROOT / "envs").iterdir() if (p / "__init__.py").is_file())
+
+
+def _env_of(module: str) -> str | None:
+    """The env whose folders (or shims) hold ``module``, or None for shared code."""
+    parts = module.split(".")
+    if parts[0] in ("envs", "policies") and len(parts) > 1:
+        head = parts[1]
+        for env in ENV_NAMES:
+            if head == env or (parts[0] == "envs" and head.startswith(f"{env}_v") and head[len(env) + 2:].isdigit()):
+                return env
+    return None
+
+
+def _strings(path: Path) -> list[str]:
+    """The string constants of a module that are not docstrings (what code compares or imports by name)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    docstrings = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+                docstrings.add(id(first.value))
+    return [node.value for node in ast.walk(tree) if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docstrings]
+
+
+STRINGS = {name: _strings(path) for name, path in MODULES.items()}
+
+
+def test_the_env_packages_were_found():
+    assert {"warehouse", "hide_and_seek"} <= set(ENV_NAMES)
+    assert _env_of("envs.warehouse_v0") == _env_of("policies.warehouse.planner") == "warehouse"
+    assert _env_of("envs.hide_and_seek_v1") == "hide_and_seek" and _env_of("envs.registry") is None
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_no_env_is_named_or_imported_outside_its_folders(module):
+    """Core, the generic learners, the app and the other envs neither import an env's modules nor
+    name it in code (a registry or a compare by name): each env registers itself from its folders."""
+    own = _env_of(module)
+    foreign = sorted(m for m in GRAPH[module] if _env_of(m) not in (None, own))
+    assert not foreign, f"{module} imports {foreign}: an env's modules are imported only from its own folders"
+    named = sorted({env for text in STRINGS[module] for env in ENV_NAMES if env != own and env in text})
+    assert not named, f"{module} names the env(s) {named} in its code: outside an env's folders only the registries know it"
+
+
+def test_the_checker_sees_an_env_named_or_imported_outside_its_folders():
+    """The check above can fail: a planted core -> envs.warehouse import and a planted name compare are caught."""
+    global GRAPH, STRINGS
+    saved_graph, saved_strings = GRAPH, STRINGS
+    try:
+        GRAPH = {**saved_graph, "marl.render": saved_graph["marl.render"] | {"envs.warehouse.layouts"}}
+        with pytest.raises(AssertionError, match="an env's modules are imported only from its own folders"):
+            test_no_env_is_named_or_imported_outside_its_folders("marl.render")
+        STRINGS = {**saved_strings, "policies.encoders": [*saved_strings["policies.encoders"], "hide_and_seek"]}
+        with pytest.raises(AssertionError, match=r"names the env\(s\) \['hide_and_seek'\]"):
+            test_no_env_is_named_or_imported_outside_its_folders("policies.encoders")
+        GRAPH = {**saved_graph, "policies.hide_and_seek.scripted": saved_graph["policies.hide_and_seek.scripted"] | {"envs.warehouse.mdp"}}
+        with pytest.raises(AssertionError, match="imports"):
+            test_no_env_is_named_or_imported_outside_its_folders("policies.hide_and_seek.scripted")
+    finally:
+        GRAPH, STRINGS = saved_graph, saved_strings

@@ -19,7 +19,7 @@ from envs import registry
 from envs.base import ArenaEnv, ObservationLayout
 from marl import floorplan
 from marl import render as rendering
-from marl.app import cli
+from marl.app import cli, options
 from marl.arena import AgentSpec, Arena
 from marl.evaluate import markdown_table
 from marl.motion import OFFSET_XY
@@ -160,6 +160,6 @@ def test_a_third_env_trains_evaluates_and_renders_through_one_registry_entry(bea
 def test_the_entry_reads_its_defaults_from_the_config(beacon_registered):
     parser = cli.build_parser()
     args = parser.parse_args(["train", "beacon"])
-    assert beacon_registered.kwargs(args) == {"layout": "tiny", "n_walkers": 2, "max_cycles": 20}
+    assert options.env_kwargs(beacon_registered, args) == {"layout": "tiny", "n_walkers": 2, "max_cycles": 20}
     args = parser.parse_args(["render", "beacon", "--walkers", "3", "--layout", "garment"])
-    assert beacon_registered.kwargs(args) == {"layout": "garment", "n_walkers": 3, "max_cycles": 20}
+    assert options.env_kwargs(beacon_registered, args) == {"layout": "garment", "n_walkers": 3, "max_cycles": 20}

@@ -1,6 +1,1 @@
-"""The garment-factory fleet env; see :mod:`envs.warehouse.warehouse`."""
-
-from envs.warehouse.config import WarehouseConfig
-from envs.warehouse.warehouse import WarehouseEnv, env, parallel_env
-
-__all__ = ["WarehouseConfig", "WarehouseEnv", "env", "parallel_env"]
+"""The garment-factory fleet env: its config, layouts, drawing, MDP, report and registry entry; the env itself is :mod:`envs.warehouse.warehouse` (import it from ``envs.warehouse_v0``)."""

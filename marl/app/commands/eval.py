@@ -21,7 +21,7 @@ DEFAULT_EPISODES = 5
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run", help="a run folder written by marl train")
-    parser.add_argument("--episodes", type=int, default=None, help=f"episodes per evaluated policy (default: the env's, e.g. hide_and_seek 100; else {DEFAULT_EPISODES})")
+    parser.add_argument("--episodes", type=int, default=None, help=f"episodes per evaluated policy (default: the env's report's own count where it sets one, else {DEFAULT_EPISODES})")
     parser.add_argument("--seed", type=int, default=None, help="seed of the first episode (default 10000 + the run's seed)")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON instead of a table")
 

@@ -17,6 +17,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from envs import registry
+from marl.app import options
 from marl import render as rendering
 from marl.app.training import load_run
 from marl.files import check_folder_path
@@ -34,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-mp4", action="store_true", help="skip the MP4 even if ffmpeg is available")
     parser.add_argument("--policy", default=None, metavar="RUN", help="act with the policy of a marl train run folder")
     # Every env's options are accepted; those of other envs are ignored.
-    registry.add_options(parser)
+    options.add_env_options(parser, registry.ENVS.values())
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,14 +46,14 @@ def run(args: argparse.Namespace) -> int:
     out = check_folder_path(args.out, "--out")
     entry = registry.get(args.env)
     policy = None
-    env_kwargs = entry.kwargs(args)
+    env_kwargs = options.env_kwargs(entry, args)
     if args.policy is not None:
         spec, policy = load_run(args.policy, "--policy")
         if spec.env != args.env:
             raise ValueError(f"--policy: {args.policy!r} was trained on {spec.env!r}, not {args.env!r}")
         env_kwargs = spec.env_kwargs
     else:
-        entry.check_kwargs(env_kwargs)
+        options.check_env_kwargs(entry, env_kwargs)
     env = entry.parallel_env(render_mode="rgb_array", **env_kwargs)
     fps = args.fps or env.metadata["render_fps"]
     frames = []

@@ -13,6 +13,7 @@ import argparse
 from pathlib import Path
 
 from envs import registry
+from marl.app import options
 from marl.app.training import train
 from marl.files import check_folder_path
 from marl.runs import RunDir
@@ -44,8 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gif-steps", type=int, default=200, help="env steps in the GIF of the trained agents")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars (for logs)")
     parser.add_argument("--workers", type=int, default=1, help="ppo: processes that step the arenas (default 1; must divide --n-envs)")
-    registry.add_options(parser, train=True)
-    policies.add_options(parser)
+    options.add_env_options(parser, registry.ENVS.values(), train=True)
+    options.add_algorithm_options(parser, policies.ALGORITHMS)
 
 
 def _rllib_options(args: argparse.Namespace) -> dict:
@@ -72,10 +73,10 @@ def spec_from_args(args: argparse.Namespace) -> TrainSpec:
     if backend == "rllib":
         algo_config = _rllib_options(args)
     else:
-        algo_config = policies.algo_config(args.algo, args)
-    env_kwargs, train_overrides = entry.kwargs(args), entry.kwargs(args, train=True)
+        algo_config = options.algo_config(policies.ALGORITHMS, args.algo, args)
+    env_kwargs, train_overrides = options.env_kwargs(entry, args), options.env_kwargs(entry, args, train=True)
     if not args.resume:  # (a resumed run uses its own saved options)
-        entry.check_kwargs({**env_kwargs, **train_overrides})
+        options.check_env_kwargs(entry, {**env_kwargs, **train_overrides})
     return TrainSpec(
         env=args.env,
         env_kwargs=env_kwargs,
