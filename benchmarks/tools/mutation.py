@@ -20,7 +20,7 @@ runs, is *missed*. The score is killed / (mutants run - equivalent).
     pip install mutmut   # (3.x; not a dependency of the package)
     python benchmarks/tools/mutation.py [--targets mdp warehouse hide_and_seek motion] [--limit 3600]
     python benchmarks/tools/mutation.py --targets mdp --no-sync --limit 1200     # go on where it stopped
-    python benchmarks/tools/mutation.py --targets mdp --retest-with tests/test_mdp_pinned.py
+    python benchmarks/tools/mutation.py --targets mdp --retest-with tests/test_mdp_model.py
     python benchmarks/tools/mutation.py --report-only      # the table again from the scratch copies
 
 Progress goes to ``<workdir>/<target>.log``. Prints a table and writes
@@ -56,10 +56,12 @@ TARGETS = {
     "mdp": ("marl/mdp", [
         "tests/test_mdp.py", "tests/test_mdp_float.py", "tests/test_mdp_toolkit.py", "tests/test_mdp_total.py",
         "tests/test_mdp_average_warehouse.py", "tests/test_gridworld.py", "tests/test_grid_kernels.py",
-        "tests/test_planner.py", "tests/test_missed_bugs.py", "tests/test_mdp_pinned.py",
+        "tests/test_planner.py", "tests/test_mdp_average.py", "tests/test_mdp_evaluation.py", "tests/test_mdp_examples.py",
+        "tests/test_mdp_finite_horizon.py", "tests/test_mdp_model.py", "tests/test_mdp_modified_policy_iteration.py",
+        "tests/test_warehouse_mdp.py::test_the_upper_reference_of_a_fleet_is_robots_times_one_robot",
+        "tests/test_iql.py::test_a_resumed_iql_run_does_not_replay_the_first_seeds",
+        "tests/test_iql.py::test_each_exploration_strategy_does_what_it_says",
         "--deselect", "tests/test_planner.py::test_no_other_policy_beats_it",
-        "--deselect", "tests/test_missed_bugs.py::test_train_with_agent_id_records_it_and_widens_the_policy_input",
-        "--deselect", "tests/test_missed_bugs.py::test_two_resumes_from_one_checkpoint_give_identical_metrics",
         "--deselect", "tests/test_mdp_average_warehouse.py::test_simulated_delivery_rate_matches_the_gain",
     ], ["marl/mdp/kernels.py"]),
     "warehouse": ("envs/warehouse/warehouse.py", [
@@ -278,6 +280,11 @@ def main() -> None:
                         help="resume on the scratch copy as it is (the first pass's code and tests)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mutation.json"))
     args = parser.parse_args()
+    if not args.report_only:
+        listed = [t.split("::")[0] for name in args.targets for t in TARGETS[name][1] if t.startswith("tests/")]
+        gone = sorted({t for t in listed if not (ROOT / t).is_file()})
+        if gone:  # a test file renamed or folded since TARGETS was written: mutmut would fail on it, mutant by mutant
+            parser.error(f"TARGETS lists test files that are not there: {', '.join(gone)}")
     workdir = Path(args.workdir)
     equivalent = {m: why for group in json.loads(EQUIVALENT_FILE.read_text()).values() for m, why in group.items()} \
         if EQUIVALENT_FILE.exists() else {}
