@@ -43,7 +43,7 @@ class PPOConfig:
     batch_size: minibatch size; n_epochs: passes over each rollout. Minibatches of 2,048 (two per
         rollout) with a learning rate of 1e-3 cost a quarter of the updates of 512 at 3e-4 and
         trained the main job as well (93% of the upper reference at 500k agent-steps against 92%;
-        one seed each, docs/benchmarks.md).
+        one seed each, docs/experiments/2026-12-speed.md).
     learning_rate, gamma, gae_lambda, clip_range, ent_coef, vf_coef: as in SB3's PPO.
     net_arch: hidden layer sizes of the policy and value networks.
     """

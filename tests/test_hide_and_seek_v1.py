@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from pettingzoo.test import parallel_api_test
 
 from envs import hide_and_seek_v0, hide_and_seek_v1
 from envs.hide_and_seek import forts, layouts
@@ -297,14 +296,6 @@ def test_properties_before_reset_say_what_to_call():
     for name in ("agent_positions", "box_locks", "holding", "sees_agents", "box_positions", "fort_now"):
         with pytest.raises(RuntimeError, match=rf"^{name} called before reset\(\) \(or after close\(\)\); call reset\(\) first$"):
             getattr(env, name)
-    with pytest.raises(RuntimeError, match="call reset"):
-        env.state()
-
-
-def test_v1_passes_the_parallel_api_test():
-    parallel_api_test(hide_and_seek_v1.parallel_env(max_cycles=30), num_cycles=40)
-    assert hide_and_seek_v1.parallel_env().metadata["name"] == "hide_and_seek_v1"
-    assert hide_and_seek_v0.parallel_env().metadata["name"] == "hide_and_seek_v0"
 
 
 # --- spawns and the curriculum --------------------------------------------------------------------

@@ -49,7 +49,7 @@ def test_scripted_fort_builders_from_natural_starts_anywhere():
     """The pivot grab, all other v1 defaults, hiders spawned anywhere: the builders are hidden 0.80
     of play from the raiders over these 20 episodes (0.884 +- 0.016 over seeds 1000-1199, which the
     script was tuned on; 0.870 +- 0.014 over held-out seeds 3000-3199), short of the issue's 0.9 (a
-    plank turns freely about the hand: docs/benchmarks.md); the test holds them to a margin below
+    plank turns freely about the hand: docs/experiments/2026-12-emergence.md); the test holds them to a margin below
     that, far above hiders that only hide (0.21 here). With v1's weld grab: the next test."""
     fraction, _ = hidden(FortBuildingHiders, RaidingSeekers, 20, grab_joint="pivot")
     assert fraction >= 0.75

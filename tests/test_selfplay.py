@@ -366,7 +366,7 @@ def _fort_if_locked_where_it_lies(env, seed: int) -> bool:
 
 def test_the_recipes_nearest_start_is_never_a_fort_when_locked_where_the_plank_lies():
     """The curriculum's first start must need a push: the fort test passes a plank up to 0.10 m off its
-    covering pose, and a start inside that taught the fourth run to lock at once (docs/benchmarks.md)."""
+    covering pose, and a start inside that taught the fourth run to lock at once (docs/experiments/2026-12-emergence.md)."""
     env = hide_and_seek_v1.parallel_env(**{k: v for k, v in SelfPlayConfig().knobs_at(0.0).items() if k != "fort_bonus"})
     assert not any(_fort_if_locked_where_it_lies(env, seed) for seed in range(60))
     # ... while the fourth run's start (0.05-0.15 m) was one in about half the episodes.

@@ -2,7 +2,7 @@
 have stopped seeing from the learner (fictitious self-play, as OpenAI Five's past selves).
 
 In self-play the seekers learn against the hiders of the moment. In the sixth emergence run
-(docs/benchmarks.md) they held random hiders to 0.11 hidden at 20-25M agent-steps, then
+(docs/experiments/2026-12-emergence.md) they held random hiders to 0.11 hidden at 20-25M agent-steps, then
 specialised on the trained hiders' room-and-plank play and let random hiders stay hidden 0.56 by
 the end. In the pool arenas the hiders' actions come instead from uniformly random play or from
 a frozen copy of the learner taken earlier in training; the seekers there are the learner and

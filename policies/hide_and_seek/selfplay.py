@@ -432,7 +432,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
 
         def _curriculum_arenas(self) -> int:
             # The default-game arenas join once the clock has run a while: with them from the start,
-            # no fort ever took off (docs/benchmarks.md).
+            # no fort ever took off (docs/experiments/2026-12-emergence.md).
             return config.curriculum_arenas if self.clock >= max(1, config.default_game_clock) else n_arenas
 
         def _gate_open(self) -> bool:
