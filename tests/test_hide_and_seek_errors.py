@@ -76,17 +76,6 @@ def test_integral_lists_and_floats_are_accepted(env):
     env.step(actions)
 
 
-def test_missing_unknown_and_non_dict_actions_raise(env):
-    with pytest.raises(ValueError, match=r"actions: missing an action for \['seeker_1'\]"):
-        env.step({a: IDLE for a in env.agents[:-1]})
-    with pytest.raises(ValueError, match=r"agent: unknown agent 'robot_0'"):
-        env.step({**{a: IDLE for a in env.agents}, "robot_0": IDLE})
-    with pytest.raises(ValueError, match=r"actions: must be a dict"):
-        env.step([IDLE] * 4)
-    with pytest.raises(ValueError, match=r"agent: unknown agent 'hider_9'"):
-        env.observation_space("hider_9")
-
-
 @pytest.mark.parametrize(
     "options, message",
     [

@@ -1,4 +1,5 @@
-"""The arena additions hide_and_seek_v0 is built on: rotated boxes, segment casts, line of sight, cones, frozen boxes."""
+"""The arena additions hide_and_seek_v0 is built on: rotated boxes, segment casts, line of sight, cones,
+frozen boxes; the ``rooms`` plan redrawn per seed with the same size and free cells."""
 
 import math
 
@@ -111,3 +112,13 @@ def test_body_states_batch_read_matches_per_body_reads():
         agents, boxes = env.arena.body_states()
         assert agents.tolist() == [[*b.position, *b.velocity, b.angle] for b in env.arena.bodies]
         assert boxes.tolist() == [[*b.position, *b.velocity, b.angle] for b in env.arena.box_bodies]
+
+
+def test_rooms_layout_is_redrawn_per_seed_with_the_same_size_and_free_cells():
+    env = hide_and_seek_v0.parallel_env(layout="rooms")
+    plans = []
+    for seed in range(6):
+        env.reset(seed=seed)
+        plans.append(env.plan)
+    assert len({p.rows for p in plans}) > 1
+    assert {(p.width, p.height, len(p.free_cells)) for p in plans} == {(14, 14, 14 * 14 - 27 + 4)}

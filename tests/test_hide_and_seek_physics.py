@@ -182,3 +182,20 @@ def test_leaving_the_play_area_costs_ten():
     assert infos["hider_0"]["out_of_play_area"] and not infos["hider_1"]["out_of_play_area"]
     assert rewards["hider_0"] == rewards["hider_1"] - 10.0
     assert rewards["seeker_0"] == -rewards["hider_1"]
+
+
+# --- a whole seeded episode -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("layout", ["quadrant", "rooms"])
+def test_a_seeded_random_episode_moves_every_agent_and_plays_after_preparation(layout):
+    env = hide_and_seek_v0.parallel_env(layout=layout, max_cycles=120, prep_fraction=0.25)
+    start, _ = env.reset(seed=7)
+    actions_rng = np.random.default_rng(1234)
+    steps = 0
+    while env.agents:
+        obs, _, _, _, infos = env.step({a: actions_rng.integers(0, [3, 3, 3, 2, 2]) for a in env.agents})
+        steps += 1
+    assert steps == 120
+    assert all(np.abs(start[agent][3:5] - obs[agent][3:5]).max() > 0.01 for agent in start)  # every agent moved
+    assert infos["hider_0"]["play_steps"] == 90  # play followed the 30 preparation steps

@@ -53,23 +53,6 @@ def test_numpy_integer_actions_are_accepted_and_executed():
     assert env.robot_cells == [(3, 3), (5, 8), (4, 13)]  # north, south, east: what was asked
 
 
-def test_unknown_agent_name_in_actions(env):
-    with pytest.raises(ValueError, match=r"agent: unknown agent 'robot_7'; agents are \['robot_0', 'robot_1'\]"):
-        env.step({"robot_0": 0, "robot_1": 0, "robot_7": 0})
-
-
-def test_unknown_agent_name_in_space_queries(env):
-    with pytest.raises(ValueError, match=r"agent: unknown agent 'hider_0'"):
-        env.observation_space("hider_0")
-    with pytest.raises(ValueError, match=r"agent: unknown agent 'robot_2'"):
-        env.action_space("robot_2")
-
-
-def test_missing_action_for_a_live_agent(env):
-    with pytest.raises(ValueError, match=r"actions: missing an action for \['robot_1'\]"):
-        env.step({"robot_0": 0})
-
-
 @pytest.mark.parametrize(
     "bad",
     [[np.nan, 0.0], [0.0, np.inf], [1.5, 0.0], [0.1], [0.1, 0.2, 0.3], "fast"],

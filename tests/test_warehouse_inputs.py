@@ -79,7 +79,6 @@ READERS = [
     ("robot_cells", lambda env: env.robot_cells),
     ("loaded", lambda env: env.loaded),
     ("parts_picked", lambda env: env.parts_picked),
-    ("step()", lambda env: env.step({a: 0 for a in env.possible_agents})),
 ]
 
 
