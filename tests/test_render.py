@@ -1,4 +1,4 @@
-"""Headless frames: shape, dtype, content, determinism; frame files."""
+"""Headless frames: shape, dtype, content (the contacts of a collision marked), determinism; frame files."""
 
 import os
 
@@ -121,3 +121,17 @@ def test_mp4_written_when_an_ffmpeg_writer_is_installed(tmp_path):
     h, w = fs[0].shape[:2]
     assert reader.get_meta_data()["size"] == (w + w % 2, h + h % 2)
     assert [p.name for p in tmp_path.iterdir()] == ["e.mp4"]
+
+
+def test_frames_mark_the_contacts_of_a_collision():
+    from marl.render import CONTACT_RGB
+
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=2, slip=0.0, render_mode="rgb_array")
+    env.reset(seed=0, options={"start_cells": [(2, 0), (2, 1)]})
+    def red_pixels() -> int:
+        return int(np.all(env.render() == np.array(CONTACT_RGB, dtype=np.uint8), axis=-1).sum())
+
+    before = red_pixels()  # the legend's swatch only
+    env.step({"robot_0": 4, "robot_1": 3})  # head on: east into west
+    assert env.arena.contact_points
+    assert red_pixels() > before

@@ -132,6 +132,15 @@ def test_more_loaded_robots_than_parts_is_refused():
         env.reset(seed=0, options={"loaded": [True, True, True]})
 
 
+def test_the_batch_task_may_start_with_every_part_on_a_robot():
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=2, task="batch", n_parts=2)
+    env.reset(seed=0, options={"start_cells": [(2, 0), (2, 3)], "loaded": [True, True]})
+    assert env.parts_waiting == 0 and env.loaded == [True, True]
+    with pytest.raises(ValueError, match=r"options\['loaded'\]: 2 robots start loaded, but the batch has only n_parts=1 parts"):
+        warehouse_v0.parallel_env(layout="tiny", n_robots=2, task="batch", n_parts=1).reset(
+            seed=0, options={"start_cells": [(2, 0), (2, 3)], "loaded": [True, True]})
+
+
 def test_the_vector_env_ends_each_batch_arena_at_its_last_delivery():
     # tiny, slip 0, from the spawn cell: up to Cutting, along to Makeup, back, along again: two parts in 11 steps.
     vec = warehouse_v0.vector_env(num_envs=2, layout="tiny", n_robots=1, slip=0.0, task="batch", n_parts=2, max_cycles=50)

@@ -59,6 +59,27 @@ def test_pickup_and_delivery_happen_only_on_entering():
     assert env.loaded == [True] and r["robot_0"] == pytest.approx(-0.01)
 
 
+@pytest.mark.parametrize("use_compiled", [True, False])
+def test_only_a_robot_that_enters_cutting_picks_up(use_compiled):
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=2, n_rays=4, n_neighbours=1)  # the default slip
+    if not use_compiled and env.use_compiled:
+        env.use_compiled = False
+    env.reset(seed=0, options={"start_cells": [(0, 0), (2, 3)]})  # robot_0 starts on Cutting, empty
+    _, _, _, _, infos = env.step({"robot_0": 0, "robot_1": 1})  # robot_0 stays, robot_1 moves north
+    assert infos["robot_1"]["cell"] == (1, 3) and infos["robot_0"]["cell"] == (0, 0)  # (seed 0: no slip)
+    assert infos["robot_0"]["loaded"] is False and env.parts_picked == 0  # staying on Cutting picks nothing up
+    assert env.loaded == [False, False]
+
+
+def test_a_move_counts_only_within_the_arrival_tolerance():
+    # eight move substeps leave the robot between 0.15 and 0.2 m short of the next cell's centre
+    for tolerance, moved in ((0.2, True), (0.15, False)):
+        env = warehouse_v0.parallel_env(layout="tiny", n_robots=1, slip=0.0, move_substeps=8, arrival_tolerance=tolerance)
+        env.reset(seed=0, options={"start_cells": [(2, 0)]})
+        _, _, _, _, infos = env.step({"robot_0": 4})  # east
+        assert infos["robot_0"]["cell"] == ((2, 1) if moved else (2, 0)), tolerance
+
+
 def test_two_robots_contesting_a_cell_both_stay_and_both_collide():
     env = make(layout=["C...M"], n_robots=2)
     env.reset(seed=0, options={"start_cells": [(0, 1), (0, 3)]})

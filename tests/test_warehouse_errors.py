@@ -1,4 +1,5 @@
-"""Every bad input to warehouse_v0 raises a ValueError that names the parameter and what is allowed."""
+"""Every bad input to warehouse_v0 raises a ValueError that names the parameter and what is allowed;
+the accepted forms of an action (numpy integers, whole floats) act as asked."""
 
 import numpy as np
 import pytest
@@ -53,6 +54,13 @@ def test_numpy_integer_actions_are_accepted_and_executed():
     assert env.robot_cells == [(3, 3), (5, 8), (4, 13)]  # north, south, east: what was asked
 
 
+def test_a_whole_float_is_a_discrete_action():
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=1, slip=0.0)
+    env.reset(seed=0, options={"start_cells": [(2, 0)]})
+    _, _, _, _, infos = env.step({"robot_0": 4.0})  # east, as a float
+    assert infos["robot_0"]["cell"] == (2, 1)
+
+
 @pytest.mark.parametrize(
     "bad",
     [[np.nan, 0.0], [0.0, np.inf], [1.5, 0.0], [0.1], [0.1, 0.2, 0.3], "fast"],
@@ -62,6 +70,13 @@ def test_invalid_continuous_action(bad):
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"actions\['robot_0'\]: a continuous action must be 2 finite numbers in \[-1, 1\]"):
         env.step({"robot_0": bad})
+
+
+def test_a_ragged_continuous_action_gets_the_clear_message():
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=2, n_rays=4, continuous=True)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions\['robot_0'\]: a continuous action must be 2 finite numbers in \[-1, 1\]"):
+        env.step({"robot_0": [[0.5, 0.5], [0.1]], "robot_1": np.zeros(2)})
 
 
 def test_bad_start_state_options():

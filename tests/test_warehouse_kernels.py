@@ -115,6 +115,12 @@ def test_arrivals_kernel_matches_the_twin_on_cell_borders_and_off_the_plan():
     assert times == [7, 7]  # parts held from the start count from step 0
 
 
+def test_the_compiled_kernels_are_on_whenever_numba_imports():
+    import importlib.util
+
+    assert warehouse_v0.parallel_env(layout="tiny", n_robots=1).use_compiled is (importlib.util.find_spec("numba") is not None)
+
+
 def test_use_compiled_takes_only_booleans_and_needs_numba(monkeypatch):
     env = warehouse_v0.parallel_env(layout="tiny", n_robots=1)
     with pytest.raises(ValueError, match="use_compiled: must be True or False"):
