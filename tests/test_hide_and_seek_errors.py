@@ -1,11 +1,13 @@
-"""Bad input to hide_and_seek_v0 raises a ValueError that names the field and what is allowed."""
+"""Bad config and actions of hide-and-seek raise a ValueError that names the field and what is allowed
+(v1's lock value 2, hold to unlock, is v0's error); the accepted forms of an action (lists, whole
+floats, arrays) act alike."""
 
 import math
 
 import numpy as np
 import pytest
 
-from envs import hide_and_seek_v0
+from envs import hide_and_seek_v0, hide_and_seek_v1
 
 IDLE = np.array([1, 1, 1, 0, 0])
 
@@ -76,18 +78,45 @@ def test_integral_lists_and_floats_are_accepted(env):
     env.step(actions)
 
 
-@pytest.mark.parametrize(
-    "options, message",
-    [
-        ({"agent_positions": {"hider_7": (1.0, 1.0)}}, r"options\['agent_positions'\]: unknown agent 'hider_7'"),
-        ({"agent_positions": {"hider_0": (1.0, math.inf)}}, r"options\['agent_positions'\]\['hider_0'\]: must be a finite \(x, y\) pair"),
-        ({"agent_positions": [(1.0, 1.0)]}, r"options\['agent_positions'\]: must be a dict"),
-        ({"agent_headings": {"seeker_0": "east"}}, r"options\['agent_headings'\]\['seeker_0'\]: must be a finite number"),
-        ({"box_positions": [(1.0, 1.0)]}, r"options\['box_positions'\]: must be finite numbers of shape \(2, 2\)"),
-        ({"box_angles": [0.0, 0.0, 0.0]}, r"options\['box_angles'\]: must be finite numbers of shape \(2,\)"),
-    ],
-)
-def test_bad_reset_options_raise(options, message):
-    env = hide_and_seek_v0.parallel_env()
-    with pytest.raises(ValueError, match=message):
-        env.reset(seed=0, options=options)
+@pytest.mark.parametrize("action", [[1, 1, 1, 0, 3], "a", [1, 1, 1, 0], [1, 1, 1, 2, 0]])
+def test_bad_actions_are_named(action):
+    env = hide_and_seek_v1.parallel_env(n_hiders=1, n_seekers=1, n_boxes=0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError) as error:
+        env.step({"hider_0": action, "seeker_0": IDLE})
+    assert str(error.value) == (f"actions['hider_0']: must be 5 integers in MultiDiscrete([3, 3, 3, 2, 3]) "
+                                f"(drive x, drive y, turn, grab, lock), got {action!r}")
+
+
+@pytest.mark.parametrize("bad", [np.array([1.5, 1, 1, 0, 0]), np.array([1, 1, 1, 0, 0, 0]), np.array([1, 1, 1, 0, 3])])
+def test_arrays_for_every_agent_are_checked_too(bad):
+    env = hide_and_seek_v1.parallel_env(n_hiders=1, n_seekers=1, n_boxes=0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError) as error:
+        env.step({"hider_0": bad, "seeker_0": bad.copy()})
+    assert str(error.value).startswith("actions['hider_0']: must be 5 integers in MultiDiscrete([3, 3, 3, 2, 3])")
+
+
+def test_v0_refuses_v1_s_unlock_value():
+    env = hide_and_seek_v0.parallel_env(n_hiders=1, n_seekers=1, n_boxes=0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError) as error:
+        env.step({"hider_0": [1, 1, 1, 0, 2], "seeker_0": [1, 1, 1, 0, 0]})
+    assert str(error.value) == ("actions['hider_0']: must be 5 integers in MultiDiscrete([3, 3, 3, 2, 2]) "
+                                "(drive x, drive y, turn, grab, lock), got [1, 1, 1, 0, 2]")
+
+
+def test_a_list_action_and_an_array_action_do_the_same():
+    rows = []
+    for make in (list, np.array):
+        env = hide_and_seek_v1.parallel_env(n_hiders=1, n_seekers=1, n_boxes=0, prep_fraction=0.0)
+        env.reset(seed=3)
+        obs, *_ = env.step({"hider_0": make([2, 0, 2, 0, 0]), "seeker_0": make([0, 2, 0, 0, 0])})
+        rows.append(np.concatenate([obs["hider_0"], obs["seeker_0"]]))
+    np.testing.assert_array_equal(rows[0], rows[1])
+
+
+def test_v1_takes_the_unlock_value_as_a_list():
+    env = hide_and_seek_v1.parallel_env(n_hiders=1, n_seekers=1, n_boxes=0)
+    env.reset(seed=0)
+    env.step({"hider_0": [1, 1, 1, 0, 2], "seeker_0": [1, 1, 1, 0, 0]})  # 2 (hold to unlock) is a v1 lock value

@@ -1,5 +1,5 @@
 """The arena additions hide_and_seek_v0 is built on: rotated boxes, segment casts, line of sight, cones,
-frozen boxes; the ``rooms`` plan redrawn per seed with the same size and free cells."""
+frozen boxes; the ``rooms`` plan redrawn per seed with the same size and free cells, and its own walls."""
 
 import math
 
@@ -18,7 +18,7 @@ from marl.geometry import (
     rectangle_edges,
 )
 
-from envs import hide_and_seek_v0
+from envs import hide_and_seek_v0, hide_and_seek_v1
 
 
 def test_ray_segment_distances_hit_miss_parallel_and_skip():
@@ -122,3 +122,13 @@ def test_rooms_layout_is_redrawn_per_seed_with_the_same_size_and_free_cells():
         plans.append(env.plan)
     assert len({p.rows for p in plans}) > 1
     assert {(p.width, p.height, len(p.free_cells)) for p in plans} == {(14, 14, 14 * 14 - 27 + 4)}
+
+
+def test_a_new_plan_gets_its_own_walls():
+    from marl.floorplan import thin_wall_rectangles
+
+    env = hide_and_seek_v1.parallel_env(layout="rooms")
+    for seed in (1, 2):
+        env.reset(seed=seed)
+        walls = thin_wall_rectangles(env.plan, env.config.wall_thickness)
+        np.testing.assert_array_equal(np.asarray(env.arena.static_boxes)[: len(walls)], walls)

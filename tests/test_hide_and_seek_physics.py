@@ -1,11 +1,14 @@
-"""Physics and rules of hide_and_seek_v0: grab, lock, floor friction, the preparation phase, the play area."""
+"""Physics and rules of hide-and-seek (v0 unless a test names v1): grab (held for steps, one grab),
+lock and unlock (counted by team; unlocking takes unlock_steps in a row; v0 locks when every agent
+presses at once), floor friction, turning and diagonal drives, the preparation phase (seekers
+pinned rigid, even for a single step), the play area, a whole seeded episode."""
 
 import math
 
 import numpy as np
 import pytest
 
-from envs import hide_and_seek_v0
+from envs import hide_and_seek_v0, hide_and_seek_v1
 
 EAST, NORTH, WEST, SOUTH = 0.0, math.pi / 2, math.pi, -math.pi / 2
 OPEN = ["........", "........", "........", "........", "........"]  # 8 x 5 m, no walls
@@ -199,3 +202,88 @@ def test_a_seeded_random_episode_moves_every_agent_and_plays_after_preparation(l
     assert steps == 120
     assert all(np.abs(start[agent][3:5] - obs[agent][3:5]).max() > 0.01 for agent in start)  # every agent moved
     assert infos["hider_0"]["play_steps"] == 90  # play followed the 30 preparation steps
+
+
+# --- turning, holding, locks by team (hide_and_seek_v1 unless named) -------------------------------
+
+
+def test_turning_and_a_diagonal_drive_read_back_in_the_observation():
+    env = hide_and_seek_v1.parallel_env(n_hiders=1, n_seekers=1, n_boxes=0, prep_fraction=0.0, max_cycles=20)
+    env.reset(seed=0, options={"agent_positions": {"hider_0": (7.0, 8.0), "seeker_0": (10.5, 2.5)},
+                               "agent_headings": {"hider_0": 0.0, "seeker_0": math.pi / 2}})
+    layout = env.observation_layout
+    step = env.config.turn_step
+    for k in range(1, 4):
+        # the hider drives east and south at once and turns counter-clockwise; the seeker turns clockwise
+        obs, *_ = env.step({"hider_0": np.array([2, 2, 2, 0, 0]), "seeker_0": np.array([1, 1, 0, 0, 0])})
+        np.testing.assert_allclose(obs["hider_0"][layout.slice("heading")], [math.cos(k * step), math.sin(k * step)], atol=1e-6)
+        a = math.pi / 2 - k * step
+        np.testing.assert_allclose(obs["seeker_0"][layout.slice("heading")], [math.cos(a), math.sin(a)], atol=1e-6)
+    # a diagonal drive is shortened to top speed: x and y each at 1 / sqrt(2) of it
+    np.testing.assert_allclose(obs["hider_0"][layout.slice("velocity")], [math.sqrt(0.5), math.sqrt(0.5)], atol=2e-3)
+    np.testing.assert_allclose(obs["seeker_0"][layout.slice("velocity")], [0.0, 0.0], atol=1e-6)  # no drive: braked
+
+
+def plank_scene():
+    """A hider 2 m from the top left corners, facing east, a plank 1.2 m ahead of it (within reach, in sight)."""
+    env = hide_and_seek_v1.parallel_env(n_hiders=1, n_seekers=1, n_boxes=1, prep_fraction=0.5, max_cycles=10)
+    env.reset(seed=0, options={"agent_positions": {"hider_0": (2.0, 2.0), "seeker_0": (10.0, 10.0)},
+                               "agent_headings": {"hider_0": 0.0, "seeker_0": 0.0},
+                               "box_positions": [[3.2, 2.0]], "box_angles": [0.0]})
+    return env
+
+
+def test_holding_a_box_is_one_grab_and_locking_it_shows_in_infos_and_state():
+    env = plank_scene()
+    for _ in range(3):  # grab held for three steps: one grab, the box held throughout
+        _, _, _, _, infos = env.step({"hider_0": np.array([1, 1, 1, 1, 0]), "seeker_0": IDLE})
+        assert infos["hider_0"]["holding"] == 0 and infos["hider_0"]["grabs"] == {"hider": 1, "seeker": 0}
+    _, _, _, _, infos = env.step({"hider_0": np.array([1, 1, 1, 0, 1]), "seeker_0": IDLE})  # let go, lock it
+    assert infos["hider_0"]["holding"] == -1 and infos["hider_0"]["locks"] == {"hider": 1, "seeker": 0}
+    assert infos["hider_0"]["locked_boxes"] == {"hider": 1, "seeker": 0}
+    state = env.state()
+    assert state.shape == env.state_space.shape == (2 + 2 * 8 + 8,) and state.dtype == np.float32
+    np.testing.assert_allclose(state[:2], [1.0, 4 / 10])  # still preparing (4 of 5 steps), time 4 / max_cycles
+    np.testing.assert_allclose(state[2:10], [1, 2 / 12, 2 / 12, 0, 0, 1, 0, 0], atol=1e-6)  # the hider, holding nothing
+    np.testing.assert_allclose(state[-8:], [3.2 / 12, 2 / 12, 0, 0, 1, 0, 1, 0], atol=1e-3)  # the plank, locked by hiders
+
+
+def test_unlocking_takes_unlock_steps_in_a_row():
+    env = plank_scene()
+    _, _, _, _, infos = env.step({"hider_0": np.array([1, 1, 1, 0, 1]), "seeker_0": IDLE})
+    assert infos["hider_0"]["locked_boxes"] == {"hider": 1, "seeker": 0}
+    for k in range(1, env.config.unlock_steps + 1):
+        _, _, _, _, infos = env.step({"hider_0": np.array([1, 1, 1, 0, 2]), "seeker_0": IDLE})
+        unlocked = k == env.config.unlock_steps
+        assert infos["hider_0"]["locked_boxes"] == {"hider": 0 if unlocked else 1, "seeker": 0}, k
+        assert infos["hider_0"]["unlocks"] == {"hider": int(unlocked), "seeker": 0}, k
+
+
+def test_a_box_a_seeker_locks_counts_for_the_seekers():
+    env = hide_and_seek_v1.parallel_env(n_hiders=1, n_seekers=1, n_boxes=1, prep_fraction=0.0, max_cycles=30)
+    env.reset(seed=0, options={"agent_positions": {"seeker_0": (2.0, 2.0), "hider_0": (10.0, 10.0)},
+                               "agent_headings": {"seeker_0": 0.0, "hider_0": 0.0},
+                               "box_positions": [[3.2, 2.0]], "box_angles": [0.0]})
+    _, _, _, _, infos = env.step({"seeker_0": np.array([1, 1, 1, 0, 1]), "hider_0": IDLE})
+    assert infos["hider_0"]["locked_boxes"] == {"hider": 0, "seeker": 1}
+    assert infos["hider_0"]["locks"] == {"hider": 0, "seeker": 1}
+
+
+def test_v0_locks_when_every_agent_presses_at_once():
+    env = hide_and_seek_v0.parallel_env(n_hiders=1, n_seekers=1, n_boxes=1, prep_fraction=0.0)
+    env.reset(seed=0, options={"agent_positions": {"hider_0": (2.0, 2.0), "seeker_0": (10.0, 10.0)},
+                               "agent_headings": {"hider_0": 0.0, "seeker_0": 0.0},
+                               "box_positions": [[3.0, 2.0]], "box_angles": [0.0]})
+    press = np.array([1, 1, 1, 0, 1])
+    _, _, _, _, infos = env.step({"hider_0": press, "seeker_0": press.copy()})  # both press: the hider's box locks
+    assert infos["hider_0"]["locked_boxes"] == {"hider": 1, "seeker": 0}
+
+
+def test_seekers_are_pinned_rigid_through_a_single_preparation_step():
+    import pymunk
+
+    env = hide_and_seek_v1.parallel_env(n_hiders=1, n_seekers=1, n_boxes=0, prep_fraction=0.1, max_cycles=10)  # one preparation step
+    env.reset(seed=0)
+    assert env.arena.bodies[1].body_type == pymunk.Body.KINEMATIC
+    env.step({"hider_0": IDLE, "seeker_0": IDLE})
+    assert env.arena.bodies[1].body_type == pymunk.Body.DYNAMIC  # let go when play starts

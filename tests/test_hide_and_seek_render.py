@@ -1,4 +1,5 @@
-"""hide_and_seek_v0 frames (headless) and ``marl render hide_and_seek`` end to end, by subprocess."""
+"""hide-and-seek frames (headless): teams, boxes, the phase bar, the floor of each episode's plan (v0's
+walls drawn by cell); ``marl render hide_and_seek`` end to end, by subprocess."""
 
 import math
 import subprocess
@@ -7,7 +8,7 @@ import sys
 import numpy as np
 from PIL import Image
 
-from envs import hide_and_seek_v0
+from envs import hide_and_seek_v0, hide_and_seek_v1
 from envs.hide_and_seek import drawing
 from marl import render as rendering
 
@@ -76,3 +77,22 @@ def test_marl_render_hide_and_seek_writes_pngs_and_a_gif(tmp_path):
         capture_output=True, text=True, timeout=300,
     )
     assert bad.returncode == 2 and "--hiders: must lie in [1," in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_frames_follow_the_plan_of_each_episode_and_v0_draws_walls_by_cell():
+    from envs.hide_and_seek import drawing
+    env = hide_and_seek_v1.parallel_env(layout="rooms", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.render()
+    env.reset(seed=1)  # a new random plan
+    fresh = hide_and_seek_v1.parallel_env(layout="rooms", render_mode="rgb_array")
+    fresh.reset(seed=1)
+    np.testing.assert_array_equal(env.render(), fresh.render())
+    v0 = hide_and_seek_v0.parallel_env(render_mode="rgb_array")
+    v0.reset(seed=0)
+    v0.render()
+    np.testing.assert_array_equal(np.asarray(v0._floor_cache[1]), np.asarray(drawing.floor(v0.plan)))  # thick walls: by cell
+    v1 = hide_and_seek_v1.parallel_env(render_mode="rgb_array")
+    v1.reset(seed=0)
+    v1.render()
+    np.testing.assert_array_equal(np.asarray(v1._floor_cache[1]), np.asarray(drawing.floor(v1.plan, v1.arena.static_boxes)))

@@ -311,6 +311,14 @@ def test_boxes_spawn_in_the_room_and_hiders_anywhere():
     assert outside > 0  # hiders are not confined to the room
 
 
+def test_boxes_spawn_in_the_room_even_when_hiders_spawn_on_the_plan():
+    for seed in range(5):
+        env = hide_and_seek_v1.parallel_env(n_hiders=1, n_seekers=1, n_boxes=2, hider_spawn="plan", box_spawn="room")
+        env.reset(seed=seed)
+        cells = {(int(y), int(x)) for x, y in env._box_pos.tolist()}
+        assert cells <= env.room.cells, seed
+
+
 def test_the_curriculum_knob_starts_a_box_across_the_door_and_is_settable_between_episodes():
     env = hide_and_seek_v1.parallel_env()
     env.box_at_door_probability = 1.0

@@ -1,4 +1,6 @@
-"""Line of sight and vision cones of hide_and_seek_v0 in hand-placed scenes, and the rewards that follow.
+"""Line of sight and vision cones of hide-and-seek in hand-placed scenes, and the rewards and infos that
+follow: nothing paid in preparation, then a point a step to the team that is seen or unseen, and who
+was seen, hider by hider; ``use_compiled`` as the senses' switch.
 
 Also checks the batched numpy ray casts against Pymunk's own segment queries on random states.
 """
@@ -9,7 +11,7 @@ import numpy as np
 import pymunk
 import pytest
 
-from envs import hide_and_seek_v0
+from envs import hide_and_seek_v0, hide_and_seek_v1
 
 IDLE = np.array([1, 1, 1, 0, 0])
 EAST, NORTH, WEST = 0.0, math.pi / 2, math.pi
@@ -142,3 +144,73 @@ def test_batched_rays_and_sight_lines_match_pymunk_segment_queries(layout):
                 expected = alpha >= 1.0 - 1e-9 and ahead >= math.cos(cfg.vision_half_angle)
                 assert env.sees_boxes[i, b] == expected
     assert checked_rays == 5 * 4 * cfg.n_rays and checked_lines == 5 * 12
+
+
+# --- who is seen, and what it pays (hide_and_seek_v1) ----------------------------------------------
+
+
+# quadrant (12 x 12): the hiders' room is the top left (walls along column 5 and row 5, one door each)
+
+
+def duel(seeker_heading: float, prep_fraction: float = 0.25, max_cycles: int = 8):
+    """One hider and one seeker in the room, 3 m apart on a row, the hider facing the seeker."""
+    env = hide_and_seek_v1.parallel_env(n_hiders=1, n_seekers=1, n_boxes=0, prep_fraction=prep_fraction, max_cycles=max_cycles)
+    obs, infos = env.reset(seed=0, options={
+        "agent_positions": {"hider_0": (1.5, 1.5), "seeker_0": (4.5, 1.5)},
+        "agent_headings": {"hider_0": 0.0, "seeker_0": seeker_heading},
+    })
+    return env, obs, infos
+
+
+def test_preparation_pays_nothing_then_a_seen_hider_loses_a_point_a_step():
+    env, _, infos = duel(math.pi)  # the seeker faces the hider
+    expected_reset = {
+        "team": "hider", "preparation": True, "hider_seen": True, "hidden_fraction": 0.0, "chase_share": 0.0,
+        "play_steps": 0, "box_movement_prep": 0.0, "grabs": {"hider": 0, "seeker": 0}, "locks": {"hider": 0, "seeker": 0},
+        "unlocks": {"hider": 0, "seeker": 0}, "locked_boxes": {"hider": 0, "seeker": 0}, "fort": False, "fort_now": False,
+        "team_return": {"hider": 0.0, "seeker": 0.0}, "seen": True, "holding": -1, "out_of_play_area": False,
+    }
+    assert infos["hider_0"] == expected_reset
+    assert infos["seeker_0"] == {**expected_reset, "team": "seeker"}
+    for step in range(2):  # two preparation steps (0.25 of 8): nothing is paid
+        _, rewards, terms, truncs, infos = env.step({"hider_0": IDLE, "seeker_0": IDLE})
+        assert rewards == {"hider_0": 0.0, "seeker_0": 0.0} and infos["hider_0"]["preparation"] is True
+        assert infos["hider_0"]["play_steps"] == 0
+    for step in range(1, 3):
+        _, rewards, terms, truncs, infos = env.step({"hider_0": IDLE, "seeker_0": IDLE})
+        assert rewards == {"hider_0": -1.0, "seeker_0": 1.0}
+        assert infos["hider_0"]["preparation"] is False and infos["seeker_0"]["preparation"] is False
+        assert infos["hider_0"]["play_steps"] == step and infos["seeker_0"]["play_steps"] == step
+        assert infos["hider_0"]["hidden_fraction"] == 0.0 and infos["hider_0"]["chase_share"] == 1.0
+        assert infos["hider_0"]["team_return"] == {"hider": -1.0 * step, "seeker": 1.0 * step}
+        assert infos["hider_0"]["seen"] is True and infos["seeker_0"]["seen"] is True  # seen / sees a hider
+        assert terms == {"hider_0": False, "seeker_0": False} and truncs == {"hider_0": False, "seeker_0": False}
+
+
+def test_an_unseen_hider_gains_a_point_a_step():
+    env, _, infos = duel(0.0, prep_fraction=0.0)  # the seeker looks east, away from the hider
+    assert infos["hider_0"]["hider_seen"] is False and infos["hider_0"]["preparation"] is False
+    for step in range(1, 4):
+        _, rewards, _, _, infos = env.step({"hider_0": IDLE, "seeker_0": IDLE})
+        assert rewards == {"hider_0": 1.0, "seeker_0": -1.0}
+        assert infos["hider_0"]["hidden_fraction"] == 1.0 and infos["hider_0"]["chase_share"] == 0.0
+        assert infos["seeker_0"]["team_return"] == {"hider": float(step), "seeker": -float(step)}
+        assert infos["hider_0"]["seen"] is False and infos["seeker_0"]["seen"] is False
+
+
+def test_seen_is_per_hider():
+    env = hide_and_seek_v1.parallel_env(n_hiders=2, n_seekers=1, n_boxes=0, prep_fraction=0.0)
+    _, infos = env.reset(seed=0, options={
+        "agent_positions": {"hider_0": (1.5, 1.5), "hider_1": (10.5, 10.5), "seeker_0": (4.5, 1.5)},
+        "agent_headings": {"seeker_0": math.pi, "hider_0": 0.0, "hider_1": 0.0}})
+    assert {a: infos[a]["seen"] for a in env.agents} == {"hider_0": True, "hider_1": False, "seeker_0": True}
+
+
+def test_use_compiled_is_the_senses_switch():
+    env = hide_and_seek_v1.parallel_env(n_hiders=1, n_seekers=1, n_boxes=0)
+    if not env.use_compiled:
+        pytest.skip("numba is not installed: the compiled senses are off")
+    env.use_compiled = False
+    assert env.use_compiled is False and env._senses.use_compiled is False
+    env.use_compiled = True
+    assert env._senses.use_compiled is True
