@@ -29,6 +29,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 from envs import registry
+from envs.warehouse import layouts as warehouse_layouts
 
 #: Every version the registry offers (module names), each once.
 VERSIONS = sorted({entry.module for entry in registry.ENVS.values()})
@@ -44,6 +45,8 @@ OPEN_PLAN = """
     ..B...B..
     H.......S
 """
+
+GARMENT_FLOOR = [row.replace("C", ".").replace("M", ".").replace("R", ".") for row in warehouse_layouts.LAYOUTS["garment"].split()]
 
 #: More cases per version: ``(id, kwargs, checks)``; ``checks`` names the checks that run them.
 CASES = {
@@ -65,7 +68,8 @@ CASES = {
         ("quadrant-2v2", {"layout": "quadrant"}, {API}),
         ("rooms-2v2", {"layout": "rooms", "max_cycles": 60}, {API}),
         ("text-plan-1v2", {"layout": OPEN_PLAN, "n_hiders": 1, "n_seekers": 2, "n_boxes": 1, "max_cycles": 40}, {API}),
-        ("rooms-3v2-no-boxes", {"layout": "rooms", "n_hiders": 3, "n_seekers": 2, "n_boxes": 0, "n_rays": 8, "max_cycles": 40}, {API}),
+        # The warehouse's garment floor (its racks as walls) drawn as a hide-and-seek plan: each env names only its own layouts.
+        ("garment-3v2-no-boxes", {"layout": GARMENT_FLOOR, "n_hiders": 3, "n_seekers": 2, "n_boxes": 0, "n_rays": 8, "max_cycles": 40}, {API}),
         ("1v1-no-rays-short-sight", {"n_hiders": 1, "n_seekers": 1, "n_rays": 0, "vision_range": 3.0, "max_cycles": 30}, {API}),
         ("quadrant", {"layout": "quadrant", "max_cycles": 120, "prep_fraction": 0.25}, {SEED}),
         ("rooms", {"layout": "rooms", "max_cycles": 120, "prep_fraction": 0.25}, {SEED}),
