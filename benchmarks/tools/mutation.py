@@ -65,17 +65,16 @@ TARGETS = {
         "--deselect", "tests/test_mdp_average_warehouse.py::test_simulated_delivery_rate_matches_the_gain",
     ], ["marl/mdp/kernels.py"]),
     "warehouse": ("envs/warehouse/warehouse.py", [
-        "tests/test_warehouse_api.py", "tests/test_warehouse_dynamics.py", "tests/test_warehouse_errors.py",
-        "tests/test_warehouse_inputs.py", "tests/test_warehouse_determinism.py", "tests/test_warehouse_invariants.py",
+        "tests/test_env_contract.py", "tests/test_warehouse_dynamics.py", "tests/test_warehouse_errors.py",
+        "tests/test_warehouse_inputs.py", "tests/test_warehouse_observations.py", "tests/test_warehouse_invariants.py",
         "tests/test_warehouse_physics_limits.py", "tests/test_warehouse_stations.py", "tests/test_warehouse_kernels.py",
         "tests/test_warehouse_batch.py", "tests/test_frame_legend.py", "tests/test_render.py",
-        "tests/test_warehouse_pinned.py",
     ]),
     "hide_and_seek": ("envs/hide_and_seek/hide_and_seek.py", [
-        "tests/test_hide_and_seek_api.py", "tests/test_hide_and_seek_errors.py", "tests/test_hide_and_seek_determinism.py",
+        "tests/test_env_contract.py", "tests/test_hide_and_seek_errors.py", "tests/test_hide_and_seek_observations.py",
         "tests/test_hide_and_seek_invariants.py", "tests/test_hide_and_seek_physics.py", "tests/test_hide_and_seek_vision.py",
         "tests/test_hide_and_seek_geometry.py", "tests/test_hide_and_seek_render.py", "tests/test_hide_and_seek_v1.py",
-        "tests/test_sensing_kernel.py", "tests/test_hide_and_seek_pinned.py",
+        "tests/test_sensing_kernel.py", "tests/test_hide_and_seek_options.py",
     ]),
     "motion": ("marl/motion.py", [
         "tests/test_motion.py", "tests/test_warehouse_dynamics.py", "tests/test_gridworld.py",
