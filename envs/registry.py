@@ -24,11 +24,11 @@ observation layout is the env's own ``observation_layout`` property
 from __future__ import annotations
 
 import importlib
-import pkgutil
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import envs
+from marl.discovery import submodules
 from marl.options import FROM_CONFIG, LAYOUT, MAX_CYCLES, Option, config_default  # noqa: F401 (LAYOUT, MAX_CYCLES: for entries)
 
 
@@ -129,16 +129,7 @@ def make_parallel_env(env_name: str, env_kwargs: dict):
 
 def _discover() -> None:
     """Register the ``ENTRIES`` of every env package's ``registration`` module, in package-name order."""
-    for info in sorted(pkgutil.iter_modules(envs.__path__), key=lambda info: info.name):
-        if not info.ispkg:
-            continue
-        name = f"{envs.__name__}.{info.name}.registration"
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as error:
-            if error.name == name:
-                continue  # a package that registers no env
-            raise
+    for module in submodules(envs, "registration"):
         for entry in module.ENTRIES:
             register(entry)
 

@@ -12,7 +12,6 @@ players is one folder.
 from __future__ import annotations
 
 import importlib
-import pkgutil
 import sys
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -20,6 +19,7 @@ from dataclasses import dataclass, field
 from functools import cache
 
 import policies
+from marl.discovery import submodules
 
 
 @dataclass(frozen=True)
@@ -41,19 +41,7 @@ class EnvPlayers:
 @cache
 def all_players() -> tuple[EnvPlayers, ...]:
     """Every env policy package's ``PLAYERS``, in package-name order."""
-    found = []
-    for info in sorted(pkgutil.iter_modules(policies.__path__), key=lambda info: info.name):
-        if not info.ispkg:
-            continue
-        name = f"{policies.__name__}.{info.name}.players"
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as error:
-            if error.name == name:
-                continue  # a subpackage without players
-            raise
-        found.append(module.PLAYERS)
-    return tuple(found)
+    return tuple(module.PLAYERS for module in submodules(policies, "players"))
 
 
 def players_of(env) -> EnvPlayers | None:
