@@ -8,10 +8,11 @@ wrappers on the hot path. Slot ``k * N + i`` is agent ``possible_agents[i]`` of 
 ``k``: the order SuperSuit's ``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(env), K)``
 gives, so a policy trained on either reads the same slots.
 
-An env class may name a ``batch_stepper`` (the warehouse's :class:`envs.warehouse.batch.
-WarehouseBatch`): it then steps all K arenas together, with one compiled call over every
-agent for what is not one arena's own; other envs are stepped arena by arena through the
-same ``_advance`` / ``_observe_array`` their ``step`` uses. Each arena keeps its own Pymunk
+An env class may name a ``batch_stepper`` (the warehouse's :class:`envs.warehouse.fleet.
+WarehouseFleet`): its ``join(envs)`` makes the K envs the arenas of one batch, which then
+steps them together through the same code a single env's step runs (a single env is a
+batch of one); other envs are stepped arena by arena through the same ``_advance`` /
+``_observe_array`` their ``step`` uses. Each arena keeps its own Pymunk
 space: K arenas in one space would have to be offset from each other so that they cannot
 touch, and an offset changes the floating-point rounding of every coordinate, so the batch
 would no longer play the parallel env's trajectories to the bit.
@@ -88,7 +89,13 @@ class ArenaVectorEnv(VectorEnv):
         self._episode_knobs: list[dict] = [{} for _ in range(num_envs)]  # each arena's knobs at its last reset
         self._commands = _action_checker(self.single_action_space, self.num_envs, self.agents_per_arena)
         stepper = getattr(type(first), "batch_stepper", None)
-        self._batch = stepper(self.envs) if stepper is not None and stepper.supports(first) else None
+        self._batch, self._hand_over = None, False
+        if stepper is not None and hasattr(stepper, "join"):
+            self._batch = stepper.join(self.envs)  # the envs are the batch's arenas: nothing to hand over
+        elif stepper is not None and stepper.supports(first):
+            # A batch that copies each arena's state in after its reset and back before its infos
+            # (hide-and-seek's, until its env is a batch of one as the warehouse's is).
+            self._batch, self._hand_over = stepper(self.envs), True
         self.closed = False
 
     @property
@@ -160,7 +167,7 @@ class ArenaVectorEnv(VectorEnv):
         env._observe_array(self._obs[slots, : self.actor_size])
         if self.with_state:
             self._obs[slots, self.actor_size :] = env.state()
-        if self._batch is not None:
+        if self._hand_over:
             self._batch.load(k)
 
     def step(self, actions):
@@ -171,7 +178,8 @@ class ArenaVectorEnv(VectorEnv):
             self._batch.observe(self._obs[:, : self.actor_size])
             if self.with_state:
                 self._batch.state(self._obs[:, self.actor_size :])
-            terminated, truncated = np.zeros(self.num_arenas, dtype=bool), self._batch.truncated()
+            truncated = self._batch.truncated()
+            terminated = self._batch.terminated() if hasattr(self._batch, "terminated") else np.zeros(self.num_arenas, dtype=bool)
         else:
             terminated = np.zeros(self.num_arenas, dtype=bool)
             truncated = np.zeros(self.num_arenas, dtype=bool)
@@ -197,7 +205,7 @@ class ArenaVectorEnv(VectorEnv):
         for k in ended:
             env = self.envs[k]
             slots = self._slots(k)
-            if self._batch is not None:
+            if self._hand_over:
                 self._batch.store(k)
             episode = {"episode_return": float(self._returns[k]), "episode_length": int(self._lengths[k])}
             if hasattr(env, "kpis"):

@@ -31,6 +31,7 @@ import pymunk.batch
 from pymunk._chipmunk import ffi as _ffi  # pymunk's compiled Chipmunk (pymunk is pinned to 7.x): the
 from pymunk._chipmunk import lib as _chipmunk  # same C calls pymunk makes, minus its per-call Python layers
 
+from marl import chipmunk_helper
 from marl.floorplan import FloorPlan
 
 #: Pymunk collision types.
@@ -191,8 +192,12 @@ class Arena:
         self.collisions_begun = np.zeros(0, dtype=np.int64)
         #: Contact points of collisions begun since :meth:`clear_events` (for rendering).
         self.contact_points: list[tuple[float, float]] = []
-        self.space.on_collision(AGENT_TYPE, WALL_TYPE, begin=self._on_agent_wall)
-        self.space.on_collision(AGENT_TYPE, AGENT_TYPE, begin=self._on_agent_agent)
+        self._counters = None  # the compiled counters' table (see _count_in_c)
+        if record_contacts or not chipmunk_helper.available():
+            self.space.on_collision(AGENT_TYPE, WALL_TYPE, begin=self._on_agent_wall)
+            self.space.on_collision(AGENT_TYPE, AGENT_TYPE, begin=self._on_agent_agent)
+        else:
+            self._count_in_c()
 
     # --- construction --------------------------------------------------------------
 
@@ -233,9 +238,46 @@ class Arena:
         self.controls.append(control)
         self.radii = np.append(self.radii, spec.radius)
         self.collisions_begun = np.append(self.collisions_begun, 0)
+        if self._counters is not None:
+            self._refresh_counters()
         return index
 
     # --- collision bookkeeping -------------------------------------------------------
+
+    def _count_in_c(self) -> None:
+        """Count collisions begun in compiled begin callbacks (:mod:`marl.chipmunk_helper`).
+
+        A Python begin callback costs several microseconds a collision, through pymunk's
+        Arbiter and Shape wrappers; the compiled one finds the agent by its body and adds one,
+        which is all :meth:`_on_agent_wall` / :meth:`_on_agent_agent` do without
+        ``record_contacts`` (a begin callback changes nothing in the collision itself, so the
+        trajectories are the same to the bit). The table points at ``collisions_begun`` and
+        the agents' bodies; :meth:`add_agent` refreshes it.
+        """
+        self._counters = chipmunk_helper.ffi.new("Counters *")
+        self._counter_bodies = np.zeros(0, dtype=np.uintp)
+        for kind, count in ((WALL_TYPE, chipmunk_helper.helper.count_first), (AGENT_TYPE, chipmunk_helper.helper.count_both)):
+            handler = _chipmunk.cpSpaceAddCollisionHandler(self.space._space, AGENT_TYPE, kind)
+            handler.beginFunc = _ffi.cast("cpCollisionBeginFunc", chipmunk_helper.address(count))
+            handler.userData = _ffi.cast("void *", chipmunk_helper.address(self._counters))
+
+    def count_collisions_into(self, out: np.ndarray) -> None:
+        """Keep the agents' collision counters in ``out`` from now on (int64, one per agent,
+        contiguous: e.g. a batch's rows, so K arenas' counters are one array); the counts so far
+        are copied in, and ``collisions_begun`` becomes ``out``. Call it after the last agent is added."""
+        if not isinstance(out, np.ndarray) or out.shape != self.collisions_begun.shape or out.dtype != np.int64 or not out.flags.c_contiguous:
+            raise ValueError(f"out: must be a contiguous int64 array of shape {self.collisions_begun.shape}")
+        out[:] = self.collisions_begun
+        self.collisions_begun = out
+        if self._counters is not None:
+            self._refresh_counters()
+
+    def _refresh_counters(self) -> None:
+        self._counter_bodies = np.array([chipmunk_helper.handle(h) for h in self._body_handles], dtype=np.uintp)
+        table, helper_ffi = self._counters, chipmunk_helper.ffi
+        table.n = len(self._counter_bodies)
+        table.bodies = helper_ffi.cast("void *const *", self._counter_bodies.ctypes.data)
+        table.counts = helper_ffi.cast("long long *", self.collisions_begun.ctypes.data)
 
     def _record_contact(self, arbiter: pymunk.Arbiter) -> None:
         if not self.record_contacts:
@@ -505,6 +547,42 @@ class Arena:
             finally:
                 space._locked = False
         space._removed_shapes.clear()
+
+    def raw_drive_ready(self) -> bool:
+        """True when parking control bodies and stepping need none of pymunk's Python layer:
+        nothing waits to be checked, added or removed, no post-step callback, no pinned agent,
+        and the drives are position drives (:meth:`drive_to`'s state). Then Chipmunk's own
+        ``cpBodySetPosition`` and ``cpSpaceStep`` do exactly what :meth:`drive_to` and
+        :meth:`step` do (:mod:`marl.batch_physics` calls them from C)."""
+        space = self.space
+        return not (
+            space._bodies_to_check or space._add_later or space._remove_later or space._post_step_callbacks
+            or self._pins or self._controls_moving or not self._catching_up
+        )  # fmt: skip
+
+    @staticmethod
+    def begin_raw_steps(arenas: list["Arena"]) -> list[bool]:
+        """For each arena, whether it is :meth:`raw_drive_ready`; those that are and have Python
+        collision callbacks are locked as ``Space.step`` locks a space while Chipmunk steps (a
+        callback then defers additions). Arenas counting collisions in C have none."""
+        ready = [arena.raw_drive_ready() for arena in arenas]
+        for arena, raw in zip(arenas, ready):
+            if raw and arena.space._handlers:  # only a Python callback could touch the space meanwhile
+                arena.space._locked = True
+        return ready
+
+    @staticmethod
+    def end_raw_steps(arenas: list["Arena"], ready: list[bool]) -> None:
+        """Undo :meth:`begin_raw_steps` after the raw calls (as ``Space.step`` ends a step)."""
+        for arena, raw in zip(arenas, ready):
+            if raw and arena.space._handlers:
+                space = arena.space
+                space._locked = False
+                space._removed_shapes.clear()
+                if space._add_later or space._remove_later or space._post_step_callbacks:
+                    # Only a callback can defer work, and the arena's own only count; Space.step
+                    # would have run it between substeps, so the raw steps would have diverged.
+                    raise RuntimeError("a collision callback changed the space during raw substeps; step it with Arena.step")
 
     def positions(self) -> np.ndarray:
         """(N, 2) agent centres, a copy (from :meth:`body_states`)."""

@@ -401,6 +401,26 @@ def _sense_one(static_boxes, positions, radii, headings, box_centres, box_angles
     return rays, sees_agents, sees_boxes
 
 
+def _cast_fans(centres, radii, directions, inverse, boxes, n_rays, max_range, group, static, agents):
+    """:func:`_cast_fan` for each arena of ``group`` agents (rows ``k * group ..``) in turn: agents
+    see only their own arena's agents; the arenas share ``boxes`` and the fan of one arena."""
+    for start in range(0, centres.shape[0], group):
+        stop = start + group
+        _cast_fan_one(centres[start:stop], radii[start:stop], directions, inverse, boxes, n_rays, max_range,
+                      static[start:stop], agents[start:stop])  # fmt: skip
+
+
+def _nearest_neighbours_groups(pos, k, span, group, out):
+    """:func:`_nearest_neighbours` for each arena of ``group`` agents (rows ``k * group ..``) in turn."""
+    for start in range(0, pos.shape[0], group):
+        _nearest_neighbours_one(pos[start : start + group], k, span, out[start : start + group])
+
+
+#: The one-arena kernels as the grouped ones call them (same file, so numba's cache sees changes).
+_cast_fan_one = njit(_cast_fan) if njit is not None else None
+_nearest_neighbours_one = njit(_nearest_neighbours) if njit is not None else None
+
+
 def compiled(kernel):
     """``kernel`` compiled by numba (cached on disk), or None without numba."""
     return njit(cache=True, nogil=True)(kernel) if njit is not None else None
@@ -410,6 +430,9 @@ def compiled(kernel):
 cast_fan = compiled(_cast_fan)
 nearest_neighbours_kernel = compiled(_nearest_neighbours)
 sense_arenas = compiled(_sense_arenas)
+#: Ray fans and nearest neighbours of K arenas of ``group`` agents in one call (the warehouse fleet).
+cast_fans = compiled(_cast_fans)
+nearest_neighbours_groups = compiled(_nearest_neighbours_groups)
 #: Hide-and-seek's senses of one arena through :data:`sense_arenas` (None without numba).
 sense = _sense_one if sense_arenas is not None else None
 

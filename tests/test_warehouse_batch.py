@@ -66,10 +66,11 @@ def test_scarce_parts_go_to_the_lower_robot_index_in_both_kernels():
     outcomes = []
     for use_compiled in (True, False):
         env.reset(seed=0, options={"start_cells": [(0, 1), (1, 1)]})
-        env.use_compiled = use_compiled
-        env._positions = np.array([[0.5, 0.5], [0.5, 1.5]])  # both enter Cutting in the same step
-        env._step_count = 3
-        env._arrive()
+        fleet = env._fleet  # the env's fleet of one
+        fleet.use_compiled = use_compiled
+        fleet.positions[:] = [[0.5, 0.5], [0.5, 1.5]]  # both enter Cutting in the same step
+        fleet.steps[0] = 3
+        fleet.arrive()
         outcomes.append((env.loaded, env.parts_waiting, env.parts_picked))
     assert outcomes[0] == outcomes[1] == ([True, False], 0, 1)
 

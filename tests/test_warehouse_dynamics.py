@@ -190,13 +190,15 @@ def test_compiled_neighbour_features_match_numpy():
     env.reset(seed=4)
     rng = np.random.default_rng(4)
 
+    fleet = env._fleet  # the env's fleet of one holds the step's tables and twins
+
     def compiled(pos):
-        return kernels.nearest_neighbours(pos, env.config.n_neighbours, env._span)
+        return kernels.nearest_neighbours(pos, env.config.n_neighbours, fleet.span)
 
     for _ in range(30):
         env.step({a: int(rng.integers(5)) for a in env.agents})
         pos = env.robot_positions
-        np.testing.assert_array_equal(compiled(pos), env._neighbour_features_numpy(pos))
+        np.testing.assert_array_equal(compiled(pos), fleet._neighbour_features_numpy(pos))
     # Ties go to the lower index in both (robots on a perfect grid are equidistant).
     tied = np.array([[1.5, 1.5], [2.5, 1.5], [0.5, 1.5], [1.5, 2.5]])
-    np.testing.assert_array_equal(compiled(np.vstack([tied, tied + 10])), env._neighbour_features_numpy(np.vstack([tied, tied + 10])))
+    np.testing.assert_array_equal(compiled(np.vstack([tied, tied + 10])), fleet._neighbour_features_numpy(np.vstack([tied, tied + 10])))

@@ -46,7 +46,7 @@ def episode(name: str, use_compiled: bool, steps: int = 250):
             else:
                 actions[agent] = int(rng.integers(5)) if explore else planned[agent]
         trace.append(env.step(actions))
-    totals = {**env.kpis(), "parts_picked": env.parts_picked, "delivery_times": list(env._delivery_times),
+    totals = {**env.kpis(), "parts_picked": env.parts_picked, "delivery_times": env.delivery_times,
               "parts_waiting": env.parts_waiting}  # fmt: skip
     return trace, totals
 
@@ -101,11 +101,12 @@ def test_arrivals_kernel_matches_the_twin_on_cell_borders_and_off_the_plan():
     outcomes = {}
     for use_compiled in (True, False):
         env.reset(seed=0, options=start)
-        env.use_compiled = use_compiled
-        env._step_count = 7
-        env._positions = centres.copy()
-        delivered = env._arrive()
-        outcomes[use_compiled] = (env.robot_cells, env.loaded, delivered.tolist(), env.parts_picked, list(env._delivery_times))
+        fleet = env._fleet  # the env's fleet of one: put its robots where the case says, at step 7
+        fleet.use_compiled = use_compiled
+        fleet.steps[0] = 7
+        fleet.positions[:] = centres
+        delivered = fleet.arrive()
+        outcomes[use_compiled] = (env.robot_cells, env.loaded, delivered.tolist(), env.parts_picked, env.delivery_times)
     assert outcomes[True] == outcomes[False]
     cells, loaded, delivered, picked, times = outcomes[True]
     assert cells == [(0, 1), (0, 0), (0, 4), (1, 0), (1, 0), (0, 0), (0, 4), (1, 4)]

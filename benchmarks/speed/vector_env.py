@@ -2,6 +2,11 @@
 
 Env alone (seeded random actions, what a learner sees through SB3's ``VecEnv``):
 
+- ``floor`` (warehouse cases): the vector env's own drive targets replayed through bare
+  Chipmunk calls into fresh arenas, the work no step of this design can skip
+  (:mod:`benchmarks.speed.physics_floor`); every other figure is also printed as a
+  fraction of it;
+
 - ``batched``: ``vector_env(num_envs=K, ...)`` through :class:`policies.sb3_vec_env.SB3VectorEnv`;
 - ``supersuit``: the same K envs as SuperSuit stacks them
   (``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(parallel_env), K)``, the path
@@ -36,7 +41,9 @@ import numpy as np
 from tqdm import tqdm
 
 from envs import hide_and_seek_v0, hide_and_seek_v1, warehouse_v0
+from marl import chipmunk_helper
 from marl.files import write_atomic
+from physics_floor import measure as measure_floor  # a sibling: the script's folder is on sys.path
 
 CASES = {
     "warehouse garment, 4 robots, 16 arenas": (warehouse_v0, {"layout": "garment", "n_robots": 4}, 16),
@@ -139,8 +146,14 @@ def main(argv: list[str] | None = None) -> int:
     for name, (module, kwargs, arenas) in CASES.items():
         steps = args.steps if arenas * len(module.parallel_env(**kwargs).possible_agents) <= 64 else max(50, args.steps // 4)
         rates = {kind: max(env_rate(module, kwargs, arenas, kind, steps) for _ in range(args.repeats)) for kind in ("batched", "supersuit")}
-        rows.append({"case": name, **rates, "ratio": rates["batched"] / rates["supersuit"]})
-        print(f"{name:42s} batched {rates['batched']:>9,.0f}  supersuit {rates['supersuit']:>9,.0f}  x{rows[-1]['ratio']:.2f}")
+        row = {"case": name, **rates, "ratio": rates["batched"] / rates["supersuit"]}
+        if module is warehouse_v0:
+            floor = measure_floor(kwargs, arenas, steps, args.repeats)
+            row.update(floor=floor["floor"], floor_with_reads=floor["floor_with_reads"],
+                       of_floor={kind: rates[kind] / floor["floor"] for kind in ("batched", "supersuit")})  # fmt: skip
+        rows.append(row)
+        floor_note = f"  floor {row['floor']:>9,.0f}: batched {row['of_floor']['batched']:.2f} of it" if "floor" in row else ""
+        print(f"{name:42s} batched {rates['batched']:>9,.0f}  supersuit {rates['supersuit']:>9,.0f}  x{row['ratio']:.2f}{floor_note}")
     name, kwargs = PARALLEL_CASE
     parallel = {"case": name, "parallel_env": max(parallel_rate(kwargs, 10 * args.steps) for _ in range(args.repeats))}
     print(f"{name:42s} {parallel['parallel_env']:>9,.0f}")
@@ -164,14 +177,23 @@ def main(argv: list[str] | None = None) -> int:
         result["env_share"] = min(1.0, result["agent_steps"] / env_only / result["train_cpu_s"])
         training.append(result)
         print(f"{result['case']:48s} {result['agent_steps_per_cpu_s']:>9,.0f} agent-steps / CPU-s, env {100 * result['env_share']:.0f}% of it")
-    table = ["| case | batched (agent-steps / CPU-s) | SuperSuit stack | batched / stack |", "| --- | ---: | ---: | ---: |"]
-    table += [f"| {r['case']} | {r['batched']:,.0f} | {r['supersuit']:,.0f} | {r['ratio']:.2f} |" for r in rows]
-    table += [f"| {parallel['case']} | {parallel['parallel_env']:,.0f} (no vector env) | | |"]
+    def of_floor(r, kind):
+        return f" ({r['of_floor'][kind]:.2f})" if "of_floor" in r else ""
+
+    table = ["| case | floor | batched (agent-steps / CPU-s; of the floor) | SuperSuit stack | batched / stack |",
+             "| --- | ---: | ---: | ---: | ---: |"]  # fmt: skip
+    table += [f"| {r['case']} | {r['floor']:,.0f} |" if "floor" in r else f"| {r['case']} | |" for r in rows]
+    table = table[:2] + [
+        f"{head} {r['batched']:,.0f}{of_floor(r, 'batched')} | {r['supersuit']:,.0f}{of_floor(r, 'supersuit')} | {r['ratio']:.2f} |"
+        for head, r in zip(table[2:], rows)
+    ]
+    table += [f"| {parallel['case']} | | {parallel['parallel_env']:,.0f} (no vector env) | | |"]
     if training:
         table += ["", "| training | agent-steps / CPU-s | env share of training CPU |", "| --- | ---: | ---: |"]
         table += [f"| {r['case']} | {r['agent_steps_per_cpu_s']:,.0f} | {100 * r['env_share']:.0f}% |" for r in training]
     print("\n" + "\n".join(table))
     out = {"machine": platform.platform(), "python": platform.python_version(), "steps": args.steps,
+           "chipmunk_helper": chipmunk_helper.available(),
            "repeats": args.repeats, "env": rows, "parallel_env": parallel, "training": training}  # fmt: skip
     write_atomic(args.out, lambda tmp: Path(tmp).write_text(json.dumps(out, indent=2)))
     print(f"wrote {args.out}")

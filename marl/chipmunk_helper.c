@@ -1,0 +1,82 @@
+/* Small loops over Chipmunk that would otherwise run in Python (marl/chipmunk_helper.py).
+ *
+ * This file needs no Chipmunk header and links against nothing: `use_chipmunk` hands it
+ * Chipmunk's own functions as pointers, read at run time from pymunk's compiled module. Each
+ * loop makes exactly the calls a Python loop over pymunk's cffi functions makes, in the same
+ * order, so the numbers are the same to the bit; only the Python between the calls is gone.
+ */
+
+typedef struct { double x, y; } Vect; /* Chipmunk's cpVect: pymunk builds Chipmunk with doubles */
+
+typedef struct {
+    void (*space_step)(void *space, double dt);
+    void (*set_position)(void *body, Vect value);
+    Vect (*get_position)(void *body);
+    Vect (*get_velocity)(void *body);
+    void (*arbiter_shapes)(void *arbiter, void **a, void **b);
+    void *(*shape_body)(void *shape);
+} Chipmunk;
+
+static Chipmunk cp;
+
+void use_chipmunk(const Chipmunk *functions) { cp = *functions; }
+
+/* --- the batch physics of marl/batch_physics.py ------------------------------------------ */
+
+/* Put body i at (xy[2i], xy[2i+1]) for each of the n bodies. */
+void set_positions(void *const *bodies, const double *xy, long n) {
+    for (long i = 0; i < n; i++) {
+        Vect p = {xy[2 * i], xy[2 * i + 1]};
+        cp.set_position(bodies[i], p);
+    }
+}
+
+/* Advance each of the n spaces by `substeps` steps of dt, one space after the other. */
+void step_spaces(void *const *spaces, long n, long substeps, double dt) {
+    for (long k = 0; k < n; k++)
+        for (long s = 0; s < substeps; s++)
+            cp.space_step(spaces[k], dt);
+}
+
+/* out[4i .. 4i+3] = x, y, vx, vy of body i, for each of the n bodies. */
+void read_motion(void *const *bodies, long n, double *out) {
+    for (long i = 0; i < n; i++) {
+        Vect p = cp.get_position(bodies[i]);
+        Vect v = cp.get_velocity(bodies[i]);
+        out[4 * i] = p.x;
+        out[4 * i + 1] = p.y;
+        out[4 * i + 2] = v.x;
+        out[4 * i + 3] = v.y;
+    }
+}
+
+/* --- collision counters of marl/arena.py --------------------------------------------------- */
+
+/* An arena's agents (their bodies) and the collisions each has begun. */
+typedef struct {
+    long n;
+    void *const *bodies;
+    long long *counts;
+} Counters;
+
+static void count_body(const Counters *c, void *body) {
+    for (long i = 0; i < c->n; i++)
+        if (c->bodies[i] == body) {
+            c->counts[i] += 1;
+            return;
+        }
+}
+
+/* Begin callbacks (pymunk 7's signature: no return value, the collision proceeds). */
+void count_first(void *arbiter, void *space, void *data) {
+    void *a, *b;
+    cp.arbiter_shapes(arbiter, &a, &b);
+    count_body((const Counters *)data, cp.shape_body(a));
+}
+
+void count_both(void *arbiter, void *space, void *data) {
+    void *a, *b;
+    cp.arbiter_shapes(arbiter, &a, &b);
+    count_body((const Counters *)data, cp.shape_body(a));
+    count_body((const Counters *)data, cp.shape_body(b));
+}
