@@ -565,7 +565,11 @@ class Arena:
         """For each arena, whether it is :meth:`raw_drive_ready`; those that are and have Python
         collision callbacks are locked as ``Space.step`` locks a space while Chipmunk steps (a
         callback then defers additions). Arenas counting collisions in C have none."""
-        ready = [arena.raw_drive_ready() for arena in arenas]
+        ready = [
+            not (a.space._bodies_to_check or a.space._add_later or a.space._remove_later or a.space._post_step_callbacks
+                 or a._pins or a._controls_moving or not a._catching_up)
+            for a in arenas
+        ]  # raw_drive_ready() of each, inline: this runs every env step of every arena  # fmt: skip
         for arena, raw in zip(arenas, ready):
             if raw and arena.space._handlers:  # only a Python callback could touch the space meanwhile
                 arena.space._locked = True

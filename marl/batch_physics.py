@@ -20,6 +20,8 @@ no pinned agents and no velocity drive (:meth:`marl.arena.Arena.raw_drive_ready`
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 
 from marl import chipmunk_helper
@@ -53,6 +55,7 @@ class BatchPhysics:
         self._body_ptr = as_pointers(self._bodies, "void *const *")
         self._motion_ptr = as_pointers(self._motion, "double *")
         self._target_ptr = as_pointers(self._targets, "double *")
+        self._ready: list[bool] | None = None  # inside phases(): which arenas take the compiled path
 
     def bind(self, k: int, arena: Arena) -> None:
         """Arena k is now ``arena`` (with ``n_agents`` agents)."""
@@ -64,28 +67,43 @@ class BatchPhysics:
         self._controls[rows] = [_handle(c._body) for c in arena.controls]
         self._bodies[rows] = [_handle(b._body) for b in arena.bodies]
 
+    @contextmanager
+    def phases(self):
+        """Run the :meth:`drive_to` calls inside as one block: which arenas can take the compiled path
+        is checked (and their spaces locked) once for the block, not once per phase. Only Chipmunk
+        runs between the phases, so an arena ready for the first is ready for the rest."""
+        if self._ready is not None:  # already inside a block
+            yield
+            return
+        self._ready = Arena.begin_raw_steps(self.arenas) if self.compiled else [False] * self.n_arenas
+        try:
+            yield
+        finally:
+            ready, self._ready = self._ready, None
+            Arena.end_raw_steps(self.arenas, ready)
+
     def drive_to(self, targets: np.ndarray, substeps: int) -> None:
         """Park every agent's control body at its row of ``targets`` (K*N, 2) and run ``substeps``
         substeps of every arena (:meth:`marl.arena.Arena.drive_to`, then ``step``)."""
-        ready = Arena.begin_raw_steps(self.arenas) if self.compiled else [False] * self.n_arenas
-        n, substeps = self.n_agents, int(substeps)
-        try:
-            if all(ready):
-                self._targets[:] = targets
-                _lib.set_positions(self._control_ptr, self._target_ptr, len(self._targets))
-                _lib.step_spaces(self._space_ptr, self.n_arenas, substeps, self.arenas[0].dt)
-                return
-            for k, (arena, raw) in enumerate(zip(self.arenas, ready)):
-                rows = slice(k * n, (k + 1) * n)
-                if raw:
-                    self._targets[rows] = targets[rows]
-                    _lib.set_positions(self._control_ptr + k * n, self._target_ptr + 2 * k * n, n)
-                    _lib.step_spaces(self._space_ptr + k, 1, substeps, arena.dt)
-                else:
-                    arena.drive_to(targets[rows])
-                    arena.step(substeps)
-        finally:
-            Arena.end_raw_steps(self.arenas, ready)
+        with self.phases():
+            self._drive_to(targets, int(substeps), self._ready)
+
+    def _drive_to(self, targets: np.ndarray, substeps: int, ready: list[bool]) -> None:
+        n = self.n_agents
+        if all(ready):
+            self._targets[:] = targets
+            _lib.set_positions(self._control_ptr, self._target_ptr, len(self._targets))
+            _lib.step_spaces(self._space_ptr, self.n_arenas, substeps, self.arenas[0].dt)
+            return
+        for k, (arena, raw) in enumerate(zip(self.arenas, ready)):
+            rows = slice(k * n, (k + 1) * n)
+            if raw:
+                self._targets[rows] = targets[rows]
+                _lib.set_positions(self._control_ptr + k * n, self._target_ptr + 2 * k * n, n)
+                _lib.step_spaces(self._space_ptr + k, 1, substeps, arena.dt)
+            else:
+                arena.drive_to(targets[rows])
+                arena.step(substeps)
 
     def read_motion(self) -> np.ndarray:
         """(K*N, 4) every agent's x, y, vx, vy (a view of a buffer the next read overwrites)."""

@@ -256,21 +256,20 @@ class IndependentQ(Policy):
             observations = carry[1]
         records: list[dict] = []
         target = self.steps + agent_steps
+        states = self.encoder.encode(observations)
         while self.steps < target:
-            states = self.encoder.encode(observations)
             actions = self._explore(rows, states)
             env_actions = actions if len(self.action_shape) == 1 else np.stack(np.unravel_index(actions, self.action_shape), axis=1)
             next_obs, rewards, terminations, _, infos = venv.step(env_actions)
+            next_states = self.encoder.encode(next_obs)
             ended = infos.get("_final_obs")
-            landing = next_obs
+            landing = next_states  # where each transition landed: the next state, or a finished episode's last
             if ended is not None:
-                landing = next_obs.copy()
-                landing[ended] = np.stack(infos["final_obs"][ended])
+                landing = next_states.copy()
+                landing[ended] = self.encoder.encode(np.stack(infos["final_obs"][ended]))
             take = slice(0, min(len(rows), target - self.steps))
-            self.update_batch(
-                rows[take], states[take], actions[take], rewards[take], self.encoder.encode(landing[take]),
-                1.0 - terminations[take],
-            )  # fmt: skip
+            self.update_batch(rows[take], states[take], actions[take], rewards[take], landing[take], 1.0 - terminations[take])
+            states = next_states
             observations = next_obs
             if ended is not None:
                 for start in np.flatnonzero(ended[::n]).tolist():

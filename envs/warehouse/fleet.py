@@ -147,11 +147,12 @@ class WarehouseFleet:
             directions = executed_directions(commands, u, cfg.slip)
             centres = self.cells[:, ::-1] + 0.5
             targets = centres + OFFSET_XY[directions]  # (x, y) of the cells aimed at
-            self.physics.drive_to(targets, cfg.move_substeps)
-            miss = self.physics.read_motion()[:, :2] - targets
-            reached = np.einsum("ij,ij->i", miss, miss) < cfg.arrival_tolerance**2
-            # Settle on the cell aimed at if reached, else back on the cell left.
-            self.physics.drive_to(np.where(reached[:, None], targets, centres), cfg.settle_substeps)
+            with self.physics.phases():
+                self.physics.drive_to(targets, cfg.move_substeps)
+                miss = self.physics.read_motion()[:, :2] - targets
+                reached = np.einsum("ij,ij->i", miss, miss) < cfg.arrival_tolerance**2
+                # Settle on the cell aimed at if reached, else back on the cell left.
+                self.physics.drive_to(np.where(reached[:, None], targets, centres), cfg.settle_substeps)
         motion = self.physics.read_motion()
         self.positions[:], self.velocities[:] = motion[:, 0:2], motion[:, 2:4]
         self.steps += 1

@@ -63,8 +63,9 @@ class WarehouseStateEncoder:
         """(N, obs_size) observations -> (N,) state indices."""
         obs = np.atleast_2d(observations)
         x, y = obs[:, self.position], obs[:, self.position + 1]
-        col = np.clip((x * self.width).astype(np.int64), 0, self.width - 1)
-        row = np.clip((y * self.height).astype(np.int64), 0, self.height - 1)
+        # Clamped onto the plan (np.minimum / np.maximum: np.clip's checks cost more than the sums here).
+        col = np.maximum(np.minimum((x * self.width).astype(np.int64), self.width - 1), 0)
+        row = np.maximum(np.minimum((y * self.height).astype(np.int64), self.height - 1), 0)
         load = (obs[:, self.loaded] > 0.5).astype(np.int64)
         state = (row * self.width + col) * 2 + load
         if not self.occupancy_bits:
