@@ -272,6 +272,24 @@ class Arena:
         if self._counters is not None:
             self._refresh_counters()
 
+    def __getstate__(self) -> dict:
+        # cffi pointers do not pickle; the space pickles through pymunk (which copies its bodies).
+        state = dict(self.__dict__)
+        for name in ("_counters", "_counter_bodies", "_body_handles", "_control_handles"):
+            state.pop(name, None)
+        state["_counting_in_c"] = self._counters is not None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        counting_in_c = state.pop("_counting_in_c")
+        self.__dict__.update(state)
+        self._body_handles = [body._body for body in self.bodies]
+        self._control_handles = [control._body for control in self.controls]
+        self._counters = None
+        if counting_in_c:  # pymunk's copy of the space does not keep the compiled begin callbacks
+            self._count_in_c()
+            self._refresh_counters()
+
     def _refresh_counters(self) -> None:
         self._counter_bodies = np.array([chipmunk_helper.handle(h) for h in self._body_handles], dtype=np.uintp)
         table, helper_ffi = self._counters, chipmunk_helper.ffi

@@ -49,13 +49,27 @@ class BatchPhysics:
         self._bodies = np.zeros(total, dtype=np.uintp)
         self._motion = np.empty((total, 4))
         self._targets = np.empty((total, 2))
-        as_pointers = lambda array, kind: _ffi.cast(kind, array.ctypes.data)  # noqa: E731 (made once: .ctypes is slow)
-        self._space_ptr = as_pointers(self._spaces, "void *const *")
-        self._control_ptr = as_pointers(self._controls, "void *const *")
-        self._body_ptr = as_pointers(self._bodies, "void *const *")
-        self._motion_ptr = as_pointers(self._motion, "double *")
-        self._target_ptr = as_pointers(self._targets, "double *")
         self._ready: list[bool] | None = None  # inside phases(): which arenas take the compiled path
+        self._make_pointers()
+
+    def _make_pointers(self) -> None:
+        """The C views of the arrays, made once (``.ctypes`` is slow)."""
+        self._space_ptr = _ffi.cast("void *const *", self._spaces.ctypes.data)
+        self._control_ptr = _ffi.cast("void *const *", self._controls.ctypes.data)
+        self._body_ptr = _ffi.cast("void *const *", self._bodies.ctypes.data)
+        self._motion_ptr = _ffi.cast("double *", self._motion.ctypes.data)
+        self._target_ptr = _ffi.cast("double *", self._targets.ctypes.data)
+
+    def __getstate__(self) -> dict:
+        # Pointers do not pickle (SuperSuit and multiprocessing copy envs): made anew on unpickling.
+        return {name: value for name, value in self.__dict__.items() if not name.endswith("_ptr")}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._make_pointers()
+        for k, arena in enumerate(self.arenas):
+            if arena is not None:
+                self.bind(k, arena)  # the copies' Chipmunk objects live at new addresses
 
     def bind(self, k: int, arena: Arena) -> None:
         """Arena k is now ``arena`` (with ``n_agents`` agents)."""

@@ -104,3 +104,42 @@ def test_count_collisions_into_takes_only_a_matching_int64_row():
     arena.step(30)
     assert shared[1] == shared[2] >= 1 and shared[0] == shared[3] == shared[4] == 0
     assert arena.collisions_begun is not None and arena.collisions_begun.base is shared
+
+
+def _steps(env, rng, n):
+    out = []
+    for _ in range(n):
+        actions = {agent: int(rng.integers(5)) for agent in env.agents}
+        observations, rewards, *_ = env.step(actions)
+        out.append((np.stack([observations[a] for a in env.possible_agents]), rewards))
+    return out
+
+
+@pytest.mark.parametrize("when", ["before reset", "mid-episode"])
+def test_a_pickled_env_plays_on_as_the_original(when):
+    """SuperSuit's concat_vec_envs and multiprocessing copy envs by pickling: the compiled
+    helper's pointers and counters are made anew in the copy, which plays the same episode."""
+    import pickle
+
+    env = warehouse_v0.parallel_env(layout="garment", n_robots=4)
+    if when == "before reset":
+        copy = pickle.loads(pickle.dumps(env))
+        env.reset(seed=3), copy.reset(seed=3)
+    else:
+        env.reset(seed=3)
+        _steps(env, np.random.default_rng(1), 30)
+        copy = pickle.loads(pickle.dumps(env))
+    original, copied = _steps(env, np.random.default_rng(0), 80), _steps(copy, np.random.default_rng(0), 80)
+    for (obs, rewards), (obs_copy, rewards_copy) in zip(original, copied):
+        np.testing.assert_array_equal(obs, obs_copy)
+        assert rewards == rewards_copy
+    assert env.kpis() == copy.kpis() and env.kpis()["collisions"] > 0
+
+
+def test_supersuits_stack_of_warehouses_steps():
+    supersuit = pytest.importorskip("supersuit")
+    vec = supersuit.concat_vec_envs_v1(supersuit.pettingzoo_env_to_vec_env_v1(warehouse_v0.parallel_env(n_robots=4)), 2, num_cpus=0)
+    vec.reset(seed=0)
+    for _ in range(5):
+        observations, rewards, *_ = vec.step(np.zeros(8, dtype=np.int64))
+    assert observations.shape[0] == 8 and np.all(np.isfinite(rewards))

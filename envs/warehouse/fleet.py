@@ -78,6 +78,13 @@ class WarehouseFleet:
             env.attach(fleet, k)
         return fleet
 
+    def __setstate__(self, state: dict) -> None:
+        # Pickling copies every array apart: make each arena count into its rows again.
+        self.__dict__.update(state)
+        for k, arena in enumerate(self.arenas):
+            if arena is not None:
+                arena.count_collisions_into(self.collisions_begun[self.rows(k)])
+
     def rows(self, k: int) -> slice:
         """Arena k's robots."""
         return slice(k * self.n_robots, (k + 1) * self.n_robots)
