@@ -32,6 +32,17 @@ from policies.base import Policy, check_policy_file
 from policies.players import old_module_paths
 
 
+#: The hidden layers' activations a config may name, by the name of their torch module.
+ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU"}
+
+
+def activation_module(name: str):
+    """The torch module class of an activation named in :data:`ACTIVATIONS`."""
+    import torch
+
+    return getattr(torch.nn, ACTIVATIONS[name])
+
+
 @dataclass(frozen=True)
 class PPOConfig:
     """PPO hyper-parameters (SB3 names), sized for a 2-core CPU.
@@ -46,6 +57,7 @@ class PPOConfig:
         one seed each, docs/experiments/2026-12-speed.md).
     learning_rate, gamma, gae_lambda, clip_range, ent_coef, vf_coef: as in SB3's PPO.
     net_arch: hidden layer sizes of the policy and value networks.
+    activation: the hidden layers' activation, ``"tanh"`` (SB3's default for PPO) or ``"relu"``.
     """
 
     n_envs: int = 16
@@ -59,6 +71,7 @@ class PPOConfig:
     ent_coef: float = 0.01
     vf_coef: float = 0.5
     net_arch: tuple[int, ...] = (64, 64)
+    activation: str = "tanh"
 
     def __post_init__(self) -> None:
         for name in ("n_envs", "n_steps", "batch_size", "n_epochs"):
@@ -68,6 +81,8 @@ class PPOConfig:
             check_number(name, getattr(self, name), low, high)
         if not self.net_arch or not all(is_number(n, integer=True) and n >= 1 for n in self.net_arch):
             raise ValueError(f"net_arch: must be one or more positive layer sizes, got {self.net_arch!r}")
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"activation: must be one of {sorted(ACTIVATIONS)}, got {self.activation!r}")
 
     @classmethod
     def from_dict(cls, fields: dict) -> "PPOConfig":
@@ -176,11 +191,14 @@ class SharedPPO(Policy):
         params = asdict(config)
         params.pop("n_envs")
         net_arch = list(params.pop("net_arch"))
+        activation = activation_module(params.pop("activation"))
+        from policies.lean_policy import LeanActorCriticPolicy
+
         model = PPO(
-            "MlpPolicy",
+            LeanActorCriticPolicy,
             vec,
             seed=seed,
-            policy_kwargs={"net_arch": net_arch},
+            policy_kwargs={"net_arch": net_arch, "activation_fn": activation},
             tensorboard_log=tensorboard_log,
             verbose=0,
             device="cpu",

@@ -73,6 +73,7 @@ ALGORITHMS: dict[str, Algorithm] = {
         GAMMA,
         Option("--ent-coef", "ent_coef", "entropy coefficient"),
         Option("--net-arch", "net_arch", "hidden layer sizes of the policy and value networks", parse=int_tuple),
+        Option("--activation", "activation", "hidden layers' activation: tanh | relu"),
     )),
     "rllib-ppo": Algorithm("rllib-ppo", "policies.rllib_backend:RLlibLearner", "policies.rllib_backend:RLlibPPO"),
 }  # fmt: skip

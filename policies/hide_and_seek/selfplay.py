@@ -33,7 +33,7 @@ import numpy as np
 from gymnasium import spaces
 
 from marl.validation import check_number, is_number
-from policies.ppo import PPOConfig
+from policies.ppo import PPOConfig, activation_module
 
 
 def StateObservations(env):
@@ -89,9 +89,9 @@ def _masked_flatten_class():
 
 
 def _state_critic_policy_class():
-    from stable_baselines3.common.policies import ActorCriticPolicy
+    from policies.lean_policy import LeanActorCriticPolicy
 
-    class StateCriticPolicy(ActorCriticPolicy):
+    class StateCriticPolicy(LeanActorCriticPolicy):
         """Actor on the first ``actor_size`` inputs, critic on all of them (see the module docstring)."""
 
         def __init__(self, *args, actor_size: int, team_feature: int | None = None, **kwargs):
@@ -246,7 +246,7 @@ class SelfPlayConfig(PPOConfig):
         one ``learn()`` call; :func:`schedules` sets it from the budget across calls)."""
         return {
             "learning_rate": lambda remaining: self.learning_rate_at(1.0 - remaining),
-            **{f.name: getattr(self, f.name) for f in fields(PPOConfig) if f.name not in ("n_envs", "net_arch", "learning_rate")},
+            **{f.name: getattr(self, f.name) for f in fields(PPOConfig) if f.name not in ("n_envs", "net_arch", "activation", "learning_rate")},
         }
 
 
@@ -303,7 +303,8 @@ def selfplay_model(env_fn, config: SelfPlayConfig, seed: int = 0, tensorboard_lo
         StateCriticPolicy,
         vec,
         **extra,
-        policy_kwargs={"actor_size": actor_size, "net_arch": list(config.net_arch), **_team_kwargs(probe, config)},
+        policy_kwargs={"actor_size": actor_size, "net_arch": list(config.net_arch),
+                       "activation_fn": activation_module(config.activation), **_team_kwargs(probe, config)},  # fmt: skip
         tensorboard_log=tensorboard_log,
         seed=seed,
         device="cpu",
