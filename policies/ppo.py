@@ -49,8 +49,8 @@ class PPOConfig:
 
     n_envs: arenas (copies of the env) stepped together, each one slot per agent.
     n_steps: env steps per arena per rollout; the rollout holds n_steps * n_envs * n_agents samples
-        (the defaults keep today's 4,096 for four robots, in 16 arenas of 64 steps, so one
-        forward pass serves 64 slots).
+        (4,096 for four robots, in 32 arenas of 32 steps, so one forward pass serves 128 slots:
+        the network's per-call cost is shared by twice the slots of 16 arenas of 64 steps).
     batch_size: minibatch size; n_epochs: passes over each rollout. Minibatches of 2,048 (two per
         rollout) with a learning rate of 1e-3 cost a quarter of the updates of 512 at 3e-4 and
         trained the main job as well (93% of the upper reference at 500k agent-steps against 92%;
@@ -58,10 +58,16 @@ class PPOConfig:
     learning_rate, gamma, gae_lambda, clip_range, ent_coef, vf_coef: as in SB3's PPO.
     net_arch: hidden layer sizes of the policy and value networks.
     activation: the hidden layers' activation, ``"tanh"`` (SB3's default for PPO) or ``"relu"``.
+
+    The network and the arenas were chosen by measurement (docs/benchmarks.md, "Training speed"):
+    ReLU 48-48 on 32 arenas x 32 steps trains the main job 1.7x faster per CPU-second than
+    SB3's tanh 64-64 on 16 x 64 (interleaved in one process) and reached 93.5%, 93.1% and 92.5%
+    of the upper reference at 500k agent-steps on seeds 0-2 (tanh 64-64: 93.0%, 93.5%). Three
+    epochs instead of five were faster still but left the policy standing still (0 deliveries).
     """
 
-    n_envs: int = 16
-    n_steps: int = 64
+    n_envs: int = 32
+    n_steps: int = 32
     batch_size: int = 2048
     n_epochs: int = 5
     learning_rate: float = 1e-3
@@ -70,8 +76,8 @@ class PPOConfig:
     clip_range: float = 0.2
     ent_coef: float = 0.01
     vf_coef: float = 0.5
-    net_arch: tuple[int, ...] = (64, 64)
-    activation: str = "tanh"
+    net_arch: tuple[int, ...] = (48, 48)
+    activation: str = "relu"
 
     def __post_init__(self) -> None:
         for name in ("n_envs", "n_steps", "batch_size", "n_epochs"):

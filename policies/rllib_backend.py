@@ -104,7 +104,7 @@ def build_config(spec, env_runners: int = 1, envs_per_runner: int = 2):
     env_config = {"env": spec.env, "env_kwargs": {**spec.env_kwargs, **spec.train_overrides}}
     rollout_env_steps = ppo.n_steps * ppo.n_envs
     fragment = _fragment(rollout_env_steps, env_runners, envs_per_runner)
-    model = DefaultModelConfig(fcnet_hiddens=list(ppo.net_arch), fcnet_activation="tanh", vf_share_layers=False)
+    model = DefaultModelConfig(fcnet_hiddens=list(ppo.net_arch), fcnet_activation=ppo.activation, vf_share_layers=False)
     return (
         RLlibPPOConfig()
         .environment(env=ArenaMultiAgentEnv, env_config=env_config)

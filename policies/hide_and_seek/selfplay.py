@@ -162,6 +162,7 @@ class SelfPlayConfig(PPOConfig):
     gamma: float = 0.98
     ent_coef: float = 0.02
     net_arch: tuple[int, ...] = (128, 128)
+    activation: str = "tanh"  # the recipe's runs were trained with it (PPOConfig's default is now ReLU)
     final_learning_rate: float = 1e-4
     final_ent_coef: float = 0.005
     curriculum: tuple[tuple, ...] = (
