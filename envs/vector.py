@@ -20,8 +20,8 @@ would no longer play the parallel env's trajectories to the bit.
   own); given the same actions, arena k then plays exactly the episode of
   ``parallel_env(...).reset(seed=s + k)``; later episodes continue each arena's own
   random stream, as a parallel env reset without a seed does.
-- **Autoreset** (``metadata["autoreset_mode"]`` is ``SAME_STEP``, as SB3 and SuperSuit
-  expect): when an arena's episode ends, the step returns the first observation of its
+- **Autoreset** (``autoreset_mode`` and ``metadata["autoreset_mode"]`` are ``SAME_STEP``, as
+  SB3 and SuperSuit expect): when an arena's episode ends, the step returns the first observation of its
   next episode in its slots, and ``infos`` carries ``final_obs`` / ``final_info`` (with the
   masks ``_final_obs`` / ``_final_info``) for those slots: the episode's last observation
   and each agent's final info, which holds the env's KPIs (``kpis``, where the env has
@@ -78,6 +78,7 @@ class ArenaVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.metadata = {**first.metadata, "autoreset_mode": AutoresetMode.SAME_STEP}
+        self.autoreset_mode = AutoresetMode.SAME_STEP  # where gymnasium's own vector envs say it (TorchRL reads it)
         self.render_mode = None
         self._obs = np.zeros((self.num_envs, *self.single_observation_space.shape), dtype=self.single_observation_space.dtype)
         self._rewards = np.zeros(self.num_envs)

@@ -3,7 +3,7 @@
 :class:`TrafficRecorder` counts, over the steps of one or more episodes, how
 often each cell of a floor plan holds a robot and how many collisions began to
 robots standing on it. It reads only the agents' step infos, so any env whose
-infos carry a ``"cell"`` ((row, col) after the step) and a cumulative
+infos carry ``"cell_row"`` / ``"cell_col"`` (the cell after the step) and a cumulative
 ``"collisions"`` count per agent can be recorded (``warehouse_v0`` does). A
 collision is put on the cell its robot is in after the step: a robot stopped by
 a wall or another robot stays in the cell it tried to leave; a robot-robot
@@ -55,14 +55,14 @@ class TrafficRecorder:
         self._last = {}
 
     def record(self, infos: dict) -> None:
-        """Count one env step from its infos (agent -> {"cell": (row, col), "collisions": total so far})."""
+        """Count one env step from its infos (agent -> {"cell_row", "cell_col", "collisions": total so far})."""
         for agent, info in infos.items():
             try:
-                row, col = info["cell"]
+                row, col = int(info["cell_row"]), int(info["cell_col"])
                 total = int(info["collisions"])
             except (KeyError, TypeError, ValueError):
                 raise ValueError(
-                    f"infos: the traffic map needs 'cell' and 'collisions' in every agent's step infos; "
+                    f"infos: the traffic map needs 'cell_row', 'cell_col' and 'collisions' in every agent's step infos; "
                     f"{agent!r} has {sorted(info) if isinstance(info, dict) else info!r}"
                 ) from None
             self.occupancy[row, col] += 1

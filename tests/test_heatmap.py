@@ -43,7 +43,7 @@ def test_maps_add_up_to_the_evaluation_figures(tmp_path):
 
 def test_bad_input_is_refused(tmp_path):
     recorder = TrafficRecorder(make_env().plan)
-    with pytest.raises(ValueError, match="infos: the traffic map needs 'cell' and 'collisions'"):
+    with pytest.raises(ValueError, match="infos: the traffic map needs 'cell_row', 'cell_col' and 'collisions'"):
         recorder.record({"robot_0": {"deliveries": 1}})
     with pytest.raises(ValueError, match="path: the traffic map is a PNG"):
         save_traffic_map(tmp_path / "traffic.jpg", {"x": recorder})

@@ -54,7 +54,7 @@ def test_grab_pulls_the_box_along_and_without_it_the_box_stays():
     assert env.box_positions[0, 0] < 4.0 - 1.0  # dragged west by more than a metre
     assert env.box_positions[0, 0] - env.agent_positions[0, 0] == pytest.approx(start_gap, abs=0.1)
     _, _, _, _, infos = run(env, hider=act(grab=0))
-    assert env.holding["hider_0"] == -1 and infos["hider_0"]["grabs"] == {"hider": 1, "seeker": 0}
+    assert env.holding["hider_0"] == -1 and (infos["hider_0"]["grabs_hider"], infos["hider_0"]["grabs_seeker"]) == (1, 0)
 
     free = placed(hider=(3.0, 2.5), seeker=(7.5, 0.5), box=(4.0, 2.5))
     run(free, hider=WEST_DRIVE, steps=10)  # the same walk away, not holding: the box does not follow
@@ -94,8 +94,8 @@ def locked_by_hider():
     env = placed(hider=(4.0, 1.5), seeker=(5.0, 2.5), box=(4.0, 2.5), headings=(SOUTH, WEST))
     _, _, _, _, infos = run(env, hider=act(lock=1))
     assert env.box_locks == ["hider"]
-    assert infos["seeker_0"]["locks"] == {"hider": 1, "seeker": 0}
-    assert infos["hider_0"]["locked_boxes"] == {"hider": 1, "seeker": 0}
+    assert (infos["seeker_0"]["locks_hider"], infos["seeker_0"]["locks_seeker"]) == (1, 0)
+    assert (infos["hider_0"]["locked_boxes_hider"], infos["hider_0"]["locked_boxes_seeker"]) == (1, 0)
     return env
 
 
@@ -149,7 +149,7 @@ def test_seekers_are_frozen_during_preparation_and_rewards_are_zero():
         actions["seeker_0"] = act(drive_x=2, drive_y=2, turn=2, grab=1, lock=step % 2)  # whatever they do
         _, rewards, _, _, infos = env.step(actions)
         assert set(rewards.values()) == {0.0}
-        assert infos["seeker_0"]["preparation"] and infos["seeker_0"]["grabs"]["seeker"] == 0
+        assert infos["seeker_0"]["preparation"] and infos["seeker_0"]["grabs_seeker"] == 0
         assert env.agent_positions[seekers].tolist() == start.tolist()
         assert env.agent_headings[seekers].tolist() == heading.tolist()
     assert not env.in_preparation
@@ -237,10 +237,10 @@ def test_holding_a_box_is_one_grab_and_locking_it_shows_in_infos_and_state():
     env = plank_scene()
     for _ in range(3):  # grab held for three steps: one grab, the box held throughout
         _, _, _, _, infos = env.step({"hider_0": np.array([1, 1, 1, 1, 0]), "seeker_0": IDLE})
-        assert infos["hider_0"]["holding"] == 0 and infos["hider_0"]["grabs"] == {"hider": 1, "seeker": 0}
+        assert infos["hider_0"]["holding"] == 0 and (infos["hider_0"]["grabs_hider"], infos["hider_0"]["grabs_seeker"]) == (1, 0)
     _, _, _, _, infos = env.step({"hider_0": np.array([1, 1, 1, 0, 1]), "seeker_0": IDLE})  # let go, lock it
-    assert infos["hider_0"]["holding"] == -1 and infos["hider_0"]["locks"] == {"hider": 1, "seeker": 0}
-    assert infos["hider_0"]["locked_boxes"] == {"hider": 1, "seeker": 0}
+    assert infos["hider_0"]["holding"] == -1 and (infos["hider_0"]["locks_hider"], infos["hider_0"]["locks_seeker"]) == (1, 0)
+    assert (infos["hider_0"]["locked_boxes_hider"], infos["hider_0"]["locked_boxes_seeker"]) == (1, 0)
     state = env.state()
     assert state.shape == env.state_space.shape == (2 + 2 * 8 + 8,) and state.dtype == np.float32
     np.testing.assert_allclose(state[:2], [1.0, 4 / 10])  # still preparing (4 of 5 steps), time 4 / max_cycles
@@ -251,12 +251,12 @@ def test_holding_a_box_is_one_grab_and_locking_it_shows_in_infos_and_state():
 def test_unlocking_takes_unlock_steps_in_a_row():
     env = plank_scene()
     _, _, _, _, infos = env.step({"hider_0": np.array([1, 1, 1, 0, 1]), "seeker_0": IDLE})
-    assert infos["hider_0"]["locked_boxes"] == {"hider": 1, "seeker": 0}
+    assert (infos["hider_0"]["locked_boxes_hider"], infos["hider_0"]["locked_boxes_seeker"]) == (1, 0)
     for k in range(1, env.config.unlock_steps + 1):
         _, _, _, _, infos = env.step({"hider_0": np.array([1, 1, 1, 0, 2]), "seeker_0": IDLE})
         unlocked = k == env.config.unlock_steps
-        assert infos["hider_0"]["locked_boxes"] == {"hider": 0 if unlocked else 1, "seeker": 0}, k
-        assert infos["hider_0"]["unlocks"] == {"hider": int(unlocked), "seeker": 0}, k
+        assert (infos["hider_0"]["locked_boxes_hider"], infos["hider_0"]["locked_boxes_seeker"]) == (0 if unlocked else 1, 0), k
+        assert (infos["hider_0"]["unlocks_hider"], infos["hider_0"]["unlocks_seeker"]) == (int(unlocked), 0), k
 
 
 def test_a_box_a_seeker_locks_counts_for_the_seekers():
@@ -265,8 +265,8 @@ def test_a_box_a_seeker_locks_counts_for_the_seekers():
                                "agent_headings": {"seeker_0": 0.0, "hider_0": 0.0},
                                "box_positions": [[3.2, 2.0]], "box_angles": [0.0]})
     _, _, _, _, infos = env.step({"seeker_0": np.array([1, 1, 1, 0, 1]), "hider_0": IDLE})
-    assert infos["hider_0"]["locked_boxes"] == {"hider": 0, "seeker": 1}
-    assert infos["hider_0"]["locks"] == {"hider": 0, "seeker": 1}
+    assert (infos["hider_0"]["locked_boxes_hider"], infos["hider_0"]["locked_boxes_seeker"]) == (0, 1)
+    assert (infos["hider_0"]["locks_hider"], infos["hider_0"]["locks_seeker"]) == (0, 1)
 
 
 def test_v0_locks_when_every_agent_presses_at_once():
@@ -276,7 +276,7 @@ def test_v0_locks_when_every_agent_presses_at_once():
                                "box_positions": [[3.0, 2.0]], "box_angles": [0.0]})
     press = np.array([1, 1, 1, 0, 1])
     _, _, _, _, infos = env.step({"hider_0": press, "seeker_0": press.copy()})  # both press: the hider's box locks
-    assert infos["hider_0"]["locked_boxes"] == {"hider": 1, "seeker": 0}
+    assert (infos["hider_0"]["locked_boxes_hider"], infos["hider_0"]["locked_boxes_seeker"]) == (1, 0)
 
 
 def test_seekers_are_pinned_rigid_through_a_single_preparation_step():

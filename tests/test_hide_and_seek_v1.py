@@ -142,7 +142,7 @@ def test_the_fort_bonus_rewards_the_hiders_once_as_preparation_ends_and_only_for
         assert infos["hider_0"]["preparation"] and infos["hider_0"]["fort"] == bool(lock)
         assert prep_rewards[:9] == [[0.0] * 4] * 9  # nothing before the last step of preparation
         assert prep_rewards[9] == [expected, expected, 0.0, 0.0]  # hiders only, once
-        assert infos["hider_0"]["team_return"] == {"hider": expected, "seeker": 0.0}
+        assert (infos["hider_0"]["team_return_hider"], infos["hider_0"]["team_return_seeker"]) == (expected, 0.0)
     env.fort_bonus = 0.0
     with pytest.raises(ValueError, match=r"fort_bonus: must lie in \[0.0, 1000.0\], got -1"):
         env.fort_bonus = -1
@@ -167,7 +167,7 @@ def test_door_shaping_pays_the_hiders_for_bringing_a_plank_to_the_door_and_sums_
     after = forts.door_potential(env.room, 0.3, env.box_positions, env.box_angles, (1.5, 0.5))
     assert before == pytest.approx(-1.0, abs=0.02) and after > -0.3  # pushed most of the way
     assert sum(paid) == pytest.approx(2.0 * (after - before)) and sum(paid) > 1.4
-    assert infos["hider_0"]["team_return"]["hider"] == pytest.approx(sum(paid))
+    assert infos["hider_0"]["team_return_hider"] == pytest.approx(sum(paid))
     _, rewards, *_ = env.step({"hider_0": act(drive_x=2), **others})
     assert rewards["hider_0"] in (-1.0, 1.0)  # play: no shaping
 
@@ -190,7 +190,7 @@ def test_lock_never_undoes_and_unlock_needs_five_steps_held():
         env.step({"hider_0": act(lock=2), "seeker_0": IDLE})
     assert env.box_locks == ["hider"]
     _, _, _, _, infos = env.step({"hider_0": act(lock=2), "seeker_0": IDLE})
-    assert env.box_locks == [None] and infos["hider_0"]["unlocks"] == {"hider": 1, "seeker": 0}
+    assert env.box_locks == [None] and (infos["hider_0"]["unlocks_hider"], infos["hider_0"]["unlocks_seeker"]) == (1, 0)
 
 
 def test_seekers_cannot_unlock_a_hider_lock_however_long_they_hold():

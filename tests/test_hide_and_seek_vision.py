@@ -165,13 +165,14 @@ def duel(seeker_heading: float, prep_fraction: float = 0.25, max_cycles: int = 8
 def test_preparation_pays_nothing_then_a_seen_hider_loses_a_point_a_step():
     env, _, infos = duel(math.pi)  # the seeker faces the hider
     expected_reset = {
-        "team": "hider", "preparation": True, "hider_seen": True, "hidden_fraction": 0.0, "chase_share": 0.0,
-        "play_steps": 0, "box_movement_prep": 0.0, "grabs": {"hider": 0, "seeker": 0}, "locks": {"hider": 0, "seeker": 0},
-        "unlocks": {"hider": 0, "seeker": 0}, "locked_boxes": {"hider": 0, "seeker": 0}, "fort": False, "fort_now": False,
-        "team_return": {"hider": 0.0, "seeker": 0.0}, "seen": True, "holding": -1, "out_of_play_area": False,
+        "team": 0, "preparation": True, "hider_seen": True, "hidden_fraction": 0.0, "chase_share": 0.0,
+        "play_steps": 0, "box_movement_prep": 0.0, "grabs_hider": 0, "grabs_seeker": 0, "locks_hider": 0, "locks_seeker": 0,
+        "unlocks_hider": 0, "unlocks_seeker": 0, "locked_boxes_hider": 0, "locked_boxes_seeker": 0, "fort": False,
+        "fort_now": False, "team_return_hider": 0.0, "team_return_seeker": 0.0, "seen": True, "holding": -1,
+        "out_of_play_area": False,
     }
     assert infos["hider_0"] == expected_reset
-    assert infos["seeker_0"] == {**expected_reset, "team": "seeker"}
+    assert infos["seeker_0"] == {**expected_reset, "team": 1}
     for step in range(2):  # two preparation steps (0.25 of 8): nothing is paid
         _, rewards, terms, truncs, infos = env.step({"hider_0": IDLE, "seeker_0": IDLE})
         assert rewards == {"hider_0": 0.0, "seeker_0": 0.0} and infos["hider_0"]["preparation"] is True
@@ -182,7 +183,7 @@ def test_preparation_pays_nothing_then_a_seen_hider_loses_a_point_a_step():
         assert infos["hider_0"]["preparation"] is False and infos["seeker_0"]["preparation"] is False
         assert infos["hider_0"]["play_steps"] == step and infos["seeker_0"]["play_steps"] == step
         assert infos["hider_0"]["hidden_fraction"] == 0.0 and infos["hider_0"]["chase_share"] == 1.0
-        assert infos["hider_0"]["team_return"] == {"hider": -1.0 * step, "seeker": 1.0 * step}
+        assert (infos["hider_0"]["team_return_hider"], infos["hider_0"]["team_return_seeker"]) == (-1.0 * step, 1.0 * step)
         assert infos["hider_0"]["seen"] is True and infos["seeker_0"]["seen"] is True  # seen / sees a hider
         assert terms == {"hider_0": False, "seeker_0": False} and truncs == {"hider_0": False, "seeker_0": False}
 
@@ -194,7 +195,7 @@ def test_an_unseen_hider_gains_a_point_a_step():
         _, rewards, _, _, infos = env.step({"hider_0": IDLE, "seeker_0": IDLE})
         assert rewards == {"hider_0": 1.0, "seeker_0": -1.0}
         assert infos["hider_0"]["hidden_fraction"] == 1.0 and infos["hider_0"]["chase_share"] == 0.0
-        assert infos["seeker_0"]["team_return"] == {"hider": float(step), "seeker": -float(step)}
+        assert (infos["seeker_0"]["team_return_hider"], infos["seeker_0"]["team_return_seeker"]) == (float(step), -float(step))
         assert infos["hider_0"]["seen"] is False and infos["seeker_0"]["seen"] is False
 
 

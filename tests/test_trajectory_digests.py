@@ -1,8 +1,18 @@
 """Seeded trajectories of every env and version replay bit for bit (see :mod:`trajectory_digests`).
 
-The digests were recorded on main at 9beaed5, before issue 28 moved each env's knowledge into
-its folders; a refactoring leaves them as they are. A change of dynamics, rewards,
-observations or drawing is a new env version (PettingZoo's rule), with its own digest here.
+Three digests per case, so a change that is allowed to move one part cannot hide a change of
+another:
+
+- ``TRAJECTORIES`` (observations, rewards, terminations, truncations): recorded on main at
+  9beaed5 as part of one combined digest, before issue 28 moved each env's knowledge into its
+  folders, and split out at ab82ff5 (issue 32): there the old combined digest of every case
+  still equalled its 9beaed5 record, and these are the same runs' trajectory parts. A change of
+  dynamics, rewards or observations is a new env version (PettingZoo's rule), with its own
+  digest here.
+- ``INFOS`` (the numeric infos of every reset and step): re-recorded by issue 32, which gave
+  every env the same numeric keys at reset and at every step (each env's version history in
+  ``docs/envs/`` says what changed).
+- ``FRAMES`` (a frame every 25 steps, for the cases with a render mode): recorded at ab82ff5.
 """
 
 from __future__ import annotations
@@ -11,25 +21,46 @@ import pytest
 
 from trajectory_digests import CASES, parallel_digest, vector_digest
 
-RECORDED = {
-    'warehouse_v0 garment': 'dd57acb4b3ef2e6a90ab3adf8c5e7a2b44a1a60046d20ef828201fa2db712cde',
-    'warehouse_v0 tiny 1 robot': 'c1e1330453eb42b1cb2193d5c42540899c3c40f3aaefe763294bd041172af76b',
-    'warehouse_v0 large 8 robots agent_id': 'a66796135fde9b4e877194a8f7cee4591106678851c20d42bab5c73edda0fb97',
-    'warehouse_v0 continuous': 'cb48f318b7814890605008f506ad4bd14395b22eb3331c0dbabc9e29453fda08',
-    'warehouse_v0 batch task': '54875def2eec4ad95ef6ff48baba072d26930996869b00ddd0e56ecec84afd52',
+TRAJECTORIES = {
+    'warehouse_v0 garment': 'c400a9511254cb43310cfa05ab3967b85070bed3760c426acabb7b2d6e101a9a',
+    'warehouse_v0 tiny 1 robot': '09cd586bae276d094530b5bd8410fa2f474c0fa66fdfbf731340ca7f2194b86d',
+    'warehouse_v0 large 8 robots agent_id': '5fbe0eae2f135d7f462f5324a70415a942c174be9ffbbbacd201e3f09a7beea7',
+    'warehouse_v0 continuous': '52a317527bd0ff359902e84ebf6a67eaa64cce7877c70e8ccec3fd93cdaedc8b',
+    'warehouse_v0 batch task': '7c2c6333c7278b26b3ab302c2f0d8bcb1af091fc6b41572bec80405c9fadd928',
     'warehouse_v0 vector 4': '81d35a9785240376e0ebf11f70b67ebee4e1d893c7a4b415dfac47585849ff7a',
-    'hide_and_seek_v0': 'eca7fe839304f98f612d9fc109e6ba03f57e7026df1fe9577ad87be2e209323d',
-    'hide_and_seek_v1': 'aa6860e94faef75ff23419de86d4699a3c364f75ece848ac79cf099a9e657051',
-    'hide_and_seek_v1 random doors': '1a9616b42104eb010a81c8f6ed2d323ff5333c705b5213fe5554145210715591',
+    'hide_and_seek_v0': '1022d69bffbd57dc7bf796980f0a14498b47a82135c8fdb24101b56afae52c78',
+    'hide_and_seek_v1': '1ac6727ef32a32b73fd3434ca37b0248f07807bac1a52b331cdb855d4d4659fc',
+    'hide_and_seek_v1 random doors': 'c74590a2237a81d58927df820bd264e63f5df54bb5ebe1990f772a2acc2f6682',
     'hide_and_seek_v1 vector 4': 'f3cdde28fe0f80d8b2cad64f91ad5b9e4fed90065e642b343912871d459d58c7',
+}
+
+INFOS = {
+    'warehouse_v0 garment': 'e6c28ebad50786a77873dba572ceab7303538b069adec109b65a904006394534',
+    'warehouse_v0 tiny 1 robot': '3d949c65a8f748154f35dc33420911111e784aa3f35015a5fbf4f20d9a5658a9',
+    'warehouse_v0 large 8 robots agent_id': '955940e4c2380ee9ffe1036850ec7da2af7107c48d052f05c70d0f1ef1e15215',
+    'warehouse_v0 continuous': 'd182f8f1ee2698ca66cba2976bc1fcd518eb9d5327cf37a6e9f3556b866631f5',
+    'warehouse_v0 batch task': '1d3c9817825fe867222a784ef85138ad15b2c982b649df01f0abf30b727d0858',
+    'hide_and_seek_v0': '5ae73b8665795c6625dd8cad3fc04e8bf0f66fd2aba0e3b295a7f4e0809809f8',
+    'hide_and_seek_v1': 'b90373215189308ffb356ffe6a21e8e16e8bf40bfaf0d81a0993c2dcf240292d',
+    'hide_and_seek_v1 random doors': '245c1def13c38ec3d33840851895bb4ee6dc82d55874cd1ff672120c9738ffbc',
+}
+
+FRAMES = {
+    'warehouse_v0 garment': '235d10b7ef83bcf18b07ea920c67f54fd9f9b2c5db357d48bf917c79e88bf613',
+    'hide_and_seek_v0': '107ab0fc0a6dd88a2642e1331cabb6fd9203e739928580636cd2a46f9a611072',
+    'hide_and_seek_v1': 'a749795aaeab7637b41b12f0c5ca2ca896c675e9b19372aef9a1979d7a4500ac',
 }
 
 
 @pytest.mark.parametrize("name, module, kwargs, kind, steps", CASES, ids=[case[0] for case in CASES])
 def test_seeded_trajectories_replay_bit_for_bit(name, module, kwargs, kind, steps):
-    digest = (parallel_digest if kind == "parallel" else vector_digest)(module, kwargs, steps)
-    assert digest == RECORDED[name], f"{name}: the trajectory changed (a new env version, or a refactoring that is not one)"
+    trajectory, infos, frames = (parallel_digest if kind == "parallel" else vector_digest)(module, kwargs, steps)
+    assert trajectory == TRAJECTORIES[name], f"{name}: the trajectory changed (a new env version, or a refactoring that is not one)"
+    assert infos == INFOS.get(name), f"{name}: the infos changed (say so in the env's version history and re-record)"
+    assert frames == FRAMES.get(name), f"{name}: the frames changed (say so in the env's version history and re-record)"
 
 
 def test_every_case_has_a_recorded_digest():
-    assert set(RECORDED) == {case[0] for case in CASES}
+    names = {case[0] for case in CASES}
+    assert set(TRAJECTORIES) == names
+    assert set(INFOS) | set(FRAMES) <= names

@@ -86,9 +86,9 @@ def test_hide_and_seek_batch_plays_grabs_locks_and_unlocks_to_the_bit(module, kw
             o, r, _, _, inf = env.step({a: actions[k * N + i] for i, a in enumerate(agents)})
             assert rewards[slots].tolist() == [r[a] for a in agents]
             if not env.agents:
-                assert [infos["final_info"][k * N + i]["team_return"] for i in range(N)] == [inf[a]["team_return"] for a in agents]
+                assert [infos["final_info"][k * N + i]["team_return_hider"] for i in range(N)] == [inf[a]["team_return_hider"] for a in agents]
                 for key in used:
-                    used[key] += sum(inf[agents[0]][key].values())
+                    used[key] += inf[agents[0]][f"{key}_hider"] + inf[agents[0]][f"{key}_seeker"]
                 o, _ = env.reset()
             assert obs[slots].tobytes() == np.stack([o[a] for a in agents]).tobytes()
             assert env.box_locks == vec.envs[k].box_locks and env.holding == vec.envs[k].holding

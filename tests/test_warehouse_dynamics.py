@@ -9,6 +9,11 @@ from marl.motion import Action
 N, S, W, E, STAY = Action.NORTH, Action.SOUTH, Action.WEST, Action.EAST, Action.STAY
 
 
+def cell(info: dict) -> tuple[int, int]:
+    """The (row, col) a step info puts its robot on."""
+    return info["cell_row"], info["cell_col"]
+
+
 def make(layout="tiny", n_robots=1, **kwargs):
     kwargs.setdefault("slip", 0.0)
     return warehouse_v0.parallel_env(layout=layout, n_robots=n_robots, **kwargs)
@@ -17,14 +22,14 @@ def make(layout="tiny", n_robots=1, **kwargs):
 def test_tiny_delivery_cycle_rewards_and_kpis():
     env = make()
     _, infos = env.reset(seed=0)
-    assert infos["robot_0"] == {"start_cell": (2, 0)}  # the R cell, bottom left
+    assert infos["robot_0"] == {"deliveries": 0, "collisions": 0, "loaded": False, "cell_row": 2, "cell_col": 0}  # the R cell, bottom left
     rewards = []
     for action in (N, N, E, E, E):  # up to Cutting, then along the top row to Makeup
         _, r, _, _, infos = env.step({"robot_0": int(action)})
         rewards.append(r["robot_0"])
-        if infos["robot_0"]["cell"] == (0, 0):
+        if cell(infos["robot_0"]) == (0, 0):
             assert infos["robot_0"]["loaded"] is True
-    assert infos["robot_0"] == {"deliveries": 1, "collisions": 0, "loaded": False, "cell": (0, 3)}
+    assert infos["robot_0"] == {"deliveries": 1, "collisions": 0, "loaded": False, "cell_row": 0, "cell_col": 3}
     assert rewards == pytest.approx([-0.01, -0.01, -0.01, -0.01, 1.0 - 0.01])
     kpis = env.kpis()
     assert kpis["deliveries"] == 1 and kpis["collisions"] == 0 and kpis["steps"] == 5
@@ -39,7 +44,7 @@ def test_blocked_moves_leave_the_robot_in_its_cell_and_cost_a_collision():
     before = env.robot_positions
     for action in (E, W):  # east is the obstacle at (1, 1); west is the boundary
         _, r, _, _, infos = env.step({"robot_0": int(action)})
-        assert infos["robot_0"]["cell"] == (1, 0)
+        assert cell(infos["robot_0"]) == (1, 0)
         assert r["robot_0"] == pytest.approx(-0.01 - 0.05)
     assert infos["robot_0"]["collisions"] == 2
     assert np.allclose(env.robot_positions, before, atol=0.03)  # settled back on the cell centre
@@ -66,7 +71,7 @@ def test_only_a_robot_that_enters_cutting_picks_up(use_compiled):
         env.use_compiled = False
     env.reset(seed=0, options={"start_cells": [(0, 0), (2, 3)]})  # robot_0 starts on Cutting, empty
     _, _, _, _, infos = env.step({"robot_0": 0, "robot_1": 1})  # robot_0 stays, robot_1 moves north
-    assert infos["robot_1"]["cell"] == (1, 3) and infos["robot_0"]["cell"] == (0, 0)  # (seed 0: no slip)
+    assert cell(infos["robot_1"]) == (1, 3) and cell(infos["robot_0"]) == (0, 0)  # (seed 0: no slip)
     assert infos["robot_0"]["loaded"] is False and env.parts_picked == 0  # staying on Cutting picks nothing up
     assert env.loaded == [False, False]
 
@@ -77,7 +82,7 @@ def test_a_move_counts_only_within_the_arrival_tolerance():
         env = warehouse_v0.parallel_env(layout="tiny", n_robots=1, slip=0.0, move_substeps=8, arrival_tolerance=tolerance)
         env.reset(seed=0, options={"start_cells": [(2, 0)]})
         _, _, _, _, infos = env.step({"robot_0": 4})  # east
-        assert infos["robot_0"]["cell"] == ((2, 1) if moved else (2, 0)), tolerance
+        assert cell(infos["robot_0"]) == ((2, 1) if moved else (2, 0)), tolerance
 
 
 def test_two_robots_contesting_a_cell_both_stay_and_both_collide():
@@ -132,7 +137,7 @@ def test_continuous_action_drives_at_the_commanded_velocity_and_walls_stop_it():
         _, _, _, _, infos = env.step({"robot_0": np.array([1.0, 0.0], dtype=np.float32)})
     x, y = env.robot_positions[0]
     assert x == pytest.approx(11.0 - 0.35, abs=0.05) and y == pytest.approx(0.5, abs=0.01)
-    assert infos["robot_0"]["cell"] == (0, 10) and infos["robot_0"]["collisions"] >= 1
+    assert cell(infos["robot_0"]) == (0, 10) and infos["robot_0"]["collisions"] >= 1
     for _ in range(10):
         env.step({"robot_0": np.array([-1.0, 0.0], dtype=np.float32)})
     assert env.loaded == [True]  # entered Cutting at the west end

@@ -7,6 +7,11 @@ import pytest
 from envs import warehouse_v0
 
 
+def cell(info: dict) -> tuple[int, int]:
+    """The (row, col) a step info puts its robot on."""
+    return info["cell_row"], info["cell_col"]
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [
@@ -58,7 +63,7 @@ def test_a_whole_float_is_a_discrete_action():
     env = warehouse_v0.parallel_env(layout="tiny", n_robots=1, slip=0.0)
     env.reset(seed=0, options={"start_cells": [(2, 0)]})
     _, _, _, _, infos = env.step({"robot_0": 4.0})  # east, as a float
-    assert infos["robot_0"]["cell"] == (2, 1)
+    assert cell(infos["robot_0"]) == (2, 1)
 
 
 @pytest.mark.parametrize(

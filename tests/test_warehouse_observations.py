@@ -30,7 +30,8 @@ def scene(use_compiled: bool, **kwargs):
 def test_observation_fields_of_a_hand_placed_scene(use_compiled):
     env = scene(use_compiled, n_neighbours=2, agent_id=True)
     obs, infos = env.reset(seed=0, options={"start_cells": [(2, 0), (0, 2)], "loaded": [False, True]})
-    assert infos == {"robot_0": {"start_cell": (2, 0)}, "robot_1": {"start_cell": (0, 2)}}
+    assert infos == {"robot_0": {"deliveries": 0, "collisions": 0, "loaded": False, "cell_row": 2, "cell_col": 0},
+                     "robot_1": {"deliveries": 0, "collisions": 0, "loaded": True, "cell_row": 0, "cell_col": 2}}
     layout = env.observation_layout
     assert layout.names == ("position", "velocity", "loaded", "target_vector", "target_path", "rays_static",
                             "rays_robots", "neighbours", "robot_id")
@@ -77,10 +78,9 @@ def test_robot_rays_see_the_other_robot_and_a_full_speed_step_reads_back(use_com
     obs, rewards, terms, truncs, infos = env.step({"robot_0": north, "robot_1": np.zeros(2, dtype=np.float32)})
     o0 = obs["robot_0"]
     np.testing.assert_allclose(o0[layout.slice("velocity")], [0.0, -1.0], atol=1e-3)  # top speed north, / top speed
-    assert infos["robot_0"] == {"deliveries": 0, "collisions": 0, "loaded": True, "cell": (0, 0)}  # picked up in Cutting
+    assert infos["robot_0"] == {"deliveries": 0, "collisions": 0, "loaded": True, "cell_row": 0, "cell_col": 0}  # picked up in Cutting
     for info in infos.values():  # plain Python types, counts as ints
-        assert [type(info[k]) for k in ("deliveries", "collisions", "loaded")] == [int, int, bool]
-        assert [type(x) for x in info["cell"]] == [int, int]
+        assert [type(info[k]) for k in ("deliveries", "collisions", "loaded", "cell_row", "cell_col")] == [int, int, bool, int, int]
     assert o0[layout.slice("loaded")][0] == 1.0
     # now loaded: the target is Makeup (0, 3), 3 cells east
     y = o0[layout.slice("position")][1] * 3

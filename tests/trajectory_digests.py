@@ -1,11 +1,13 @@
 """Seeded trajectories of every env and version, as SHA-256 digests: the refactoring yardstick.
 
-Each case plays seeded random actions through a parallel env (observations, rewards,
-terminations, truncations, the numeric infos and a frame every 25 steps) or through the
-env's batched ``vector_env`` (observations, rewards, dones), and hashes every byte. A
-change of dynamics, rewards, observations or drawing changes a digest; a change that only
-moves code does not. ``tests/test_trajectory_digests.py`` holds the digests recorded
-before the code moved and compares; ``python tests/trajectory_digests.py`` prints them.
+Each case plays seeded random actions through a parallel env or through the env's batched
+``vector_env`` and hashes every byte into three digests: the **trajectory** (observations,
+rewards, terminations, truncations), the **infos** (the numeric infos of every reset and
+step) and the **frames** (for a parallel env with a render mode, a frame every 25 steps); a
+vector case has only the first. A change of dynamics, rewards or observations changes the
+trajectory digest (a new env version); a change of what infos report or of the drawing
+changes only its own digest; a change that only moves code changes none. ``tests/test_trajectory_digests.py`` holds the recorded digests and
+compares; ``python tests/trajectory_digests.py`` prints them.
 """
 
 from __future__ import annotations
@@ -63,33 +65,38 @@ def _random_actions(space, rng: np.random.Generator):
     return rng.uniform(space.low, space.high).astype(space.dtype)
 
 
-def parallel_digest(module: str, kwargs: dict, steps: int) -> str:
+def parallel_digest(module: str, kwargs: dict, steps: int) -> tuple[str, str, str | None]:
+    """(trajectory, infos, frames) digests of ``steps`` seeded random steps of the parallel env
+    (frames None without a render mode)."""
     env = importlib.import_module(module).parallel_env(**kwargs)
-    digest = hashlib.sha256()
+    trajectory, infos_digest, frames = hashlib.sha256(), hashlib.sha256(), hashlib.sha256()
     seed, taken = 0, 0
     while taken < steps:
         observations, infos = env.reset(seed=seed)
         rng = np.random.default_rng(seed)
         for agent in sorted(observations):
-            digest.update(observations[agent].tobytes())
-        _update_infos(digest, infos)
+            trajectory.update(observations[agent].tobytes())
+        _update_infos(infos_digest, infos)
         while env.agents and taken < steps:
             actions = {agent: _random_actions(env.action_space(agent), rng) for agent in env.agents}
             observations, rewards, terminations, truncations, infos = env.step(actions)
             for agent in sorted(observations):
-                digest.update(observations[agent].tobytes())
-                digest.update(np.float64(rewards[agent]).tobytes())
-                digest.update(bytes([terminations[agent], truncations[agent]]))
-            _update_infos(digest, infos)
+                trajectory.update(observations[agent].tobytes())
+                trajectory.update(np.float64(rewards[agent]).tobytes())
+                trajectory.update(bytes([terminations[agent], truncations[agent]]))
+            _update_infos(infos_digest, infos)
             if env.render_mode is not None and taken % 25 == 0:
-                digest.update(np.ascontiguousarray(env.render()).tobytes())
+                frames.update(np.ascontiguousarray(env.render()).tobytes())
             taken += 1
         seed += 1
+    rendered = env.render_mode is not None
     env.close()
-    return digest.hexdigest()
+    return trajectory.hexdigest(), infos_digest.hexdigest(), frames.hexdigest() if rendered else None
 
 
-def vector_digest(module: str, kwargs: dict, steps: int, num_envs: int = 4) -> str:
+def vector_digest(module: str, kwargs: dict, steps: int, num_envs: int = 4) -> tuple[str, None, None]:
+    """(trajectory digest, None, None) of ``steps`` seeded random steps of ``num_envs`` arenas
+    (observations, rewards, terminations, truncations; no infos or frames)."""
     vector = importlib.import_module(module).vector_env(num_envs=num_envs, **kwargs)
     digest = hashlib.sha256()
     observations, _ = vector.reset(seed=3)
@@ -101,10 +108,10 @@ def vector_digest(module: str, kwargs: dict, steps: int, num_envs: int = 4) -> s
         for array in (observations, rewards, terminations, truncations):
             digest.update(np.ascontiguousarray(array).tobytes())
     vector.close()
-    return digest.hexdigest()
+    return digest.hexdigest(), None, None
 
 
-def digests() -> dict[str, str]:
+def digests() -> dict[str, tuple[str, str | None, str | None]]:
     out = {}
     for name, module, kwargs, kind, steps in CASES:
         out[name] = (parallel_digest if kind == "parallel" else vector_digest)(module, kwargs, steps)

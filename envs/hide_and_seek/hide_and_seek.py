@@ -115,18 +115,19 @@ Episode End
     every agent at once.
 
 Infos
-    Every agent's info carries the emergence statistics of the episode so far
-    (the same for all agents) and a few of its own: ``team``; ``preparation``
+    The same keys at reset and after every step, all numbers (what TorchRL, Tianshou and
+    loggers read). Every agent's info carries the emergence statistics of the episode so far
+    (the same for all agents) and a few of its own: ``team`` (0 hider, 1 seeker); ``preparation``
     (the step just taken was in preparation); ``hider_seen`` (some seeker sees
     some hider now); ``hidden_fraction`` (share of the play-phase steps so
     far in which no hider was seen; 0.0 before play starts); ``chase_share``
     (share of the play-phase steps in which some seeker saw some hider);
     ``play_steps``; ``box_movement_prep`` (metres all boxes travelled during
-    preparation); ``grabs``, ``locks`` and ``unlocks`` (``{"hider": n, "seeker": n}``);
-    ``locked_boxes`` (boxes each team holds locked now); ``fort`` (the hiders'
+    preparation); ``grabs_hider`` / ``grabs_seeker``, ``locks_*`` and ``unlocks_*`` (per team);
+    ``locked_boxes_*`` (boxes each team holds locked now); ``fort`` (the hiders'
     room was a fort at the end of preparation: every door covered by a
     hider-locked box, :mod:`envs.hide_and_seek.forts`; False before and without a
-    room); ``fort_now``; ``team_return`` (``{"hider": .., "seeker": ..}``: a
+    room); ``fort_now``; ``team_return_hider`` / ``team_return_seeker`` (a
     team's return so far, per agent); ``seen`` (a hider: seen by some seeker; a
     seeker: sees some hider); ``holding`` (index of the box held, -1 for none);
     ``out_of_play_area``.
@@ -150,6 +151,8 @@ Version History
         ``hider_behind_box_probability`` (0 by default: v1's episodes unchanged).
     v0: initial release; later, locks and frozen seekers made rigid (a locked box
         yielded up to 1.8 cm to pushing: issue 12), ``rigid_locks=False`` for the old ones.
+    Both: infos hold only numbers (``team`` 0 / 1, the per-team dicts flattened into
+    ``*_hider`` / ``*_seeker`` keys: issue 32); trajectories unchanged.
 """
 
 from __future__ import annotations
@@ -173,7 +176,7 @@ from envs.hide_and_seek.batch import HideAndSeekBatch
 from envs.hide_and_seek.config import CURRICULUM_KNOBS, RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config, check_knob
 from envs.hide_and_seek.observations import Observer, global_state, state_space
 from envs.hide_and_seek.shaping import PreparationShaping
-from envs.hide_and_seek.state import TEAMS, PublicState
+from envs.hide_and_seek.state import PublicState
 from envs.hide_and_seek.tools import BoxTools
 
 HIDER, SEEKER = 0, 1
@@ -219,7 +222,6 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
         self._team = np.array([HIDER] * nh + [SEEKER] * ns, dtype=np.int64)
         self._is_hider = self._team == HIDER
         self._reward_sign = np.where(self._is_hider, 1.0, -1.0)
-        self._team_names = [TEAMS[t] for t in self._team.tolist()]
         self._spec, self._box_spec = cfg.agent_spec, cfg.box_spec
         self._prep_steps = cfg.prep_steps
         self._scale_xy = np.array([self.plan.width, self.plan.height], dtype=np.float64)
@@ -502,23 +504,29 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
         holding, outside = self._holding.tolist(), self._outside.tolist()
         grabs, locks, unlocks, returns = self._grabs, self._locks, self._unlocks, self._team_return
         fort_now = HIDER in locked and self.fort_now  # no hider-locked box: no fort (the test's own answer)
+        locked_hider, locked_seeker, team = locked.count(HIDER), locked.count(SEEKER), self._team.tolist()
         infos = {}
         for i, agent in enumerate(self.possible_agents):
             infos[agent] = {
-                "team": self._team_names[i],
+                "team": team[i],
                 "preparation": self._last_prep,
                 "hider_seen": self._hider_seen,
                 "hidden_fraction": hidden,
                 "chase_share": chase,
                 "play_steps": self._play_steps,
                 "box_movement_prep": self._box_movement_prep,
-                "grabs": {"hider": grabs[HIDER], "seeker": grabs[SEEKER]},
-                "locks": {"hider": locks[HIDER], "seeker": locks[SEEKER]},
-                "unlocks": {"hider": unlocks[HIDER], "seeker": unlocks[SEEKER]},
-                "locked_boxes": {"hider": locked.count(HIDER), "seeker": locked.count(SEEKER)},
+                "grabs_hider": grabs[HIDER],
+                "grabs_seeker": grabs[SEEKER],
+                "locks_hider": locks[HIDER],
+                "locks_seeker": locks[SEEKER],
+                "unlocks_hider": unlocks[HIDER],
+                "unlocks_seeker": unlocks[SEEKER],
+                "locked_boxes_hider": locked_hider,
+                "locked_boxes_seeker": locked_seeker,
                 "fort": self._fort,
                 "fort_now": fort_now,
-                "team_return": {"hider": returns[HIDER], "seeker": returns[SEEKER]},
+                "team_return_hider": returns[HIDER],
+                "team_return_seeker": returns[SEEKER],
                 "seen": seen[i],
                 "holding": holding[i],
                 "out_of_play_area": outside[i],

@@ -43,12 +43,12 @@ def curve_figures(final_infos: list[dict]) -> dict:
     """The figures a training curve records per episode beside the headline."""
     info = final_infos[0]
     return {
-        "hider_return": float(info["team_return"]["hider"]),
+        "hider_return": float(info["team_return_hider"]),
         "fort": float(info["fort"]),
         "chase_share": float(info["chase_share"]),
         "box_movement_prep": float(info["box_movement_prep"]),
-        "locks_hider": float(info["locks"]["hider"]),
-        "grabs_hider": float(info["grabs"]["hider"]),
+        "locks_hider": float(info["locks_hider"]),
+        "grabs_hider": float(info["grabs_hider"]),
     }
 
 
@@ -98,11 +98,11 @@ def summarise(records: list[dict]) -> dict:
         "fort_rate": [float(f.get("fort", False)) for f in first],
         "chase_share": [f.get("chase_share", 1.0 - f["hidden_fraction"]) for f in first],
         "box_movement_prep": [f["box_movement_prep"] for f in first],
-        "grabs_hider": [f["grabs"]["hider"] for f in first],
-        "grabs_seeker": [f["grabs"]["seeker"] for f in first],
-        "locks_hider": [f["locks"]["hider"] for f in first],
-        "locks_seeker": [f["locks"]["seeker"] for f in first],
-        "hider_return": [f["team_return"]["hider"] for f in first if "team_return" in f] or [float("nan")],
+        "grabs_hider": [f["grabs_hider"] for f in first],
+        "grabs_seeker": [f["grabs_seeker"] for f in first],
+        "locks_hider": [f["locks_hider"] for f in first],
+        "locks_seeker": [f["locks_seeker"] for f in first],
+        "hider_return": [f["team_return_hider"] for f in first if "team_return_hider" in f] or [float("nan")],
     }
     out = {"episodes": len(records)}
     for key, values in figures.items():

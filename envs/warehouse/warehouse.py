@@ -67,6 +67,11 @@ Episode End
     robot at that step; ``max_cycles`` still truncates a batch not yet done.
     The makespan is the step of the last delivery (:meth:`WarehouseEnv.kpis`).
 
+Infos
+    The same keys at reset and after every step, all numbers (what TorchRL, Tianshou and
+    loggers read): ``deliveries`` and ``collisions`` (the robot's totals this episode),
+    ``loaded`` (carrying a part), ``cell_row`` / ``cell_col`` (its cell).
+
 Arguments
     See :class:`envs.warehouse.config.WarehouseConfig`; every field is a
     keyword of :func:`parallel_env`.
@@ -75,7 +80,9 @@ Version History
     v0: initial release; the batch task added later as an option (the default
     continuing task plays the same trajectories as before); continuous actions capped at
     top speed with no catch-up (they let robots into walls and out of the arena before);
-    discrete-action trajectories unchanged.
+    discrete-action trajectories unchanged. Infos: the same numeric keys at reset and every
+    step (``cell`` became ``cell_row`` / ``cell_col``; reset's ``start_cell`` went), trajectories
+    unchanged.
 """
 
 from __future__ import annotations
@@ -244,10 +251,7 @@ class WarehouseEnv(ArenaEnv):
         self.agents = list(self.possible_agents)
         self._read_state()  # the same array layout as after a step, so the kernels compile once
         observations = self._observe()
-        # Reset infos carry only the start cell: keys shared with step infos would
-        # overwrite a finished episode's totals in auto-resetting vector wrappers.
-        infos = {agent: {"start_cell": cell} for agent, cell in zip(self.possible_agents, self.robot_cells)}
-        return observations, infos
+        return observations, self._infos()
 
     def _parts_at_start(self, loaded: np.ndarray) -> int:
         """Parts waiting in Cutting at the start: the batch less those robots start with; -1 if continuing."""
@@ -439,10 +443,11 @@ class WarehouseEnv(ArenaEnv):
         return feats.reshape(n, 3 * k)
 
     def _infos(self) -> dict[str, dict]:
+        # The same numeric keys at reset and every step (TorchRL builds its spec from the reset's).
         # tolist() turns whole arrays into Python ints and bools at once.
         rows = zip(self._deliveries.tolist(), self._collisions.tolist(), self._loaded.tolist(), self._cells.tolist())
         return {
-            agent: {"deliveries": deliveries, "collisions": collisions, "loaded": loaded, "cell": (row, col)}
+            agent: {"deliveries": deliveries, "collisions": collisions, "loaded": loaded, "cell_row": row, "cell_col": col}
             for agent, (deliveries, collisions, loaded, (row, col)) in zip(self.possible_agents, rows)
         }
 

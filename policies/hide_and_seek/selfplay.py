@@ -361,11 +361,11 @@ EPISODE_FIGURES = {
     "fort": lambda info: float(info["fort"]),
     "chase_share": lambda info: info["chase_share"],
     "box_movement_prep": lambda info: info["box_movement_prep"],
-    "locks_hider": lambda info: info["locks"]["hider"],
-    "grabs_hider": lambda info: info["grabs"]["hider"],
-    "grabs_seeker": lambda info: info["grabs"]["seeker"],
-    "locks_seeker": lambda info: info["locks"]["seeker"],
-    "hider_return": lambda info: info["team_return"]["hider"],
+    "locks_hider": lambda info: info["locks_hider"],
+    "grabs_hider": lambda info: info["grabs_hider"],
+    "grabs_seeker": lambda info: info["grabs_seeker"],
+    "locks_seeker": lambda info: info["locks_seeker"],
+    "hider_return": lambda info: info["team_return_hider"],
 }
 
 
