@@ -83,10 +83,15 @@ def test_ctrl_c_saves_a_checkpoint_says_how_to_resume_and_exits_130(tmp_path, ca
         f"marl train: interrupted at {steps:,} agent-steps; resume with `marl train warehouse --out {out} --resume`")
     assert not (out / ".lock").exists()
     # ... and the line's command resumes it.
-    status, _, err = marl("train", "warehouse", "--out", out, "--resume", "--steps", steps + 500, *QUICK, "--no-progress", capsys=capsys)
+    status, printed, err = marl("train", "warehouse", "--out", out, "--resume", "--steps", steps + 500, *QUICK, "--no-progress", capsys=capsys)
     assert status == 0, err
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["resumed_from_agent_steps"] == steps and metrics["agent_steps"] == steps + 500
+    # The times say which part they are: every part's (the checkpoint's time plus this part's), and this part's.
+    assert progress["train_seconds"] > 0 and metrics["part_agent_steps"] == 500
+    assert metrics["train_seconds"] == pytest.approx(progress["train_seconds"] + metrics["part_train_seconds"])
+    assert metrics["agent_steps_per_second"] == pytest.approx(500 / metrics["part_train_seconds"])
+    assert f"trained {steps + 500:,} agent-steps in {metrics['train_seconds']:.0f} s over all parts (this part: 500 agent-steps in " in printed
 
 
 def test_a_second_training_into_the_same_folder_is_refused_while_the_first_runs(tmp_path, capsys):
@@ -187,7 +192,7 @@ def test_two_resumes_from_one_checkpoint_give_identical_metrics(tmp_path, capsys
         folder = shutil.copytree(base, tmp_path / name)
         assert main(["train", "warehouse", "--out", str(folder), "--resume", "--steps", "1600", "--no-progress"]) == 0
         data = json.loads((folder / "metrics.json").read_text())
-        metrics.append({k: v for k, v in data.items() if k not in ("train_seconds", "train_cpu_seconds", "agent_steps_per_second")})
+        metrics.append({k: v for k, v in data.items() if k not in ("train_seconds", "train_cpu_seconds", "agent_steps_per_second", "part_train_seconds", "part_train_cpu_seconds")})
     capsys.readouterr()
     assert metrics[0]["agent_steps"] == 1600 and metrics[0]["resumed_from_agent_steps"] == 800
     assert metrics[0] == metrics[1]

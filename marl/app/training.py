@@ -76,6 +76,7 @@ def train(
 
 def _train(spec, run, resume, progress, learner_options, resume_steps) -> dict:
     checkpoint, curve_records = None, []
+    earlier = {"train_seconds": 0.0, "train_cpu_seconds": 0.0}  # the training time of the parts before this one
     if resume:
         saved = TrainSpec.from_run(run)
         print(
@@ -92,6 +93,8 @@ def _train(spec, run, resume, progress, learner_options, resume_steps) -> dict:
         progress_record = run.read_progress()
         check_trained_spec(run, spec, progress_record)
         curve_records = progress_record["curve"]
+        # (a checkpoint written before the times were recorded: None, the earlier parts' time unknown)
+        earlier = {key: progress_record.get(key) for key in earlier}
         checkpoint = run.checkpoint_policy
         target = policies.budget(spec)
         if run.metrics.is_file() and run.policy.is_file() and progress_record.get("agent_steps", 0) >= target:
@@ -120,7 +123,8 @@ def _train(spec, run, resume, progress, learner_options, resume_steps) -> dict:
     def save_checkpoint() -> None:
         learner.policy.save(run.checkpoint_policy)
         trained = {name: getattr(spec, name) for name in TRAINED_FIELDS}
-        write_json(run.checkpoint_progress, {"agent_steps": learner.agent_steps, "curve": curve.records, "trained_spec": trained})
+        write_json(run.checkpoint_progress, {"agent_steps": learner.agent_steps, "curve": curve.records, "trained_spec": trained,
+                                             **_total_times(earlier, time.perf_counter() - t0, time.process_time() - cpu0)})
 
     t0, cpu0 = time.perf_counter(), time.process_time()
     try:
@@ -141,7 +145,7 @@ def _train(spec, run, resume, progress, learner_options, resume_steps) -> dict:
             f"interrupted at {learner.agent_steps:,} agent-steps; resume with "
             f"`marl train {spec.env} --out {run.root} --resume`"
         ) from None
-    train_seconds, train_cpu_seconds = time.perf_counter() - t0, time.process_time() - cpu0
+    part_seconds, part_cpu_seconds = time.perf_counter() - t0, time.process_time() - cpu0
     bar.close()
     learner.close()
     learner.policy.save(run.policy)
@@ -150,11 +154,15 @@ def _train(spec, run, resume, progress, learner_options, resume_steps) -> dict:
     metrics = {
         "agent_steps": learner.agent_steps,
         "resumed_from_agent_steps": start_steps if resume else None,
-        "train_seconds": train_seconds,
-        "agent_steps_per_second": (learner.agent_steps - start_steps) / train_seconds if train_seconds > 0 else None,
+        # Training time over every part of the run (None where a part before a resume did not
+        # record it), and this part's own: a resumed run's rate is this part's steps over its time.
+        **_total_times(earlier, part_seconds, part_cpu_seconds),
+        "part_agent_steps": learner.agent_steps - start_steps,
+        "part_train_seconds": part_seconds,
+        "agent_steps_per_second": (learner.agent_steps - start_steps) / part_seconds if part_seconds > 0 else None,
         # CPU time of this process (other load on a shared machine does not enter it; Ray's or
         # --workers' processes are not counted)
-        "train_cpu_seconds": train_cpu_seconds,
+        "part_train_cpu_seconds": part_cpu_seconds,
         "curve": curve.records,
         "evaluation": {k: v for k, v in evaluation.items() if k != "traffic_png"},  # (always the run's traffic.png)
     }
@@ -163,6 +171,26 @@ def _train(spec, run, resume, progress, learner_options, resume_steps) -> dict:
     _plot_curve(spec, curve.records, evaluation, run.curve_png)
     write_gif(spec, learner.policy, run.gif)
     return metrics
+
+
+def _total_times(earlier: dict, seconds: float, cpu_seconds: float) -> dict:
+    """``train_seconds`` / ``train_cpu_seconds`` of every part so far: the earlier parts' plus this
+    one's (None where the earlier parts' are unknown)."""
+    total = lambda before, now: None if before is None else before + now  # noqa: E731
+    return {"train_seconds": total(earlier["train_seconds"], seconds),
+            "train_cpu_seconds": total(earlier["train_cpu_seconds"], cpu_seconds)}
+
+
+def summary_line(metrics: dict) -> str:
+    """What the training took, in words that hold after a resume: every part, or this part named."""
+    total, part, steps = metrics["train_seconds"], metrics["part_train_seconds"], metrics["agent_steps"]
+    resumed = metrics.get("resumed_from_agent_steps")
+    if resumed is None:
+        return f"trained {steps:,} agent-steps in {part:.0f} s"
+    this = f"this part: {metrics['part_agent_steps']:,} agent-steps in {part:.0f} s, resumed at {resumed:,}"
+    if total is None:
+        return f"trained {steps:,} agent-steps ({this}; the time before the resume was not recorded)"
+    return f"trained {steps:,} agent-steps in {total:.0f} s over all parts ({this})"
 
 
 def check_trained_spec(run: RunDir, spec: TrainSpec, progress_record: dict) -> None:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from envs import registry
 from marl.app import options
-from marl.app.training import train
+from marl.app.training import summary_line, train
 from marl.files import check_folder_path
 from marl.runs import RunDir
 from policies import registry as policies
@@ -133,6 +133,6 @@ def _train(args: argparse.Namespace) -> int:
     if metrics.get("complete"):
         return 0  # a finished run: train() said so, nothing was done
     evaluation = metrics["evaluation"]
-    print(f"\ntrained {metrics['agent_steps']:,} agent-steps in {metrics['train_seconds']:.0f} s; run folder: {out}/")
+    print(f"\n{summary_line(metrics)}; run folder: {out}/")
     print(evaluation["table"])
     return 0
