@@ -12,6 +12,13 @@ time-limit end from the final observation's value: right for a game of fixed len
 observation carries the time (hide-and-seek's self-play recipe, :mod:`policies.hide_and_seek.selfplay`, as
 SuperSuit's wrapper, which never sets it, trained it).
 
+:func:`sb3_vec_env` is the one line a user writes (``PPO("MlpPolicy",
+sb3_vec_env(warehouse_v0.vector_env(num_envs=16)))``): it checks the vector env and sets torch
+to one thread, saying so once, as the project's own learners do: on 2 cores SB3's PPO on the
+batched warehouse took 2.3-2.5 CPU-s and 2.8-4.4 s for 20,480 agent-steps at one torch thread
+and 10.6-17.5 CPU-s and 12-26 s at two (``docs/training.md``: a small network's matrices are too
+small to share out, and the extra thread spins).
+
 Seeding follows SB3: ``seed(s)`` (which PPO calls with its own seed) applies at the next
 ``reset``, where arena k gets ``s + k``, as SuperSuit's ``ConcatVecEnv`` seeds copy k.
 
@@ -21,10 +28,52 @@ Seeding follows SB3: ``seed(s)`` (which PPO calls with its own seed) applies at 
 
 from __future__ import annotations
 
+import sys
 from functools import partial
 
 import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
 from stable_baselines3.common.vec_env import VecEnv
+
+_told_threads = False  # the one-thread notice is printed once per process
+
+
+def sb3_vec_env(vector_env, truncation_is_terminal: bool = False, torch_threads: int | None = 1) -> "SB3VectorEnv":
+    """stable-baselines3's ``VecEnv`` over a batched vector env (``warehouse_v0.vector_env(...)``).
+
+    ``torch_threads``: torch's intra-op threads, set here because SB3's small networks train
+    several times faster, in wall and in CPU time, on one thread than on two (see the module
+    docstring); the change is printed once to stderr. None leaves torch as it is.
+    ``truncation_is_terminal``: see :class:`SB3VectorEnv`.
+    """
+    if not isinstance(vector_env, VectorEnv) or getattr(vector_env, "autoreset_mode", None) != AutoresetMode.SAME_STEP:
+        raise ValueError(
+            f"vector_env: must be a gymnasium VectorEnv with same-step autoreset, as an env's vector_env(num_envs=...) "
+            f"gives; got {type(vector_env).__name__} (a PettingZoo env trains through SuperSuit or SharedPPO)"
+        )
+    if torch_threads is not None:
+        set_torch_threads(torch_threads)
+    return SB3VectorEnv(vector_env, truncation_is_terminal)
+
+
+def set_torch_threads(threads: int) -> None:
+    """``torch.set_num_threads(threads)``, and once per process a line on stderr saying so when it changes."""
+    global _told_threads
+    import torch
+
+    if not isinstance(threads, int) or isinstance(threads, bool) or threads < 1:
+        raise ValueError(f"torch_threads: must be an integer >= 1 or None, got {threads!r}")
+    before = torch.get_num_threads()
+    if before == threads:
+        return
+    torch.set_num_threads(threads)
+    if not _told_threads:
+        _told_threads = True
+        print(
+            f"marl-arena: torch set to {threads} thread (it had {before}): SB3's small networks train faster so "
+            "(docs/training.md); pass torch_threads=None to keep torch's own setting",
+            file=sys.stderr,
+        )
 
 
 class SB3VectorEnv(VecEnv):
