@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from tqdm import tqdm
+from marl.progress import tqdm
 
 
 class TeamPolicy:

@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
+from marl.progress import tqdm
 
 from marl.files import write_atomic
 from marl.validation import check_integer_at_least, check_number

@@ -32,3 +32,22 @@ def test_errors_name_the_flag_in_one_wording(tmp_path, capsys, args, message):
     assert status == 2
     assert err.strip() == message or message in err, err
     assert "n_robots" not in err and "max_cycles" not in err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["train", "warehouse", "--algo", "xyz"],
+         "marl train: error: argument --algo: invalid choice: 'xyz' (choose from 'ppo', 'iql') (`marl train --help` lists the options)"),
+        (["train"], "marl train: error: the following arguments are required: env (`marl train --help` lists the options)"),
+        (["render", "warehouse", "--steps", "abc"],
+         "marl render: error: argument --steps: invalid int value: 'abc' (`marl render --help` lists the options)"),
+        (["bogus"], "marl: error: argument COMMAND: invalid choice: 'bogus' (choose from 'render', 'train', 'eval', 'solve') "
+                    "(`marl --help` lists the options)"),
+    ],
+)
+def test_what_argparse_refuses_is_one_line_that_points_at_help(capsys, args, message):
+    with pytest.raises(SystemExit) as exit_:
+        main(args)
+    assert exit_.value.code == 2
+    assert capsys.readouterr().err == message + "\n"  # one line: no page of usage before it

@@ -30,7 +30,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
+from marl.progress import tqdm
 
 from envs import warehouse_v0
 from envs.warehouse import mdp, report

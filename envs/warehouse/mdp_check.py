@@ -18,7 +18,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from tqdm import tqdm
+from marl.progress import tqdm
 
 from envs.warehouse.mdp import ACTION_NAMES, WarehouseMDP
 from envs.warehouse.stations import after_move

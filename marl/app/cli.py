@@ -3,8 +3,8 @@
 Each subcommand lives in its own module under :mod:`marl.app.commands` with an
 ``add_arguments(parser)`` and a ``run(args) -> int``; modules are imported
 only when their command runs, so ``marl --help`` stays fast. Errors that a
-user caused (a :class:`ValueError` from argument checking) print one clear
-line and exit with status 2, never a traceback; Ctrl-C prints one line and exits
+user caused (a :class:`ValueError` from argument checking, or a flag argparse
+refuses) print one clear line and exit with status 2, never a traceback or a page of usage; Ctrl-C prints one line and exits
 with status 130 (``marl train`` checkpoints first and says how to resume).
 """
 
@@ -26,8 +26,16 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class OneLineErrors(argparse.ArgumentParser):
+    """argparse whose errors are the project's one line (``marl train: error: ...``) and point at
+    ``--help``, instead of the whole usage first; the subcommands' parsers are of this class too."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (`{self.prog} --help` lists the options)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="marl", description="marl-arena: multi-agent RL in 2D physics")
+    parser = OneLineErrors(prog="marl", description="marl-arena: multi-agent RL in 2D physics")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     parser.commands = {}  # each command's own parser, whose flags name the parameters in its errors
     for name, (module, help_text) in COMMANDS.items():

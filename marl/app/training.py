@@ -29,7 +29,7 @@ from dataclasses import asdict
 from datetime import datetime, timezone
 from pathlib import Path
 
-from tqdm import tqdm
+from marl.progress import tqdm
 
 from marl import __version__, interrupts, plots
 from marl import render as rendering

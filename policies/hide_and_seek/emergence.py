@@ -28,7 +28,7 @@ from datetime import datetime
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
+from marl.progress import tqdm
 
 from marl import render as rendering
 from marl.evaluate import TeamPolicy, run_episodes

@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from tqdm import tqdm
+from marl.progress import tqdm
 
 from marl.validation import check_integer_at_least, check_number
 

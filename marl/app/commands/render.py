@@ -14,7 +14,7 @@ import math
 import warnings
 from pathlib import Path
 
-from tqdm import tqdm
+from marl.progress import tqdm
 
 from envs import registry
 from marl.app import options
