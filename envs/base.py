@@ -35,6 +35,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from marl.validation import check_seed
+from marl.window import Window
 
 
 @dataclass(frozen=True)
@@ -188,6 +189,8 @@ class ArenaEnv(SharedSpacesEnv):
         infos = self._infos()
         if terminated or truncated:
             self.agents = []
+        if self.render_mode == "human":
+            self.render()  # a window shows every step, as Gymnasium's human mode does
         return observations, rewards, terminations, truncations, infos
 
     def _check_action_dict(self, actions: dict) -> None:
@@ -207,11 +210,18 @@ class ArenaEnv(SharedSpacesEnv):
         return False
 
     def render(self):
-        """An RGB array (H, W, 3) of the current state, drawn headless; None without a render mode."""
+        """An RGB array (H, W, 3) of the current state, drawn headless; None without a render mode.
+        ``render_mode="human"`` shows the frame in a window (:mod:`marl.window`) and returns None."""
         if self.render_mode is None:
             return None
         self._require_reset("render()")
-        return self._draw()
+        frame = self._draw()
+        if self.render_mode != "human":
+            return frame
+        if getattr(self, "_window", None) is None:
+            self._window = Window(self.metadata["name"], self.metadata.get("render_fps", 10))
+        self._window.show(frame)
+        return None
 
     def _require_reset(self, what: str) -> None:
         """A RuntimeError saying to call reset() first, while there is no episode (before any reset, after close)."""
@@ -220,6 +230,9 @@ class ArenaEnv(SharedSpacesEnv):
 
     def close(self) -> None:
         self.arena = None
+        if getattr(self, "_window", None) is not None:
+            self._window.close()
+            self._window = None
 
     # --- what each env supplies ---------------------------------------------------------
 

@@ -141,7 +141,7 @@ def test_metadata_names_the_version_and_spaces_are_cached_and_shared(version):
     name = version.rpartition(".")[2]
     assert env.metadata["name"] == name and module.env(**SHORT).metadata["name"] == name
     assert env.metadata["is_parallelizable"] is True
-    assert env.metadata["render_modes"] == ["rgb_array"] and env.metadata["render_fps"] > 0
+    assert env.metadata["render_modes"] == ["rgb_array", "human"] and env.metadata["render_fps"] > 0
     first = env.possible_agents[0]
     for agent in env.possible_agents:
         assert env.observation_space(agent) is env.observation_space(first)

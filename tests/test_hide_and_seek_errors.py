@@ -33,7 +33,7 @@ IDLE = np.array([1, 1, 1, 0, 0])
         ({"vision_range": -1.0}, r"vision_range: must lie in"),
         ({"agent_radius": 0.5}, r"agent_radius: must lie in \(0, 0.5\)"),
         ({"box_size": 1.2}, r"box_size: must lie in \(0, 1\)"),
-        ({"render_mode": "human"}, r"render_mode: must be None or one of \['rgb_array'\]"),
+        ({"render_mode": "ansi"}, r"render_mode: must be None or one of \['rgb_array', 'human'\]"),
     ],
 )
 def test_bad_config_raises_a_clear_value_error(kwargs, message):

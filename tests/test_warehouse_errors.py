@@ -29,7 +29,7 @@ def cell(info: dict) -> tuple[int, int]:
         ({"slip": -0.01}, r"slip: must lie in \[0, 0\.5\)"),
         ({"slip": float("nan")}, r"slip: must be a number in \[0, 0\.5\)"),
         ({"max_cycles": 0}, r"max_cycles: must lie in \[1, "),
-        ({"render_mode": "human"}, r"render_mode: must be None or one of \['rgb_array'\]"),
+        ({"render_mode": "ansi"}, r"render_mode: must be None or one of \['rgb_array', 'human'\]"),
         ({"continuous": "yes"}, r"continuous: must be True or False"),
         ({"n_rays": -1}, r"n_rays: must lie in \[0, 360\]"),
     ],

@@ -45,10 +45,11 @@ from marl.validation import check_number, is_number
 from marl.arena import AgentSpec, BoxSpec
 from envs.hide_and_seek.layouts import BOX, HIDER_SPAWN, SEEKER_SPAWN
 from marl.floorplan import FloorPlan
+from marl.window import check_display
 
 from envs.hide_and_seek import layouts
 
-RENDER_MODES = ("rgb_array",)
+RENDER_MODES = ("rgb_array", "human")
 
 
 #: Where hiders start: their plan cells (``H``), random cells of their room, random free cells.
@@ -104,7 +105,8 @@ class HideAndSeekConfig:
     vision_half_angle: half-angle of the vision cone in radians, in (0, pi].
     vision_range: how far an agent sees, in metres (``math.inf``: as far as the line of sight goes).
     out_of_area_penalty: reward added to an agent each play-phase step its centre lies outside the plan.
-    render_mode: None or ``"rgb_array"``.
+    render_mode: None, ``"rgb_array"`` (``render()`` returns the frame) or ``"human"`` (a
+        window shows a frame after every step; needs a display and pygame).
     wall_thickness: walls in metres, in (0, 1]: 1 fills whole wall cells (v0); less draws
         them along the cells' centre lines (:func:`marl.floorplan.thin_wall_rectangles`).
     box_shape: (length, width) of every box in metres, or None for a square of ``box_size``.
@@ -253,6 +255,8 @@ class HideAndSeekConfig:
             raise ValueError(
                 f"render_mode: must be None or one of {list(RENDER_MODES)}, got {self.render_mode!r}"
             )
+        if self.render_mode == "human":
+            check_display()  # no display (or no pygame): say so now, naming render_mode
         self._check_physics()
         self._check_spawns(plan)
         needs_room = self.box_spawn == "room" or self.hider_spawn == "room" or self.random_doors

@@ -11,8 +11,9 @@ from marl.arena import AgentSpec, check_substep_travel
 from envs.warehouse.layouts import DROP, PICKUP, ROBOT_SPAWN
 from marl.floorplan import FloorPlan
 from marl.motion import DEFAULT_SLIP, check_slip
+from marl.window import check_display
 
-RENDER_MODES = ("rgb_array",)
+RENDER_MODES = ("rgb_array", "human")
 #: "continuing": parts never run out, the episode only ends by truncation; "batch": ``n_parts`` parts.
 TASKS = ("continuing", "batch")
 
@@ -41,7 +42,8 @@ class WarehouseConfig:
     n_neighbours: how many nearest robots each observation lists.
     agent_id: if True, observations end with a one-hot of the robot's index (identity for a
         shared policy); off by default, since the robots are identical and interchangeable.
-    render_mode: None or ``"rgb_array"``.
+    render_mode: None, ``"rgb_array"`` (``render()`` returns the frame) or ``"human"`` (a
+        window shows a frame after every step; needs a display and pygame).
     task: ``"continuing"`` (default: Cutting never runs out, the episode ends only by
         truncation) or ``"batch"``: ``n_parts`` parts wait in Cutting, a pickup takes one
         (none once they are gone) and delivering the last one *terminates* the episode.
@@ -105,6 +107,8 @@ class WarehouseConfig:
             raise ValueError(
                 f"render_mode: must be None or one of {list(RENDER_MODES)}, got {self.render_mode!r}"
             )
+        if self.render_mode == "human":
+            check_display()  # no display (or no pygame): say so now, naming render_mode
         self._check_task()
         self._check_stations(plan)
         check_substep_travel(self.dt, self.agent_spec, plan, what="a robot")
