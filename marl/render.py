@@ -101,8 +101,8 @@ def _caption_font():
 
 def with_caption(frame: np.ndarray, status: Sequence[str], legend: Sequence[tuple[str, tuple[int, int, int], str]] = ()) -> np.ndarray:
     """``frame`` with a caption band below it: the ``status`` items (``"step 12/500"``,
-    ``"deliveries 3"``, ...) and a legend of ``(what, colour, "square" | "dot")`` swatches,
-    wrapped to the frame's width."""
+    ``"deliveries 3"``, ...) and a legend of ``(what, colour, "square" | "dot" | "ring" | "line")``
+    swatches, wrapped to the frame's width."""
     font = _caption_font()
     width = frame.shape[1]
     probe = ImageDraw.Draw(Image.new("RGB", (1, 1)))
@@ -125,6 +125,10 @@ def with_caption(frame: np.ndarray, status: Sequence[str], legend: Sequence[tupl
                 box = (x, y + 2, x + 9, y + 11)
                 if shape == "dot":
                     draw.ellipse(box, fill=colour)
+                elif shape == "ring":
+                    draw.ellipse(box, outline=colour, width=2)
+                elif shape == "line":
+                    draw.line((box[0], box[3] - 1, box[2], box[1] + 1), fill=colour, width=2)
                 else:
                     draw.rectangle(box, fill=colour, outline=(90, 90, 90))
                 x += 14

@@ -32,7 +32,7 @@ def test_frames_show_teams_boxes_by_lock_state_and_the_phase_bar():
     assert env.box_locks == ["hider", None]
     frame = env.render()
     s = rendering.DEFAULT_SCALE
-    assert frame.shape == (4 * s, 8 * s, 3) and frame.dtype == np.uint8
+    assert frame.shape[1:] == (8 * s, 3) and frame.shape[0] > 4 * s and frame.dtype == np.uint8  # the plan, then the key
     def pixel(x, y):
         return tuple(frame[int(y * s), int(x * s)])
     # Box 0 locked by hiders (pixel off its centre, clear of the padlock mark), box 1 free.
@@ -96,3 +96,25 @@ def test_frames_follow_the_plan_of_each_episode_and_v0_draws_walls_by_cell():
     v1.reset(seed=0)
     v1.render()
     np.testing.assert_array_equal(np.asarray(v1._floor_cache[1]), np.asarray(drawing.floor(v1.plan, v1.arena.static_boxes)))
+
+
+def test_frames_carry_a_key_and_a_caption_that_follows_the_phase():
+    """Every mark of the frame has a swatch in the band below it, and the caption says the step and
+    the phase: a frame reads without the README (issue 32)."""
+    env = hide_and_seek_v1.parallel_env(render_mode="rgb_array")
+    env.reset(seed=0)
+    s = rendering.DEFAULT_SCALE
+    plan_h = env.plan.height * s
+    frames = {}
+    while env.agents:
+        frame = env.render()
+        frames.setdefault(env.in_preparation, frame)
+        env.step({a: IDLE for a in env.agents})
+    band = frames[True][plan_h:]
+    assert len(band) >= 3 * rendering.CAPTION_LINE
+    colours = {tuple(c) for c in band.reshape(-1, 3)}
+    for what, colour, _ in drawing.LEGEND:
+        assert colour in colours, what
+    assert [w for w, _, _ in drawing.LEGEND][:2] == ["hider", "seeker"]
+    assert drawing.status(env, False) == ("step 80/80", "play", "no hider seen")
+    assert not np.array_equal(frames[True][plan_h:], frames[False][plan_h:])  # the caption changed with the phase

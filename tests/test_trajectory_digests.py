@@ -12,7 +12,9 @@ another:
 - ``INFOS`` (the numeric infos of every reset and step): re-recorded by issue 32, which gave
   every env the same numeric keys at reset and at every step (each env's version history in
   ``docs/envs/`` says what changed).
-- ``FRAMES`` (a frame every 25 steps, for the cases with a render mode): recorded at ab82ff5.
+- ``FRAMES`` (a frame every 25 steps, for the cases with a render mode): the warehouse's
+  recorded at ab82ff5; hide-and-seek's re-recorded by issue 32, whose frames gained a caption
+  band with a key below the plan (``docs/envs/hide_and_seek.md``'s version history).
 """
 
 from __future__ import annotations
@@ -47,8 +49,8 @@ INFOS = {
 
 FRAMES = {
     'warehouse_v0 garment': '235d10b7ef83bcf18b07ea920c67f54fd9f9b2c5db357d48bf917c79e88bf613',
-    'hide_and_seek_v0': '107ab0fc0a6dd88a2642e1331cabb6fd9203e739928580636cd2a46f9a611072',
-    'hide_and_seek_v1': 'a749795aaeab7637b41b12f0c5ca2ca896c675e9b19372aef9a1979d7a4500ac',
+    'hide_and_seek_v0': '1f56d72e5cc48768520dad74e5304a81ca012950ba956b2d6062c8fba182a94e',
+    'hide_and_seek_v1': 'f0ed12df15a64503022947ffdecca7a3e462f25e8ddd6709617264cac76db948',
 }
 
 

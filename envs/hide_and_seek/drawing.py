@@ -8,7 +8,9 @@ seen"), and a seen hider wears a yellow ring. Boxes are tan when free, blue when
 locked by hiders, red when locked by seekers; a dark line marks a grab joint.
 Thin walls are drawn as the arena's rectangles. The bar along the top edge (8 px)
 shows the episode's progress: grey while in preparation, green once play has
-started, with a dark tick where preparation ends.
+started, with a dark tick where preparation ends. A caption band below the frame
+says the step, the phase and whether a hider is seen, and keys every mark (:data:`LEGEND`),
+so a frame reads without the README.
 """
 
 from __future__ import annotations
@@ -39,6 +41,23 @@ CONE_RAYS = 41
 SEEN_RGB = (250, 210, 30)
 #: Height of the phase bar in pixels.
 BAR_PX = 8
+#: A vision cone's colour over the floor (the hiders' translucent blue).
+CONE_KEY_RGB = (190, 205, 228)
+
+#: The key under every frame: (what, colour, shape) for :func:`marl.render.with_caption`.
+LEGEND = (
+    ("hider", HIDER_RGB, "dot"),
+    ("seeker", SEEKER_RGB, "dot"),
+    ("vision cone", CONE_KEY_RGB, "square"),
+    ("seen hider", SEEN_RGB, "ring"),
+    ("seeker sees hider", SEEKER_RGB, "line"),
+    ("box", BOX_RGB, "square"),
+    ("locked by hiders", HIDER_LOCK_RGB, "square"),
+    ("locked by seekers", SEEKER_LOCK_RGB, "square"),
+    ("grabbed (holder to box)", JOINT_RGB, "line"),
+    ("top bar: preparation", PREP_RGB, "square"),
+    ("play", PLAY_RGB, "square"),
+)
 
 
 def floor(plan: FloorPlan, walls: np.ndarray | None = None) -> Image.Image:
@@ -107,7 +126,15 @@ def frame(env, floor_image: Image.Image) -> np.ndarray:
             (x, y), r = positions[j].tolist(), float(env.arena.radii[j]) * s + 3
             draw.ellipse((x * s - r, y * s - r, x * s + r, y * s + r), outline=SEEN_RGB, width=3)
     _phase_bar(image, env)
-    return np.asarray(image, dtype=np.uint8)
+    return rendering.with_caption(np.asarray(image, dtype=np.uint8), status(env, bool(len(seen))), LEGEND)
+
+
+def status(env, hider_seen: bool) -> tuple[str, ...]:
+    """The caption's state: the step (and where preparation ends), the phase, whether a hider is seen."""
+    step, prep = env.step_count, env.prep_steps
+    if step < prep:
+        return (f"step {step}/{env.config.max_cycles} (preparation to {prep})", "preparation: seekers frozen")
+    return (f"step {step}/{env.config.max_cycles}", "play", "a hider is seen" if hider_seen else "no hider seen")
 
 
 def _phase_bar(image: Image.Image, env) -> None:

@@ -152,7 +152,7 @@ Version History
     v0: initial release; later, locks and frozen seekers made rigid (a locked box
         yielded up to 1.8 cm to pushing: issue 12), ``rigid_locks=False`` for the old ones.
     Both: infos hold only numbers (``team`` 0 / 1, the per-team dicts flattened into
-    ``*_hider`` / ``*_seeker`` keys: issue 32); trajectories unchanged.
+    ``*_hider`` / ``*_seeker`` keys) and frames a caption band with a key (issue 32); trajectories unchanged.
 """
 
 from __future__ import annotations
