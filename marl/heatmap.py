@@ -39,7 +39,7 @@ class TrafficRecorder:
     """
 
     plan: FloorPlan
-    #: Cell character -> outline colour on the map (an env's stations), see :class:`marl.valuemap.Panel`.
+    #: Cell character -> (outline colour, what it marks) on the map (an env's stations), see :class:`marl.valuemap.Panel`.
     outlines: dict = field(default_factory=dict)
     occupancy: np.ndarray = field(init=False)
     collisions: np.ndarray = field(init=False)
@@ -107,7 +107,8 @@ def draw_traffic(recorders: dict[str, TrafficRecorder], scale: int = 40) -> Imag
             for name, r in recorders.items()]  # fmt: skip
     right = [Panel(f"{name}: collisions / 1,000 steps", r.plan, r.collisions_per_1000_steps(), _no_actions(r.plan), outlines=r.outlines)
              for name, r in recorders.items()]  # fmt: skip
-    images = [draw_panels(left, scale=scale), draw_panels(right, scale=scale)]
+    images = [draw_panels(left, scale=scale, bar_label="robot on the cell, % of env steps"),
+              draw_panels(right, scale=scale, bar_label="collisions begun on the cell per 1,000 env steps")]
     out = Image.new("RGB", (sum(i.width for i in images), max(i.height for i in images)), BACKGROUND)
     x = 0
     for image in images:

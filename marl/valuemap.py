@@ -3,7 +3,9 @@
 One *panel* is a floor plan coloured by a value per cell (a viridis-like ramp shared
 by all panels of a picture), walls dark, each free cell labelled with its value and an
 arrow for its action (a dot for "stay", nothing for terminals). Panels stack
-vertically under their titles, above a colour bar. Files are written atomically.
+vertically under their titles, above a colour bar labelled with what the colours measure
+(``bar_label``) and a key to the outlined cells (an env's stations, terminals), so a map
+reads without the text around it. Files are written atomically.
 """
 
 from __future__ import annotations
@@ -38,7 +40,8 @@ class Panel:
     values: np.ndarray
     actions: list[list[str | None]]
     terminals: set = field(default_factory=set)  # cells outlined as terminal
-    #: Cell character -> outline colour: an env's stations (e.g. the warehouse's Cutting and Makeup).
+    #: Cell character -> (outline colour, what it marks): an env's stations (e.g. the warehouse's
+    #: Cutting and Makeup), each named in the picture's key.
     outlines: dict = field(default_factory=dict)
 
 
@@ -80,16 +83,20 @@ def _arrow(draw: ImageDraw.ImageDraw, cx: float, cy: float, action: str, size: f
     draw.polygon([tip, (base[0] + px, base[1] + py), (base[0] - px, base[1] - py)], fill=fill)
 
 
-def draw_panels(panels: list[Panel], scale: int = 56) -> Image.Image:
-    """All panels on one image with a shared colour scale and a colour bar."""
+def draw_panels(panels: list[Panel], scale: int = 56, bar_label: str = "value") -> Image.Image:
+    """All panels on one image with a shared colour scale, a colour bar named ``bar_label`` and a
+    key to the outlines the panels use."""
     if not panels:
         raise ValueError("panels: need at least one panel to draw")
     finite = np.concatenate([p.values[np.isfinite(p.values)] for p in panels])
     low, high = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
-    title_h, bar_h, pad = int(scale * 0.6), int(scale * 0.9), int(scale * 0.25)
+    key = _key(panels)
+    title_h, bar_h, pad = int(scale * 0.6), int(scale * (1.25 + 0.45 * bool(key))), int(scale * 0.25)
     title_font, value_font = _font(max(10, int(scale * 0.32))), _font(max(8, int(scale * 0.22)))
     measure = ImageDraw.Draw(Image.new("RGB", (1, 1)))
-    title_w = max(measure.textlength(p.title, font=title_font) for p in panels)
+    side = int(scale * 0.3)  # a key swatch
+    title_w = max([measure.textlength(p.title, font=title_font) for p in panels] + [measure.textlength(bar_label, font=title_font)]
+                  + [sum(side + 18 + measure.textlength(label, font=value_font) for label, _ in key)])
     width = int(max(max(p.plan.width for p in panels) * scale, title_w)) + 2 * pad
     height = sum(title_h + p.plan.height * scale + pad for p in panels) + bar_h + pad
     image = Image.new("RGB", (width, height), BACKGROUND)
@@ -106,7 +113,7 @@ def draw_panels(panels: list[Panel], scale: int = 56) -> Image.Image:
                     draw.rectangle(box, fill=WALL_RGB)
                     continue
                 fill = colour(value, low, high)
-                outline = TERMINAL_OUTLINE if (r, c) in panel.terminals else panel.outlines.get(ch, (255, 255, 255))
+                outline = TERMINAL_OUTLINE if (r, c) in panel.terminals else panel.outlines.get(ch, ((255, 255, 255), ""))[0]
                 draw.rectangle(box, fill=fill, outline=outline, width=3 if outline != (255, 255, 255) else 1)
                 ink = _text_colour(fill)
                 cx, cy = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
@@ -118,17 +125,33 @@ def draw_panels(panels: list[Panel], scale: int = 56) -> Image.Image:
     # Colour bar, as wide as the widest map.
     bar_w = max(p.plan.width for p in panels) * scale
     for i in range(bar_w):
-        draw.line(((pad + i, y0), (pad + i, y0 + bar_h * 0.4)), fill=colour(low + (high - low) * i / max(bar_w - 1, 1), low, high))
-    draw.text((pad, y0 + bar_h * 0.45), _format(low), fill=TEXT_RGB, font=value_font)
-    draw.text((pad + bar_w, y0 + bar_h * 0.45), _format(high), fill=TEXT_RGB, font=value_font, anchor="ra")
-    draw.text((pad + bar_w / 2, y0 + bar_h * 0.45), "value", fill=TEXT_RGB, font=value_font, anchor="ma")
+        draw.line(((pad + i, y0), (pad + i, y0 + scale * 0.36)), fill=colour(low + (high - low) * i / max(bar_w - 1, 1), low, high))
+    draw.text((pad, y0 + scale * 0.4), _format(low), fill=TEXT_RGB, font=value_font)
+    draw.text((pad + bar_w, y0 + scale * 0.4), _format(high), fill=TEXT_RGB, font=value_font, anchor="ra")
+    draw.text((pad, y0 + scale * 0.75), bar_label, fill=TEXT_RGB, font=title_font)
+    x, y = pad, y0 + scale * 1.25
+    for label, rgb in key:  # outlined swatches, as the cells are drawn
+        draw.rectangle((x, y, x + side, y + side), fill=BACKGROUND, outline=rgb, width=3)
+        draw.text((x + side + 6, y + side / 2), label, fill=TEXT_RGB, font=value_font, anchor="lm")
+        x += side + 18 + int(measure.textlength(label, font=value_font))
     return image
 
 
-def save_value_map(path: str | os.PathLike, panels: list[Panel], scale: int = 56) -> Path:
-    """Draw the panels and write a PNG atomically."""
+def _key(panels: list[Panel]) -> list[tuple[str, tuple[int, int, int]]]:
+    """(what, outline colour) of every outline the panels draw, each once, in order."""
+    key = {}
+    for panel in panels:
+        for rgb, label in panel.outlines.values():
+            key.setdefault(label, rgb)
+        if panel.terminals:
+            key.setdefault("terminal", TERMINAL_OUTLINE)
+    return list(key.items())
+
+
+def save_value_map(path: str | os.PathLike, panels: list[Panel], scale: int = 56, bar_label: str = "value") -> Path:
+    """Draw the panels (:func:`draw_panels`) and write a PNG atomically."""
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise ValueError(f"plot: the picture is a PNG; give a path ending in .png, got {str(path)!r}")
-    image = draw_panels(panels, scale=scale)
+    image = draw_panels(panels, scale=scale, bar_label=bar_label)
     return write_atomic(path, lambda tmp: image.save(tmp, format="PNG"))

@@ -8,6 +8,7 @@ import pytest
 from envs import warehouse_v0
 from marl import plots
 from envs.warehouse import drawing
+from envs.warehouse import report as warehouse_report
 from marl import render as rendering
 
 
@@ -86,3 +87,42 @@ def test_the_learning_curve_legend_names_the_raw_line():
         import matplotlib.pyplot as plt
 
         plt.close(fig)
+
+
+def test_the_moving_mean_is_a_line_through_the_steps_and_a_short_run_still_reads():
+    """16 arenas end their episodes at the same agent-step: the mean is one point there (no
+    vertical stroke, no stair), and a run of one or two checkpoints still shows its points (issue 32)."""
+    xs = [4096 * (1 + i // 16) for i in range(16 * 12)]
+    ys = [float(i % 16 + i // 16) for i in range(len(xs))]
+    fig = plots.curve_figure({"deliveries / episode": (xs, ys)}, "t")
+    try:
+        (mean,) = [line for line in fig.axes[0].get_lines() if line.get_label() == plots.SMOOTH_LABEL]
+        steps = list(mean.get_xdata())
+        assert steps == sorted(set(xs))  # one point per agent-step, in order
+        assert list(mean.get_ydata())[0] == sum(ys[:16]) / 16
+        assert mean.get_marker() == "o"  # 12 points: each marked
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+    fig = plots.curve_figure({"hidden fraction": ([5120] * 16, [i / 16 for i in range(16)])}, "t")
+    try:
+        low, high = fig.axes[0].get_xlim()
+        assert low < 5120 < high and high - low > 1000  # a single checkpoint is not squeezed onto the frame
+    finally:
+        plt.close(fig)
+    assert plots.moving_mean([1, 2, 3], [[1.0, 3.0], [5.0], [7.0]], 2) == [2.0, 3.0, 6.0]
+
+
+def test_value_and_traffic_maps_name_their_colour_bar_and_key_their_outlines():
+    from marl.heatmap import draw_traffic
+    from marl.valuemap import BACKGROUND
+
+    env = warehouse_v0.parallel_env(layout="tiny", n_robots=1)
+    recorder = warehouse_report.traffic_recorder(env)
+    image = np.asarray(draw_traffic({"random": recorder}))
+    key_rows = image[-40:]  # the key under the colour bar: a swatch for each station outline
+    colours = {tuple(c) for c in key_rows.reshape(-1, 3)}
+    for rgb, label in drawing.STATION_OUTLINES.values():
+        assert rgb in colours, label
+    assert BACKGROUND in colours

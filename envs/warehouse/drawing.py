@@ -28,8 +28,8 @@ LEGEND = (
     ("collision", rendering.CONTACT_RGB, "dot"),
 )
 
-#: Outlines of the station cells on a value map (:func:`marl.valuemap.save_value_map`).
-STATION_OUTLINES = {PICKUP: (40, 90, 200), DROP: (30, 140, 60)}
+#: Outlines of the station cells on a value or traffic map (:class:`marl.valuemap.Panel`): colour, key label.
+STATION_OUTLINES = {PICKUP: ((40, 90, 200), "Cutting (pick up)"), DROP: ((30, 140, 60), "Makeup (deliver)")}
 
 
 def floor(plan):

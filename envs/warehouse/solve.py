@@ -74,7 +74,7 @@ def solve(layout="garment", gamma: float = extract.DEFAULT_GAMMA, slip: float | 
         save_value_map(plot, [
             Panel(f"{wmdp.plan.name}: V* of an empty robot (heading for Cutting)", wmdp.plan, empty_v, empty_a, outlines=outlines),
             Panel(f"{wmdp.plan.name}: V* of a loaded robot (heading for Makeup)", wmdp.plan, loaded_v, loaded_a, outlines=outlines),
-        ], scale=44)  # fmt: skip
+        ], scale=44, bar_label=f"V*: expected discounted return (gamma {gamma:g}) from the cell")  # fmt: skip
     best = extract.best_delivery_cycle(wmdp)
     checked = sample_transitions(wmdp, samples=check, seed=0, progress=progress).compare(wmdp) if check else None
     out = {

@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         terminals = {cell for cell in world.cells if world.is_terminal(cell)}
         grid = np.array([[np.nan if v is None else v for v in row] for row in values])
         title = f"{world.name}: V* and the optimal policy ({METHODS[args.method]}, gamma {world.gamma:g}, slip {world.slip:g})"
-        save_value_map(args.plot, [Panel(title, world.plan, grid, policy, terminals)])
+        save_value_map(args.plot, [Panel(title, world.plan, grid, policy, terminals)], bar_label="V*: expected return from the cell")
     if args.json:
         print(json.dumps({
             "world": world.name,
