@@ -73,7 +73,7 @@ class LineBar(_tqdm):
             self._last_line, self._last_n = line, self.n
 
     def close(self):
-        if self.disable:
+        if getattr(self, "disable", True):  # (also a bar whose construction failed: tqdm's __del__ closes it)
             return
         if self.leave is not False and self.n != getattr(self, "_last_n", None):  # the last count not yet written
             self._ema_dt = lambda: None  # the overall rate, as tqdm's own last line

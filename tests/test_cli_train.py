@@ -210,7 +210,7 @@ def test_ppo_budget_is_whole_rollouts_said_before_training_and_the_bar_ends_at_i
     assert said in result.stderr
     bar = result.stderr[result.stderr.index(said):]
     assert bar.index(said) < bar.index("train ppo on warehouse")  # said before the bar starts
-    shown = [(int(n), int(total)) for n, total in re.findall(r"train ppo on warehouse: +\d+%\|[^|]*\| *(\d+)/(\d+) ", bar)]
+    shown = [(int(n), int(total)) for n, total in re.findall(r"train ppo on warehouse: +\d+% \| *(\d+)/(\d+) ", bar)]  # a log's lines (marl.progress)
     assert shown[-1] == (2048, 2048)
     assert all(total == 2048 and n <= 2048 for n, total in shown)
     assert json.loads((out / "metrics.json").read_text())["agent_steps"] == 2048
