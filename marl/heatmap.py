@@ -3,7 +3,7 @@
 :class:`TrafficRecorder` counts, over the steps of one or more episodes, how
 often each cell of a floor plan holds a robot and how many collisions began to
 robots standing on it. It reads only the agents' step infos, so any env whose
-infos carry a ``"cell"`` ((row, col) after the step) and a cumulative
+infos carry ``"cell_row"`` / ``"cell_col"`` (the cell after the step) and a cumulative
 ``"collisions"`` count per agent can be recorded (``warehouse_v0`` does). A
 collision is put on the cell its robot is in after the step: a robot stopped by
 a wall or another robot stays in the cell it tried to leave; a robot-robot
@@ -39,7 +39,7 @@ class TrafficRecorder:
     """
 
     plan: FloorPlan
-    #: Cell character -> outline colour on the map (an env's stations), see :class:`marl.valuemap.Panel`.
+    #: Cell character -> (outline colour, what it marks) on the map (an env's stations), see :class:`marl.valuemap.Panel`.
     outlines: dict = field(default_factory=dict)
     occupancy: np.ndarray = field(init=False)
     collisions: np.ndarray = field(init=False)
@@ -55,14 +55,14 @@ class TrafficRecorder:
         self._last = {}
 
     def record(self, infos: dict) -> None:
-        """Count one env step from its infos (agent -> {"cell": (row, col), "collisions": total so far})."""
+        """Count one env step from its infos (agent -> {"cell_row", "cell_col", "collisions": total so far})."""
         for agent, info in infos.items():
             try:
-                row, col = info["cell"]
+                row, col = int(info["cell_row"]), int(info["cell_col"])
                 total = int(info["collisions"])
             except (KeyError, TypeError, ValueError):
                 raise ValueError(
-                    f"infos: the traffic map needs 'cell' and 'collisions' in every agent's step infos; "
+                    f"infos: the traffic map needs 'cell_row', 'cell_col' and 'collisions' in every agent's step infos; "
                     f"{agent!r} has {sorted(info) if isinstance(info, dict) else info!r}"
                 ) from None
             self.occupancy[row, col] += 1
@@ -107,7 +107,8 @@ def draw_traffic(recorders: dict[str, TrafficRecorder], scale: int = 40) -> Imag
             for name, r in recorders.items()]  # fmt: skip
     right = [Panel(f"{name}: collisions / 1,000 steps", r.plan, r.collisions_per_1000_steps(), _no_actions(r.plan), outlines=r.outlines)
              for name, r in recorders.items()]  # fmt: skip
-    images = [draw_panels(left, scale=scale), draw_panels(right, scale=scale)]
+    images = [draw_panels(left, scale=scale, bar_label="robot on the cell, % of env steps"),
+              draw_panels(right, scale=scale, bar_label="collisions begun on the cell per 1,000 env steps")]
     out = Image.new("RGB", (sum(i.width for i in images), max(i.height for i in images)), BACKGROUND)
     x = 0
     for image in images:

@@ -24,7 +24,7 @@ from marl import chipmunk_helper
 from marl.arena import AgentSpec, Arena
 from marl import floorplan
 
-from test_trajectory_digests import RECORDED
+from test_trajectory_digests import FRAMES, INFOS, TRAJECTORIES
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,14 +40,16 @@ def test_every_trajectory_digest_replays_without_the_helper():
         "sys.path.insert(0, 'tests')\n"
         "from marl import chipmunk_helper\n"
         "assert not chipmunk_helper.available() and chipmunk_helper.why_unavailable() == 'MARL_NO_HELPER is set'\n"
-        "from trajectory_digests import CASES, parallel_digest, vector_digest\n"
-        "print(json.dumps({name: (parallel_digest if kind == 'parallel' else vector_digest)(module, kwargs, steps)\n"
-        "                  for name, module, kwargs, kind, steps in CASES}))\n"
+        "from trajectory_digests import digests\n"
+        "print(json.dumps(digests()))\n"
     )
     env = {**os.environ, "MARL_NO_HELPER": "1", "PYTHONPATH": str(ROOT)}
     result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
-    assert json.loads(result.stdout.strip().splitlines()[-1]) == RECORDED
+    replayed = json.loads(result.stdout.strip().splitlines()[-1])
+    assert {name: trajectory for name, (trajectory, _, _) in replayed.items()} == TRAJECTORIES
+    assert {name: infos for name, (_, infos, _) in replayed.items() if infos is not None} == INFOS
+    assert {name: frames for name, (_, _, frames) in replayed.items() if frames is not None} == FRAMES
 
 
 def _crowd(record_contacts: bool) -> tuple[np.ndarray, np.ndarray]:

@@ -7,6 +7,11 @@ import pytest
 from envs import warehouse_v0
 
 
+def cell(info: dict) -> tuple[int, int]:
+    """The (row, col) a step info puts its robot on."""
+    return info["cell_row"], info["cell_col"]
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [
@@ -24,7 +29,7 @@ from envs import warehouse_v0
         ({"slip": -0.01}, r"slip: must lie in \[0, 0\.5\)"),
         ({"slip": float("nan")}, r"slip: must be a number in \[0, 0\.5\)"),
         ({"max_cycles": 0}, r"max_cycles: must lie in \[1, "),
-        ({"render_mode": "human"}, r"render_mode: must be None or one of \['rgb_array'\]"),
+        ({"render_mode": "ansi"}, r"render_mode: must be None or one of \['rgb_array', 'human'\]"),
         ({"continuous": "yes"}, r"continuous: must be True or False"),
         ({"n_rays": -1}, r"n_rays: must lie in \[0, 360\]"),
     ],
@@ -58,7 +63,7 @@ def test_a_whole_float_is_a_discrete_action():
     env = warehouse_v0.parallel_env(layout="tiny", n_robots=1, slip=0.0)
     env.reset(seed=0, options={"start_cells": [(2, 0)]})
     _, _, _, _, infos = env.step({"robot_0": 4.0})  # east, as a float
-    assert infos["robot_0"]["cell"] == (2, 1)
+    assert cell(infos["robot_0"]) == (2, 1)
 
 
 @pytest.mark.parametrize(
