@@ -6,6 +6,7 @@
  * order, so the numbers are the same to the bit; only the Python between the calls is gone.
  */
 
+/* cdef: begin (marl/chipmunk_helper.py hands this block to cffi as the helper's interface) */
 typedef struct { double x, y; } Vect; /* Chipmunk's cpVect: pymunk builds Chipmunk with doubles */
 
 typedef struct {
@@ -16,6 +17,21 @@ typedef struct {
     void (*arbiter_shapes)(void *arbiter, void **a, void **b);
     void *(*shape_body)(void *shape);
 } Chipmunk;
+
+/* An arena's agents (their bodies) and the collisions each has begun. */
+typedef struct {
+    long n;
+    void *const *bodies;
+    long long *counts;
+} Counters;
+
+void use_chipmunk(const Chipmunk *functions);
+void set_positions(void *const *bodies, const double *xy, long n);
+void step_spaces(void *const *spaces, long n, long substeps, double dt);
+void read_motion(void *const *bodies, long n, double *out);
+void count_first(void *arbiter, void *space, void *data);
+void count_both(void *arbiter, void *space, void *data);
+/* cdef: end */
 
 static Chipmunk cp;
 
@@ -51,13 +67,6 @@ void read_motion(void *const *bodies, long n, double *out) {
 }
 
 /* --- collision counters of marl/arena.py --------------------------------------------------- */
-
-/* An arena's agents (their bodies) and the collisions each has begun. */
-typedef struct {
-    long n;
-    void *const *bodies;
-    long long *counts;
-} Counters;
 
 static void count_body(const Counters *c, void *body) {
     for (long i = 0; i < c->n; i++)

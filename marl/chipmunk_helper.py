@@ -34,24 +34,12 @@ from pymunk._chipmunk import lib as _chipmunk
 
 _SOURCE = Path(__file__).with_name("chipmunk_helper.c")
 
-_CDEF = """
-typedef struct { double x, y; } Vect;
-typedef struct {
-    void (*space_step)(void *space, double dt);
-    void (*set_position)(void *body, Vect value);
-    Vect (*get_position)(void *body);
-    Vect (*get_velocity)(void *body);
-    void (*arbiter_shapes)(void *arbiter, void **a, void **b);
-    void *(*shape_body)(void *shape);
-} Chipmunk;
-void use_chipmunk(const Chipmunk *functions);
-void set_positions(void *const *bodies, const double *xy, long n);
-void step_spaces(void *const *spaces, long n, long substeps, double dt);
-void read_motion(void *const *bodies, long n, double *out);
-typedef struct { long n; void *const *bodies; long long *counts; } Counters;
-void count_first(void *arbiter, void *space, void *data);
-void count_both(void *arbiter, void *space, void *data);
-"""
+def _interface() -> str:
+    """The helper's declarations, as the C file states them (between its ``cdef`` markers)."""
+    text = _SOURCE.read_text()
+    begin, end = text.index("/* cdef: begin"), text.index("/* cdef: end */")
+    return text[text.index("*/", begin) + 2 : end]
+
 
 #: The table of Chipmunk functions the helper calls, by its field and Chipmunk's name.
 _FUNCTIONS = {
@@ -91,7 +79,7 @@ def _compile(target: Path) -> str | None:
 
 def _load():
     ffi = FFI()
-    ffi.cdef(_CDEF)
+    ffi.cdef(_interface())
     if os.environ.get("MARL_NO_HELPER"):
         return ffi, None, "MARL_NO_HELPER is set"
     tag = hashlib.sha256(_SOURCE.read_bytes() + platform.platform().encode() + sys.version.encode()).hexdigest()[:16]
