@@ -180,6 +180,8 @@ class Arena:
         self._catching_up = True  # False while drive_with_velocity(catch_up=False) holds the drives' bias at 0
         self._agent_masses: list[float] = []
         self._pins: list[tuple[int, tuple[float, float]]] = []  # (agent, where its control body is parked)
+        #: Counts every pin_agents / unpin_agents call (a batch refreshes its copy of the pins when it moves).
+        self.pins_version = 0
         self._rigid_pins = False
         self._rigid_boxes: set[int] = set()
         self.static_boxes = self._static_boxes(plan, walls)
@@ -368,6 +370,7 @@ class Arena:
         mass is undefined).
         """
         self.unpin_agents()
+        self.pins_version += 1
         for i in indices:
             self.drives[i].max_force = math.inf
         self._pins = [(i, tuple(self.bodies[i].position)) for i in indices]
@@ -381,6 +384,7 @@ class Arena:
 
     def unpin_agents(self) -> None:
         """Give every pinned agent its own drive force back and let its control body move again."""
+        self.pins_version += 1
         for i, _ in self._pins:
             self.drives[i].max_force = self._max_forces[i]
             if self._rigid_pins:
@@ -566,32 +570,41 @@ class Arena:
                 space._locked = False
         space._removed_shapes.clear()
 
-    def raw_drive_ready(self) -> bool:
-        """True when parking control bodies and stepping need none of pymunk's Python layer:
-        nothing waits to be checked, added or removed, no post-step callback, no pinned agent,
-        and the drives are position drives (:meth:`drive_to`'s state). Then Chipmunk's own
-        ``cpBodySetPosition`` and ``cpSpaceStep`` do exactly what :meth:`drive_to` and
-        :meth:`step` do (:mod:`marl.batch_physics` calls them from C)."""
+    def raw_drive_ready(self, velocity: bool = False) -> bool:
+        """True when driving and stepping need none of pymunk's Python layer: nothing waits to be
+        checked, added or removed and no post-step callback; for the position drive
+        (:meth:`drive_to`) no pinned agent and control bodies at rest, for the velocity drive
+        (:meth:`drive_with_velocity` with ``catch_up=True``) pins are fine (the C loop holds them
+        too). Then Chipmunk's own functions do exactly what those methods and :meth:`step` do
+        (:mod:`marl.batch_physics` calls them from C)."""
         space = self.space
-        return not (
-            space._bodies_to_check or space._add_later or space._remove_later or space._post_step_callbacks
-            or self._pins or self._controls_moving or not self._catching_up
-        )  # fmt: skip
+        if space._bodies_to_check or space._add_later or space._remove_later or space._post_step_callbacks:
+            return False
+        if not self._catching_up:
+            return False
+        return velocity or not (self._pins or self._controls_moving)
 
     @staticmethod
-    def begin_raw_steps(arenas: list["Arena"]) -> list[bool]:
+    def begin_raw_steps(arenas: list["Arena"], velocity: bool = False) -> list[bool]:
         """For each arena, whether it is :meth:`raw_drive_ready`; those that are and have Python
         collision callbacks are locked as ``Space.step`` locks a space while Chipmunk steps (a
         callback then defers additions). Arenas counting collisions in C have none."""
-        ready = [
-            not (a.space._bodies_to_check or a.space._add_later or a.space._remove_later or a.space._post_step_callbacks
-                 or a._pins or a._controls_moving or not a._catching_up)
-            for a in arenas
-        ]  # raw_drive_ready() of each, inline: this runs every env step of every arena  # fmt: skip
+        ready = [arena.raw_drive_ready(velocity) for arena in arenas]
         for arena, raw in zip(arenas, ready):
             if raw and arena.space._handlers:  # only a Python callback could touch the space meanwhile
                 arena.space._locked = True
         return ready
+
+    @staticmethod
+    def mark_velocity_driven(arenas: list["Arena"], driven: list[bool]) -> None:
+        """Record that C drove these arenas' control bodies with velocities (:meth:`drive_with_velocity`'s state)."""
+        for arena, yes in zip(arenas, driven):
+            if yes:
+                arena._controls_moving = True
+
+    def pin_table(self) -> list[tuple[int, tuple[float, float]]]:
+        """The pinned agents and where each is held: (index, (x, y)); :attr:`pins_version` counts changes."""
+        return list(self._pins)
 
     @staticmethod
     def end_raw_steps(arenas: list["Arena"], ready: list[bool]) -> None:

@@ -16,6 +16,8 @@ typedef struct {
     Vect (*get_velocity)(void *body);
     void (*arbiter_shapes)(void *arbiter, void **a, void **b);
     void *(*shape_body)(void *shape);
+    void (*set_velocity)(void *body, Vect value);
+    double (*get_angle)(void *body);
 } Chipmunk;
 
 /* An arena's agents (their bodies) and the collisions each has begun. */
@@ -29,6 +31,9 @@ void use_chipmunk(const Chipmunk *functions);
 void set_positions(void *const *bodies, const double *xy, long n);
 void step_spaces(void *const *spaces, long n, long substeps, double dt);
 void read_motion(void *const *bodies, long n, double *out);
+void drive_velocities(void *const *bodies, void *const *controls, const double *v, const unsigned char *hold,
+                      const double *held, long n);
+void read_states(void *const *bodies, long n, double *out);
 void count_first(void *arbiter, void *space, void *data);
 void count_both(void *arbiter, void *space, void *data);
 /* cdef: end */
@@ -63,6 +68,36 @@ void read_motion(void *const *bodies, long n, double *out) {
         out[4 * i + 1] = p.y;
         out[4 * i + 2] = v.x;
         out[4 * i + 3] = v.y;
+    }
+}
+
+/* Each of the n control bodies to its agent's position, moving at (v[2i], v[2i+1]); where hold[i],
+ * parked at (held[2i], held[2i+1]) at rest instead (Arena.drive_with_velocity, then its pins). */
+void drive_velocities(void *const *bodies, void *const *controls, const double *v, const unsigned char *hold,
+                      const double *held, long n) {
+    for (long i = 0; i < n; i++) {
+        cp.set_position(controls[i], cp.get_position(bodies[i]));
+        Vect velocity = {v[2 * i], v[2 * i + 1]};
+        cp.set_velocity(controls[i], velocity);
+        if (hold[i]) {
+            Vect at = {held[2 * i], held[2 * i + 1]};
+            Vect rest = {0.0, 0.0};
+            cp.set_position(controls[i], at);
+            cp.set_velocity(controls[i], rest);
+        }
+    }
+}
+
+/* out[5i .. 5i+4] = x, y, vx, vy, angle of body i, for each of the n bodies (Arena.body_states' rows). */
+void read_states(void *const *bodies, long n, double *out) {
+    for (long i = 0; i < n; i++) {
+        Vect p = cp.get_position(bodies[i]);
+        Vect v = cp.get_velocity(bodies[i]);
+        out[5 * i] = p.x;
+        out[5 * i + 1] = p.y;
+        out[5 * i + 2] = v.x;
+        out[5 * i + 3] = v.y;
+        out[5 * i + 4] = cp.get_angle(bodies[i]);
     }
 }
 

@@ -49,6 +49,8 @@ _FUNCTIONS = {
     "get_velocity": "cpBodyGetVelocity",
     "arbiter_shapes": "cpArbiterGetShapes",
     "shape_body": "cpShapeGetBody",
+    "set_velocity": "cpBodySetVelocity",
+    "get_angle": "cpBodyGetAngle",
 }
 
 
@@ -93,9 +95,10 @@ def _load():
     except OSError as error:
         return ffi, None, f"could not load {target}: {error}"
     table = ffi.new("Chipmunk *")
+    types = dict(ffi.typeof("Chipmunk").fields)
     for field, name in _FUNCTIONS.items():
         address = int(pymunk_ffi.cast("uintptr_t", pymunk_ffi.addressof(_chipmunk, name)))
-        setattr(table, field, ffi.cast(ffi.typeof(table[0]).fields[list(_FUNCTIONS).index(field)][1].type, address))
+        setattr(table, field, ffi.cast(types[field].type, address))
     lib.use_chipmunk(table)
     return ffi, lib, None
 

@@ -6,7 +6,7 @@ the seekers frozen in preparation, the box movement of the preparation phase, th
 sees a hider, who is out of the play area, the rewards and the emergence counters, the
 observation array (one call of :data:`envs.hide_and_seek.kernels.observations`) and the
 ``state()`` rows. What belongs to one arena stays per arena: its
-Pymunk space (the drive, the substeps, one batched state read), and the grab and lock rules
+Pymunk space (driven, stepped and read for all arenas at once by :class:`marl.batch_physics.BatchPhysics`), and the grab and lock rules
 (:mod:`envs.hide_and_seek.tools`, which make and break Pymunk joints), run only in the arenas
 where they can do something: an agent sees a box it may reach, holds one it lets go, or is
 unlocking; elsewhere they would change nothing.
@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from marl import kernels
+from marl.batch_physics import BatchPhysics
 from envs.hide_and_seek import kernels as observation_kernels
 from envs.hide_and_seek.actions import IDLE, drive_velocities
 from envs.hide_and_seek.observations import global_states
@@ -44,6 +45,7 @@ class HideAndSeekBatch:
         cfg = self.cfg
         self.K, self.N, self.B = len(envs), cfg.n_agents, cfg.n_boxes
         K, N, B = self.K, self.N, self.B
+        self.physics = BatchPhysics(K, N, n_boxes=B)  # every arena's drive, substeps and state read in C
         self.is_hider = first._is_hider
         self.seekers = ~self.is_hider
         self.headings = np.zeros((K, N))
@@ -89,6 +91,7 @@ class HideAndSeekBatch:
         env = self.envs[k]
         n, b = self.N, self.B
         rows = slice(k * n, (k + 1) * n)
+        self.physics.bind(k, env.arena)
         self.headings[k] = env._headings
         self.agent_state[k] = env._agent_state
         self.box_state[k] = env._box_state
@@ -144,11 +147,9 @@ class HideAndSeekBatch:
         self._use_tools(commands)
         velocities = drive_velocities(commands, self.first._spec.max_speed)
         moved_before = self.box_state[prep, :, :2].copy() if prep.any() else None
-        for env, v, agents, boxes in zip(self.envs, velocities, self.agent_state, self.box_state):
-            arena = env.arena
-            arena.drive_with_velocity(v)  # pinned seekers stay put
-            arena.step(cfg.substeps)
-            agents[:], boxes[:] = arena.body_states()
+        self.physics.drive_with_velocity(velocities.reshape(K * N, 2), cfg.substeps)  # pinned seekers stay put
+        states = self.physics.read_states()
+        self.agent_state[:], self.box_state[:] = states[:, :N], states[:, N:]
         self.step_count += 1
         if moved_before is not None:
             self._prep_bookkeeping(prep, moved_before)
