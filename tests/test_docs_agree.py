@@ -38,7 +38,7 @@ def test_eval_episodes_default_matches_the_readme_table():
 def test_benchmarks_quote_the_sb3_figure_of_their_own_learning_table():
     text = read("docs/benchmarks.md")
     learning = re.search(r"\| ppo \| [\d,]+ \| [\d.]+ \| \d+% \| \d+ \| ([\d,]+) \|", text).group(1)
-    quoted = re.search(r"SB3 PPO on today's defaults, the batched env with 16 arenas:\s+([\d,]+) agent-steps\s+per CPU-second", text).group(1)
+    quoted = re.search(r"SB3 PPO on today's defaults, the batched env with 32 arenas:\s+([\d,]+) agent-steps\s+per CPU-second", text).group(1)
     assert quoted == learning
 
 
