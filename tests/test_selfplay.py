@@ -388,3 +388,32 @@ def test_an_evaluation_rows_figures_do_not_hang_on_the_rows_before_it(monkeypatc
     assert "trained vs chasing" in every and "trained vs chasing" not in fewer
     assert set(fewer) == set(every) - {"trained vs chasing"}
     assert all(fewer[name] == every[name] for name in fewer)
+
+
+def test_team_networks_run_each_teams_layers_on_its_own_rows_with_the_masked_sums_numbers():
+    """Routing rows to their team's layers gives the numbers of running both and masking (the
+    module docstring's latent vector), and the same gradients up to summation order."""
+    import torch
+
+    from policies.hide_and_seek.team_networks import team_split_mlp_class
+
+    torch.manual_seed(0)
+    mlp = team_split_mlp_class()(12, [16, 16], torch.nn.Tanh, "cpu", 3)
+    x = torch.randn(50, 12)
+    x[:, 3] = (torch.rand(50) > 0.5).float()
+
+    def masked(forward):
+        flag = x[:, 3:4]
+        return torch.cat([flag * forward(mlp.teams[0]), (1.0 - flag) * forward(mlp.teams[1])], dim=1)
+
+    routed = (mlp.forward_actor(x), mlp.forward_critic(x))
+    reference = (masked(lambda team: team.forward_actor(x)), masked(lambda team: team.forward_critic(x)))
+    for got, expected in zip(routed, reference):
+        assert torch.equal(got, expected)
+    loss = lambda outputs: outputs[0].sum() + outputs[1].pow(2).sum()  # noqa: E731
+    for got, expected in zip(torch.autograd.grad(loss(routed), list(mlp.parameters())),
+                             torch.autograd.grad(loss(reference), list(mlp.parameters()))):  # fmt: skip
+        torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-5)
+    only_hiders = x.clone()
+    only_hiders[:, 3] = 1.0  # a batch of one team: the other's layers see no row
+    assert torch.equal(mlp.forward_actor(only_hiders)[:, 16:], torch.zeros(50, 16))

@@ -14,6 +14,15 @@ the same trajectory, collisions and all (the arena's collision counters run, as 
   (:meth:`marl.arena.Arena.body_states`), which any step must make to decide arrivals;
 - ``empty``: the same calls on spaces without bodies (the cost of the calls themselves).
 
+Hide-and-seek (:func:`measure_hide_and_seek`): the same for its velocity drive. The vector env
+plays seeded random moves and turns with no grab and no lock (a replay cannot rebuild the
+joints the tools make) and no preparation phase (no pinned seekers), every drive velocity is
+recorded, and arenas built by ``parallel_env(...).reset(seed=s + k)`` (the arena k starts from)
+replay them: ``cpBodySetPosition`` of each control body to its agent's position and
+``cpBodySetVelocity`` for every agent, ``cpSpaceStep`` for every substep. The env's own rate
+is measured on the same actions, and on the default game (``env_default``: preparation,
+pins, random grabs and locks).
+
 Every figure is CPU time of this process (``time.process_time``), best of ``repeats``.
 """
 
@@ -122,3 +131,87 @@ def measure(kwargs: dict, arenas: int, steps: int, repeats: int = 3) -> dict:
             best[name] = max(best.get(name, 0.0), agent_steps / seconds)
         vec.close()
     return best
+
+
+def measure_hide_and_seek(arenas: int, steps: int, repeats: int = 3, seed: int = 0) -> dict:
+    """Agent-steps per CPU-second of ``hide_and_seek_v1.vector_env(arenas)`` and of its physics floor."""
+    from envs import hide_and_seek_v1
+
+    kwargs = {"prep_fraction": 0.0, "max_cycles": steps + 1}
+    best = {}
+    for _ in range(repeats):
+        vec = hide_and_seek_v1.vector_env(num_envs=arenas, **kwargs)
+        physics = vec._batch.physics
+        drives = []
+        original = BatchPhysics.drive_with_velocity
+
+        def recording(self, velocities, substeps):
+            drives.append((np.array(velocities, dtype=np.float64), int(substeps)))
+            return original(self, velocities, substeps)
+
+        physics.drive_with_velocity = recording.__get__(physics)
+        vec.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        nvec = vec.single_action_space.nvec
+        actions = rng.integers(0, nvec, (steps, vec.num_envs, len(nvec)))
+        actions[..., 3:] = 0  # no grab, no lock
+        t0 = time.process_time()
+        for a in actions:
+            vec.step(a)
+        env_seconds = time.process_time() - t0
+        final = np.concatenate([physics.read_states()[k, : vec.agents_per_arena, :2] for k in range(arenas)])
+        default = hide_and_seek_v1.vector_env(num_envs=arenas)
+        default.reset(seed=seed)
+        default_actions = rng.integers(0, nvec, (steps, default.num_envs, len(nvec)))
+        t0 = time.process_time()
+        for a in default_actions:
+            default.step(a)
+        default_seconds = time.process_time() - t0
+        agent_steps = steps * vec.num_envs
+        timed = {"vector_env_recorded": env_seconds, "env_default": default_seconds}
+        for name, empty in (("floor", False), ("empty", True)):
+            seconds, replayed = _replay_velocities(hide_and_seek_v1, kwargs, arenas, seed, drives, empty)
+            if replayed is not None and not np.array_equal(replayed, final):
+                raise RuntimeError(f"the hide-and-seek {name} replay did not play the env's trajectory to the bit")
+            timed[name] = seconds
+        for name, seconds in timed.items():
+            best[name] = max(best.get(name, 0.0), agent_steps / seconds)
+        vec.close()
+        default.close()
+    return best
+
+
+def _replay_velocities(module, kwargs: dict, arenas: int, seed: int, drives, empty: bool):
+    """CPU seconds of replaying the recorded drive velocities into arena-k-at-reset copies; their final positions."""
+    envs = [module.parallel_env(**kwargs) for _ in range(arenas)]
+    for k, env in enumerate(envs):
+        env.reset(seed=seed + k)
+    worlds = [env.arena for env in envs]
+    n = len(worlds[0].bodies)
+    keep = [pymunk.Space() for _ in worlds] if empty else [arena.space for arena in worlds]
+    spaces = [space._space for space in keep]
+    bodies = [[b._body for b in arena.bodies] for arena in worlds]
+    controls = [[c._body for c in arena.controls] for arena in worlds]
+    dt = worlds[0].dt
+    set_position, get_position = chipmunk.cpBodySetPosition, chipmunk.cpBodyGetPosition
+    set_velocity, space_step = chipmunk.cpBodySetVelocity, chipmunk.cpSpaceStep
+    first, first_substeps = drives[0]
+    for k, space in enumerate(keep):  # the first step through Space.step (pymunk checks the new bodies), untimed
+        for body, control, v in zip(bodies[k], controls[k], first[k * n : (k + 1) * n].tolist()):
+            set_position(control, get_position(body))
+            set_velocity(control, v)
+        space.step(dt)
+        for _ in range(first_substeps - 1):
+            space_step(spaces[k], dt)
+    rows = [[velocities[k * n : (k + 1) * n].tolist() for k in range(arenas)] for velocities, _ in drives[1:]]
+    t0 = time.process_time()
+    for (_, substeps), per_arena in zip(drives[1:], rows):
+        for k, space in enumerate(spaces):
+            for body, control, v in zip(bodies[k], controls[k], per_arena[k]):
+                set_position(control, get_position(body))
+                set_velocity(control, v)
+            for _ in range(substeps):
+                space_step(space, dt)
+    seconds = time.process_time() - t0
+    final = None if empty else np.concatenate([arena.body_states()[0][:, :2] for arena in worlds])
+    return seconds * len(drives) / max(len(drives) - 1, 1), final

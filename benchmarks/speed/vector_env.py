@@ -2,8 +2,9 @@
 
 Env alone (seeded random actions, what a learner sees through SB3's ``VecEnv``):
 
-- ``floor`` (warehouse cases): the vector env's own drive targets replayed through bare
-  Chipmunk calls into fresh arenas, the work no step of this design can skip
+- ``floor`` (warehouse cases, and hide_and_seek_v1's): the vector env's own drive targets
+  (hide-and-seek: drive velocities, with moves and turns only) replayed through bare Chipmunk
+  calls into fresh arenas, the work no step of this design can skip
   (:mod:`benchmarks.speed.physics_floor`); every other figure is also printed as a
   fraction of it;
 
@@ -44,6 +45,7 @@ from envs import hide_and_seek_v0, hide_and_seek_v1, warehouse_v0
 from marl import chipmunk_helper
 from marl.files import write_atomic
 from physics_floor import measure as measure_floor  # a sibling: the script's folder is on sys.path
+from physics_floor import measure_hide_and_seek as measure_hide_and_seek_floor
 
 CASES = {
     "warehouse garment, 4 robots, 16 arenas": (warehouse_v0, {"layout": "garment", "n_robots": 4}, 16),
@@ -150,6 +152,10 @@ def main(argv: list[str] | None = None) -> int:
         if module is warehouse_v0:
             floor = measure_floor(kwargs, arenas, steps, args.repeats)
             row.update(floor=floor["floor"], floor_with_reads=floor["floor_with_reads"],
+                       of_floor={kind: rates[kind] / floor["floor"] for kind in ("batched", "supersuit")})  # fmt: skip
+        elif module is hide_and_seek_v1:  # its floor: moves and turns only, no preparation (physics_floor.py)
+            floor = measure_hide_and_seek_floor(arenas, steps, args.repeats)
+            row.update(floor=floor["floor"], batched_moves_only=floor["vector_env_recorded"],
                        of_floor={kind: rates[kind] / floor["floor"] for kind in ("batched", "supersuit")})  # fmt: skip
         rows.append(row)
         floor_note = f"  floor {row['floor']:>9,.0f}: batched {row['of_floor']['batched']:.2f} of it" if "floor" in row else ""

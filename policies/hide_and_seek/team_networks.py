@@ -8,7 +8,9 @@ its own actor and critic hidden layers. Its latent vector is
     [flag * hider_layers(x),  (1 - flag) * seeker_layers(x)]
 
 with ``flag`` the observation's team feature (1 for a hider, 0 for a seeker), so a
-sample's gradient reaches only its own team's layers; the output layers that SB3 puts on
+sample's gradient reaches only its own team's layers (each team's layers run only on its own
+rows, the other half of the latent vector left at zero: the same numbers as running both and
+masking, at half the cost); the output layers that SB3 puts on
 top (action logits, value) read that concatenation, so their weights split the same
 way and only their biases are shared. It is a drop-in for SB3's ``MlpExtractor``:
 :class:`policies.hide_and_seek.selfplay.StateCriticPolicy` uses it when given ``team_feature``
@@ -38,17 +40,27 @@ def team_split_mlp_class():
             self.latent_dim_pi = 2 * self.teams[0].latent_dim_pi
             self.latent_dim_vf = 2 * self.teams[0].latent_dim_vf
 
-        def _split(self, features, outputs):
+        def _split(self, features, forward):
+            """[flag * forward(hiders' layers), (1 - flag) * forward(seekers' layers)], each team's
+            layers run on its own rows only (the masked half is 0 either way)."""
             flag = features[:, self.team_feature : self.team_feature + 1]
-            return torch.cat([flag * outputs[0], (1.0 - flag) * outputs[1]], dim=1)
+            hider = flag[:, 0] > 0.5
+            rows = (hider.nonzero(as_tuple=True)[0], (~hider).nonzero(as_tuple=True)[0])
+            weights = (flag, 1.0 - flag)
+            parts = [forward(team, features[r]) * w[r] for team, r, w in zip(self.teams, rows, weights)]
+            width = parts[0].shape[1]
+            latent = features.new_zeros((len(features), 2 * width))
+            latent[rows[0], :width] = parts[0]
+            latent[rows[1], width:] = parts[1]
+            return latent
 
         def forward(self, features):
             return self.forward_actor(features), self.forward_critic(features)
 
         def forward_actor(self, features):
-            return self._split(features, [team.forward_actor(features) for team in self.teams])
+            return self._split(features, lambda team, x: team.forward_actor(x))
 
         def forward_critic(self, features):
-            return self._split(features, [team.forward_critic(features) for team in self.teams])
+            return self._split(features, lambda team, x: team.forward_critic(x))
 
     return TeamSplitMlp
