@@ -36,6 +36,10 @@ from pettingzoo import ParallelEnv
 
 from marl.validation import check_seed
 
+#: The reset option PettingZoo's ``parallel_api_test`` / ``api_test`` pass (``{"options": 1}``)
+#: to check that ``reset`` takes ``options``; envs accept and ignore it, and refuse other unknown keys.
+PETTINGZOO_PROBE = "options"
+
 
 @dataclass(frozen=True)
 class ObservationLayout:
@@ -125,14 +129,35 @@ class SharedSpacesEnv(ParallelEnv):
             raise ValueError(f"{unknown[0]}: not a keyword of this env; its keywords are {known}")
         return config_class(**kwargs)
 
-    @staticmethod
-    def _options_dict(options) -> dict:
-        """A copy of ``reset``'s ``options`` (``{}`` for None); a ValueError for anything but a dict."""
+    #: The keys ``reset(options=...)`` understands; a subclass lists its own.
+    reset_options: tuple[str, ...] = ()
+
+    @classmethod
+    def _options_dict(cls, options) -> dict:
+        """A copy of ``reset``'s ``options`` (``{}`` for None); a ValueError for anything but a
+        dict, or for a key the env does not list in ``reset_options`` (a typo must not leave an
+        option unset silently). The one exception is PettingZoo's API-test probe
+        ``{"options": 1}`` (:data:`PETTINGZOO_PROBE`), which every env must accept and ignore."""
         if options is None:
             return {}
         if not isinstance(options, dict):
             raise ValueError(f"options: must be a dict (or None), got {type(options).__name__} {options!r}")
+        for key in options:
+            if key not in cls.reset_options and key != PETTINGZOO_PROBE:
+                raise ValueError(f"options: {key!r} is not an option of this env; its options are {list(cls.reset_options)}")
         return dict(options)
+
+    def _check_options(self, options) -> dict:
+        """``options`` checked whole (keys and values) without changing the env: what ``reset``
+        and :meth:`envs.vector.ArenaVectorEnv.set_options` call before anything else. A
+        subclass extends it with the checks of its values."""
+        return self._options_dict(options)
+
+    def _checked_knob(self, name: str, value):
+        """``value`` for the curriculum knob ``name`` (one the env lists in ``knobs``), checked
+        without setting it, so that :meth:`envs.vector.ArenaVectorEnv.set_knobs` can check
+        every value before it sets any. An env with knobs overrides it."""
+        return value
 
     def _seed_rng(self, seed) -> None:
         """Start the env's one random stream from ``seed``, or keep it going when ``seed`` is None."""

@@ -45,7 +45,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from marl.validation import check_integer_at_least, check_seed
+from marl.validation import check_integer_at_least, check_seed, is_number
 
 
 class ArenaVectorEnv(VectorEnv):
@@ -97,10 +97,10 @@ class ArenaVectorEnv(VectorEnv):
         return self.envs[0].config
 
     def set_options(self, options: dict | None) -> None:
-        """The ``options`` every later reset of every arena passes to the env (None: none)."""
-        if options is not None and not isinstance(options, dict):
-            raise ValueError(f"options: must be a dict or None, got {type(options).__name__}")
-        self._options = options
+        """The ``options`` every later reset of every arena passes to the env (None: none).
+        They are checked here, whole, by the env's own ``_check_options`` (the same errors as
+        its ``reset``): a bad key or value raises and leaves the options as they were."""
+        self._options = None if options is None else self.envs[0]._check_options(options)
 
     def _slots(self, k: int) -> slice:
         n = self.agents_per_arena
@@ -110,7 +110,7 @@ class ArenaVectorEnv(VectorEnv):
         """Reset every arena: arena k with seed ``seed + k`` (or ``seed[k]``; None continues its stream)."""
         seeds = self._seeds(seed)
         if options is not None:
-            self.set_options(options)
+            self.set_options(options)  # (checked before any arena changes)
         for k, env in enumerate(self.envs):
             self._reset_arena(k, env, seeds[k])
         self._returns[:] = 0.0
@@ -118,13 +118,20 @@ class ArenaVectorEnv(VectorEnv):
         return self._obs.copy(), {}
 
     def _seeds(self, seed) -> list:
-        if seed is None or isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seed = check_seed(seed)
-            return [None if seed is None else seed + k for k in range(self.num_arenas)]
+        """One seed (or None) per arena from ``reset``'s ``seed``: None, an int >= 0, or a list /
+        tuple / 1-d integer array of one such seed per arena; anything else (a float, a str)
+        a ValueError naming ``seed``."""
+        what = f"None, an integer >= 0, or a sequence of {self.num_arenas} such seeds (one per arena)"
+        if seed is None or is_number(seed, integer=True):
+            if seed is not None and seed < 0:
+                raise ValueError(f"seed: must be {what}, got {seed!r}")
+            return [None if seed is None else int(seed) + k for k in range(self.num_arenas)]
+        if not isinstance(seed, (list, tuple, np.ndarray)) or np.ndim(seed) != 1:
+            raise ValueError(f"seed: must be {what}, got {type(seed).__name__} {seed!r}")
         seeds = list(seed)
         if len(seeds) != self.num_arenas:
             raise ValueError(f"seed: need one seed per arena ({self.num_arenas}), got {len(seeds)}")
-        return [check_seed(s) for s in seeds]
+        return [check_seed(s, name=f"seed[{k}]") for k, s in enumerate(seeds)]
 
     def set_knobs(self, knobs: dict, arenas=None) -> None:
         """Set curriculum knobs (names the env lists in ``knobs``) on every arena, or on ``arenas``
@@ -133,18 +140,30 @@ class ArenaVectorEnv(VectorEnv):
         if not isinstance(knobs, dict):
             raise ValueError(f"knobs: must be a dict from knob name to value, got {type(knobs).__name__}")
         allowed = self._knob_names
-        chosen = list(range(self.num_arenas)) if arenas is None else [int(k) for k in arenas]
-        for k in chosen:
-            if not 0 <= k < self.num_arenas:
-                raise ValueError(f"arenas: every index must lie in [0, {self.num_arenas - 1}], got {k}")
+        chosen = self._arena_indices(arenas)
+        plan = []  # (arena, knob, value): every value checked before any arena changes
         for name, value in knobs.items():
             if name not in allowed:
                 raise ValueError(f"knobs: {name!r} is not a knob of this env; its knobs are {list(allowed)}")
             values = list(value) if isinstance(value, (list, tuple, np.ndarray)) else [value] * len(chosen)
             if len(values) != len(chosen):
                 raise ValueError(f"knobs[{name!r}]: need one value per arena chosen ({len(chosen)}), got {len(values)}")
-            for k, v in zip(chosen, values):
-                setattr(self.envs[k], name, v)
+            plan += [(k, name, v) for k, v in zip(chosen, values)]
+        checked = [(k, name, self.envs[k]._checked_knob(name, v)) for k, name, v in plan]
+        for k, name, v in checked:
+            setattr(self.envs[k], name, v)
+
+    def _arena_indices(self, arenas) -> list[int]:
+        """``set_knobs``'s ``arenas`` (None: all) as a list of arena indices, each an integer in range."""
+        if arenas is None:
+            return list(range(self.num_arenas))
+        last = self.num_arenas - 1
+        if not isinstance(arenas, (list, tuple, range, np.ndarray)) or np.ndim(arenas) != 1:
+            raise ValueError(f"arenas: must be None or a sequence of arena indices (integers in [0, {last}]), got {arenas!r}")
+        for k in arenas:
+            if not is_number(k, integer=True) or not 0 <= k <= last:
+                raise ValueError(f"arenas: every index must be an integer in [0, {last}], got {k!r}")
+        return [int(k) for k in arenas]
 
     def knob_values(self, name: str) -> list:
         """The knob ``name`` of every arena, in arena order."""

@@ -348,13 +348,40 @@ def test_bad_action_dicts_are_refused_in_one_wording(version):
 
 
 @pytest.mark.parametrize("version", each_version())
-def test_reset_options_that_are_not_a_dict_are_refused_in_one_wording(version, request):
-    if version.startswith("envs.hide_and_seek"):
-        request.applymarker(pytest.mark.xfail(strict=True, reason="hide-and-seek words it \"options: must be None or a dict, got 'x'\""))
+def test_reset_options_that_are_not_a_dict_are_refused_in_one_wording(version):
     env = load(version).parallel_env(**SHORT)
     with pytest.raises(ValueError) as error:
         env.reset(seed=0, options="x")
     assert str(error.value) == "options: must be a dict (or None), got str 'x'"
+
+
+@pytest.mark.parametrize("version", each_version())
+def test_unknown_reset_options_are_refused_and_change_nothing(version):
+    """A typo in ``reset(options=...)`` (or ``set_options``) raises naming the key and the env's
+    options, in ``set_knobs``'s wording, before the env changes: the episode under way goes on as
+    its untouched twin's does. PettingZoo's probe ``{"options": 1}`` is accepted."""
+    module = load(version)
+    env, twin = module.parallel_env(**SHORT), module.parallel_env(**SHORT)
+    env.reset(seed=0)
+    twin.reset(seed=0)
+    options = list(type(env).reset_options)
+    with pytest.raises(ValueError) as error:
+        env.reset(seed=1, options={"box_at_door_probabilty": 0.5})
+    assert str(error.value) == f"options: 'box_at_door_probabilty' is not an option of this env; its options are {options}"
+    actions = actions_for(env, env.possible_agents)
+    mine, theirs = env.step(actions)[0], twin.step(actions)[0]
+    assert all(mine[a].tobytes() == theirs[a].tobytes() for a in env.possible_agents)
+    env.reset(seed=0, options={"options": 1})
+    if hasattr(module, "vector_env"):
+        vec = module.vector_env(num_envs=2, **SHORT)
+        first, _ = vec.reset(seed=0)
+        for bad, message in (({"box_at_door_probabilty": 0.5}, str(error.value)), ("x", "options: must be a dict (or None), got str 'x'")):
+            for call in (lambda: vec.set_options(bad), lambda: vec.reset(seed=1, options=bad)):
+                with pytest.raises(ValueError) as error:
+                    call()
+                assert str(error.value) == message
+        assert vec._options is None  # unchanged by the refusals, and so are the arenas:
+        assert vec.reset(seed=0)[0].tobytes() == first.tobytes()
 
 
 # --- planted violations: the checks can fail ---------------------------------------------------------

@@ -1,5 +1,5 @@
 """hide-and-seek's reset options: agents and boxes placed where asked, the curriculum's probability
-set for the episode (and settable between episodes), unknown keys ignored; bad options refused,
+set for the episode (and settable between episodes); unknown keys and bad options refused,
 naming the option, the agent and what is allowed."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ def test_options_place_agents_and_boxes_and_set_the_curriculum():
     env = hide_and_seek_v1.parallel_env(n_hiders=1, n_seekers=1, n_boxes=1)
     env.reset(seed=0, options={"agent_positions": {"seeker_0": (8.5, 9.5)}, "agent_headings": {"seeker_0": 1.0},
                                "box_positions": [[9.0, 3.0]], "box_angles": [0.5], "box_at_door_probability": 0.75,
-                               "unknown key": "ignored"})
+                               "options": 1})  # PettingZoo's API-test probe, accepted and ignored
     np.testing.assert_allclose(env._positions[1], [8.5, 9.5], atol=1e-9)
     np.testing.assert_allclose(env._headings[1], 1.0)
     np.testing.assert_allclose(env._box_pos[0], [9.0, 3.0], atol=1e-9)
@@ -30,7 +30,10 @@ def test_options_place_agents_and_boxes_and_set_the_curriculum():
 
 
 @pytest.mark.parametrize("options, message", [
-    ("x", "options: must be None or a dict, got 'x'"),
+    ("x", "options: must be a dict (or None), got str 'x'"),
+    ({"box_at_door_probabilty": 0.5}, "options: 'box_at_door_probabilty' is not an option of this env; its options are "
+     "['agent_positions', 'agent_headings', 'box_positions', 'box_angles', 'box_at_door_probability', 'hider_room_probability', "
+     "'fort_bonus', 'box_door_distance', 'box_door_min_distance', 'door_shaping', 'hider_behind_box_probability']"),
     ({"agent_positions": 3}, "options['agent_positions']: must be a dict from agent name to a value, got 3"),
     ({"agent_headings": [0.0]}, "options['agent_headings']: must be a dict from agent name to a value, got [0.0]"),
     ({"agent_positions": {"nobody": (1, 1)}}, "options['agent_positions']: unknown agent 'nobody'; agents are ['hider_0', 'seeker_0']"),

@@ -147,7 +147,7 @@ def test_knobs_are_set_per_arena_and_apply_from_the_next_episode():
         vec.set_knobs({"gravity": 1.0})
     with pytest.raises(ValueError, match=r"knobs\['box_at_door_probability'\]: need one value per arena chosen \(3\), got 2"):
         vec.set_knobs({"box_at_door_probability": [0.1, 0.2]})
-    with pytest.raises(ValueError, match=r"arenas: every index must lie in \[0, 2\], got 3"):
+    with pytest.raises(ValueError, match=r"arenas: every index must be an integer in \[0, 2\], got 3"):
         vec.set_knobs({"box_at_door_probability": 0.1}, arenas=[3])
     with pytest.raises(ValueError, match="box_at_door_probability: must"):
         vec.set_knobs({"box_at_door_probability": 1.5})
@@ -155,3 +155,34 @@ def test_knobs_are_set_per_arena_and_apply_from_the_next_episode():
         hide_and_seek_v1.vector_env(num_envs=1, with_state="yes")
     with pytest.raises(ValueError, match="with_state: needs an env with Box observations and a Box state_space"):
         ArenaVectorEnv(lambda: warehouse_v0.parallel_env(layout="tiny", n_robots=1), 1, with_state=True)
+
+
+def test_set_knobs_is_atomic_and_arenas_and_seeds_are_checked():
+    """A refused ``set_knobs`` sets nothing (a bad value after a good one included); ``arenas``
+    takes only integer indices in range; ``reset``'s ``seed`` is None, an int or one int per arena
+    (a float or a str is no sequence of seeds), and a refused reset leaves every arena as it was."""
+    vec = hide_and_seek_v1.vector_env(num_envs=2, max_cycles=4)
+    first, _ = vec.reset(seed=0)
+    with pytest.raises(ValueError) as error:
+        vec.set_knobs({"fort_bonus": 0.3, "box_at_door_probability": 9})
+    assert str(error.value) == "box_at_door_probability: must lie in [0.0, 1.0], got 9"
+    assert vec.knob_values("fort_bonus") == [0.0, 0.0]
+    for arenas, message in (([0.7], "arenas: every index must be an integer in [0, 1], got 0.7"),
+                            (["a"], "arenas: every index must be an integer in [0, 1], got 'a'"),
+                            ([True], "arenas: every index must be an integer in [0, 1], got True"),
+                            ([-1], "arenas: every index must be an integer in [0, 1], got -1"),
+                            (1, "arenas: must be None or a sequence of arena indices (integers in [0, 1]), got 1")):
+        with pytest.raises(ValueError) as error:
+            vec.set_knobs({"fort_bonus": 0.3}, arenas=arenas)
+        assert str(error.value) == message
+    assert vec.knob_values("fort_bonus") == [0.0, 0.0]
+    vec.set_knobs({"fort_bonus": [0.2, 0.1]}, arenas=np.array([1, 0]))
+    assert vec.knob_values("fort_bonus") == [0.1, 0.2]
+    what = "None, an integer >= 0, or a sequence of 2 such seeds (one per arena)"
+    for seed, message in ((1.5, f"seed: must be {what}, got float 1.5"), ("3", f"seed: must be {what}, got str '3'"),
+                          (-1, f"seed: must be {what}, got -1"), ([0, "a"], "seed[1]: must be None or an integer >= 0, got 'a'"),
+                          ([[0, 1]], f"seed: must be {what}, got list [[0, 1]]")):
+        with pytest.raises(ValueError) as error:
+            vec.reset(seed=seed)
+        assert str(error.value) == message
+    assert vec.reset(seed=[0, 1])[0].tobytes() == first.tobytes()

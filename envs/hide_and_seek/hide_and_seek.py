@@ -139,7 +139,8 @@ Arguments
     per box); any of the curriculum knobs (``knobs``: ``box_at_door_probability``,
     ``hider_room_probability``, ``fort_bonus``, ``box_door_distance``,
     ``box_door_min_distance``, ``door_shaping``, ``hider_behind_box_probability``) sets it from this episode on; unnamed
-    things keep their seeded random start; other keys are ignored.
+    things keep their seeded random start; any other key is refused, naming the
+    options there are (PettingZoo's API-test probe ``"options"`` aside).
 
 Version History
     v1: thin walls and planks, room spawns, the hold-to-unlock lock, rigid locks and
@@ -198,6 +199,9 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
     #: Curriculum knobs: attributes a training schedule may set between episodes
     #: (:meth:`envs.vector.ArenaVectorEnv.set_knobs`); each applies from the next reset.
     knobs = CURRICULUM_KNOBS
+
+    #: The keys of ``reset(options=...)`` (see the module docstring): placements and the knobs.
+    reset_options = ("agent_positions", "agent_headings", "box_positions", "box_angles", *CURRICULUM_KNOBS)
     #: Steps the arenas of a vector env together (:class:`envs.vector.ArenaVectorEnv`).
     batch_stepper = HideAndSeekBatch
     metadata = {
@@ -260,6 +264,10 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
         """The observation's fields by name (the table of the module docstring)."""
         return self._observer.layout
 
+    def _checked_knob(self, name: str, value) -> float:
+        """``value`` for the knob ``name``, checked as its setter checks it (a ValueError naming it)."""
+        return check_knob(name, value, self.config.box_spawn)
+
     box_at_door_probability = _knob("box_at_door_probability", "The door curriculum knob (see the config)")
     hider_room_probability = _knob("hider_room_probability", "The hiders-in-the-room curriculum knob (see the config)")
     fort_bonus = _knob("fort_bonus", "The hiders' reward for a fort at the end of preparation (see the config)")
@@ -272,9 +280,9 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         """Start a new episode (a fresh plan for ``layout="rooms"``); see the module docstring for ``options``."""
+        options = self._check_options(options)
         self._seed_rng(seed)
         cfg = self.config
-        options = self._check_options(options)
         for knob in CURRICULUM_KNOBS:
             if knob in options:
                 self._knob_values[knob] = float(options[knob])  # checked by _check_options
@@ -334,10 +342,8 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
         return self._observe(), self._infos()
 
     def _check_options(self, options: dict | None) -> dict:
-        # Other keys are ignored (PettingZoo's API tests pass one of their own).
-        if options is not None and not isinstance(options, dict):
-            raise ValueError(f"options: must be None or a dict, got {options!r}")
-        options = dict(options or {})
+        """``reset``'s options checked whole (keys, then each value) with the env unchanged."""
+        options = self._options_dict(options)
         cfg = self.config
         for key, shape, what in (("agent_positions", (2,), "a finite (x, y) pair"), ("agent_headings", (), "a finite number")):
             if key in options:

@@ -18,10 +18,23 @@ from marl.floorplan import FloorPlan
 from marl.validation import is_number
 
 
-def start_state(options: dict, plan: FloorPlan, n_robots: int, rng: np.random.Generator):
-    """``(cells, loaded)``: a (row, col) per robot and a bool per robot."""
+def check_start_options(options: dict, plan: FloorPlan, n_robots: int) -> dict:
+    """``options`` with ``start_cells`` / ``loaded`` (where given) checked and normalised (a list of
+    int pairs, a list of bools); a ValueError naming the option otherwise. Uses no randomness,
+    so a reset checks its options before it changes anything."""
+    options = dict(options)
     if "start_cells" in options:
-        cells = start_cells(options["start_cells"], plan, n_robots)
+        options["start_cells"] = start_cells(options["start_cells"], plan, n_robots)
+    if "loaded" in options:
+        options["loaded"] = loaded_flags(options["loaded"], n_robots)
+    return options
+
+
+def start_state(options: dict, plan: FloorPlan, n_robots: int, rng: np.random.Generator):
+    """``(cells, loaded)``: a (row, col) per robot and a bool per robot (``options`` as
+    :func:`check_start_options` returns them)."""
+    if "start_cells" in options:
+        cells = list(options["start_cells"])
     else:
         spawns = plan.cells(ROBOT_SPAWN)
         others = [cell for cell in plan.free_cells if cell not in set(spawns)]
@@ -29,7 +42,7 @@ def start_state(options: dict, plan: FloorPlan, n_robots: int, rng: np.random.Ge
         if n_robots > len(order):
             order += [others[i] for i in rng.permutation(len(others))]
         cells = order[:n_robots]
-    loaded = loaded_flags(options.get("loaded", [False] * n_robots), n_robots)
+    loaded = list(options.get("loaded", [False] * n_robots))
     return cells, loaded
 
 

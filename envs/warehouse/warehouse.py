@@ -99,7 +99,7 @@ from envs.warehouse import drawing
 from envs.warehouse import kernels as step_kernels
 from envs.warehouse.batch import WarehouseBatch
 from envs.warehouse.config import RENDER_MODES, WarehouseConfig
-from envs.warehouse.start_state import start_state
+from envs.warehouse.start_state import check_start_options, start_state
 from envs.warehouse.stations import delivery_potential
 
 
@@ -108,6 +108,9 @@ class WarehouseEnv(ArenaEnv):
 
     #: How :class:`envs.vector.ArenaVectorEnv` steps many of these at once.
     batch_stepper = WarehouseBatch
+
+    #: The keys of ``reset(options=...)`` (see :meth:`reset`).
+    reset_options = ("start_cells", "loaded")
 
     metadata = {
         "name": "warehouse_v0",
@@ -217,11 +220,12 @@ class WarehouseEnv(ArenaEnv):
         ``"loaded"`` (one bool per robot) to start from a chosen state, e.g. to
         sample the dynamics of every state; otherwise robots start on the
         plan's ``R`` cells (then other free cells) in a seeded random order, empty.
-        Other keys are ignored, as PettingZoo's API test expects.
+        Any other key is refused (PettingZoo's API-test probe ``"options"`` aside), and
+        so are bad values, before the env changes.
         """
+        options = self._check_options(options)
         self._seed_rng(seed)
         cfg = self.config
-        options = self._options_dict(options)
         cells, loaded = start_state(options, self.plan, cfg.n_robots, self._rng)
         waiting = self._parts_at_start(np.array(loaded, dtype=bool))
         self.arena = Arena(self.plan, dt=cfg.dt, record_contacts=self.render_mode is not None)
@@ -248,6 +252,13 @@ class WarehouseEnv(ArenaEnv):
         # overwrite a finished episode's totals in auto-resetting vector wrappers.
         infos = {agent: {"start_cell": cell} for agent, cell in zip(self.possible_agents, self.robot_cells)}
         return observations, infos
+
+    def _check_options(self, options) -> dict:
+        """``reset``'s options checked whole (keys, cells, flags, the batch's parts) with the env unchanged."""
+        options = check_start_options(self._options_dict(options), self.plan, self.config.n_robots)
+        if "loaded" in options:
+            self._parts_at_start(np.array(options["loaded"], dtype=bool))
+        return options
 
     def _parts_at_start(self, loaded: np.ndarray) -> int:
         """Parts waiting in Cutting at the start: the batch less those robots start with; -1 if continuing."""
