@@ -71,13 +71,26 @@ def check_folder_path(path: str | os.PathLike, flag: str) -> Path:
     return path
 
 
+def read_text(path: str | os.PathLike, what: str) -> str:
+    """The UTF-8 text of a file every reader of specs, plans and JSON shares: a ValueError naming
+    ``what`` and the file when it cannot be read or is not UTF-8 (never the codec's message alone)."""
+    path = Path(path)
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{what}: {str(path)!r} is not UTF-8 text (byte {error.start} is {error.object[error.start:error.start + 1]!r})") from None
+    except OSError as error:
+        raise ValueError(f"{what}: cannot read {str(path)!r} ({error.strerror or error})") from None
+
+
 def read_json(path: Path, what: str) -> dict:
     """Read a JSON file; a clear ValueError when it is missing or damaged."""
     if not path.is_file():
         raise ValueError(f"{what}: no file at {str(path)!r}")
+    text = read_text(path, what)
     try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        data = json.loads(text)
+    except json.JSONDecodeError as error:
         raise ValueError(f"{what}: {str(path)!r} is not valid JSON ({error})") from None
     if not isinstance(data, dict):
         raise ValueError(f"{what}: {str(path)!r} does not hold a JSON object")

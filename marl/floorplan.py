@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from marl.files import read_text
+
 WALL = "#"
 FLOOR = "."
 
@@ -221,10 +223,7 @@ def layout_argument(value: str):
     if path.suffix == ".txt" or path.is_file():
         if not path.is_file():
             raise ValueError(f"layout: no such floor-plan file {value!r}")
-        try:
-            text = path.read_text()
-        except (OSError, UnicodeDecodeError) as error:
-            raise ValueError(f"layout: cannot read floor-plan file {value!r} ({error})") from None
+        text = read_text(path, "layout")
         rows = [line.strip() for line in text.strip().splitlines() if line.strip()]
         if not rows:
             raise ValueError(f"layout: the floor-plan file {value!r} holds no rows")

@@ -38,6 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from marl import motion
+from marl.files import read_text
 from marl.floorplan import FLOOR, WALL, Cell, FloorPlan, parse
 from marl.mdp import MDP, SolveResult, end_components, policy_iteration, value_iteration
 
@@ -257,5 +258,5 @@ def load(source: str | Path) -> GridWorld:
     if path.suffix == ".toml" or path.exists():
         if not path.is_file():
             raise ValueError(f"grid world: no such file {str(path)!r}; shipped worlds are {list(shipped_names())}")
-        return from_toml(path.read_text(encoding="utf-8"), name=path.stem)
+        return from_toml(read_text(path, "grid world"), name=path.stem)
     return shipped(str(source))

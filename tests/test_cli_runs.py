@@ -166,6 +166,20 @@ def test_a_run_from_before_the_record_is_checked_against_the_policy_itself(iql_r
     assert status == 2 and "the policy's state encoder does not fit the env (it differs in ['height', 'width']" in err
 
 
+@pytest.mark.parametrize("damage", [b"{not json", b"\xff\xfe", b"[1, 2]"])
+def test_eval_serves_a_finished_run_whose_checkpoint_progress_is_damaged_and_resume_refuses_it(iql_run, tmp_path, capsys, damage):
+    folder = copy_run(iql_run, tmp_path / "run")
+    (folder / "checkpoint" / "progress.json").write_bytes(damage)
+    status, out, err = marl("eval", folder, "--episodes", "1", "--json", capsys=capsys)
+    assert status == 0, err
+    assert json.loads(out)
+    assert re.search(r"warning: checkpoint: '.*progress.json' (is not valid JSON|is not UTF-8 text|does not hold a JSON object).*using the finished policy", err), err
+    status, _, err = marl("train", "warehouse", "--out", folder, "--resume", "--steps", "2000", "--no-progress", capsys=capsys)
+    assert status == 2 and re.search(r"checkpoint: '.*progress.json' (is not valid JSON|is not UTF-8 text|does not hold a JSON object)", err), err
+    assert "Traceback" not in err
+    assert json.loads((folder / "metrics.json").read_text())["agent_steps"] == 1000  # nothing was trained
+
+
 # --- resuming ------------------------------------------------------------------------------------
 
 

@@ -98,6 +98,49 @@ def test_save_and_load_name_the_bad_path(tmp_path):
     assert str(error.value) == f"path: {str(other)!r} is not a 'marl-arena mdp v1' file (format 'something else')"
 
 
+def _damaged(path, kind):
+    """Write into ``path`` an MDP file damaged as ``kind`` says."""
+    good = two_state().save(path.with_name("good.npz")).read_bytes()
+    if kind == "truncated":
+        path.write_bytes(good[: len(good) // 2])
+    elif kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "garbage":
+        path.write_bytes(np.random.default_rng(0).bytes(300))
+    elif kind == "unrelated":
+        np.savez(path, x=np.arange(3))
+    else:
+        path.write_bytes(good)
+        with np.load(path) as f:
+            arrays = dict(f)
+        if kind == "inconsistent":
+            arrays["indptr"] = arrays["indptr"][::-1].copy()
+        elif kind == "missing":
+            del arrays["R"]
+        elif kind == "bad-meta":
+            arrays["meta"] = np.array("{not json")
+        np.savez(path, **arrays)
+
+
+@pytest.mark.parametrize("kind, reason", [
+    ("truncated", "it is not a zip archive, as every .npz file is (empty, truncated or another kind of file)"),
+    ("empty", "it is not a zip archive, as every .npz file is (empty, truncated or another kind of file)"),
+    ("garbage", "it is not a zip archive, as every .npz file is (empty, truncated or another kind of file)"),
+    ("unrelated", "it has no 'meta' entry (its entries are ['x'])"),
+    ("missing", "the entries ['R'] are missing"),
+    ("inconsistent", "its arrays do not make an MDP (ValueError: index pointer should start with 0)"),
+    ("bad-meta", "JSONDecodeError: Expecting property name enclosed in double quotes: line 1 column 2 (char 1)"),
+])
+def test_load_names_the_path_of_a_damaged_file_and_what_is_wrong(tmp_path, kind, reason):
+    from marl.mdp import load
+
+    path = tmp_path / f"{kind}.npz"
+    _damaged(path, kind)
+    with pytest.raises(ValueError) as error:
+        load(path)
+    assert str(error.value) == f"path: {str(path)!r} is not a readable 'marl-arena mdp v1' file: {reason}"
+
+
 def test_load_never_unpickles(tmp_path):
     from marl.mdp import load
 

@@ -106,3 +106,12 @@ def test_bad_spec_file(tmp_path):
     spec.write_text('layout = ["..X+"]\nliving_reward = -1.0\ngamma = 0.9\n[terminals]\n"+" = 1.0\n')
     out = marl(str(spec))
     assert out.returncode == 2 and "unknown cell character 'X'" in out.stderr
+
+
+def test_a_spec_file_that_is_not_utf8_is_named(tmp_path):
+    spec = tmp_path / "latin1.toml"
+    data = 'layout = ["...+"]\n# caf\u00e9\nliving_reward = -0.04\ngamma = 0.9\n[terminals]\n"+" = 1.0\n'.encode("latin-1")
+    spec.write_bytes(data)
+    out = marl(str(spec))
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert out.stderr.strip() == f"marl solve: error: grid world: {str(spec)!r} is not UTF-8 text (byte {data.index(0xE9)} is b'\\xe9')"

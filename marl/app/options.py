@@ -82,9 +82,23 @@ def add_env_options(parser: argparse.ArgumentParser, entries, train: bool = Fals
     add_options(parser, entries, "options of every env", keep=lambda option: train or not option.train_only)
 
 
+def refuse_other_envs_options(entry, entries, args: argparse.Namespace) -> None:
+    """A ValueError for an option given on the command line that ``entry`` does not have, naming
+    the envs it belongs to (``--robots: an option of warehouse, not of hide_and_seek``): the parser
+    offers every env's options, and one the chosen env lacks would otherwise be dropped unseen."""
+    mine = {option.flag for option in entry.options}
+    owners: dict[str, list[str]] = {}
+    for other in entries:
+        for option in other.options:
+            if option.flag not in mine and getattr(args, option.dest, None) is not None:
+                owners.setdefault(option.flag, []).append(other.name)
+    for flag, names in owners.items():
+        raise ValueError(f"{flag}: an option of {' and '.join(sorted(set(names)))}, not of {entry.name}")
+
+
 def env_kwargs(entry, args: argparse.Namespace, train: bool = False) -> dict:
     """The ``parallel_env`` keywords of parsed CLI arguments: the evaluated env's, or (``train=True``)
-    the training-only overrides. Options of other envs are refused, naming the env they belong to."""
+    the training-only overrides (options of other envs: :func:`refuse_other_envs_options`)."""
     out = {}
     for option in entry.options:
         if option.train_only != train:

@@ -203,7 +203,16 @@ def load_run(folder: str | Path, what: str = "run") -> tuple[TrainSpec, object]:
     if not path.is_file():
         raise ValueError(f"{what}: {str(folder)!r} holds no policy yet (neither policy.zip nor a checkpoint)")
     if run.checkpoint_progress.is_file():
-        check_trained_spec(run, spec, run.read_progress())
+        try:
+            progress_record = run.read_progress()
+        except ValueError as error:
+            if path != run.policy:
+                raise  # the policy is the checkpoint's own: a damaged checkpoint cannot serve
+            # The finished policy does not need the checkpoint (only --resume does, and refuses it).
+            print(f"warning: {error}; using the finished policy {str(path)!r} without it "
+                  "(marl train --resume refuses this run until the checkpoint is restored)", file=sys.stderr)
+        else:
+            check_trained_spec(run, spec, progress_record)
     policy = policies.load_policy(spec.algo, path)
     check_policy_fits(policy, spec, what)
     return spec, policy

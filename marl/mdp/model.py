@@ -26,6 +26,7 @@ import ast
 import io
 import json
 import os
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -282,19 +283,56 @@ class MDP:
         return write_atomic(path, lambda tmp: Path(tmp).write_bytes(buffer.getvalue()))
 
 
+#: The entries :meth:`MDP.save` writes.
+_ENTRIES = ("meta", "data", "indices", "indptr", "shape", "R", "gamma", "terminal", "action_mask")
+
+#: What reading a damaged or foreign ``.npz`` can raise, from zipfile, numpy, json, ast and scipy.
+_READ_ERRORS = (OSError, EOFError, KeyError, ValueError, TypeError, SyntaxError, IndexError, zipfile.BadZipFile)
+
+
 def load(path: str | os.PathLike) -> MDP:
-    """An MDP written by :meth:`MDP.save`."""
+    """An MDP written by :meth:`MDP.save`.
+
+    A file that is not one (truncated, empty, another ``.npz``, garbage, arrays that do not fit
+    together, a pickled array) raises one ValueError that names the path and what is wrong,
+    never the zip / numpy / scipy message alone."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"path: no such MDP file {str(path)!r}")
-    with np.load(path, allow_pickle=False) as f:
-        meta = json.loads(str(f["meta"]))
-        if meta.get("format") != FORMAT:
-            raise ValueError(f"path: {str(path)!r} is not a {FORMAT!r} file (format {meta.get('format')!r})")
-        P = sp.csr_array((f["data"], f["indices"], f["indptr"]), shape=tuple(int(n) for n in f["shape"]))
-        return MDP(P, f["R"], float(f["gamma"]), f["terminal"].astype(bool),
-                   [_unliteral(x) for x in meta["state_labels"]], [_unliteral(x) for x in meta["action_labels"]],
-                   f["action_mask"].astype(bool))
+    what = f"path: {str(path)!r} is not a readable {FORMAT!r} file"
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"{what}: it is not a zip archive, as every .npz file is (empty, truncated or another kind of file)")
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            missing = [name for name in _ENTRIES if name not in f.files]
+            if "meta" in missing:
+                raise ValueError(f"{what}: it has no 'meta' entry (its entries are {sorted(f.files)})")
+            meta = json.loads(str(f["meta"]))
+            if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+                found = meta.get("format") if isinstance(meta, dict) else None
+                raise ValueError(f"path: {str(path)!r} is not a {FORMAT!r} file (format {found!r})")
+            if missing:
+                raise ValueError(f"{what}: the entries {missing} are missing")
+            arrays = {name: f[name] for name in _ENTRIES if name != "meta"}
+            states = [_unliteral(x) for x in meta["state_labels"]]
+            actions = [_unliteral(x) for x in meta["action_labels"]]
+    except ValueError as error:
+        if str(error).startswith("path: "):
+            raise
+        raise ValueError(f"{what}: {_reason(error)}") from None
+    except _READ_ERRORS as error:
+        raise ValueError(f"{what}: {_reason(error)}") from None
+    try:
+        P = sp.csr_array((arrays["data"], arrays["indices"], arrays["indptr"]), shape=tuple(int(n) for n in arrays["shape"]))
+        return MDP(P, arrays["R"], float(arrays["gamma"]), arrays["terminal"].astype(bool), states, actions,
+                   arrays["action_mask"].astype(bool))
+    except _READ_ERRORS as error:
+        raise ValueError(f"{what}: its arrays do not make an MDP ({_reason(error)})") from None
+
+
+def _reason(error: BaseException) -> str:
+    """An exception as ``Type: message``."""
+    return f"{type(error).__name__}: {error}"
 
 
 def _literal(label) -> str:

@@ -46,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
     out = check_folder_path(args.out, "--out")
     entry = registry.get(args.env)
     policy = None
+    options.refuse_other_envs_options(entry, registry.ENVS.values(), args)
     env_kwargs = options.env_kwargs(entry, args)
     if args.policy is not None:
         spec, policy = load_run(args.policy, "--policy")

@@ -74,6 +74,7 @@ def spec_from_args(args: argparse.Namespace) -> TrainSpec:
         algo_config = _rllib_options(args)
     else:
         algo_config = options.algo_config(policies.ALGORITHMS, args.algo, args)
+    options.refuse_other_envs_options(entry, registry.ENVS.values(), args)
     env_kwargs, train_overrides = options.env_kwargs(entry, args), options.env_kwargs(entry, args, train=True)
     if not args.resume:  # (a resumed run uses its own saved options)
         options.check_env_kwargs(entry, {**env_kwargs, **train_overrides})
