@@ -388,6 +388,13 @@ class Arena:
             body.body_type = pymunk.Body.KINEMATIC
             body.velocity = (0.0, 0.0)
             body.angular_velocity = 0.0
+            # Chipmunk moves a body by (v + v_bias) * dt at the start of each substep, v_bias being
+            # the last solve's penetration / joint correction, which setting the velocity leaves
+            # alone: a box locked while pushed would still slide and turn through the first
+            # substep (5 mm, 0.016 rad seen; issue 31). Integrating over dt = 0 clears the bias
+            # (cpBodyUpdatePosition zeroes it) and moves nothing, so the box is frozen where it is
+            # at the start of the step, as the lock rule says.
+            pymunk.Body.update_position(body, 0.0)
             self._rigid_boxes.add(index)
             return
         pivot, gear = self.box_frictions[index]

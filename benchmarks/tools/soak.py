@@ -10,7 +10,8 @@ doors and door curriculum). After every step:
   deliveries never fall); every robot centre is inside the arena and out of every wall,
   and no robot sinks more than half its radius into a wall;
 - hide-and-seek: a locked box neither moves nor turns (more than 1 mm / 1 mrad) while it
-  stays locked; frozen seekers (preparation) do not move (more than 1 mm); every agent and
+  stays locked, nor in the step in which it is locked (the lock rule: a lock freezes the box
+  where it is at the start of its step); frozen seekers (preparation) do not move (more than 1 mm); every agent and
   box centre is inside the arena and out of every wall.
 
 Each violation is counted by kind, with the first few examples (config, seed, step, size).
@@ -162,7 +163,10 @@ def soak_hide_and_seek(version, budget: int, seed: int, out: Violations, bar) ->
             locks = list(env.box_locks)
             boxes = np.column_stack([env.box_positions, env.box_angles]) if len(locks) else np.zeros((0, 3))
             for b, (was, now) in enumerate(zip(locks_before, locks)):
-                if was is not None and now == was:  # locked before and after this step, by the same team
+                # Locked at the end of this step and not relocked by the other team: the lock rule
+                # freezes a box where it is at the start of the step in which it is locked, so a
+                # box locked in this step must not have moved either (docs/envs/hide_and_seek.md).
+                if now is not None and was in (None, now):
                     moved = float(np.hypot(*(boxes[b, :2] - boxes_before[b, :2])))
                     turned = float(abs(boxes[b, 2] - boxes_before[b, 2]))
                     if moved > LOCK_TOLERANCE or turned > LOCK_TOLERANCE:

@@ -17,7 +17,9 @@ Kept apart from the step pipeline so each rule reads on its own. The rules:
 
 With ``rigid_locks`` a box overlapping a wall by more than :data:`SETTLED` cannot be
 locked (it must first be pushed clear), and a locked box is a kinematic body that
-nothing moves. In every rule a box changes state at most once per step (the
+nothing moves. The rules run with the actions, before the step's physics: a lock freezes the
+box where it is at the *start* of its step (it does not move in that step at all;
+:meth:`marl.arena.Arena.freeze_box`), and an unlock frees it from the start of its step. In every rule a box changes state at most once per step (the
 lowest-numbered agent wins) and a box that gets locked is let go by everyone holding it.
 """
 
