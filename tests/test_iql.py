@@ -190,3 +190,61 @@ def test_policy_file_with_damaged_metadata_gives_a_clear_error(tmp_path):
             dst.writestr(name, b'{"algo": "iql"}' if name == "meta.json" else src.read(name))
     with pytest.raises(ValueError, match="is not a readable IndependentQ file"):
         IndependentQ.load(damaged)
+
+
+class _Recorded:
+    """A real env (parallel or vector) whose ``step`` results are kept, every call forwarded."""
+
+    def __init__(self, env):
+        self._env, self.steps = env, []
+
+    def step(self, actions):
+        out = self._env.step(actions)
+        self.steps.append(out)
+        return out
+
+    def __getattr__(self, name):
+        return getattr(self._env, name)
+
+
+class _Learner(IndependentQ):
+    """IQL whose batches are kept as they go in (the real update still runs)."""
+
+    def update_batch(self, rows, states, actions, rewards, next_states, alive):
+        self.batches = getattr(self, "batches", []) + [(np.array(next_states), np.array(alive))]
+        super().update_batch(rows, states, actions, rewards, next_states, alive)
+
+
+BATCH_TASK = {"layout": "tiny", "n_robots": 2, "task": "batch", "n_parts": 1, "max_cycles": 12}
+
+
+def test_iql_never_bootstraps_through_a_termination_and_learns_truncations_from_final_obs():
+    """On the batch task (an episode terminates when the part is delivered, else is truncated at
+    max_cycles), every terminated transition drops the bootstrap (alive 0) and every other keeps it;
+    a truncated one lands on the episode's final observation (``final_obs``), not on the next
+    episode's reset observation; the parallel path the same from its own step results."""
+    venv = _Recorded(warehouse_v0.vector_env(num_envs=4, **BATCH_TASK))
+    learner = _Learner.for_env(venv.envs[0], IQLConfig(epsilon_start=1.0, epsilon_end=1.0), seed=0)
+    learner.learn_vector(venv, 8 * 300, seed=0)
+    terminated = truncated = 0
+    for (next_obs, _, terms, truncs, infos), (next_states, alive) in zip(venv.steps, learner.batches):
+        np.testing.assert_array_equal(alive, 1.0 - terms)
+        landing = next_obs.copy()
+        if "_final_obs" in infos:
+            landing[infos["_final_obs"]] = np.stack(infos["final_obs"][infos["_final_obs"]])
+            cut = infos["_final_obs"] & truncs & ~terms
+            truncated += int(np.count_nonzero(learner.encoder.encode(landing[cut]) != learner.encoder.encode(next_obs[cut])))
+        np.testing.assert_array_equal(next_states, learner.encoder.encode(landing))
+        terminated += int(terms.sum())
+    assert terminated > 0 and truncated > 0  # both kinds happened, and truncations whose reset state differs
+
+    env = _Recorded(warehouse_v0.parallel_env(**BATCH_TASK))
+    learner = _Learner.for_env(env, IQLConfig(epsilon_start=1.0, epsilon_end=1.0), seed=0)
+    learner.learn(env, 2 * 200, seed=0, progress=False)
+    ends = set()
+    for (next_obs, _, terms, truncs, _), (next_states, alive) in zip(env.steps, learner.batches):
+        agents = list(next_obs)
+        np.testing.assert_array_equal(alive, [1.0 - terms[a] for a in agents])
+        np.testing.assert_array_equal(next_states, learner.encoder.encode(np.stack([next_obs[a] for a in agents])))
+        ends |= {"terminated" for a in agents if terms[a]} | {"truncated" for a in agents if truncs[a]}
+    assert ends == {"terminated", "truncated"}

@@ -186,3 +186,37 @@ def test_set_knobs_is_atomic_and_arenas_and_seeds_are_checked():
             vec.reset(seed=seed)
         assert str(error.value) == message
     assert vec.reset(seed=[0, 1])[0].tobytes() == first.tobytes()
+
+
+@pytest.mark.parametrize("module, kwargs", [(warehouse_v0, {"layout": "tiny", "n_robots": 2, "max_cycles": 7, "shaping": 0.05}),
+                                            (hide_and_seek_v0, {"max_cycles": 5, "prep_fraction": 0.2, "n_hiders": 1, "n_seekers": 2})], ids=["batched", "per-arena"])
+def test_each_episode_return_after_an_autoreset_is_that_episodes_own_sum(module, kwargs):
+    """``final_info["episode_return"]`` (what the learning curves read) is the sum over the episode's
+    steps of its arena's mean reward, and ``episode_length`` its steps: nothing of an episode leaks into
+    the next after the autoreset (three episodes per arena, batched and per-arena stepping)."""
+    vec = module.vector_env(num_envs=2, **kwargs)
+    n = vec.agents_per_arena
+    vec.reset(seed=3)
+    rng = np.random.default_rng(0)
+    running, finished = np.zeros(2), [[], []]
+    for _ in range(3 * kwargs["max_cycles"]):
+        _, rewards, _, _, infos = vec.step(_random_actions(vec, rng))
+        running += rewards.reshape(2, n).mean(axis=1)
+        for k in range(2):
+            if infos.get("_final_info", np.zeros(vec.num_envs, bool))[k * n]:
+                info = infos["final_info"][k * n]
+                finished[k].append((info["episode_return"], info["episode_length"], running[k]))
+                running[k] = 0.0
+    for k in range(2):
+        assert len(finished[k]) == 3
+        for got, length, own in finished[k]:
+            assert length == kwargs["max_cycles"]
+            assert got == pytest.approx(own, abs=1e-12)
+    assert all(r != 0.0 for k in range(2) for r, _, _ in finished[k])  # non-zero sums: a leak would show
+
+
+def _random_actions(vec, rng):
+    space = vec.single_action_space
+    if hasattr(space, "nvec"):
+        return rng.integers(0, space.nvec, size=(vec.num_envs, len(space.nvec)))
+    return rng.integers(0, space.n, size=vec.num_envs)
