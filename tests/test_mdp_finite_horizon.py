@@ -22,6 +22,19 @@ def test_finite_horizon_matches_a_hand_computed_two_state_case():
         finite_horizon(two_state(), 0)
 
 
+def test_finite_horizon_discounts_a_hand_computed_case():
+    # two_state at gamma = 0.4, V3 = 0. t=2: s0 max(1, 0) = 1 (stay), s1 max(3, 0) = 3 (stay).
+    # t=1: s0 max(1 + 0.4*1, 0 + 0.4*3) = max(1.4, 1.2) = 1.4 (stay), s1 max(3 + 1.2, 0 + 0.4) = 4.2.
+    # t=0: s0 max(1 + 0.4*1.4, 0 + 0.4*4.2) = max(1.56, 1.68) = 1.68 (move), s1 max(3 + 1.68, 0.56) = 4.68.
+    # (At gamma = 1, s0 moves at t = 1 as well: the discount changes the policy.)
+    mdp = two_state()
+    mdp = MDP(mdp.P, mdp.R, 0.4)
+    result = finite_horizon(mdp, 3)
+    np.testing.assert_allclose(result.V, [[1.68, 4.68], [1.4, 4.2], [1, 3], [0, 0]], rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(result.policy, [[1, 0], [0, 0], [0, 0]])
+    np.testing.assert_allclose(result.Q[0], [[1.56, 1.68], [4.68, 0.56]], rtol=0, atol=1e-14)
+
+
 def test_finite_horizon_result_fields_and_final_values():
     # V[3] = (10, 0): t=2: s0 max(1+10, 0+0) = 11 (stay), s1 max(3+0, 0+10) = 10 (move).
     result = finite_horizon(two_state(), 3, final_values=[10, 0])

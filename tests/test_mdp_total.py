@@ -104,6 +104,35 @@ def test_zero_reward_cycle_is_worth_zero_when_every_exit_loses():
         assert result.policy[0] == 0
 
 
+def test_a_zero_reward_cycle_beside_a_terminal_is_accepted_and_left_by_its_best_exit():
+    # The structure module's promise: s0 <-> s1 cycle at reward 0 (a0), beside terminals s2 (worth +1,
+    # a1 from s0) and s3 (worth -1, a1 from s1). Accepted (one zero-reward MEC, collapsed); every
+    # member is worth the best exit, +1, and the policy walks to s0 and leaves to s2.
+    mdp = dense_mdp([[[0, 1, 0, 0], [0, 0, 1, 0]], [[1, 0, 0, 0], [0, 0, 0, 1]], [[0] * 4] * 2, [[0] * 4] * 2],
+                    [[0, 0], [0, 0], [1, 1], [-1, -1]], np.array([False, False, True, True]))
+    ec = end_components(mdp)
+    assert ec.n_mecs == 1 and ec.mec.tolist() == [0, 0, -1, -1]
+    for result in (value_iteration(mdp, tol=1e-12), policy_iteration(mdp), linear_programming(mdp)):
+        np.testing.assert_allclose(result.V, [1.0, 1.0, 1.0, -1.0], atol=1e-12)
+        assert result.policy[:2].tolist() == [1, 0]  # s0 exits to +1, s1 walks to s0
+
+
+def test_the_end_component_evaluation_bound_is_twice_the_residual_times_the_expected_steps():
+    """``EndComponents.evaluate``'s bound, pinned: (max residual + the backup's rounding) * 2 * max h,
+    h the expected steps to the end. On a chain s0 -> s1 -> s2 (terminal) costing 1 a step the values
+    (-2, -1, 0) are exact in float64, so the residual is 0 and h = (2, 1, 0)."""
+    from marl.mdp.backup import backup_error
+    from marl.mdp.structure import _defect
+
+    mdp = dense_mdp([[[0, 1, 0]], [[0, 0, 1]], [[0, 0, 0]]], [[-1], [-1], [0]], np.array([False, False, True]))
+    ec = end_components(mdp)
+    V, bound = ec.evaluate(np.array([0, 1, 2]))
+    np.testing.assert_array_equal(V, [-2.0, -1.0, 0.0])
+    rounding = backup_error(mdp, 2.0) + _defect(mdp) * 2.0
+    assert rounding > 0
+    assert bound == rounding * 2.0 * 2.0
+
+
 def test_a_cycle_that_earns_is_refused_naming_its_states():
     # s0 <-> s1 earns +1 per step; s2 could exit to the terminal s3.
     mdp = dense_mdp(

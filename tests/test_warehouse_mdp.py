@@ -97,6 +97,31 @@ def test_shaping_term_is_included():
     assert gain == pytest.approx(0.5 * (0.99 * -3.0 + 4.0))
 
 
+@pytest.mark.parametrize("slip", [0.0, 0.1])
+def test_shaped_values_are_the_values_less_k_phi_when_shaping_gamma_is_gamma(slip):
+    """Potential-based shaping (Ng et al. 1999) with the MDP's own discount moves every value by
+    -k * phi(s), phi read with the state's own load bit: V_shaped = V - k phi, and the optimal
+    policy's values likewise (the policy itself may break ties differently)."""
+    from envs.warehouse.stations import delivery_potential
+
+    base = extract(layout="tiny", slip=slip, gamma=0.9)
+    shaped = extract(layout="tiny", slip=slip, gamma=0.9, shaping=0.5, shaping_gamma=0.9)
+    phi = delivery_potential(base.plan)
+    potential = np.array([phi[int(loaded)][cell] for cell, loaded in base.mdp.state_labels])
+    assert len(set(potential.tolist())) > 2 and not np.array_equal(potential[0::2], potential[1::2])
+    V, V_shaped = value_iteration(base.mdp, tol=1e-11).V, value_iteration(shaped.mdp, tol=1e-11).V
+    np.testing.assert_allclose(V_shaped, V - 0.5 * potential, rtol=0, atol=1e-9)
+
+
+def test_upper_reference_of_a_two_step_rcm_plan_is_one_delivery():
+    # R C M in a row, no slip: step 1 enters C (pick), step 2 enters M (deliver); then 2 steps a cycle.
+    got = [upper_reference({"layout": ["RCM"], "n_robots": 1, "max_cycles": m, "slip": 0.0})["deliveries_per_episode"]
+           for m in (1, 2, 3, 4)]
+    assert got == pytest.approx([0.0, 1.0, 1.0, 2.0], abs=1e-9)
+    two = upper_reference({"layout": ["RCM"], "n_robots": 3, "max_cycles": 2, "slip": 0.0})
+    assert two["deliveries_per_episode"] == pytest.approx(3.0) and two["single_robot_cycle_steps"] == pytest.approx(2.0)
+
+
 def test_bad_arguments():
     with pytest.raises(ValueError, match=r"gamma must lie in \[0, 1\)"):
         extract(layout="tiny", gamma=1.0)
