@@ -150,3 +150,21 @@ def test_idle_robots_make_way_for_the_last_deliveries_of_a_batch():
     while env.agents:
         observations, *_ = env.step(planner.act(observations))
     assert env.kpis()["makespan"] is not None and env.kpis()["makespan"] < 250
+
+
+def test_the_reservation_table_holds_a_path_s_last_cell_through_the_last_step_of_the_window():
+    """``reserve(..., until=window)`` holds the path's last cell from the step after it through step
+    ``window`` itself: with ``window=1`` that is the step that executes, so a robot whose plan is to
+    stay (a path of one cell) keeps its cell against the robots planned after it."""
+    from policies.warehouse.cooperative_astar import reserve
+
+    n_cells = 10
+    table = {}
+    reserve(table, 0, [3, 4], 0, n_cells, until=4)
+    assert table == {0 * n_cells + 3: 0, 1 * n_cells + 4: 0, 2 * n_cells + 4: 0, 3 * n_cells + 4: 0, 4 * n_cells + 4: 0}
+    table = {}
+    reserve(table, 1, [7], 0, n_cells, until=1)
+    assert table == {0 * n_cells + 7: 1, 1 * n_cells + 7: 1}
+    reserve(table, 2, [6, 7], 0, n_cells, until=1)  # robot 1 keeps step 1 of cell 7
+    assert table[1 * n_cells + 7] == 1
+
