@@ -342,3 +342,20 @@ def test_policy_iteration_refuses_bad_input(kwargs, message):
     with pytest.raises(ValueError) as error:
         policy_iteration(masked_two(), **kwargs)
     assert str(error.value) == message
+
+
+def test_a_linear_program_beyond_highs_says_why_and_which_solver_serves():
+    """Values of 1e12 at gamma = 0.999999 are beyond HiGHS's tolerances (issue 31): the error names
+    the scale and the conditioning and points to policy iteration, which solves the same model."""
+    from marl.mdp import MDP, linear_programming, policy_iteration, random_mdp
+
+    base = random_mdp(100, 3, 3, gamma=0.999999, seed=11)
+    mdp = MDP(base.P, base.R * 1e3 + 1e6, base.gamma)
+    with pytest.raises(RuntimeError) as error:
+        linear_programming(mdp)
+    message = str(error.value)
+    assert message.startswith("linear_programming: HiGHS did not solve the LP (")
+    assert "the values reach about 1e+12 (max|R| = 1e+06, 1 / (1 - gamma) = 1e+06)" in message
+    assert "use policy_iteration" in message
+    result = policy_iteration(mdp)
+    assert result.error_bound < 1e-8 * float(np.abs(result.V).max())

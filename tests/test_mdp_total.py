@@ -133,6 +133,14 @@ def test_the_end_component_evaluation_bound_is_twice_the_residual_times_the_expe
     assert bound == rounding * 2.0 * 2.0
 
 
+def test_a_loop_earning_a_tiny_positive_reward_is_refused_as_earning_not_as_cancelling():
+    # +1e-10 a step is within the gain LP's tolerance of 0, but nothing cancels: V* = +inf.
+    mdp = dense_mdp([[[1, 0], [0, 1]], [[0, 0], [0, 0]]], [[1e-10, -1], [-1, -1]], np.array([False, True]))
+    with pytest.raises(ValueError) as error:
+        value_iteration(mdp)
+    assert "earning 1e-10 per step on average, so V* = +inf there" in str(error.value)
+
+
 def test_a_cycle_that_earns_is_refused_naming_its_states():
     # s0 <-> s1 earns +1 per step; s2 could exit to the terminal s3.
     mdp = dense_mdp(

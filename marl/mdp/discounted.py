@@ -284,7 +284,7 @@ def linear_programming(mdp: MDP, time_limit: float | None = None) -> SolveResult
         options["time_limit"] = float(time_limit)
     res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=np.column_stack([lo, hi]), method="highs", options=options)
     if res.status != 0:
-        raise RuntimeError(f"linear_programming: HiGHS did not solve the LP: {res.message}")
+        raise RuntimeError(_lp_failure(mdp, res, time_limit))
     V = np.asarray(res.x, dtype=np.float64)[ec.node_of]
     iterations = int(getattr(res, "nit", 0))
     if mdp.gamma < 1.0:
@@ -293,3 +293,25 @@ def linear_programming(mdp: MDP, time_limit: float | None = None) -> SolveResult
     TV, choice = ec.best(Q)
     residual = float(np.max(np.abs(TV - V), initial=0.0))
     return _total_reward_result(mdp, ec, V, Q, choice, ec.actions(choice), iterations, residual, "linear_programming", True)
+
+
+def _lp_failure(mdp: MDP, res, time_limit) -> str:
+    """Why HiGHS may have failed, in the model's numbers, and which solver serves instead.
+
+    HiGHS works to absolute tolerances (1e-10 here) on values that reach about
+    ``max|R| / (1 - gamma)``, in constraints ``V(s) - gamma P V >= R`` whose conditioning
+    grows like ``1 / (1 - gamma)``: values of 1e12, or gamma within 1e-6 of 1, are beyond it
+    (``random_mdp(100, 3, 3, gamma=0.999999)`` with rewards ``R * 1e3 + 1e6`` failed with
+    "HiGHS Status 0: Not Set", issue 31). Policy iteration's sparse solves and value
+    iteration's certified sweeps do not depend on those tolerances."""
+    head = f"linear_programming: HiGHS did not solve the LP ({res.message})"
+    if res.status == 1 and time_limit is not None:
+        return f"{head}: it ran past time_limit={time_limit:g} s; give more time, or use policy_iteration"
+    reward = float(np.abs(mdp.R_masked[np.isfinite(mdp.R_masked)]).max(initial=0.0))
+    horizon = 1.0 / (1.0 - mdp.gamma) if mdp.gamma < 1.0 else float("inf")
+    scale = reward * horizon if mdp.gamma < 1.0 else reward
+    return (f"{head}: the values reach about {scale:.3g} (max|R| = {reward:.3g}"
+            + (f", 1 / (1 - gamma) = {horizon:.3g}" if mdp.gamma < 1.0 else "")
+            + "), too large or too badly conditioned for the LP's 1e-10 tolerances; use policy_iteration "
+            "(exact sparse solves, a certified bound) or value_iteration instead, or shift the rewards by a "
+            "constant (R - c leaves the optimal policy unchanged and V* lower by c / (1 - gamma))")

@@ -295,11 +295,13 @@ def _refuse_earning_cycles(mdp: MDP, ec: EndComponents, state_of_row: np.ndarray
         rows = np.flatnonzero(internal & (label[pair_node] == m))
         if not (R[rows] > 0).any():
             continue  # rewards <= 0 and no zero-reward cycle left: gain < 0, harmless
-        gain, support = _best_gain(succ, pair_node, rows, R[rows], S)
+        gain, support, used = _best_gain(succ, pair_node, rows, R[rows], S)
         if gain > -GAIN_TOL * scale:
             states = sorted({int(s) for s in support} | {int(t) for t in np.flatnonzero(np.isin(ec.node_of, support))})
             names = ", ".join(repr(mdp.state_labels[s]) for s in states[:12]) + (" ..." if len(states) > 12 else "")
-            if gain > GAIN_TOL * scale:
+            # A cycle whose own rewards are all >= 0 (and not all 0) earns, however little: +1e-10
+            # a step is within GAIN_TOL of 0 but no cancelling (issue 31); "cancel" needs both signs.
+            if gain > GAIN_TOL * scale or not (R[rows[used]] < 0).any():
                 why = f"earning {gain:.4g} per step on average, so V* = +inf there"
             else:
                 why = "with rewards of both signs that cancel on average, so the total reward oscillates and V* is undefined"
@@ -311,8 +313,8 @@ def _refuse_earning_cycles(mdp: MDP, ec: EndComponents, state_of_row: np.ndarray
 
 def _best_gain(succ: sp.csr_array, pair_node: np.ndarray, rows: np.ndarray, rewards: np.ndarray, n_nodes: int):
     """The best long-run reward per step of the end component made of ``rows`` (an LP over
-    state-action frequencies x: flow in = flow out at every node, sum x = 1), and the nodes
-    its optimal frequencies use."""
+    state-action frequencies x: flow in = flow out at every node, sum x = 1), the nodes its
+    optimal frequencies use, and which of ``rows`` they use (a mask)."""
     from scipy.optimize import linprog  # loaded when an LP is solved: scipy.optimize costs ~0.3 s to import
 
     nodes, local = np.unique(pair_node[rows], return_inverse=True)
@@ -325,7 +327,8 @@ def _best_gain(succ: sp.csr_array, pair_node: np.ndarray, rows: np.ndarray, rewa
     res = linprog(-rewards, A_eq=A_eq, b_eq=b_eq, bounds=(0, None), method="highs")
     if res.status != 0:
         raise RuntimeError(f"end component gain LP failed: {res.message}")
-    return -float(res.fun), nodes[local[res.x > 1e-9]]
+    used = res.x > 1e-9
+    return -float(res.fun), nodes[local[used]], used
 
 
 def _refuse_dead_ends(mdp: MDP, ec: EndComponents) -> None:
