@@ -29,10 +29,18 @@ What :class:`TwoNodeCluster` builds:
   node dies or a runner is recreated.
 
 :meth:`TwoNodeCluster.close` (also on any exception, via ``with``) ends every process it
-started by its id, then whatever is still inside the namespaces (``ip netns pids``),
-deletes the namespaces, and verifies within a bounded time that no namespace and no
-process of the cluster is left; it raises if anything is. Namespaces left by an earlier
-run that was killed outright (``m2n-<pid>-*`` whose ``<pid>`` is gone) are removed first.
+started by its id, then whatever is still inside the namespaces (``ip netns pids``), then
+every process anywhere that carries the cluster's mark in its environment
+(``M2N_CLUSTER=<id>``, inherited by everything the nodes and commands start, such as the
+local Ray that a ``marl train --resume`` on the host starts and detaches), deletes the
+namespaces, and returns only once no namespace and no process of the cluster is left
+(verified within a bounded time; it raises if anything is). SIGINT, SIGTERM and SIGHUP are
+held back while it runs, so a signal cannot cut the teardown short; :func:`exit_on_signals`
+makes SIGTERM and SIGHUP end a run as Ctrl-C does, through the teardown. Namespaces left by
+an earlier run that was killed outright (``m2n-<pid>-*`` whose ``<pid>`` is gone) are
+removed first. :meth:`Command.wait` and :meth:`Command.wait_for_steps` take a ``stall``:
+a training whose progress bar has not moved for that long is stopped with a message that
+says so (and the load average), instead of running into its overall timeout.
 """
 
 from __future__ import annotations
@@ -61,7 +69,7 @@ NODE_PORTS = [
     "--dashboard-agent-grpc-port=6383", "--dashboard-agent-listen-port=6384", "--metrics-export-port=6385",
     "--min-worker-port=10002", "--max-worker-port=10100",
 ]
-NAME_PATTERN = re.compile(r"^m2n-(\d+)-(head|worker)$")
+NAME_PATTERN = re.compile(r"^m2n-(\d+)-(head|worker|probe)$")
 RAY_CLI = str(Path(sys.executable).with_name("ray"))
 #: The folder that holds the project's packages, put on the nodes' PYTHONPATH.
 REPO = Path(__file__).resolve().parent.parent
@@ -136,6 +144,36 @@ def processes_in(namespace_inodes: dict[str, set[int]]) -> list[int]:
                 found.append(pid)
                 break
     return sorted(found)
+
+
+#: The environment variable that marks every process a cluster starts (and their descendants).
+MARK = "M2N_CLUSTER"
+
+#: The signals a run is stopped by (Ctrl-C, a timeout, a closed terminal): each tears the cluster down.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def marked_processes(mark: str) -> list[int]:
+    """Live processes (other than this one) whose environment holds ``M2N_CLUSTER=<mark>``."""
+    needle = f"{MARK}={mark}".encode() + b"\0"
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes() + b"\0"
+        except OSError:  # gone, or a kernel thread
+            continue
+        if needle in environ and _alive(int(entry.name)):
+            found.append(int(entry.name))
+    return sorted(found)
+
+
+def exit_on_signals() -> None:
+    """SIGTERM and SIGHUP raise SystemExit(128 + signal) in the main thread, as SIGINT raises
+    KeyboardInterrupt, so that ``with TwoNodeCluster(...)`` tears down on each of them."""
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, lambda number, frame: sys.exit(128 + number))
 
 
 def _kill_netns(name: str, deadline: float) -> None:
@@ -264,25 +302,49 @@ class Command:
     def stderr(self) -> str:
         return "".join(self._err)
 
-    def wait(self, timeout: float) -> int:
-        try:
-            code = self.process.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            self.kill()
-            raise TimeoutError(f"{self.process.args[-1]!r}... did not end within {timeout:.0f} s") from None
+    def _stalled(self, stall: float | None) -> bool:
+        """True when ``stall`` seconds have passed since the last progress update (or the start)."""
+        last = self.progress[-1][0] if self.progress else self.started
+        return stall is not None and time.time() - last > stall
+
+    def _stop_stalled(self, stall: float) -> None:
+        self.kill()
+        steps = self.progress[-1][1] if self.progress else 0
+        raise RuntimeError(
+            f"no progress for {stall:.0f} s (at {steps:,} agent-steps, load average {os.getloadavg()[0]:.1f} on "
+            f"{os.cpu_count()} CPUs): the machine cannot run this now; stopped (run it on a quieter machine)"
+        )
+
+    def wait(self, timeout: float, stall: float | None = None) -> int:
+        """The exit status, within ``timeout`` seconds (TimeoutError otherwise; the command is killed).
+        ``stall``: stop sooner, with a RuntimeError that says so, once the progress bar (a ``marl
+        train``'s) has not moved for that many seconds."""
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                code = self.process.wait(timeout=min(1.0, max(0.0, deadline - time.monotonic())))
+                break
+            except subprocess.TimeoutExpired:
+                if time.monotonic() >= deadline:
+                    self.kill()
+                    raise TimeoutError(f"{self.process.args[-1]!r}... did not end within {timeout:.0f} s") from None
+                if self._stalled(stall):
+                    self._stop_stalled(stall)
         self.ended = self.ended or time.time()
         for thread in self._threads:
             thread.join(timeout=10)
         return code
 
-    def wait_for_steps(self, steps: int, timeout: float) -> float:
-        """Block until the progress bar shows ``steps`` agent-steps; the time it did."""
+    def wait_for_steps(self, steps: int, timeout: float, stall: float | None = None) -> float:
+        """Block until the progress bar shows ``steps`` agent-steps; the time it did (``stall``: as in :meth:`wait`)."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if self.progress and self.progress[-1][1] >= steps:
                 return self.progress[-1][0]
             if self.process.poll() is not None:
                 raise RuntimeError(f"the command ended (status {self.process.returncode}) before {steps} agent-steps:\n{self.stderr[-2000:]}")
+            if self._stalled(stall):
+                self._stop_stalled(stall)
             time.sleep(0.05)
         raise TimeoutError(f"no {steps} agent-steps within {timeout:.0f} s")
 
@@ -309,12 +371,13 @@ class TwoNodeCluster:
         self.ips = {"head": HEAD_IP, "worker": WORKER_IP}
         self.workdir = Path(workdir or tempfile.mkdtemp(prefix=f"m2n-{self.tag}-", dir="/tmp"))
         self.token = secrets.token_hex(32)
+        self.mark = f"{self.tag}-{secrets.token_hex(4)}"  # in the environment of everything it starts
         inherited = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}  # no switch, tmpdir or token of another's
         self.env = {
             **inherited,
             "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": self.token, "RAY_USAGE_STATS_ENABLED": "0",
             "PYTHONPATH": os.pathsep.join([str(REPO), *filter(None, [os.environ.get("PYTHONPATH")])]),
-            "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy",
+            "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg", "SDL_VIDEODRIVER": "dummy", MARK: self.mark,
         }
         self.nodes: dict[str, _Node] = {}
         self.commands: list[Command] = []
@@ -452,9 +515,23 @@ class TwoNodeCluster:
     # --- tearing down -----------------------------------------------------------------------------
 
     def close(self, timeout: float = 60) -> dict:
-        """End everything, delete the namespaces, and verify; the report (raises if something is left)."""
+        """End everything, delete the namespaces, and verify; the report (raises if something is left).
+        The stop signals are held back meanwhile (delivered once it returns), so none cuts it short."""
         if self.closed is not None:
             return self.closed
+        main = threading.current_thread() is threading.main_thread()
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS) if main else None
+        try:
+            return self._close(timeout)
+        finally:
+            if held is not None:
+                signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+    def _gone(self) -> list[int]:
+        """What is still alive of the cluster: processes in its namespaces or carrying its mark."""
+        return sorted(set(processes_in(self._inodes)) | set(marked_processes(self.mark)))
+
+    def _close(self, timeout: float) -> dict:
         t0 = time.monotonic()
         deadline = t0 + timeout
         for command in self.commands:
@@ -464,7 +541,7 @@ class TwoNodeCluster:
         for name in self.netns.values():
             if name in _netns_names():
                 _kill_netns(name, deadline)
-        left = processes_in(self._inodes)
+        left = self._gone()
         while left and time.monotonic() < deadline:
             for pid in left:
                 try:
@@ -472,7 +549,12 @@ class TwoNodeCluster:
                 except ProcessLookupError:
                     pass
             time.sleep(0.2)
-            left = processes_in(self._inodes)
+            left = self._gone()
+        for command in self.commands:  # reap our own children (a zombie is not alive, but is not ended either)
+            try:
+                command.process.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
         namespaces_left = [n for n in _netns_names() if n in self.netns.values()]
         shutil.rmtree(self.workdir, ignore_errors=True)
         self.closed = {"seconds": round(time.monotonic() - t0, 2), "namespaces_left": namespaces_left, "processes_left": left}

@@ -38,7 +38,6 @@ import argparse
 import json
 import os
 import platform
-import signal
 import statistics
 import sys
 import time
@@ -51,6 +50,9 @@ if str(ROOT) not in sys.path:
 from policies import rllib_netns  # noqa: E402  (the cluster harness)
 
 CASES = ("one_node", "two_nodes", "worker_lost", "head_lost")
+#: Seconds without a progress-bar update after which a training is stopped as unable to progress
+#: (an iteration takes 10-30 s on a quiet 2-core machine; a machine loaded 7x did not finish in 20 minutes).
+STALL = 300.0
 ROBOTS, MAX_CYCLES, ROLLOUT_ENV_STEPS = 4, 500, 1024
 
 
@@ -83,7 +85,7 @@ def run_plain(case: str, steps: int, robots: int) -> dict:
         out = cluster.workdir / "run"
         t0 = time.time()
         train = cluster.marl(*train_args(out, steps, robots))
-        code = train.wait(timeout=1800)
+        code = train.wait(timeout=1800, stall=STALL)
         if code != 0:
             raise RuntimeError(f"{case}: marl train failed ({code}):\n{train.stderr[-3000:]}")
         result = {
@@ -106,9 +108,9 @@ def run_worker_lost(steps: int, robots: int, kill_at: float) -> dict:
         out = cluster.workdir / "run"
         t0 = time.time()
         train = cluster.marl(*train_args(out, steps, robots))
-        train.wait_for_steps(kill_steps, timeout=900)
+        train.wait_for_steps(kill_steps, timeout=900, stall=STALL)
         killed = cluster.kill("worker")
-        code = train.wait(timeout=1800)
+        code = train.wait(timeout=1800, stall=STALL)
         if code != 0:
             raise RuntimeError(f"worker_lost: marl train failed ({code}):\n{train.stderr[-3000:]}")
         history = cluster.runner_history()
@@ -142,7 +144,7 @@ def run_head_lost(steps: int, robots: int) -> dict:
         out = cluster.workdir / "run"
         train = cluster.marl(*train_args(out, steps, robots, ("--checkpoint-every", str(every))))
         first_checkpoint = -(-every // per_iteration) * per_iteration
-        train.wait_for_steps(first_checkpoint + per_iteration, timeout=900)
+        train.wait_for_steps(first_checkpoint + per_iteration, timeout=900, stall=STALL)
         at_kill = train.progress[-1][1]
         killed = cluster.kill("head")
         code = train.wait(timeout=300)
@@ -152,7 +154,7 @@ def run_head_lost(steps: int, robots: int) -> dict:
             "train", "warehouse", "--backend", "rllib", "--out", str(out), "--resume", "--steps", str(steps), "--no-progress",
             role=None, env={"RAY_TMPDIR": str(cluster.workdir / "l")},
         )
-        resume_code = resume.wait(timeout=1800)
+        resume_code = resume.wait(timeout=1800, stall=STALL)
         evaluation = cluster.marl("eval", str(out), "--episodes", "2", "--json", role=None)
         eval_code = evaluation.wait(timeout=600)
         result = {
@@ -186,6 +188,7 @@ def table(results: dict) -> str:
 
 
 def main(argv=None) -> int:
+    global STALL
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=81_920, help="agent-steps per case (default 81,920: 20 iterations with 4 robots)")
     parser.add_argument("--robots", type=int, default=ROBOTS)
@@ -195,14 +198,16 @@ def main(argv=None) -> int:
         "--repeats", type=int, default=3,
         help="runs of one_node and two_nodes, taken in turns; the table shows each case's fastest (default 3)",
     )
+    parser.add_argument("--stall", type=float, default=STALL,
+                        help=f"stop, saying so, when a training shows no progress for this many seconds (default {STALL:.0f})")
     parser.add_argument("--out", default="benchmarks/results/two_node_ray.json")
     args = parser.parse_args(argv)
     reason = rllib_netns.netns_unavailable()
     if reason:
         print(f"two_node_ray: {reason}", file=sys.stderr)
         return 2
-    for sig in (signal.SIGTERM, signal.SIGHUP):  # tear down on these too, not only on Ctrl-C
-        signal.signal(sig, lambda number, frame: sys.exit(128 + number))
+    rllib_netns.exit_on_signals()  # SIGTERM and SIGHUP tear down as Ctrl-C does
+    STALL = args.stall
     results, runs = {}, {}
     plain = [case for case in args.cases if case in ("one_node", "two_nodes")]
     for repeat in range(args.repeats if plain else 0):
