@@ -141,6 +141,30 @@ def test_a_loop_earning_a_tiny_positive_reward_is_refused_as_earning_not_as_canc
     assert "earning 1e-10 per step on average, so V* = +inf there" in str(error.value)
 
 
+def test_a_loop_losing_a_tiny_reward_beside_an_exit_is_certified_as_tightly_as_it_is_solved():
+    # s0: a0 loops losing 1e-10 a step (gain < 0: allowed), a1 exits to the terminal s1 worth -1.
+    # V* = (-1, -1). Sweeping the upper bound down from 0 would take 1e10 sweeps; the exit's own
+    # evaluation is a verified super-solution (T'U <= U), so every solver proves the answer at once.
+    mdp = dense_mdp([[[1, 0], [0, 1]], [[0, 0], [0, 0]]], [[-1e-10, 0], [-1, -1]], np.array([False, True]))
+    for result in (policy_iteration(mdp), linear_programming(mdp), value_iteration(mdp, tol=1e-12)):
+        np.testing.assert_allclose(result.V, [-1.0, -1.0], rtol=0, atol=1e-13)
+        assert result.policy[0] == 1 and result.converged
+        assert result.error_bound < 1e-13 and result.policy_gap < 1e-13, (result.method, result.error_bound, result.policy_gap)
+    assert value_iteration(mdp, tol=1e-12).iterations <= 50
+
+
+def test_a_candidate_upper_bound_is_used_only_when_it_is_proved_one():
+    from marl.mdp.structure import _verified_upper
+
+    mdp = dense_mdp([[[1, 0], [0, 1]], [[0, 0], [0, 0]]], [[-1e-10, 0], [-1, -1]], np.array([False, True]))
+    ec = end_components(mdp)
+    terminal = np.array([-1.0])
+    assert _verified_upper(ec, np.array([-1.0 + 1e-14, -1.0]), terminal) is not None
+    assert _verified_upper(ec, np.array([-1.0 - 1e-12, -1.0]), terminal) is None  # below V*: T'U > U there
+    assert _verified_upper(ec, np.array([-1.0, -1.0]), terminal) is None  # equality: rounding could hide a violation
+    assert _verified_upper(ec, None, terminal) is None
+
+
 def test_a_cycle_that_earns_is_refused_naming_its_states():
     # s0 <-> s1 earns +1 per step; s2 could exit to the terminal s3.
     mdp = dense_mdp(

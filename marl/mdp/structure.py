@@ -195,9 +195,10 @@ class EndComponents:
                 policy[new] = np.argmax(hits[new], axis=1)
         return policy
 
-    def evaluate(self, choice: np.ndarray, rewards: np.ndarray | None = None):
+    def evaluate(self, choice: np.ndarray, rewards: np.ndarray | None = None, steps: bool = False):
         """``(V, bound)``: the value of a collapsed policy (a sparse solve) and a proved bound on
-        its distance to the exact value. At gamma = 1 the policy must be proper (end, or stay).
+        its distance to the exact value (``steps``: ``(V, bound, h)``, h as below). At gamma = 1
+        the policy must be proper (end, or stay).
 
         The bound: with residual r = T_pi V - V (rounding included), |V - V_pi| <= max|r| * max h,
         where h = (I - gamma P_pi)^-1 1 is the expected (discounted) number of steps; h is
@@ -229,8 +230,9 @@ class EndComponents:
         E_h = backup_error(mdp, float(np.abs(h).max(initial=0.0)))
         live = ~mdp.terminal
         if live.any() and (g[live] - E_h).min() < 0.5:
-            return V, float("inf")
-        return V, r * 2.0 * float(h.max(initial=1.0))
+            return (V, float("inf"), h) if steps else (V, float("inf"))
+        bound = r * 2.0 * float(h.max(initial=1.0))
+        return (V, bound, h) if steps else (V, bound)
 
 
 def _defect(mdp: MDP) -> float:
@@ -409,8 +411,57 @@ def _upper_start(mdp: MDP) -> float:
     return max(0.0, float(ends.max(initial=0.0)))
 
 
-def interval_iteration(mdp: MDP, tol: float, max_iter: int, L0: np.ndarray | None = None, warn: bool = True) -> SolveResult:
-    """Value iteration at gamma = 1 from a lower and an upper bound at once (see the module docstring)."""
+def _policy_bounds(ec: EndComponents, choice: np.ndarray):
+    """``(lower, upper candidate)`` from the evaluation of a collapsed policy: ``V_pi - b`` is a
+    proved lower bound on V*; ``V_pi + b + c h`` (h its expected steps to the end, c a few
+    rounding units) is an *upper* bound too when the policy is optimal, which
+    :func:`_verified_upper` then proves (None where the policy never ends)."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", spla.MatrixRankWarning)
+            V_pi, b, h = ec.evaluate(choice, steps=True)
+    except ValueError:
+        return None, None
+    if not np.isfinite(b):
+        return None, None
+    mdp = ec.mdp
+    scale = max(1.0, float(np.abs(V_pi).max(initial=0.0)))
+    c = 8.0 * (backup_error(mdp, scale) + _defect(mdp) * scale) + b
+    return V_pi - b, V_pi + b + c * np.maximum(h, 1.0)
+
+
+def _verified_upper(ec: EndComponents, U: np.ndarray | None, terminal_value: np.ndarray) -> np.ndarray | None:
+    """``U`` if it provably bounds V* from above, else None.
+
+    After the zero-reward end components are collapsed the problem is a stochastic shortest
+    path problem (module docstring): T' is monotone with the unique fixed point V*, reached
+    from any start, so ``T'U <= U`` gives ``V* = lim T'^k U <= U``. Checked with the backup's
+    rounding bound added, so a float ``T'U`` that only looks below ``U`` is refused. This is
+    what lets a loop that loses 1e-10 a step beside an exit worth -1 be certified at once (the
+    exit's evaluation is a super-solution) where sweeping the upper bound down from 0 would take
+    1e10 sweeps (issue 31)."""
+    if U is None or not np.all(np.isfinite(U)):
+        return None
+    mdp = ec.mdp
+    S, A = mdp.shape
+    U = np.array(U, dtype=np.float64)
+    U[mdp.terminal] = terminal_value
+    scale = float(np.abs(U).max(initial=0.0))
+    E = backup_error(mdp, scale) + _defect(mdp) * scale
+    TU, _ = ec.best(mdp.R_masked + (mdp.P @ U).reshape(S, A))
+    live = ~mdp.terminal
+    return U if np.all(TU[live] + E <= U[live]) else None
+
+
+def interval_iteration(mdp: MDP, tol: float, max_iter: int, L0: np.ndarray | None = None, warn: bool = True,
+                       U0: np.ndarray | None = None) -> SolveResult:
+    """Value iteration at gamma = 1 from a lower and an upper bound at once (see the module docstring).
+
+    ``U0``: a candidate upper bound, used where :func:`_verified_upper` proves it one. Whenever
+    the width fails to halve over 50 sweeps, the greedy policy of the lower bound is evaluated
+    and its bounds are offered the same way, so a near-zero loss per step (a cycle that loses
+    1e-10 a step) does not make the upper bound crawl down (the returned V is then the midpoint
+    of those bounds, within a few rounding units of the policy's value)."""
     ec = end_components(mdp)
     S, A = mdp.shape
     terminal_value = mdp.R[mdp.terminal].max(axis=1) if mdp.terminal.any() else np.zeros(0)
@@ -418,6 +469,9 @@ def interval_iteration(mdp: MDP, tol: float, max_iter: int, L0: np.ndarray | Non
     if L0 is None:
         V0, b0 = ec.evaluate(proper_choice(ec))
         L0 = V0 - b0
+    verified = _verified_upper(ec, U0, terminal_value)
+    if verified is not None:
+        U = np.minimum(U, verified)
     L = np.minimum(np.asarray(L0, dtype=np.float64), U)
     L[mdp.terminal] = U[mdp.terminal] = terminal_value
     history: list[float] = []
@@ -439,7 +493,20 @@ def interval_iteration(mdp: MDP, tol: float, max_iter: int, L0: np.ndarray | Non
         if width <= 2.0 * tol:
             converged = True
             break
+        if sweep == 1:
+            pace = width  # the width the next 50 sweeps should at least halve
         if sweep % 50 == 0:  # rounding has the last word: stop once the width no longer shrinks
+            slow, pace = width > pace / 2.0, width
+            if slow:  # try the bounds of the lower bound's greedy policy
+                lower, upper = _policy_bounds(ec, ec.best(mdp.R_masked + (mdp.P @ L).reshape(S, A))[1])
+                upper = _verified_upper(ec, upper, terminal_value)
+                if upper is not None:
+                    L, U = np.maximum(L, np.minimum(lower, upper)), np.minimum(U, upper)
+                    width = float(np.max(U - L, initial=0.0))
+                    history[-1] = width / 2.0
+                    if width <= 2.0 * tol:
+                        converged = True
+                        break
             if width >= checkpoint:
                 break
             checkpoint = width
@@ -480,10 +547,13 @@ def total_reward_bound(mdp: MDP, V: np.ndarray, max_iter: int = 100_000) -> floa
             V_pi, b = ec.evaluate(choice)
     except ValueError:  # V's greedy policy never ends from some state: its system is singular
         V_pi, b = V, float("inf")
-    if not np.isfinite(b):
+    upper = None
+    if np.isfinite(b):
+        _, upper = _policy_bounds(ec, choice)
+    else:
         V_pi, b = ec.evaluate(proper_choice(ec))
     floor = 1e-14 * max(1.0, float(np.abs(V).max(initial=0.0)))
-    result = interval_iteration(mdp, floor, max_iter, L0=V_pi - b, warn=False)
+    result = interval_iteration(mdp, floor, max_iter, L0=V_pi - b, warn=False, U0=upper)
     lower = result.V - result.error_bound
     upper = result.V + result.error_bound
     return float(np.max(np.maximum(V - lower, upper - V), initial=0.0))
