@@ -220,3 +220,28 @@ def _random_actions(vec, rng):
     if hasattr(space, "nvec"):
         return rng.integers(0, space.nvec, size=(vec.num_envs, len(space.nvec)))
     return rng.integers(0, space.n, size=vec.num_envs)
+
+
+def test_knob_and_option_errors_and_one_arena_options():
+    """The rest of the vector env's knob API worded and checked: a non-dict ``knobs``, an unknown
+    name for ``knob_values``, two knobs set in one call, ``arenas`` that is not a flat sequence;
+    and ``set_options`` on a single arena (checked by the arena's own env)."""
+    vec = hide_and_seek_v1.vector_env(num_envs=2, max_cycles=4)
+    with pytest.raises(ValueError) as error:
+        vec.set_knobs([("fort_bonus", 0.1)])
+    assert str(error.value) == "knobs: must be a dict from knob name to value, got list"
+    with pytest.raises(ValueError) as error:
+        vec.knob_values("gravity")
+    assert str(error.value) == ("name: 'gravity' is not a knob of this env; its knobs are ['box_at_door_probability', 'hider_room_probability', "
+                                "'fort_bonus', 'box_door_distance', 'box_door_min_distance', 'door_shaping', 'hider_behind_box_probability']")
+    vec.set_knobs({"fort_bonus": 0.25, "door_shaping": [0.5, 0.75]})
+    assert vec.knob_values("fort_bonus") == [0.25, 0.25] and vec.knob_values("door_shaping") == [0.5, 0.75]
+    with pytest.raises(ValueError) as error:
+        vec.set_knobs({"fort_bonus": 0.3}, arenas=[[0, 1]])
+    assert str(error.value) == "arenas: must be None or a sequence of arena indices (integers in [0, 1]), got [[0, 1]]"
+    one = warehouse_v0.vector_env(num_envs=1, layout="tiny", n_robots=1)
+    one.set_options({"start_cells": [(2, 0)]})
+    obs, _ = one.reset(seed=0)
+    assert one.envs[0].robot_cells == [(2, 0)]
+    one.set_options(None)
+    assert one._options is None

@@ -156,7 +156,6 @@ Version History
 from __future__ import annotations
 
 import math
-from functools import partial
 
 import numpy as np
 from gymnasium import spaces
@@ -168,6 +167,7 @@ from marl.sensing import Senses
 
 from envs.base import ArenaEnv, ObservationLayout, aec
 from envs.vector import ArenaVectorEnv
+from envs.vector import vector_env as batched
 from envs.hide_and_seek import drawing, forts, layouts, spawns
 from envs.hide_and_seek.actions import IDLE, action_nvec, checked_rows, drive_velocities, sampled_rows
 from envs.hide_and_seek.batch import HideAndSeekBatch
@@ -577,7 +577,7 @@ def env(**kwargs):
 def vector_env(num_envs: int = 16, with_state: bool = False, **kwargs) -> ArenaVectorEnv:
     """``num_envs`` games stepped as one batch, one slot per agent (:class:`envs.vector.ArenaVectorEnv`);
     ``with_state``: each slot's observation ends with the arena's ``state()``."""
-    return ArenaVectorEnv(partial(HideAndSeekEnv, **kwargs), num_envs, with_state)
+    return batched(HideAndSeekEnv, num_envs, with_state, **kwargs)
 
 
 def parallel_env_v0(**kwargs) -> HideAndSeekV0Env:
@@ -592,4 +592,4 @@ def env_v0(**kwargs):
 
 def vector_env_v0(num_envs: int = 16, with_state: bool = False, **kwargs) -> ArenaVectorEnv:
     """``num_envs`` hide_and_seek_v0 games stepped as one batch (:class:`envs.vector.ArenaVectorEnv`)."""
-    return ArenaVectorEnv(partial(HideAndSeekV0Env, **kwargs), num_envs, with_state)
+    return batched(HideAndSeekV0Env, num_envs, with_state, **kwargs)

@@ -81,7 +81,6 @@ Version History
 from __future__ import annotations
 
 import math
-from functools import partial
 
 import numpy as np
 from gymnasium import spaces
@@ -95,6 +94,7 @@ from marl.motion import OFFSET_XY, sample_directions
 
 from envs.base import ArenaEnv, ObservationLayout, aec, needs_reset
 from envs.vector import ArenaVectorEnv
+from envs.vector import vector_env as batched
 from envs.warehouse import drawing
 from envs.warehouse import kernels as step_kernels
 from envs.warehouse.batch import WarehouseBatch
@@ -556,5 +556,5 @@ def env(**kwargs):
 
 def vector_env(num_envs: int = 16, **kwargs) -> ArenaVectorEnv:
     """``num_envs`` warehouses stepped as one batch, one slot per robot (:class:`envs.vector.ArenaVectorEnv`)."""
-    return ArenaVectorEnv(partial(WarehouseEnv, **kwargs), num_envs)
+    return batched(WarehouseEnv, num_envs, **kwargs)
 
