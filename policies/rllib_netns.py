@@ -29,18 +29,14 @@ What :class:`TwoNodeCluster` builds:
   node dies or a runner is recreated.
 
 :meth:`TwoNodeCluster.close` (also on any exception, via ``with``) ends every process it
-started by its id, then whatever is still inside the namespaces (``ip netns pids``), then
-every process anywhere that carries the cluster's mark in its environment
-(``M2N_CLUSTER=<id>``, inherited by everything the nodes and commands start, such as the
-local Ray that a ``marl train --resume`` on the host starts and detaches), deletes the
-namespaces, and returns only once no namespace and no process of the cluster is left
-(verified within a bounded time; it raises if anything is). SIGINT, SIGTERM and SIGHUP are
-held back while it runs, so a signal cannot cut the teardown short; :func:`exit_on_signals`
-makes SIGTERM and SIGHUP end a run as Ctrl-C does, through the teardown. Namespaces left by
-an earlier run that was killed outright (``m2n-<pid>-*`` whose ``<pid>`` is gone) are
-removed first. :meth:`Command.wait` and :meth:`Command.wait_for_steps` take a ``stall``:
-a training whose progress bar has not moved for that long is stopped with a message that
-says so (and the load average), instead of running into its overall timeout.
+started by its id, then whatever is still in the namespaces (``ip netns pids``) or carries the
+cluster's mark ``M2N_CLUSTER=<id>`` in its environment (inherited by all they start, such as the
+local Ray a host-side ``--resume`` detaches), deletes the namespaces, and returns only once
+none of them is left (verified in bounded time; it raises if anything is). The stop signals
+are held back meanwhile; :func:`exit_on_signals` makes SIGTERM and SIGHUP tear down as Ctrl-C
+does. Namespaces of a run killed outright (``m2n-<pid>-*``, ``<pid>`` gone) are removed first.
+``Command.wait(..., stall=s)`` stops a training whose progress bar has not moved for ``s``
+seconds, saying so, instead of running into its overall timeout.
 """
 
 from __future__ import annotations
@@ -302,8 +298,7 @@ class Command:
     def stderr(self) -> str:
         return "".join(self._err)
 
-    def _stalled(self, stall: float | None) -> bool:
-        """True when ``stall`` seconds have passed since the last progress update (or the start)."""
+    def _stalled(self, stall: float | None) -> bool:  # ``stall`` s since the last progress update (or the start)
         last = self.progress[-1][0] if self.progress else self.started
         return stall is not None and time.time() - last > stall
 
@@ -316,9 +311,8 @@ class Command:
         )
 
     def wait(self, timeout: float, stall: float | None = None) -> int:
-        """The exit status, within ``timeout`` seconds (TimeoutError otherwise; the command is killed).
-        ``stall``: stop sooner, with a RuntimeError that says so, once the progress bar (a ``marl
-        train``'s) has not moved for that many seconds."""
+        """The exit status within ``timeout`` s (else killed, TimeoutError); ``stall``: stop sooner,
+        with a RuntimeError saying so, once the progress bar has not moved for that many seconds."""
         deadline = time.monotonic() + timeout
         while True:
             try:
@@ -515,8 +509,8 @@ class TwoNodeCluster:
     # --- tearing down -----------------------------------------------------------------------------
 
     def close(self, timeout: float = 60) -> dict:
-        """End everything, delete the namespaces, and verify; the report (raises if something is left).
-        The stop signals are held back meanwhile (delivered once it returns), so none cuts it short."""
+        """End everything, delete the namespaces, verify; the report (raises if anything is left). The
+        stop signals are held back meanwhile (delivered once it returns), so none cuts it short."""
         if self.closed is not None:
             return self.closed
         main = threading.current_thread() is threading.main_thread()
