@@ -248,3 +248,23 @@ def test_iql_never_bootstraps_through_a_termination_and_learns_truncations_from_
         np.testing.assert_array_equal(next_states, learner.encoder.encode(np.stack([next_obs[a] for a in agents])))
         ends |= {"terminated" for a in agents if terms[a]} | {"truncated" for a in agents if truncs[a]}
     assert ends == {"terminated", "truncated"}
+
+
+@pytest.mark.parametrize("vector", [True, False], ids=["learn_vector", "learn"])
+def test_training_in_chunks_equals_one_long_call(vector):
+    """An episode left unfinished by one call goes on in the next (no reset, the same exploration
+    stream): two chunks learn exactly what one call of their sum learns."""
+    def trained(chunks):
+        env = warehouse_v0.vector_env(num_envs=2, **BATCH_TASK) if vector else warehouse_v0.parallel_env(**BATCH_TASK)
+        learner = IndependentQ.for_env(env.envs[0] if vector else env, IQLConfig(), seed=1)
+        records = []
+        for k, steps in enumerate(chunks):
+            seed = 5 if k == 0 else None
+            records += learner.learn_vector(env, steps, seed=seed) if vector else learner.learn(env, steps, seed=seed, progress=False)
+        return learner, [(r["agent_steps"], r["episode_return"]) for r in records]
+
+    whole, whole_records = trained([240])
+    split, split_records = trained([4 * 7, 240 - 4 * 7])  # 7 steps in: mid-episode (12 steps a truncated episode)
+    assert split.steps == whole.steps == 240
+    np.testing.assert_array_equal(split.q, whole.q)
+    assert split_records == whole_records and len(whole_records) >= 2
