@@ -268,3 +268,47 @@ def test_training_in_chunks_equals_one_long_call(vector):
     assert split.steps == whole.steps == 240
     np.testing.assert_array_equal(split.q, whole.q)
     assert split_records == whole_records and len(whole_records) >= 2
+
+
+class _Postfix(_Bar):
+    def __init__(self):
+        self.updates, self.postfixes = [], []
+
+    def update(self, n):
+        self.updates.append(n)
+
+    def set_postfix(self, *args, **kwargs):
+        self.postfixes.append(args)
+
+
+def test_the_iql_learner_trains_its_spec_on_the_vector_env_and_curves_every_episode(tmp_path):
+    """IQLLearner (the CLI's learner): the spec's algo_config and seed, the batched vector env of
+    ``n_envs`` arenas, one curve record per finished episode (its own return and deliveries), the
+    bar moved by the agent-steps learned; the same spec trains the same tables."""
+    from envs.vector import ArenaVectorEnv
+
+    spec = TrainSpec(env="warehouse", env_kwargs={"layout": "tiny", "n_robots": 1, "max_cycles": 10}, algo="iql", seed=2,
+                     steps=60, algo_config={"n_envs": 2, "alpha": 0.3})
+    learners = []
+    for k in range(2):
+        learner = IQLLearner(spec, RunDir(tmp_path / str(k)), None)
+        assert isinstance(learner.venv, ArenaVectorEnv) and learner.venv.num_arenas == 2 and learner.env is learner.venv.envs[0]
+        assert learner.policy.config == IQLConfig(n_envs=2, alpha=0.3) and learner.policy.seed == 2
+        curve, bar = Curve("warehouse"), _Postfix()
+        learner.train_chunk(60, curve, bar)
+        assert learner.agent_steps == 60 and sum(bar.updates) == 60
+        assert [r["agent_steps"] for r in curve.records] == [20, 20, 40, 40, 60, 60]  # 2 arenas, 10-step episodes
+        assert all(set(r) >= {"episode_return", "deliveries"} for r in curve.records) and bar.postfixes
+        learners.append((learner.policy.q.copy(), [r["episode_return"] for r in curve.records]))
+        learner.close()
+    np.testing.assert_array_equal(learners[0][0], learners[1][0])
+    assert learners[0][1] == learners[1][1]
+
+
+def test_mismatch_names_other_agents_and_another_layout():
+    policy = IndependentQ.for_env(warehouse_v0.parallel_env(layout="tiny", n_robots=2))
+    assert policy.mismatch(warehouse_v0.parallel_env(layout="tiny", n_robots=2)) is None
+    assert policy.mismatch(warehouse_v0.parallel_env(layout="tiny", n_robots=3)) == (
+        "the policy has 2 agents ['robot_0', 'robot_1'], the env 3 ['robot_0', 'robot_1', 'robot_2']")
+    message = policy.mismatch(warehouse_v0.parallel_env(layout="garment", n_robots=2))
+    assert message == "the policy's state encoder does not fit the env (it differs in ['height', 'width']: another layout or observation)"
