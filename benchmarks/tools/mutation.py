@@ -76,6 +76,18 @@ TARGETS = {
         "tests/test_hide_and_seek_geometry.py", "tests/test_hide_and_seek_render.py", "tests/test_hide_and_seek_v1.py",
         "tests/test_sensing_kernel.py", "tests/test_hide_and_seek_options.py",
     ]),
+    "vector": ("envs/vector.py", [
+        "tests/test_vector_env.py", "tests/test_env_contract.py", "tests/test_sb3_vec_env.py",
+    ]),
+    "iql": ("policies/iql.py", ["tests/test_iql.py"]),
+    "reservations": ("policies/warehouse/cooperative_astar.py", ["tests/test_fleet_planner.py"]),
+    "mdp_structure": ("marl/mdp/structure.py", [
+        "tests/test_mdp_total.py", "tests/test_mdp.py", "tests/test_mdp_float.py", "tests/test_gridworld.py",
+        "tests/test_mdp_evaluation.py", "tests/test_mdp_toolkit.py",
+    ]),
+    "mdp_finite_horizon": ("marl/mdp/finite_horizon.py", ["tests/test_mdp_finite_horizon.py", "tests/test_mdp_toolkit.py"]),
+    "mdp_average": ("marl/mdp/average.py", ["tests/test_mdp_average.py", "tests/test_mdp_average_warehouse.py",
+                                            "--deselect", "tests/test_mdp_average_warehouse.py::test_simulated_delivery_rate_matches_the_gain"]),
     "motion": ("marl/motion.py", [
         "tests/test_motion.py", "tests/test_warehouse_dynamics.py", "tests/test_gridworld.py",
     ]),

@@ -84,7 +84,9 @@ def value_iteration(mdp: MDP, tol: float = 1e-8, max_iter: int = 1_000_000, V0: 
 
     method: ``"jacobi"`` (every state from the previous sweep: one sparse mat-vec) or
     ``"gauss-seidel"`` (states in order, new values used at once; gamma < 1). The stopping
-    test uses the Jacobi backup of each sweep's start either way. gamma = 1 runs interval
+    test uses the Jacobi backup of each sweep's start either way; MacQueen's span bound removes
+    the near-constant error of Jacobi iterates on fast-mixing MDPs, which Gauss-Seidel iterates
+    do not have, so there Gauss-Seidel takes far more sweeps (docs/mdp.md, "Which solver"). gamma = 1 runs interval
     iteration on the collapsed problem (V0 is not used: it starts from proved bounds).
     A ``tol`` below what float64 can certify is refused (ValueError naming the smallest).
     If ``max_iter`` sweeps do not reach ``tol``, the result has ``converged=False``, its
