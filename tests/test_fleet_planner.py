@@ -168,3 +168,19 @@ def test_the_reservation_table_holds_a_path_s_last_cell_through_the_last_step_of
     reserve(table, 2, [6, 7], 0, n_cells, until=1)  # robot 1 keeps step 1 of cell 7
     assert table[1 * n_cells + 7] == 1
 
+
+
+def test_the_expected_cost_to_enter_a_goal_matches_the_hand_solved_corridor():
+    """J* on a 1 x 3 corridor, goal the east cell, slip s = 0.1 to each side (into the walls: blocked,
+    wall_weight w = 1 more): from the middle J1 = (1 + 2sw) / (1 - 2s) = 1.5; from the west end and
+    from the goal itself (it must leave and enter again) J = 1 + J1 + 2s(1 + w) / (1 - 2s) = 3.
+    Behind a wall no goal is reachable: inf."""
+    from marl.floorplan import parse
+    from policies.warehouse.cooperative_astar import SpaceTimeGrid
+
+    grid = SpaceTimeGrid(parse(["..."]), slip=0.1, wall_weight=1.0, robot_weight=2.0, follow_cost=0.0)
+    goal = np.array([False, False, True])
+    np.testing.assert_allclose(grid.expected_cost_to_enter(goal), [3.0, 1.5, 3.0], rtol=0, atol=1e-8)
+    walled = SpaceTimeGrid(parse([".#.."]), slip=0.0, wall_weight=1.0, robot_weight=2.0, follow_cost=0.0)
+    np.testing.assert_array_equal(walled.expected_cost_to_enter(np.array([False, False, False, True])), [np.inf, np.inf, 1.0, 2.0])
+    assert grid.robot_price == pytest.approx(0.2)  # a slip into a reserved robot: robot_weight x slip
