@@ -174,3 +174,16 @@ def test_relative_value_iteration_stopped_early_still_bounds_its_policy_gap():
             result = relative_value_iteration(mdp, tol=1e-12, max_iter=sweeps)
         assert best - gains[tuple(int(a) for a in result.policy)] <= result.policy_gap + 1e-12
         np.testing.assert_allclose(result.Q, mdp.R_masked + (mdp.P @ result.V).reshape(4, 2), rtol=1e-12)
+
+
+def test_relative_value_iteration_stops_at_the_first_sweep_within_tol_and_warns_at_the_caller():
+    from marl.warnings import MarlWarning
+
+    mdp = three_states(gamma=1.0)
+    for tol in (1e-3, 1e-6, 1e-9):
+        result = relative_value_iteration(mdp, tol=tol)
+        assert result.converged and result.error_bound <= tol < result.history[-2]
+        assert result.history[-1] == result.error_bound
+    with pytest.warns(MarlWarning, match="relative_value_iteration") as caught:
+        relative_value_iteration(mdp, tol=1e-12, max_iter=3)
+    assert caught[0].filename == __file__  # stacklevel: the warning points at the caller's line
