@@ -318,3 +318,35 @@ def test_interval_iteration_brackets_the_optimum(seed, S, A):
     assert all(a >= b for a, b in zip(vi.history, vi.history[1:]))  # L only rises, U only falls
     shortfall = np.max(pi.V - evaluate_policy(mdp, vi.policy))
     assert shortfall <= vi.policy_gap + pi.error_bound + 1e-12
+
+
+def test_an_evaluation_of_a_policy_that_never_ends_is_refused_in_words():
+    # s0's chosen row loops forever (a policy that never ends): I - P_pi is singular at gamma = 1.
+    mdp = dense_mdp([[[1, 0], [0, 1]], [[0, 0], [0, 0]]], [[-1e-10, 0], [-1, -1]], np.array([False, True]))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(ValueError) as error:
+            end_components(mdp).evaluate(np.array([0, 2]))
+    assert str(error.value) == "policy: its linear system is singular (at gamma = 1 the policy never ends from some state)"
+
+
+def test_a_policys_bounds_are_its_value_less_and_plus_its_proof_and_a_margin_per_expected_step():
+    """``_policy_bounds``' formula, pinned on the chain s0 -> s1 -> s2 (terminal), a cost of 1 a step:
+    lower = V_pi - b, upper = V_pi + b + c * max(h, 1) with c = 8 * rounding(scale) + b, h = (2, 1, 0)."""
+    from marl.mdp.backup import backup_error
+    from marl.mdp.structure import _defect, _policy_bounds, _verified_upper
+
+    mdp = dense_mdp([[[0, 1, 0]], [[0, 0, 1]], [[0, 0, 0]]], [[-1], [-1], [0]], np.array([False, False, True]))
+    ec = end_components(mdp)
+    V, b = ec.evaluate(np.array([0, 1, 2]))
+    lower, upper = _policy_bounds(ec, np.array([0, 1, 2]))
+    c = 8.0 * (backup_error(mdp, 2.0) + _defect(mdp) * 2.0) + b
+    np.testing.assert_array_equal(lower, V - b)
+    np.testing.assert_array_equal(upper, V + b + c * np.array([2.0, 1.0, 1.0]))
+    assert _verified_upper(ec, upper, np.array([0.0])) is not None  # the optimal policy's upper candidate is proved
+    scale = float(np.abs(upper).max())
+    E = backup_error(mdp, scale) + _defect(mdp) * scale
+    level = V + np.array([0.9, 0.9, 0.0]) * E  # T'U = U on the live states: not below U by the rounding E
+    assert _verified_upper(ec, level, np.array([0.0])) is None
