@@ -4,7 +4,7 @@ exploration strategy tries, persistence, and a resumed run seeding its own episo
 import numpy as np
 import pytest
 
-from envs import warehouse_v0
+from envs import hide_and_seek_v0, warehouse_v0
 from envs.warehouse.mdp import extract
 from marl.mdp import evaluate_policy, value_iteration
 from marl.runs import RunDir
@@ -298,7 +298,8 @@ def test_the_iql_learner_trains_its_spec_on_the_vector_env_and_curves_every_epis
         learner.train_chunk(60, curve, bar)
         assert learner.agent_steps == 60 and sum(bar.updates) == 60
         assert [r["agent_steps"] for r in curve.records] == [20, 20, 40, 40, 60, 60]  # 2 arenas, 10-step episodes
-        assert all(set(r) >= {"episode_return", "deliveries"} for r in curve.records) and bar.postfixes
+        assert all(set(r) >= {"episode_return", "deliveries"} for r in curve.records)
+        assert bar.postfixes and all(isinstance(args[0], dict) for args in bar.postfixes)
         learners.append((learner.policy.q.copy(), [r["episode_return"] for r in curve.records]))
         learner.close()
     np.testing.assert_array_equal(learners[0][0], learners[1][0])
@@ -312,3 +313,35 @@ def test_mismatch_names_other_agents_and_another_layout():
         "the policy has 2 agents ['robot_0', 'robot_1'], the env 3 ['robot_0', 'robot_1', 'robot_2']")
     message = policy.mismatch(warehouse_v0.parallel_env(layout="garment", n_robots=2))
     assert message == "the policy's state encoder does not fit the env (it differs in ['height', 'width']: another layout or observation)"
+
+
+def test_a_seed_restarts_the_episode_and_records_carry_the_episodes_own_figures():
+    """A seed forces a fresh reset even mid-episode (both paths); each record is its episode's own:
+    length, KPIs and the return summed over that episode's mean rewards only."""
+    continuing = {"layout": "tiny", "n_robots": 2, "max_cycles": 12}  # every episode 12 steps
+    env = _Recorded(warehouse_v0.parallel_env(**continuing))
+    learner = IndependentQ.for_env(env, IQLConfig(), seed=1)
+    learner.learn(env, 2 * 7, seed=5, progress=False)
+    assert env._step_count == 7
+    records = learner.learn(env, 2 * 30, seed=5, progress=False)
+    steps = env.steps[7:]
+    assert env._step_count == 30 - 24 and len(records) == 2  # restarted: episodes of 12 steps from the reset
+    for k, record in enumerate(records):
+        own = steps[12 * k : 12 * (k + 1)]
+        assert record["episode_length"] == 12
+        assert record["episode_return"] == pytest.approx(sum(np.mean(list(r.values())) for _, r, *_ in own), abs=1e-12)
+        assert "deliveries" in record  # the env's KPIs
+    venv = warehouse_v0.vector_env(num_envs=2, **continuing)
+    learner = IndependentQ.for_env(venv.envs[0], IQLConfig(), seed=1)
+    learner.learn_vector(venv, 4 * 7, seed=5)
+    records = learner.learn_vector(venv, 4 * 12, seed=5)
+    assert venv.envs[0]._step_count == 0 and len(records) == 2  # restarted, then exactly one episode per arena
+    assert all(r["episode_length"] == 12 and "deliveries" in r for r in records)
+
+
+def test_learn_vector_plays_multidiscrete_actions():
+    venv = hide_and_seek_v0.vector_env(num_envs=2, max_cycles=6)
+    learner = IndependentQ.for_env(venv.envs[0], IQLConfig(), seed=0)
+    records = learner.learn_vector(venv, venv.num_envs * 6, seed=0)
+    assert learner.steps == venv.num_envs * 6 and len(records) == 2
+    assert learner.counts.sum() == venv.num_envs * 6 and learner.q.shape[2] == int(np.prod(venv.single_action_space.nvec))
