@@ -307,7 +307,9 @@ def main() -> None:
         t0, finished = time.perf_counter(), True
         if args.retest_with:
             finished = retest(name, folder, args.retest_with, args.limit) and previous.get(name, {}).get("finished", False)
-        elif not args.report_only:
+        elif args.report_only:
+            finished = previous.get(name, {}).get("finished", False)  # as the last run left it
+        else:
             if not args.no_sync:
                 sync_copy(folder)
             finished = run_mutmut(name, folder, args.limit, args.children, args.only)
