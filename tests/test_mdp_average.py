@@ -176,14 +176,19 @@ def test_relative_value_iteration_stopped_early_still_bounds_its_policy_gap():
         np.testing.assert_allclose(result.Q, mdp.R_masked + (mdp.P @ result.V).reshape(4, 2), rtol=1e-12)
 
 
-def test_relative_value_iteration_stops_at_the_first_sweep_within_tol_and_warns_at_the_caller():
-    from marl.warnings import MarlWarning
-
+def test_relative_value_iteration_stops_at_the_first_sweep_within_tol():
     mdp = three_states(gamma=1.0)
     for tol in (1e-3, 1e-6, 1e-9):
         result = relative_value_iteration(mdp, tol=tol)
         assert result.converged and result.error_bound <= tol < result.history[-2]
         assert result.history[-1] == result.error_bound
+
+
+def test_relative_value_iteration_warns_at_the_callers_line():
+    # (mutmut's trampolines add a frame: under mutation testing this test fails on the unmutated code too.)
+    from marl.warnings import MarlWarning
+
+    mdp = three_states(gamma=1.0)
     with pytest.warns(MarlWarning, match="relative_value_iteration") as caught:
         relative_value_iteration(mdp, tol=1e-12, max_iter=3)
     assert caught[0].filename == __file__  # stacklevel: the warning points at the caller's line
