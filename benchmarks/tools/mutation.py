@@ -189,14 +189,15 @@ def retest(name: str, folder: Path, tests: list[str], limit: float) -> bool:
     """Run ``tests`` (this tree's files) against every open survivor of the scratch copy not retested yet;
     the verdicts go to ``<workdir>/<name>.retest.json``. True if every survivor got its verdict."""
     record = folder.parent / f"{name}.retest.json"
-    done = json.loads(record.read_text()) if record.exists() else {"tests": tests, "verdicts": {}}
+    digest = hashlib.sha256(b"".join((ROOT / t).read_bytes() for t in tests)).hexdigest()
+    done = json.loads(record.read_text()) if record.exists() else {"tests": tests, "verdicts": {}, "tests_sha256": digest}
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     mutmut = str(Path(sys.executable).with_name("mutmut"))
     listing = subprocess.run([mutmut, "results"], cwd=folder, env=env, capture_output=True, text=True, check=True).stdout
     todo = [line.strip().rsplit(": ", 1)[0] for line in listing.splitlines()
             if line.strip().endswith((": survived", ": no tests", ": suspicious"))]
-    digest = hashlib.sha256(b"".join((ROOT / t).read_bytes() for t in tests)).hexdigest()
-    if done.get("tests_sha256", digest) != digest:  # the tests changed: what survived them before is tried again
+    # (a record without a digest is from before it was kept: its survivors are tried again too)
+    if done.get("tests_sha256") != digest:  # the tests changed: what survived them before is tried again
         done["verdicts"] = {m: v for m, v in done["verdicts"].items() if v == "killed"}
         done["tests_sha256"], done["tests"] = digest, tests
     todo = [m for m in todo if m not in done["verdicts"]]
