@@ -150,3 +150,37 @@ def test_idle_robots_make_way_for_the_last_deliveries_of_a_batch():
     while env.agents:
         observations, *_ = env.step(planner.act(observations))
     assert env.kpis()["makespan"] is not None and env.kpis()["makespan"] < 250
+
+
+def test_the_reservation_table_holds_a_path_s_last_cell_through_the_last_step_of_the_window():
+    """``reserve(..., until=window)`` holds the path's last cell from the step after it through step
+    ``window`` itself: with ``window=1`` that is the step that executes, so a robot whose plan is to
+    stay (a path of one cell) keeps its cell against the robots planned after it."""
+    from policies.warehouse.cooperative_astar import reserve
+
+    n_cells = 10
+    table = {}
+    reserve(table, 0, [3, 4], 0, n_cells, until=4)
+    assert table == {0 * n_cells + 3: 0, 1 * n_cells + 4: 0, 2 * n_cells + 4: 0, 3 * n_cells + 4: 0, 4 * n_cells + 4: 0}
+    table = {}
+    reserve(table, 1, [7], 0, n_cells, until=1)
+    assert table == {0 * n_cells + 7: 1, 1 * n_cells + 7: 1}
+    reserve(table, 2, [6, 7], 0, n_cells, until=1)  # robot 1 keeps step 1 of cell 7
+    assert table[1 * n_cells + 7] == 1
+
+
+
+def test_the_expected_cost_to_enter_a_goal_matches_the_hand_solved_corridor():
+    """J* on a 1 x 3 corridor, goal the east cell, slip s = 0.1 to each side (into the walls: blocked,
+    wall_weight w = 1 more): from the middle J1 = (1 + 2sw) / (1 - 2s) = 1.5; from the west end and
+    from the goal itself (it must leave and enter again) J = 1 + J1 + 2s(1 + w) / (1 - 2s) = 3.
+    Behind a wall no goal is reachable: inf."""
+    from marl.floorplan import parse
+    from policies.warehouse.cooperative_astar import SpaceTimeGrid
+
+    grid = SpaceTimeGrid(parse(["..."]), slip=0.1, wall_weight=1.0, robot_weight=2.0, follow_cost=0.0)
+    goal = np.array([False, False, True])
+    np.testing.assert_allclose(grid.expected_cost_to_enter(goal), [3.0, 1.5, 3.0], rtol=0, atol=1e-8)
+    walled = SpaceTimeGrid(parse([".#.."]), slip=0.0, wall_weight=1.0, robot_weight=2.0, follow_cost=0.0)
+    np.testing.assert_array_equal(walled.expected_cost_to_enter(np.array([False, False, False, True])), [np.inf, np.inf, 1.0, 2.0])
+    assert grid.robot_price == pytest.approx(0.2)  # a slip into a reserved robot: robot_weight x slip

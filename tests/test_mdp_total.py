@@ -104,6 +104,67 @@ def test_zero_reward_cycle_is_worth_zero_when_every_exit_loses():
         assert result.policy[0] == 0
 
 
+def test_a_zero_reward_cycle_beside_a_terminal_is_accepted_and_left_by_its_best_exit():
+    # The structure module's promise: s0 <-> s1 cycle at reward 0 (a0), beside terminals s2 (worth +1,
+    # a1 from s0) and s3 (worth -1, a1 from s1). Accepted (one zero-reward MEC, collapsed); every
+    # member is worth the best exit, +1, and the policy walks to s0 and leaves to s2.
+    mdp = dense_mdp([[[0, 1, 0, 0], [0, 0, 1, 0]], [[1, 0, 0, 0], [0, 0, 0, 1]], [[0] * 4] * 2, [[0] * 4] * 2],
+                    [[0, 0], [0, 0], [1, 1], [-1, -1]], np.array([False, False, True, True]))
+    ec = end_components(mdp)
+    assert ec.n_mecs == 1 and ec.mec.tolist() == [0, 0, -1, -1]
+    for result in (value_iteration(mdp, tol=1e-12), policy_iteration(mdp), linear_programming(mdp)):
+        np.testing.assert_allclose(result.V, [1.0, 1.0, 1.0, -1.0], atol=1e-12)
+        assert result.policy[:2].tolist() == [1, 0]  # s0 exits to +1, s1 walks to s0
+
+
+def test_the_end_component_evaluation_bound_is_twice_the_residual_times_the_expected_steps():
+    """``EndComponents.evaluate``'s bound, pinned: (max residual + the backup's rounding) * 2 * max h,
+    h the expected steps to the end. On a chain s0 -> s1 -> s2 (terminal) costing 1 a step the values
+    (-2, -1, 0) are exact in float64, so the residual is 0 and h = (2, 1, 0)."""
+    from marl.mdp.backup import backup_error
+    from marl.mdp.structure import _defect
+
+    mdp = dense_mdp([[[0, 1, 0]], [[0, 0, 1]], [[0, 0, 0]]], [[-1], [-1], [0]], np.array([False, False, True]))
+    ec = end_components(mdp)
+    V, bound = ec.evaluate(np.array([0, 1, 2]))
+    np.testing.assert_array_equal(V, [-2.0, -1.0, 0.0])
+    rounding = backup_error(mdp, 2.0) + _defect(mdp) * 2.0
+    assert rounding > 0
+    assert bound == rounding * 2.0 * 2.0
+
+
+def test_a_loop_earning_a_tiny_positive_reward_is_refused_as_earning_not_as_cancelling():
+    # +1e-10 a step is within the gain LP's tolerance of 0, but nothing cancels: V* = +inf.
+    mdp = dense_mdp([[[1, 0], [0, 1]], [[0, 0], [0, 0]]], [[1e-10, -1], [-1, -1]], np.array([False, True]))
+    with pytest.raises(ValueError) as error:
+        value_iteration(mdp)
+    assert "earning 1e-10 per step on average, so V* = +inf there" in str(error.value)
+
+
+def test_a_loop_losing_a_tiny_reward_beside_an_exit_is_certified_as_tightly_as_it_is_solved():
+    # s0: a0 loops losing 1e-10 a step (gain < 0: allowed), a1 exits to the terminal s1 worth -1.
+    # V* = (-1, -1). Sweeping the upper bound down from 0 would take 1e10 sweeps; the exit's own
+    # evaluation is a verified super-solution (T'U <= U), so every solver proves the answer at once.
+    mdp = dense_mdp([[[1, 0], [0, 1]], [[0, 0], [0, 0]]], [[-1e-10, 0], [-1, -1]], np.array([False, True]))
+    for result in (policy_iteration(mdp), linear_programming(mdp), value_iteration(mdp, tol=1e-12)):
+        np.testing.assert_allclose(result.V, [-1.0, -1.0], rtol=0, atol=1e-13)
+        assert result.policy[0] == 1 and result.converged
+        assert result.error_bound < 1e-13 and result.policy_gap < 1e-13, (result.method, result.error_bound, result.policy_gap)
+    assert value_iteration(mdp, tol=1e-12).iterations <= 50
+
+
+def test_a_candidate_upper_bound_is_used_only_when_it_is_proved_one():
+    from marl.mdp.structure import _verified_upper
+
+    mdp = dense_mdp([[[1, 0], [0, 1]], [[0, 0], [0, 0]]], [[-1e-10, 0], [-1, -1]], np.array([False, True]))
+    ec = end_components(mdp)
+    terminal = np.array([-1.0])
+    assert _verified_upper(ec, np.array([-1.0 + 1e-14, -1.0]), terminal) is not None
+    assert _verified_upper(ec, np.array([-1.0 - 1e-12, -1.0]), terminal) is None  # below V*: T'U > U there
+    assert _verified_upper(ec, np.array([-1.0, -1.0]), terminal) is None  # equality: rounding could hide a violation
+    assert _verified_upper(ec, None, terminal) is None
+
+
 def test_a_cycle_that_earns_is_refused_naming_its_states():
     # s0 <-> s1 earns +1 per step; s2 could exit to the terminal s3.
     mdp = dense_mdp(
@@ -257,3 +318,35 @@ def test_interval_iteration_brackets_the_optimum(seed, S, A):
     assert all(a >= b for a, b in zip(vi.history, vi.history[1:]))  # L only rises, U only falls
     shortfall = np.max(pi.V - evaluate_policy(mdp, vi.policy))
     assert shortfall <= vi.policy_gap + pi.error_bound + 1e-12
+
+
+def test_an_evaluation_of_a_policy_that_never_ends_is_refused_in_words():
+    # s0's chosen row loops forever (a policy that never ends): I - P_pi is singular at gamma = 1.
+    mdp = dense_mdp([[[1, 0], [0, 1]], [[0, 0], [0, 0]]], [[-1e-10, 0], [-1, -1]], np.array([False, True]))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(ValueError) as error:
+            end_components(mdp).evaluate(np.array([0, 2]))
+    assert str(error.value) == "policy: its linear system is singular (at gamma = 1 the policy never ends from some state)"
+
+
+def test_a_policys_bounds_are_its_value_less_and_plus_its_proof_and_a_margin_per_expected_step():
+    """``_policy_bounds``' formula, pinned on the chain s0 -> s1 -> s2 (terminal), a cost of 1 a step:
+    lower = V_pi - b, upper = V_pi + b + c * max(h, 1) with c = 8 * rounding(scale) + b, h = (2, 1, 0)."""
+    from marl.mdp.backup import backup_error
+    from marl.mdp.structure import _defect, _policy_bounds, _verified_upper
+
+    mdp = dense_mdp([[[0, 1, 0]], [[0, 0, 1]], [[0, 0, 0]]], [[-1], [-1], [0]], np.array([False, False, True]))
+    ec = end_components(mdp)
+    V, b = ec.evaluate(np.array([0, 1, 2]))
+    lower, upper = _policy_bounds(ec, np.array([0, 1, 2]))
+    c = 8.0 * (backup_error(mdp, 2.0) + _defect(mdp) * 2.0) + b
+    np.testing.assert_array_equal(lower, V - b)
+    np.testing.assert_array_equal(upper, V + b + c * np.array([2.0, 1.0, 1.0]))
+    assert _verified_upper(ec, upper, np.array([0.0])) is not None  # the optimal policy's upper candidate is proved
+    scale = float(np.abs(upper).max())
+    E = backup_error(mdp, scale) + _defect(mdp) * scale
+    level = V + np.array([0.9, 0.9, 0.0]) * E  # T'U = U on the live states: not below U by the rounding E
+    assert _verified_upper(ec, level, np.array([0.0])) is None

@@ -147,7 +147,7 @@ def test_knobs_are_set_per_arena_and_apply_from_the_next_episode():
         vec.set_knobs({"gravity": 1.0})
     with pytest.raises(ValueError, match=r"knobs\['box_at_door_probability'\]: need one value per arena chosen \(3\), got 2"):
         vec.set_knobs({"box_at_door_probability": [0.1, 0.2]})
-    with pytest.raises(ValueError, match=r"arenas: every index must lie in \[0, 2\], got 3"):
+    with pytest.raises(ValueError, match=r"arenas: every index must be an integer in \[0, 2\], got 3"):
         vec.set_knobs({"box_at_door_probability": 0.1}, arenas=[3])
     with pytest.raises(ValueError, match="box_at_door_probability: must"):
         vec.set_knobs({"box_at_door_probability": 1.5})
@@ -155,3 +155,93 @@ def test_knobs_are_set_per_arena_and_apply_from_the_next_episode():
         hide_and_seek_v1.vector_env(num_envs=1, with_state="yes")
     with pytest.raises(ValueError, match="with_state: needs an env with Box observations and a Box state_space"):
         ArenaVectorEnv(lambda: warehouse_v0.parallel_env(layout="tiny", n_robots=1), 1, with_state=True)
+
+
+def test_set_knobs_is_atomic_and_arenas_and_seeds_are_checked():
+    """A refused ``set_knobs`` sets nothing (a bad value after a good one included); ``arenas``
+    takes only integer indices in range; ``reset``'s ``seed`` is None, an int or one int per arena
+    (a float or a str is no sequence of seeds), and a refused reset leaves every arena as it was."""
+    vec = hide_and_seek_v1.vector_env(num_envs=2, max_cycles=4)
+    first, _ = vec.reset(seed=0)
+    with pytest.raises(ValueError) as error:
+        vec.set_knobs({"fort_bonus": 0.3, "box_at_door_probability": 9})
+    assert str(error.value) == "box_at_door_probability: must lie in [0.0, 1.0], got 9"
+    assert vec.knob_values("fort_bonus") == [0.0, 0.0]
+    for arenas, message in (([0.7], "arenas: every index must be an integer in [0, 1], got 0.7"),
+                            (["a"], "arenas: every index must be an integer in [0, 1], got 'a'"),
+                            ([True], "arenas: every index must be an integer in [0, 1], got True"),
+                            ([-1], "arenas: every index must be an integer in [0, 1], got -1"),
+                            (1, "arenas: must be None or a sequence of arena indices (integers in [0, 1]), got 1")):
+        with pytest.raises(ValueError) as error:
+            vec.set_knobs({"fort_bonus": 0.3}, arenas=arenas)
+        assert str(error.value) == message
+    assert vec.knob_values("fort_bonus") == [0.0, 0.0]
+    vec.set_knobs({"fort_bonus": [0.2, 0.1]}, arenas=np.array([1, 0]))
+    assert vec.knob_values("fort_bonus") == [0.1, 0.2]
+    what = "None, an integer >= 0, or a sequence of 2 such seeds (one per arena)"
+    for seed, message in ((1.5, f"seed: must be {what}, got float 1.5"), ("3", f"seed: must be {what}, got str '3'"),
+                          (-1, f"seed: must be {what}, got -1"), ([0, "a"], "seed[1]: must be None or an integer >= 0, got 'a'"),
+                          ([[0, 1]], f"seed: must be {what}, got list [[0, 1]]")):
+        with pytest.raises(ValueError) as error:
+            vec.reset(seed=seed)
+        assert str(error.value) == message
+    assert vec.reset(seed=[0, 1])[0].tobytes() == first.tobytes()
+
+
+@pytest.mark.parametrize("module, kwargs", [(warehouse_v0, {"layout": "tiny", "n_robots": 2, "max_cycles": 7, "shaping": 0.05}),
+                                            (hide_and_seek_v0, {"max_cycles": 5, "prep_fraction": 0.2, "n_hiders": 1, "n_seekers": 2})], ids=["batched", "per-arena"])
+def test_each_episode_return_after_an_autoreset_is_that_episodes_own_sum(module, kwargs):
+    """``final_info["episode_return"]`` (what the learning curves read) is the sum over the episode's
+    steps of its arena's mean reward, and ``episode_length`` its steps: nothing of an episode leaks into
+    the next after the autoreset (three episodes per arena, batched and per-arena stepping)."""
+    vec = module.vector_env(num_envs=2, **kwargs)
+    n = vec.agents_per_arena
+    vec.reset(seed=3)
+    rng = np.random.default_rng(0)
+    running, finished = np.zeros(2), [[], []]
+    for _ in range(3 * kwargs["max_cycles"]):
+        _, rewards, _, _, infos = vec.step(_random_actions(vec, rng))
+        running += rewards.reshape(2, n).mean(axis=1)
+        for k in range(2):
+            if infos.get("_final_info", np.zeros(vec.num_envs, bool))[k * n]:
+                info = infos["final_info"][k * n]
+                finished[k].append((info["episode_return"], info["episode_length"], running[k]))
+                running[k] = 0.0
+    for k in range(2):
+        assert len(finished[k]) == 3
+        for got, length, own in finished[k]:
+            assert length == kwargs["max_cycles"]
+            assert got == pytest.approx(own, abs=1e-12)
+    assert all(r != 0.0 for k in range(2) for r, _, _ in finished[k])  # non-zero sums: a leak would show
+
+
+def _random_actions(vec, rng):
+    space = vec.single_action_space
+    if hasattr(space, "nvec"):
+        return rng.integers(0, space.nvec, size=(vec.num_envs, len(space.nvec)))
+    return rng.integers(0, space.n, size=vec.num_envs)
+
+
+def test_knob_and_option_errors_and_one_arena_options():
+    """The rest of the vector env's knob API worded and checked: a non-dict ``knobs``, an unknown
+    name for ``knob_values``, two knobs set in one call, ``arenas`` that is not a flat sequence;
+    and ``set_options`` on a single arena (checked by the arena's own env)."""
+    vec = hide_and_seek_v1.vector_env(num_envs=2, max_cycles=4)
+    with pytest.raises(ValueError) as error:
+        vec.set_knobs([("fort_bonus", 0.1)])
+    assert str(error.value) == "knobs: must be a dict from knob name to value, got list"
+    with pytest.raises(ValueError) as error:
+        vec.knob_values("gravity")
+    assert str(error.value) == ("name: 'gravity' is not a knob of this env; its knobs are ['box_at_door_probability', 'hider_room_probability', "
+                                "'fort_bonus', 'box_door_distance', 'box_door_min_distance', 'door_shaping', 'hider_behind_box_probability']")
+    vec.set_knobs({"fort_bonus": 0.25, "door_shaping": [0.5, 0.75]})
+    assert vec.knob_values("fort_bonus") == [0.25, 0.25] and vec.knob_values("door_shaping") == [0.5, 0.75]
+    with pytest.raises(ValueError) as error:
+        vec.set_knobs({"fort_bonus": 0.3}, arenas=[[0, 1]])
+    assert str(error.value) == "arenas: must be None or a sequence of arena indices (integers in [0, 1]), got [[0, 1]]"
+    one = warehouse_v0.vector_env(num_envs=1, layout="tiny", n_robots=1)
+    one.set_options({"start_cells": [(2, 0)]})
+    obs, _ = one.reset(seed=0)
+    assert one.envs[0].robot_cells == [(2, 0)]
+    one.set_options(None)
+    assert one._options is None

@@ -76,6 +76,18 @@ TARGETS = {
         "tests/test_hide_and_seek_geometry.py", "tests/test_hide_and_seek_render.py", "tests/test_hide_and_seek_v1.py",
         "tests/test_sensing_kernel.py", "tests/test_hide_and_seek_options.py",
     ]),
+    "vector": ("envs/vector.py", [
+        "tests/test_vector_env.py", "tests/test_env_contract.py", "tests/test_sb3_vec_env.py",
+    ]),
+    "iql": ("policies/iql.py", ["tests/test_iql.py"]),
+    "reservations": ("policies/warehouse/cooperative_astar.py", ["tests/test_fleet_planner.py"]),
+    "mdp_structure": ("marl/mdp/structure.py", [
+        "tests/test_mdp_total.py", "tests/test_mdp.py", "tests/test_mdp_float.py", "tests/test_gridworld.py",
+        "tests/test_mdp_evaluation.py", "tests/test_mdp_toolkit.py",
+    ]),
+    "mdp_finite_horizon": ("marl/mdp/finite_horizon.py", ["tests/test_mdp_finite_horizon.py", "tests/test_mdp_toolkit.py"]),
+    "mdp_average": ("marl/mdp/average.py", ["tests/test_mdp_average.py", "tests/test_mdp_average_warehouse.py",
+                                            "--deselect", "tests/test_mdp_average_warehouse.py::test_simulated_delivery_rate_matches_the_gain"]),
     "motion": ("marl/motion.py", [
         "tests/test_motion.py", "tests/test_warehouse_dynamics.py", "tests/test_gridworld.py",
     ]),
@@ -177,14 +189,15 @@ def retest(name: str, folder: Path, tests: list[str], limit: float) -> bool:
     """Run ``tests`` (this tree's files) against every open survivor of the scratch copy not retested yet;
     the verdicts go to ``<workdir>/<name>.retest.json``. True if every survivor got its verdict."""
     record = folder.parent / f"{name}.retest.json"
-    done = json.loads(record.read_text()) if record.exists() else {"tests": tests, "verdicts": {}}
+    digest = hashlib.sha256(b"".join((ROOT / t).read_bytes() for t in tests)).hexdigest()
+    done = json.loads(record.read_text()) if record.exists() else {"tests": tests, "verdicts": {}, "tests_sha256": digest}
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     mutmut = str(Path(sys.executable).with_name("mutmut"))
     listing = subprocess.run([mutmut, "results"], cwd=folder, env=env, capture_output=True, text=True, check=True).stdout
     todo = [line.strip().rsplit(": ", 1)[0] for line in listing.splitlines()
             if line.strip().endswith((": survived", ": no tests", ": suspicious"))]
-    digest = hashlib.sha256(b"".join((ROOT / t).read_bytes() for t in tests)).hexdigest()
-    if done.get("tests_sha256", digest) != digest:  # the tests changed: what survived them before is tried again
+    # (a record without a digest is from before it was kept: its survivors are tried again too)
+    if done.get("tests_sha256") != digest:  # the tests changed: what survived them before is tried again
         done["verdicts"] = {m: v for m, v in done["verdicts"].items() if v == "killed"}
         done["tests_sha256"], done["tests"] = digest, tests
     todo = [m for m in todo if m not in done["verdicts"]]
@@ -295,7 +308,9 @@ def main() -> None:
         t0, finished = time.perf_counter(), True
         if args.retest_with:
             finished = retest(name, folder, args.retest_with, args.limit) and previous.get(name, {}).get("finished", False)
-        elif not args.report_only:
+        elif args.report_only:
+            finished = previous.get(name, {}).get("finished", False)  # as the last run left it
+        else:
             if not args.no_sync:
                 sync_copy(folder)
             finished = run_mutmut(name, folder, args.limit, args.children, args.only)

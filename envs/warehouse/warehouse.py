@@ -88,7 +88,6 @@ Version History
 from __future__ import annotations
 
 import math
-from functools import partial
 
 import numpy as np
 from gymnasium import spaces
@@ -98,11 +97,12 @@ from marl.floorplan import cell_centre
 
 from envs.base import ArenaEnv, ObservationLayout, aec, needs_reset
 from envs.vector import ArenaVectorEnv
+from envs.vector import vector_env as batched
 from envs.warehouse import drawing
 from envs.warehouse import kernels as step_kernels
 from envs.warehouse.config import RENDER_MODES, WarehouseConfig
 from envs.warehouse.fleet import WarehouseFleet
-from envs.warehouse.start_state import start_state
+from envs.warehouse.start_state import check_start_options, start_state
 
 
 class WarehouseEnv(ArenaEnv):
@@ -110,6 +110,9 @@ class WarehouseEnv(ArenaEnv):
 
     #: How :class:`envs.vector.ArenaVectorEnv` steps many of these at once: one fleet of K arenas.
     batch_stepper = WarehouseFleet
+
+    #: The keys of ``reset(options=...)`` (see :meth:`reset`).
+    reset_options = ("start_cells", "loaded")
 
     metadata = {
         "name": "warehouse_v0",
@@ -216,11 +219,12 @@ class WarehouseEnv(ArenaEnv):
         ``"loaded"`` (one bool per robot) to start from a chosen state, e.g. to
         sample the dynamics of every state; otherwise robots start on the
         plan's ``R`` cells (then other free cells) in a seeded random order, empty.
-        Other keys are ignored, as PettingZoo's API test expects.
+        Any other key is refused (PettingZoo's API-test probe ``"options"`` aside), and
+        so are bad values, before the env changes.
         """
+        options = self._check_options(options)
         self._seed_rng(seed)
         cfg = self.config
-        options = self._options_dict(options)
         cells, loaded = start_state(options, self.plan, cfg.n_robots, self._rng)
         waiting = self._parts_at_start(np.array(loaded, dtype=bool))
         arena = Arena(self.plan, dt=cfg.dt, record_contacts=self.render_mode is not None)
@@ -231,6 +235,13 @@ class WarehouseEnv(ArenaEnv):
         self.agents = list(self.possible_agents)
         observations = self._observe()
         return observations, self._infos()
+
+    def _check_options(self, options) -> dict:
+        """``reset``'s options checked whole (keys, cells, flags, the batch's parts) with the env unchanged."""
+        options = check_start_options(self._options_dict(options), self.plan, self.config.n_robots)
+        if "loaded" in options:
+            self._parts_at_start(np.array(options["loaded"], dtype=bool))
+        return options
 
     def _parts_at_start(self, loaded: np.ndarray) -> int:
         """Parts waiting in Cutting at the start: the batch less those robots start with; -1 if continuing."""
@@ -405,5 +416,5 @@ def env(**kwargs):
 
 def vector_env(num_envs: int = 16, **kwargs) -> ArenaVectorEnv:
     """``num_envs`` warehouses stepped as one batch, one slot per robot (:class:`envs.vector.ArenaVectorEnv`)."""
-    return ArenaVectorEnv(partial(WarehouseEnv, **kwargs), num_envs)
+    return batched(WarehouseEnv, num_envs, **kwargs)
 
