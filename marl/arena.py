@@ -10,7 +10,7 @@ between substeps and physics time per env step does not grow with the agent
 count. The joint's ``max_force`` caps how hard an agent pushes, so walls and
 other agents stop it by real collisions; ``max_bias`` caps its speed.
 
-The arena counts collisions begun (agent-wall and agent-agent). Envs with
+The arena counts collisions begun (agent-wall and agent-agent; :mod:`marl.collisions`). Envs with
 tools add movable boxes (:meth:`Arena.add_box`: heavy rectangles with top-down
 floor friction, which can be frozen in place and pinned to an agent by a
 joint) and may pin agents where they stand (:meth:`Arena.pin_agents`).
@@ -31,7 +31,7 @@ import pymunk.batch
 from pymunk._chipmunk import ffi as _ffi  # pymunk's compiled Chipmunk (pymunk is pinned to 7.x): the
 from pymunk._chipmunk import lib as _chipmunk  # same C calls pymunk makes, minus its per-call Python layers
 
-from marl import chipmunk_helper
+from marl.collisions import CollisionCounter
 from marl.floorplan import FloorPlan
 
 #: Pymunk collision types.
@@ -154,8 +154,6 @@ class Arena:
         """``walls``: the plan's static rectangles (K, 4) when not its whole wall cells
         (e.g. :func:`marl.floorplan.thin_wall_rectangles`)."""
         self.plan = plan
-        #: Keep the contact point of every collision begun (costs time; renderers want it).
-        self.record_contacts = record_contacts
         self.dt = float(dt)
         self.space = pymunk.Space()
         self.space.collision_slop = 0.005
@@ -191,15 +189,8 @@ class Arena:
             shape.friction = 0.0
             shape.elasticity = 0.0
             self.space.add(shape)
-        self.collisions_begun = np.zeros(0, dtype=np.int64)
-        #: Contact points of collisions begun since :meth:`clear_events` (for rendering).
-        self.contact_points: list[tuple[float, float]] = []
-        self._counters = None  # the compiled counters' table (see _count_in_c)
-        if record_contacts or not chipmunk_helper.available():
-            self.space.on_collision(AGENT_TYPE, WALL_TYPE, begin=self._on_agent_wall)
-            self.space.on_collision(AGENT_TYPE, AGENT_TYPE, begin=self._on_agent_agent)
-        else:
-            self._count_in_c()
+        #: The collisions each agent begins (and, with ``record_contacts``, where: renderers draw them).
+        self.collisions = CollisionCounter(self.space, AGENT_TYPE, WALL_TYPE, record_contacts)
 
     # --- construction --------------------------------------------------------------
 
@@ -239,87 +230,41 @@ class Arena:
         self.shapes.append(shape)
         self.controls.append(control)
         self.radii = np.append(self.radii, spec.radius)
-        self.collisions_begun = np.append(self.collisions_begun, 0)
-        if self._counters is not None:
-            self._refresh_counters()
+        self.collisions.add_agent(body)
         return index
 
-    # --- collision bookkeeping -------------------------------------------------------
+    # --- collision bookkeeping (marl.collisions) -----------------------------------------
 
-    def _count_in_c(self) -> None:
-        """Count collisions begun in compiled begin callbacks (:mod:`marl.chipmunk_helper`).
+    @property
+    def collisions_begun(self) -> np.ndarray:
+        """(N,) collisions begun by each agent so far (agent-wall and agent-agent)."""
+        return self.collisions.counts
 
-        A Python begin callback costs several microseconds a collision, through pymunk's
-        Arbiter and Shape wrappers; the compiled one finds the agent by its body and adds one,
-        which is all :meth:`_on_agent_wall` / :meth:`_on_agent_agent` do without
-        ``record_contacts`` (a begin callback changes nothing in the collision itself, so the
-        trajectories are the same to the bit). The table points at ``collisions_begun`` and
-        the agents' bodies; :meth:`add_agent` refreshes it.
-        """
-        self._counters = chipmunk_helper.ffi.new("Counters *")
-        self._counter_bodies = np.zeros(0, dtype=np.uintp)
-        for kind, count in ((WALL_TYPE, chipmunk_helper.helper.count_first), (AGENT_TYPE, chipmunk_helper.helper.count_both)):
-            handler = _chipmunk.cpSpaceAddCollisionHandler(self.space._space, AGENT_TYPE, kind)
-            handler.beginFunc = _ffi.cast("cpCollisionBeginFunc", chipmunk_helper.address(count))
-            handler.userData = _ffi.cast("void *", chipmunk_helper.address(self._counters))
+    @property
+    def contact_points(self) -> list[tuple[float, float]]:
+        """Contact points of collisions begun since :meth:`clear_events` (``record_contacts`` only)."""
+        return self.collisions.contact_points
+
+    @property
+    def record_contacts(self) -> bool:
+        return self.collisions.record_contacts
 
     def count_collisions_into(self, out: np.ndarray) -> None:
-        """Keep the agents' collision counters in ``out`` from now on (int64, one per agent,
-        contiguous: e.g. a batch's rows, so K arenas' counters are one array); the counts so far
-        are copied in, and ``collisions_begun`` becomes ``out``. Call it after the last agent is added."""
-        if not isinstance(out, np.ndarray) or out.shape != self.collisions_begun.shape or out.dtype != np.int64 or not out.flags.c_contiguous:
-            raise ValueError(f"out: must be a contiguous int64 array of shape {self.collisions_begun.shape}")
-        out[:] = self.collisions_begun
-        self.collisions_begun = out
-        if self._counters is not None:
-            self._refresh_counters()
-
-    def __getstate__(self) -> dict:
-        # cffi pointers do not pickle; the space pickles through pymunk (which copies its bodies).
-        state = dict(self.__dict__)
-        for name in ("_counters", "_counter_bodies", "_body_handles", "_control_handles"):
-            state.pop(name, None)
-        state["_counting_in_c"] = self._counters is not None
-        return state
-
-    def __setstate__(self, state: dict) -> None:
-        counting_in_c = state.pop("_counting_in_c")
-        self.__dict__.update(state)
-        self._body_handles = [body._body for body in self.bodies]
-        self._control_handles = [control._body for control in self.controls]
-        self._counters = None
-        if counting_in_c:  # pymunk's copy of the space does not keep the compiled begin callbacks
-            self._count_in_c()
-            self._refresh_counters()
-
-    def _refresh_counters(self) -> None:
-        self._counter_bodies = np.array([chipmunk_helper.handle(h) for h in self._body_handles], dtype=np.uintp)
-        table, helper_ffi = self._counters, chipmunk_helper.ffi
-        table.n = len(self._counter_bodies)
-        table.bodies = helper_ffi.cast("void *const *", self._counter_bodies.ctypes.data)
-        table.counts = helper_ffi.cast("long long *", self.collisions_begun.ctypes.data)
-
-    def _record_contact(self, arbiter: pymunk.Arbiter) -> None:
-        if not self.record_contacts:
-            return
-        points = arbiter.contact_point_set.points
-        if points:
-            p = points[0].point_a
-            self.contact_points.append((p.x, p.y))
-
-    def _on_agent_wall(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data) -> None:
-        self.collisions_begun[arbiter.shapes[0].agent_index] += 1
-        self._record_contact(arbiter)
-
-    def _on_agent_agent(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data) -> None:
-        a, b = arbiter.shapes
-        self.collisions_begun[a.agent_index] += 1
-        self.collisions_begun[b.agent_index] += 1
-        self._record_contact(arbiter)
+        """Keep the agents' collision counters in ``out`` from now on (:meth:`marl.collisions.CollisionCounter.count_into`)."""
+        self.collisions.count_into(out)
 
     def clear_events(self) -> None:
         """Forget the contact points recorded so far (the counters keep counting)."""
-        self.contact_points.clear()
+        self.collisions.contact_points.clear()
+
+    def __getstate__(self) -> dict:
+        # cffi pointers do not pickle; the space pickles through pymunk (which copies its bodies).
+        return {name: value for name, value in self.__dict__.items() if name not in ("_body_handles", "_control_handles")}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._body_handles = [body._body for body in self.bodies]
+        self._control_handles = [control._body for control in self.controls]
 
     # --- control and stepping ----------------------------------------------------------
 

@@ -507,36 +507,18 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
         sees, hider = self._sees_agents.tolist(), self._is_hider.tolist()
         seen = [any(row[i] for row, h in zip(sees, hider) if not h) if hider[i] else any(x for x, h in zip(sees[i], hider) if h)
                 for i in range(len(hider))]  # fmt: skip
-        holding, outside = self._holding.tolist(), self._outside.tolist()
-        grabs, locks, unlocks, returns = self._grabs, self._locks, self._unlocks, self._team_return
+        holding, outside, team = self._holding.tolist(), self._outside.tolist(), self._team.tolist()
         fort_now = HIDER in locked and self.fort_now  # no hider-locked box: no fort (the test's own answer)
-        locked_hider, locked_seeker, team = locked.count(HIDER), locked.count(SEEKER), self._team.tolist()
+        per_team = {"grabs": self._grabs, "locks": self._locks, "unlocks": self._unlocks,
+                    "locked_boxes": [locked.count(HIDER), locked.count(SEEKER)], "team_return": self._team_return}  # fmt: skip
+        shared = {
+            "preparation": self._last_prep, "hider_seen": self._hider_seen, "hidden_fraction": hidden, "chase_share": chase,
+            "play_steps": self._play_steps, "box_movement_prep": self._box_movement_prep, "fort": self._fort, "fort_now": fort_now,
+            **{f"{key}_{name}": values[t] for key, values in per_team.items() for t, name in ((HIDER, "hider"), (SEEKER, "seeker"))},
+        }  # fmt: skip
         infos = {}
         for i, agent in enumerate(self.possible_agents):
-            infos[agent] = {
-                "team": team[i],
-                "preparation": self._last_prep,
-                "hider_seen": self._hider_seen,
-                "hidden_fraction": hidden,
-                "chase_share": chase,
-                "play_steps": self._play_steps,
-                "box_movement_prep": self._box_movement_prep,
-                "grabs_hider": grabs[HIDER],
-                "grabs_seeker": grabs[SEEKER],
-                "locks_hider": locks[HIDER],
-                "locks_seeker": locks[SEEKER],
-                "unlocks_hider": unlocks[HIDER],
-                "unlocks_seeker": unlocks[SEEKER],
-                "locked_boxes_hider": locked_hider,
-                "locked_boxes_seeker": locked_seeker,
-                "fort": self._fort,
-                "fort_now": fort_now,
-                "team_return_hider": returns[HIDER],
-                "team_return_seeker": returns[SEEKER],
-                "seen": seen[i],
-                "holding": holding[i],
-                "out_of_play_area": outside[i],
-            }
+            infos[agent] = {"team": team[i], **shared, "seen": seen[i], "holding": holding[i], "out_of_play_area": outside[i]}
         return infos
 
     @property
