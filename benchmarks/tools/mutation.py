@@ -70,6 +70,15 @@ TARGETS = {
         "tests/test_warehouse_physics_limits.py", "tests/test_warehouse_stations.py", "tests/test_warehouse_kernels.py",
         "tests/test_warehouse_batch.py", "tests/test_frame_legend.py", "tests/test_render.py",
     ]),
+    # The warehouse's step itself (the parallel env is a fleet of one) and the physics of many arenas.
+    "fleet": ("envs/warehouse/fleet.py", [
+        "tests/test_env_contract.py", "tests/test_warehouse_dynamics.py", "tests/test_warehouse_kernels.py",
+        "tests/test_warehouse_batch.py", "tests/test_warehouse_invariants.py", "tests/test_trajectory_digests.py",
+        "tests/test_chipmunk_helper.py", "tests/test_vector_env.py",
+    ]),
+    "batch_physics": ("marl/batch_physics.py", [
+        "tests/test_chipmunk_helper.py", "tests/test_trajectory_digests.py", "tests/test_env_contract.py", "tests/test_vector_env.py",
+    ]),
     "hide_and_seek": ("envs/hide_and_seek/hide_and_seek.py", [
         "tests/test_env_contract.py", "tests/test_hide_and_seek_errors.py", "tests/test_hide_and_seek_observations.py",
         "tests/test_hide_and_seek_invariants.py", "tests/test_hide_and_seek_physics.py", "tests/test_hide_and_seek_vision.py",
