@@ -49,7 +49,6 @@ class BatchPhysics:
         self._spaces = np.zeros(self.n_arenas, dtype=np.uintp)
         self._controls = np.zeros(total, dtype=np.uintp)
         self._bodies = np.zeros(total, dtype=np.uintp)
-        self._motion = np.empty((total, 4))
         self._targets = np.empty((total, 2))
         per_arena = self.n_agents + self.n_boxes
         self._state_bodies = np.zeros(self.n_arenas * per_arena, dtype=np.uintp)  # each arena's agents, then its boxes
@@ -65,7 +64,6 @@ class BatchPhysics:
         self._space_ptr = _ffi.cast("void *const *", self._spaces.ctypes.data)
         self._control_ptr = _ffi.cast("void *const *", self._controls.ctypes.data)
         self._body_ptr = _ffi.cast("void *const *", self._bodies.ctypes.data)
-        self._motion_ptr = _ffi.cast("double *", self._motion.ctypes.data)
         self._target_ptr = _ffi.cast("double *", self._targets.ctypes.data)
         self._state_body_ptr = _ffi.cast("void *const *", self._state_bodies.ctypes.data)
         self._state_ptr = _ffi.cast("double *", self._states.ctypes.data)
@@ -193,11 +191,5 @@ class BatchPhysics:
         return states
 
     def read_motion(self) -> np.ndarray:
-        """(K*N, 4) every agent's x, y, vx, vy (a view of a buffer the next read overwrites)."""
-        if self.compiled:
-            _lib.read_motion(self._body_ptr, len(self._bodies), self._motion_ptr)
-        else:
-            n = self.n_agents
-            for k, arena in enumerate(self.arenas):
-                self._motion[k * n : (k + 1) * n] = arena.body_states()[0][:, :4]
-        return self._motion
+        """(K*N, 4) every agent's x, y, vx, vy (of :meth:`read_states`, whose buffer the next read overwrites)."""
+        return self.read_states()[:, : self.n_agents, :4].reshape(-1, 4)

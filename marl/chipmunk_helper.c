@@ -30,7 +30,6 @@ typedef struct {
 void use_chipmunk(const Chipmunk *functions);
 void set_positions(void *const *bodies, const double *xy, long n);
 void step_spaces(void *const *spaces, long n, long substeps, double dt);
-void read_motion(void *const *bodies, long n, double *out);
 void drive_velocities(void *const *bodies, void *const *controls, const double *v, const unsigned char *hold,
                       const double *held, long n);
 void read_states(void *const *bodies, long n, double *out);
@@ -57,18 +56,6 @@ void step_spaces(void *const *spaces, long n, long substeps, double dt) {
     for (long k = 0; k < n; k++)
         for (long s = 0; s < substeps; s++)
             cp.space_step(spaces[k], dt);
-}
-
-/* out[4i .. 4i+3] = x, y, vx, vy of body i, for each of the n bodies. */
-void read_motion(void *const *bodies, long n, double *out) {
-    for (long i = 0; i < n; i++) {
-        Vect p = cp.get_position(bodies[i]);
-        Vect v = cp.get_velocity(bodies[i]);
-        out[4 * i] = p.x;
-        out[4 * i + 1] = p.y;
-        out[4 * i + 2] = v.x;
-        out[4 * i + 3] = v.y;
-    }
 }
 
 /* Each of the n control bodies to its agent's position, moving at (v[2i], v[2i+1]); where hold[i],

@@ -1,8 +1,8 @@
 """A small compiled helper over Chipmunk: the loops that cost more in Python than in Chipmunk.
 
 ``chipmunk_helper.c`` holds a few loops over Chipmunk's own functions: set many bodies'
-positions, step many spaces, read many bodies' motion (:mod:`marl.batch_physics`), and count
-the collisions an arena's agents begin (:class:`marl.arena.Arena`). Through pymunk each
+positions, step many spaces, read many bodies' states (:mod:`marl.batch_physics`), and count
+the collisions an arena's agents begin (:mod:`marl.collisions`). Through pymunk each
 of those is a Python call (and, for a collision, a Python callback) per body, per space or per
 collision; here it is one foreign call for all of them.
 
