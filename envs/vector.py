@@ -199,7 +199,7 @@ class ArenaVectorEnv(VectorEnv):
             if self.with_state:
                 self._batch.state(self._obs[:, self.actor_size :])
             truncated = self._batch.truncated()
-            terminated = self._batch.terminated() if hasattr(self._batch, "terminated") else np.zeros(self.num_arenas, dtype=bool)
+            terminated = self._batch.terminated()
         else:
             terminated = np.zeros(self.num_arenas, dtype=bool)
             truncated = np.zeros(self.num_arenas, dtype=bool)

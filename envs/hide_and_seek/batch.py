@@ -234,6 +234,10 @@ class HideAndSeekBatch:
         )  # fmt: skip
         out[:] = np.repeat(states, self.N, axis=0)
 
+    def terminated(self) -> np.ndarray:
+        """(K,) all False: a hide-and-seek episode only ends at ``max_cycles``."""
+        return np.zeros(self.K, dtype=bool)
+
     def truncated(self) -> np.ndarray:
         """(K,) True for the arenas whose episode reached ``max_cycles``."""
         return self.step_count >= self.cfg.max_cycles
