@@ -172,18 +172,23 @@ def exit_on_signals() -> None:
         signal.signal(sig, lambda number, frame: sys.exit(128 + number))
 
 
-def _kill_netns(name: str, deadline: float) -> None:
-    """SIGKILL every process in network namespace ``name`` (all of them ours), then delete it."""
-    while time.monotonic() < deadline:
-        pids = [p for p in _netns_pids(name) if _alive(p)]
-        if not pids:
-            break
-        for pid in pids:
+def _kill_until_gone(alive, deadline: float) -> list[int]:
+    """SIGKILL the processes ``alive()`` lists until it lists none or ``deadline`` passes; those left."""
+    left = alive()
+    while left and time.monotonic() < deadline:
+        for pid in left:
             try:
                 os.kill(pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
         time.sleep(0.2)
+        left = alive()
+    return left
+
+
+def _kill_netns(name: str, deadline: float) -> None:
+    """SIGKILL every process in network namespace ``name`` (all of them ours), then delete it."""
+    _kill_until_gone(lambda: [p for p in _netns_pids(name) if _alive(p)], deadline)
     subprocess.run(["ip", "netns", "delete", name], capture_output=True, timeout=30)
 
 
@@ -535,15 +540,7 @@ class TwoNodeCluster:
         for name in self.netns.values():
             if name in _netns_names():
                 _kill_netns(name, deadline)
-        left = self._gone()
-        while left and time.monotonic() < deadline:
-            for pid in left:
-                try:
-                    os.kill(pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-            time.sleep(0.2)
-            left = self._gone()
+        left = _kill_until_gone(self._gone, deadline)
         for command in self.commands:  # reap our own children (a zombie is not alive, but is not ended either)
             try:
                 command.process.wait(timeout=max(0.1, deadline - time.monotonic()))
