@@ -48,11 +48,8 @@ class LeanActorCriticPolicy(ActorCriticPolicy):
             return [torch.log_softmax(logits, dim=-1)]
         return [torch.log_softmax(part, dim=-1) for part in torch.split(logits, self._splits, dim=-1)]
 
-    def forward(self, obs: torch.Tensor, deterministic: bool = False):
-        if self._splits is None:
-            return super().forward(obs, deterministic)
-        latent_pi, latent_vf = self._latents(obs)
-        values = self.value_net(latent_vf)
+    def _act(self, latent_pi: torch.Tensor, deterministic: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        """Actions (sampled, or the most likely) and their log probability, from the actor's latent."""
         chosen, log_prob = [], 0.0
         for log_p in self._log_probabilities(latent_pi):
             if deterministic:
@@ -62,7 +59,14 @@ class LeanActorCriticPolicy(ActorCriticPolicy):
             chosen.append(action)
             log_prob = log_prob + log_p.gather(-1, action.unsqueeze(-1)).squeeze(-1)
         actions = chosen[0] if len(chosen) == 1 else torch.stack(chosen, dim=-1)
-        return actions.reshape((-1, *self.action_space.shape)), values, log_prob
+        return actions.reshape((-1, *self.action_space.shape)), log_prob
+
+    def forward(self, obs: torch.Tensor, deterministic: bool = False):
+        if self._splits is None:
+            return super().forward(obs, deterministic)
+        latent_pi, latent_vf = self._latents(obs)
+        actions, log_prob = self._act(latent_pi, deterministic)
+        return actions, self.value_net(latent_vf), log_prob
 
     def evaluate_actions(self, obs: torch.Tensor, actions: torch.Tensor):
         if self._splits is None:
@@ -80,4 +84,6 @@ class LeanActorCriticPolicy(ActorCriticPolicy):
     def _predict(self, observation: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
         if self._splits is None:
             return super()._predict(observation, deterministic)
-        return self.forward(observation, deterministic)[0]
+        # The actor alone, as SB3's get_distribution reads it: no critic work to act.
+        latent_pi = self.mlp_extractor.forward_actor(super(ActorCriticPolicy, self).extract_features(observation, self.pi_features_extractor))
+        return self._act(latent_pi, deterministic)[0]
