@@ -76,7 +76,7 @@ def env_fn(**extra):
 # --- the run folder ----------------------------------------------------------------------------
 
 
-def write(args, config, env_fn, env_kwargs: dict) -> None:
+def write(args, config, env_fn, env_kwargs: dict, env_name: str = "hide_and_seek") -> None:
     work, out = Path(args.work), RunDir(Path(args.out))
     out.root.mkdir(parents=True, exist_ok=True)
     progress = read_json(work / "progress.json", "progress")
@@ -85,8 +85,8 @@ def write(args, config, env_fn, env_kwargs: dict) -> None:
     window = smoothing_window(records)
     curve_bin = max(CURVE_BIN, -(-len(records) // CURVE_POINTS))
     marks = phases(records, window)
-    spec = TrainSpec(env="hide_and_seek", env_kwargs=dict(env_kwargs), algo="ppo", seed=args.seed, steps=progress["agent_steps"],
-                     eval_episodes=args.eval_episodes, gif_steps=80)  # fmt: skip
+    spec = TrainSpec(env=env_name, env_kwargs=dict(env_kwargs), algo="ppo", seed=args.seed, steps=progress["agent_steps"],
+                     eval_episodes=args.eval_episodes, gif_steps=env_fn().config.max_cycles)  # fmt: skip
     shutil.copyfile(chunks[-1], out.policy)
     write_json(out.run_json, {"spec": asdict(spec), "selfplay": progress["configs"][-1]["selfplay"] if progress.get("configs") else asdict(config),
                               "selfplay_history": progress.get("configs", []),

@@ -406,3 +406,31 @@ class HideAndSeekV0Config(HideAndSeekConfig):
     grab_joint: str = "pivot"
 
     VERSION: ClassVar[int] = 0
+
+
+@dataclass(frozen=True)
+class HideAndSeekV2Config(HideAndSeekConfig):
+    """``hide_and_seek_v2``: v1's game tuned for learnability (issue 30): the same rules, a
+    preparation long enough that a fort is a sequence a learner can finish.
+
+    - ``max_cycles=96``, ``prep_fraction=0.5``: 48 steps of preparation (v1: 32), the same 48 of
+      play. v1's 6.4 s of preparation was the scripted fort builders' own bottleneck: from v1's
+      default start they had the fort standing at the end of preparation in 0.58 of episodes
+      (60 episodes, seeds 5000-5059), so a learner had to find a long, precise sequence that
+      even the script finished only half the time. With 48 steps: **0.945 +- 0.016** (200
+      held-out episodes, seeds 3000-3199, against the raiders; hidden 0.999), with 64 steps
+      0.97 (60 episodes): 48 is the shortest preparation past 0.9, and the play phase is v1's.
+    - Plank handling is v1's weld grab (``grab_joint="weld"``): a held plank keeps its angle to its
+      holder's heading, so carrying it is driving and turning it is turning, two actions a
+      learner already uses; a lock pressed while holding locks the held plank and lets go of it.
+      With v0's pivot grab the plank swung about the hand and the scripted builders' hidden
+      fraction against the raiders fell from 0.97 to 0.87 (docs/benchmarks.md).
+
+    Everything else (the quadrant, 2 v 2, two 1.5 m planks in the room, hiders anywhere, the
+    hold-to-unlock lock, rigid locks) is v1's, so v1's curriculum knobs set the same starts.
+    """
+
+    max_cycles: int = 96
+    prep_fraction: float = 0.5
+
+    VERSION: ClassVar[int] = 2

@@ -1,4 +1,4 @@
-"""Hide-and-seek's entries in the env registry (:mod:`envs.registry`): v1 as ``hide_and_seek``, v0 for its old runs."""
+"""Hide-and-seek's entries in the env registry (:mod:`envs.registry`): v1 as ``hide_and_seek``, v2 (tuned for learnability), v0 for its old runs."""
 
 from __future__ import annotations
 
@@ -21,6 +21,14 @@ ENTRIES = (
         name="hide_and_seek",
         module="envs.hide_and_seek_v1",
         config="envs.hide_and_seek.config:HideAndSeekConfig",
+        report="envs.hide_and_seek.report",
+        options=(*OPTIONS, Option("--random-doors", "random_doors", "redraw the room's doors (1 or 2) at every reset")),
+    ),
+    # v2: v1 tuned for learnability (a longer preparation), the emergence benchmark's second design.
+    EnvEntry(
+        name="hide_and_seek_v2",
+        module="envs.hide_and_seek_v2",
+        config="envs.hide_and_seek.config:HideAndSeekV2Config",
         report="envs.hide_and_seek.report",
         options=(*OPTIONS, Option("--random-doors", "random_doors", "redraw the room's doors (1 or 2) at every reset")),
     ),

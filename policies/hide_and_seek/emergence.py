@@ -34,7 +34,8 @@ from marl import render as rendering
 from marl.evaluate import TeamPolicy, run_episodes
 from marl.files import read_json, write_atomic, write_json
 from policies.hide_and_seek.opponent_pool import LEARNER, PAST, RANDOM
-from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, hider_pool, schedules, selfplay_model
+from policies.hide_and_seek.ladder import Ladder
+from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, hider_pool, schedules, seeker_pool, selfplay_model
 from policies.ppo import SharedPPO
 from policies.random_policy import RandomPolicy
 from policies.registry import opponents
@@ -106,19 +107,30 @@ def train(work: Path | str, config: SelfPlayConfig, env_fn=default_env, steps: i
     pool, pool_folder, saved_pool = hider_pool(vec), work / "pool", saved.get("pool", {})
     if latest and pool is not None:
         pool.load(pool_folder, saved_pool.get("snapshots", []), model)
+    seekers, saved_seekers = seeker_pool(vec), saved.get("seeker_pool", {})
+    if latest and seekers is not None:
+        seekers.load(pool_folder, saved_seekers.get("snapshots", []), model)
+    ladder = Ladder.from_state(saved["ladder"]) if latest and saved.get("ladder") else None
     records = [r for r in records if r["agent_steps"] <= model.num_timesteps]
     envs = base_envs(vec)
     t0 = time.perf_counter()
     bar = tqdm(total=steps, initial=model.num_timesteps, unit="agent-step", desc="self-play", mininterval=30)
     callback = schedules(config, steps, records, bar, envs, clock=saved.get("curriculum_clock", 0),
-                         next_snapshot=saved_pool.get("next_snapshot") if latest else None)  # fmt: skip
+                         next_snapshot=(saved_pool or saved_seekers).get("next_snapshot") if latest else None, ladder=ladder,
+                         cpu_seconds=saved.get("train_cpu_seconds", 0.0))  # fmt: skip
+    cpu0 = time.process_time()
     while model.num_timesteps < steps and time.perf_counter() - t0 < 60 * minutes:
         model.learn(min(chunk, steps - model.num_timesteps), callback=callback, reset_num_timesteps=False, tb_log_name="ppo")
         model.save(chunks / f"policy_{model.num_timesteps}.zip")
         elapsed = time.perf_counter() - t0
         pooled = {"pool": {"snapshots": pool.save(pool_folder), "next_snapshot": callback.next_snapshot}} if pool is not None else {}
+        if seekers is not None:  # its snapshots are the learner's too: the same files, named by agent-steps
+            pooled["seeker_pool"] = {"snapshots": seekers.save(pool_folder), "next_snapshot": callback.next_snapshot}
+        if callback.ladder is not None:
+            pooled["ladder"] = callback.ladder.state()
         write_json(progress, {"agent_steps": model.num_timesteps, "curriculum_clock": callback.clock, "configs": configs,
-                              "curve": records, "train_seconds": saved["train_seconds"] + elapsed, **pooled})  # fmt: skip
+                              "curve": records, "train_seconds": saved["train_seconds"] + elapsed,
+                              "train_cpu_seconds": saved.get("train_cpu_seconds", 0.0) + time.process_time() - cpu0, **pooled})  # fmt: skip
         print(f"[{datetime.now():%H:%M:%S}] {model.num_timesteps:,} agent-steps, {elapsed / 60:.1f} min", flush=True)
     bar.close()
     return model
@@ -140,6 +152,8 @@ def smooth(values, window: int) -> np.ndarray:
 
 #: The opponent pool's arenas (:mod:`policies.hide_and_seek.opponent_pool`) by who played their hiders.
 POOL_GROUPS = {RANDOM: "pool arenas: random hiders", PAST: "pool arenas: past hiders"}
+#: The seekers' pool arenas (past seekers and scripted raiders against the learner's hiders, on the curriculum).
+SEEKER_POOL_GROUP = "pool arenas: past and scripted seekers"
 
 
 def learner_episodes(records: list[dict]) -> list[dict]:
@@ -148,11 +162,14 @@ def learner_episodes(records: list[dict]) -> list[dict]:
 
 
 def split(records: list[dict]) -> dict[str, list[dict]]:
-    """The episodes of the curriculum's arenas, of the default-game arenas, and of the opponent
+    """The episodes of the curriculum's arenas, of the seekers' pool arenas, of the default-game arenas, and of the opponent
     pool's arenas by their hiders (a run's records say which, ``curriculum_arena`` and
     ``hider_opponent``; records without them are the curriculum's, the learner's)."""
     learner = learner_episodes(records)
+    pooled = [r for r in learner if r.get("seeker_opponent", LEARNER) != LEARNER]
+    learner = [r for r in learner if r.get("seeker_opponent", LEARNER) == LEARNER]
     groups = {"curriculum arenas": [r for r in learner if r.get("curriculum_arena", True)],
+              SEEKER_POOL_GROUP: pooled,
               "default-game arenas": [r for r in learner if not r.get("curriculum_arena", True)]}  # fmt: skip
     for opponent, name in POOL_GROUPS.items():
         groups[name] = [r for r in records if r.get("hider_opponent") == opponent]
@@ -187,7 +204,8 @@ def binned(records: list[dict], size: int) -> list[dict]:
     out = []
     for start in range(0, len(records), size):
         group = records[start : start + size]
-        point = {key: float(np.mean([r[key] for r in group])) for key in group[0] if key not in ("agent_steps", "hider_opponent")}
+        point = {key: float(np.mean([r[key] for r in group])) for key in group[0]
+                 if key != "agent_steps" and not isinstance(group[0][key], str)}  # not the opponents' names
         out.append({"agent_steps": group[-1]["agent_steps"], "episodes": len(group), **point})
     return out
 
@@ -199,7 +217,8 @@ def plot_curves(path: Path, records: list[dict], marks: dict[str, int], window: 
     import matplotlib.pyplot as plt
 
     groups = split(records)
-    colours = {"curriculum arenas": "#204a87", "default-game arenas": "#ce5c00", POOL_GROUPS[RANDOM]: "#4e9a06", POOL_GROUPS[PAST]: "#75507b"}
+    colours = {"curriculum arenas": "#204a87", "default-game arenas": "#ce5c00", POOL_GROUPS[RANDOM]: "#4e9a06", POOL_GROUPS[PAST]: "#75507b",
+               SEEKER_POOL_GROUP: "#c4a000"}
     fig, axes = plt.subplots(len(PANELS), 1, figsize=(8, 1.9 * len(PANELS)), sharex=True)
     # Each group smoothed over its share of the window, so both lines span the same stretch of training.
     windows = {name: max(1, window * len(group) // len(records)) for name, group in groups.items()}

@@ -1,5 +1,5 @@
-"""Hiders from an opponent pool in a few self-play arenas, so the seekers keep meeting play they
-have stopped seeing from the learner (fictitious self-play, as OpenAI Five's past selves).
+"""One team from an opponent pool in a few self-play arenas, so the other team keeps meeting play it
+has stopped seeing from the learner (fictitious self-play, as OpenAI Five's past selves).
 
 In self-play the seekers learn against the hiders of the moment. In the sixth emergence run
 (docs/experiments/2026-12-emergence.md) they held random hiders to 0.11 hidden at 20-25M agent-steps, then
@@ -8,8 +8,11 @@ the end. In the pool arenas the hiders' actions come instead from uniformly rand
 a frozen copy of the learner taken earlier in training; the seekers there are the learner and
 learn as everywhere else.
 
-- :class:`HiderPool` (an SB3 ``VecEnvWrapper``) replaces the actions of the pool arenas' hider
-  slots. It draws each arena's opponent at the start of each rollout (random with probability
+- :class:`TeamPool` (an SB3 ``VecEnvWrapper``) replaces the actions of one team's slots in the
+  pool arenas; :class:`HiderPool` is the hiders' pool (for the seekers), :class:`SeekerPool` the
+  seekers' (for the hiders: past seekers and the scripted raiders, so the hiders of the
+  emergence ladder cannot settle on a weakness of one opponent, :mod:`policies.hide_and_seek.ladder`).
+  :class:`HiderPool` replaces the actions of the pool arenas' hider slots. It draws each arena's opponent at the start of each rollout (random with probability
   ``random_share``, else one of the snapshots, uniformly), and an arena takes up its new
   opponent when its episode ends, so every episode is played against one opponent.
 - :class:`PoolRolloutBuffer` (an SB3 ``RolloutBuffer``) leaves the steps of those replaced
@@ -37,33 +40,52 @@ from policies.random_policy import RandomPolicy
 LEARNER, RANDOM, PAST = "learner", "random", "past"
 
 
-class HiderPool(VecEnvWrapper):
-    """``venv`` (one slot per agent, ``n_agents`` per arena, arena after arena) with the hiders of
-    ``arenas`` played by the pool (see the module docstring); ``env`` gives the agents' names
-    (those starting ``hider``) and action spaces; ``seed`` seeds the draws and the random play."""
+class TeamPool(VecEnvWrapper):
+    """``venv`` (one slot per agent, ``n_agents`` per arena, arena after arena) with the agents of
+    ``team`` (``"hider"`` or ``"seeker"``: those whose names start so) in ``arenas`` played by the
+    pool (see the module docstring); ``env`` gives the agents' names and action spaces; ``seed``
+    seeds the draws and the random play.
 
-    def __init__(self, venv, env, arenas, random_share: float, seed: int = 0):
+    ``scripted``: scripted team players by name (a class or function ``env -> player`` whose
+    ``act`` reads its env's public state, :mod:`policies.hide_and_seek.scripted`), built once per
+    pool arena on ``arena_envs[k]`` (the env of arena k, its state live as the vector env steps);
+    drawn with probability ``scripted_share``, split evenly among them."""
+
+    def __init__(self, venv, env, arenas, random_share: float, seed: int = 0, team: str = "hider",
+                 scripted: dict | None = None, scripted_share: float = 0.0, arena_envs=None):  # fmt: skip
         super().__init__(venv)
+        if team not in ("hider", "seeker"):
+            raise ValueError(f"team: must be 'hider' or 'seeker', got {team!r}")
         agents = list(env.possible_agents)
+        self.team = team
         self.n_agents = len(agents)
-        self._hider_offsets = [j for j, agent in enumerate(agents) if agent.startswith("hider")]
-        self.hiders = [agents[j] for j in self._hider_offsets]
+        self._offsets = [j for j, agent in enumerate(agents) if agent.startswith(team)]
+        self.members = [agents[j] for j in self._offsets]
         self.arenas = sorted(int(k) for k in arenas)
         n_arenas = venv.num_envs // self.n_agents
         if any(not 0 <= k < n_arenas for k in self.arenas):
             raise ValueError(f"arenas: must lie in [0, {n_arenas}), got {self.arenas}")
         self.random_share = float(random_share)
+        self.scripted_share = float(scripted_share) if scripted else 0.0
+        if self.random_share + self.scripted_share > 1.0 + 1e-12:
+            raise ValueError(f"random_share, scripted_share: must sum to at most 1, got {random_share!r} + {scripted_share!r}")
+        if scripted and arena_envs is None:
+            raise ValueError("arena_envs: scripted pool players need the arenas' envs")
         self.rng = np.random.default_rng(seed)
         self.random_players = {k: RandomPolicy(env, seed=seed + 1 + k) for k in self.arenas}
+        self.scripted_names = list(scripted or {})
+        self.scripted_players = {name: {k: make(arena_envs[k]) for k in self.arenas} for name, make in (scripted or {}).items()}
+        self._arena_envs = arena_envs
         self.snapshots: list = []
         #: The learner's agent-steps when each snapshot was taken (their files' names), oldest first.
         self.snapshot_steps: list[int] = []
         self._on_disk: set[int] = set()  # the snapshots (by agent-steps) whose file holds this pool's copy
         #: Per pool arena: the opponent of the episode in play, the one drawn for its next episode,
         #: and the one its last finished episode was played against (see :meth:`finished_against`).
-        self.playing = {k: (RANDOM, None) for k in self.arenas}
+        first = (self.scripted_names[0], None) if self.scripted_names and self.random_share == 0 else (RANDOM, None)
+        self.playing = {k: first for k in self.arenas}
         self._next = dict(self.playing)
-        self._finished = {k: RANDOM for k in self.arenas}
+        self._finished = {k: first[0] for k in self.arenas}
         self.replaced = np.zeros(venv.num_envs, dtype=bool)
         self._observations = None
 
@@ -105,19 +127,23 @@ class HiderPool(VecEnvWrapper):
             self._on_disk.add(int(content["agent_steps"]))
 
     def draw(self) -> None:
-        """Each pool arena's opponent for its next episode."""
+        """Each pool arena's opponent for its next episode: random play with ``random_share``, a
+        scripted player with ``scripted_share``, else a snapshot (none yet: scripted, or random)."""
         for k in self.arenas:
-            if not self.snapshots or self.rng.random() < self.random_share:
+            u = self.rng.random()
+            if u < self.random_share or (not self.snapshots and not self.scripted_names):
                 self._next[k] = (RANDOM, None)
+            elif u < self.random_share + self.scripted_share or not self.snapshots:
+                self._next[k] = (self.scripted_names[int(self.rng.integers(len(self.scripted_names)))], None)
             else:
                 self._next[k] = (PAST, self.snapshots[int(self.rng.integers(len(self.snapshots)))])
 
     def finished_against(self, k: int) -> str:
-        """Who played the hiders of arena ``k``'s last finished episode: LEARNER outside the pool."""
+        """Who played the pool's team in arena ``k``'s last finished episode: LEARNER outside the pool."""
         return self._finished.get(k, LEARNER)
 
     def _slots(self, k: int) -> list[int]:
-        return [k * self.n_agents + j for j in self._hider_offsets]
+        return [k * self.n_agents + j for j in self._offsets]
 
     def reset(self):
         self._observations = self.venv.reset()
@@ -129,9 +155,12 @@ class HiderPool(VecEnvWrapper):
         self.replaced[:] = False
         for k, (kind, frozen) in self.playing.items():
             slots = self._slots(k)
-            if kind == RANDOM:
-                chosen = self.random_players[k].act({agent: None for agent in self.hiders})
-                actions[slots] = np.stack([chosen[agent] for agent in self.hiders])
+            if kind in self.scripted_players and self.team == "seeker" and self._arena_envs[k].in_preparation:
+                actions[slots] = 0  # frozen seekers: the env ignores their actions, so the script need not plan them
+            elif kind == RANDOM or kind in self.scripted_players:
+                player = self.random_players[k] if kind == RANDOM else self.scripted_players[kind][k]
+                chosen = player.act({agent: None for agent in self.members})
+                actions[slots] = np.stack([chosen[agent] for agent in self.members])
             else:
                 actions[slots], _ = frozen.predict(self._observations[slots], deterministic=False)
             self.replaced[slots] = True
@@ -145,6 +174,22 @@ class HiderPool(VecEnvWrapper):
                 self._finished[k] = self.playing[k][0]
                 self.playing[k] = self._next[k]
         return observations, rewards, dones, infos
+
+
+
+class HiderPool(TeamPool):
+    """The hiders of ``arenas`` played by random play or past selves (the seekers' opponent pool)."""
+
+    def __init__(self, venv, env, arenas, random_share: float, seed: int = 0):
+        super().__init__(venv, env, arenas, random_share, seed, team="hider")
+
+
+class SeekerPool(TeamPool):
+    """The seekers of ``arenas`` played by past selves or scripted seekers (the hiders' opponent pool)."""
+
+    def __init__(self, venv, env, arenas, scripted: dict, scripted_share: float, arena_envs, seed: int = 0):
+        super().__init__(venv, env, arenas, 0.0, seed, team="seeker", scripted=scripted, scripted_share=scripted_share,
+                         arena_envs=arena_envs)  # fmt: skip
 
 
 class PoolRolloutBuffer(RolloutBuffer):

@@ -1,4 +1,4 @@
-"""What plays hide-and-seek (v0 and v1) besides the generic learners (see :mod:`policies.players`)."""
+"""What plays hide-and-seek (v0, v1 and v2) besides the generic learners (see :mod:`policies.players`)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from policies.hide_and_seek.scripted import ChasingSeekers, FortBuildingHiders, 
 from policies.players import EnvPlayers
 
 PLAYERS = EnvPlayers(
-    envs=("hide_and_seek_v0", "hide_and_seek_v1"),
+    envs=("hide_and_seek_v0", "hide_and_seek_v1", "hide_and_seek_v2"),
     encoder=HideAndSeekStateEncoder,
     # The scripted team players (reference opponents), by short name; each plays one team (its ``team``).
     opponents={

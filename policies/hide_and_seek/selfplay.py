@@ -152,6 +152,14 @@ class SelfPlayConfig(PPOConfig):
         game from the first step; the learner trains only its seekers there. 0: pure self-play.
     pool_random_share: the chance that a pool episode's hiders are random play, else a past snapshot.
     pool_snapshot_every: agent-steps between the snapshots of the learner the pool keeps.
+    ladder: None (the curriculum above), or the rungs of a reverse curriculum gated on success
+        (:mod:`policies.hide_and_seek.ladder`: ``(name, ((knob, value), ...))`` per rung); the
+        curriculum arenas play the ladder's rung and ``curriculum`` / ``curriculum_gate`` are unused.
+    ladder_gate: ``(advance, retreat, episodes)`` of the ladder (:class:`policies.hide_and_seek.ladder.Ladder`).
+    seeker_pool_share: the share of arenas (the last curriculum arenas) whose seekers are an opponent
+        pool (:class:`policies.hide_and_seek.opponent_pool.SeekerPool`): past seekers and the
+        ``seeker_pool_scripted`` players (names of the env's scripted opponents, drawn with
+        ``seeker_pool_scripted_share``); the learner trains only its hiders there.
     """
 
     n_envs: int = 16
@@ -182,6 +190,11 @@ class SelfPlayConfig(PPOConfig):
     pool_share: float = 0.125
     pool_random_share: float = 0.5
     pool_snapshot_every: int = 2_000_000
+    ladder: tuple | None = None
+    ladder_gate: tuple = (0.7, 0.3, 150)
+    seeker_pool_share: float = 0.0
+    seeker_pool_scripted: tuple[str, ...] = ("raiding", "raiding-around-boxes")
+    seeker_pool_scripted_share: float = 0.5
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -198,6 +211,15 @@ class SelfPlayConfig(PPOConfig):
                              f"{self.n_envs - self.curriculum_arenas} default-game arenas (round(default_game_share * n_envs)), "
                              f"got pool_share={self.pool_share!r} with default_game_share={self.default_game_share!r}")  # fmt: skip
         check_number("pool_random_share", self.pool_random_share, 0.0, 1.0)
+        check_number("seeker_pool_share", self.seeker_pool_share, 0.0, 1.0)
+        check_number("seeker_pool_scripted_share", self.seeker_pool_scripted_share, 0.0, 1.0)
+        if self.seeker_pool_arenas > self.curriculum_arenas:
+            raise ValueError(f"seeker_pool_share: its {self.seeker_pool_arenas} arenas must be among the {self.curriculum_arenas} "
+                             f"curriculum arenas, got seeker_pool_share={self.seeker_pool_share!r}")  # fmt: skip
+        if self.ladder is not None:
+            from policies.hide_and_seek.ladder import Ladder, Rung
+
+            Ladder([Rung.from_json(r) for r in self.ladder], *self.ladder_gate)  # raises, naming the rung or the setting
         check_number("pool_snapshot_every", self.pool_snapshot_every, 1, 10**15, integer=True)
         for entry in self.curriculum:
             if not (isinstance(entry, (tuple, list)) and len(entry) in (3, 4) and isinstance(entry[0], str)
@@ -219,12 +241,22 @@ class SelfPlayConfig(PPOConfig):
             fields["curriculum"] = tuple(tuple(entry) for entry in fields["curriculum"])
         if fields.get("curriculum_gate") is not None:
             fields["curriculum_gate"] = tuple(fields["curriculum_gate"])
+        if fields.get("ladder") is not None:
+            fields["ladder"] = tuple((name, tuple(tuple(pair) for pair in knobs)) for name, knobs in fields["ladder"])
+        for name in ("ladder_gate", "seeker_pool_scripted"):
+            if name in fields:
+                fields[name] = tuple(fields[name])
         return super().from_dict(fields)
 
     @property
     def curriculum_arenas(self) -> int:
         """How many arenas (the first ones) follow the curriculum; the others play its end."""
         return self.n_envs - int(round(self.default_game_share * self.n_envs))
+
+    @property
+    def seeker_pool_arenas(self) -> int:
+        """How many arenas (the last curriculum arenas) have their seekers played by the seekers' pool."""
+        return int(round(self.seeker_pool_share * self.n_envs))
 
     @property
     def pool_arenas(self) -> int:
@@ -300,6 +332,19 @@ def selfplay_model(env_fn, config: SelfPlayConfig, seed: int = 0, tensorboard_lo
         arenas = range(config.n_envs - config.pool_arenas, config.n_envs)
         vec = HiderPool(vec, probe, arenas, config.pool_random_share, seed=seed)
         extra["rollout_buffer_class"] = PoolRolloutBuffer
+    if config.seeker_pool_arenas:
+        from policies.hide_and_seek.opponent_pool import PoolRolloutBuffer, SeekerPool
+        from policies.registry import opponents
+
+        players = opponents(probe)
+        unknown = [name for name in config.seeker_pool_scripted if name not in players or players[name].team != "seeker"]
+        if unknown:
+            allowed = sorted(n for n, p in players.items() if p.team == "seeker")
+            raise ValueError(f"seeker_pool_scripted: {unknown} are not scripted seekers of this env; allowed: {allowed}")
+        arenas = range(config.curriculum_arenas - config.seeker_pool_arenas, config.curriculum_arenas)
+        vec = SeekerPool(vec, probe, arenas, {name: players[name] for name in config.seeker_pool_scripted},
+                         config.seeker_pool_scripted_share, base_envs(vec), seed=seed + 7)  # fmt: skip
+        extra["rollout_buffer_class"] = PoolRolloutBuffer
     model = PPO(
         StateCriticPolicy,
         vec,
@@ -350,8 +395,19 @@ def hider_pool(vec):
     """The :class:`policies.hide_and_seek.opponent_pool.HiderPool` among ``vec``'s wrappers, or None."""
     from policies.hide_and_seek.opponent_pool import HiderPool
 
+    return _wrapper(vec, HiderPool)
+
+
+def seeker_pool(vec):
+    """The :class:`policies.hide_and_seek.opponent_pool.SeekerPool` among ``vec``'s wrappers, or None."""
+    from policies.hide_and_seek.opponent_pool import SeekerPool
+
+    return _wrapper(vec, SeekerPool)
+
+
+def _wrapper(vec, kind):
     while vec is not None:
-        if isinstance(vec, HiderPool):
+        if isinstance(vec, kind):
             return vec
         vec = getattr(vec, "venv", None)
     return None
@@ -383,130 +439,5 @@ def standardise_groups(advantages: np.ndarray, curriculum: np.ndarray, n_agents:
             advantages[group] = (values - values.mean()) / (std if std > 1e-8 else 1.0)
 
 
-def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None, vec_envs=(), clock: int = 0,
-              next_snapshot: int | None = None):
-    """The SB3 callback of the recipe (see the module docstring); ``records`` collects one dict per episode.
-
-    The entropy bonus and the learning rate follow the agent-steps done out of ``total_steps``,
-    however many ``learn()`` calls that takes (SB3's own progress, which its learning-rate
-    schedule reads, restarts at each call: until 2026-12-23 the emergence runs, trained in 1M
-    chunks, annealed the rate within each chunk and so trained at about ``final_learning_rate``
-    from the second chunk on).
-
-    The curriculum follows the callback's ``clock`` (agent-steps; ``clock`` to resume from): it
-    advances with training, only while ``config.curriculum_gate`` is open; each record carries it
-    (``curriculum_clock``).
-
-    ``vec_envs``: the envs whose knobs the curriculum sets (:func:`base_envs` of the training env;
-    their knobs are set on each directly, which reaches the arenas of the batched vector env and
-    the copies SuperSuit holds alike). A finished episode is read from the final info of its
-    arena's first slot (the vector env's ``final_info``, SB3's info of that slot).
-
-    With ``config.pool_share``, the training env's :func:`hider_pool`: the callback snapshots
-    the learner into it every ``config.pool_snapshot_every`` agent-steps, draws its
-    opponents each rollout, leaves its replaced slots out of the rollout buffer, and records
-    who played each episode's hiders (``hider_opponent``). The callback's ``next_snapshot`` is the
-    agent-step of the next snapshot (``next_snapshot`` to resume from; None: ``pool_snapshot_every``
-    after the first ``learn()`` call's start), so a resumed training keeps the cadence.
-    """
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    from policies.hide_and_seek.opponent_pool import LEARNER
-
-    n_agents = len(vec_envs[0].possible_agents) if vec_envs else 1
-
-    gate = config.curriculum_gate
-    end = config.knobs_at(1.0)
-    n_arenas = len(vec_envs)
-
-    class Schedules(BaseCallback):
-        def _on_training_start(self) -> None:
-            if not hasattr(self, "_set_on"):  # the first learn() call (later ones continue the same training)
-                self._last_steps = self.num_timesteps
-                # Per arena: whether the knobs set last / those of the episode in play are the curriculum's.
-                self._set_on = [k < n_arenas - config.pool_arenas for k in range(n_arenas)]
-                self._in_play = list(self._set_on)
-                if self.next_snapshot is None:
-                    self.next_snapshot = self.num_timesteps + config.pool_snapshot_every
-                self.pool = hider_pool(self.training_env) if config.pool_arenas else None
-                if config.pool_arenas and self.pool is None:
-                    raise ValueError("pool_share: the training env has no HiderPool (build it with selfplay_model)")
-
-        def _curriculum_arenas(self) -> int:
-            # The default-game arenas join once the clock has run a while: with them from the start,
-            # no fort ever took off (docs/experiments/2026-12-emergence.md).
-            return config.curriculum_arenas if self.clock >= max(1, config.default_game_clock) else n_arenas
-
-        def _gate_open(self) -> bool:
-            if gate is None:
-                return True
-            key, threshold, episodes = gate
-            recent = [r[key] for r in records[-4 * int(episodes) :] if r["curriculum_arena"]][-int(episodes) :]
-            return len(recent) == int(episodes) and float(np.mean(recent)) >= threshold
-
-        def _on_rollout_start(self) -> None:
-            done = self.num_timesteps / max(1, total_steps)
-            if self._gate_open():
-                self.clock += self.num_timesteps - self._last_steps
-            self._last_steps = self.num_timesteps
-            self._step_groups: list = []  # advantage_groups: per step of the rollout, each arena's _in_play
-            self.model.ent_coef = _linear(config.ent_coef, config.final_ent_coef, done)
-            # The learning rate follows the budget too: SB3's own progress restarts at every learn()
-            # call, so a training in chunks would anneal it within each chunk instead.
-            rate = config.learning_rate_at(done)
-            self.model.lr_schedule = lambda _progress_remaining: rate
-            self._knobs = config.knobs_at(self.clock / max(1, total_steps))
-            # The pool's arenas (the last ones) play the default game from the first step.
-            self._set_on = [k < min(self._curriculum_arenas(), n_arenas - config.pool_arenas) for k in range(n_arenas)]
-            if self.pool is not None:
-                if self.num_timesteps >= self.next_snapshot:
-                    self.pool.snapshot(self.model)
-                    self.next_snapshot += config.pool_snapshot_every
-                self.pool.draw()
-            for env, on in zip(vec_envs, self._set_on):
-                for name, value in (self._knobs if on else end).items():
-                    setattr(env, name, value)
-            self.logger.record("schedule/ent_coef", self.model.ent_coef)
-            self.logger.record("schedule/learning_rate", rate)
-            self.logger.record("schedule/curriculum_clock", self.clock)
-            for name, value in self._knobs.items():
-                self.logger.record(f"schedule/{name}", value)
-
-        def _on_step(self) -> bool:
-            if bar is not None:
-                bar.update(self.training_env.num_envs)
-            dones, infos = self.locals["dones"], self.locals["infos"]
-            if config.advantage_groups:
-                self._step_groups.append(list(self._in_play))  # the step belongs to the episode in play
-            if self.pool is not None:
-                self.model.rollout_buffer.leave_out(self.pool.replaced)
-            for start in np.flatnonzero(dones[::n_agents]).tolist():
-                info = infos[start * n_agents]
-                # The knobs the episode was played with (the batched env's final info says; else the schedule's).
-                on = self._in_play[start] if start < n_arenas else True
-                if start < n_arenas:
-                    self._in_play[start] = self._set_on[start]  # the arena's next episode began with the knobs set last
-                record = {"agent_steps": int(self.num_timesteps), "curriculum_clock": int(self.clock),
-                          "curriculum_arena": on, **(self._knobs if on else end), **info.get("knobs", {})}  # fmt: skip
-                if self.pool is not None:
-                    record["hider_opponent"] = self.pool.finished_against(start)
-                record.update({key: float(read(info)) for key, read in EPISODE_FIGURES.items()})
-                records.append(record)
-                opponent = record.get("hider_opponent", LEARNER)
-                group = "episode" if opponent == LEARNER else f"episode_{opponent}_hiders"
-                for key, value in record.items():
-                    if key not in ("agent_steps", "hider_opponent"):
-                        self.logger.record_mean(f"{group}/{key}", value)
-                if bar is not None:
-                    recent = records[-20:]
-                    bar.set_postfix({k: f"{np.mean([r[k] for r in recent]):.2f}" for k in ("hider_return", "hidden_fraction", "fort")}, refresh=False)
-            return True
-
-        def _on_rollout_end(self) -> None:
-            if config.advantage_groups and self._step_groups:
-                standardise_groups(self.model.rollout_buffer.advantages, np.array(self._step_groups), n_agents)
-
-    callback = Schedules()
-    callback.clock = int(clock)
-    callback.next_snapshot = None if next_snapshot is None else int(next_snapshot)
-    return callback
+# The SB3 callback of the recipe lives in its own module (it imports the names above).
+from policies.hide_and_seek.schedules import schedules  # noqa: E402

@@ -1,0 +1,154 @@
+"""Emergence benchmark, second design: PPO self-play on hide_and_seek_v2 with a success-gated ladder.
+
+One command (``python benchmarks/experiments/emergence_v2.py``) trains :data:`RECIPE` (the self-play
+recipe of :mod:`policies.hide_and_seek.selfplay` on hide_and_seek_v2, the game tuned for
+learnability): the curriculum arenas climb the ladder of :mod:`policies.hide_and_seek.ladder`
+(plank across the door -> beside it -> near it -> anywhere in the room -> the default game), moved
+only on the hiders' success against the learner's seekers *and* against the seekers' opponent
+pool (past seekers and the scripted raiders); a few arenas play the default game throughout.
+Training is resumable and checkpointed into ``--work`` like the first design's
+(``benchmarks/experiments/emergence.py``, whose run-folder writers this script reuses). Then it
+writes the run folder ``--out`` (default ``benchmarks/results/emergence_v2/``), which ``marl eval``
+reads, with everything the first design's has (evaluation on the default game with the curriculum
+off, targets over training, curves, phase GIFs, the scripted table) and the ladder:
+
+- ``ladder.json``: the rungs, every move (agent-steps, CPU seconds, from, to, why, the means that
+  decided it) and the first time each rung was held (hidden >= the advance threshold against
+  every group of seekers);
+- ``ladder.md``: the measured rungs as a table; ``ladder.png``: the rung over training with the
+  hidden fraction and fort rate of the curriculum arenas and of the pool arenas.
+
+``--report-only`` writes the run folder from ``--work`` without training.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]  # the repository (this file: benchmarks/<group>/<name>.py)
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from benchmarks.experiments import emergence as first_design  # noqa: E402
+from marl.files import read_json, write_json, write_text  # noqa: E402
+from policies.hide_and_seek.emergence import smooth, train  # noqa: E402
+from policies.hide_and_seek.ladder import DEFAULT_RUNGS  # noqa: E402
+from policies.hide_and_seek.selfplay import SelfPlayConfig  # noqa: E402
+
+ENV_NAME = "hide_and_seek_v2"
+ENV_KWARGS: dict = {}  # hide_and_seek_v2's defaults: the quadrant, 2 v 2, 2 planks, 48 + 48 steps
+
+#: The second design's recipe: one rollout is one 96-step episode of 16 arenas; the ladder in place
+#: of the clocked curriculum (clock = agent-steps, used only to start the default-game arenas);
+#: 4 of the 16 arenas (the last curriculum ones) have their seekers played by the pool (half the
+#: episodes the scripted raiders, half past seekers once snapshots exist); 2 arenas play the default
+#: game from 2M agent-steps on; no hider pool. The raiders that go round boxes stay out of training
+#: (they cost 2 ms a step, 30% of the training's CPU when in the pool): they and the check-only
+#: seekers are the seekers the hiders have never met. Hidden layers 64-64 (tanh): half the
+#: first design's width, for speed.
+RECIPE = SelfPlayConfig(
+    n_envs=16, n_steps=96, batch_size=1536, curriculum=(), curriculum_gate=None,
+    ladder=tuple(r.to_json() for r in DEFAULT_RUNGS), ladder_gate=(0.7, 0.3, 150),
+    seeker_pool_share=0.25, seeker_pool_scripted=("raiding",), seeker_pool_scripted_share=0.5, net_arch=(64, 64),
+    pool_share=0.0, default_game_share=0.125, default_game_clock=2_000_000,
+)  # fmt: skip
+
+
+def env_fn(**extra):
+    from envs import hide_and_seek_v2
+
+    return hide_and_seek_v2.parallel_env(**ENV_KWARGS, **extra)
+
+
+def ladder_markdown(state: dict) -> str:
+    """The measured rungs: when each was first held (agent-steps, CPU time, the hidden fractions)."""
+    lines = ["| rung | start | first held at (agent-steps) | CPU time | hidden vs learner seekers | hidden vs pool seekers |",
+             "|---|---|---|---|---|---|"]  # fmt: skip
+    for i, (name, knobs) in enumerate(state["rungs"]):
+        held = state["held"].get(name)
+        start = ", ".join(f"{k} {v:g}" for k, v in knobs) or "the default game"
+        if held is None:
+            lines.append(f"| {i}. {name} | {start} | not held | | | |")
+            continue
+        means = held["hidden"]
+        cells = [f"{means[g]:.2f}" if means.get(g) is not None else "" for g in ("learner", "pool")]
+        lines.append(f"| {i}. {name} | {start} | {held['agent_steps']:,} | {held['cpu_seconds'] / 60:.1f} min | {cells[0]} | {cells[1]} |")
+    moves = state["events"]
+    lines += ["", f"{len(moves)} moves; the ladder ended on rung {state['position']} ({state['rungs'][state['position']][0]})."]
+    return "\n".join(lines)
+
+
+def plot_ladder(path: Path, records: list[dict], state: dict) -> Path:
+    """The rung over training, and the hidden fraction / fort rate of the ladder's episodes by seekers' group."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ladder_records = [r for r in records if r.get("curriculum_arena", True) and r.get("rung", -1) >= 0]
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    steps = [r["agent_steps"] for r in ladder_records]
+    axes[0].step(steps, [r["rung"] for r in ladder_records], where="post", color="#204a87")
+    axes[0].set_yticks(range(len(state["rungs"])), [f"{i}. {name}" for i, (name, _) in enumerate(state["rungs"])], fontsize=7)
+    axes[0].set_ylabel("rung")
+    axes[0].set_title("hide_and_seek_v2: the success-gated ladder")
+    window = max(10, len(ladder_records) // 200)
+    for key, ax, label in (("hidden_fraction", axes[1], "hidden fraction"), ("fort", axes[2], "fort rate (end of prep)")):
+        for group, colour, name in ((False, "#204a87", "learner seekers"), (True, "#c4a000", "pool seekers")):
+            rows = [r for r in ladder_records if (r.get("seeker_opponent", "learner") != "learner") == group]
+            if rows:
+                ax.plot([r["agent_steps"] for r in rows], smooth([r[key] for r in rows], window), color=colour, label=name)
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[1].axhline(state["advance"], color="#4e9a06", ls="--", lw=1, label="advance")
+    axes[1].axhline(state["retreat"], color="#cc0000", ls="--", lw=1, label="retreat")
+    axes[1].legend(fontsize=7)
+    axes[2].set_xlabel("agent-steps")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_ladder(work: Path, out: Path) -> None:
+    progress = read_json(work / "progress.json", "progress")
+    state = progress.get("ladder")
+    if state is None:
+        print("no ladder in the training folder: its recipe had none")
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "ladder.json", state)
+    write_text(out / "ladder.md", ladder_markdown(state) + "\n")
+    plot_ladder(out / "ladder.png", progress["curve"], state)
+    print(ladder_markdown(state))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=80_000_000, help="agent-steps budget (the schedules' length)")
+    parser.add_argument("--minutes", type=float, default=100.0, help="wall-clock cap on training")
+    parser.add_argument("--chunk", type=int, default=1_000_000, help="agent-steps between checkpoints")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--work", default=str(ROOT / "runs" / "emergence_v2"), help="training folder (checkpoints, TensorBoard)")
+    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "emergence_v2"), help="the run folder to write")
+    parser.add_argument("--net-arch", type=int, nargs="+", default=list(RECIPE.net_arch), help="hidden layer sizes")
+    parser.add_argument("--activation", default=RECIPE.activation, help="tanh or relu")
+    parser.add_argument("--eval-episodes", type=int, default=100, help="stochastic episodes per evaluation match-up")
+    parser.add_argument("--target-checkpoints", type=int, default=8, help="checkpoints, evenly spread, evaluated in the targets' match-ups")
+    parser.add_argument("--target-episodes", type=int, default=40, help="stochastic episodes per target match-up and checkpoint")
+    parser.add_argument("--scripted-episodes", type=int, default=60, help="episodes per cell of the scripted players' table")
+    parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
+    args = parser.parse_args(argv)
+    config = replace(RECIPE, net_arch=tuple(args.net_arch), activation=args.activation)
+    if not args.report_only:
+        train(args.work, config, env_fn, steps=args.steps, chunk=args.chunk, seed=args.seed, minutes=args.minutes)
+    write_ladder(Path(args.work), Path(args.out))
+    first_design.write(args, config, env_fn, ENV_KWARGS, env_name=ENV_NAME)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

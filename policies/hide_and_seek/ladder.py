@@ -1,0 +1,153 @@
+"""A reverse curriculum gated on success: a ladder of starts moved back from the fort as the hiders hold each.
+
+Each :class:`Rung` is a start of the game, set by the env's curriculum knobs
+(:data:`envs.hide_and_seek.config.KNOB_RANGES`): the first has the plank lying across the door and a
+hider behind it (one lock from a fort), each next one moves the plank further from the door, and
+the last is the default game (every knob at 0). :class:`Ladder` keeps the hiders on one rung and
+moves them only on their success, never on time:
+
+- it **advances** when the hiders *hold* the rung: their hidden fraction, averaged over the last
+  ``episodes`` episodes played on it, is at least ``advance`` against every group of seekers
+  they meet there (the learner's own seekers, and the opponent pool's past seekers and
+  scripted raiders: holding against one opponent's weakness is not holding);
+- it **retreats** one rung when that average falls below ``retreat`` against any group (the
+  hiders lost what the rung asks, e.g. after the seekers learnt to break it);
+- an episode counts for the rung it was played on, so episodes begun before a move are left out.
+
+Every move is an event (agent-steps, CPU seconds, from, to, the means that decided it) and the first
+time each rung is held is kept (``held``): the ladder's measured rungs, which the emergence benchmark
+writes into its run folder. :meth:`Ladder.state` / :meth:`Ladder.from_state` carry it across a resume.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from envs.hide_and_seek.config import KNOB_RANGES
+from marl.validation import check_number
+
+#: The groups of seekers an episode can be played against, as the ladder reads them.
+LEARNER_SEEKERS, POOL_SEEKERS = "learner", "pool"
+
+
+@dataclass(frozen=True)
+class Rung:
+    """One start of the game: ``knobs`` (name, value) pairs; every curriculum knob not named is 0."""
+
+    name: str
+    knobs: tuple[tuple[str, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        for knob, value in self.knobs:
+            if knob not in KNOB_RANGES:
+                raise ValueError(f"ladder rung {self.name!r}: unknown knob {knob!r}; allowed: {sorted(KNOB_RANGES)}")
+            check_number(f"ladder rung {self.name!r} {knob}", value, *KNOB_RANGES[knob])
+
+    def values(self) -> dict[str, float]:
+        """Every curriculum knob's value on this rung."""
+        return {**{knob: 0.0 for knob in KNOB_RANGES}, **{knob: float(value) for knob, value in self.knobs}}
+
+    @classmethod
+    def from_json(cls, entry) -> "Rung":
+        name, knobs = entry
+        return cls(str(name), tuple((str(k), float(v)) for k, v in knobs))
+
+    def to_json(self) -> list:
+        return [self.name, [list(pair) for pair in self.knobs]]
+
+
+def _start(behind: float, distance: float, room: float = 1.0, bonus: float = 10.0) -> tuple:
+    door = (("box_at_door_probability", 1.0), ("box_door_distance", distance), ("box_door_min_distance", min(0.12, distance)))
+    return (*door, ("hider_behind_box_probability", behind), ("hider_room_probability", room), ("fort_bonus", bonus))
+
+
+#: The default ladder (hide_and_seek_v2, the quadrant): plank across the door with a hider behind it
+#: -> beside the door -> further into the room -> anywhere in the room -> the default game. The
+#: rungs before the last pay a fort bonus of 10 (a fifth of the 48 play steps' hidden reward) at the
+#: end of preparation; the default game pays none. ``box_door_min_distance`` 0.12 m: a plank that
+#: does not start across the door never starts a lock away from a fort.
+DEFAULT_RUNGS = (
+    Rung("across the door", _start(behind=1.0, distance=0.0)),
+    Rung("beside the door", _start(behind=1.0, distance=0.6)),
+    Rung("near the door", _start(behind=0.5, distance=1.5)),
+    Rung("in the room", (("hider_room_probability", 1.0), ("fort_bonus", 10.0))),
+    Rung("default game", ()),
+)
+
+
+class Ladder:
+    """Which rung the curriculum arenas play, moved on the hiders' success (see the module docstring)."""
+
+    def __init__(self, rungs=DEFAULT_RUNGS, advance: float = 0.7, retreat: float = 0.3, episodes: int = 150,
+                 groups=(LEARNER_SEEKERS,), position: int = 0):  # fmt: skip
+        self.rungs = tuple(rungs)
+        if not self.rungs:
+            raise ValueError("rungs: the ladder needs at least one rung")
+        check_number("advance", advance, 0.0, 1.0)
+        check_number("retreat", retreat, 0.0, advance)
+        check_number("episodes", episodes, 1, 10**6, integer=True)
+        check_number("position", position, 0, len(self.rungs) - 1, integer=True)
+        self.advance, self.retreat, self.episodes = float(advance), float(retreat), int(episodes)
+        self.groups = tuple(groups)
+        self.position = int(position)
+        self.windows = {group: deque(maxlen=self.episodes) for group in self.groups}
+        #: Per rung name, the first time it was held: agent-steps, CPU seconds, the means.
+        self.held: dict[str, dict] = {}
+        #: Every move: agent-steps, CPU seconds, from, to, why, the means.
+        self.events: list[dict] = []
+
+    @property
+    def rung(self) -> Rung:
+        return self.rungs[self.position]
+
+    def knobs(self) -> dict[str, float]:
+        """The current rung's knob values (every curriculum knob)."""
+        return self.rung.values()
+
+    def means(self) -> dict[str, float | None]:
+        """Per group, the mean hidden fraction of its window (None until the window is full)."""
+        return {g: (float(np.mean(w)) if len(w) == self.episodes else None) for g, w in self.windows.items()}
+
+    def observe(self, rung: int, group: str, hidden: float, agent_steps: int, cpu_seconds: float) -> str | None:
+        """Count an episode played on rung ``rung`` against seekers of ``group`` (its hidden fraction);
+        returns ``"advance"`` / ``"retreat"`` when it moved the ladder, else None."""
+        if rung != self.position or group not in self.windows:
+            return None
+        self.windows[group].append(float(hidden))
+        means = self.means()
+        if any(m is not None and m < self.retreat for m in means.values()) and self.position > 0:
+            return self._move(-1, "retreat", means, agent_steps, cpu_seconds)
+        if all(m is not None and m >= self.advance for m in means.values()):
+            if self.rung.name not in self.held:
+                self.held[self.rung.name] = {"rung": self.position, "agent_steps": int(agent_steps),
+                                             "cpu_seconds": float(cpu_seconds), "hidden": means}  # fmt: skip
+            if self.position + 1 < len(self.rungs):
+                return self._move(+1, "advance", means, agent_steps, cpu_seconds)
+        return None
+
+    def _move(self, step: int, why: str, means: dict, agent_steps: int, cpu_seconds: float) -> str:
+        self.events.append({"agent_steps": int(agent_steps), "cpu_seconds": float(cpu_seconds), "from": self.position,
+                            "to": self.position + step, "why": why, "hidden": means})  # fmt: skip
+        self.position += step
+        for window in self.windows.values():
+            window.clear()
+        return why
+
+    def state(self) -> dict:
+        """What a resumed training needs (JSON): position, windows, held rungs, events, settings."""
+        return {"rungs": [r.to_json() for r in self.rungs], "advance": self.advance, "retreat": self.retreat,
+                "episodes": self.episodes, "groups": list(self.groups), "position": self.position,
+                "windows": {g: list(w) for g, w in self.windows.items()}, "held": self.held, "events": self.events}  # fmt: skip
+
+    @classmethod
+    def from_state(cls, state: dict) -> "Ladder":
+        ladder = cls([Rung.from_json(r) for r in state["rungs"]], state["advance"], state["retreat"], state["episodes"],
+                     state["groups"], state["position"])  # fmt: skip
+        for group, values in state.get("windows", {}).items():
+            if group in ladder.windows:
+                ladder.windows[group].extend(values)
+        ladder.held, ladder.events = dict(state.get("held", {})), list(state.get("events", []))
+        return ladder
