@@ -75,7 +75,9 @@ class TeamPool(VecEnvWrapper):
         self.random_players = {k: RandomPolicy(env, seed=seed + 1 + k) for k in self.arenas}
         self.scripted_names = list(scripted or {})
         self.scripted_players = {name: {k: make(arena_envs[k]) for k in self.arenas} for name, make in (scripted or {}).items()}
-        self._arena_envs = arena_envs
+        # Steps into each pool arena's episode, counted here (reset when it ends): the seekers are frozen for the first prep_steps.
+        self._prep_steps = env.unwrapped.config.prep_steps if hasattr(env.unwrapped, "config") else 0
+        self._episode_step = {k: 0 for k in self.arenas}
         self.snapshots: list = []
         #: The learner's agent-steps when each snapshot was taken (their files' names), oldest first.
         self.snapshot_steps: list[int] = []
@@ -147,6 +149,7 @@ class TeamPool(VecEnvWrapper):
 
     def reset(self):
         self._observations = self.venv.reset()
+        self._episode_step = {k: 0 for k in self.arenas}
         self.playing = dict(self._next)
         return self._observations
 
@@ -155,7 +158,7 @@ class TeamPool(VecEnvWrapper):
         self.replaced[:] = False
         for k, (kind, frozen) in self.playing.items():
             slots = self._slots(k)
-            if kind in self.scripted_players and self.team == "seeker" and self._arena_envs[k].in_preparation:
+            if kind in self.scripted_players and self.team == "seeker" and self._episode_step[k] < self._prep_steps:
                 actions[slots] = 0  # frozen seekers: the env ignores their actions, so the script need not plan them
             elif kind == RANDOM or kind in self.scripted_players:
                 player = self.random_players[k] if kind == RANDOM else self.scripted_players[kind][k]
@@ -170,9 +173,11 @@ class TeamPool(VecEnvWrapper):
         observations, rewards, dones, infos = self.venv.step_wait()
         self._observations = observations
         for k in self.arenas:
+            self._episode_step[k] += 1
             if dones[k * self.n_agents]:
                 self._finished[k] = self.playing[k][0]
                 self.playing[k] = self._next[k]
+                self._episode_step[k] = 0
         return observations, rewards, dones, infos
 
 

@@ -1,0 +1,167 @@
+"""The emergence ladder (policies.hide_and_seek.ladder): a reverse curriculum moved on the hiders'
+success against every group of seekers, never on time; and the seekers' opponent pool it reads."""
+
+import json
+
+import numpy as np
+import pytest
+
+from envs import hide_and_seek_v2
+from envs.hide_and_seek import forts
+from policies.hide_and_seek import emergence
+from policies.hide_and_seek.ladder import DEFAULT_RUNGS, LEARNER_SEEKERS, POOL_SEEKERS, Ladder, Rung
+from policies.hide_and_seek.opponent_pool import PAST, SeekerPool
+from policies.hide_and_seek.scripted import RaidingSeekers
+from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, schedules, seeker_pool, selfplay_model, state_vector_env
+from policies.sb3_vec_env import SB3VectorEnv
+
+RUNGS = (Rung("near", (("box_at_door_probability", 1.0),)), Rung("far", (("hider_room_probability", 1.0),)), Rung("game"))
+
+
+def feed(ladder, group, values, rung=None, step0=0):
+    moves = []
+    for i, v in enumerate(values):
+        moved = ladder.observe(ladder.position if rung is None else rung, group, v, step0 + i, 0.5 * (step0 + i))
+        if moved:
+            moves.append(moved)
+    return moves
+
+
+def test_the_ladder_advances_only_when_every_group_holds_the_rung():
+    ladder = Ladder(RUNGS, advance=0.7, retreat=0.3, episodes=4, groups=(LEARNER_SEEKERS, POOL_SEEKERS))
+    assert feed(ladder, LEARNER_SEEKERS, [1.0] * 10) == [] and ladder.position == 0  # the pool's window is still empty
+    assert feed(ladder, POOL_SEEKERS, [0.9, 0.8, 0.6]) == []  # three of four episodes: not yet a window
+    assert feed(ladder, POOL_SEEKERS, [0.7], step0=3) == ["advance"]  # the window's mean: 0.75 >= 0.7
+    assert ladder.position == 1 and ladder.held["near"]["agent_steps"] == 3 and ladder.held["near"]["cpu_seconds"] == 1.5
+    assert ladder.events[-1]["why"] == "advance" and ladder.events[-1]["hidden"] == {LEARNER_SEEKERS: 1.0, POOL_SEEKERS: pytest.approx(0.75)}
+    assert all(len(w) == 0 for w in ladder.windows.values())  # a new rung starts with empty windows
+
+
+def test_a_collapse_against_any_group_retreats_one_rung_and_the_first_rung_never_retreats():
+    ladder = Ladder(RUNGS, advance=0.7, retreat=0.3, episodes=3, groups=(LEARNER_SEEKERS,))
+    assert feed(ladder, LEARNER_SEEKERS, [0.0] * 5) == [] and ladder.position == 0
+    feed(ladder, LEARNER_SEEKERS, [0.9] * 3)
+    assert ladder.position == 1
+    assert feed(ladder, LEARNER_SEEKERS, [0.2, 0.3, 0.35]) == ["retreat"] and ladder.position == 0  # mean 0.283 < 0.3
+    assert "far" not in ladder.held and [e["to"] for e in ladder.events] == [1, 0]
+
+
+def test_episodes_of_another_rung_or_group_are_not_counted():
+    ladder = Ladder(RUNGS, advance=0.7, retreat=0.3, episodes=2)
+    assert feed(ladder, LEARNER_SEEKERS, [1.0, 1.0], rung=1) == [] and len(ladder.windows[LEARNER_SEEKERS]) == 0
+    assert feed(ladder, POOL_SEEKERS, [1.0, 1.0]) == [] and ladder.position == 0
+
+
+def test_the_last_rung_is_held_but_not_left_and_the_state_survives_json():
+    ladder = Ladder(RUNGS, advance=0.5, retreat=0.1, episodes=2)
+    feed(ladder, LEARNER_SEEKERS, [1.0] * 8)
+    assert ladder.position == 2 and set(ladder.held) == {"near", "far", "game"} and len(ladder.events) == 2
+    ladder.observe(2, LEARNER_SEEKERS, 0.4, 99, 9.0)
+    again = Ladder.from_state(json.loads(json.dumps(ladder.state())))
+    assert again.state() == ladder.state() and again.rung == RUNGS[2] and list(again.windows[LEARNER_SEEKERS]) == [1.0, 0.4]
+
+
+def test_rungs_set_every_knob_and_bad_rungs_are_refused_by_name():
+    assert RUNGS[0].values()["box_at_door_probability"] == 1.0 and RUNGS[0].values()["fort_bonus"] == 0.0
+    assert DEFAULT_RUNGS[-1].values() == {k: 0.0 for k in DEFAULT_RUNGS[-1].values()}  # the default game
+    with pytest.raises(ValueError, match="unknown knob 'box_at_door_probabilty'"):
+        Rung("typo", (("box_at_door_probabilty", 1.0),))
+    with pytest.raises(ValueError, match="box_at_door_probability"):
+        Rung("range", (("box_at_door_probability", 2.0),))
+    with pytest.raises(ValueError, match="retreat"):
+        Ladder(RUNGS, advance=0.5, retreat=0.6)
+    with pytest.raises(ValueError, match="ladder rung 'x'"):
+        SelfPlayConfig(ladder=(("x", (("nope", 1.0),)),))
+
+
+def test_the_first_rung_is_one_lock_from_a_fort():
+    """The default ladder's first start: a plank across the door in its covering pose, a hider behind it
+    facing it; locked where it lies it is a fort (the later rungs start at least 0.12 m off it)."""
+    env = hide_and_seek_v2.parallel_env()
+    env.reset(seed=3, options=DEFAULT_RUNGS[0].values())
+    room = env.config.room
+    locked = np.array([True] + [False] * (env.config.n_boxes - 1))
+    assert forts.is_fort(room, env.config.wall_thickness, env.box_positions, env.box_angles, env.box_half_extents, locked,
+                         env.arena.static_boxes)  # fmt: skip
+    env.reset(seed=3, options=DEFAULT_RUNGS[1].values())
+    assert not forts.is_fort(room, env.config.wall_thickness, env.box_positions, env.box_angles, env.box_half_extents, locked,
+                             env.arena.static_boxes)  # fmt: skip
+
+
+def two_arena_seeker_pool(scripted_share: float):
+    arenas = state_vector_env(lambda: hide_and_seek_v2.parallel_env(max_cycles=12, prep_fraction=0.5), 2)
+    inner = SB3VectorEnv(arenas, truncation_is_terminal=True)
+    inner.seed(0)
+    pool = SeekerPool(inner, arenas.envs[0], [1], {"raiding": RaidingSeekers}, scripted_share, arenas.envs, seed=3)
+    return pool, inner, arenas
+
+
+def test_the_seeker_pool_plays_the_raiders_on_its_arena_and_leaves_the_hiders_to_the_learner():
+    pool, inner, arenas = two_arena_seeker_pool(scripted_share=1.0)
+    pool.reset()
+    reference = RaidingSeekers(arenas.envs[1])  # the same script on the same (live) arena
+    played_in_play = 0
+    for step in range(12):
+        preparing = step < 6  # 6 of the 12 steps are preparation
+        expected = None if preparing else reference.act({"seeker_0": None, "seeker_1": None})
+        sent_before = np.full((8, 5), 1, dtype=np.int64)
+        pool.step_async(sent_before.copy())
+        sent = inner._actions
+        assert (sent[:6] == 1).all()  # arena 0 and arena 1's hiders: the learner's actions
+        assert pool.replaced.tolist() == [False] * 6 + [True] * 2
+        if preparing:
+            assert (sent[6:] == 0).all()  # frozen seekers: the script is not asked
+        else:
+            played_in_play += 1
+            assert np.array_equal(sent[6], expected["seeker_0"]) and np.array_equal(sent[7], expected["seeker_1"])
+        pool.step_wait()
+    assert played_in_play == 6 and pool.finished_against(1) == "raiding" and pool.finished_against(0) == "learner"
+
+
+def test_the_seeker_pool_draws_past_seekers_once_it_has_snapshots():
+    pool, _, _ = two_arena_seeker_pool(scripted_share=0.0)
+    pool.draw()
+    assert pool._next[1][0] == "raiding"  # no snapshot yet: the script
+    pool.snapshots.append(object())
+    pool.draw()
+    assert pool._next[1][0] == PAST
+
+
+#: Four arenas of one 12-step episode per rollout: 0-2 the ladder (2 with the pool's raiders), 3 the default game.
+CONFIG = SelfPlayConfig(n_envs=4, n_steps=12, batch_size=48, n_epochs=1, net_arch=(8,), curriculum=(), curriculum_gate=None,
+                        ladder=tuple(r.to_json() for r in RUNGS), ladder_gate=(0.0, 0.0, 1), seeker_pool_share=0.25,
+                        seeker_pool_scripted=("raiding",), seeker_pool_scripted_share=1.0, pool_share=0.0,
+                        default_game_share=0.25, default_game_clock=1)  # fmt: skip
+
+
+def env_fn(**kwargs):
+    return hide_and_seek_v2.parallel_env(max_cycles=12, prep_fraction=0.5, **kwargs)
+
+
+def test_the_recipe_climbs_the_ladder_on_success_and_sets_each_rungs_knobs(tmp_path):
+    """With a threshold of 0 every rung is held after one episode against each group: the ladder climbs
+    one rung per rollout, each episode records the rung it was played on, the pool's arena records the
+    raiders, and the default-game arena plays the last rung's knobs."""
+    model, vec = selfplay_model(env_fn, CONFIG, seed=0)
+    records, envs = [], base_envs(vec)
+    callback = schedules(CONFIG, 10**6, records, vec_envs=envs)
+    model.learn(4 * 48, callback=callback)
+    assert seeker_pool(vec).arenas == [2]
+    assert [r["rung"] for r in records[0::4]] == [0, 1, 2, 2] and [r["seeker_opponent"] for r in records[2::4]] == ["raiding"] * 4
+    assert [r["seeker_opponent"] for r in records[0::4]] == ["learner"] * 4
+    assert callback.ladder.position == 2 and set(callback.ladder.held) == {"near", "far", "game"}
+    assert envs[0].hider_room_probability == 1.0 and envs[0].box_at_door_probability == 0.0  # rung "far"... then "game"
+    assert envs[3].hider_room_probability == 0.0 and records[3]["curriculum_arena"] in (True, False)
+    trained = model.rollout_buffer.trained  # the pool arena's seeker slots (arena 2: slots 10, 11) are left out
+    assert not trained[:, 10:12].any() and trained[:, :10].all() and trained[:, 12:].all()
+
+
+def test_a_resumed_training_keeps_the_ladder(tmp_path):
+    args = dict(work=str(tmp_path), chunk=96, seed=0, minutes=10.0)
+    first = emergence.train(config=CONFIG, env_fn=env_fn, steps=96, **args)
+    saved = json.loads((tmp_path / "progress.json").read_text())
+    assert saved["ladder"]["position"] == 2 and saved["train_cpu_seconds"] > 0 and first.num_timesteps == 96
+    emergence.train(config=CONFIG, env_fn=env_fn, steps=192, **args)
+    again = json.loads((tmp_path / "progress.json").read_text())
+    assert [e["to"] for e in again["ladder"]["events"]] == [1, 2]  # resumed at the top: no new moves, none lost
+    assert again["ladder"]["held"] == saved["ladder"]["held"]
