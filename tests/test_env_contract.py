@@ -107,7 +107,7 @@ def each_version():
 
 
 def test_the_registry_offers_every_version_and_the_cases_name_only_registered_ones():
-    assert {"envs.warehouse_v0", "envs.hide_and_seek_v0", "envs.hide_and_seek_v1"} <= set(VERSIONS)
+    assert {"envs.warehouse_v0", "envs.hide_and_seek_v0", "envs.hide_and_seek_v1", "envs.hide_and_seek_v2"} <= set(VERSIONS)
     assert set(CASES) <= set(VERSIONS)
 
 

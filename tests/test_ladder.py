@@ -139,29 +139,36 @@ def env_fn(**kwargs):
 
 
 def test_the_recipe_climbs_the_ladder_on_success_and_sets_each_rungs_knobs(tmp_path):
-    """With a threshold of 0 every rung is held after one episode against each group: the ladder climbs
-    one rung per rollout, each episode records the rung it was played on, the pool's arena records the
-    raiders, and the default-game arena plays the last rung's knobs."""
+    """With a threshold of 0 a rung is held after one episode against each group. A rollout is one
+    episode, and an episode plays the knobs set before it began (the first ones: the env's own
+    defaults, no rung's, -1), so the episodes record rungs -1, 0, 0, 1 and the ladder moves after the
+    second and the fourth (an episode of a rung left behind is not counted),
+    the pool's arena records the raiders, and the default-game arena plays the last rung's knobs."""
     model, vec = selfplay_model(env_fn, CONFIG, seed=0)
     records, envs = [], base_envs(vec)
     callback = schedules(CONFIG, 10**6, records, vec_envs=envs)
-    model.learn(4 * 48, callback=callback)
+    model.learn(4 * 192, callback=callback)  # four rollouts of 16 slots x 12 steps
     assert seeker_pool(vec).arenas == [2]
-    assert [r["rung"] for r in records[0::4]] == [0, 1, 2, 2] and [r["seeker_opponent"] for r in records[2::4]] == ["raiding"] * 4
+    assert [r["rung"] for r in records[0::4]] == [-1, 0, 0, 1] and [r["seeker_opponent"] for r in records[2::4]] == ["raiding"] * 4
     assert [r["seeker_opponent"] for r in records[0::4]] == ["learner"] * 4
-    assert callback.ladder.position == 2 and set(callback.ladder.held) == {"near", "far", "game"}
-    assert envs[0].hider_room_probability == 1.0 and envs[0].box_at_door_probability == 0.0  # rung "far"... then "game"
-    assert envs[3].hider_room_probability == 0.0 and records[3]["curriculum_arena"] in (True, False)
+    assert callback.ladder.position == 2 and set(callback.ladder.held) == {"near", "far"}
+    assert [e["to"] for e in callback.ladder.events] == [1, 2]
+    assert [r["box_at_door_probability"] for r in records[0::4]] == [0.0, 1.0, 1.0, 0.0]  # the defaults, "near", "far"
+    assert envs[0].hider_room_probability == 1.0 and envs[0].box_at_door_probability == 0.0  # rung "far", set at the last rollout's start
+    assert not records[-1]["curriculum_arena"] and records[-1]["hider_room_probability"] == 0.0  # default game: the last rung
     trained = model.rollout_buffer.trained  # the pool arena's seeker slots (arena 2: slots 10, 11) are left out
     assert not trained[:, 10:12].any() and trained[:, :10].all() and trained[:, 12:].all()
 
 
 def test_a_resumed_training_keeps_the_ladder(tmp_path):
-    args = dict(work=str(tmp_path), chunk=96, seed=0, minutes=10.0)
-    first = emergence.train(config=CONFIG, env_fn=env_fn, steps=96, **args)
+    """Two rollouts (the first episode no rung's, the second holds rung 0), then a resume for two more:
+    the resumed ladder starts on rung 1 with the first run's events and held rungs, and moves on from there."""
+    args = dict(work=str(tmp_path), chunk=384, seed=0, minutes=10.0)
+    first = emergence.train(config=CONFIG, env_fn=env_fn, steps=384, **args)
     saved = json.loads((tmp_path / "progress.json").read_text())
-    assert saved["ladder"]["position"] == 2 and saved["train_cpu_seconds"] > 0 and first.num_timesteps == 96
-    emergence.train(config=CONFIG, env_fn=env_fn, steps=192, **args)
+    assert saved["ladder"]["position"] == 1 and saved["train_cpu_seconds"] > 0 and first.num_timesteps == 384
+    emergence.train(config=CONFIG, env_fn=env_fn, steps=768, **args)
     again = json.loads((tmp_path / "progress.json").read_text())
-    assert [e["to"] for e in again["ladder"]["events"]] == [1, 2]  # resumed at the top: no new moves, none lost
-    assert again["ladder"]["held"] == saved["ladder"]["held"]
+    assert [e["to"] for e in again["ladder"]["events"]] == [1, 2] and again["ladder"]["events"][0] == saved["ladder"]["events"][0]
+    assert again["ladder"]["held"]["near"] == saved["ladder"]["held"]["near"] and "far" in again["ladder"]["held"]
+    assert again["train_cpu_seconds"] > saved["train_cpu_seconds"]

@@ -34,6 +34,7 @@ TRAJECTORIES = {
     'hide_and_seek_v1': '1ac6727ef32a32b73fd3434ca37b0248f07807bac1a52b331cdb855d4d4659fc',
     'hide_and_seek_v1 random doors': 'c74590a2237a81d58927df820bd264e63f5df54bb5ebe1990f772a2acc2f6682',
     'hide_and_seek_v1 vector 4': 'f3cdde28fe0f80d8b2cad64f91ad5b9e4fed90065e642b343912871d459d58c7',
+    'hide_and_seek_v2': '6f342f4a7617477fdf0b8338aaa632c5dded9f6bd68a6936d5668bc691e32e6b',
 }
 
 INFOS = {
@@ -45,12 +46,14 @@ INFOS = {
     'hide_and_seek_v0': '5ae73b8665795c6625dd8cad3fc04e8bf0f66fd2aba0e3b295a7f4e0809809f8',
     'hide_and_seek_v1': 'b90373215189308ffb356ffe6a21e8e16e8bf40bfaf0d81a0993c2dcf240292d',
     'hide_and_seek_v1 random doors': '245c1def13c38ec3d33840851895bb4ee6dc82d55874cd1ff672120c9738ffbc',
+    'hide_and_seek_v2': '0aaad3680479538d97cbea245620dd91e339662fd2ae2e55971a2b1021ad7241',
 }
 
 FRAMES = {
     'warehouse_v0 garment': '235d10b7ef83bcf18b07ea920c67f54fd9f9b2c5db357d48bf917c79e88bf613',
     'hide_and_seek_v0': '1f56d72e5cc48768520dad74e5304a81ca012950ba956b2d6062c8fba182a94e',
     'hide_and_seek_v1': 'f0ed12df15a64503022947ffdecca7a3e462f25e8ddd6709617264cac76db948',
+    'hide_and_seek_v2': '046d41439644f94bc981ed3bd0d0e607f2329940efe68f3ee7f3d511bbe46e9c',
 }
 
 

@@ -31,6 +31,7 @@ CASES = (
     ("hide_and_seek_v1", "envs.hide_and_seek_v1", {"render_mode": "rgb_array"}, "parallel", 80),
     ("hide_and_seek_v1 random doors", "envs.hide_and_seek_v1", {"random_doors": True, "max_cycles": 60}, "parallel", 60),
     ("hide_and_seek_v1 vector 4", "envs.hide_and_seek_v1", {"max_cycles": 40}, "vector", 90),
+    ("hide_and_seek_v2", "envs.hide_and_seek_v2", {"render_mode": "rgb_array"}, "parallel", 96),
 )
 
 

@@ -79,7 +79,8 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                 if config.seeker_pool_arenas and self.seekers is None:
                     raise ValueError("seeker_pool_share: the training env has no SeekerPool (build it with selfplay_model)")
                 self._rung_set = [self._rung()] * n_arenas
-                self._rung_in_play = list(self._rung_set)
+                # The first episodes began before any knob was set (the envs' own defaults): no rung's.
+                self._rung_in_play = [-1] * n_arenas
 
         def _curriculum_arenas(self) -> int:
             # The default-game arenas join once the clock has run a while: with them from the start,
