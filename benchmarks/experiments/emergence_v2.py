@@ -18,7 +18,10 @@ off, targets over training, curves, phase GIFs, the scripted table) and the ladd
 - ``ladder.md``: the measured rungs as a table; ``ladder.png``: the rung over training with the
   hidden fraction and fort rate of the curriculum arenas and of the pool arenas.
 
-``--report-only`` writes the run folder from ``--work`` without training.
+``--report-only`` writes the run folder from ``--work`` without training; ``--rungs-only`` checks
+each rung with scripted players before any training (``rungs.md`` / ``.json``: fort builders,
+hiders that only hide and random hiders against both raiders, from each rung's start;
+``rungs.png``: one frame of each start).
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from benchmarks.experiments import emergence as first_design  # noqa: E402
+import numpy as np  # noqa: E402
+
 from marl.files import read_json, write_json, write_text  # noqa: E402
 from policies.hide_and_seek.emergence import smooth, train  # noqa: E402
 from policies.hide_and_seek.ladder import DEFAULT_RUNGS  # noqa: E402
@@ -44,15 +49,17 @@ ENV_KWARGS: dict = {}  # hide_and_seek_v2's defaults: the quadrant, 2 v 2, 2 pla
 #: The second design's recipe: one rollout is one 96-step episode of 16 arenas; the ladder in place
 #: of the clocked curriculum (clock = agent-steps, used only to start the default-game arenas);
 #: 4 of the 16 arenas (the last curriculum ones) have their seekers played by the pool (half the
-#: episodes the scripted raiders, half past seekers once snapshots exist); 2 arenas play the default
-#: game from 2M agent-steps on; no hider pool. The raiders that go round boxes stay out of training
-#: (they cost 2 ms a step, 30% of the training's CPU when in the pool): they and the check-only
-#: seekers are the seekers the hiders have never met. Hidden layers 64-64 (tanh): half the
-#: first design's width, for speed.
+#: episodes the scripted raiders that go round boxes, half past seekers once snapshots exist); 2
+#: arenas play the default game from 2M agent-steps on; no hider pool. The pool's script is the
+#: raiders that go round boxes, not the plain raiders: a plank lying in a plain raider's way stops
+#: it, so against them the first run held the three plank rungs in 2.2M agent-steps with forts in
+#: 0.09 of episodes (its gate measured the raiders' blindness, not the hiders' shelter). The plain
+#: raiders and the check-only seekers are seekers the hiders never meet in training. Hidden layers
+#: 64-64 (tanh): half the first design's width, for speed.
 RECIPE = SelfPlayConfig(
     n_envs=16, n_steps=96, batch_size=1536, curriculum=(), curriculum_gate=None,
     ladder=tuple(r.to_json() for r in DEFAULT_RUNGS), ladder_gate=(0.7, 0.3, 150),
-    seeker_pool_share=0.25, seeker_pool_scripted=("raiding",), seeker_pool_scripted_share=0.5, net_arch=(64, 64),
+    seeker_pool_share=0.25, seeker_pool_scripted=("raiding-around-boxes",), seeker_pool_scripted_share=0.5, net_arch=(64, 64),
     pool_share=0.0, default_game_share=0.125, default_game_clock=2_000_000,
 )  # fmt: skip
 
@@ -126,6 +133,67 @@ def write_ladder(work: Path, out: Path) -> None:
     print(ladder_markdown(state))
 
 
+def rung_table(episodes: int, seed: int = 4000) -> dict:
+    """Each rung checked with scripted players before any training: the fort builders, the hiders
+    that only hide, and random hiders, against the raiders and the raiders that go round boxes,
+    ``episodes`` seeded episodes per cell from the rung's start (hidden fraction, fort rate)."""
+    from policies.hide_and_seek.emergence import RandomPolicy, TeamPolicy, run_episodes
+    from policies.hide_and_seek.scripted import FortBuildingHiders, HidingHiders, RaidingAroundBoxes, RaidingSeekers
+
+    hiders = {"fort-building": FortBuildingHiders, "hiding": HidingHiders, "random": lambda e: RandomPolicy(e, 1)}
+    seekers = {"raiding": RaidingSeekers, "raiding-around-boxes": RaidingAroundBoxes}
+    rows = []
+    for i, rung in enumerate(DEFAULT_RUNGS):
+        for hn, hf in hiders.items():
+            for sn, sf in seekers.items():
+                def make(e, hf=hf, sf=sf):
+                    h, s = hf(e), sf(e)
+                    return TeamPolicy({a: h if a.startswith("hider") else s for a in e.possible_agents})
+
+                # The rung's knobs are set on the env itself, so every reset of the run plays the rung's start.
+                def rung_env(rung=rung):
+                    env = env_fn()
+                    for knob, value in rung.values().items():
+                        setattr(env, knob, value)
+                    return env
+
+                infos = [r["final_infos"]["hider_0"] for r in run_episodes(make, rung_env, episodes, seed, desc=f"rung {i} {hn} vs {sn}")]
+                rows.append({"rung": i, "name": rung.name, "hiders": hn, "seekers": sn, "episodes": episodes,
+                             "hidden_fraction": float(np.mean([x["hidden_fraction"] for x in infos])),
+                             "fort_rate": float(np.mean([x["fort"] for x in infos]))})  # fmt: skip
+    return {"episodes": episodes, "seed": seed, "rows": rows}
+
+
+def rung_markdown(table: dict) -> str:
+    lines = ["| rung | hiders | vs raiding: hidden (fort) | vs raiding-around-boxes: hidden (fort) |", "|---|---|---|---|"]
+    cells = {(r["rung"], r["hiders"], r["seekers"]): r for r in table["rows"]}
+    for (rung, hiders) in dict.fromkeys((r["rung"], r["hiders"]) for r in table["rows"]):
+        parts = [f"{cells[(rung, hiders, s)]['hidden_fraction']:.2f} ({cells[(rung, hiders, s)]['fort_rate']:.2f})" for s in ("raiding", "raiding-around-boxes")]
+        lines.append(f"| {rung}. {DEFAULT_RUNGS[rung].name} | {hiders} | {parts[0]} | {parts[1]} |")
+    return "\n".join(lines)
+
+
+def rung_frames(path: Path, seed: int = 4000) -> Path:
+    """One frame per rung: the start of an episode from its knobs (seed ``seed``)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(DEFAULT_RUNGS), figsize=(3.0 * len(DEFAULT_RUNGS), 3.4))
+    for ax, (i, rung) in zip(axes, enumerate(DEFAULT_RUNGS)):
+        env = env_fn(render_mode="rgb_array")
+        env.reset(seed=seed, options=rung.values())
+        ax.imshow(env.render())
+        ax.set_title(f"rung {i}: {rung.name}", fontsize=8)
+        ax.axis("off")
+    fig.suptitle("hide_and_seek_v2: the ladder's starts (seed %d)" % seed, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=80_000_000, help="agent-steps budget (the schedules' length)")
@@ -141,7 +209,18 @@ def main(argv=None) -> int:
     parser.add_argument("--target-episodes", type=int, default=40, help="stochastic episodes per target match-up and checkpoint")
     parser.add_argument("--scripted-episodes", type=int, default=60, help="episodes per cell of the scripted players' table")
     parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
+    parser.add_argument("--rungs-only", action="store_true", help="only check the rungs with scripted players (rungs.md / .json / .png in --out)")
+    parser.add_argument("--rung-episodes", type=int, default=40, help="episodes per cell of the rungs' check")
     args = parser.parse_args(argv)
+    if args.rungs_only:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        table = rung_table(args.rung_episodes)
+        write_json(out / "rungs.json", table)
+        write_text(out / "rungs.md", rung_markdown(table) + "\n")
+        rung_frames(out / "rungs.png")
+        print(rung_markdown(table))
+        return 0
     config = replace(RECIPE, net_arch=tuple(args.net_arch), activation=args.activation)
     if not args.report_only:
         train(args.work, config, env_fn, steps=args.steps, chunk=args.chunk, seed=args.seed, minutes=args.minutes)
