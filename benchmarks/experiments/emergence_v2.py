@@ -16,7 +16,9 @@ off, targets over training, curves, phase GIFs, the scripted table) and the ladd
   decided it) and the first time each rung was held (hidden >= the advance threshold against
   every group of seekers);
 - ``ladder.md``: the measured rungs as a table; ``ladder.png``: the rung over training with the
-  hidden fraction and fort rate of the curriculum arenas and of the pool arenas.
+  hidden fraction and fort rate of the curriculum arenas and of the pool arenas;
+- ``evaluation_check_only.*``: the trained hiders against seekers written for the check only
+  (:mod:`benchmarks.experiments.check_seekers`), which no training ever met.
 
 ``--report-only`` writes the run folder from ``--work`` without training; ``--rungs-only`` checks
 each rung with scripted players before any training (``rungs.md`` / ``.json``: fort builders,
@@ -194,6 +196,31 @@ def rung_frames(path: Path, seed: int = 4000) -> Path:
     return path
 
 
+def write_check_only(out: Path, episodes: int, seed: int = 50_000) -> dict:
+    """The trained hiders (``out``'s policy) against the seekers written for the check only
+    (:class:`benchmarks.experiments.check_seekers.LineOfSightSeekers`), on the default game:
+    ``evaluation_check_only.json`` / ``.md``."""
+    import torch
+
+    from benchmarks.experiments.check_seekers import LineOfSightSeekers
+    from envs.hide_and_seek import report
+    from marl.evaluate import run_episodes
+    from policies.hide_and_seek.emergence import RandomPolicy
+    from policies.ppo import SharedPPO
+
+    policy = SharedPPO.load(out / "policy.zip")
+    probe = env_fn()
+    rows = report.matchups(policy, report.TRAINED, RandomPolicy(probe, seed=seed), probe, opponents={"line-of-sight (check only)": LineOfSightSeekers})
+    torch.manual_seed(seed)
+    name = f"{report.TRAINED} vs line-of-sight (check only)"
+    summary = report.summarise(run_episodes(rows[name], env_fn, episodes, seed, deterministic=False))
+    write_json(out / "evaluation_check_only.json", {name: summary})
+    line = f"{name}: hidden {summary['hidden_fraction']:.2f} ± {summary['hidden_fraction_se']:.2f}, fort {summary['fort_rate']:.2f}, {episodes} stochastic episodes"
+    write_text(out / "evaluation_check_only.md", line + "\n")
+    print(line)
+    return summary
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=80_000_000, help="agent-steps budget (the schedules' length)")
@@ -226,6 +253,7 @@ def main(argv=None) -> int:
         train(args.work, config, env_fn, steps=args.steps, chunk=args.chunk, seed=args.seed, minutes=args.minutes)
     write_ladder(Path(args.work), Path(args.out))
     first_design.write(args, config, env_fn, ENV_KWARGS, env_name=ENV_NAME)
+    write_check_only(Path(args.out), args.eval_episodes)
     return 0
 
 
