@@ -49,6 +49,7 @@ class BoxPaths:
             inside &= point_rectangle_distances(self.centres, centres, np.zeros(len(walls)), half).min(axis=1) > self.reach
         self.wall_free = inside
         self._edges = self._all_edges()
+        self._graph_of: tuple[bytes, object] | None = None  # the last free cells' graph (every seeker of a step shares it)
 
     def _all_edges(self) -> tuple[np.ndarray, ...]:
         """Every step between grid neighbours: (from, to, the two cells beside a diagonal, length)."""
@@ -84,14 +85,23 @@ class BoxPaths:
     def search(self, free: np.ndarray, start) -> tuple[np.ndarray, np.ndarray]:
         """Path lengths (path cells; inf where unreachable) and predecessors from ``start`` (x, y)
         over ``free`` cells; the start's own cell counts as free (an agent pressed on a box)."""
-        free = free.copy()
         source = self.cell(start)
-        free[source] = True
+        if free[source]:  # the usual case: the graph of these free cells, built once for every search on them
+            key = free.tobytes()
+            if self._graph_of is None or self._graph_of[0] != key:
+                self._graph_of = (key, self._graph(free))
+            graph = self._graph_of[1]
+        else:
+            free = free.copy()
+            free[source] = True
+            graph = self._graph(free)
+        return dijkstra(graph, indices=source, return_predecessors=True)
+
+    def _graph(self, free: np.ndarray):
         src, dst, side_a, side_b, length = self._edges
         keep = free[src] & free[dst] & free[side_a] & free[side_b]
         n = free.size
-        graph = csr_matrix((length[keep], (src[keep], dst[keep])), shape=(n, n))
-        return dijkstra(graph, indices=source, return_predecessors=True)
+        return csr_matrix((length[keep], (src[keep], dst[keep])), shape=(n, n))
 
     def nearest_reachable(self, distances: np.ndarray, point) -> tuple[int, float]:
         """The reachable cell nearest ``point`` (x, y) and its distance from it in metres (inf: none)."""
