@@ -38,7 +38,7 @@ def test_the_ladder_advances_only_when_every_group_holds_the_rung():
 
 
 def test_a_collapse_against_any_group_retreats_one_rung_and_the_first_rung_never_retreats():
-    ladder = Ladder(RUNGS, advance=0.7, retreat=0.3, episodes=3, groups=(LEARNER_SEEKERS,))
+    ladder = Ladder(RUNGS, advance=0.7, retreat=0.3, episodes=3)
     assert feed(ladder, LEARNER_SEEKERS, [0.0] * 5) == [] and ladder.position == 0
     feed(ladder, LEARNER_SEEKERS, [0.9] * 3)
     assert ladder.position == 1
@@ -47,13 +47,24 @@ def test_a_collapse_against_any_group_retreats_one_rung_and_the_first_rung_never
 
 
 def test_episodes_of_another_rung_or_group_are_not_counted():
-    ladder = Ladder(RUNGS, advance=0.7, retreat=0.3, episodes=2)
+    ladder = Ladder(RUNGS, advance=0.7, retreat=0.3, episodes=2, groups=(LEARNER_SEEKERS,))
     assert feed(ladder, LEARNER_SEEKERS, [1.0, 1.0], rung=1) == [] and len(ladder.windows[LEARNER_SEEKERS]) == 0
     assert feed(ladder, POOL_SEEKERS, [1.0, 1.0]) == [] and ladder.position == 0
 
 
+def test_without_fixed_groups_every_group_met_must_hold_the_rung_on_its_own():
+    """The recipe's gate: a group joins with its first episode; a weak group's high figure cannot
+    lift a strong group's low one (there is no pooled mean), and the strong group decides."""
+    ladder = Ladder(RUNGS, advance=0.7, retreat=0.3, episodes=3)
+    assert feed(ladder, LEARNER_SEEKERS, [1.0, 1.0]) == [] and feed(ladder, "past", [1.0, 1.0, 1.0]) == []
+    assert feed(ladder, "raiding-around-boxes", [0.5, 0.5, 0.5]) == [] and ladder.position == 0  # pooled with "past": 0.75
+    assert feed(ladder, LEARNER_SEEKERS, [1.0]) == []  # every window full now, the raiders' 0.5 holds it back
+    assert feed(ladder, "raiding-around-boxes", [0.9, 0.9, 0.9]) == ["advance"] and ladder.position == 1
+    assert set(ladder.held["near"]["hidden"]) == {LEARNER_SEEKERS, "past", "raiding-around-boxes"}
+
+
 def test_the_last_rung_is_held_but_not_left_and_the_state_survives_json():
-    ladder = Ladder(RUNGS, advance=0.5, retreat=0.1, episodes=2)
+    ladder = Ladder(RUNGS, advance=0.5, retreat=0.1, episodes=2, groups=(LEARNER_SEEKERS,))
     feed(ladder, LEARNER_SEEKERS, [1.0] * 8)
     assert ladder.position == 2 and set(ladder.held) == {"near", "far", "game"} and len(ladder.events) == 2
     ladder.observe(2, LEARNER_SEEKERS, 0.4, 99, 9.0)

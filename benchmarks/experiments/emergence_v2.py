@@ -50,18 +50,21 @@ ENV_KWARGS: dict = {}  # hide_and_seek_v2's defaults: the quadrant, 2 v 2, 2 pla
 
 #: The second design's recipe: one rollout is one 96-step episode of 16 arenas; the ladder in place
 #: of the clocked curriculum (clock = agent-steps, used only to start the default-game arenas);
-#: 4 of the 16 arenas (the last curriculum ones) have their seekers played by the pool (half the
+#: 6 of the 16 arenas (the last curriculum ones) have their seekers played by the pool (half the
 #: episodes the scripted raiders that go round boxes, half past seekers once snapshots exist); 2
 #: arenas play the default game from 2M agent-steps on; no hider pool. The pool's script is the
 #: raiders that go round boxes, not the plain raiders: a plank lying in a plain raider's way stops
 #: it, so against them the first run held the three plank rungs in 2.2M agent-steps with forts in
 #: 0.09 of episodes (its gate measured the raiders' blindness, not the hiders' shelter). The plain
-#: raiders and the check-only seekers are seekers the hiders never meet in training. Hidden layers
+#: raiders and the check-only seekers are seekers the hiders never meet in training. The ladder's
+#: gate reads the learner's seekers, the past seekers and the raiders each apart: in a second
+#: run that pooled the last two, weak past seekers (0.96 hidden) lifted the strong raiders (0.30)
+#: to the threshold and the ladder climbed to "in the room" with no fort. Hidden layers
 #: 64-64 (tanh): half the first design's width, for speed.
 RECIPE = SelfPlayConfig(
     n_envs=16, n_steps=96, batch_size=1536, curriculum=(), curriculum_gate=None,
     ladder=tuple(r.to_json() for r in DEFAULT_RUNGS), ladder_gate=(0.7, 0.3, 150),
-    seeker_pool_share=0.25, seeker_pool_scripted=("raiding-around-boxes",), seeker_pool_scripted_share=0.5, net_arch=(64, 64),
+    seeker_pool_share=0.375, seeker_pool_scripted=("raiding-around-boxes",), seeker_pool_scripted_share=0.5, net_arch=(64, 64),
     pool_share=0.0, default_game_share=0.125, default_game_clock=2_000_000,
 )  # fmt: skip
 
@@ -73,18 +76,18 @@ def env_fn(**extra):
 
 
 def ladder_markdown(state: dict) -> str:
-    """The measured rungs: when each was first held (agent-steps, CPU time, the hidden fractions)."""
-    lines = ["| rung | start | first held at (agent-steps) | CPU time | hidden vs learner seekers | hidden vs pool seekers |",
-             "|---|---|---|---|---|---|"]  # fmt: skip
+    """The measured rungs: when each was first held (agent-steps, CPU time, the hidden fraction against each group of seekers)."""
+    groups = sorted({g for held in state["held"].values() for g in held["hidden"]} | set(state.get("windows", {})))
+    lines = ["| rung | start | first held at (agent-steps) | CPU time | " + " | ".join(f"hidden vs {g}" for g in groups) + " |",
+             "|---|---|---|---|" + "---|" * len(groups)]  # fmt: skip
     for i, (name, knobs) in enumerate(state["rungs"]):
         held = state["held"].get(name)
         start = ", ".join(f"{k} {v:g}" for k, v in knobs) or "the default game"
         if held is None:
-            lines.append(f"| {i}. {name} | {start} | not held | | | |")
+            lines.append(f"| {i}. {name} | {start} | not held | |" + " |" * len(groups))
             continue
-        means = held["hidden"]
-        cells = [f"{means[g]:.2f}" if means.get(g) is not None else "" for g in ("learner", "pool")]
-        lines.append(f"| {i}. {name} | {start} | {held['agent_steps']:,} | {held['cpu_seconds'] / 60:.1f} min | {cells[0]} | {cells[1]} |")
+        cells = [f"{held['hidden'][g]:.2f}" if held["hidden"].get(g) is not None else "" for g in groups]
+        lines.append(f"| {i}. {name} | {start} | {held['agent_steps']:,} | {held['cpu_seconds'] / 60:.1f} min | " + " | ".join(cells) + " |")
     moves = state["events"]
     lines += ["", f"{len(moves)} moves; the ladder ended on rung {state['position']} ({state['rungs'][state['position']][0]})."]
     return "\n".join(lines)
@@ -106,8 +109,9 @@ def plot_ladder(path: Path, records: list[dict], state: dict) -> Path:
     axes[0].set_title("hide_and_seek_v2: the success-gated ladder")
     window = max(10, len(ladder_records) // 200)
     for key, ax, label in (("hidden_fraction", axes[1], "hidden fraction"), ("fort", axes[2], "fort rate (end of prep)")):
-        for group, colour, name in ((False, "#204a87", "learner seekers"), (True, "#c4a000", "pool seekers")):
-            rows = [r for r in ladder_records if (r.get("seeker_opponent", "learner") != "learner") == group]
+        for group, colour in (("learner", "#204a87"), ("past", "#75507b"), ("raiding-around-boxes", "#c4a000"), ("raiding", "#ce5c00")):
+            rows = [r for r in ladder_records if r.get("seeker_opponent", "learner") == group]
+            name = f"vs {group} seekers"
             if rows:
                 ax.plot([r["agent_steps"] for r in rows], smooth([r[key] for r in rows], window), color=colour, label=name)
         ax.set_ylabel(label, fontsize=8)

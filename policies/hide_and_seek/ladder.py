@@ -8,8 +8,9 @@ moves them only on their success, never on time:
 
 - it **advances** when the hiders *hold* the rung: their hidden fraction, averaged over the last
   ``episodes`` episodes played on it, is at least ``advance`` against every group of seekers
-  they meet there (the learner's own seekers, and the opponent pool's past seekers and
-  scripted raiders: holding against one opponent's weakness is not holding);
+  they have met (the learner's own seekers, the opponent pool's past seekers, and each scripted
+  team apart: holding against one opponent's weakness is not holding, and a weak group must not
+  hide a strong one's verdict in a mean);
 - it **retreats** one rung when that average falls below ``retreat`` against any group (the
   hiders lost what the rung asks, e.g. after the seekers learnt to break it);
 - an episode counts for the rung it was played on, so episodes begun before a move are left out.
@@ -29,7 +30,8 @@ import numpy as np
 from envs.hide_and_seek.config import KNOB_RANGES
 from marl.validation import check_number
 
-#: The groups of seekers an episode can be played against, as the ladder reads them.
+#: The group of an episode played against the learner's own seekers; the pool's episodes are grouped
+#: by who played their seekers ("past", or a scripted team's name).
 LEARNER_SEEKERS, POOL_SEEKERS = "learner", "pool"
 
 
@@ -82,7 +84,7 @@ class Ladder:
     """Which rung the curriculum arenas play, moved on the hiders' success (see the module docstring)."""
 
     def __init__(self, rungs=DEFAULT_RUNGS, advance: float = 0.7, retreat: float = 0.3, episodes: int = 150,
-                 groups=(LEARNER_SEEKERS,), position: int = 0):  # fmt: skip
+                 groups=None, position: int = 0):  # fmt: skip
         self.rungs = tuple(rungs)
         if not self.rungs:
             raise ValueError("rungs: the ladder needs at least one rung")
@@ -91,9 +93,10 @@ class Ladder:
         check_number("episodes", episodes, 1, 10**6, integer=True)
         check_number("position", position, 0, len(self.rungs) - 1, integer=True)
         self.advance, self.retreat, self.episodes = float(advance), float(retreat), int(episodes)
-        self.groups = tuple(groups)
+        # None: every group met so far counts (a group joins with its first episode, and stays).
+        self.groups = None if groups is None else tuple(groups)
         self.position = int(position)
-        self.windows = {group: deque(maxlen=self.episodes) for group in self.groups}
+        self.windows = {group: deque(maxlen=self.episodes) for group in (self.groups or ())}
         #: Per rung name, the first time it was held: agent-steps, CPU seconds, the means.
         self.held: dict[str, dict] = {}
         #: Every move: agent-steps, CPU seconds, from, to, why, the means.
@@ -114,9 +117,9 @@ class Ladder:
     def observe(self, rung: int, group: str, hidden: float, agent_steps: int, cpu_seconds: float) -> str | None:
         """Count an episode played on rung ``rung`` against seekers of ``group`` (its hidden fraction);
         returns ``"advance"`` / ``"retreat"`` when it moved the ladder, else None."""
-        if rung != self.position or group not in self.windows:
+        if rung != self.position or (self.groups is not None and group not in self.groups):
             return None
-        self.windows[group].append(float(hidden))
+        self.windows.setdefault(group, deque(maxlen=self.episodes)).append(float(hidden))
         means = self.means()
         if any(m is not None and m < self.retreat for m in means.values()) and self.position > 0:
             return self._move(-1, "retreat", means, agent_steps, cpu_seconds)
@@ -139,7 +142,7 @@ class Ladder:
     def state(self) -> dict:
         """What a resumed training needs (JSON): position, windows, held rungs, events, settings."""
         return {"rungs": [r.to_json() for r in self.rungs], "advance": self.advance, "retreat": self.retreat,
-                "episodes": self.episodes, "groups": list(self.groups), "position": self.position,
+                "episodes": self.episodes, "groups": None if self.groups is None else list(self.groups), "position": self.position,
                 "windows": {g: list(w) for g, w in self.windows.items()}, "held": self.held, "events": self.events}  # fmt: skip
 
     @classmethod
@@ -147,7 +150,6 @@ class Ladder:
         ladder = cls([Rung.from_json(r) for r in state["rungs"]], state["advance"], state["retreat"], state["episodes"],
                      state["groups"], state["position"])  # fmt: skip
         for group, values in state.get("windows", {}).items():
-            if group in ladder.windows:
-                ladder.windows[group].extend(values)
+            ladder.windows.setdefault(group, deque(maxlen=ladder.episodes)).extend(values)
         ladder.held, ladder.events = dict(state.get("held", {})), list(state.get("events", []))
         return ladder

@@ -49,12 +49,11 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
     """
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from policies.hide_and_seek.ladder import LEARNER_SEEKERS, POOL_SEEKERS, Ladder, Rung
+    from policies.hide_and_seek.ladder import LEARNER_SEEKERS, Ladder, Rung
     from policies.hide_and_seek.opponent_pool import LEARNER
 
     if config.ladder is not None and ladder is None:
-        groups = (LEARNER_SEEKERS, POOL_SEEKERS) if config.seeker_pool_arenas else (LEARNER_SEEKERS,)
-        ladder = Ladder([Rung.from_json(r) for r in config.ladder], *config.ladder_gate, groups=groups)
+        ladder = Ladder([Rung.from_json(r) for r in config.ladder], *config.ladder_gate)
     cpu_start = time.process_time()
     n_agents = len(vec_envs[0].possible_agents) if vec_envs else 1
 
@@ -158,7 +157,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                 record.update({key: float(read(info)) for key, read in EPISODE_FIGURES.items()})
                 records.append(record)
                 if self.ladder is not None and on and record.get("hider_opponent", LEARNER) == LEARNER:
-                    group = LEARNER_SEEKERS if record.get("seeker_opponent", LEARNER) == LEARNER else POOL_SEEKERS
+                    group = LEARNER_SEEKERS if record.get("seeker_opponent", LEARNER) == LEARNER else record["seeker_opponent"]
                     moved = self.ladder.observe(rung, group, record["hidden_fraction"], self.num_timesteps,
                                                 cpu_seconds + time.process_time() - cpu_start)  # fmt: skip
                     if moved and bar is not None:
