@@ -18,7 +18,9 @@ off, targets over training, curves, phase GIFs, the scripted table) and the ladd
 - ``ladder.md``: the measured rungs as a table; ``ladder.png``: the rung over training with the
   hidden fraction and fort rate of the curriculum arenas and of the pool arenas;
 - ``evaluation_check_only.*``: the trained hiders against seekers written for the check only
-  (:mod:`benchmarks.experiments.check_seekers`), which no training ever met.
+  (:mod:`benchmarks.experiments.check_seekers`), which no training ever met;
+- ``ladder_end.gif`` / ``.png``: an episode of the trained hiders on the rung where the ladder
+  ended, against the raiders that go round boxes (where it stalled, what they do there).
 
 ``--report-only`` writes the run folder from ``--work`` without training; ``--rungs-only`` checks
 each rung with scripted players before any training (``rungs.md`` / ``.json``: fort builders,
@@ -225,6 +227,46 @@ def write_check_only(out: Path, episodes: int, seed: int = 50_000) -> dict:
     return summary
 
 
+def write_rung_frames(out: Path, work: Path, seed: int = 60_000) -> None:
+    """Frames of the trained policy where the ladder stands at the end: ``ladder_end.gif`` (one
+    episode from the rung's start, the trained hiders against the raiders that go round boxes)
+    and ``ladder_end.png`` (its first step, the end of preparation, and two play steps)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from marl import render as rendering
+    from marl.evaluate import TeamPolicy
+    from policies.hide_and_seek.scripted import RaidingAroundBoxes
+    from policies.ppo import SharedPPO
+
+    state = read_json(work / "progress.json", "progress").get("ladder")
+    if state is None:
+        return
+    rung = DEFAULT_RUNGS[state["position"]] if state["position"] < len(DEFAULT_RUNGS) else DEFAULT_RUNGS[-1]
+    env = env_fn(render_mode="rgb_array")
+    trained, seekers = SharedPPO.load(out / "policy.zip"), RaidingAroundBoxes(env)
+    team = TeamPolicy({a: trained if a.startswith("hider") else seekers for a in env.possible_agents})
+    observations, _ = env.reset(seed=seed, options=rung.values())
+    frames = [env.render()]
+    while env.agents:
+        observations, *_ = env.step(team.act(observations, deterministic=False))
+        frames.append(env.render())
+    rendering.save_gif(frames[::2], out / "ladder_end.gif", fps=env.metadata["render_fps"] // 2)
+    prep = env.config.prep_steps
+    picks = [0, prep // 2, prep, min(len(frames) - 1, prep + 24)]
+    fig, axes = plt.subplots(1, len(picks), figsize=(3.2 * len(picks), 3.6))
+    for ax, k in zip(axes, picks):
+        ax.imshow(frames[k])
+        ax.set_title(f"step {k}", fontsize=8)
+        ax.axis("off")
+    fig.suptitle(f"trained hiders vs raiders round boxes on rung {state['position']} ({rung.name}), where the ladder ended", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "ladder_end.png", dpi=100)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=80_000_000, help="agent-steps budget (the schedules' length)")
@@ -258,6 +300,7 @@ def main(argv=None) -> int:
     write_ladder(Path(args.work), Path(args.out))
     first_design.write(args, config, env_fn, ENV_KWARGS, env_name=ENV_NAME)
     write_check_only(Path(args.out), args.eval_episodes)
+    write_rung_frames(Path(args.out), Path(args.work))
     return 0
 
 

@@ -1,8 +1,8 @@
 """A reverse curriculum gated on success: a ladder of starts moved back from the fort as the hiders hold each.
 
 Each :class:`Rung` is a start of the game, set by the env's curriculum knobs
-(:data:`envs.hide_and_seek.config.KNOB_RANGES`): the first has the plank lying across the door and a
-hider behind it (one lock from a fort), each next one moves the plank further from the door, and
+(:data:`envs.hide_and_seek.config.KNOB_RANGES`): the first has a plank just in front of the door and
+a hider behind it (one push and a lock from a fort), each next one moves the plank further away, and
 the last is the default game (every knob at 0). :class:`Ladder` keeps the hiders on one rung and
 moves them only on their success, never on time:
 
@@ -61,21 +61,25 @@ class Rung:
         return [self.name, [list(pair) for pair in self.knobs]]
 
 
-def _start(behind: float, distance: float, room: float = 1.0, bonus: float = 10.0) -> tuple:
-    door = (("box_at_door_probability", 1.0), ("box_door_distance", distance), ("box_door_min_distance", min(0.12, distance)))
-    return (*door, ("hider_behind_box_probability", behind), ("hider_room_probability", room), ("fort_bonus", bonus))
+def _start(behind: float, distance: float, min_distance: float = 0.12, room: float = 1.0, bonus: float = 10.0, shaping: float = 5.0) -> tuple:
+    door = (("box_at_door_probability", 1.0), ("box_door_distance", distance), ("box_door_min_distance", min(min_distance, distance)))
+    rewards = (("fort_bonus", bonus), ("door_shaping", shaping))
+    return (*door, ("hider_behind_box_probability", behind), ("hider_room_probability", room), *rewards)
 
 
-#: The default ladder (hide_and_seek_v2, the quadrant): plank across the door with a hider behind it
-#: -> beside the door -> further into the room -> anywhere in the room -> the default game. The
-#: rungs before the last pay a fort bonus of 10 (a fifth of the 48 play steps' hidden reward) at the
-#: end of preparation; the default game pays none. ``box_door_min_distance`` 0.12 m: a plank that
-#: does not start across the door never starts a lock away from a fort.
+#: The default ladder (hide_and_seek_v2, the quadrant): a plank one push from the door with a hider
+#: behind it -> beside the door -> further into the room -> anywhere in the room -> the default
+#: game. The rungs before the last pay a fort bonus of 10 (a fifth of the 48 play steps' hidden
+#: reward) at the end of preparation and a door shaping of 5 per metre the planks come closer to
+#: covering the door (potential-based: pushing before locking pays; without it the first runs
+#: learnt to lock a plank where it lay, a lock that then held it 0.5-1 m short of the door);
+#: the default game pays neither. ``box_door_min_distance`` 0.12 m: a plank never starts a lock
+#: away from a fort (a plank started across the door taught exactly that lock-at-once habit).
 DEFAULT_RUNGS = (
-    Rung("across the door", _start(behind=1.0, distance=0.0)),
+    Rung("at the door", _start(behind=1.0, distance=0.3)),
     Rung("beside the door", _start(behind=1.0, distance=0.6)),
     Rung("near the door", _start(behind=0.5, distance=1.5)),
-    Rung("in the room", (("hider_room_probability", 1.0), ("fort_bonus", 10.0))),
+    Rung("in the room", (("hider_room_probability", 1.0), ("fort_bonus", 10.0), ("door_shaping", 5.0))),
     Rung("default game", ()),
 )
 
