@@ -85,17 +85,23 @@ def test_rungs_set_every_knob_and_bad_rungs_are_refused_by_name():
         SelfPlayConfig(ladder=(("x", (("nope", 1.0),)),))
 
 
-def test_the_first_rung_is_one_lock_from_a_fort():
-    """The default ladder's first start: a plank across the door in its covering pose, a hider behind it
-    facing it; locked where it lies it is a fort (the later rungs start at least 0.12 m off it)."""
+def test_the_first_rung_is_one_push_and_a_lock_from_a_fort():
+    """The default ladder's first start: a plank 0.12-0.3 m in front of the door's covering pose, a
+    hider behind it; locked where it lies it is no fort (a lock at once must not pay), and pushed
+    onto the covering pose and locked it is one."""
     env = hide_and_seek_v2.parallel_env()
-    env.reset(seed=3, options=DEFAULT_RUNGS[0].values())
-    room = env.config.room
-    locked = np.array([True] + [False] * (env.config.n_boxes - 1))
-    assert forts.is_fort(room, env.config.wall_thickness, env.box_positions, env.box_angles, env.box_half_extents, locked,
-                         env.arena.static_boxes)  # fmt: skip
-    env.reset(seed=3, options=DEFAULT_RUNGS[1].values())
-    assert not forts.is_fort(room, env.config.wall_thickness, env.box_positions, env.box_angles, env.box_half_extents, locked,
+    room, cfg = hide_and_seek_v2.parallel_env().config.room, env.config
+    pose, angle = forts.covering_pose(room.doors[0], cfg.wall_thickness, cfg.box_dimensions)
+    locked = np.array([True] + [False] * (cfg.n_boxes - 1))
+    for seed in range(5):
+        env.reset(seed=seed, options=DEFAULT_RUNGS[0].values())
+        offset = float(np.hypot(*(env.box_positions[0] - pose)))
+        assert 0.12 - 1e-9 <= offset <= 0.3 + 1e-9
+        assert not forts.is_fort(room, cfg.wall_thickness, env.box_positions, env.box_angles, env.box_half_extents, locked,
+                                 env.arena.static_boxes)  # fmt: skip
+        pushed = env.box_positions.copy()
+        pushed[0] = pose
+        assert forts.is_fort(room, cfg.wall_thickness, pushed, np.array([angle, env.box_angles[1]]), env.box_half_extents, locked,
                              env.arena.static_boxes)  # fmt: skip
 
 
