@@ -9,10 +9,10 @@ wrappers on the hot path. Slot ``k * N + i`` is agent ``possible_agents[i]`` of 
 gives, so a policy trained on either reads the same slots.
 
 An env class may name a ``batch_stepper`` (the warehouse's :class:`envs.warehouse.fleet.
-WarehouseFleet`): its ``join(envs)`` makes the K envs the arenas of one batch, which then
-steps them together through the same code a single env's step runs (a single env is a
-batch of one); other envs are stepped arena by arena through the same ``_advance`` /
-``_observe_array`` their ``step`` uses. Each arena keeps its own Pymunk
+WarehouseFleet`, hide-and-seek's :class:`envs.hide_and_seek.arenas.HideAndSeekArenas`): its
+``join(envs)`` makes the K envs the arenas of one batch, which then steps them together
+through the same code a single env's step runs (a single env is a batch of one); other envs
+are stepped arena by arena through the same ``_advance`` / ``_observe_array`` their ``step`` uses. Each arena keeps its own Pymunk
 space: K arenas in one space would have to be offset from each other so that they cannot
 touch, and an offset changes the floating-point rounding of every coordinate, so the batch
 would no longer play the parallel env's trajectories to the bit.
@@ -90,13 +90,7 @@ class ArenaVectorEnv(VectorEnv):
         self._episode_knobs: list[dict] = [{} for _ in range(num_envs)]  # each arena's knobs at its last reset
         self._commands = _action_checker(self.single_action_space, self.num_envs, self.agents_per_arena)
         stepper = getattr(type(first), "batch_stepper", None)
-        self._batch, self._hand_over = None, False
-        if stepper is not None and hasattr(stepper, "join"):
-            self._batch = stepper.join(self.envs)  # the envs are the batch's arenas: nothing to hand over
-        elif stepper is not None and stepper.supports(first):
-            # A batch that copies each arena's state in after its reset and back before its infos
-            # (hide-and-seek's, until its env is a batch of one as the warehouse's is).
-            self._batch, self._hand_over = stepper(self.envs), True
+        self._batch = None if stepper is None else stepper.join(self.envs)  # the envs are the batch's arenas
         self.closed = False
 
     @property
@@ -187,8 +181,6 @@ class ArenaVectorEnv(VectorEnv):
         env._observe_array(self._obs[slots, : self.actor_size])
         if self.with_state:
             self._obs[slots, self.actor_size :] = env.state()
-        if self._hand_over:
-            self._batch.load(k)
 
     def step(self, actions):
         commands = self._commands(actions)
@@ -225,8 +217,6 @@ class ArenaVectorEnv(VectorEnv):
         for k in ended:
             env = self.envs[k]
             slots = self._slots(k)
-            if self._hand_over:
-                self._batch.store(k)
             episode = {"episode_return": float(self._returns[k]), "episode_length": int(self._lengths[k])}
             if hasattr(env, "kpis"):
                 episode["kpis"] = env.kpis()

@@ -159,6 +159,40 @@ class Senses:
             self._fan_offsets, self.ray_range, self._cos_half, self.vision_range,
         )  # fmt: skip
 
+    def sense_arenas(
+        self,
+        static_boxes: np.ndarray,
+        static_start: np.ndarray,
+        positions: np.ndarray,
+        radii: np.ndarray,
+        headings: np.ndarray,
+        box_centres: np.ndarray,
+        box_angles: np.ndarray,
+        box_half_extents: np.ndarray,
+        rays: np.ndarray,
+        sees_agents: np.ndarray,
+        sees_boxes: np.ndarray,
+    ) -> None:
+        """:meth:`sense` for K arenas of this many agents and boxes, written into ``rays`` (K*n, n_rays),
+        ``sees_agents`` (K*n, n) and ``sees_boxes`` (K*n, B). Arena a holds agent rows ``a*n ..``, box
+        rows ``a*B ..`` and the static boxes ``static_boxes[static_start[a]:static_start[a+1]]``.
+        One call of :data:`marl.kernels.sense_arenas`, or :meth:`sense_numpy` arena by arena; an
+        arena's numbers are those :meth:`sense` gives it alone, to the bit."""
+        if self._use_compiled:
+            kernels.sense_arenas(
+                static_boxes, static_start, positions, radii, headings, box_centres, box_angles, box_half_extents,
+                self._fan_offsets, self.ray_range, self._cos_half, self.vision_range, self.n_agents, rays, sees_agents,
+                sees_boxes,
+            )  # fmt: skip
+            return
+        n, b = self.n_agents, self.n_boxes
+        for a in range(len(static_start) - 1):
+            agents, boxes = slice(a * n, (a + 1) * n), slice(a * b, (a + 1) * b)
+            rays[agents], sees_agents[agents], sees_boxes[agents] = self.sense_numpy(
+                static_boxes[static_start[a] : static_start[a + 1]], positions[agents], radii[agents], headings[agents],
+                box_centres[boxes], box_angles[boxes], box_half_extents[boxes],
+            )  # fmt: skip
+
     def sense_numpy(
         self,
         static_boxes: np.ndarray,

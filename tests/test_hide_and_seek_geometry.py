@@ -93,7 +93,7 @@ def test_many_rotated_boxes_rays_match_pymunk(n_boxes):
     rng = np.random.default_rng(2)
     for _ in range(10):
         env.step({a: rng.integers(0, [3, 3, 3, 2, 2]) for a in env.agents})
-    pos, heads, rays = env.agent_positions, env.agent_headings, env._rays
+    pos, heads, rays = env.agent_positions, env.agent_headings, env.rays
     for i in range(len(pos)):
         for k in range(16):
             a = heads[i] + 2 * math.pi * k / 16

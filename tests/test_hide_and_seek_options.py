@@ -17,10 +17,10 @@ def test_options_place_agents_and_boxes_and_set_the_curriculum():
     env.reset(seed=0, options={"agent_positions": {"seeker_0": (8.5, 9.5)}, "agent_headings": {"seeker_0": 1.0},
                                "box_positions": [[9.0, 3.0]], "box_angles": [0.5], "box_at_door_probability": 0.75,
                                "options": 1})  # PettingZoo's API-test probe, accepted and ignored
-    np.testing.assert_allclose(env._positions[1], [8.5, 9.5], atol=1e-9)
-    np.testing.assert_allclose(env._headings[1], 1.0)
-    np.testing.assert_allclose(env._box_pos[0], [9.0, 3.0], atol=1e-9)
-    np.testing.assert_allclose(env._box_angle[0], 0.5, atol=1e-9)
+    np.testing.assert_allclose(env.agent_positions[1], [8.5, 9.5], atol=1e-9)
+    np.testing.assert_allclose(env.agent_headings[1], 1.0)
+    np.testing.assert_allclose(env.box_positions[0], [9.0, 3.0], atol=1e-9)
+    np.testing.assert_allclose(env.box_angles[0], 0.5, atol=1e-9)
     assert env.box_at_door_probability == 0.75
     env.box_at_door_probability = 0.25
     assert env.box_at_door_probability == 0.25 and type(env.box_at_door_probability) is float

@@ -315,7 +315,7 @@ def test_boxes_spawn_in_the_room_even_when_hiders_spawn_on_the_plan():
     for seed in range(5):
         env = hide_and_seek_v1.parallel_env(n_hiders=1, n_seekers=1, n_boxes=2, hider_spawn="plan", box_spawn="room")
         env.reset(seed=seed)
-        cells = {(int(y), int(x)) for x, y in env._box_pos.tolist()}
+        cells = {(int(y), int(x)) for x, y in env.box_positions.tolist()}
         assert cells <= env.room.cells, seed
 
 

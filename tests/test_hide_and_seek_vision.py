@@ -120,7 +120,7 @@ def test_batched_rays_and_sight_lines_match_pymunk_segment_queries(layout):
         if step % 8:
             continue
         pos, heads = env.agent_positions, env.agent_headings
-        rays = env._rays
+        rays = env.rays
         for i in range(len(pos)):
             for k in range(cfg.n_rays):
                 a = heads[i] + 2 * math.pi * k / cfg.n_rays
@@ -212,6 +212,6 @@ def test_use_compiled_is_the_senses_switch():
     if not env.use_compiled:
         pytest.skip("numba is not installed: the compiled senses are off")
     env.use_compiled = False
-    assert env.use_compiled is False and env._senses.use_compiled is False
+    assert env.use_compiled is False and env._arenas.senses.use_compiled is False
     env.use_compiled = True
-    assert env._senses.use_compiled is True
+    assert env._arenas.senses.use_compiled is True

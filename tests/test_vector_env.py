@@ -67,7 +67,7 @@ def test_hide_and_seek_batch_plays_grabs_locks_and_unlocks_to_the_bit(module, kw
     random actions do unlock a box in this short run."""
     K, seed = 4, 11
     vec = module.vector_env(num_envs=K, **kwargs)
-    assert type(vec._batch).__name__ == "HideAndSeekBatch"
+    assert type(vec._batch).__name__ == "HideAndSeekArenas"
     singles = [module.parallel_env(**kwargs) for _ in range(K)]
     agents = singles[0].possible_agents
     N, nvec = len(agents), singles[0].action_space(agents[0]).nvec

@@ -166,21 +166,15 @@ from gymnasium import spaces
 from marl.arena import Arena
 from marl.validation import check_finite_array
 from marl.floorplan import thin_wall_rectangles
-from marl.sensing import Senses
 
 from envs.base import ArenaEnv, ObservationLayout, aec
 from envs.vector import ArenaVectorEnv
 from envs.vector import vector_env as batched
-from envs.hide_and_seek import drawing, forts, layouts, spawns
-from envs.hide_and_seek.actions import IDLE, action_nvec, checked_rows, drive_velocities, sampled_rows
-from envs.hide_and_seek.batch import HideAndSeekBatch
+from envs.hide_and_seek import drawing, layouts, spawns
+from envs.hide_and_seek.actions import action_nvec, checked_rows, sampled_rows
+from envs.hide_and_seek.arenas import HIDER, SEEKER, HideAndSeekArenas
 from envs.hide_and_seek.config import CURRICULUM_KNOBS, RENDER_MODES, HideAndSeekConfig, HideAndSeekV0Config, check_knob
-from envs.hide_and_seek.observations import Observer, global_state, state_space
-from envs.hide_and_seek.shaping import PreparationShaping
 from envs.hide_and_seek.state import PublicState
-from envs.hide_and_seek.tools import BoxTools
-
-HIDER, SEEKER = 0, 1
 
 
 def _knob(name: str, doc: str) -> property:
@@ -195,8 +189,11 @@ def _knob(name: str, doc: str) -> property:
     return property(get, set, doc=f"{doc}; set it between episodes, it applies from the next reset.")
 
 
-class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
-    """Hiders vs seekers, v1. Build it with :func:`parallel_env` / :func:`env`."""
+class HideAndSeekEnv(PublicState, ArenaEnv):
+    """Hiders vs seekers, v1. Build it with :func:`parallel_env` / :func:`env`.
+
+    The episode's state and its step live in a :class:`envs.hide_and_seek.arenas.HideAndSeekArenas`:
+    this env's own batch of one, or (``vector_env``) arena ``k`` of the vector env's batch."""
 
     config_class = HideAndSeekConfig
     #: Curriculum knobs: attributes a training schedule may set between episodes
@@ -205,8 +202,8 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
 
     #: The keys of ``reset(options=...)`` (see the module docstring): placements and the knobs.
     reset_options = ("agent_positions", "agent_headings", "box_positions", "box_angles", *CURRICULUM_KNOBS)
-    #: Steps the arenas of a vector env together (:class:`envs.vector.ArenaVectorEnv`).
-    batch_stepper = HideAndSeekBatch
+    #: How :class:`envs.vector.ArenaVectorEnv` steps many of these at once: one batch of K arenas.
+    batch_stepper = HideAndSeekArenas
     metadata = {
         "name": "hide_and_seek_v1",
         "render_modes": list(RENDER_MODES),
@@ -218,53 +215,60 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
         self.config = self._build_config(self.config_class, kwargs)
         cfg = self.config
         self.plan = cfg.plan
-        self.room = cfg.room
+        self._plan_room, self._plan_walls = cfg.room, cfg.walls  # the config's own, as every reset of a fixed plan has them
+        self.room = self._plan_room
         self.render_mode = cfg.render_mode
-        nh, ns, nb = cfg.n_hiders, cfg.n_seekers, cfg.n_boxes
-        self._set_agents([f"hider_{i}" for i in range(nh)] + [f"seeker_{i}" for i in range(ns)])
-        n = cfg.n_agents
-        self._team = np.array([HIDER] * nh + [SEEKER] * ns, dtype=np.int64)
-        self._is_hider = self._team == HIDER
-        self._reward_sign = np.where(self._is_hider, 1.0, -1.0)
-        self._spec, self._box_spec = cfg.agent_spec, cfg.box_spec
-        self._prep_steps = cfg.prep_steps
-        self._scale_xy = np.array([self.plan.width, self.plan.height], dtype=np.float64)
-        self._span = float(max(self.plan.width, self.plan.height))
-        self._symmetry = 4 if cfg.box_dimensions[0] == cfg.box_dimensions[1] else 2
-        self._senses = Senses(n, nb, cfg.n_rays, cfg.ray_range, cfg.vision_half_angle, cfg.vision_range)
-        self._observer = Observer(
-            self._is_hider, nb, cfg.n_rays, self._span, self._scale_xy, self._spec.max_speed, cfg.ray_range, cfg.max_cycles,
-            self._symmetry,
-        )  # fmt: skip
-        self._observation_space = self._observer.space
-        self.state_space = state_space(n, nb)
-        self._seeker_hider = np.ix_(~self._is_hider, self._is_hider)
+        self._set_agents([f"hider_{i}" for i in range(cfg.n_hiders)] + [f"seeker_{i}" for i in range(cfg.n_seekers)])
+        self._arenas, self._slot = HideAndSeekArenas(cfg), 0  # a batch of one arena until a vector env joins it
+        self._started = False  # an episode started (reset) in this env's arena
+        self._observation_space = self._arenas.observer.space
+        self.state_space = self._arenas.state_space
         self._nvec = action_nvec(cfg.lock_rule)
         self._action_space = spaces.MultiDiscrete(self._nvec)
         self._floor_cache: tuple | None = None
         self._knob_values = {knob: float(getattr(cfg, knob)) for knob in CURRICULUM_KNOBS}
-        self.arena: Arena | None = None
+
+    def attach(self, arenas: HideAndSeekArenas, k: int) -> None:
+        """Be arena ``k`` of ``arenas`` from now on (:meth:`HideAndSeekArenas.join`, before any reset)."""
+        if self._started:
+            raise ValueError("arenas: an env joins a batch before its first reset")
+        self._arenas, self._slot = arenas, k
+
+    @property
+    def arena(self) -> Arena | None:
+        """This env's Pymunk arena (None before reset and after close)."""
+        return self._arenas.arenas[self._slot] if self._started else None
+
+    @arena.setter
+    def arena(self, value) -> None:
+        if value is not None:
+            raise ValueError("arena: an env builds its own arena at reset; it can only be closed (set to None)")
+        self._started = False
+
+    @property
+    def _step_count(self) -> int:
+        return int(self._arenas.step_count[self._slot])
 
     @property
     def use_compiled(self) -> bool:
         """Sense and observe through the compiled kernels (on whenever numba imports; :attr:`marl.sensing.Senses.use_compiled`,
         :data:`envs.hide_and_seek.kernels.observations`); off, through their numpy twins."""
-        return self._senses.use_compiled
+        return self._arenas.use_compiled
 
     @use_compiled.setter
     def use_compiled(self, value: bool) -> None:
-        self._senses.use_compiled = value
+        self._arenas.use_compiled = value
 
     # --- spaces ----------------------------------------------------------------------
 
     @property
     def obs_size(self) -> int:
-        return self._observer.layout.size
+        return self._arenas.observer.layout.size
 
     @property
     def observation_layout(self) -> ObservationLayout:
         """The observation's fields by name (the table of the module docstring)."""
-        return self._observer.layout
+        return self._arenas.observer.layout
 
     def _checked_knob(self, name: str, value) -> float:
         """``value`` for the knob ``name``, checked as its setter checks it (a ValueError naming it)."""
@@ -289,11 +293,11 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
             if knob in options:
                 self._knob_values[knob] = float(options[knob])  # checked by _check_options
         self.plan = cfg.make_plan(self._rng)
-        self.room = cfg.room
+        self.room = self._plan_room
         if cfg.random_doors and self.room is not None:
-            self.plan = layouts.with_random_doors(cfg.plan, cfg.room, self._rng)
+            self.plan = layouts.with_random_doors(cfg.plan, self._plan_room, self._rng)
             self.room = layouts.find_room(self.plan)
-        walls = cfg.walls if self.plan is cfg.plan else thin_wall_rectangles(self.plan, cfg.wall_thickness)
+        walls = self._plan_walls if self.plan is cfg.plan else thin_wall_rectangles(self.plan, cfg.wall_thickness)
         if cfg.hider_spawn == "plan" and cfg.box_spawn == "plan":
             agent_xy, box_xy, box_angles, facing = spawns.plan_spawns(self.plan, cfg.n_hiders, cfg.n_seekers, cfg.n_boxes, self._rng)
         else:
@@ -314,33 +318,15 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
         if "box_angles" in options:
             box_angles[:] = options["box_angles"]
 
-        self.arena = Arena(self.plan, dt=cfg.dt, walls=walls)
+        arena = Arena(self.plan, dt=cfg.dt, walls=walls)
         for xy in agent_xy.tolist():
-            self.arena.add_agent(tuple(xy), self._spec)
+            arena.add_agent(tuple(xy), cfg.agent_spec)
         for xy, angle in zip(box_xy.tolist(), box_angles.tolist()):
-            self.arena.add_box(tuple(xy), self._box_spec, angle)
-        n, nb = cfg.n_agents, cfg.n_boxes
-        self._headings = np.mod(headings, 2.0 * math.pi)
-        self._holding = np.full(n, -1, dtype=np.int64)
-        self._grab_joints: list = [None] * n
-        self._lock_team = np.full(nb, -1, dtype=np.int64)
-        self._lock_pressed = [False] * n
-        self._unlock_progress = [0] * n
-        self._unlock_target: list = [None] * n
-        self._step_count = 0
-        self._play_steps = 0
-        self._hidden_steps = 0
-        self._box_movement_prep = 0.0
-        self._grabs, self._locks, self._unlocks = [0, 0], [0, 0], [0, 0]
-        self._team_return = [0.0, 0.0]
-        self._fort = False
-        self._fort_cache: tuple | None = None  # (hider-locked boxes' poses, fort_now) of this episode
-        self._pin_seekers(self._prep_steps > 0)
+            arena.add_box(tuple(xy), cfg.box_spec, angle)
+        knobs = self._knob_values
+        self._arenas.start(self._slot, arena, self.room, headings, knobs["fort_bonus"], knobs["door_shaping"])
+        self._started = True
         self.agents = list(self.possible_agents)
-        self._read_state()
-        self._start_shaping()
-        self._sense()
-        self._last_prep = self._prep_steps > 0
         return self._observe(), self._infos()
 
     def _check_options(self, options: dict | None) -> dict:
@@ -364,29 +350,14 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
                 check_knob(knob, options[knob], cfg.box_spawn, label=f"options[{knob!r}]")
         return options
 
-    # --- step: a short pipeline of named steps -------------------------------------------
+    # --- step: the batch of one's pipeline (HideAndSeekArenas.advance) ------------------------
 
     def _advance(self, commands: np.ndarray) -> np.ndarray:
-        """One env step: actions, the physics substeps, the preparation bookkeeping, senses, rewards."""
-        prep = self._step_count < self._prep_steps
-        if prep:
-            commands[~self._is_hider] = IDLE  # frozen seekers: their actions have no effect
-        self._apply_actions(commands)
-        self.arena.step(self.config.substeps)
-        box_before = self._box_pos
-        self._read_state()
-        self._step_count += 1
-        if prep:
-            self._box_movement_prep += float(np.hypot(*(self._box_pos - box_before).T).sum())
-            if self._step_count == self._prep_steps:
-                self._pin_seekers(False)
-                self._fort = self.fort_now
-        self._sense()
-        rewards = self._rewards(prep)
-        if prep and self.shapes_preparation:
-            self._shape_preparation(rewards, self._team_return, self._step_count == self._prep_steps)
-        self._last_prep = prep
-        return rewards
+        """One env step of this env's batch of one (:meth:`HideAndSeekArenas.advance`): actions, the
+        physics substeps, the preparation bookkeeping, senses, rewards."""
+        if self._arenas.n_arenas != 1:
+            raise ValueError("step: this env is an arena of a vector env; step the vector env")
+        return self._arenas.advance(commands)
 
     def _parse_actions(self, actions: dict) -> np.ndarray:
         """Validate the action dict; one row of 5 integers per agent (in agent order)."""
@@ -396,124 +367,36 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
             commands = checked_rows(actions, self._agent_index, self._nvec)
         return commands
 
-    def _apply_actions(self, commands: np.ndarray) -> None:
-        """Turn, lock, grab (:mod:`envs.hide_and_seek.tools`), then set every drive for the coming physics step."""
-        turn = commands[:, 2] - 1
-        if np.count_nonzero(turn):
-            self._headings = np.mod(self._headings + turn * self.config.turn_step, 2.0 * math.pi)
-            self._turn_held_boxes(turn)
-        self._use_tools(commands)
-        self.arena.drive_with_velocity(drive_velocities(commands, self._spec.max_speed))  # pinned seekers stay put
-
-    def _use_tools(self, commands: np.ndarray, may_reach: bool = True) -> None:
-        """The lock and grab rules of one step. ``may_reach=False`` says no agent sees a box within
-        reach (a batch knows it for all arenas at once), which spares the search and changes nothing.
-
-        The per-agent rules run on plain Python lists: with a handful of agents
-        that is cheaper than numpy's per-call overhead.
-        """
-        values, grab = commands[:, 4].tolist(), (commands[:, 3] == 1).tolist()
-        lock = [v == 1 for v in values]
-        wants = [g and h < 0 for g, h in zip(grab, self._holding.tolist())]
-        if self.config.lock_rule == "toggle":
-            presses = [now and not before for now, before in zip(lock, self._lock_pressed)]
-            asking = [p or w for p, w in zip(presses, wants)]
-            near = self._reachable_boxes(asking) if may_reach and True in asking else None
-            if near is not None and True in presses:
-                self._toggle_locks(presses, near)
-        else:
-            asking = [v != 0 or w for v, w in zip(values, wants)]
-            near = self._reachable_boxes(asking) if may_reach and True in asking else None
-            self._hold_locks(values, near)
-        self._lock_pressed = lock
-        self._grab(grab, wants, near)
-
-    def _pin_seekers(self, pinned: bool) -> None:
-        """Pin seekers where they stand during preparation (:meth:`marl.arena.Arena.pin_agents`), or let them go."""
-        if pinned:
-            self.arena.pin_agents(np.flatnonzero(~self._is_hider).tolist(), rigid=self.config.rigid_locks)
-        else:
-            self.arena.unpin_agents()
-
-    def _read_state(self) -> None:
-        """Agent (x, y, vx, vy, angle) and box (x, y, vx, vy, angle) rows, from one batched read."""
-        self._agent_state, self._box_state = self.arena.body_states()
-        self._positions, self._velocities = self._agent_state[:, :2], self._agent_state[:, 2:4]
-        self._box_pos, self._box_vel, self._box_angle = self._box_state[:, :2], self._box_state[:, 2:4], self._box_state[:, 4]
-
-    def _sense(self) -> None:
-        self._rays, self._sees_agents, self._sees_boxes = self._senses.sense(
-            self.arena.static_boxes,
-            self._positions,
-            self.arena.radii,
-            self._headings,
-            self._box_pos,
-            self._box_angle,
-            self.arena.box_half_extents,
-        )
-        self._hider_seen = bool(np.count_nonzero(self._sees_agents[self._seeker_hider]))
-        pos = self._positions
-        self._outside = ((pos < 0.0) | (pos > self._scale_xy)).any(axis=1)
-
-    def _rewards(self, prep: bool) -> np.ndarray:
-        if prep:
-            return np.zeros(len(self.possible_agents))
-        self._play_steps += 1
-        self._hidden_steps += not self._hider_seen
-        hider = -1.0 if self._hider_seen else 1.0
-        if not self._outside.any():  # everyone in the play area: +-1 each, so each team's mean is exactly its value
-            self._team_return[HIDER] += hider
-            self._team_return[SEEKER] -= hider
-            return self._reward_sign * hider
-        r = np.where(self._is_hider, hider, -hider) + self.config.out_of_area_penalty * self._outside
-        self._team_return[HIDER] += float(r[self._is_hider].mean())
-        self._team_return[SEEKER] += float(r[~self._is_hider].mean())
-        return r
-
     # --- observations and infos ----------------------------------------------------------
 
     def _observe_array(self, out: np.ndarray | None = None) -> np.ndarray:
-        if self.use_compiled:  # the compiled kernel (envs.hide_and_seek.kernels), the same numbers as numpy's
-            out = np.empty((self.config.n_agents, self.obs_size), dtype=np.float32) if out is None else out
-            return self._observer.fill(
-                out, np.array([self._step_count]), self._prep_steps, self._agent_state, self._headings, self._holding,
-                np.array(self._lock_pressed, dtype=bool), self._sees_agents, self._sees_boxes, self._box_state,
-                self._lock_team, self._rays,
-            )  # fmt: skip
-        obs = self._observer.observe(
-            self._step_count, self._prep_steps, self._agent_state, self._headings, self._holding, self._lock_pressed,
-            self._sees_agents, self._sees_boxes, self._box_state, self._lock_team, self._rays,
-        )  # fmt: skip
-        if out is None:
-            return obs
-        out[:] = obs
-        return out
+        obs = np.empty((self.config.n_agents, self.obs_size), dtype=np.float32) if out is None else out
+        self._arenas.observe(obs, self._slot)
+        return obs
 
     def state(self) -> np.ndarray:
         """The full unmasked state (``state_space``), for a centralised critic; see the module docstring."""
         self._require_reset("state()")
-        return global_state(
-            self.state_space, self.in_preparation, self._step_count / self.config.max_cycles, self._is_hider,
-            self._agent_state, self._headings, self._holding, self._box_state, self._lock_team, self._scale_xy,
-            self._spec.max_speed, self._symmetry,
-        )  # fmt: skip
+        return self._arenas.states(self._slot)[0]
 
     def _infos(self) -> dict[str, dict]:
-        hidden = self._hidden_steps / self._play_steps if self._play_steps else 0.0
-        chase = (self._play_steps - self._hidden_steps) / self._play_steps if self._play_steps else 0.0
-        locked = self._lock_team.tolist()
+        a, k = self._arenas, self._slot
+        play, hidden_steps = int(a.play_steps[k]), int(a.hidden_steps[k])
+        hidden = hidden_steps / play if play else 0.0
+        chase = (play - hidden_steps) / play if play else 0.0
+        locked = a.lock_team[k].tolist()
         # Plain Python over a handful of agents (cheaper than numpy's per-call cost): a hider is
         # seen when some seeker sees it; a seeker "seen" when it sees some hider.
-        sees, hider = self._sees_agents.tolist(), self._is_hider.tolist()
+        sees, hider = a.sees_agents[a.rows(k)].tolist(), a.is_hider.tolist()
         seen = [any(row[i] for row, h in zip(sees, hider) if not h) if hider[i] else any(x for x, h in zip(sees[i], hider) if h)
                 for i in range(len(hider))]  # fmt: skip
-        holding, outside, team = self._holding.tolist(), self._outside.tolist(), self._team.tolist()
-        fort_now = HIDER in locked and self.fort_now  # no hider-locked box: no fort (the test's own answer)
-        per_team = {"grabs": self._grabs, "locks": self._locks, "unlocks": self._unlocks,
-                    "locked_boxes": [locked.count(HIDER), locked.count(SEEKER)], "team_return": self._team_return}  # fmt: skip
+        holding, outside, team = a.holding[k].tolist(), a.outside[k].tolist(), a.team.tolist()
+        fort_now = HIDER in locked and a.fort_now(k)  # no hider-locked box: no fort (the test's own answer)
+        per_team = {"grabs": a.grabs[k].tolist(), "locks": a.locks[k].tolist(), "unlocks": a.unlocks[k].tolist(),
+                    "locked_boxes": [locked.count(HIDER), locked.count(SEEKER)], "team_return": a.team_return[k].tolist()}  # fmt: skip
         shared = {
-            "preparation": self._last_prep, "hider_seen": self._hider_seen, "hidden_fraction": hidden, "chase_share": chase,
-            "play_steps": self._play_steps, "box_movement_prep": self._box_movement_prep, "fort": self._fort, "fort_now": fort_now,
+            "preparation": bool(a.last_prep[k]), "hider_seen": bool(a.hider_seen[k]), "hidden_fraction": hidden, "chase_share": chase,
+            "play_steps": play, "box_movement_prep": float(a.box_movement[k]), "fort": bool(a.fort[k]), "fort_now": fort_now,
             **{f"{key}_{name}": values[t] for key, values in per_team.items() for t, name in ((HIDER, "hider"), (SEEKER, "seeker"))},
         }  # fmt: skip
         infos = {}
@@ -525,19 +408,13 @@ class HideAndSeekEnv(BoxTools, PreparationShaping, PublicState, ArenaEnv):
     def fort_now(self) -> bool:
         """Every door of the hiders' room is covered by a hider-locked box now (:mod:`envs.hide_and_seek.forts`)."""
         self._require_reset("fort_now")
-        if self.room is None or not self.config.n_boxes:
-            return False
-        mask = self._lock_team == HIDER
-        # The answer depends on the hider-locked boxes' poses alone (the room and walls are the
-        # episode's): kept while they stay put, as rigid locks keep them, so infos do not redo it.
-        key = (mask.tobytes(), self._box_pos[mask].tobytes(), self._box_angle[mask].tobytes())
-        if self._fort_cache is None or self._fort_cache[0] != key:
-            fort = forts.is_fort(
-                self.room, self.config.wall_thickness, self._box_pos, self._box_angle, self.arena.box_half_extents,
-                mask, self.arena.static_boxes,
-            )  # fmt: skip
-            self._fort_cache = (key, fort)
-        return self._fort_cache[1]
+        return self._arenas.fort_now(self._slot)
+
+    @property
+    def shapes_preparation(self) -> bool:
+        """This episode has a preparation-shaping knob on (``fort_bonus``, ``door_shaping``, as at its reset)."""
+        self._require_reset("shapes_preparation")
+        return self._arenas.shapes_preparation(self._slot)
 
     # --- rendering -------------------------------------------------------------------
 

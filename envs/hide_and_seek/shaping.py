@@ -17,31 +17,33 @@ from envs.hide_and_seek import forts
 
 
 class PreparationShaping:
-    """Mixin of the env: the preparation rewards above (the env calls ``_start_shaping`` at reset
-    and ``_shape_preparation`` after every preparation step's rewards)."""
+    """Mixin of :class:`envs.hide_and_seek.arenas.HideAndSeekArenas`: the preparation rewards above,
+    arena by arena (only arenas whose episode has a knob on pay them)."""
 
-    def _start_shaping(self) -> None:
-        self._shaping = (self._knob_values["fort_bonus"], self._knob_values["door_shaping"])
-        self._potential = self._door_potential() if self._shaping[1] else 0.0
+    def start_shaping(self, k: int, fort_bonus: float, door_shaping: float) -> None:
+        """Arena k's episode pays ``fort_bonus`` and ``door_shaping`` (the knobs at its reset)."""
+        self.shaping[k] = (fort_bonus, door_shaping)
+        self.potential[k] = self.door_potential(k) if door_shaping else 0.0
 
-    def _door_potential(self) -> float:
-        return forts.door_potential(self.room, self.config.wall_thickness, self._box_pos, self._box_angle, self.config.box_dimensions)
+    def door_potential(self, k: int) -> float:
+        cfg = self.config
+        box = self.box_state[k]
+        return forts.door_potential(self.rooms[k], cfg.wall_thickness, box[:, :2], box[:, 4], cfg.box_dimensions)
 
-    @property
-    def shapes_preparation(self) -> bool:
-        """This episode has a preparation-shaping knob on (``fort_bonus``, ``door_shaping``, as at its reset)."""
-        return self._shaping != (0.0, 0.0)
+    def shapes_preparation(self, k: int) -> bool:
+        """Arena k's episode has a preparation-shaping knob on (``fort_bonus``, ``door_shaping``, as at its reset)."""
+        return bool(self.shaping[k].any())
 
-    def _shape_preparation(self, rewards: np.ndarray, team_return, ended: bool) -> None:
-        """The curriculum's rewards of a preparation step (``ended``: its last), into the hiders'
-        rewards and return: ``door_shaping`` times the change of the door potential, and
-        ``fort_bonus`` on the step preparation ends if the room is a fort then."""
-        (bonus, shaping), gain = self._shaping, 0.0
+    def shape_preparation(self, k: int, rewards: np.ndarray, ended: bool) -> None:
+        """The curriculum's rewards of arena k's preparation step (``ended``: its last), into its
+        hiders' ``rewards`` (N,) and return: ``door_shaping`` times the change of the door potential,
+        and ``fort_bonus`` on the step preparation ends if the room is a fort then."""
+        (bonus, shaping), gain = self.shaping[k].tolist(), 0.0
         if shaping:
-            potential = self._door_potential()
-            gain, self._potential = shaping * (potential - self._potential), potential
-        if ended and self._fort:
+            potential = self.door_potential(k)
+            gain, self.potential[k] = shaping * (potential - float(self.potential[k])), potential
+        if ended and self.fort[k]:
             gain += bonus
         if gain:
-            rewards[self._is_hider] += gain
-            team_return[0] += gain  # the hiders' entry
+            rewards[self.is_hider] += gain
+            self.team_return[k, 0] += gain  # the hiders' entry

@@ -1,4 +1,5 @@
-"""The box verbs of hide-and-seek (grab, lock, unlock), as a mixin of :class:`envs.hide_and_seek.hide_and_seek.HideAndSeekEnv`.
+"""The box verbs of hide-and-seek (grab, lock, unlock) for K arenas at once, as a mixin of
+:class:`envs.hide_and_seek.arenas.HideAndSeekArenas`.
 
 Kept apart from the step pipeline so each rule reads on its own. The rules:
 
@@ -19,8 +20,18 @@ With ``rigid_locks`` a box overlapping a wall by more than :data:`SETTLED` canno
 locked (it must first be pushed clear), and a locked box is a kinematic body that
 nothing moves. The rules run with the actions, before the step's physics: a lock freezes the
 box where it is at the *start* of its step (it does not move in that step at all;
-:meth:`marl.arena.Arena.freeze_box`), and an unlock frees it from the start of its step. In every rule a box changes state at most once per step (the
-lowest-numbered agent wins) and a box that gets locked is let go by everyone holding it.
+:meth:`marl.arena.Arena.freeze_box`), and an unlock frees it from the start of its step. In every
+rule a box changes state at most once per step (the lowest-numbered agent wins) and a box that
+gets locked is let go by everyone holding it.
+
+**Batched.** The tests of every rule are numpy over all arenas and agents at once: the gap from
+every agent to every box it sees (:meth:`BoxTools.box_gaps`), the nearest box under each rule's
+mask (:func:`nearest`), who lets go, who grabs what, whose unlock counter runs on or starts
+again. Within an arena the rules are sequential (agent i's lock or unlock changes what agent
+i + 1 may lock or unlock), so an arena where some agent could change a box's state at the
+step's start is played agent by agent, each agent's turn still numpy over those arenas; in
+every other arena nothing changes state and the counters move in one go. Only the Pymunk work
+is per body: the joints made and removed, a box frozen or freed, a lock's wall-overlap query.
 """
 
 from __future__ import annotations
@@ -34,130 +45,205 @@ from envs.hide_and_seek.actions import LOCK, UNLOCK
 #: The deepest wall overlap (m) of a box that may still be locked under ``rigid_locks``.
 SETTLED = 0.01
 
+#: Gaps this close (m) to the reach or to each other are computed again in Python floats: numpy's
+#: cos, sin and hypot may differ from ``math``'s in the last bit, and a rule must decide as it did.
+TIE = 1e-9
+
+
+def nearest(gaps: np.ndarray, allowed: np.ndarray | None = None) -> np.ndarray:
+    """Per row of ``gaps`` (..., B): the index of the smallest finite gap among the ``allowed`` boxes
+    (the lowest index of equal ones), -1 where there is none."""
+    masked = gaps if allowed is None else np.where(allowed, gaps, np.inf)
+    best = masked.argmin(axis=-1)
+    found = np.take_along_axis(masked, best[..., None], axis=-1)[..., 0] < np.inf
+    return np.where(found, best, -1)
+
 
 class BoxTools:
-    """Grab / lock / unlock on the env's arena (see the module docstring)."""
+    """Grab / lock / unlock on every arena (see the module docstring)."""
 
-    def _reachable_boxes(self, who: list[bool]) -> list[list[float]]:
-        """For the agents in ``who``: per box, the gap from the agent's surface to the box's
-        boundary, +inf where the agent does not see the box or it is beyond ``grab_reach``.
+    # --- the tests, numpy over all arenas -----------------------------------------------
 
-        Plain floats: only a few agent-box pairs are ever asked about in one step.
-        """
-        reach, radius = self.config.grab_reach, self._spec.radius
-        boxes = self._box_state.tolist()
-        half = self.arena.box_half_extents.tolist()
-        sees = self._sees_boxes.tolist()
-        out: list[list[float]] = []
-        for i, (x, y) in enumerate(self._positions.tolist()):
-            row = [math.inf] * len(boxes)
-            if who[i]:
-                for k, ((bx, by, _, _, angle), (hx, hy)) in enumerate(zip(boxes, half)):
-                    if sees[i][k]:
-                        c, s = math.cos(angle), math.sin(angle)
-                        dx, dy = x - bx, y - by
-                        qx = abs(dx * c + dy * s) - hx  # into the box's frame
-                        qy = abs(-dx * s + dy * c) - hy
-                        gap = math.hypot(max(qx, 0.0), max(qy, 0.0)) - radius
-                        if gap <= reach:
-                            row[k] = gap
-            out.append(row)
-        return out
+    def box_gaps(self) -> np.ndarray:
+        """(K, N, B): the gap from each agent's surface to each box's boundary where the agent sees
+        the box within ``grab_reach``; +inf elsewhere."""
+        cfg, K, N, B = self.config, self.n_arenas, self.n_agents, self.n_boxes
+        reach, radius = cfg.grab_reach, cfg.agent_spec.radius
+        angle = self.box_state[..., 4]
+        c, s = np.cos(angle)[:, None, :], np.sin(angle)[:, None, :]
+        dx = self.agent_state[:, :, None, 0] - self.box_state[:, None, :, 0]
+        dy = self.agent_state[:, :, None, 1] - self.box_state[:, None, :, 1]
+        half = self.half_extents.reshape(K, 1, B, 2)
+        qx = np.abs(dx * c + dy * s) - half[..., 0]  # into the box's frame
+        qy = np.abs(-dx * s + dy * c) - half[..., 1]
+        gap = np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0)) - radius
+        seen = self.sees_boxes.reshape(K, N, B)
+        gaps = np.where(seen & (gap <= reach), gap, np.inf)
+        doubt = seen & (np.abs(gap - reach) <= TIE)
+        if B > 1:
+            with np.errstate(invalid="ignore"):  # inf - inf is nan: never close
+                close = np.abs(gaps[..., :, None] - gaps[..., None, :]) <= TIE
+            doubt |= (close & ~np.eye(B, dtype=bool)).any(axis=-1)
+        for k, i in zip(*np.nonzero(doubt.any(axis=2))):
+            gaps[k, i] = self._exact_gaps(int(k), int(i))
+        return gaps
 
-    @staticmethod
-    def _nearest(row: list[float], allowed: list[bool] | None = None) -> int | None:
-        best, box = math.inf, None
-        for k, gap in enumerate(row):
-            if gap < best and (allowed is None or allowed[k]):
-                best, box = gap, k
-        return box
+    def _exact_gaps(self, k: int, i: int) -> list[float]:
+        """Agent i of arena k's row of :meth:`box_gaps` in Python floats (``math``'s functions)."""
+        reach, radius = self.config.grab_reach, self.config.agent_spec.radius
+        x, y = self.agent_state[k, i, :2].tolist()
+        sees = self.sees_boxes[k * self.n_agents + i].tolist()
+        half = self.half_extents[k * self.n_boxes : (k + 1) * self.n_boxes].tolist()
+        row = [math.inf] * self.n_boxes
+        for b, ((bx, by, _, _, angle), (hx, hy)) in enumerate(zip(self.box_state[k].tolist(), half)):
+            if sees[b]:
+                c, s = math.cos(angle), math.sin(angle)
+                dx, dy = x - bx, y - by
+                qx = abs(dx * c + dy * s) - hx
+                qy = abs(-dx * s + dy * c) - hy
+                gap = math.hypot(max(qx, 0.0), max(qy, 0.0)) - radius
+                if gap <= reach:
+                    row[b] = gap
+        return row
 
-    def _set_lock(self, box: int, team: int) -> None:
-        self._lock_team[box] = team
-        self._locks[team] += 1
-        self.arena.freeze_box(box, rigid=self.config.rigid_locks)
-        for j in np.flatnonzero(self._holding == box).tolist():
-            self._release(j)
+    # --- one step's rules ---------------------------------------------------------------
 
-    def _clear_lock(self, box: int) -> None:
-        self._unlocks[int(self._lock_team[box])] += 1
-        self._lock_team[box] = -1
-        self.arena.unfreeze_box(box)
+    def use_tools(self, commands: np.ndarray) -> None:
+        """The lock rule, then the grab rule, of every arena (``commands`` (K, N, 5))."""
+        grab, values = commands[..., 3] == 1, commands[..., 4]
+        lock = values == LOCK
+        wants = grab & (self.holding < 0)
+        if self.n_boxes:
+            gaps = self.box_gaps()
+            if self.config.lock_rule == "toggle":
+                self._toggle_locks(lock & ~self.lock_pressed, gaps)
+            else:
+                self._hold_locks(values, gaps)
+        self.lock_pressed[:] = lock
+        for k, i in zip(*np.nonzero((self.holding >= 0) & ~grab)):
+            self._release(int(k), int(i))
+        if self.n_boxes and wants.any():
+            boxes = nearest(gaps, (self.lock_team < 0)[:, None, :])
+            boxes[~wants] = -1
+            cfg = self.config
+            torque = cfg.grab_torque if cfg.grab_joint == "weld" else None
+            for k, i in zip(*np.nonzero(boxes >= 0)):
+                k, i, box = int(k), int(i), int(boxes[k, i])
+                self.grab_joints[k][i] = self.arenas[k].join_agent_to_box(i, box, cfg.grab_force, torque)
+                self.holding[k, i] = box
+                self.grabs[k, self.team[i]] += 1
 
-    def _lockable(self, box: int) -> bool:
-        return not self.config.rigid_locks or self.arena.box_wall_overlap(box) <= SETTLED
-
-    def _toggle_locks(self, presses: list[bool], near: list[list[float]]) -> None:
-        """v0: lock presses (1 after 0) toggle; each box changes state at most once per step."""
-        changed = set()
-        for i, pressed in enumerate(presses):
-            if not pressed or not near[i]:
-                continue
-            box = self._nearest(near[i])
-            if box is None or box in changed:
-                continue
-            team = int(self._team[i])
-            if self._lock_team[box] < 0:
-                if self._lockable(box):
-                    self._set_lock(box, team)
-                    changed.add(box)
-            elif self._lock_team[box] == team:
-                self._clear_lock(box)
-                changed.add(box)
-
-    def _hold_locks(self, lock: list[int], near: list[list[float]] | None) -> None:
-        """v1: 1 locks the nearest unlocked box; 2 held ``unlock_steps`` steps unlocks one's own team's box."""
-        changed = set()
-        for i, value in enumerate(lock):
-            target = None
-            if value == UNLOCK and near is not None:
-                own = (self._lock_team == self._team[i]).tolist()
-                target = self._nearest(near[i], own)
-            if target is None or target != self._unlock_target[i]:
-                self._unlock_progress[i] = 0
-            self._unlock_target[i] = target
-            if target is not None:
-                self._unlock_progress[i] += 1
-                if self._unlock_progress[i] >= self.config.unlock_steps and target not in changed:
-                    self._clear_lock(target)
-                    changed.add(target)
-                    self._unlock_progress[i], self._unlock_target[i] = 0, None
-            if value == LOCK and near is not None:
-                free = (self._lock_team < 0).tolist()
-                box = self._nearest(near[i], free)
-                if box is not None and box not in changed and self._lockable(box):
-                    self._set_lock(box, int(self._team[i]))
-                    changed.add(box)
-
-    def _grab(self, grab: list[bool], wants: list[bool], near: list[list[float]] | None) -> None:
-        """Grab 1 takes (or keeps) hold of the nearest unlocked box seen within reach; 0 lets go."""
-        for i, (g, held) in enumerate(zip(grab, self._holding.tolist())):
-            if held >= 0 and not g:
-                self._release(i)
-        if near is None or True not in wants:
+    def _toggle_locks(self, presses: np.ndarray, gaps: np.ndarray) -> None:
+        """v0: lock presses (1 after 0) toggle the nearest box; each box changes state at most once per step."""
+        boxes = nearest(gaps)
+        boxes[~presses] = -1
+        K = self.n_arenas
+        team = self.team[None, :]
+        state = np.take_along_axis(self.lock_team, np.maximum(boxes, 0), axis=1)
+        may = (boxes >= 0) & ((state < 0) | (state == team))  # at the step's start
+        busy = np.flatnonzero(may.any(axis=1))
+        if not len(busy):
             return
-        free = (self._lock_team < 0).tolist()
-        for i, want in enumerate(wants):
-            if not want or self._holding[i] >= 0:
+        changed = np.zeros((K, self.n_boxes), dtype=bool)
+        for i in range(self.n_agents):
+            box = boxes[busy, i]
+            act = busy[(box >= 0) & ~changed[busy, np.maximum(box, 0)]]
+            if not len(act):
                 continue
-            box = self._nearest(near[i], free)
-            if box is not None:
-                torque = self.config.grab_torque if self.config.grab_joint == "weld" else None
-                self._grab_joints[i] = self.arena.join_agent_to_box(i, box, self.config.grab_force, torque)
-                self._holding[i] = box
-                self._grabs[int(self._team[i])] += 1
+            box = boxes[act, i]
+            state = self.lock_team[act, box]
+            t = int(self.team[i])
+            for k, b, s in zip(act.tolist(), box.tolist(), state.tolist()):
+                if s < 0 and self._lockable(k, b):
+                    self._set_lock(k, b, t)
+                    changed[k, b] = True
+                elif s == t:
+                    self._clear_lock(k, b)
+                    changed[k, b] = True
 
-    def _turn_held_boxes(self, turns: np.ndarray) -> None:
-        """Each agent's turn this step (-1, 0, 1 per agent) turns the box it holds by a weld grab.
+    def _hold_locks(self, values: np.ndarray, gaps: np.ndarray) -> None:
+        """v1: 1 locks the nearest unlocked box; 2 held ``unlock_steps`` steps unlocks one's own team's box."""
+        progress, target = self.unlock_progress, self.unlock_target
+        if not (values.any() or progress.any()):
+            return  # nobody locks, nobody is part-way through an unlock (so no targets either)
+        steps = self.config.unlock_steps
+        team = self.team[None, :]
+        lock_team = self.lock_team[:, None, :]  # (K, 1, B) at the step's start
+        # Every agent's turn as if nothing changed state before it in its arena.
+        aims = nearest(gaps, lock_team == team[..., None])
+        aims[values != UNLOCK] = -1
+        runs = (aims >= 0) & (aims == target)
+        counts = np.where(runs, progress, 0) + (aims >= 0)
+        locks = nearest(gaps, lock_team < 0)
+        locks[values != LOCK] = -1
+        # Where no agent's turn changes a box's state, that is what happens.
+        busy = ((counts >= steps) | (locks >= 0)).any(axis=1)
+        calm = ~busy
+        progress[calm], target[calm] = counts[calm], aims[calm]
+        busy = np.flatnonzero(busy)
+        if len(busy):
+            self._hold_locks_in_turn(busy, values[busy], gaps[busy])
+
+    def _hold_locks_in_turn(self, arenas: np.ndarray, values: np.ndarray, gaps: np.ndarray) -> None:
+        """:meth:`_hold_locks` in ``arenas``, agent by agent (numpy over those arenas): each turn sees
+        the locks and unlocks of the agents before it."""
+        progress, target = self.unlock_progress, self.unlock_target
+        steps = self.config.unlock_steps
+        changed = np.zeros((len(arenas), self.n_boxes), dtype=bool)
+        rows = np.arange(len(arenas))
+        for i in range(self.n_agents):
+            t = int(self.team[i])
+            lock_team = self.lock_team[arenas]
+            aim = nearest(gaps[:, i], lock_team == t)
+            aim[values[:, i] != UNLOCK] = -1
+            has = aim >= 0
+            count = np.where(has & (aim == target[arenas, i]), progress[arenas, i], 0) + has
+            target[arenas, i] = aim
+            progress[arenas, i] = count
+            for j in np.flatnonzero(has & (count >= steps) & ~changed[rows, np.maximum(aim, 0)]).tolist():
+                k, b = int(arenas[j]), int(aim[j])
+                self._clear_lock(k, b)
+                changed[j, b] = True
+                progress[k, i], target[k, i] = 0, -1
+            if not (values[:, i] == LOCK).any():
+                continue
+            box = nearest(gaps[:, i], self.lock_team[arenas] < 0)  # after this agent's unlock
+            box[values[:, i] != LOCK] = -1
+            for j in np.flatnonzero((box >= 0) & ~changed[rows, np.maximum(box, 0)]).tolist():
+                k, b = int(arenas[j]), int(box[j])
+                if self._lockable(k, b):
+                    self._set_lock(k, b, t)
+                    changed[j, b] = True
+
+    # --- the Pymunk work, per body -------------------------------------------------------
+
+    def _lockable(self, k: int, box: int) -> bool:
+        return not self.config.rigid_locks or self.arenas[k].box_wall_overlap(box) <= SETTLED
+
+    def _set_lock(self, k: int, box: int, team: int) -> None:
+        self.lock_team[k, box] = team
+        self.locks[k, team] += 1
+        self.arenas[k].freeze_box(box, rigid=self.config.rigid_locks)
+        for j in np.flatnonzero(self.holding[k] == box).tolist():
+            self._release(k, j)
+
+    def _clear_lock(self, k: int, box: int) -> None:
+        self.unlocks[k, self.lock_team[k, box]] += 1
+        self.lock_team[k, box] = -1
+        self.arenas[k].unfreeze_box(box)
+
+    def turn_held_boxes(self, turns: np.ndarray) -> None:
+        """Each agent's turn this step (-1, 0, 1; (K, N)) turns the box it holds by a weld grab.
 
         A heading grows counter-clockwise on the page, a Pymunk angle clockwise (y grows
         south), so the box turns by minus the heading's change: it swings round with its holder."""
         if self.config.grab_joint != "weld":
             return
-        for i in np.flatnonzero(turns * (self._holding >= 0)).tolist():
-            self.arena.turn_held_box(self._grab_joints[i], -float(turns[i]) * self.config.turn_step)
+        step = self.config.turn_step
+        for k, i in zip(*np.nonzero(turns * (self.holding >= 0))):
+            self.arenas[k].turn_held_box(self.grab_joints[k][i], -float(turns[k, i]) * step)
 
-    def _release(self, i: int) -> None:
-        self.arena.remove_joints(self._grab_joints[i])
-        self._grab_joints[i] = None
-        self._holding[i] = -1
+    def _release(self, k: int, i: int) -> None:
+        self.arenas[k].remove_joints(self.grab_joints[k][i])
+        self.grab_joints[k][i] = None
+        self.holding[k, i] = -1
