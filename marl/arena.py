@@ -185,9 +185,7 @@ class Arena:
         self.static_boxes = self._static_boxes(plan, walls)
         for x0, y0, x1, y1 in self.static_boxes:
             shape = pymunk.Poly(self.space.static_body, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
-            shape.collision_type = WALL_TYPE
-            shape.friction = 0.0
-            shape.elasticity = 0.0
+            shape.collision_type = WALL_TYPE  # friction and elasticity: Chipmunk's defaults, 0
             self.space.add(shape)
         #: The collisions each agent begins (and, with ``record_contacts``, where: renderers draw them).
         self.collisions = CollisionCounter(self.space, AGENT_TYPE, WALL_TYPE, record_contacts)
@@ -209,9 +207,7 @@ class Arena:
         body = pymunk.Body(spec.mass, math.inf)  # no spin: top-down robots on wheels
         body.position = position
         shape = pymunk.Circle(body, spec.radius)
-        shape.collision_type = AGENT_TYPE
-        shape.friction = 0.0
-        shape.elasticity = 0.0
+        shape.collision_type = AGENT_TYPE  # friction and elasticity: Chipmunk's defaults, 0
         shape.agent_index = index
         control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         control.position = position
@@ -366,9 +362,7 @@ class Arena:
         body.position = position
         body.angle = angle
         shape = pymunk.Poly.create_box(body, size)
-        shape.collision_type = BOX_TYPE
-        shape.friction = 0.0
-        shape.elasticity = 0.0
+        shape.collision_type = BOX_TYPE  # friction and elasticity: Chipmunk's defaults, 0
         shape.box_index = index
         static = self.space.static_body
         pivot = pymunk.PivotJoint(static, body, (0.0, 0.0), (0.0, 0.0))

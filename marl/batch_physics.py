@@ -190,6 +190,18 @@ class BatchPhysics:
                 states[k, : self.n_agents], states[k, self.n_agents :] = agents, boxes
         return states
 
+    def read_arena(self, k: int) -> np.ndarray:
+        """(N + B, 5) arena k's rows of :meth:`read_states` alone (a bound arena; the others may be
+        unbound yet, as while a vector env resets its arenas one by one)."""
+        per_arena = self.n_agents + self.n_boxes
+        states = self._states.reshape(self.n_arenas, per_arena, 5)[k]
+        if self.compiled:
+            _lib.read_states(self._state_body_ptr + k * per_arena, per_arena, self._state_ptr + 5 * k * per_arena)
+        else:
+            agents, boxes = self.arenas[k].body_states()
+            states[: self.n_agents], states[self.n_agents :] = agents, boxes
+        return states
+
     def read_motion(self) -> np.ndarray:
         """(K*N, 4) every agent's x, y, vx, vy (of :meth:`read_states`, whose buffer the next read overwrites)."""
         return self.read_states()[:, : self.n_agents, :4].reshape(-1, 4)

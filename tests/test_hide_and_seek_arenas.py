@@ -246,21 +246,20 @@ def test_the_vectorised_rules_decide_as_the_per_arena_rules_on_random_states(mod
     assert all(events.values()), events  # every verb was exercised
 
 
-def test_box_gaps_decide_as_the_python_floats_rule_and_ties_are_its_own_numbers():
+def test_box_gaps_are_the_per_arena_rules_gaps_to_the_bit_and_the_pre_check_misses_none():
     vec = hide_and_seek_v1.vector_env(num_envs=9, n_boxes=3)
     vec.reset(seed=0)
     batch = vec._batch
     _random_scene(batch, np.random.default_rng(7))
     gaps = batch.box_gaps()
-    exact = np.array([[batch._exact_gaps(k, i) for i in range(batch.n_agents)] for k in range(batch.n_arenas)])
-    finite = np.isfinite(exact)
-    np.testing.assert_array_equal(np.isfinite(gaps), finite)  # the same boxes within reach
-    np.testing.assert_allclose(gaps[finite], exact[finite], rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(np.argsort(gaps, axis=2, kind="stable"), np.argsort(exact, axis=2, kind="stable"))
-    assert finite.sum() > 20  # many boxes within reach
+    every = [True] * batch.n_agents
+    exact = np.array([PerArenaRules(batch, k)._reachable_boxes(every) for k in range(batch.n_arenas)])
+    assert gaps.tolist() == exact.tolist()
+    assert np.isfinite(exact).sum() > 20  # many boxes within reach
     mirrored = gaps[::3, 0, :2]
-    assert np.isfinite(mirrored).all() and (mirrored[:, 0] == mirrored[:, 1]).all()  # they tie ...
-    assert mirrored.tolist() == exact[::3, 0, :2].tolist()  # ... and are decided in Python floats
+    assert np.isfinite(mirrored).all() and (mirrored[:, 0] == mirrored[:, 1]).all()  # ties, for the rules' tie-break
+    batch.sees_boxes[:] = False
+    assert batch.box_gaps() is None  # nothing seen: no rule can take or change a box
 
 
 def test_the_parallel_env_is_a_batch_of_one_and_an_arena_of_a_vector_env_steps_with_it():

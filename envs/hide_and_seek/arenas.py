@@ -146,7 +146,8 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
         if all(walls is not None for walls in self._walls):
             self._static_boxes = np.ascontiguousarray(np.concatenate(self._walls), dtype=np.float64)
             self._static_start[1:] = np.cumsum([len(walls) for walls in self._walls])
-        self.agent_state[k], self.box_state[k] = arena.body_states()
+        states = self.physics.read_arena(k)
+        self.agent_state[k], self.box_state[k] = states[:N], states[N:]
         self.start_shaping(k, fort_bonus, door_shaping)
         self.sense(k)
         self.last_prep[k] = self.prep_steps > 0

@@ -24,10 +24,9 @@ box where it is at the *start* of its step (it does not move in that step at all
 rule a box changes state at most once per step (the lowest-numbered agent wins) and a box that
 gets locked is let go by everyone holding it.
 
-**Batched.** The tests of every rule are numpy over all arenas and agents at once: the gap from
-every agent to every box it sees (:meth:`BoxTools.box_gaps`), the nearest box under each rule's
-mask (:func:`nearest`), who lets go, who grabs what, whose unlock counter runs on or starts
-again. Within an arena the rules are sequential (agent i's lock or unlock changes what agent
+**Batched.** The tests of every rule are numpy over all arenas and agents at once: which boxes
+each agent sees within reach (:meth:`BoxTools.box_gaps`), the nearest box under each rule's mask
+(:func:`nearest`), who lets go, who grabs what, whose unlock counter runs on or starts again. Within an arena the rules are sequential (agent i's lock or unlock changes what agent
 i + 1 may lock or unlock), so an arena where some agent could change a box's state at the
 step's start is played agent by agent, each agent's turn still numpy over those arenas; in
 every other arena nothing changes state and the counters move in one go. Only the Pymunk work
@@ -45,18 +44,15 @@ from envs.hide_and_seek.actions import LOCK, UNLOCK
 #: The deepest wall overlap (m) of a box that may still be locked under ``rigid_locks``.
 SETTLED = 0.01
 
-#: Gaps this close (m) to the reach or to each other are computed again in Python floats: numpy's
-#: cos, sin and hypot may differ from ``math``'s in the last bit, and a rule must decide as it did.
-TIE = 1e-9
+#: Margin (m) of the reach pre-check: far above rounding, so no box within reach is ever missed.
+REACH_MARGIN = 1e-6
 
 
 def nearest(gaps: np.ndarray, allowed: np.ndarray | None = None) -> np.ndarray:
     """Per row of ``gaps`` (..., B): the index of the smallest finite gap among the ``allowed`` boxes
     (the lowest index of equal ones), -1 where there is none."""
     masked = gaps if allowed is None else np.where(allowed, gaps, np.inf)
-    best = masked.argmin(axis=-1)
-    found = np.take_along_axis(masked, best[..., None], axis=-1)[..., 0] < np.inf
-    return np.where(found, best, -1)
+    return np.where(masked.min(axis=-1) < np.inf, masked.argmin(axis=-1), -1)
 
 
 class BoxTools:
@@ -64,47 +60,41 @@ class BoxTools:
 
     # --- the tests, numpy over all arenas -----------------------------------------------
 
-    def box_gaps(self) -> np.ndarray:
+    def box_gaps(self) -> np.ndarray | None:
         """(K, N, B): the gap from each agent's surface to each box's boundary where the agent sees
-        the box within ``grab_reach``; +inf elsewhere."""
+        the box within ``grab_reach``, +inf elsewhere; None when no agent of any arena sees a box
+        within reach (then no rule can take or change a box).
+
+        A numpy pre-check over all arenas keeps the pairs whose centres are close enough for the
+        box to be within reach at all (and which the agent sees); their gaps, a handful a step, are
+        computed in Python floats, as the rules always computed them (numpy's cos, sin and hypot
+        may differ from ``math``'s in the last bit, and a rule must decide as it did)."""
         cfg, K, N, B = self.config, self.n_arenas, self.n_agents, self.n_boxes
-        reach, radius = cfg.grab_reach, cfg.agent_spec.radius
-        angle = self.box_state[..., 4]
-        c, s = np.cos(angle)[:, None, :], np.sin(angle)[:, None, :]
-        dx = self.agent_state[:, :, None, 0] - self.box_state[:, None, :, 0]
-        dy = self.agent_state[:, :, None, 1] - self.box_state[:, None, :, 1]
-        half = self.half_extents.reshape(K, 1, B, 2)
-        qx = np.abs(dx * c + dy * s) - half[..., 0]  # into the box's frame
-        qy = np.abs(-dx * s + dy * c) - half[..., 1]
-        gap = np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0)) - radius
-        seen = self.sees_boxes.reshape(K, N, B)
-        gaps = np.where(seen & (gap <= reach), gap, np.inf)
-        doubt = seen & (np.abs(gap - reach) <= TIE)
-        if B > 1:
-            with np.errstate(invalid="ignore"):  # inf - inf is nan: never close
-                close = np.abs(gaps[..., :, None] - gaps[..., None, :]) <= TIE
-            doubt |= (close & ~np.eye(B, dtype=bool)).any(axis=-1)
-        for k, i in zip(*np.nonzero(doubt.any(axis=2))):
-            gaps[k, i] = self._exact_gaps(int(k), int(i))
+        gap = self.agent_state[:, :, None, :2] - self.box_state[:, None, :, :2]
+        bound = cfg.agent_spec.radius + cfg.grab_reach + 0.5 * math.hypot(*cfg.box_dimensions) + REACH_MARGIN
+        close = np.einsum("knbi,knbi->knb", gap, gap) <= bound * bound
+        candidates = np.nonzero(close & self.sees_boxes.reshape(K, N, B))
+        gaps = None
+        for k, i, b in zip(*(axis.tolist() for axis in candidates)):
+            value = self._gap(k, i, b)
+            if value is not None:
+                if gaps is None:
+                    gaps = np.full((K, N, B), np.inf)
+                gaps[k, i, b] = value
         return gaps
 
-    def _exact_gaps(self, k: int, i: int) -> list[float]:
-        """Agent i of arena k's row of :meth:`box_gaps` in Python floats (``math``'s functions)."""
-        reach, radius = self.config.grab_reach, self.config.agent_spec.radius
+    def _gap(self, k: int, i: int, b: int) -> float | None:
+        """Agent i of arena k's gap to box b in Python floats; None beyond ``grab_reach``."""
+        radius = self.config.agent_spec.radius
         x, y = self.agent_state[k, i, :2].tolist()
-        sees = self.sees_boxes[k * self.n_agents + i].tolist()
-        half = self.half_extents[k * self.n_boxes : (k + 1) * self.n_boxes].tolist()
-        row = [math.inf] * self.n_boxes
-        for b, ((bx, by, _, _, angle), (hx, hy)) in enumerate(zip(self.box_state[k].tolist(), half)):
-            if sees[b]:
-                c, s = math.cos(angle), math.sin(angle)
-                dx, dy = x - bx, y - by
-                qx = abs(dx * c + dy * s) - hx
-                qy = abs(-dx * s + dy * c) - hy
-                gap = math.hypot(max(qx, 0.0), max(qy, 0.0)) - radius
-                if gap <= reach:
-                    row[b] = gap
-        return row
+        bx, by, _, _, angle = self.box_state[k, b].tolist()
+        hx, hy = self.half_extents[k * self.n_boxes + b].tolist()
+        c, s = math.cos(angle), math.sin(angle)
+        dx, dy = x - bx, y - by
+        qx = abs(dx * c + dy * s) - hx  # into the box's frame
+        qy = abs(-dx * s + dy * c) - hy
+        gap = math.hypot(max(qx, 0.0), max(qy, 0.0)) - radius
+        return gap if gap <= self.config.grab_reach else None
 
     # --- one step's rules ---------------------------------------------------------------
 
@@ -113,16 +103,18 @@ class BoxTools:
         grab, values = commands[..., 3] == 1, commands[..., 4]
         lock = values == LOCK
         wants = grab & (self.holding < 0)
-        if self.n_boxes:
-            gaps = self.box_gaps()
-            if self.config.lock_rule == "toggle":
+        gaps = self.box_gaps() if self.n_boxes else None
+        if self.config.lock_rule == "toggle":
+            if gaps is not None:
                 self._toggle_locks(lock & ~self.lock_pressed, gaps)
-            else:
-                self._hold_locks(values, gaps)
+        elif gaps is not None:
+            self._hold_locks(values, gaps)
+        elif self.unlock_progress.any():  # no box within reach anywhere: every unlock starts again
+            self.unlock_progress[:], self.unlock_target[:] = 0, -1
         self.lock_pressed[:] = lock
         for k, i in zip(*np.nonzero((self.holding >= 0) & ~grab)):
             self._release(int(k), int(i))
-        if self.n_boxes and wants.any():
+        if gaps is not None and wants.any():
             boxes = nearest(gaps, (self.lock_team < 0)[:, None, :])
             boxes[~wants] = -1
             cfg = self.config
@@ -164,8 +156,6 @@ class BoxTools:
     def _hold_locks(self, values: np.ndarray, gaps: np.ndarray) -> None:
         """v1: 1 locks the nearest unlocked box; 2 held ``unlock_steps`` steps unlocks one's own team's box."""
         progress, target = self.unlock_progress, self.unlock_target
-        if not (values.any() or progress.any()):
-            return  # nobody locks, nobody is part-way through an unlock (so no targets either)
         steps = self.config.unlock_steps
         team = self.team[None, :]
         lock_team = self.lock_team[:, None, :]  # (K, 1, B) at the step's start
