@@ -36,7 +36,7 @@ from envs.hide_and_seek import forts
 from envs.hide_and_seek.actions import IDLE, drive_velocities
 from envs.hide_and_seek.observations import Observer, global_states, state_space
 from envs.hide_and_seek.shaping import PreparationShaping
-from envs.hide_and_seek.tools import BoxTools
+from envs.hide_and_seek.tools import REACH_MARGIN, BoxTools
 
 HIDER, SEEKER = 0, 1
 
@@ -53,6 +53,8 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
         self.seekers = ~self.is_hider
         self.reward_sign = np.where(self.is_hider, 1.0, -1.0)
         self.prep_steps = cfg.prep_steps
+        self.spec = cfg.agent_spec
+        self._reach_bound = self.spec.radius + cfg.grab_reach + 0.5 * math.hypot(*cfg.box_dimensions) + REACH_MARGIN
         plan = cfg.plan  # every plan of a config has its size ("rooms" draws too)
         self.scale_xy = np.array([plan.width, plan.height], dtype=np.float64)
         self.span = float(max(plan.width, plan.height))
@@ -90,12 +92,38 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
         self.fort = np.zeros(K, dtype=bool)  # the room was a fort at the end of preparation
         self.shaping = np.zeros((K, 2))  # fort_bonus, door_shaping of each arena's episode
         self.potential = np.zeros(K)
-        self.radii = np.full(K * N, cfg.agent_spec.radius)
+        self.radii = np.full(K * N, self.spec.radius)
         self.half_extents = np.zeros((K * B, 2))
         self._fort_cache: list = [None] * K  # (hider-locked boxes' poses, fort_now) of each episode
         self._walls: list = [None] * K
         self._static_boxes = np.zeros((0, 4))
         self._static_start = np.zeros(K + 1, dtype=np.int64)
+        self._no_prep = np.zeros(K, dtype=bool)
+        self._seen_pairs = np.ix_(np.flatnonzero(self.seekers), np.flatnonzero(self.is_hider))
+        self._make_views()
+
+    def _make_views(self) -> None:
+        """Flat views of the (K, N, ...) arrays, as the kernels take them (made once; made anew on unpickling,
+        which copies every array apart)."""
+        K, N, B = self.n_arenas, self.n_agents, self.n_boxes
+        self._flat = {
+            "agents": self.agent_state.reshape(K * N, 5), "positions": self.agent_state[..., :2].reshape(K * N, 2),
+            "headings": self.headings.reshape(K * N), "holding": self.holding.reshape(K * N),
+            "pressed": self.lock_pressed.reshape(K * N), "boxes": self.box_state.reshape(K * B, 5),
+            "box_positions": self.box_state[..., :2].reshape(K * B, 2), "box_angles": self.box_state[..., 4].reshape(K * B),
+            "locks": self.lock_team.reshape(K * B),
+        }  # fmt: skip
+        for name, view in self._flat.items():
+            if view.base is None:
+                raise AssertionError(f"{name}: a reshape copied its array")  # (never: every array is C-contiguous)
+        self._sees_agents_3d = self.sees_agents.reshape(K, N, N)
+
+    def __getstate__(self) -> dict:
+        return {name: value for name, value in self.__dict__.items() if name not in ("_flat", "_sees_agents_3d")}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._make_views()
 
     @classmethod
     def join(cls, envs: list) -> "HideAndSeekArenas":
@@ -165,27 +193,29 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
         """One env step of every arena (``commands`` (K*N, 5), changed in place); returns the (K*N,) rewards."""
         cfg, K, N = self.config, self.n_arenas, self.n_agents
         commands = commands.reshape(K, N, 5)
-        prep = self.step_count < self.prep_steps
-        if prep.any():
+        preparing = int(self.step_count.min()) < self.prep_steps
+        prep = self.step_count < self.prep_steps if preparing else self._no_prep
+        if preparing:
             commands[prep[:, None] & self.seekers[None, :]] = IDLE  # frozen seekers: their actions have no effect
         turn = commands[..., 2] - 1
-        turning = np.flatnonzero(np.count_nonzero(turn, axis=1))
-        if len(turning):
+        if turn.any():
+            turning = np.flatnonzero(turn.any(axis=1))
             self.headings[turning] = np.mod(self.headings[turning] + turn[turning] * cfg.turn_step, 2.0 * math.pi)
             self.turn_held_boxes(turn)
         self.use_tools(commands)
-        velocities = drive_velocities(commands, cfg.agent_spec.max_speed)
-        moved_before = self.box_state[prep, :, :2].copy() if prep.any() else None
+        velocities = drive_velocities(commands, self.spec.max_speed)
+        moved_before = self.box_state[prep, :, :2].copy() if preparing else None
         self.physics.drive_with_velocity(velocities.reshape(K * N, 2), cfg.substeps)  # pinned seekers stay put
         states = self.physics.read_states()
         self.agent_state[:], self.box_state[:] = states[:, :N], states[:, N:]
         self.step_count += 1
-        if moved_before is not None:
+        if preparing:
             self._prep_bookkeeping(prep, moved_before)
         self.sense()
-        rewards = self._rewards(prep)
-        for k in np.flatnonzero(prep & self.shaping.any(axis=1)).tolist():
-            self.shape_preparation(k, rewards[self.rows(k)], bool(self.step_count[k] == self.prep_steps))
+        rewards = self._rewards(prep, preparing)
+        if preparing:
+            for k in np.flatnonzero(prep & self.shaping.any(axis=1)).tolist():
+                self.shape_preparation(k, rewards[self.rows(k)], bool(self.step_count[k] == self.prep_steps))
         self.last_prep[:] = prep
         return rewards
 
@@ -199,36 +229,48 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
 
     def sense(self, k: int | None = None) -> None:
         """Every arena's senses (with ``k``, arena k's) in one kernel call; who sees a hider, who is out of the play area."""
-        N, B = self.n_agents, self.n_boxes
+        flat, B = self._flat, self.n_boxes
         if k is None:
-            arenas, static, start = slice(None), self._static_boxes, self._static_start
+            arenas, rows, boxes = slice(None), slice(None), slice(None)
+            static, start = self._static_boxes, self._static_start
         else:
-            arenas = slice(k, k + 1)
+            arenas, rows, boxes = slice(k, k + 1), self.rows(k), slice(k * B, (k + 1) * B)
             static = np.ascontiguousarray(self._walls[k], dtype=np.float64)
             start = np.array([0, len(static)], dtype=np.int64)
-        agents, boxes = self.agent_state[arenas], self.box_state[arenas]
-        rows = slice(None) if k is None else self.rows(k)
         self.senses.sense_arenas(
-            static, start, agents[..., :2].reshape(-1, 2), self.radii[rows], self.headings[arenas].reshape(-1),
-            boxes[..., :2].reshape(-1, 2), boxes[..., 4].reshape(-1),
-            self.half_extents if k is None else self.half_extents[k * B : (k + 1) * B],
-            self.rays[rows], self.sees_agents[rows], self.sees_boxes[rows],
+            static, start, flat["positions"][rows], self.radii[rows], flat["headings"][rows], flat["box_positions"][boxes],
+            flat["box_angles"][boxes], self.half_extents[boxes], self.rays[rows], self.sees_agents[rows], self.sees_boxes[rows],
         )  # fmt: skip
-        seen = self.sees_agents[rows].reshape(-1, N, N)[:, self.seekers][:, :, self.is_hider]
-        self.hider_seen[arenas] = seen.reshape(len(seen), -1).any(axis=1)
-        pos = agents[..., :2]
+        seekers, hiders = self._seen_pairs
+        self.hider_seen[arenas] = self._sees_agents_3d[arenas, seekers, hiders].any(axis=(1, 2))
+        pos = self.agent_state[arenas, :, :2]
         self.outside[arenas] = ((pos < 0.0) | (pos > self.scale_xy)).any(axis=2)
 
-    def _rewards(self, prep: np.ndarray) -> np.ndarray:
-        r = np.zeros((self.n_arenas, self.n_agents))
-        play = ~prep
-        if play.any():
-            self.play_steps[play] += 1
-            self.hidden_steps[play] += ~self.hider_seen[play]
-            hider = np.where(self.hider_seen[play], -1.0, 1.0)[:, None]
-            r[play] = np.where(self.is_hider, hider, -hider) + self.config.out_of_area_penalty * self.outside[play]
-            self.team_return[play, HIDER] += r[play][:, self.is_hider].mean(axis=1)
-            self.team_return[play, SEEKER] += r[play][:, self.seekers].mean(axis=1)
+    def _rewards(self, prep: np.ndarray, preparing: bool) -> np.ndarray:
+        """(K*N,) rewards: 0 in preparation; after it +-1 by team (a hider seen: -1 for the hiders), plus
+        the out-of-area penalty; the play-phase counters and the team returns."""
+        hider = np.where(self.hider_seen, -1.0, 1.0)  # (K,)
+        r = self.reward_sign * hider[:, None]  # = hider for a hider, -hider for a seeker
+        if preparing:
+            play = ~prep
+            if not play.any():
+                return np.zeros(self.n_arenas * self.n_agents)
+            r[prep] = 0.0
+            hider[prep] = 0.0  # (x + 0.0 == x: an arena in preparation keeps its returns)
+            self.play_steps += play
+            self.hidden_steps += play & ~self.hider_seen
+        else:
+            play = slice(None)
+            self.play_steps += 1
+            self.hidden_steps += ~self.hider_seen
+        if not self.outside.any():  # everyone in the play area: each team's mean is exactly its value
+            self.team_return[:, HIDER] += hider
+            self.team_return[:, SEEKER] -= hider
+            return r.reshape(-1)
+        outside = self.outside if not preparing else self.outside & play[:, None]
+        r = r + self.config.out_of_area_penalty * outside
+        self.team_return[play, HIDER] += r[play][:, self.is_hider].mean(axis=1)
+        self.team_return[play, SEEKER] += r[play][:, self.seekers].mean(axis=1)
         return r.reshape(-1)
 
     def terminated(self) -> np.ndarray:
@@ -243,17 +285,17 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
 
     def observe(self, out: np.ndarray, k: int | None = None) -> None:
         """Every agent's observation into ``out`` (K*N, obs_size); with ``k``, arena k's (N, obs_size)."""
-        K, N, B = self.n_arenas, self.n_agents, self.n_boxes
+        N, B = self.n_agents, self.n_boxes
         arenas = slice(None) if k is None else slice(k, k + 1)
         rows = slice(None) if k is None else self.rows(k)
         box_rows = slice(None) if k is None else slice(k * B, (k + 1) * B)
         steps = self.step_count[arenas]
         if self.use_compiled:  # the compiled kernel (envs.hide_and_seek.kernels), the same numbers as numpy's
+            flat = self._flat
             self.observer.fill(
-                out, steps, self.prep_steps, self.agent_state.reshape(K * N, 5)[rows], self.headings.reshape(K * N)[rows],
-                self.holding.reshape(K * N)[rows], self.lock_pressed.reshape(K * N)[rows], self.sees_agents[rows],
-                self.sees_boxes[rows], self.box_state.reshape(K * B, 5)[box_rows], self.lock_team.reshape(K * B)[box_rows],
-                self.rays[rows],
+                out, steps, self.prep_steps, flat["agents"][rows], flat["headings"][rows], flat["holding"][rows],
+                flat["pressed"][rows], self.sees_agents[rows], self.sees_boxes[rows], flat["boxes"][box_rows],
+                flat["locks"][box_rows], self.rays[rows],
             )  # fmt: skip
             return
         n = len(steps)
@@ -271,7 +313,7 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
         return global_states(
             self.state_space, steps < self.prep_steps, steps / self.config.max_cycles, self.is_hider,
             self.agent_state[arenas], self.headings[arenas], self.holding[arenas], self.box_state[arenas],
-            self.lock_team[arenas], self.scale_xy, self.config.agent_spec.max_speed, self.symmetry,
+            self.lock_team[arenas], self.scale_xy, self.spec.max_speed, self.symmetry,
         )  # fmt: skip
 
     def state(self, out: np.ndarray) -> None:

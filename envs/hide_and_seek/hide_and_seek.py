@@ -370,7 +370,7 @@ class HideAndSeekEnv(PublicState, ArenaEnv):
     # --- observations and infos ----------------------------------------------------------
 
     def _observe_array(self, out: np.ndarray | None = None) -> np.ndarray:
-        obs = np.empty((self.config.n_agents, self.obs_size), dtype=np.float32) if out is None else out
+        obs = np.empty((self._arenas.n_agents, self.obs_size), dtype=np.float32) if out is None else out
         self._arenas.observe(obs, self._slot)
         return obs
 

@@ -69,10 +69,9 @@ class BoxTools:
         box to be within reach at all (and which the agent sees); their gaps, a handful a step, are
         computed in Python floats, as the rules always computed them (numpy's cos, sin and hypot
         may differ from ``math``'s in the last bit, and a rule must decide as it did)."""
-        cfg, K, N, B = self.config, self.n_arenas, self.n_agents, self.n_boxes
+        K, N, B = self.n_arenas, self.n_agents, self.n_boxes
         gap = self.agent_state[:, :, None, :2] - self.box_state[:, None, :, :2]
-        bound = cfg.agent_spec.radius + cfg.grab_reach + 0.5 * math.hypot(*cfg.box_dimensions) + REACH_MARGIN
-        close = np.einsum("knbi,knbi->knb", gap, gap) <= bound * bound
+        close = np.einsum("knbi,knbi->knb", gap, gap) <= self._reach_bound * self._reach_bound
         candidates = np.nonzero(close & self.sees_boxes.reshape(K, N, B))
         gaps = None
         for k, i, b in zip(*(axis.tolist() for axis in candidates)):
@@ -85,7 +84,7 @@ class BoxTools:
 
     def _gap(self, k: int, i: int, b: int) -> float | None:
         """Agent i of arena k's gap to box b in Python floats; None beyond ``grab_reach``."""
-        radius = self.config.agent_spec.radius
+        radius = self.spec.radius
         x, y = self.agent_state[k, i, :2].tolist()
         bx, by, _, _, angle = self.box_state[k, b].tolist()
         hx, hy = self.half_extents[k * self.n_boxes + b].tolist()
@@ -112,8 +111,9 @@ class BoxTools:
         elif self.unlock_progress.any():  # no box within reach anywhere: every unlock starts again
             self.unlock_progress[:], self.unlock_target[:] = 0, -1
         self.lock_pressed[:] = lock
-        for k, i in zip(*np.nonzero((self.holding >= 0) & ~grab)):
-            self._release(int(k), int(i))
+        if self.holding.max() >= 0:
+            for k, i in zip(*np.nonzero((self.holding >= 0) & ~grab)):
+                self._release(int(k), int(i))
         if gaps is not None and wants.any():
             boxes = nearest(gaps, (self.lock_team < 0)[:, None, :])
             boxes[~wants] = -1
