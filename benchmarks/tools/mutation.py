@@ -85,6 +85,16 @@ TARGETS = {
         "tests/test_hide_and_seek_geometry.py", "tests/test_hide_and_seek_render.py", "tests/test_hide_and_seek_v1.py",
         "tests/test_sensing_kernel.py", "tests/test_hide_and_seek_options.py",
     ]),
+    # Hide-and-seek's step itself (the parallel env is a batch of one) and its grab / lock rules.
+    "hide_and_seek_arenas": ("envs/hide_and_seek/arenas.py", [
+        "tests/test_hide_and_seek_arenas.py", "tests/test_trajectory_digests.py", "tests/test_vector_env.py",
+        "tests/test_env_contract.py", "tests/test_hide_and_seek_physics.py", "tests/test_hide_and_seek_v1.py",
+        "tests/test_hide_and_seek_observations.py",
+    ]),
+    "hide_and_seek_tools": ("envs/hide_and_seek/tools.py", [
+        "tests/test_hide_and_seek_arenas.py", "tests/test_hide_and_seek_lock_rule.py", "tests/test_hide_and_seek_physics.py",
+        "tests/test_hide_and_seek_weld.py", "tests/test_vector_env.py", "tests/test_trajectory_digests.py",
+    ]),
     "vector": ("envs/vector.py", [
         "tests/test_vector_env.py", "tests/test_env_contract.py", "tests/test_sb3_vec_env.py",
     ]),
