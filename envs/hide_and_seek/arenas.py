@@ -99,7 +99,11 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
         self._static_boxes = np.zeros((0, 4))
         self._static_start = np.zeros(K + 1, dtype=np.int64)
         self._no_prep = np.zeros(K, dtype=bool)
-        self._seen_pairs = np.ix_(np.flatnonzero(self.seekers), np.flatnonzero(self.is_hider))
+        self._seeker_sees_hider = self.seekers[:, None] & self.is_hider[None, :]  # (N, N): the pairs that count
+        # Every drive command's velocity, as drive_velocities gives it in any batch (a straight move is
+        # divided by 1.0 where a diagonal is in the batch: the same number), looked up by components 0-1.
+        rows = np.array([[x, y, 1, 0, 0] for x in range(3) for y in range(3)], dtype=np.int64)
+        self._drive_table = drive_velocities(rows, self.spec.max_speed).reshape(3, 3, 2)
         self._make_views()
 
     def _make_views(self) -> None:
@@ -117,9 +121,12 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
             if view.base is None:
                 raise AssertionError(f"{name}: a reshape copied its array")  # (never: every array is C-contiguous)
         self._sees_agents_3d = self.sees_agents.reshape(K, N, N)
+        flat = self._flat
+        self._sense_all = (flat["positions"], self.radii, flat["headings"], flat["box_positions"], flat["box_angles"],
+                           self.half_extents, self.rays, self.sees_agents, self.sees_boxes)  # fmt: skip
 
     def __getstate__(self) -> dict:
-        return {name: value for name, value in self.__dict__.items() if name not in ("_flat", "_sees_agents_3d")}
+        return {name: value for name, value in self.__dict__.items() if name not in ("_flat", "_sees_agents_3d", "_sense_all")}
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
@@ -199,11 +206,14 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
             commands[prep[:, None] & self.seekers[None, :]] = IDLE  # frozen seekers: their actions have no effect
         turn = commands[..., 2] - 1
         if turn.any():
-            turning = np.flatnonzero(turn.any(axis=1))
-            self.headings[turning] = np.mod(self.headings[turning] + turn[turning] * cfg.turn_step, 2.0 * math.pi)
+            turning = turn.any(axis=1)
+            if turning.all():  # (the common case: no fancy indexing)
+                self.headings[:] = np.mod(self.headings + turn * cfg.turn_step, 2.0 * math.pi)
+            else:
+                self.headings[turning] = np.mod(self.headings[turning] + turn[turning] * cfg.turn_step, 2.0 * math.pi)
             self.turn_held_boxes(turn)
         self.use_tools(commands)
-        velocities = drive_velocities(commands, self.spec.max_speed)
+        velocities = self._drive_table[commands[..., 0], commands[..., 1]]  # drive_velocities' numbers
         moved_before = self.box_state[prep, :, :2].copy() if preparing else None
         self.physics.drive_with_velocity(velocities.reshape(K * N, 2), cfg.substeps)  # pinned seekers stay put
         states = self.physics.read_states()
@@ -229,20 +239,19 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
 
     def sense(self, k: int | None = None) -> None:
         """Every arena's senses (with ``k``, arena k's) in one kernel call; who sees a hider, who is out of the play area."""
-        flat, B = self._flat, self.n_boxes
         if k is None:
-            arenas, rows, boxes = slice(None), slice(None), slice(None)
-            static, start = self._static_boxes, self._static_start
+            arenas = slice(None)
+            self.senses.sense_arenas(self._static_boxes, self._static_start, *self._sense_all)
         else:
+            flat, B = self._flat, self.n_boxes
             arenas, rows, boxes = slice(k, k + 1), self.rows(k), slice(k * B, (k + 1) * B)
             static = np.ascontiguousarray(self._walls[k], dtype=np.float64)
-            start = np.array([0, len(static)], dtype=np.int64)
-        self.senses.sense_arenas(
-            static, start, flat["positions"][rows], self.radii[rows], flat["headings"][rows], flat["box_positions"][boxes],
-            flat["box_angles"][boxes], self.half_extents[boxes], self.rays[rows], self.sees_agents[rows], self.sees_boxes[rows],
-        )  # fmt: skip
-        seekers, hiders = self._seen_pairs
-        self.hider_seen[arenas] = self._sees_agents_3d[arenas, seekers, hiders].any(axis=(1, 2))
+            self.senses.sense_arenas(
+                static, np.array([0, len(static)], dtype=np.int64), flat["positions"][rows], self.radii[rows],
+                flat["headings"][rows], flat["box_positions"][boxes], flat["box_angles"][boxes], self.half_extents[boxes],
+                self.rays[rows], self.sees_agents[rows], self.sees_boxes[rows],
+            )  # fmt: skip
+        self.hider_seen[arenas] = (self._sees_agents_3d[arenas] & self._seeker_sees_hider).any(axis=(1, 2))
         pos = self.agent_state[arenas, :, :2]
         self.outside[arenas] = ((pos < 0.0) | (pos > self.scale_xy)).any(axis=2)
 

@@ -71,7 +71,7 @@ class BoxTools:
         may differ from ``math``'s in the last bit, and a rule must decide as it did)."""
         K, N, B = self.n_arenas, self.n_agents, self.n_boxes
         gap = self.agent_state[:, :, None, :2] - self.box_state[:, None, :, :2]
-        close = np.einsum("knbi,knbi->knb", gap, gap) <= self._reach_bound * self._reach_bound
+        close = (gap * gap).sum(axis=3) <= self._reach_bound * self._reach_bound
         candidates = np.nonzero(close & self.sees_boxes.reshape(K, N, B))
         gaps = None
         for k, i, b in zip(*(axis.tolist() for axis in candidates)):
