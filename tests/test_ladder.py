@@ -12,7 +12,8 @@ from policies.hide_and_seek import emergence
 from policies.hide_and_seek.ladder import DEFAULT_RUNGS, LEARNER_SEEKERS, POOL_SEEKERS, Ladder, Rung
 from policies.hide_and_seek.opponent_pool import PAST, SeekerPool
 from policies.hide_and_seek.scripted import RaidingSeekers
-from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, schedules, seeker_pool, selfplay_model, state_vector_env
+from policies.hide_and_seek.schedules import schedules
+from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, seeker_pool, selfplay_model, state_vector_env
 from policies.sb3_vec_env import SB3VectorEnv
 
 RUNGS = (Rung("near", (("box_at_door_probability", 1.0),)), Rung("far", (("hider_room_probability", 1.0),)), Rung("game"))

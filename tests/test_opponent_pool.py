@@ -13,7 +13,8 @@ from policies.hide_and_seek import emergence
 from policies.hide_and_seek.opponent_pool import PAST, RANDOM, HiderPool, PoolRolloutBuffer
 from policies.random_policy import RandomPolicy
 from policies.sb3_vec_env import SB3VectorEnv
-from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, hider_pool, schedules, selfplay_model, state_vector_env
+from policies.hide_and_seek.schedules import schedules
+from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, hider_pool, selfplay_model, state_vector_env
 
 #: Four arenas of one 20-step episode per rollout (320 agent-steps): 0-1 the curriculum, 2 the
 #: default game (from a clock of 1), 3 the pool's, which takes a snapshot every rollout.

@@ -13,7 +13,8 @@ import torch
 from envs import hide_and_seek_v1
 from envs.hide_and_seek import forts
 from policies.ppo import PPOConfig, SharedPPO
-from policies.hide_and_seek.selfplay import SelfPlayConfig, StateObservations, base_envs, schedules, selfplay_model, standardise_groups, state_vector_env
+from policies.hide_and_seek.schedules import schedules
+from policies.hide_and_seek.selfplay import SelfPlayConfig, StateObservations, base_envs, selfplay_model, standardise_groups, state_vector_env
 
 CONFIG = SelfPlayConfig(n_envs=2, n_steps=40, batch_size=80, n_epochs=1, net_arch=(16,), curriculum_share=1.0, curriculum_gate=None,
                         curriculum=(("box_at_door_probability", 1.0, 0.0), ("hider_room_probability", 1.0, 0.0)))  # fmt: skip

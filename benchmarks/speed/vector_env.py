@@ -104,7 +104,8 @@ def parallel_rate(kwargs: dict, steps: int) -> float:
 
 def selfplay_rate(steps: int) -> dict:
     """Agent-steps per CPU-second of the self-play recipe (policies.hide_and_seek.selfplay) training on hide_and_seek_v1."""
-    from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, schedules, selfplay_model
+    from policies.hide_and_seek.schedules import schedules
+    from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, selfplay_model
 
     config = SelfPlayConfig()
     model, vec = selfplay_model(hide_and_seek_v1.parallel_env, config, seed=0)

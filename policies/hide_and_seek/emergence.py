@@ -35,7 +35,8 @@ from marl.evaluate import TeamPolicy, run_episodes
 from marl.files import read_json, write_atomic, write_json
 from policies.hide_and_seek.opponent_pool import LEARNER, PAST, RANDOM
 from policies.hide_and_seek.ladder import Ladder
-from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, hider_pool, schedules, seeker_pool, selfplay_model
+from policies.hide_and_seek.schedules import schedules
+from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, hider_pool, seeker_pool, selfplay_model
 from policies.ppo import SharedPPO
 from policies.random_policy import RandomPolicy
 from policies.registry import opponents

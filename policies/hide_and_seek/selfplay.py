@@ -14,7 +14,7 @@ curriculum schedules and the emergence statistics logged as training goes.
   the batched vector env (:class:`envs.vector.ArenaVectorEnv` ``with_state``: the same
   ``[own observation | full state]`` slots as StateObservations, with no per-agent dicts),
   or on SuperSuit over StateObservations copies (``batched=False``);
-- :class:`Schedules` (an SB3 callback) anneals the entropy bonus and the curriculum's knobs
+- :func:`policies.hide_and_seek.schedules.schedules` (an SB3 callback, in its own module) anneals the entropy bonus and the curriculum's knobs
   (``box_at_door_probability``, any other the env lists) and records every finished episode's emergence figures
   (hidden fraction, fort, chase share, box movement in preparation, grabs and locks per
   team, the hiders' return) into a :class:`policies.training.Curve` and TensorBoard.
@@ -276,7 +276,7 @@ class SelfPlayConfig(PPOConfig):
 
     def ppo_kwargs(self) -> dict:
         """SB3 PPO's keywords for these fields (the learning rate as the annealing schedule over
-        one ``learn()`` call; :func:`schedules` sets it from the budget across calls)."""
+        one ``learn()`` call; :func:`policies.hide_and_seek.schedules.schedules` sets it from the budget across calls)."""
         return {
             "learning_rate": lambda remaining: self.learning_rate_at(1.0 - remaining),
             **{f.name: getattr(self, f.name) for f in fields(PPOConfig) if f.name not in ("n_envs", "net_arch", "activation", "learning_rate")},
@@ -439,5 +439,3 @@ def standardise_groups(advantages: np.ndarray, curriculum: np.ndarray, n_agents:
             advantages[group] = (values - values.mean()) / (std if std > 1e-8 else 1.0)
 
 
-# The SB3 callback of the recipe lives in its own module (it imports the names above).
-from policies.hide_and_seek.schedules import schedules  # noqa: E402
