@@ -231,6 +231,14 @@ class ArenaVectorEnv(VectorEnv):
             self._reset_arena(k, env, None)
         return {"final_obs": final_obs, "_final_obs": mask, "final_info": final_info, "_final_info": mask}
 
+    def __getstate__(self) -> dict:
+        # The action checker is a closure (it does not pickle): made anew from the space on unpickling.
+        return {name: value for name, value in self.__dict__.items() if name != "_commands"}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._commands = _action_checker(self.single_action_space, self.num_envs, self.agents_per_arena)
+
     def close_extras(self, **kwargs) -> None:
         for env in getattr(self, "envs", ()):  # (none when construction failed)
             env.close()

@@ -33,6 +33,7 @@ from pymunk._chipmunk import lib as _chipmunk  # same C calls pymunk makes, minu
 
 from marl.collisions import CollisionCounter
 from marl.floorplan import FloorPlan
+from marl.joints import DetachedJoint
 
 #: Pymunk collision types.
 WALL_TYPE = 1
@@ -254,8 +255,12 @@ class Arena:
         self.collisions.contact_points.clear()
 
     def __getstate__(self) -> dict:
-        # cffi pointers do not pickle; the space pickles through pymunk (which copies its bodies).
-        return {name: value for name, value in self.__dict__.items() if name not in ("_body_handles", "_control_handles")}
+        # cffi pointers do not pickle; the space pickles through pymunk (which copies its bodies), and
+        # the joints rigid pins and locks took out of it through their descriptions (marl.joints).
+        state = {name: value for name, value in self.__dict__.items() if name not in ("_body_handles", "_control_handles")}
+        state["drives"] = [DetachedJoint.of(drive) for drive in self.drives]
+        state["box_frictions"] = [tuple(DetachedJoint.of(joint) for joint in joints) for joints in self.box_frictions]
+        return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
@@ -332,6 +337,7 @@ class Arena:
                 body = self.bodies[i]
                 body.body_type = pymunk.Body.DYNAMIC
                 body.mass, body.moment = self._agent_masses[i], math.inf
+                self.drives[i] = DetachedJoint.built(self.drives[i])
                 self.space.add(self.drives[i])
         self._pins = []
         self._rigid_pins = False
@@ -420,6 +426,7 @@ class Arena:
             body.body_type = pymunk.Body.DYNAMIC
             body.mass = spec.mass
             body.moment = pymunk.moment_for_box(spec.mass, (spec.width, spec.height))
+            self.box_frictions[index] = pivot, gear = DetachedJoint.built(pivot), DetachedJoint.built(gear)
             self.space.add(pivot, gear)
             return
         pivot.max_force, gear.max_force = spec.friction_force, spec.friction_torque
