@@ -28,6 +28,7 @@ import scipy.sparse as sp
 
 from marl.mdp.backup import (
     SolveResult,
+    backup_error,
     certify,
     check_tol,
     greedy_gap_bound,
@@ -39,8 +40,8 @@ from marl.mdp.backup import (
     q_values,
 )
 from marl.mdp.evaluate import solve_chain
-from marl.mdp.kernels import gauss_seidel_sweep
-from marl.mdp.model import MDP
+from marl.mdp.kernels import best_first_pass, gauss_seidel_sweep
+from marl.mdp.model import MDP, UNIT
 from marl.mdp.structure import (
     EndComponents,
     _upper_start,
@@ -209,12 +210,25 @@ def _total_reward_result(mdp, ec, V, Q, choice, policy, iterations, residual, me
 # --- modified policy iteration -------------------------------------------------------------------
 
 
-def modified_policy_iteration(mdp: MDP, tol: float = 1e-8, m: int = 20, max_iter: int = 100_000) -> SolveResult:
+def modified_policy_iteration(mdp: MDP, tol: float = 1e-8, m: int = 20, max_iter: int = 100_000,
+                              start: str = "auto") -> SolveResult:
     """Modified policy iteration (Puterman 1994, Sec. 6.5): per outer step one greedy backup,
     then ``m - 1`` backups of that greedy policy alone (cheaper: no max over actions).
 
-    Starts from a lower bound (``min R / (1 - gamma)``), so the iterates increase to V*; stops
-    by the value-iteration rule on each greedy backup. ``iterations`` counts all backups. gamma < 1.
+    It starts from a sub-solution V0 (T V0 >= V0, so V0 <= V* and the iterates increase to V*,
+    Puterman Thm 6.5.5) and stops by the value-iteration rule on each greedy backup;
+    ``iterations`` counts the backups after the start. gamma < 1.
+
+    start: ``"lower"``, the constant ``c = min(0, min live R / (1 - gamma), min terminal R)`` (terminal
+    states at their own rewards), a sub-solution of every MDP. ``"best-first"``: c raised one state
+    at a time, best state first (Dijkstra's order by value, from the terminal states outward;
+    :func:`marl.mdp.kernels.best_first_pass`), reading at most as many entries of P as ``m``
+    backups. Each update sets a state to the value of staying put until it leaves (a limit of
+    its own backups), so a sub-solution stays one; the result is checked (T V0 >= V0 up to the
+    backup's round-off) and c is used if the check fails. ``"auto"`` (the default): best-first
+    when the MDP has terminal states (goals to reach), else c. On the 10^5-cell maze the
+    best-first start is within 1e-8 of V* after one backup, where c is within 49 after 300
+    (docs/mdp.md, "Modified policy iteration's start").
     """
     if mdp.gamma == 1.0:
         raise ValueError("mdp: modified_policy_iteration needs gamma < 1; use value_iteration or policy_iteration")
@@ -222,15 +236,17 @@ def modified_policy_iteration(mdp: MDP, tol: float = 1e-8, m: int = 20, max_iter
     if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
         raise ValueError(f"m: must be a positive integer (backups per policy), got {m!r}")
     max_iter = _check_max_iter(max_iter)
+    if start not in MPI_STARTS:
+        raise ValueError(f"start: must be one of {MPI_STARTS}, got {start!r}")
     S, A = mdp.shape
-    live = mdp.R[mdp.action_mask & ~mdp.terminal[:, None]]
-    V = np.full(S, min(0.0, float(live.min(initial=0.0))) / (1.0 - mdp.gamma))
-    if mdp.terminal.any():
-        V[mdp.terminal] = mdp.R[mdp.terminal].max(axis=1)
+    if start == "auto":
+        start = "best-first" if mdp.terminal.any() else "lower"
+    V, Q, note = _mpi_start(mdp, start, int(m))
     history: list[float] = []
     sweeps, converged = 0, False
     for outer in range(1, max_iter + 1):
-        Q = q_values(mdp, V)
+        if Q is None:
+            Q = q_values(mdp, V)
         TV = max_over_actions(Q)
         sweeps += 1
         estimate, bound, residual = _certify(mdp, V, TV, history)
@@ -239,14 +255,49 @@ def modified_policy_iteration(mdp: MDP, tol: float = 1e-8, m: int = 20, max_iter
             break
         rows = np.arange(S) * A + np.argmax(Q, axis=1)
         P_pi, R_pi = mdp.P[rows], mdp.R.ravel()[rows]
-        V = TV
+        V, Q = TV, None
         for _ in range(m - 1):
             V = R_pi + mdp.gamma * (P_pi @ V)
             sweeps += 1
     if not converged:
         warnings.warn(f"modified_policy_iteration: {max_iter} outer steps did not reach tol={tol:g} "
                       f"(error bound {bound:.3g})", MarlWarning, stacklevel=2)
-    return finish(mdp, estimate, sweeps, residual, bound, "modified_policy_iteration", converged, history)
+    return finish(mdp, estimate, sweeps, residual, bound, "modified_policy_iteration", converged, history, note=note)
+
+
+MPI_STARTS = ("auto", "best-first", "lower")
+
+
+def lower_start(mdp: MDP) -> np.ndarray:
+    """The constant sub-solution ``c = min(0, min live R / (1 - gamma), min terminal R)``, terminal states
+    at their own rewards: ``R + gamma P c >= c`` wherever ``c <= min R / (1 - gamma)`` and ``c <= 0``
+    (rows sum to at most 1), and every terminal value is at least c."""
+    live = mdp.R[mdp.action_mask & ~mdp.terminal[:, None]]
+    ends = mdp.R[mdp.terminal].max(axis=1) if mdp.terminal.any() else np.zeros(0)
+    c = min(0.0, float(live.min(initial=0.0)) / (1.0 - mdp.gamma), float(ends.min(initial=0.0)))
+    V = np.full(mdp.n_states, c)
+    V[mdp.terminal] = ends
+    return V
+
+
+def is_sub_solution(mdp: MDP, V: np.ndarray, TV: np.ndarray) -> bool:
+    """``T V >= V`` in every live state, up to the computed backup's round-off."""
+    d = (TV - V)[~mdp.terminal]
+    slack = backup_error(mdp, float(np.abs(V).max(initial=0.0))) + UNIT * float(np.abs(d).max(initial=0.0))
+    return bool(d.min(initial=0.0) >= -slack)
+
+
+def _mpi_start(mdp: MDP, start: str, m: int):
+    """``(V0, Q of V0 or None, a note for the guarantee)``: the best-first start if it checks out, else c."""
+    V = lower_start(mdp)
+    if start == "lower":
+        return V, None, "started from the constant lower bound"
+    W = V.copy()
+    _, work = best_first_pass(mdp, W, backup_error(mdp, float(np.abs(V).max(initial=0.0))), budget=m)
+    Q = q_values(mdp, W)
+    if is_sub_solution(mdp, W, max_over_actions(Q)):
+        return W, Q, f"started best-first ({np.count_nonzero(W > V)} states raised, work of {work:.3g} backups)"
+    return V, None, "the best-first start failed its check (T V0 >= V0); started from the constant lower bound"
 
 
 # --- linear programming --------------------------------------------------------------------------
