@@ -226,9 +226,9 @@ def modified_policy_iteration(mdp: MDP, tol: float = 1e-8, m: int = 20, max_iter
     backups. Each update sets a state to the value of staying put until it leaves (a limit of
     its own backups), so a sub-solution stays one; the result is checked (T V0 >= V0 up to the
     backup's round-off) and c is used if the check fails. ``"auto"`` (the default): best-first
-    when the MDP has terminal states (goals to reach), else c. On the 10^5-cell maze the
-    best-first start is within 1e-8 of V* after one backup, where c is within 49 after 300
-    (docs/mdp.md, "Modified policy iteration's start").
+    when the MDP has terminal states (goals to reach), else c. On the 10^5- and 10^6-cell
+    mazes one backup of the best-first start proves it within 2e-13 of V*, where c is
+    still 49 and 56 off after 300 (docs/mdp.md, "Modified policy iteration's start").
     """
     if mdp.gamma == 1.0:
         raise ValueError("mdp: modified_policy_iteration needs gamma < 1; use value_iteration or policy_iteration")
