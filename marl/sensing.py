@@ -107,7 +107,6 @@ class Senses:
         self._owner = np.concatenate([self._ray_owner, self._pair_i, self._box_i])
         self._sight_owner = self._owner[n * r :]
         self._target = np.concatenate([self._pair_j, n + self._box_b])  # into [agents..., boxes...]
-        self._next_edge = (np.arange(4 * b) // 4) * 4 + (np.arange(4 * b) + 1) % 4
         self._radii_cache = None
         self._n_pairs = len(pairs)
         rows = n * r + len(pairs) + n * b
@@ -115,7 +114,6 @@ class Senses:
         edge_box = np.repeat(np.arange(b), 4)
         self._may_block = np.ones((4 * b, rows), dtype=bool)
         self._may_block[:, n * r + len(pairs) :] = edge_box[:, None] != self._box_b[None, :]
-        self._skip_own = self._ray_owner[None, :] == np.arange(n)[:, None]  # (n, n*r)
         self._cos_half = math.cos(self.half_angle)
         self._fan_offsets = np.ascontiguousarray(self._ray_offsets[:r])  # one agent's ray offsets
         self._use_compiled = kernels.sense is not None

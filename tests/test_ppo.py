@@ -90,3 +90,4 @@ def test_ppo_beats_random_play_on_a_tiny_budget():
     trained = np.mean([r["deliveries"] for r in run_episodes(policy, eval_fn, 5, seed=100)])
     random = np.mean([r["deliveries"] for r in run_episodes(RandomPolicy(eval_fn(), seed=0), eval_fn, 5, seed=100)])
     assert random < 0.5 and trained >= 1.0  # (measured: 0.2 and 1.2)
+

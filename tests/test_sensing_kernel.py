@@ -254,3 +254,55 @@ def random_scene_with(rng: np.random.Generator, senses: Senses):
         rng.uniform(0.0, 10.0, (n, 2)), rng.uniform(0.2, 0.6, n), rng.uniform(0.0, 2.0 * math.pi, n),
         rng.uniform(0.0, 10.0, (b, 2)), rng.uniform(-math.pi, math.pi, b), rng.uniform(0.2, 1.0, (b, 2)),
     )  # fmt: skip
+
+
+def test_each_path_runs_where_it_says(monkeypatch):
+    """``use_compiled=False`` runs the twin and never the kernel; on, the kernel; the ray fan falls back to
+    numpy where the kernels are not available, with the kernel's numbers (1e-12)."""
+    from marl import floorplan
+    from marl.arena import AgentSpec, Arena
+    from marl.sensing import RayFan
+
+    senses, scene = random_scene(np.random.default_rng(4))
+    expected = senses.sense_numpy(*scene)
+    calls = []
+    real = kernels.sense
+    monkeypatch.setattr(kernels, "sense", lambda *args: calls.append(1) or real(*args))
+    senses.use_compiled = False
+    for got, want in zip(senses.sense(*scene), expected):
+        np.testing.assert_array_equal(got, want)
+    assert calls == []
+    senses.use_compiled = True
+    senses.sense(*scene)
+    assert calls == [1]
+
+    arena = Arena(floorplan.parse(["#####", ".#...", "....."]), dt=0.03)
+    for cell in ((1, 0), (2, 3), (1, 4)):
+        arena.add_agent(floorplan.cell_centre(cell), AgentSpec())
+    fan = RayFan(n_agents=3, n_rays=6, max_range=4.0)
+    compiled = fan.cast(arena, arena.positions(), arena.radii)
+    monkeypatch.setattr(kernels, "available", lambda: False)
+    monkeypatch.setattr(kernels, "cast_rays", None)  # the fallback must not touch the kernel
+    fallback = fan.cast(arena, arena.positions(), arena.radii)
+    assert fan.directions.shape == (18, 2)  # one (dx, dy) row a ray of each agent
+    for a, b in zip(fallback, compiled):
+        assert a.shape == (3, 6)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    assert (fallback[0] < 4.0).any() and (fallback[1] < 4.0).any()  # walls and agents were hit
+
+
+def test_rays_point_where_the_heading_and_the_fan_say():
+    """Ray k of an agent turns k / n_rays of a circle from its heading, towards north (y grows south): in a
+    corridor the four rays of an agent heading east, then of one heading north, have known lengths. Both
+    paths share the fan's offsets, so only numbers from outside can pin them."""
+    from marl import floorplan
+    from marl.arena import Arena
+
+    static = Arena(floorplan.parse(["#####", ".....", "#####"]), dt=0.03).static_boxes
+    senses = Senses(1, 0, 4, 10.0, math.pi, math.inf)
+    empty = (np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)))
+    for heading, want in ((0.0, [4.5, 0.5, 0.5, 0.5]), (math.pi / 2, [0.5, 0.5, 0.5, 4.5])):  # east, north, west, south
+        for compiled in (True, False):
+            senses.use_compiled = compiled
+            rays, _, _ = senses.sense(static, np.array([[0.5, 1.5]]), np.array([0.3]), np.array([heading]), *empty)
+            np.testing.assert_allclose(rays[0], want, rtol=0, atol=1e-9)

@@ -77,8 +77,18 @@ TARGETS = {
         "tests/test_chipmunk_helper.py", "tests/test_vector_env.py",
     ]),
     "batch_physics": ("marl/batch_physics.py", [
-        "tests/test_chipmunk_helper.py", "tests/test_trajectory_digests.py", "tests/test_env_contract.py", "tests/test_vector_env.py",
+        "tests/test_batch_physics.py", "tests/test_chipmunk_helper.py", "tests/test_trajectory_digests.py", "tests/test_env_contract.py", "tests/test_vector_env.py",
     ]),
+    # The core's ray casts and lines of sight (the numpy reference the compiled kernels are checked against).
+    "sensing": ("marl/sensing.py", [
+        "tests/test_sensing_kernel.py", "tests/test_arena.py", "tests/test_grid_kernels.py",
+    ]),
+    "geometry": ("marl/geometry.py", [
+        "tests/test_hide_and_seek_geometry.py", "tests/test_arena.py", "tests/test_sensing_kernel.py",
+        "tests/test_grid_kernels.py",
+    ]),
+    "ppo": ("policies/ppo.py", ["tests/test_ppo.py", "tests/test_ppo_mismatch.py", "tests/test_lean_policy.py"]),
+    "sb3_adapter": ("policies/sb3_vec_env.py", ["tests/test_sb3_vec_env.py", "tests/test_opponent_pool.py"]),
     "hide_and_seek": ("envs/hide_and_seek/hide_and_seek.py", [
         "tests/test_env_contract.py", "tests/test_hide_and_seek_errors.py", "tests/test_hide_and_seek_observations.py",
         "tests/test_hide_and_seek_invariants.py", "tests/test_hide_and_seek_physics.py", "tests/test_hide_and_seek_vision.py",
