@@ -74,7 +74,7 @@ TARGETS = {
     "fleet": ("envs/warehouse/fleet.py", [
         "tests/test_env_contract.py", "tests/test_warehouse_dynamics.py", "tests/test_warehouse_kernels.py",
         "tests/test_warehouse_batch.py", "tests/test_warehouse_invariants.py", "tests/test_trajectory_digests.py",
-        "tests/test_chipmunk_helper.py", "tests/test_vector_env.py",
+        "tests/test_chipmunk_helper.py", "tests/test_vector_env.py", "tests/test_fleet_paths.py",
     ]),
     "batch_physics": ("marl/batch_physics.py", [
         "tests/test_batch_physics.py", "tests/test_chipmunk_helper.py", "tests/test_trajectory_digests.py", "tests/test_env_contract.py", "tests/test_vector_env.py",
