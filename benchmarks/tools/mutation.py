@@ -84,7 +84,7 @@ TARGETS = {
         "tests/test_sensing_kernel.py", "tests/test_arena.py", "tests/test_grid_kernels.py",
     ]),
     "geometry": ("marl/geometry.py", [
-        "tests/test_hide_and_seek_geometry.py", "tests/test_arena.py", "tests/test_sensing_kernel.py",
+        "tests/test_geometry.py", "tests/test_hide_and_seek_geometry.py", "tests/test_arena.py", "tests/test_sensing_kernel.py",
         "tests/test_grid_kernels.py",
     ]),
     "ppo": ("policies/ppo.py", ["tests/test_ppo.py", "tests/test_ppo_mismatch.py", "tests/test_lean_policy.py"]),
