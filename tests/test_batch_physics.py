@@ -27,7 +27,7 @@ def make_arena(k: int) -> Arena:
     return arena
 
 
-def play(compiled: bool, velocity: bool, ready_seen: list | None = None) -> list[np.ndarray]:
+def play(compiled: bool, velocity: bool, ready_seen: list | None = None, K: int = K) -> list[np.ndarray]:
     """12 steps of K arenas through one BatchPhysics; the agents' positions and velocities after each."""
     physics = BatchPhysics(K, N, compiled=compiled)
     arenas = [make_arena(k) for k in range(K)]
@@ -36,12 +36,12 @@ def play(compiled: bool, velocity: bool, ready_seen: list | None = None) -> list
     rng = np.random.default_rng(5)
     trace = []
     for step in range(12):
-        if step == 4:  # arena 1 is built anew (a reset): its first step goes through the Arena API
+        if step == 4 and K > 1:  # arena 1 is built anew (a reset): its first step goes through the Arena API
             arenas[1] = make_arena(1)
             physics.bind(1, arenas[1])
-        if step == 6:
+        if step == 6 and K > 2:
             arenas[2].pin_agents([0])  # the position drive cannot take a pinned arena to C
-        if step == 9:
+        if step == 9 and K > 2:
             arenas[2].unpin_agents()
         if velocity and step == 7:
             arenas[0].drive_with_velocity(np.zeros((N, 2)), catch_up=False)  # catch-up off: not ready
@@ -73,3 +73,24 @@ def test_a_batch_of_ready_and_unready_arenas_plays_each_arena_as_the_arena_api_d
     for step, (a, b) in enumerate(zip(fast, reference)):
         np.testing.assert_array_equal(a, b, err_msg=f"step {step}")
     assert np.ptp(reference[-1][:, :2], axis=0).min() > 0.1  # the agents did move apart
+
+
+@pytest.mark.parametrize("velocity", [False, True], ids=["position drive", "velocity drive"])
+def test_a_batch_of_one_arena_plays_it_as_the_arena_api_does(velocity):
+    for step, (a, b) in enumerate(zip(play(True, velocity, K=1), play(False, velocity, K=1))):
+        np.testing.assert_array_equal(a, b, err_msg=f"step {step}")
+
+
+def test_the_compiled_path_is_taken_only_where_the_helper_is_and_it_is_asked_for(monkeypatch):
+    assert BatchPhysics(1, 1).compiled and BatchPhysics(1, 1, compiled=True).compiled
+    assert not BatchPhysics(1, 1, compiled=False).compiled
+    monkeypatch.setattr(chipmunk_helper, "available", lambda: False)
+    assert not BatchPhysics(1, 1).compiled and not BatchPhysics(1, 1, compiled=True).compiled
+
+
+def test_bind_refuses_an_arena_of_another_size_naming_both_counts():
+    physics = BatchPhysics(2, N + 1)
+    with pytest.raises(ValueError, match=rf"^arena: must have {N + 1} agents, got {N}$"):
+        physics.bind(0, make_arena(0))
+    with pytest.raises(ValueError, match=r"^arena: must have 1 boxes, got 0$"):
+        BatchPhysics(1, N, n_boxes=1).bind(0, make_arena(0))
