@@ -87,7 +87,8 @@ TARGETS = {
         "tests/test_geometry.py", "tests/test_hide_and_seek_geometry.py", "tests/test_arena.py", "tests/test_sensing_kernel.py",
         "tests/test_grid_kernels.py",
     ]),
-    "ppo": ("policies/ppo.py", ["tests/test_ppo.py", "tests/test_ppo_mismatch.py", "tests/test_lean_policy.py"]),
+    "ppo": ("policies/ppo.py", ["tests/test_ppo.py", "tests/test_ppo_mismatch.py", "tests/test_ppo_config.py",
+                                 "tests/test_lean_policy.py"]),
     "sb3_adapter": ("policies/sb3_vec_env.py", ["tests/test_sb3_vec_env.py", "tests/test_sb3_vec_env_plumbing.py",
                                             "tests/test_opponent_pool.py"]),
     "hide_and_seek": ("envs/hide_and_seek/hide_and_seek.py", [
