@@ -61,3 +61,13 @@ def test_ray_segment_distances_with_no_segments_or_some():
     far = ray_segment_distances(origins, east, np.array([[3.0, -1.0], [2.0, 0.5]]), np.array([[3.0, 0.5], [2.0, 2.0]]),
                                 np.array([10.0, 1.5]))
     assert far.tolist() == pytest.approx([3.0, 1.5])  # ray 1 hits x = 2 at 2.0, capped at its own range 1.5
+
+
+def test_short_sight_lines_and_exact_edges():
+    """Under a metre the sight line still runs from origin to target, at unit speed: a thin box 0.7 along a
+    0.8 m line to the south blocks it (a line taken east, or measured in units of the line's own length,
+    would pass); a target straight ahead lies in a cone of half angle 0 (the edge belongs to the cone)."""
+    box = np.array([[0.5, 5.7, 1.5, 5.75]])
+    assert line_of_sight(np.array([[1.0, 5.0]]), np.array([[1.0, 5.8]]), box).tolist() == [False]
+    assert line_of_sight(np.array([[1.0, 5.0]]), np.array([[1.0, 5.6]]), box).tolist() == [True]
+    assert in_cone(np.array([[0.0, 0.0]]), np.zeros(1), np.array([[2.0, 0.0]]), 0.0).tolist() == [True]
