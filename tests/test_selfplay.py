@@ -340,7 +340,7 @@ def test_team_networks_send_each_teams_gradient_to_its_own_layers_only(tmp_path)
     assert {a: x.tolist() for a, x in reloaded.items()} == {a: x.tolist() for a, x in original.items()}
 
 
-@pytest.mark.parametrize("name", ["emergence", "emergence_resumed"])
+@pytest.mark.parametrize("name", ["emergence", "emergence_resumed", "emergence_v2"])
 def test_the_committed_emergence_runs_are_ones_marl_eval_reads(capsys, name):
     """Their policies' critics read state() as well: each fits the bare env (the actor's view) and
     marl eval plays every match-up with it; a run.json naming another env is refused."""
