@@ -29,8 +29,8 @@ def marl(*args, capsys):
         (["train", "hide_and_seek", "--robots", "3", "--slip", "0.3"], "marl train: error: --robots: an option of warehouse, not of hide_and_seek"),
         (["train", "hide_and_seek", "--shaping", "0.1"], "marl train: error: --shaping: an option of warehouse, not of hide_and_seek"),
         (["render", "hide_and_seek", "--slip", "0.3"], "marl render: error: --slip: an option of warehouse, not of hide_and_seek"),
-        (["train", "warehouse", "--hiders", "2"], "marl train: error: --hiders: an option of hide_and_seek and hide_and_seek_v0, not of warehouse"),
-        (["train", "hide_and_seek_v0", "--random-doors"], "marl train: error: --random-doors: an option of hide_and_seek, not of hide_and_seek_v0"),
+        (["train", "warehouse", "--hiders", "2"], "marl train: error: --hiders: an option of hide_and_seek, hide_and_seek_v0 and hide_and_seek_v2, not of warehouse"),
+        (["train", "hide_and_seek_v0", "--random-doors"], "marl train: error: --random-doors: an option of hide_and_seek and hide_and_seek_v2, not of hide_and_seek_v0"),
     ],
 )
 def test_errors_name_the_flag_in_one_wording(tmp_path, capsys, args, message):

@@ -93,7 +93,9 @@ def refuse_other_envs_options(entry, entries, args: argparse.Namespace) -> None:
             if option.flag not in mine and getattr(args, option.dest, None) is not None:
                 owners.setdefault(option.flag, []).append(other.name)
     for flag, names in owners.items():
-        raise ValueError(f"{flag}: an option of {' and '.join(sorted(set(names)))}, not of {entry.name}")
+        owners = sorted(set(names))
+        listed = owners[0] if len(owners) == 1 else f"{', '.join(owners[:-1])} and {owners[-1]}"
+        raise ValueError(f"{flag}: an option of {listed}, not of {entry.name}")
 
 
 def env_kwargs(entry, args: argparse.Namespace, train: bool = False) -> dict:
