@@ -77,7 +77,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                 self.seekers = seeker_pool(self.training_env) if config.seeker_pool_arenas else None
                 if config.seeker_pool_arenas and self.seekers is None:
                     raise ValueError("seeker_pool_share: the training env has no SeekerPool (build it with selfplay_model)")
-                self._rung_set = [self._rung()] * n_arenas
+                self._rung_set = self._rung()  # the ladder's rung when the knobs were set last
                 # The first episodes began before any knob was set (the envs' own defaults): no rung's.
                 self._rung_in_play = [-1] * n_arenas
 
@@ -117,7 +117,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                 self.next_snapshot += config.pool_snapshot_every
             for pool in pools:
                 pool.draw()
-            self._rung_set = [self._rung() if on else -1 for on in self._set_on]
+            self._rung_set = self._rung()
             for env, on in zip(vec_envs, self._set_on):
                 for name, value in (self._knobs if on else end).items():
                     setattr(env, name, value)
@@ -145,7 +145,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                 rung = self._rung_in_play[start] if start < n_arenas else self._rung()
                 if start < n_arenas:
                     self._in_play[start] = self._set_on[start]  # the arena's next episode began with the knobs set last
-                    self._rung_in_play[start] = self._rung_set[start]
+                    self._rung_in_play[start] = self._rung_set if self._set_on[start] else -1
                 record = {"agent_steps": int(self.num_timesteps), "curriculum_clock": int(self.clock),
                           "curriculum_arena": on, **(self._knobs if on else end), **info.get("knobs", {})}  # fmt: skip
                 if self.pool is not None:
