@@ -198,19 +198,25 @@ def write_scripted(root: Path, env_fn, episodes: int) -> dict:
 # --- the command ---------------------------------------------------------------------------------
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=70_000_000, help="agent-steps budget (the schedules' length)")
+def run_arguments(parser, name: str, steps: int, target_checkpoints: int, target_episodes: int, scripted_episodes: int) -> None:
+    """The training and run-folder arguments :func:`write` reads, for a design whose folders are named ``name``
+    (``runs/<name>``, ``benchmarks/results/<name>``); the second design's script shares them."""
+    parser.add_argument("--steps", type=int, default=steps, help="agent-steps budget (the schedules' length)")
     parser.add_argument("--minutes", type=float, default=100.0, help="wall-clock cap on training")
     parser.add_argument("--chunk", type=int, default=1_000_000, help="agent-steps between checkpoints")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--work", default=str(ROOT / "runs" / "emergence"), help="training folder (checkpoints, TensorBoard)")
-    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "emergence"), help="the run folder to write")
+    parser.add_argument("--work", default=str(ROOT / "runs" / name), help="training folder (checkpoints, TensorBoard)")
+    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / name), help="the run folder to write")
     parser.add_argument("--eval-episodes", type=int, default=100, help="stochastic episodes per evaluation match-up")
-    parser.add_argument("--target-checkpoints", type=int, default=10, help="checkpoints, evenly spread, evaluated in the targets' match-ups")
-    parser.add_argument("--target-episodes", type=int, default=50, help="stochastic episodes per target match-up and checkpoint")
-    parser.add_argument("--scripted-episodes", type=int, default=100, help="episodes per cell of the scripted players' table")
+    parser.add_argument("--target-checkpoints", type=int, default=target_checkpoints, help="checkpoints, evenly spread, evaluated in the targets' match-ups")
+    parser.add_argument("--target-episodes", type=int, default=target_episodes, help="stochastic episodes per target match-up and checkpoint")
+    parser.add_argument("--scripted-episodes", type=int, default=scripted_episodes, help="episodes per cell of the scripted players' table")
     parser.add_argument("--report-only", action="store_true", help="skip training; write the run folder from --work")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    run_arguments(parser, "emergence", steps=70_000_000, target_checkpoints=10, target_episodes=50, scripted_episodes=100)
     parser.add_argument("--team-networks", action=argparse.BooleanOptionalAction, default=SelfPlayConfig.team_networks,
                         help="one set of hidden layers per team, or one shared set (SelfPlayConfig.team_networks, policies.hide_and_seek.team_networks)")
     parser.add_argument("--door-shaping", type=float, default=None,
