@@ -92,7 +92,7 @@ def write(args, config, env_fn, env_kwargs: dict, env_name: str = "hide_and_seek
                               "selfplay_history": progress.get("configs", []),
                               "created": datetime.now(timezone.utc).isoformat(),
                               "note": "trained by benchmarks/experiments/emergence.py (policies.hide_and_seek.selfplay); marl eval reads it"})  # fmt: skip
-    plot_curves(out.root / "curves.png", records, marks, window)
+    plot_curves(out.root / "curves.png", records, marks, window, env_fn().metadata["name"])
 
     def checkpoint_at(step: int) -> Path:
         return min(chunks, key=lambda p: abs(chunk_agent_steps(p) - step))

@@ -215,7 +215,7 @@ def binned(records: list[dict], size: int) -> list[dict]:
     return out
 
 
-def plot_curves(path: Path, records: list[dict], marks: dict[str, int], window: int) -> Path:
+def plot_curves(path: Path, records: list[dict], marks: dict[str, int], window: int, env_name: str = "hide_and_seek_v1") -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -239,7 +239,7 @@ def plot_curves(path: Path, records: list[dict], marks: dict[str, int], window: 
         axes[0].annotate(f"end of {name}", (step, 1.0), xycoords=("data", "axes fraction"), fontsize=7, rotation=90, va="top", ha="right")
     axes[0].legend(loc="lower right", fontsize=7)
     axes[-1].set_xlabel("agent-steps")
-    axes[0].set_title("PPO self-play on hide_and_seek_v1 (quadrant, 2 v 2, 2 planks)")
+    axes[0].set_title(f"PPO self-play on {env_name} (quadrant, 2 v 2, 2 planks)")
     fig.tight_layout()
     try:
         return write_atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
