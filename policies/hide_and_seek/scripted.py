@@ -191,11 +191,11 @@ class RaidingAroundBoxes(RaidingSeekers):
         positions, paths = self.env.agent_positions, self._paths
         distances, predecessors = paths.search(self._free, positions[i])
         touch = 2.0 * self.env.config.agent_radius
+        hiders = self.hiders()
         best = None
-        for h in self.hiders():
-            cell, gap = paths.nearest_reachable(distances, positions[h])
+        for h, cell, gap in zip(hiders, *paths.nearest_reachable_to(distances, positions[hiders])):
             if gap <= touch and (best is None or distances[cell] < distances[best[0]]):
-                best = (cell, h)
+                best = (int(cell), h)
         if best is None:
             return super()._action(agent, i)
         cell, h = best
