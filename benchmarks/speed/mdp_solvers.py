@@ -29,11 +29,13 @@ iteration to a proved 1e-10 (the row says which). Prints a Markdown table and wr
 
     python benchmarks/speed/mdp_solvers.py                     # everything (about half an hour on 2 cores)
     python benchmarks/speed/mdp_solvers.py --cases maze --sizes 10000
+    python benchmarks/speed/mdp_solvers.py --cases chain --update   # re-measure the chains, keep the other rows
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import sys
@@ -182,6 +184,16 @@ def run_case(kind: str, n: int, gamma: float, tol: float, seed: int, with_toolbo
             "seed": seed, "build_cpu_seconds": build_s, "reference": reference_name, "results": rows}
 
 
+def case_key(case: dict) -> tuple:
+    """What identifies a case across runs: its kind, its number of states and its discount."""
+    return case["kind"], case["n_states"], case["gamma"]
+
+
+def case_order(case: dict) -> tuple:
+    """The table's order: mazes, chains, random MDPs; smaller first; then the discount."""
+    return ["maze", "chain", "random"].index(case["kind"]), case["n_states"], case["gamma"]
+
+
 def fmt(x, spec):
     return "n/a" if x is None else format(x, spec)
 
@@ -210,7 +222,14 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-toolbox", action="store_true", help="skip pymdptoolbox even if installed")
     parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--update", action="store_true",
+                        help="keep the cases of --out that this run does not measure (same kind, |S| and gamma are "
+                             "replaced) and add this run to its list of runs")
     args = parser.parse_args(argv)
+    kept, runs = [], []
+    if args.update and args.out.exists():
+        previous = json.loads(args.out.read_text())
+        kept, runs = previous["cases"], previous.get("runs", [])
     with_toolbox = not args.no_toolbox and mdptoolbox_available()
     if not with_toolbox:
         print("pymdptoolbox: not installed (pip install -e .[mdptoolbox]) or skipped", file=sys.stderr)
@@ -218,10 +237,14 @@ def main(argv=None) -> int:
             "maze": ([10_000, 100_000, 1_000_000], [0.99, 0.999]),
             "chain": ([10_000], [0.99, 0.999])}
     grid = [(kind, n, g) for kind in args.cases for n in (args.sizes or plan[kind][0]) for g in plan[kind][1]]
-    cases = []
+    cases, started = [], time.strftime("%Y-%m-%d %H:%M:%S")
     for kind, n, g in tqdm(grid, desc="MDP solver cases", unit="case"):
         cases.append(run_case(kind, n, g, args.tol, args.seed, with_toolbox))
-        table = markdown_table(cases)
+        measured = {case_key(c) for c in cases}
+        everything = sorted([c for c in kept if case_key(c) not in measured] + cases, key=case_order)
+        table = markdown_table(everything)
+        this_run = {"date": started, "complete": len(cases) == len(grid), "kinds": args.cases, "sizes": args.sizes,
+                    "load_average": os.getloadavg()}
         report = {  # written after every case, so an interrupted run keeps what it measured
             "benchmark": "mdp_solvers",
             "date": time.strftime("%Y-%m-%d %H:%M:%S"),
@@ -229,8 +252,9 @@ def main(argv=None) -> int:
                         "numpy": np.__version__, "scipy": scipy.__version__, "load_average": os.getloadavg()},
             "pymdptoolbox": with_toolbox,
             "complete": len(cases) == len(grid),
-            "cases": cases,
+            "cases": everything,
             "table": table,
+            "runs": [r for r in runs if r["date"] != started] + [this_run],
         }
         write_json(args.out, report)
     print(table)

@@ -107,6 +107,18 @@ TARGETS = {
         "tests/test_hide_and_seek_arenas.py", "tests/test_hide_and_seek_lock_rule.py", "tests/test_hide_and_seek_physics.py",
         "tests/test_hide_and_seek_weld.py", "tests/test_vector_env.py", "tests/test_trajectory_digests.py",
     ]),
+    # The warehouse's finite MDP (the single robot's states, the slip, the shaping potential). The simulator
+    # check (17 s of sampling in its fixture) is left out: a mutant would pay it every time.
+    "warehouse_mdp": ("envs/warehouse/mdp.py", [
+        "tests/test_warehouse_mdp.py", "tests/test_mdp_average_warehouse.py", "tests/test_warehouse_batch.py",
+        "--deselect", "tests/test_warehouse_mdp.py::test_simulator_transitions_match_the_mdp",
+        "--deselect", "tests/test_mdp_average_warehouse.py::test_simulated_delivery_rate_matches_the_gain",
+    ]),
+    # What each hide-and-seek agent sees (the numpy reference of the compiled observation kernel).
+    "hide_and_seek_observations": ("envs/hide_and_seek/observations.py", [
+        "tests/test_hide_and_seek_observations.py", "tests/test_hide_and_seek_vision.py", "tests/test_env_contract.py",
+        "tests/test_trajectory_digests.py", "tests/test_hide_and_seek_v1.py",
+    ]),
     "vector": ("envs/vector.py", [
         "tests/test_vector_env.py", "tests/test_env_contract.py", "tests/test_sb3_vec_env.py",
     ]),

@@ -1,7 +1,7 @@
 """A random soak of both envs with invariants checked after every step (a benchmark: not run by CI).
 
 Seeded random actions, ``--steps`` agent-steps in all (default 1,000,000: half on the
-warehouse, a quarter on each hide-and-seek version), over a rotation of configurations
+warehouse, a sixth on each hide-and-seek version), over a rotation of configurations
 (layouts, fleet and team sizes, discrete and continuous warehouse actions, v1's random
 doors and door curriculum). After every step:
 
@@ -37,7 +37,7 @@ from tqdm import tqdm
 ROOT = Path(__file__).resolve().parents[2]  # the repository (this file: benchmarks/<group>/<name>.py)
 sys.path.insert(0, str(ROOT))
 
-from envs import hide_and_seek_v0, hide_and_seek_v1, warehouse_v0  # noqa: E402
+from envs import hide_and_seek_v0, hide_and_seek_v1, hide_and_seek_v2, warehouse_v0  # noqa: E402
 from marl.files import write_json  # noqa: E402
 
 WAREHOUSE_CONFIGS = [
@@ -59,6 +59,12 @@ HIDE_AND_SEEK_CONFIGS = {
         {"layout": "quadrant", "n_hiders": 2, "n_seekers": 3, "n_boxes": 4, "prep_fraction": 0.2, "max_cycles": 47, "hider_spawn": "room"},
         {"layout": "quadrant", "random_doors": True, "box_at_door_probability": 0.5},
         {"layout": "rooms", "n_hiders": 3, "n_seekers": 2, "n_boxes": 3},
+    ],
+    hide_and_seek_v2: [  # the ladder's rungs: a plank started at the door, a hider behind it
+        {"layout": "quadrant"},
+        {"layout": "quadrant", "box_at_door_probability": 1.0, "box_door_distance": 0.6, "hider_behind_box_probability": 1.0,
+         "hider_room_probability": 1.0},
+        {"layout": "quadrant", "n_hiders": 2, "n_seekers": 3, "n_boxes": 4, "random_doors": True},
     ],
 }
 
@@ -186,15 +192,16 @@ def soak_hide_and_seek(version, budget: int, seed: int, out: Violations, bar) ->
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=1_000_000, help="agent-steps in all: half warehouse, a quarter per hide-and-seek version")
+    parser.add_argument("--steps", type=int, default=1_000_000, help="agent-steps in all: half warehouse, a sixth per hide-and-seek version")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "soak.json"))
     args = parser.parse_args()
     rows = {}
     soaks = (
         ("warehouse_v0", soak_warehouse, args.steps // 2),
-        ("hide_and_seek_v0", partial(soak_hide_and_seek, hide_and_seek_v0), args.steps // 4),
-        ("hide_and_seek_v1", partial(soak_hide_and_seek, hide_and_seek_v1), args.steps - args.steps // 2 - args.steps // 4),
+        ("hide_and_seek_v0", partial(soak_hide_and_seek, hide_and_seek_v0), args.steps // 6),
+        ("hide_and_seek_v1", partial(soak_hide_and_seek, hide_and_seek_v1), args.steps // 6),
+        ("hide_and_seek_v2", partial(soak_hide_and_seek, hide_and_seek_v2), args.steps - args.steps // 2 - 2 * (args.steps // 6)),
     )
     for env_name, soak, budget in soaks:
         out = Violations()
