@@ -2,6 +2,7 @@
 success against every group of seekers, never on time; and the seekers' opponent pool it reads."""
 
 import json
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -71,6 +72,29 @@ def test_the_last_rung_is_held_but_not_left_and_the_state_survives_json():
     ladder.observe(2, LEARNER_SEEKERS, 0.4, 99, 9.0)
     again = Ladder.from_state(json.loads(json.dumps(ladder.state())))
     assert again.state() == ladder.state() and again.rung == RUNGS[2] and list(again.windows[LEARNER_SEEKERS]) == [1.0, 0.4]
+
+
+def test_a_fort_gated_rung_is_held_only_with_forts_and_the_gate_survives_json_and_the_config():
+    """Hidden in every episode does not hold a rung gated on forts until forts stand in at least
+    its gate's share of its last episodes (every group together); the forts' window, the gate and
+    the held rung's fort rate go through the ladder's state and the recipe's config."""
+    rungs = (Rung("plank", (("box_at_door_probability", 1.0),), fort_gate=0.5), Rung("game"))
+    ladder = Ladder(rungs, advance=0.7, retreat=0.3, episodes=4)
+    for _ in range(8):
+        assert ladder.observe(0, LEARNER_SEEKERS, 1.0, 1, 1.0, fort=0.0) is None
+    assert ladder.fort_rate() == 0.0 and ladder.position == 0
+    assert ladder.observe(0, "past", 1.0, 2, 2.0, fort=1.0) is None  # the past seekers' window: 1 of 4
+    again = Ladder.from_state(json.loads(json.dumps(ladder.state())))
+    assert again.state() == ladder.state() and again.rung.fort_gate == 0.5 and list(again.forts) == [0.0, 0.0, 0.0, 1.0]
+    assert [again.observe(0, "past", 1.0, 3 + i, 3.0, fort=1.0) for i in range(2)] == [None, None]  # past: 3 of 4
+    assert again.observe(0, LEARNER_SEEKERS, 1.0, 5, 5.0, fort=0.0) is None  # forts 0.75, past's window not full
+    assert again.observe(0, "past", 1.0, 6, 6.0, fort=0.0) == "advance"  # every window full; forts 0.5 >= 0.5
+    assert again.held["plank"]["fort"] == 0.5 and again.events[-1]["fort"] == 0.5 and len(again.forts) == 0
+    config = SelfPlayConfig(ladder=tuple(r.to_json() for r in rungs))
+    assert Rung.from_json(SelfPlayConfig.from_dict(json.loads(json.dumps(asdict(config)))).ladder[0]) == rungs[0]
+    assert all(r.fort_gate == 0.5 for r in DEFAULT_RUNGS[:-1]) and DEFAULT_RUNGS[-1].fort_gate == 0.0
+    with pytest.raises(ValueError, match="fort_gate"):
+        Rung("bad", fort_gate=1.5)
 
 
 def test_rungs_set_every_knob_and_bad_rungs_are_refused_by_name():

@@ -10,7 +10,9 @@ moves them only on their success, never on time:
   ``episodes`` episodes played on it, is at least ``advance`` against every group of seekers
   they have met (the learner's own seekers, the opponent pool's past seekers, and each scripted
   team apart: holding against one opponent's weakness is not holding, and a weak group must not
-  hide a strong one's verdict in a mean);
+  hide a strong one's verdict in a mean), and, on a rung with a ``fort_gate``, their fort rate
+  over its last ``episodes`` episodes (every group together) is at least that gate: a plank
+  locked where it lay can block a lane and hide the hiders without being a fort;
 - it **retreats** one rung when that average falls below ``retreat`` against any group (the
   hiders lost what the rung asks, e.g. after the seekers learnt to break it);
 - an episode counts for the rung it was played on, so episodes begun before a move are left out.
@@ -37,12 +39,15 @@ LEARNER_SEEKERS, POOL_SEEKERS = "learner", "pool"
 
 @dataclass(frozen=True)
 class Rung:
-    """One start of the game: ``knobs`` (name, value) pairs; every curriculum knob not named is 0."""
+    """One start of the game: ``knobs`` (name, value) pairs; every curriculum knob not named is 0.
+    ``fort_gate``: the fort rate the hiders must also reach to hold it (0: none)."""
 
     name: str
     knobs: tuple[tuple[str, float], ...] = ()
+    fort_gate: float = 0.0
 
     def __post_init__(self) -> None:
+        check_number(f"ladder rung {self.name!r} fort_gate", self.fort_gate, 0.0, 1.0)
         for knob, value in self.knobs:
             if knob not in KNOB_RANGES:
                 raise ValueError(f"ladder rung {self.name!r}: unknown knob {knob!r}; allowed: {sorted(KNOB_RANGES)}")
@@ -54,11 +59,12 @@ class Rung:
 
     @classmethod
     def from_json(cls, entry) -> "Rung":
-        name, knobs = entry
-        return cls(str(name), tuple((str(k), float(v)) for k, v in knobs))
+        """From ``[name, knobs]`` or ``[name, knobs, fort_gate]``."""
+        name, knobs, *gate = entry
+        return cls(str(name), tuple((str(k), float(v)) for k, v in knobs), *(float(g) for g in gate))
 
     def to_json(self) -> list:
-        return [self.name, [list(pair) for pair in self.knobs]]
+        return [self.name, [list(pair) for pair in self.knobs]] + ([self.fort_gate] if self.fort_gate else [])
 
 
 def _start(behind: float, distance: float, min_distance: float = 0.12, room: float = 1.0, bonus: float = 10.0, shaping: float = 5.0) -> tuple:
@@ -68,18 +74,26 @@ def _start(behind: float, distance: float, min_distance: float = 0.12, room: flo
 
 
 #: The default ladder (hide_and_seek_v2, the quadrant): a plank one push from the door with a hider
-#: behind it -> beside the door -> further into the room -> anywhere in the room -> the default
+#: behind it -> beside the door -> 1 m and 1.5 m from it -> anywhere in the room -> the default
 #: game. The rungs before the last pay a fort bonus of 10 (a fifth of the 48 play steps' hidden
 #: reward) at the end of preparation and a door shaping of 5 per metre the planks come closer to
 #: covering the door (potential-based: pushing before locking pays; without it the first runs
 #: learnt to lock a plank where it lay, a lock that then held it 0.5-1 m short of the door);
 #: the default game pays neither. ``box_door_min_distance`` 0.12 m: a plank never starts a lock
 #: away from a fort (a plank started across the door taught exactly that lock-at-once habit).
+#: Every rung before the default game is held only with forts in half its episodes
+#: (``FORT_GATE``): random hiders hold the first rungs against both raiders without one (a plank
+#: locked where it lies, within 0.6 m of the door, leaves no lane; 0.85 and 0.79 hidden, forts
+#: 0.10 and 0.03, against the raiders round boxes), so a gate on hiding alone passed them in
+#: 0.3M agent-steps and the run stalled at 1.5 m with no fort (the second design's run 4). The
+#: 1 m rung halves the step from 0.6 m to 1.5 m (random hiders: 0.57 hidden at 1 m, 0.43 at 1.5 m).
+FORT_GATE = 0.5
 DEFAULT_RUNGS = (
-    Rung("at the door", _start(behind=1.0, distance=0.3)),
-    Rung("beside the door", _start(behind=1.0, distance=0.6)),
-    Rung("near the door", _start(behind=0.5, distance=1.5)),
-    Rung("in the room", (("hider_room_probability", 1.0), ("fort_bonus", 10.0), ("door_shaping", 5.0))),
+    Rung("at the door", _start(behind=1.0, distance=0.3), FORT_GATE),
+    Rung("beside the door", _start(behind=1.0, distance=0.6), FORT_GATE),
+    Rung("a metre from the door", _start(behind=0.75, distance=1.0), FORT_GATE),
+    Rung("near the door", _start(behind=0.5, distance=1.5), FORT_GATE),
+    Rung("in the room", (("hider_room_probability", 1.0), ("fort_bonus", 10.0), ("door_shaping", 5.0)), FORT_GATE),
     Rung("default game", ()),
 )
 
@@ -101,6 +115,7 @@ class Ladder:
         self.groups = None if groups is None else tuple(groups)
         self.position = int(position)
         self.windows = {group: deque(maxlen=self.episodes) for group in (self.groups or ())}
+        self.forts: deque = deque(maxlen=self.episodes)  # the rung's last episodes' forts, every group
         #: Per rung name, the first time it was held: agent-steps, CPU seconds, the means.
         self.held: dict[str, dict] = {}
         #: Every move: agent-steps, CPU seconds, from, to, why, the means.
@@ -118,28 +133,36 @@ class Ladder:
         """Per group, the mean hidden fraction of its window (None until the window is full)."""
         return {g: (float(np.mean(w)) if len(w) == self.episodes else None) for g, w in self.windows.items()}
 
-    def observe(self, rung: int, group: str, hidden: float, agent_steps: int, cpu_seconds: float) -> str | None:
-        """Count an episode played on rung ``rung`` against seekers of ``group`` (its hidden fraction);
-        returns ``"advance"`` / ``"retreat"`` when it moved the ladder, else None."""
+    def fort_rate(self) -> float | None:
+        """The mean fort of the rung's last ``episodes`` episodes (None until there are that many)."""
+        return float(np.mean(self.forts)) if len(self.forts) == self.episodes else None
+
+    def observe(self, rung: int, group: str, hidden: float, agent_steps: int, cpu_seconds: float,
+                fort: float = 0.0) -> str | None:  # fmt: skip
+        """Count an episode played on rung ``rung`` against seekers of ``group`` (its hidden fraction,
+        whether a fort stood at the end of preparation); returns ``"advance"`` / ``"retreat"`` when it
+        moved the ladder, else None."""
         if rung != self.position or (self.groups is not None and group not in self.groups):
             return None
         self.windows.setdefault(group, deque(maxlen=self.episodes)).append(float(hidden))
+        self.forts.append(float(fort))
         means = self.means()
         if any(m is not None and m < self.retreat for m in means.values()) and self.position > 0:
             return self._move(-1, "retreat", means, agent_steps, cpu_seconds)
-        if all(m is not None and m >= self.advance for m in means.values()):
+        forts_held = not self.rung.fort_gate or (self.fort_rate() is not None and self.fort_rate() >= self.rung.fort_gate)
+        if forts_held and all(m is not None and m >= self.advance for m in means.values()):
             if self.rung.name not in self.held:
                 self.held[self.rung.name] = {"rung": self.position, "agent_steps": int(agent_steps),
-                                             "cpu_seconds": float(cpu_seconds), "hidden": means}  # fmt: skip
+                                             "cpu_seconds": float(cpu_seconds), "hidden": means, "fort": self.fort_rate()}  # fmt: skip
             if self.position + 1 < len(self.rungs):
                 return self._move(+1, "advance", means, agent_steps, cpu_seconds)
         return None
 
     def _move(self, step: int, why: str, means: dict, agent_steps: int, cpu_seconds: float) -> str:
         self.events.append({"agent_steps": int(agent_steps), "cpu_seconds": float(cpu_seconds), "from": self.position,
-                            "to": self.position + step, "why": why, "hidden": means})  # fmt: skip
+                            "to": self.position + step, "why": why, "hidden": means, "fort": self.fort_rate()})  # fmt: skip
         self.position += step
-        for window in self.windows.values():
+        for window in (*self.windows.values(), self.forts):
             window.clear()
         return why
 
@@ -147,7 +170,8 @@ class Ladder:
         """What a resumed training needs (JSON): position, windows, held rungs, events, settings."""
         return {"rungs": [r.to_json() for r in self.rungs], "advance": self.advance, "retreat": self.retreat,
                 "episodes": self.episodes, "groups": None if self.groups is None else list(self.groups), "position": self.position,
-                "windows": {g: list(w) for g, w in self.windows.items()}, "held": self.held, "events": self.events}  # fmt: skip
+                "windows": {g: list(w) for g, w in self.windows.items()}, "forts": list(self.forts), "held": self.held,
+                "events": self.events}  # fmt: skip
 
     @classmethod
     def from_state(cls, state: dict) -> "Ladder":
@@ -155,5 +179,6 @@ class Ladder:
                      state["groups"], state["position"])  # fmt: skip
         for group, values in state.get("windows", {}).items():
             ladder.windows.setdefault(group, deque(maxlen=ladder.episodes)).extend(values)
+        ladder.forts.extend(state.get("forts", []))
         ladder.held, ladder.events = dict(state.get("held", {})), list(state.get("events", []))
         return ladder

@@ -159,7 +159,7 @@ def schedules(config: SelfPlayConfig, total_steps: int, records: list, bar=None,
                 if self.ladder is not None and on and record.get("hider_opponent", LEARNER) == LEARNER:
                     group = LEARNER_SEEKERS if record.get("seeker_opponent", LEARNER) == LEARNER else record["seeker_opponent"]
                     moved = self.ladder.observe(rung, group, record["hidden_fraction"], self.num_timesteps,
-                                                cpu_seconds + time.process_time() - cpu_start)  # fmt: skip
+                                                cpu_seconds + time.process_time() - cpu_start, fort=record["fort"])  # fmt: skip
                     if moved and bar is not None:
                         bar.write(f"ladder: {moved} to rung {self.ladder.position} ({self.ladder.rung.name}) at {self.num_timesteps:,} agent-steps")
                 opponent, seekers = record.get("hider_opponent", LEARNER), record.get("seeker_opponent", LEARNER)

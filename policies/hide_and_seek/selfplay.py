@@ -153,7 +153,7 @@ class SelfPlayConfig(PPOConfig):
     pool_random_share: the chance that a pool episode's hiders are random play, else a past snapshot.
     pool_snapshot_every: agent-steps between the snapshots of the learner the pool keeps.
     ladder: None (the curriculum above), or the rungs of a reverse curriculum gated on success
-        (:mod:`policies.hide_and_seek.ladder`: ``(name, ((knob, value), ...))`` per rung); the
+        (:mod:`policies.hide_and_seek.ladder`: ``(name, ((knob, value), ...)[, fort_gate])`` per rung); the
         curriculum arenas play the ladder's rung and ``curriculum`` / ``curriculum_gate`` are unused.
     ladder_gate: ``(advance, retreat, episodes)`` of the ladder (:class:`policies.hide_and_seek.ladder.Ladder`).
     seeker_pool_share: the share of arenas (the last curriculum arenas) whose seekers are an opponent
@@ -242,7 +242,7 @@ class SelfPlayConfig(PPOConfig):
         if fields.get("curriculum_gate") is not None:
             fields["curriculum_gate"] = tuple(fields["curriculum_gate"])
         if fields.get("ladder") is not None:
-            fields["ladder"] = tuple((name, tuple(tuple(pair) for pair in knobs)) for name, knobs in fields["ladder"])
+            fields["ladder"] = tuple((name, tuple(tuple(pair) for pair in knobs), *gate) for name, knobs, *gate in fields["ladder"])
         for name in ("ladder_gate", "seeker_pool_scripted"):
             if name in fields:
                 fields[name] = tuple(fields[name])
