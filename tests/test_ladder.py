@@ -214,3 +214,19 @@ def test_a_resumed_training_keeps_the_ladder(tmp_path):
     assert [e["to"] for e in again["ladder"]["events"]] == [1, 2] and again["ladder"]["events"][0] == saved["ladder"]["events"][0]
     assert again["ladder"]["held"]["near"] == saved["ladder"]["held"]["near"] and "far" in again["ladder"]["held"]
     assert again["train_cpu_seconds"] > saved["train_cpu_seconds"]
+
+
+def test_a_lock_prior_makes_the_first_policy_press_lock_that_often_and_nothing_else_changes():
+    """The second design's recipe starts its policy pressing lock (and unlock) a tenth of the
+    steps instead of a third; every other component keeps SB3's even start."""
+    config = SelfPlayConfig(n_envs=2, n_steps=96, batch_size=192, net_arch=(16, 16), lock_prior=0.1)
+    model, vec = selfplay_model(hide_and_seek_v2.parallel_env, config, seed=0)
+    obs = vec.reset()
+    actions = np.concatenate([model.predict(obs, deterministic=False)[0] for _ in range(150)])
+    lock = np.bincount(actions[:, -1], minlength=3) / len(actions)
+    assert lock == pytest.approx([0.8, 0.1, 0.1], abs=0.03)
+    assert np.bincount(actions[:, 3], minlength=2) / len(actions) == pytest.approx([0.5, 0.5], abs=0.04)
+    even, _ = selfplay_model(hide_and_seek_v2.parallel_env, SelfPlayConfig(n_envs=2, n_steps=96, batch_size=192, net_arch=(16, 16)), seed=0)
+    assert float(even.policy.action_net.bias.abs().max()) == 0.0
+    with pytest.raises(ValueError, match="lock_prior"):
+        SelfPlayConfig(lock_prior=0.6)

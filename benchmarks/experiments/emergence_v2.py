@@ -64,12 +64,14 @@ ENV_KWARGS: dict = {}  # hide_and_seek_v2's defaults: the quadrant, 2 v 2, 2 pla
 #: gate reads the learner's seekers, the past seekers and the raiders each apart: in a second
 #: run that pooled the last two, weak past seekers (0.96 hidden) lifted the strong raiders (0.30)
 #: to the threshold and the ladder climbed to "in the room" with no fort. Hidden layers
-#: 64-64 (tanh): half the first design's width, for speed.
+#: 64-64 (tanh): half the first design's width, for speed. The first policy presses lock (and
+#: unlock) a tenth of the steps, not a third: an even start locked a plank where it lay within a
+#: few steps, and the habit outlived the rungs that paid for it.
 RECIPE = SelfPlayConfig(
     n_envs=16, n_steps=96, batch_size=1536, curriculum=(), curriculum_gate=None,
     ladder=tuple(r.to_json() for r in DEFAULT_RUNGS), ladder_gate=(0.7, 0.3, 150),
     seeker_pool_share=0.375, seeker_pool_scripted=("raiding-around-boxes",), seeker_pool_scripted_share=0.75, net_arch=(64, 64),
-    pool_share=0.0, default_game_share=0.125, default_game_clock=2_000_000,
+    pool_share=0.0, default_game_share=0.125, default_game_clock=2_000_000, lock_prior=0.1,
 )  # fmt: skip
 
 

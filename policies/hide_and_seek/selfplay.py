@@ -160,6 +160,10 @@ class SelfPlayConfig(PPOConfig):
         pool (:class:`policies.hide_and_seek.opponent_pool.SeekerPool`): past seekers and the
         ``seeker_pool_scripted`` players (names of the env's scripted opponents, drawn with
         ``seeker_pool_scripted_share``); the learner trains only its hiders there.
+    lock_prior: the first policy's chance, each step, of each value of the lock component but
+        "nothing" (lock, and unlock where there is one), set through the action layer's bias; None:
+        SB3's even start (a third each under v1's rule). An even start locks a plank within a few
+        steps of the start, where it lies, and a locked plank is frozen short of the door.
     """
 
     n_envs: int = 16
@@ -195,9 +199,12 @@ class SelfPlayConfig(PPOConfig):
     seeker_pool_share: float = 0.0
     seeker_pool_scripted: tuple[str, ...] = ("raiding", "raiding-around-boxes")
     seeker_pool_scripted_share: float = 0.5
+    lock_prior: float | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.lock_prior is not None:
+            check_number("lock_prior", self.lock_prior, 1e-4, 0.5)
         if not isinstance(self.advantage_groups, bool):
             raise ValueError(f"advantage_groups: must be True or False, got {self.advantage_groups!r}")
         check_number("final_learning_rate", self.final_learning_rate, 1e-12, 10.0)
@@ -357,7 +364,22 @@ def selfplay_model(env_fn, config: SelfPlayConfig, seed: int = 0, tensorboard_lo
         verbose=0,
         **config.ppo_kwargs(),
     )
+    if config.lock_prior is not None:
+        set_lock_prior(model.policy, probe.action_space(probe.possible_agents[0]).nvec, config.lock_prior)
     return model, vec
+
+
+def set_lock_prior(policy, nvec, chance: float) -> None:
+    """Bias the action layer so that the lock component (the last of ``nvec``) takes each value but 0
+    with probability ``chance`` while the layer's weights are still near zero (SB3 starts them at a
+    scale of 0.01): log-probabilities as the bias of that component's logits."""
+    import numpy as np
+    import torch
+
+    values = int(nvec[-1])
+    probabilities = np.array([1.0 - (values - 1) * chance] + [chance] * (values - 1))
+    with torch.no_grad():
+        policy.action_net.bias[-values:] = torch.as_tensor(np.log(probabilities), dtype=policy.action_net.bias.dtype)
 
 
 def _team_kwargs(env, config: SelfPlayConfig) -> dict:
