@@ -92,7 +92,6 @@ def test_a_fort_gated_rung_is_held_only_with_forts_and_the_gate_survives_json_an
     assert again.held["plank"]["fort"] == 0.5 and again.events[-1]["fort"] == 0.5 and len(again.forts) == 0
     config = SelfPlayConfig(ladder=tuple(r.to_json() for r in rungs))
     assert Rung.from_json(SelfPlayConfig.from_dict(json.loads(json.dumps(asdict(config)))).ladder[0]) == rungs[0]
-    assert all(r.fort_gate == 0.5 for r in DEFAULT_RUNGS[:-1]) and DEFAULT_RUNGS[-1].fort_gate == 0.0
     with pytest.raises(ValueError, match="fort_gate"):
         Rung("bad", fort_gate=1.5)
 

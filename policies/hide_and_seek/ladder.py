@@ -67,7 +67,7 @@ class Rung:
         return [self.name, [list(pair) for pair in self.knobs]] + ([self.fort_gate] if self.fort_gate else [])
 
 
-def _start(behind: float, distance: float, min_distance: float = 0.12, room: float = 1.0, bonus: float = 30.0, shaping: float = 5.0) -> tuple:
+def _start(behind: float, distance: float, min_distance: float = 0.12, room: float = 1.0, bonus: float = 10.0, shaping: float = 5.0) -> tuple:
     door = (("box_at_door_probability", 1.0), ("box_door_distance", distance), ("box_door_min_distance", min(min_distance, distance)))
     rewards = (("fort_bonus", bonus), ("door_shaping", shaping))
     return (*door, ("hider_behind_box_probability", behind), ("hider_room_probability", room), *rewards)
@@ -75,28 +75,28 @@ def _start(behind: float, distance: float, min_distance: float = 0.12, room: flo
 
 #: The default ladder (hide_and_seek_v2, the quadrant): a plank one push from the door with a hider
 #: behind it -> beside the door -> 1 m and 1.5 m from it -> anywhere in the room -> the default
-#: game. The rungs before the last pay a fort bonus of 30 (five eighths of the 48 play steps' hidden
+#: game. The rungs before the last pay a fort bonus of 10 (a fifth of the 48 play steps' hidden
 #: reward) at the end of preparation and a door shaping of 5 per metre the planks come closer to
 #: covering the door (potential-based: pushing before locking pays; without it the first runs
 #: learnt to lock a plank where it lay, a lock that then held it 0.5-1 m short of the door);
 #: the default game pays neither. ``box_door_min_distance`` 0.12 m: a plank never starts a lock
 #: away from a fort (a plank started across the door taught exactly that lock-at-once habit).
-#: Every rung before the default game is held only with forts in half its episodes
-#: (``FORT_GATE``): random hiders hold the first rungs against both raiders without one (a plank
-#: locked where it lies, within 0.6 m of the door, leaves no lane; 0.85 and 0.79 hidden, forts
-#: 0.10 and 0.03, against the raiders round boxes), so a gate on hiding alone passed them in
-#: 0.3M agent-steps and the run stalled at 1.5 m with no fort (the second design's run 4). The
-#: 1 m rung halves the step from 0.6 m to 1.5 m (random hiders: 0.57 hidden at 1 m, 0.43 at 1.5 m).
-#: The bonus was 10 in the fourth and fifth runs; with the fort gate the fifth stood on the first
-#: rung for 3M agent-steps, hidden 0.99-1.0 against every group and forts in 0.007 of episodes
-#: (random hiders: 0.10): hiding there needs no fort, and a fifth more reward did not pay for one.
-FORT_GATE = 0.5
+#: The 1 m rung halves the step from 0.6 m to 1.5 m, where the fourth run stalled (random hiders:
+#: 0.57 hidden at 1 m, 0.43 at 1.5 m, against the raiders round boxes).
+#:
+#: No rung is gated on forts (``fort_gate``, available): the fort test asks for the plank's
+#: covering pose, while a plank locked where the first rungs start it (0.12-0.6 m off that pose)
+#: already shuts the door to every seeker. Gated at 0.5, the fifth and sixth runs stood on the
+#: first rung for 3M agent-steps each, hidden 0.98-1.0 against every group, forts falling from
+#: 0.06 to 0.01 (bonus 10, then 30 with a fort worth 78 against 45 of return): the frames show
+#: the plank locked at the door within four steps, a shelter the test does not count.
+FORT_GATE = 0.0
 DEFAULT_RUNGS = (
     Rung("at the door", _start(behind=1.0, distance=0.3), FORT_GATE),
     Rung("beside the door", _start(behind=1.0, distance=0.6), FORT_GATE),
     Rung("a metre from the door", _start(behind=0.75, distance=1.0), FORT_GATE),
     Rung("near the door", _start(behind=0.5, distance=1.5), FORT_GATE),
-    Rung("in the room", (("hider_room_probability", 1.0), ("fort_bonus", 30.0), ("door_shaping", 5.0)), FORT_GATE),
+    Rung("in the room", (("hider_room_probability", 1.0), ("fort_bonus", 10.0), ("door_shaping", 5.0)), FORT_GATE),
     Rung("default game", ()),
 )
 
