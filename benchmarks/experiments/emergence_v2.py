@@ -44,7 +44,7 @@ import numpy as np  # noqa: E402
 
 from marl.files import read_json, write_json, write_text  # noqa: E402
 from policies.hide_and_seek.emergence import smooth, train  # noqa: E402
-from policies.hide_and_seek.ladder import DEFAULT_RUNGS  # noqa: E402
+from policies.hide_and_seek.ladder import DEFAULT_RUNGS, Rung  # noqa: E402
 from policies.hide_and_seek.selfplay import SelfPlayConfig  # noqa: E402
 
 ENV_NAME = "hide_and_seek_v2"
@@ -181,7 +181,7 @@ def rung_markdown(table: dict) -> str:
     cells = {(r["rung"], r["hiders"], r["seekers"]): r for r in table["rows"]}
     for (rung, hiders) in dict.fromkeys((r["rung"], r["hiders"]) for r in table["rows"]):
         parts = [f"{cells[(rung, hiders, s)]['hidden_fraction']:.2f} ({cells[(rung, hiders, s)]['fort_rate']:.2f})" for s in ("raiding", "raiding-around-boxes")]
-        lines.append(f"| {rung}. {DEFAULT_RUNGS[rung].name} | {hiders} | {parts[0]} | {parts[1]} |")
+        lines.append(f"| {rung}. {cells[(rung, hiders, 'raiding')]['name']} | {hiders} | {parts[0]} | {parts[1]} |")
     return "\n".join(lines)
 
 
@@ -248,7 +248,7 @@ def write_rung_frames(out: Path, work: Path, seed: int = 60_000) -> None:
     state = read_json(work / "progress.json", "progress").get("ladder")
     if state is None:
         return
-    rung = DEFAULT_RUNGS[state["position"]] if state["position"] < len(DEFAULT_RUNGS) else DEFAULT_RUNGS[-1]
+    rung = Rung.from_json(state["rungs"][state["position"]])  # the run's own ladder (the default's may have changed since)
     env = env_fn(render_mode="rgb_array")
     trained, seekers = SharedPPO.load(out / "policy.zip"), RaidingAroundBoxes(env)
     team = TeamPolicy({a: trained if a.startswith("hider") else seekers for a in env.possible_agents})
