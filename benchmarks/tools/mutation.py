@@ -111,6 +111,7 @@ TARGETS = {
     # check (17 s of sampling in its fixture) is left out: a mutant would pay it every time.
     "warehouse_mdp": ("envs/warehouse/mdp.py", [
         "tests/test_warehouse_mdp.py", "tests/test_mdp_average_warehouse.py", "tests/test_warehouse_batch.py",
+        "tests/test_warehouse_mdp_cases.py",
         "--deselect", "tests/test_warehouse_mdp.py::test_simulator_transitions_match_the_mdp",
         "--deselect", "tests/test_mdp_average_warehouse.py::test_simulated_delivery_rate_matches_the_gain",
     ]),
