@@ -295,7 +295,7 @@ def collect(name: str, folder: Path, equivalent: dict[str, str], finished: bool,
     survivors = {}
     for m in open_:
         entry = {"status": status[m], "diff": diffs[m]}
-        if status[m] == "survived" and m in equivalent:
+        if status[m] in ("survived", "no tests") and m in equivalent:  # (equivalent whether a test runs it or not)
             entry.update(verdict="equivalent", reason=equivalent[m])
         else:
             entry["verdict"] = "missed"
