@@ -101,11 +101,12 @@ TARGETS = {
     "hide_and_seek_arenas": ("envs/hide_and_seek/arenas.py", [
         "tests/test_hide_and_seek_arenas.py", "tests/test_trajectory_digests.py", "tests/test_vector_env.py",
         "tests/test_env_contract.py", "tests/test_hide_and_seek_physics.py", "tests/test_hide_and_seek_v1.py",
-        "tests/test_hide_and_seek_observations.py",
+        "tests/test_hide_and_seek_observations.py", "tests/test_hide_and_seek_batch_phases.py",
     ]),
     "hide_and_seek_tools": ("envs/hide_and_seek/tools.py", [
         "tests/test_hide_and_seek_arenas.py", "tests/test_hide_and_seek_lock_rule.py", "tests/test_hide_and_seek_physics.py",
         "tests/test_hide_and_seek_weld.py", "tests/test_vector_env.py", "tests/test_trajectory_digests.py",
+        "tests/test_hide_and_seek_tool_rules.py",
     ]),
     # The warehouse's finite MDP (the single robot's states, the slip, the shaping potential). The simulator
     # check (17 s of sampling in its fixture) is left out: a mutant would pay it every time.
