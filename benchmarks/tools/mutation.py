@@ -118,7 +118,7 @@ TARGETS = {
     # What each hide-and-seek agent sees (the numpy reference of the compiled observation kernel).
     "hide_and_seek_observations": ("envs/hide_and_seek/observations.py", [
         "tests/test_hide_and_seek_observations.py", "tests/test_hide_and_seek_vision.py", "tests/test_env_contract.py",
-        "tests/test_trajectory_digests.py", "tests/test_hide_and_seek_v1.py",
+        "tests/test_trajectory_digests.py", "tests/test_hide_and_seek_v1.py", "tests/test_hide_and_seek_observation_fields.py",
     ]),
     "vector": ("envs/vector.py", [
         "tests/test_vector_env.py", "tests/test_env_contract.py", "tests/test_sb3_vec_env.py",
