@@ -127,7 +127,7 @@ TARGETS = {
         "tests/test_vector_env.py", "tests/test_env_contract.py", "tests/test_sb3_vec_env.py",
     ]),
     "iql": ("policies/iql.py", ["tests/test_iql.py"]),
-    "reservations": ("policies/warehouse/cooperative_astar.py", ["tests/test_fleet_planner.py"]),
+    "reservations": ("policies/warehouse/cooperative_astar.py", ["tests/test_fleet_planner.py", "tests/test_reservations_cases.py"]),
     "mdp_structure": ("marl/mdp/structure.py", [
         "tests/test_mdp_total.py", "tests/test_mdp.py", "tests/test_mdp_float.py", "tests/test_gridworld.py",
         "tests/test_mdp_evaluation.py", "tests/test_mdp_toolkit.py",
