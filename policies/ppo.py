@@ -19,7 +19,6 @@ many times slower.
 from __future__ import annotations
 
 import os
-import shutil
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -260,10 +259,8 @@ class SharedPPO(Policy):
         path = Path(path)
 
         def write(tmp: Path) -> None:
-            self.model.save(tmp)
-            saved = tmp if tmp.suffix == ".zip" else tmp.with_suffix(tmp.suffix + ".zip")
-            if saved != tmp:
-                shutil.move(saved, tmp)
+            with open(tmp, "wb") as file:  # an open file: SB3 writes it as given (a name it may extend with ".zip")
+                self.model.save(file)
 
         return write_atomic(path, write)
 
