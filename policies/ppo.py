@@ -309,9 +309,10 @@ class PPOLearner:
         return self.policy.agent_steps
 
     def train_chunk(self, agent_steps: int, curve, bar) -> None:
-        self._trained_through = self.policy.agent_steps
         callback = progress_callback(self.n_agents, curve, bar, on_rollout_start=self._rollout_starts)
         self.policy.learn(agent_steps, callback=callback, tb_log_name="ppo")
+        # The whole chunk is learned from: a Ctrl-C noticed only after it (between chunks) keeps every step.
+        self._trained_through = self.policy.agent_steps
 
     def _rollout_starts(self, agent_steps: int) -> None:
         self._trained_through = agent_steps  # every rollout before this one has been trained on
