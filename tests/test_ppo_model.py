@@ -48,7 +48,8 @@ def test_workers_need_a_batched_vector_env_and_reach_its_worker_pool(trained):
         make_vec_env(env_fn, 2, 0, workers=2)
     assert str(error.value) == "workers: more than one worker needs an env with a batched vector env (vector_env)"
     # Worker counts the pool refuses before it starts a process: the count given is the count it gets.
-    for build in (partial(make_vec_env, env_fn, 2, 0, vector_env_fn), partial(SharedPPO.create, env_fn, CONFIG, vector_env_fn=vector_env_fn),
+    for build in (partial(make_vec_env, env_fn, 2, 0, vector_env_fn),
+                  partial(SharedPPO.create, env_fn, CONFIG, vector_env_fn=vector_env_fn),
                   partial(SharedPPO.load, trained[1], env_fn, CONFIG, vector_env_fn=vector_env_fn)):  # fmt: skip
         with pytest.raises(ValueError, match=r"^workers: must lie in \[1, 2\] \(at most one per arena\), got 3$"):
             build(workers=3)
@@ -101,7 +102,8 @@ def test_a_model_loaded_with_an_env_trains_on_it_reproducibly(trained):
     _, path = trained
     env_fn = partial(warehouse_v0.parallel_env, **ENV)
     runs = {}
-    for label, kwargs in {"copies": {}, "copies again": {}, "vector env": {"vector_env_fn": partial(warehouse_v0.vector_env, **ENV)}}.items():
+    vector = {"vector_env_fn": partial(warehouse_v0.vector_env, **ENV)}
+    for label, kwargs in {"copies": {}, "copies again": {}, "vector env": vector}.items():
         torch.set_num_threads(2)
         loaded = SharedPPO.load(path, env_fn=env_fn, config=CONFIG, **kwargs)
         assert torch.get_num_threads() == 1
@@ -163,5 +165,6 @@ def test_the_state_critic_policy_fits_an_env_with_its_observation_and_state(stat
     state_size = state_critic.model.observation_space.shape[0] - size
     assert state_critic.mismatch(hide_and_seek_v1.parallel_env()) is None
     other = hide_and_seek_v1.parallel_env(n_boxes=3)
-    assert state_critic.mismatch(other) == f"the policy's critic read a state of {state_size} numbers, the env's state is {other.state_space}"
-    assert state_critic.mismatch(warehouse_v0.parallel_env()) == f"the policy's critic read a state of {state_size} numbers, the env's state is None"
+    message = f"the policy's critic read a state of {state_size} numbers, the env's state is"
+    assert state_critic.mismatch(other) == f"{message} {other.state_space}"
+    assert state_critic.mismatch(warehouse_v0.parallel_env()) == f"{message} None"  # an env without a state
