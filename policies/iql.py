@@ -339,7 +339,8 @@ class IndependentQ(Policy):
         except (zipfile.BadZipFile, KeyError, TypeError, ValueError, OSError) as error:
             raise ValueError(f"policy: {str(path)!r} is not a readable IndependentQ file ({type(error).__name__}: {error})") from None
         if q.shape != policy.q.shape or counts.shape != policy.q.shape:
-            raise ValueError(f"policy: {str(path)!r} holds tables of shape {q.shape}, expected {policy.q.shape}")
+            wrong = q.shape if q.shape != policy.q.shape else counts.shape  # (the one that differs: counts may)
+            raise ValueError(f"policy: {str(path)!r} holds tables of shape {wrong}, expected {policy.q.shape}")
         policy.q, policy.counts, policy.steps = q, counts, steps
         policy.rng.bit_generator.state = rng_state  # resume explores exactly as it would have
         return policy
