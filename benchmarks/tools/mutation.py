@@ -183,6 +183,7 @@ import json, os, shutil, sys
 sys.path.insert(0, os.getcwd())
 import pytest
 from mutmut.mutation import trampoline
+from tqdm import std as tqdm_std
 files, names = json.loads(sys.argv[1]), json.loads(sys.stdin.read())
 local = []
 for f in files:
@@ -198,6 +199,11 @@ class Failures:
 def run(name, extra):
     pid = os.fork()
     if pid == 0:
+        # A lock of tqdm's own: its multiprocessing lock is a semaphore shared across fork, and a mutant that
+        # raises inside a bar's refresh leaves it held, so every later child would wait on it for good.
+        if hasattr(tqdm_std.TqdmDefaultWriteLock, "mp_lock"):
+            del tqdm_std.TqdmDefaultWriteLock.mp_lock
+        tqdm_std.tqdm.set_lock(tqdm_std.TqdmDefaultWriteLock())
         os.environ["MUTANT_UNDER_TEST"] = name
         trampoline._mutant_under_test = name
         null = os.open(os.devnull, os.O_WRONLY)
