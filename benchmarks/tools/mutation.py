@@ -88,7 +88,7 @@ TARGETS = {
         "tests/test_grid_kernels.py",
     ]),
     "ppo": ("policies/ppo.py", ["tests/test_ppo.py", "tests/test_ppo_mismatch.py", "tests/test_ppo_config.py",
-                                 "tests/test_lean_policy.py"]),
+                                 "tests/test_lean_policy.py", "tests/test_ppo_learner.py", "tests/test_ppo_model.py"]),
     "sb3_adapter": ("policies/sb3_vec_env.py", ["tests/test_sb3_vec_env.py", "tests/test_sb3_vec_env_plumbing.py",
                                             "tests/test_opponent_pool.py"]),
     "hide_and_seek": ("envs/hide_and_seek/hide_and_seek.py", [
@@ -110,7 +110,7 @@ TARGETS = {
     "vector": ("envs/vector.py", [
         "tests/test_vector_env.py", "tests/test_env_contract.py", "tests/test_sb3_vec_env.py",
     ]),
-    "iql": ("policies/iql.py", ["tests/test_iql.py"]),
+    "iql": ("policies/iql.py", ["tests/test_iql.py", "tests/test_iql_learner.py"]),
     "reservations": ("policies/warehouse/cooperative_astar.py", ["tests/test_fleet_planner.py"]),
     "mdp_structure": ("marl/mdp/structure.py", [
         "tests/test_mdp_total.py", "tests/test_mdp.py", "tests/test_mdp_float.py", "tests/test_gridworld.py",
