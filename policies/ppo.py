@@ -19,7 +19,6 @@ many times slower.
 from __future__ import annotations
 
 import os
-import shutil
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -260,10 +259,8 @@ class SharedPPO(Policy):
         path = Path(path)
 
         def write(tmp: Path) -> None:
-            self.model.save(tmp)
-            saved = tmp if tmp.suffix == ".zip" else tmp.with_suffix(tmp.suffix + ".zip")
-            if saved != tmp:
-                shutil.move(saved, tmp)
+            with open(tmp, "wb") as file:  # an open file: SB3 writes it as given (a name it may extend with ".zip")
+                self.model.save(file)
 
         return write_atomic(path, write)
 
@@ -312,9 +309,10 @@ class PPOLearner:
         return self.policy.agent_steps
 
     def train_chunk(self, agent_steps: int, curve, bar) -> None:
-        self._trained_through = self.policy.agent_steps
         callback = progress_callback(self.n_agents, curve, bar, on_rollout_start=self._rollout_starts)
         self.policy.learn(agent_steps, callback=callback, tb_log_name="ppo")
+        # The whole chunk is learned from: a Ctrl-C noticed only after it (between chunks) keeps every step.
+        self._trained_through = self.policy.agent_steps
 
     def _rollout_starts(self, agent_steps: int) -> None:
         self._trained_through = agent_steps  # every rollout before this one has been trained on

@@ -88,7 +88,7 @@ TARGETS = {
         "tests/test_grid_kernels.py",
     ]),
     "ppo": ("policies/ppo.py", ["tests/test_ppo.py", "tests/test_ppo_mismatch.py", "tests/test_ppo_config.py",
-                                 "tests/test_lean_policy.py"]),
+                                 "tests/test_lean_policy.py", "tests/test_ppo_learner.py", "tests/test_ppo_model.py"]),
     "sb3_adapter": ("policies/sb3_vec_env.py", ["tests/test_sb3_vec_env.py", "tests/test_sb3_vec_env_plumbing.py",
                                             "tests/test_opponent_pool.py"]),
     "hide_and_seek": ("envs/hide_and_seek/hide_and_seek.py", [
@@ -126,7 +126,7 @@ TARGETS = {
     "vector": ("envs/vector.py", [
         "tests/test_vector_env.py", "tests/test_env_contract.py", "tests/test_sb3_vec_env.py",
     ]),
-    "iql": ("policies/iql.py", ["tests/test_iql.py"]),
+    "iql": ("policies/iql.py", ["tests/test_iql.py", "tests/test_iql_learner.py"]),
     "reservations": ("policies/warehouse/cooperative_astar.py", ["tests/test_fleet_planner.py", "tests/test_reservations_cases.py"]),
     "mdp_structure": ("marl/mdp/structure.py", [
         "tests/test_mdp_total.py", "tests/test_mdp.py", "tests/test_mdp_float.py", "tests/test_gridworld.py",
@@ -199,6 +199,7 @@ import json, os, shutil, sys
 sys.path.insert(0, os.getcwd())
 import pytest
 from mutmut.mutation import trampoline
+from tqdm import std as tqdm_std
 files, names = json.loads(sys.argv[1]), json.loads(sys.stdin.read())
 local = []
 for f in files:
@@ -214,6 +215,11 @@ class Failures:
 def run(name, extra):
     pid = os.fork()
     if pid == 0:
+        # A lock of tqdm's own: its multiprocessing lock is a semaphore shared across fork, and a mutant that
+        # raises inside a bar's refresh leaves it held, so every later child would wait on it for good.
+        if hasattr(tqdm_std.TqdmDefaultWriteLock, "mp_lock"):
+            del tqdm_std.TqdmDefaultWriteLock.mp_lock
+        tqdm_std.tqdm.set_lock(tqdm_std.TqdmDefaultWriteLock())
         os.environ["MUTANT_UNDER_TEST"] = name
         trampoline._mutant_under_test = name
         null = os.open(os.devnull, os.O_WRONLY)
