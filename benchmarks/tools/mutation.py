@@ -63,6 +63,8 @@ TARGETS = {
         "tests/test_iql.py::test_each_exploration_strategy_does_what_it_says",
         "--deselect", "tests/test_planner.py::test_no_other_policy_beats_it",
         "--deselect", "tests/test_mdp_average_warehouse.py::test_simulated_delivery_rate_matches_the_gain",
+        # (its stacklevel check sees mutmut's trampoline frame, so it fails on every mutant and the clean run)
+        "--deselect", "tests/test_mdp_average.py::test_relative_value_iteration_warns_at_the_callers_line",
     ], ["marl/mdp/kernels.py"]),
     "warehouse": ("envs/warehouse/warehouse.py", [
         "tests/test_env_contract.py", "tests/test_warehouse_dynamics.py", "tests/test_warehouse_errors.py",
