@@ -458,7 +458,8 @@ class TwoNodeCluster:
             if self.snapshots and predicate(self.snapshots[-1]):
                 return self.snapshots[-1]
             if self.monitor is not None and self.monitor.process.poll() is not None:
-                raise RuntimeError(f"{what}: the monitor ended:\n{self.monitor.stderr[-2000:]}")
+                code = self.monitor.process.returncode  # (a signal shows as minus its number)
+                raise RuntimeError(f"{what}: the monitor ended with exit code {code}:\n{self.monitor.stderr[-2000:]}")
             time.sleep(0.1)
         raise TimeoutError(f"{what} within {timeout:.0f} s (logs in {self.workdir})")
 
