@@ -33,3 +33,22 @@ def plays_the_same_without_numba():
 
     return check
 
+
+def parallel_env(**kwargs):
+    """The warehouse's parallel env, in a module without a ``vector_env``: the registry entry below has none."""
+    from envs import warehouse_v0
+
+    return warehouse_v0.parallel_env(**kwargs)
+
+
+@pytest.fixture
+def without_vector_env():
+    """An env registered with the warehouse's config but only a parallel env (this module's), no vector env."""
+    from envs import registry
+
+    warehouse = registry.get("warehouse")
+    entry = registry.register(registry.EnvEntry(name="warehouse_parallel_only", module=__name__, config=warehouse.config,
+                                                report=warehouse.report))  # fmt: skip
+    assert not entry.has_vector_env
+    yield entry.name
+    registry.ENVS.pop(entry.name)

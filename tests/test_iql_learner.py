@@ -203,21 +203,6 @@ def test_a_chunk_is_learned_in_whole_vector_steps_as_one_call_learns_it(tmp_path
     learner.close()
 
 
-def parallel_env(**kwargs):
-    """The warehouse's parallel env, in a module without a ``vector_env``: the registry entry below has none."""
-    return warehouse_v0.parallel_env(**kwargs)
-
-
-@pytest.fixture
-def without_vector_env():
-    warehouse = registry.get("warehouse")
-    entry = registry.register(registry.EnvEntry(name="warehouse_parallel_only", module=__name__, config=warehouse.config,
-                                                report=warehouse.report))  # fmt: skip
-    assert not entry.has_vector_env
-    yield entry.name
-    registry.ENVS.pop(entry.name)
-
-
 def test_an_env_without_a_vector_env_learns_its_training_env_in_pieces_into_tensorboard(tmp_path, without_vector_env, capsys):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 

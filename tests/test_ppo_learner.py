@@ -17,8 +17,6 @@ import pytest
 pytest.importorskip("stable_baselines3")
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator  # noqa: E402
 
-from envs import registry  # noqa: E402
-from envs import warehouse_v0  # noqa: E402
 from marl import interrupts  # noqa: E402
 from marl.runs import RunDir  # noqa: E402
 from policies.ppo import PPOLearner  # noqa: E402
@@ -177,21 +175,6 @@ def test_the_worker_count_reaches_the_worker_pool_fresh_or_resumed(tmp_path):
     learner.close()
     with pytest.raises(ValueError, match=r"^workers: must lie in \[1, 2\] \(at most one per arena\), got 3$"):
         PPOLearner(spec(), run, checkpoint, workers=3)
-
-
-def parallel_env(**kwargs):
-    """The warehouse's parallel env, in a module without a ``vector_env``: the registry entry below has none."""
-    return warehouse_v0.parallel_env(**kwargs)
-
-
-@pytest.fixture
-def without_vector_env():
-    warehouse = registry.get("warehouse")
-    entry = registry.register(registry.EnvEntry(name="warehouse_parallel_only", module=__name__, config=warehouse.config,
-                                                report=warehouse.report))  # fmt: skip
-    assert not entry.has_vector_env
-    yield entry.name
-    registry.ENVS.pop(entry.name)
 
 
 def test_an_env_without_a_vector_env_trains_through_supersuit_with_its_training_overrides(tmp_path, without_vector_env):
