@@ -148,7 +148,7 @@ def test_a_ctrl_c_checkpoints_the_trained_rollouts_and_the_checkpoint_resumes_re
     assert not np.array_equal(resumed[0], weights(reference))
     np.testing.assert_array_equal(resumed[0], resumed[1])  # the spec's seed reseeds the arenas: the same training
     # The resumed parts log into the run's own TensorBoard folder, going on from the agent-steps resumed at.
-    assert [s for s, _ in episode_scalars(run)["episode/episode_return"]] == [ROLLOUT, 2 * ROLLOUT, 2 * ROLLOUT]
+    assert sorted(s for s, _ in episode_scalars(run)["episode/episode_return"]) == [ROLLOUT, 2 * ROLLOUT, 2 * ROLLOUT]  # (across event files: their order is not fixed)
 
 
 def test_a_ctrl_c_after_a_chunks_last_step_keeps_the_whole_chunk(tmp_path, sigint_default):
