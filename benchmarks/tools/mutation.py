@@ -14,8 +14,11 @@ fixed since the mutants were made, are left out); the verdicts are kept beside t
 
 Survivors are sorted by hand: an *equivalent* mutant behaves exactly like the original (no
 test can tell them apart); its name and the reason are listed in
-``benchmarks/tools/mutation_equivalent.json``. Every other survivor, and every mutant that no test
-runs, is *missed*. The score is killed / (mutants run - equivalent).
+``benchmarks/tools/mutation_equivalent.json``. A *test gap* is a survivor a test could catch but
+none does yet; it is listed with the reason (what it changes, why no test pins it) in
+``benchmarks/tools/mutation_gaps.json``. Every other survivor, and every mutant that no test runs,
+is *missed* and *unsorted*. The score is killed / (mutants run - equivalent): a test gap counts as
+missed.
 
     pip install mutmut   # (3.x; not a dependency of the package)
     python benchmarks/tools/mutation.py [--targets mdp warehouse hide_and_seek motion] [--limit 3600]
@@ -143,6 +146,7 @@ TARGETS = {
 }
 
 EQUIVALENT_FILE = Path(__file__).resolve().with_name("mutation_equivalent.json")
+GAPS_FILE = Path(__file__).resolve().with_name("mutation_gaps.json")
 #: mutmut's progress line: done/total, then killed, no tests, timeout, suspicious, survived, skipped.
 PROGRESS = re.compile(r"(\d+)/(\d+)\s+🎉 (\d+) 🫥 (\d+)\s+⏰ (\d+)\s+🤔 (\d+)\s+🙁 (\d+)\s+🔇 (\d+)")
 KILLED = {"killed", "timeout", "segfault", "caught by type check", "killed by the new tests"}  # segfault: the CPU limit's SIGKILL
@@ -283,7 +287,8 @@ def retest(name: str, folder: Path, tests: list[str], limit: float) -> bool:
     return finished
 
 
-def collect(name: str, folder: Path, equivalent: dict[str, str], finished: bool, seconds: float) -> dict:
+def collect(name: str, folder: Path, equivalent: dict[str, str], gaps: dict[str, str], finished: bool,
+            seconds: float) -> dict:
     """Every mutant's verdict from the scratch copy, the survivors' diffs, and the counts."""
     module, tests, *skip = TARGETS[name]
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
@@ -305,26 +310,38 @@ def collect(name: str, folder: Path, equivalent: dict[str, str], finished: bool,
     survivors = {}
     for m in open_:
         entry = {"status": status[m], "diff": diffs[m]}
-        if status[m] in ("survived", "no tests") and m in equivalent:  # (equivalent whether a test runs it or not)
-            entry.update(verdict="equivalent", reason=equivalent[m])
-        else:
-            entry["verdict"] = "missed"
-        survivors[m] = entry
+        survivors[m] = {"status": status[m], "diff": diffs[m]}
     counts = {s: sum(1 for v in status.values() if v == s) for s in sorted(set(status.values()))}
-    killed = sum(n for s, n in counts.items() if s in KILLED)
-    n_equivalent = sum(1 for e in survivors.values() if e["verdict"] == "equivalent")
-    n_missed = sum(1 for e in survivors.values() if e["verdict"] == "missed")
     not_run = sum(1 for s in status.values() if s in ("not checked", "check was interrupted by user"))
-    stale = sorted(m for m in equivalent if m.startswith(prefix(module)) and status.get(m) in KILLED)
-    return {
+    row = {
         "module": module, "tests": tests, "finished": finished and not_run == 0, "seconds": round(seconds, 1),
-        "mutants": len(status), "run": len(status) - not_run, "killed": killed, "equivalent": n_equivalent,
-        "missed": n_missed, "not_run": not_run, "by_status": counts,
-        "score": killed / (len(status) - not_run - n_equivalent) if len(status) - not_run - n_equivalent else None,
-        "equivalent_but_killed": stale, "survivors": survivors,
-        "killed_by_new_tests": killed_by_new_tests,
+        "mutants": len(status), "run": len(status) - not_run, "killed": sum(n for s, n in counts.items() if s in KILLED),
+        "not_run": not_run, "by_status": counts, "survivors": survivors, "killed_by_new_tests": killed_by_new_tests,
         "retest": {k: v for k, v in retested.items() if k != "verdicts"} | {"retested": len(retested["verdicts"])},
     }
+    row["equivalent_but_killed"] = sorted(m for m in equivalent if m.startswith(prefix(module)) and status.get(m) in KILLED)
+    return sort_survivors(row, equivalent, gaps)
+
+
+def sort_survivors(row: dict, equivalent: dict[str, str], gaps: dict[str, str]) -> dict:
+    """Each survivor's verdict from the hand-sorted lists (equivalent, test gap, else unsorted) and the counts
+    that follow. Works on a stored row too, so a target whose scratch copy is gone can be sorted again."""
+    for m, entry in row["survivors"].items():
+        entry.pop("reason", None)
+        if entry["status"] in ("survived", "no tests") and m in equivalent:  # (equivalent whether a test runs it or not)
+            entry.update(verdict="equivalent", reason=equivalent[m])
+        elif m in gaps:
+            entry.update(verdict="test gap", reason=gaps[m])
+        else:
+            entry["verdict"] = "missed"
+    verdicts = [e["verdict"] for e in row["survivors"].values()]
+    row["equivalent"] = verdicts.count("equivalent")
+    row["test_gaps"] = verdicts.count("test gap")
+    row["unsorted"] = verdicts.count("missed")
+    row["missed"] = row["test_gaps"] + row["unsorted"]
+    judged = row["run"] - row["equivalent"]
+    row["score"] = row["killed"] / judged if judged else None
+    return row
 
 
 def prefix(module: str) -> str:
@@ -355,10 +372,16 @@ def main() -> None:
     workdir = Path(args.workdir)
     equivalent = {m: why for group in json.loads(EQUIVALENT_FILE.read_text()).values() for m, why in group.items()} \
         if EQUIVALENT_FILE.exists() else {}
+    gaps = {m: why for group in json.loads(GAPS_FILE.read_text()).values() for m, why in group.items()} \
+        if GAPS_FILE.exists() else {}
     previous = json.loads(Path(args.out).read_text()).get("targets", {}) if Path(args.out).exists() else {}
-    rows = {k: v for k, v in previous.items() if k in TARGETS and k not in args.targets and "equivalent" in v}
+    rows = {k: sort_survivors(v, equivalent, gaps) for k, v in previous.items()
+            if k in TARGETS and k not in args.targets and "equivalent" in v}
     for name in args.targets:
         folder = workdir / name
+        if args.report_only and not (folder / "mutants").is_dir() and "equivalent" in previous.get(name, {}):
+            rows[name] = sort_survivors(previous[name], equivalent, gaps)  # (its scratch copy is gone: sorted again)
+            continue
         folder.mkdir(parents=True, exist_ok=True)
         t0, finished = time.perf_counter(), True
         if args.retest_with:
@@ -372,7 +395,7 @@ def main() -> None:
         seconds = time.perf_counter() - t0 if not args.report_only else previous.get(name, {}).get("seconds", 0.0)
         if args.retest_with:
             seconds = 0.0  # mutmut's own time only (the retest's is in the log)
-        r = rows[name] = collect(name, folder, equivalent, finished, seconds)
+        r = rows[name] = collect(name, folder, equivalent, gaps, finished, seconds)
         before = previous.get(name, {})
         # the first pass (the run before, unless one is kept already): its survivors, and those killed since
         was = before.get("first_pass") or ({"survivors": sorted(before["survivors"]), "run": before["run"]}
@@ -383,16 +406,18 @@ def main() -> None:
         if was:
             r["first_pass"] = was
             r["killed_since_first_pass"] = sorted(m for m in was["survivors"] if m not in r["survivors"])
-        print(f"{name}: {r['killed']} killed, {r['equivalent']} equivalent, {r['missed']} missed of {r['run']}/"
+        print(f"{name}: {r['killed']} killed, {r['equivalent']} equivalent, {r['missed']} missed ({r['unsorted']} unsorted) of {r['run']}/"
               f"{r['mutants']} run ({'-' if r['score'] is None else format(r['score'], '.1%')}) in {r['seconds']:.0f} s",
               flush=True)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     write_json(args.out, {"commit": commit, "load_average": os.getloadavg(), "targets": rows})
-    print("\n| module | mutants | killed | equivalent | missed | score |\n| --- | --- | --- | --- | --- | --- |")
+    print("\n| module | mutants | killed | equivalent | test gaps | unsorted | score |\n"
+          "| --- | --- | --- | --- | --- | --- | --- |")
     for r in rows.values():
         run = f"{r['run']:,}" if r["finished"] else f"{r['run']:,} of {r['mutants']:,} (stopped)"
         score = "" if r["score"] is None else f"{r['score']:.1%}"
-        print(f"| `{r['module']}` | {run} | {r['killed']:,} | {r['equivalent']} | {r['missed']} | {score} |")
+        print(f"| `{r['module']}` | {run} | {r['killed']:,} | {r['equivalent']} | {r['test_gaps']} | {r['unsorted']} "
+              f"| {score} |")
 
 
 if __name__ == "__main__":
