@@ -279,7 +279,17 @@ class SharedPPO(Policy):
                 model = PPO.load(path, env=env, device="cpu", **kwargs)
         except Exception as error:  # SB3 raises many kinds for a damaged zip
             raise ValueError(f"policy: {str(path)!r} is not a readable PPO model ({type(error).__name__}: {error})") from None
-        return cls(model)
+        loaded = cls(model)
+        if env is not None:  # SB3's load reseeds everything with the seed saved in the file: ``seed`` is meant
+            loaded.reseed(seed)
+        return loaded
+
+    def reseed(self, seed: int) -> "SharedPPO":
+        """Seed the training from here on: torch's and numpy's generators (the actions sampled) and the
+        env's next reset (copy ``i`` gets ``seed + i``)."""
+        self.model.seed = seed
+        self.model.set_random_seed(seed)
+        return self
 
 
 class PPOLearner:
@@ -291,6 +301,9 @@ class PPOLearner:
         if checkpoint is not None:
             self.policy = SharedPPO.load(checkpoint, env_fn=env_fn, config=config, seed=spec.seed, vector_env_fn=vector_env_fn,
                                          workers=workers)  # fmt: skip
+            # A resumed run is seeded from the seed and the steps done (as IQL's): reproducible, and not
+            # the first chunk's episodes and sampling noise again.
+            self.policy.reseed(spec.seed + self.policy.agent_steps)
             self.policy.model.tensorboard_log = str(run.tensorboard)
         else:
             self.policy = SharedPPO.create(env_fn, config, seed=spec.seed, tensorboard_log=str(run.tensorboard),

@@ -189,3 +189,28 @@ def test_an_env_without_a_vector_env_trains_through_supersuit_with_its_training_
         learner.close()
     # The same seed and weights play the same first episodes: only the shaping the training env adds differs.
     assert returns[0.0] != returns[0.5]
+
+
+def test_a_resumed_run_is_seeded_from_its_seed_and_the_steps_done(tmp_path):
+    """SB3's load reseeds with the seed saved in the file; a resumed chunk must not replay the first
+    chunk's episodes and sampling noise: it starts from seed + agent-steps done (as IQL's does)."""
+    import torch
+
+    def first_observations(learner) -> np.ndarray:
+        return learner.policy.model.get_env().reset()
+
+    run = RunDir(tmp_path / "run")
+    fresh = PPOLearner(spec(), run, None)
+    first_chunk = first_observations(fresh)
+    fresh.train_chunk(ROLLOUT, Curve("warehouse"), Bar())
+    checkpoint = fresh.policy.save(run.checkpoint_policy)
+    fresh.close()
+
+    resumed = PPOLearner(spec(), run, checkpoint)
+    assert torch.initial_seed() == 1 + ROLLOUT
+    resumed_start = first_observations(resumed)
+    resumed.close()
+    assert not np.array_equal(resumed_start, first_chunk)
+    seeded_there = PPOLearner(spec(seed=1 + ROLLOUT), RunDir(tmp_path / "other"), None)
+    np.testing.assert_array_equal(resumed_start, first_observations(seeded_there))
+    seeded_there.close()
