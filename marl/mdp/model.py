@@ -118,6 +118,7 @@ class MDP:
             raise ValueError(f"action_mask: every non-terminal state needs an action; state {self.state_labels[s]!r} has none")
         object.__setattr__(self, "_cache", {})
         self._check_rows()
+        self._check_contraction()
 
     def _check_rows(self) -> None:
         S, A = self.shape
@@ -131,6 +132,20 @@ class MDP:
             raise ValueError(
                 f"P: {kind} within {ROW_SUM_TOL:g}; the row of state {self.state_labels[s]!r}, action "
                 f"{self.action_labels[a]!r} sums to {sums[row]:.12g} ({bad.size} bad rows in all)"
+            )
+
+    def _check_contraction(self) -> None:
+        """gamma < 1 needs gamma times every row sum below 1: rows may sum to 1 + ROW_SUM_TOL, and
+        with gamma that close to 1 the discounted values are not defined (a loop earning +1 would be
+        worth -1e9 by the linear solve, and the bounds divide by zero)."""
+        if self.gamma == 1.0:
+            return
+        sigma_max = self.row_sum_range[1]
+        if self.gamma * sigma_max >= 1.0:
+            raise ValueError(
+                f"gamma: {self.gamma!r} times the largest row sum of P ({sigma_max:.17g}, with its round-off) is "
+                f">= 1, so the discounted values are not defined; make the rows sum to 1 more exactly, take a "
+                f"smaller gamma, or gamma=1 (the total-reward solvers)"
             )
 
     # --- shape and views --------------------------------------------------------------------
@@ -210,7 +225,8 @@ class MDP:
         S, A = self.shape
         rows = np.repeat(np.arange(S), np.diff(self.P.indptr).reshape(S, A).sum(axis=1))
         mask = self.P.data > 0
-        return sp.csr_array((np.ones(int(mask.sum()), dtype=np.int8), (rows[mask], self.P.indices[mask])), shape=(S, S))
+        # bool: parallel edges (several actions to one s') are summed as a logical or (int8 wrapped at 256)
+        return sp.csr_array((np.ones(int(mask.sum()), dtype=bool), (rows[mask], self.P.indices[mask])), shape=(S, S))
 
     def states_reaching_exit(self, graph: sp.csr_array | None = None) -> np.ndarray:
         """Bool (S,): True where some policy reaches a terminal state with positive probability."""
@@ -404,7 +420,7 @@ def reaching(graph: sp.csr_array, targets: np.ndarray) -> np.ndarray:
     t = np.flatnonzero(targets)
     rows = np.concatenate([g.col, np.full(t.size, S)])
     cols = np.concatenate([g.row, t])
-    rev = sp.csr_array((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(S + 1, S + 1))
+    rev = sp.csr_array((np.ones(rows.size, dtype=bool), (rows, cols)), shape=(S + 1, S + 1))
     order = csgraph.breadth_first_order(rev, S, directed=True, return_predecessors=False)
     reach = np.zeros(S + 1, dtype=bool)
     reach[order] = True

@@ -80,7 +80,7 @@ def maximal_end_components(pair_node: np.ndarray, succ: sp.csr_array, active: np
             return np.full(n_nodes, -1, dtype=np.int64), active
         keep = active[row_of]
         graph = sp.csr_array(
-            (np.ones(int(keep.sum()), dtype=np.int8), (pair_node[row_of[keep]], succ.indices[keep])), shape=(n_nodes, n_nodes)
+            (np.ones(int(keep.sum()), dtype=bool), (pair_node[row_of[keep]], succ.indices[keep])), shape=(n_nodes, n_nodes)
         )
         _, scc = csgraph.connected_components(graph, directed=True, connection="strong")
         crosses = np.zeros(succ.shape[0], dtype=bool)
