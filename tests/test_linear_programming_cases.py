@@ -53,7 +53,8 @@ def test_a_discounted_lp_result_names_its_method_counts_simplex_iterations_and_i
     assert result.converged is True
     assert isinstance(result.iterations, int) and result.iterations > 0  # the simplex iterations HiGHS reports
     TV = result.Q.max(axis=1)
-    assert 0.0 <= result.residual <= max(float(np.max(np.abs(TV - result.V))), 1e-9)
+    assert result.residual == float(np.max(np.abs(TV - result.V)))  # max|T V - V| of its values, as documented
+    assert 0.0 < result.residual <= 1e-9
     assert result.V.dtype == np.float64 and result.error_bound <= 1e-9
     assert np.max(np.abs(result.V - exact.V)) <= result.error_bound + exact.error_bound
     assert result.guarantee.startswith("linear_programming: max|V - V*| <= ")
@@ -133,9 +134,10 @@ def test_a_failure_within_the_time_limit_is_blamed_on_scale_not_time():
     assert message.endswith(": the values reach about 1e+12 (max|R| = 1e+06, 1 / (1 - gamma) = 1e+06" + ADVICE)
 
 
-def test_a_failed_lp_at_gamma_1_quotes_max_r_and_no_horizon():
-    """At gamma = 1 there is no 1 / (1 - gamma) to quote: the message names max|R| (here below 1) and
-    a finite scale, and is a RuntimeError like any other failure."""
+def test_a_failed_lp_at_gamma_1_quotes_max_r_times_the_steps_to_an_exit_and_no_shift():
+    """At gamma = 1 there is no 1 / (1 - gamma) to quote, and no scale before the solve: the values are
+    max|R| times the expected steps to an exit (here 1e9 steps, values ~6e8 from rewards below 1). The
+    message says so, and does not advise a reward shift (at gamma = 1 it can change the optimal policy)."""
     mdp = leaky()
     with pytest.raises(RuntimeError) as error:
         linear_programming(mdp)
@@ -143,8 +145,7 @@ def test_a_failed_lp_at_gamma_1_quotes_max_r_and_no_horizon():
     reward = float(np.abs(mdp.R).max())
     assert reward < 1.0
     assert message.startswith(HEAD)
-    assert f"(max|R| = {reward:.3g})" in message
-    assert "1 / (1 - gamma) =" not in message
-    scale = float(re.search(r"the values reach about (\S+) \(", message).group(1))
-    assert np.isfinite(scale) and scale >= float(f"{reward:.3g}")
-    assert "too large or too badly conditioned for the LP's 1e-10 tolerances; use policy_iteration" in message
+    assert message.endswith(f"): at gamma = 1 the values reach max|R| = {reward:.3g} times the expected steps to a terminal "
+                            "state, large where an exit is unlikely and badly conditioned for the LP's 1e-10 tolerances; "
+                            "use policy_iteration (exact sparse solves, a certified bound) or value_iteration instead")
+    assert "1 / (1 - gamma)" not in message and "shift" not in message

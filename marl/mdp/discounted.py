@@ -125,8 +125,11 @@ def value_iteration(mdp: MDP, tol: float = 1e-8, max_iter: int = 1_000_000, V0: 
 
 
 def finish(mdp: MDP, V, iterations, residual, bound, method, converged, history=(), policy=None, note="") -> SolveResult:
-    """The result of a gamma < 1 solver: Q of V, a greedy policy, and the certificate of both."""
+    """The result of a gamma < 1 solver: Q of V, a greedy policy, and the certificate of both
+    (``residual`` None: max|T V - V| from this Q)."""
     Q = q_values(mdp, V)
+    if residual is None:
+        residual = float(np.max(np.abs(max_over_actions(Q) - V), initial=0.0))
     if policy is None:
         policy = greedy_policy(Q)
     bound2, gap, _ = certify(mdp, V, policy, Q)
@@ -341,7 +344,7 @@ def linear_programming(mdp: MDP, time_limit: float | None = None) -> SolveResult
     V = np.asarray(res.x, dtype=np.float64)[ec.node_of]
     iterations = int(getattr(res, "nit", 0))
     if mdp.gamma < 1.0:
-        return finish(mdp, V, iterations, 0.0, np.inf, "linear_programming", True)
+        return finish(mdp, V, iterations, None, np.inf, "linear_programming", True)
     Q = q_values(mdp, V)
     TV, choice = ec.best(Q)
     residual = float(np.max(np.abs(TV - V), initial=0.0))
@@ -361,10 +364,11 @@ def _lp_failure(mdp: MDP, res, time_limit) -> str:
     if res.status == 1 and time_limit is not None:
         return f"{head}: it ran past time_limit={time_limit:g} s; give more time, or use policy_iteration"
     reward = float(np.abs(mdp.R_masked[np.isfinite(mdp.R_masked)]).max(initial=0.0))
-    horizon = 1.0 / (1.0 - mdp.gamma) if mdp.gamma < 1.0 else float("inf")
-    scale = reward * horizon if mdp.gamma < 1.0 else reward
-    return (f"{head}: the values reach about {scale:.3g} (max|R| = {reward:.3g}"
-            + (f", 1 / (1 - gamma) = {horizon:.3g}" if mdp.gamma < 1.0 else "")
-            + "), too large or too badly conditioned for the LP's 1e-10 tolerances; use policy_iteration "
-            "(exact sparse solves, a certified bound) or value_iteration instead, or shift the rewards by a "
-            "constant (R - c leaves the optimal policy unchanged and V* lower by c / (1 - gamma))")
+    instead = "use policy_iteration (exact sparse solves, a certified bound) or value_iteration instead"
+    if mdp.gamma == 1.0:  # the values are max|R| times the expected steps to an exit, unknown before the solve
+        return (f"{head}: at gamma = 1 the values reach max|R| = {reward:.3g} times the expected steps to a terminal "
+                "state, large where an exit is unlikely and badly conditioned for the LP's 1e-10 tolerances; " + instead)
+    horizon = 1.0 / (1.0 - mdp.gamma)
+    return (f"{head}: the values reach about {reward * horizon:.3g} (max|R| = {reward:.3g}, 1 / (1 - gamma) = "
+            f"{horizon:.3g}), too large or too badly conditioned for the LP's 1e-10 tolerances; {instead}, or shift "
+            "the rewards by a constant (R - c leaves the optimal policy unchanged and V* lower by c / (1 - gamma))")
