@@ -13,12 +13,71 @@ from envs import warehouse_v0
 from envs.warehouse import kernels as step_kernels
 from envs.warehouse.fleet import WarehouseFleet
 from marl import kernels
+from marl.arena import Arena
+from marl.floorplan import cell_centre
 from policies.warehouse.planner import NearestStationPolicy
 
 PATHS = [pytest.param(True, id="compiled"), pytest.param(False, id="numpy")]
 
 #: Two halves no path joins, each with its own pickup (C) and drop (M): every free cell reaches one of each.
 HALVES = ["C.M", "###", "M.C"]
+
+
+CONFIGS = {
+    "neighbours last": dict(layout="garment", n_robots=5, n_neighbours=3),
+    "ids after neighbours": dict(layout="garment", n_robots=5, n_neighbours=3, agent_id=True, n_rays=4),
+}
+
+
+def started_fleet(config, starts, use_compiled):
+    """A fleet of len(starts) arenas, arena k started on the cells ``starts[k]`` (empty robots, the
+    continuing task), as an env's reset starts it but with nothing observed yet."""
+    fleet = WarehouseFleet(config, len(starts))
+    fleet.use_compiled = use_compiled
+    for k, cells in enumerate(starts):
+        arena = Arena(config.plan, dt=config.dt)
+        for cell in cells:
+            arena.add_agent(cell_centre(cell), config.agent_spec)
+        fleet.start(k, arena, cells, [False] * len(cells), -1, np.random.default_rng(k))
+    return fleet
+
+
+def guarded(rows: int, size: int, extra: int) -> np.ndarray:
+    """An observation buffer of ``rows`` rows followed by ``extra`` guard rows, all -7."""
+    return np.full((rows + extra, size), -7.0, dtype=np.float32)
+
+
+@pytest.mark.parametrize("use_compiled", PATHS)
+@pytest.mark.parametrize("name", CONFIGS)
+def test_observe_writes_only_the_rows_of_out(name, use_compiled):
+    """``observe(out, k)`` fills out's N rows with arena k's observations (those of a fleet of one in the
+    same state) and writes nothing past them (out is often a view of a bigger array); ``observe(out)``
+    fills all K*N rows. The robot id field is the identity. (Run before any env observes: a kernel
+    writing past an array's end corrupts the heap.)"""
+    env = warehouse_v0.parallel_env(**CONFIGS[name])
+    config, K, N, size = env.config, 3, env.config.n_robots, env.obs_size
+    free = config.plan.free_cells
+    starts = [free[7 * k : 7 * k + N] for k in range(K)]
+    alone = []
+    for cells in starts:
+        buffer = guarded(N, size, K * N)
+        started_fleet(config, [cells], use_compiled).observe(buffer[:N])
+        assert (buffer[N:] == -7.0).all()
+        alone.append(buffer[:N].copy())
+    fleet = started_fleet(config, starts, use_compiled)
+    for k in range(K):
+        buffer = guarded(N, size, K * N)
+        fleet.observe(buffer[:N], k)
+        assert (buffer[N:] == -7.0).all()
+        np.testing.assert_array_equal(buffer[:N], alone[k])
+    buffer = guarded(K * N, size, N)
+    fleet.observe(buffer[: K * N])
+    assert (buffer[K * N :] == -7.0).all()
+    np.testing.assert_array_equal(buffer[: K * N], np.concatenate(alone))
+    assert len({tuple(row) for row in buffer[: K * N, :2]}) == K * N  # (K*N robots in K*N places)
+    if config.agent_id:
+        ids = env.observation_layout.slice("robot_id")
+        np.testing.assert_array_equal(buffer[: K * N, ids], np.tile(np.eye(N), (K, 1)))
 
 
 def test_a_new_fleet_holds_integer_counters_and_no_arena_has_started():
@@ -134,44 +193,6 @@ def test_the_target_fields_point_at_the_stations_of_the_robots_own_half(use_comp
     obs = np.stack([obs[a] for a in env.agents])  # loaded: the lower drop (2, 0) is west; the upper pickup is underfoot
     np.testing.assert_allclose(obs[:, layout.slice("target_vector")], [[-2 / 3, 0], [-1 / 3, 0], [0, 0], [0, 0]], atol=1e-7)
     np.testing.assert_allclose(obs[:, layout.slice("target_path")], [[2 / 9], [1 / 9], [0], [0]], atol=1e-7)
-
-
-CONFIGS = {
-    "neighbours last": dict(layout="garment", n_robots=5, n_neighbours=3),
-    "ids after neighbours": dict(layout="garment", n_robots=5, n_neighbours=3, agent_id=True, n_rays=4),
-}
-
-
-@pytest.mark.parametrize("use_compiled", PATHS)
-@pytest.mark.parametrize("name", CONFIGS)
-def test_observe_writes_only_the_rows_of_out(name, use_compiled):
-    """``observe(out, k)`` fills out's N rows with arena k's observations (those of a parallel env reset
-    with the same seed) and writes nothing past them; ``observe(out)`` fills all K*N rows. The robot id
-    field is the identity."""
-    kwargs, K, N = CONFIGS[name], 3, CONFIGS[name]["n_robots"]
-    envs = [warehouse_v0.parallel_env(**kwargs) for _ in range(K)]
-    fleet = WarehouseFleet.join(envs)
-    fleet.use_compiled = use_compiled
-    alone = []
-    for k, env in enumerate(envs):
-        env.reset(seed=10 + k)
-        single = warehouse_v0.parallel_env(**kwargs)
-        single.use_compiled = use_compiled
-        obs, _ = single.reset(seed=10 + k)
-        alone.append(np.stack([obs[a] for a in single.agents]))
-    size = envs[0].obs_size
-    for k in range(K):
-        buffer = np.full((K * N + N, size), -7.0, dtype=np.float32)  # out, then guard rows
-        fleet.observe(buffer[:N], k)
-        np.testing.assert_allclose(buffer[:N], alone[k], rtol=0, atol=1e-6)
-        assert (buffer[N:] == -7.0).all()
-    buffer = np.full((K * N + N, size), -7.0, dtype=np.float32)
-    fleet.observe(buffer[: K * N])
-    np.testing.assert_allclose(buffer[: K * N], np.concatenate(alone), rtol=0, atol=1e-6)
-    assert (buffer[K * N :] == -7.0).all()
-    if kwargs.get("agent_id"):
-        ids = envs[0].observation_layout.slice("robot_id")
-        np.testing.assert_array_equal(buffer[: K * N, ids], np.tile(np.eye(N), (K, 1)))
 
 
 def play(vec, steps: int, seed: int = 0):
