@@ -272,3 +272,28 @@ def test_without_the_compiled_kernels_use_compiled_false_needs_none_of_them(monk
     for a, b in zip(compiled, reference):
         for agent in a:
             np.testing.assert_allclose(a[agent], b[agent], rtol=0, atol=1e-6)
+
+
+def test_a_move_that_ends_exactly_the_tolerance_short_of_its_cell_is_not_made():
+    """A move counts when the robot gets *closer* than arrival_tolerance to the target cell's centre.
+    Six move substeps at top speed (5 x 0.12 m after the first) leave a robot heading east 0.4 m short
+    (measured with no settle substeps, so it stays where the move phase left it); with the tolerance
+    exactly that miss it settles back on the cell it left, a hair more and it arrives."""
+    kwargs = dict(layout=["C...M"], n_robots=1, slip=0.0, move_substeps=6)
+    start = {"start_cells": [(0, 1)]}
+    probe = warehouse_v0.parallel_env(settle_substeps=0, **kwargs)
+    probe.reset(seed=0, options=start)
+    probe.step({"robot_0": 4})
+    miss = probe.robot_positions - [[2.5, 0.5]]
+    d = float(np.einsum("ij,ij->i", miss, miss)[0])
+    assert d == pytest.approx(0.16, abs=1e-9)
+    exact = [t for t in (np.sqrt(d), *np.nextafter(np.sqrt(d), [0.0, 1.0])) if float(t) ** 2 == d]
+    assert exact, "no tolerance squares to the miss exactly"
+    tolerance = float(exact[0])
+    cells = []
+    for t in (tolerance, float(np.nextafter(tolerance, 1.0))):
+        env = warehouse_v0.parallel_env(arrival_tolerance=t, **kwargs)
+        env.reset(seed=0, options=start)
+        env.step({"robot_0": 4})
+        cells.append(env.robot_cells)
+    assert cells == [[(0, 1)], [(0, 2)]]
