@@ -1,7 +1,7 @@
 """envs.warehouse.fleet.WarehouseFleet on hand-made cases: its tables and counters (values, dtypes),
 arrivals in several arenas at once, observations written only where asked (clipped velocities, the
 nearest station of the robot's own part of a plan), the numpy path where the compiled kernels are
-missing, and a vector env of a single arena.
+missing, a vector env of a single arena, and a move ending exactly arrival_tolerance short.
 
 The kernel and its numpy twin are compared on whole episodes in test_warehouse_kernels.py; here the
 answers are worked out by hand, on both paths."""
