@@ -219,6 +219,11 @@ class Failures:
         if report.failed:
             self.ids.append(report.nodeid)
 def run(name, extra):
+    if os.environ.get("RETEST_FRESH"):  # a fresh interpreter per mutant: for tests that start worker processes
+        import subprocess
+        env = dict(os.environ, MUTANT_UNDER_TEST=name)
+        return subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *extra, *local],
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode
     pid = os.fork()
     if pid == 0:
         # A lock of tqdm's own: its multiprocessing lock is a semaphore shared across fork, and a mutant that
@@ -358,6 +363,9 @@ def main() -> None:
     parser.add_argument("--report-only", action="store_true", help="no mutmut run: the table from the scratch copies")
     parser.add_argument("--retest-with", nargs="+", metavar="TESTFILE", default=None,
                         help="no mutmut run: these test files (new tests) against every survivor so far")
+    parser.add_argument("--fresh", action="store_true",
+                        help="--retest-with in a fresh interpreter per mutant, not a fork (tests that start worker "
+                             "processes fail in a forked child; slower)")
     parser.add_argument("--only", nargs="+", metavar="PATTERN", default=None,
                         help="mutmut runs only the mutants matching these names or fnmatch patterns (run again)")
     parser.add_argument("--no-sync", action="store_true",
@@ -385,6 +393,8 @@ def main() -> None:
         folder.mkdir(parents=True, exist_ok=True)
         t0, finished = time.perf_counter(), True
         if args.retest_with:
+            if args.fresh:
+                os.environ["RETEST_FRESH"] = "1"
             finished = retest(name, folder, args.retest_with, args.limit) and previous.get(name, {}).get("finished", False)
         elif args.report_only:
             finished = previous.get(name, {}).get("finished", False)  # as the last run left it
