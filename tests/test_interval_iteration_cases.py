@@ -245,3 +245,112 @@ def test_the_pace_of_the_first_50_sweeps_is_measured_from_the_first_sweep():
     assert result.iterations == 100 and result.converged
     np.testing.assert_allclose(result.history[0], 2.5, rtol=1e-12)
     np.testing.assert_allclose(result.V, [-1.0, -2.0, -1.0, -10.0, -5.0, 0.0], rtol=0, atol=1e-10)
+
+
+def test_small_values_are_certified_to_a_tol_at_their_own_scale():
+    """Costs of 1e-3: the rounding allowance of a sweep scales with max(|L|, |U|) = 3e-3, not with 1,
+    so a tol of 1e-17 (far below 1e-16, but 3e-15 of the values) is reached in the three sweeps the
+    chain needs."""
+    mdp = chain(3, cost=1e-3)
+    result = quiet_value_iteration(mdp, tol=1e-17)
+    assert result.converged and result.iterations == 3
+    np.testing.assert_allclose(result.V, [-3e-3, -2e-3, -1e-3, 0.0], rtol=1e-14, atol=0)
+    assert result.error_bound <= 1e-17 + 2 * UNIT * 3e-3
+
+
+def test_a_lower_start_of_another_float_dtype_is_read_as_float64():
+    """L0 given in long double (or as a list of ints): the bounds are float64 all the same."""
+    mdp = chain(3)
+    for L0 in (np.array([-3, -2, -1, 0], dtype=np.longdouble) - np.longdouble(1e-3), [-4, -3, -2, 0]):
+        result = interval_iteration(mdp, 1e-12, 100, L0=L0)
+        assert result.V.dtype == np.float64 and result.Q.dtype == np.float64
+        assert result.converged
+        np.testing.assert_array_equal(result.V, [-3.0, -2.0, -1.0, 0.0])
+
+
+# --- rows that sum to 1 within ROW_SUM_TOL, not exactly ----------------------------------------------
+
+
+def leaky() -> MDP:
+    """s0 costs 1 and stays with probability 1/2 or ends in terminal s1 (worth -1) with 1/2 - 5e-10: the
+    row sums to 1 - 5e-10 (within ROW_SUM_TOL). Taken as summing to 1, V*(s0) = -3; read as it is
+    stored, -3 + 1e-9. Either way the defect (5e-10 a backup) must widen every proof."""
+    return rows_mdp({(0, 0): {0: 0.5, 1: 0.5 - 5e-10}}, [[-1.0], [-1.0]], [False, True])
+
+
+def test_a_row_sum_defect_widens_the_bracket_to_hold_both_readings():
+    mdp = leaky()
+    result = quiet_value_iteration(mdp, tol=1e-6)
+    assert result.converged
+    for v_star in (-3.0, -3.0 + 1e-9):
+        assert abs(result.V[0] - v_star) <= result.error_bound
+    assert result.error_bound >= 5e-10
+    assert result.V[1] == -1.0
+
+
+def test_a_candidate_upper_bound_below_v_star_is_refused_despite_the_row_sum_defect():
+    """U(s0) = -3 - 1e-10 is below V* (-3): the float backup reads 4.5e-10 above it only because the
+    row leaks 5e-10, which the check must add, not subtract."""
+    mdp = leaky()
+    ec = end_components(mdp)
+    assert _defect(mdp) >= 5e-10
+    assert _verified_upper(ec, np.array([-3.0 - 1e-10, -1.0]), np.array([-1.0])) is None
+    assert _verified_upper(ec, np.array([-3.0 + 1e-7, -1.0]), np.array([-1.0])) is not None
+
+
+def test_a_candidate_upper_bound_is_proved_at_the_scale_of_its_values():
+    """V*(s0) = -1e-3 (one step costing 1e-3 to a terminal worth 0): a candidate 1e-17 above it is a
+    super-solution by far more than the rounding of a backup of values of size 1e-3 (about 1e-18)."""
+    mdp = chain(1, cost=1e-3)
+    ec = end_components(mdp)
+    U = np.array([-1e-3 + 1e-17, 0.0])
+    verified = _verified_upper(ec, U, np.array([0.0]))
+    assert verified is not None
+    np.testing.assert_array_equal(verified, U)
+    assert _verified_upper(ec, np.array([-1e-3, 0.0]), np.array([0.0])) is None  # equality is not enough
+
+
+def test_the_exact_zero_value_of_a_zero_reward_loop_is_a_proved_upper_bound():
+    """Nothing is rounded when every reward and value is 0: U = 0 passes the check T'U + E <= U exactly."""
+    mdp = rows_mdp({(0, 0): {0: 1.0}}, [[0.0]], [False])
+    verified = _verified_upper(end_components(mdp), np.zeros(1), np.zeros(0))
+    assert verified is not None
+    np.testing.assert_array_equal(verified, [0.0])
+
+
+def test_a_policys_upper_candidate_margin_is_scaled_by_one_for_values_below_one():
+    """``_policy_bounds`` on the chain s0 -> s1 -> s2 costing 0.5 a step (V_pi = (-1, -0.5, 0), exact):
+    c = 8 * rounding(scale) + b with scale = max(1, max|V_pi|) = 1."""
+    mdp = chain(2, cost=0.5)
+    ec = end_components(mdp)
+    choice = np.array([0, 1, 2])
+    V, b = ec.evaluate(choice)
+    np.testing.assert_array_equal(V, [-1.0, -0.5, 0.0])
+    lower, upper = _policy_bounds(ec, choice)
+    c = 8.0 * (backup_error(mdp, 1.0) + _defect(mdp) * 1.0) + b
+    np.testing.assert_array_equal(lower, V - b)
+    np.testing.assert_array_equal(upper, V + b + c * np.array([2.0, 1.0, 1.0]))
+
+
+# --- total_reward_bound: started from V's greedy policy --------------------------------------------
+
+
+def test_the_bound_of_v_star_is_proved_in_one_sweep_from_its_greedy_policy():
+    """slow_exit(0.99): from U = 0 and the proper policy's L (a0, worth -2) one sweep leaves a width
+    near 2; started from the certified value of V*'s greedy policy (a1) and its verified upper
+    candidate, one sweep proves V* to 1e-10."""
+    mdp = slow_exit(0.99)
+    assert total_reward_bound(mdp, SLOW_V_STAR, max_iter=1) <= 1e-10
+    assert total_reward_bound(mdp, SLOW_V_STAR) <= 1e-12
+
+
+@pytest.mark.parametrize("case", ["slow", "chain"])
+def test_the_bound_is_never_below_the_true_distance(case):
+    """bellman_error_bound(V) >= max|V - V*| exactly, for V above and below V* (V* known exactly)."""
+    mdp, v_star = (slow_exit(0.99), SLOW_V_STAR) if case == "slow" else (chain(3), np.array([-3.0, -2.0, -1.0, 0.0]))
+    for delta in (1e-6, -1e-6, 1e-12, -1e-12, 0.25, -0.25):
+        V = v_star.copy()
+        V[0] += delta
+        distance = float(np.max(np.abs(V - v_star)))
+        bound = bellman_error_bound(mdp, V)
+        assert distance <= bound <= distance + 1e-9, (delta, distance, bound)
