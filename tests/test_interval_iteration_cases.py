@@ -354,3 +354,19 @@ def test_the_bound_is_never_below_the_true_distance(case):
         distance = float(np.max(np.abs(V - v_star)))
         bound = bellman_error_bound(mdp, V)
         assert distance <= bound <= distance + 1e-9, (delta, distance, bound)
+
+
+def test_the_bound_of_exact_goal_probabilities_is_at_the_floor_of_1e_14():
+    """The gambler with goal 20, V* solved independently (bold play, a dense linear system): values
+    in [0, 1], so interval iteration runs down to a tol of 1e-14 and the bound is that tight (twice
+    the floor is not reached)."""
+    goal, p = 20, 0.4
+    M, b = np.eye(goal + 1), np.zeros(goal + 1)
+    b[goal] = 1.0
+    for s in range(1, goal):
+        stake = min(s, goal - s)
+        M[s, s + stake] -= p
+        M[s, s - stake] -= 1 - p
+    v_star = np.linalg.solve(M, b)
+    bound = bellman_error_bound(gambler(p, goal), v_star)
+    assert 0.0 < bound <= 2e-14
