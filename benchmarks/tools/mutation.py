@@ -61,6 +61,9 @@ TARGETS = {
         "tests/test_mdp_average_warehouse.py", "tests/test_gridworld.py", "tests/test_grid_kernels.py",
         "tests/test_planner.py", "tests/test_mdp_average.py", "tests/test_mdp_evaluation.py", "tests/test_mdp_examples.py",
         "tests/test_mdp_finite_horizon.py", "tests/test_mdp_model.py", "tests/test_mdp_modified_policy_iteration.py",
+        "tests/test_discounted_solver_cases.py", "tests/test_linear_programming_cases.py", "tests/test_iterative_evaluation_stopping.py",
+        "tests/test_mdp_load_bad_meta.py", "tests/test_random_mdp_arguments.py", "tests/test_end_component_evaluate_bounds.py",
+        "tests/test_total_reward_refusals.py", "tests/test_mdp_contraction_and_graph.py",
         "tests/test_warehouse_mdp.py::test_the_upper_reference_of_a_fleet_is_robots_times_one_robot",
         "tests/test_iql.py::test_a_resumed_iql_run_does_not_replay_the_first_seeds",
         "tests/test_iql.py::test_each_exploration_strategy_does_what_it_says",
@@ -80,22 +83,25 @@ TARGETS = {
         "tests/test_env_contract.py", "tests/test_warehouse_dynamics.py", "tests/test_warehouse_kernels.py",
         "tests/test_warehouse_batch.py", "tests/test_warehouse_invariants.py", "tests/test_trajectory_digests.py",
         "tests/test_chipmunk_helper.py", "tests/test_vector_env.py", "tests/test_fleet_paths.py",
+        "tests/test_warehouse_fleet_cases.py",
     ]),
     "batch_physics": ("marl/batch_physics.py", [
         "tests/test_batch_physics.py", "tests/test_chipmunk_helper.py", "tests/test_trajectory_digests.py", "tests/test_env_contract.py", "tests/test_vector_env.py",
+        "tests/test_batch_physics_pins.py",
     ]),
     # The core's ray casts and lines of sight (the numpy reference the compiled kernels are checked against).
     "sensing": ("marl/sensing.py", [
-        "tests/test_sensing_kernel.py", "tests/test_arena.py", "tests/test_grid_kernels.py",
+        "tests/test_sensing_kernel.py", "tests/test_arena.py", "tests/test_grid_kernels.py", "tests/test_sensing_numpy_cases.py",
     ]),
     "geometry": ("marl/geometry.py", [
         "tests/test_geometry.py", "tests/test_hide_and_seek_geometry.py", "tests/test_arena.py", "tests/test_sensing_kernel.py",
-        "tests/test_grid_kernels.py",
+        "tests/test_grid_kernels.py", "tests/test_geometry_hand_cases.py",
     ]),
     "ppo": ("policies/ppo.py", ["tests/test_ppo.py", "tests/test_ppo_mismatch.py", "tests/test_ppo_config.py",
-                                 "tests/test_lean_policy.py", "tests/test_ppo_learner.py", "tests/test_ppo_model.py"]),
+                                 "tests/test_lean_policy.py", "tests/test_ppo_learner.py", "tests/test_ppo_model.py",
+                                 "tests/test_ppo_worker_pool.py"]),
     "sb3_adapter": ("policies/sb3_vec_env.py", ["tests/test_sb3_vec_env.py", "tests/test_sb3_vec_env_plumbing.py",
-                                            "tests/test_opponent_pool.py"]),
+                                            "tests/test_opponent_pool.py", "tests/test_sb3_workers_start.py"]),
     "hide_and_seek": ("envs/hide_and_seek/hide_and_seek.py", [
         "tests/test_env_contract.py", "tests/test_hide_and_seek_errors.py", "tests/test_hide_and_seek_observations.py",
         "tests/test_hide_and_seek_invariants.py", "tests/test_hide_and_seek_physics.py", "tests/test_hide_and_seek_vision.py",
@@ -131,8 +137,9 @@ TARGETS = {
     "vector": ("envs/vector.py", [
         "tests/test_vector_env.py", "tests/test_env_contract.py", "tests/test_sb3_vec_env.py",
     ]),
-    "iql": ("policies/iql.py", ["tests/test_iql.py", "tests/test_iql_learner.py"]),
-    "reservations": ("policies/warehouse/cooperative_astar.py", ["tests/test_fleet_planner.py", "tests/test_reservations_cases.py"]),
+    "iql": ("policies/iql.py", ["tests/test_iql.py", "tests/test_iql_learner.py", "tests/test_iql_learner_wide_pieces.py"]),
+    "reservations": ("policies/warehouse/cooperative_astar.py", ["tests/test_fleet_planner.py", "tests/test_reservations_cases.py",
+                                                                  "tests/test_space_time_search_ties.py"]),
     "mdp_structure": ("marl/mdp/structure.py", [
         "tests/test_mdp_total.py", "tests/test_mdp.py", "tests/test_mdp_float.py", "tests/test_gridworld.py",
         "tests/test_mdp_evaluation.py", "tests/test_mdp_toolkit.py",
