@@ -34,6 +34,7 @@ the reason; the first pass's survivors and those the new tests killed).
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import hashlib
 import json
 import os
@@ -256,9 +257,10 @@ for f in local:
 """
 
 
-def retest(name: str, folder: Path, tests: list[str], limit: float) -> bool:
-    """Run ``tests`` (this tree's files) against every open survivor of the scratch copy not retested yet;
-    the verdicts go to ``<workdir>/<name>.retest.json``. True if every survivor got its verdict."""
+def retest(name: str, folder: Path, tests: list[str], limit: float, only: list[str] | None = None) -> bool:
+    """Run ``tests`` (this tree's files) against every open survivor of the scratch copy not retested yet
+    (``only``: those matching these names or fnmatch patterns); the verdicts go to
+    ``<workdir>/<name>.retest.json``. True if every survivor got its verdict."""
     record = folder.parent / f"{name}.retest.json"
     digest = hashlib.sha256(b"".join((ROOT / t).read_bytes() for t in tests)).hexdigest()
     done = json.loads(record.read_text()) if record.exists() else {"tests": tests, "verdicts": {}, "tests_sha256": digest}
@@ -271,7 +273,7 @@ def retest(name: str, folder: Path, tests: list[str], limit: float) -> bool:
     if done.get("tests_sha256") != digest:  # the tests changed: what survived them before is tried again
         done["verdicts"] = {m: v for m, v in done["verdicts"].items() if v == "killed"}
         done["tests_sha256"], done["tests"] = digest, tests
-    todo = [m for m in todo if m not in done["verdicts"]]
+    todo = [m for m in todo if m not in done["verdicts"] and (not only or any(fnmatch.fnmatchcase(m, p) for p in only))]
     proc = subprocess.Popen([sys.executable, "-c", RETEST_SCRIPT, json.dumps([str(ROOT / t) for t in tests])],
                             cwd=folder / "mutants", env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -374,7 +376,7 @@ def main() -> None:
                         help="--retest-with in a fresh interpreter per mutant, not a fork (tests that start worker "
                              "processes fail in a forked child; slower)")
     parser.add_argument("--only", nargs="+", metavar="PATTERN", default=None,
-                        help="mutmut runs only the mutants matching these names or fnmatch patterns (run again)")
+                        help="mutmut runs (or --retest-with tries) only the mutants matching these names or fnmatch patterns")
     parser.add_argument("--no-sync", action="store_true",
                         help="resume on the scratch copy as it is (the first pass's code and tests)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mutation.json"))
@@ -402,7 +404,7 @@ def main() -> None:
         if args.retest_with:
             if args.fresh:
                 os.environ["RETEST_FRESH"] = "1"
-            finished = retest(name, folder, args.retest_with, args.limit) and previous.get(name, {}).get("finished", False)
+            finished = retest(name, folder, args.retest_with, args.limit, args.only) and previous.get(name, {}).get("finished", False)
         elif args.report_only:
             finished = previous.get(name, {}).get("finished", False)  # as the last run left it
         else:
