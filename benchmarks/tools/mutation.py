@@ -51,6 +51,9 @@ sys.path.insert(0, str(ROOT))
 
 from marl.files import write_json  # noqa: E402
 
+#: Tests that start worker processes (tests/test_ppo_worker_pool.py, tests/test_sb3_workers_start.py) fail in
+#: the forked child mutmut tests a mutant in, so every mutant would read as killed: they are in no list
+#: here and meet the survivors through ``--retest-with ... --fresh`` (a fresh interpreter per mutant).
 #: target -> (the module or package mutated, the tests run against it[, files not mutated]). The tests are those that
 #: exercise the module in seconds: a surviving mutant runs every test that covers its function, so
 #: test_warehouse_mdp.py (2 minutes of simulator sampling) and the MDP's four slowest tests (a PPO/IQL
@@ -99,10 +102,9 @@ TARGETS = {
         "tests/test_grid_kernels.py", "tests/test_geometry_hand_cases.py",
     ]),
     "ppo": ("policies/ppo.py", ["tests/test_ppo.py", "tests/test_ppo_mismatch.py", "tests/test_ppo_config.py",
-                                 "tests/test_lean_policy.py", "tests/test_ppo_learner.py", "tests/test_ppo_model.py",
-                                 "tests/test_ppo_worker_pool.py"]),
+                                 "tests/test_lean_policy.py", "tests/test_ppo_learner.py", "tests/test_ppo_model.py"]),
     "sb3_adapter": ("policies/sb3_vec_env.py", ["tests/test_sb3_vec_env.py", "tests/test_sb3_vec_env_plumbing.py",
-                                            "tests/test_opponent_pool.py", "tests/test_sb3_workers_start.py"]),
+                                            "tests/test_opponent_pool.py"]),
     "hide_and_seek": ("envs/hide_and_seek/hide_and_seek.py", [
         "tests/test_env_contract.py", "tests/test_hide_and_seek_errors.py", "tests/test_hide_and_seek_observations.py",
         "tests/test_hide_and_seek_invariants.py", "tests/test_hide_and_seek_physics.py", "tests/test_hide_and_seek_vision.py",
