@@ -175,6 +175,35 @@ def test_policy_lower_bound_lies_below_v_pi_and_is_the_documented_bound(name, md
     assert_matches(lower, documented_policy_lower_bound(mdp, W, Q, policy))
 
 
+def rigorous_policy_lower_bound(mdp, V, Q, policy):
+    """The theorem's bound in exact arithmetic, before any allowance for rounding the bound itself:
+    TpiV - E + k (min(TpiV - V) - E), k = g / (1 - g). The float64 result must not exceed it."""
+    TpiV = [F(Q[s, a]) for s, a in enumerate(policy)]
+    E = F(backup_error(mdp, float(np.abs(V).max())))
+    lo = min(t - F(v) for t, v in zip(TpiV, V)) - E
+    s_min, s_max = (F(s) for s in mdp.row_sum_range)
+    g = F(mdp.gamma) * (s_min if lo >= 0 else s_max)
+    return [t - E + lo * g / (1 - g) for t in TpiV]
+
+
+def test_policy_lower_bound_never_exceeds_the_exact_bound_after_its_own_rounding():
+    """Seeded self-loop MDPs of every scale, a state with TpiV = 0 and a random V: the float64 bound,
+    whose own rounding (a few units of round-off) is covered by its slack, stays at or below the
+    exact-arithmetic bound in every state."""
+    rng = np.random.default_rng(1)
+    for _ in range(400):
+        gamma = float(rng.uniform(0.05, 0.99))
+        rewards = rng.normal(size=3) * 10.0 ** rng.integers(-3, 4)
+        V = rng.normal(size=3) * 10.0 ** rng.integers(-3, 4)
+        rewards[0] = V[0] = 0.0
+        mdp = loops(list(rewards), [1.0] * 3, gamma=gamma)
+        Q = q_values(mdp, V)
+        policy = np.zeros(3, dtype=np.int64)
+        lower = policy_lower_bound(mdp, V, Q, policy)
+        for got, bound in zip(lower, rigorous_policy_lower_bound(mdp, V, Q, policy)):
+            assert F(float(got)) <= bound, (gamma, rewards, V)
+
+
 def test_policy_lower_bound_gives_each_terminal_state_its_own_reward():
     mdp = exits(t1=0.25, t3=-0.75)
     lower = policy_lower_bound(mdp, np.zeros(4), q_values(mdp, np.zeros(4)), np.zeros(4, dtype=np.int64))
