@@ -9,6 +9,8 @@ rational arithmetic from the same float inputs: ``E`` = backup_error, ``d = TW -
 and one rounding of ``max|d|``, ``k = g / (1 - g)`` with ``g = gamma * sigma`` per side, a slack of
 ``4 u`` times the sizes involved. The cases put a state at ``TW = 0`` so that the round-off terms are
 the whole value there and a changed term moves the result by far more than the comparison's 1e-12.
+The lower bound on V_pi is also checked against the theorem's bound in exact arithmetic on seeded
+random cases: its own float64 rounding must be covered by its slack.
 """
 
 from __future__ import annotations
@@ -41,7 +43,6 @@ R_SMALL = 2.0 ** -10  # every value below 1, so a max(1, ...) anywhere shows
 
 def loops(rewards, probabilities, gamma=GAMMA) -> MDP:
     """One action per state, a self-loop of the given probability: V*(s) = r_s / (1 - gamma p_s)."""
-    S = len(rewards)
     P = np.diag(np.asarray(probabilities, dtype=float))[None]
     return MDP.from_arrays(P, np.asarray(rewards, dtype=float)[:, None], gamma)
 
@@ -73,10 +74,6 @@ CASES = [
     ("exits", exits(), np.zeros(4), exits_v_star()),
 ]
 IDS = [c[0] for c in CASES]
-
-
-def _fmax(values):
-    return max(values) if values else F(0)
 
 
 def documented_box(mdp, W, TW):
@@ -217,8 +214,7 @@ def test_policy_lower_bound_of_a_worse_action_is_below_its_value():
     mdp = MDP.from_arrays(P, np.array([[0.25, 0.0]]), 0.5)
     V = np.array([0.5])  # V* = 0.5
     lower = policy_lower_bound(mdp, V, q_values(mdp, V), np.array([1]))
-    assert -0.5 - 1e-14 <= lower[0] <= 0.0  # TpiV = 0.25, d = -0.25, k = 1: 0.25 - 0.25
-    assert abs(lower[0] - 0.0) < 1e-14
+    assert -1e-14 < lower[0] <= 0.0  # TpiV = 0.25, d = -0.25, k = 1: 0.25 - 0.25 = V_pi
 
 
 # --- certify ------------------------------------------------------------------------------------
