@@ -70,9 +70,9 @@ def two_states() -> MDP:
 
 def test_greedy_gap_bound_is_singh_and_yees_bound_rounded_up():
     """V = (2, 1) is within 1/4 of V*; Q(V) = ((2, 1/2), (1/2, 5/4)). The policy (1, 1) falls short of the
-    greedy one by delta = 3/2 in s0, so V* - V_pi <= (2 gamma 1/4 + 3/2) / (1 - gamma) = 3.5; with
-    gamma times the row sums' proved upper bound for gamma, delta widened by twice the backup's
-    round-off, and the result rounded up by 4 units of round-off."""
+    greedy one by delta = 3/2 in s0, so V* - V_pi <= (2 gamma 1/4 + 3/2) / (1 - gamma) = 3.5. In float64:
+    g = gamma times the proved upper bound on the row sums stands for gamma, delta is widened by twice the
+    backup's round-off, and the result is rounded up (by 4 units of round-off), never down."""
     mdp = two_states()
     V = np.array([2.0, 1.0])
     Q = q_values(mdp, V)

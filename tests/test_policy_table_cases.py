@@ -15,7 +15,7 @@ from marl.mdp.evaluate import policy_table
 
 
 def two_and_an_end(action_mask=None) -> MDP:
-    """States "a", "b" and the terminal "end" (rewards 2 and 5: worth 5); actions "stay-ish", "mix".
+    """States "a", "b" and the terminal "end" (rewards 2 and 5: worth 5); actions "go" and "mix".
     a: action 0 -> b, action 1 -> a or end (1/2 each); rewards 1, -1.
     b: action 0 -> end, action 1 -> a (1/4) or b (3/4); rewards 0.5, 7 (the MDP's largest reward).
     Every number is dyadic, so every product and sum below is exact."""
@@ -24,7 +24,7 @@ def two_and_an_end(action_mask=None) -> MDP:
                   [0, 0, 0], [0, 0, 0]])
     R = np.array([[1.0, -1.0], [0.5, 7.0], [2.0, 5.0]])
     return MDP(sp.csr_array(P), R, 0.9, np.array([False, False, True]), state_labels=["a", "b", "end"],
-               action_labels=["stay-ish", "mix"], action_mask=action_mask)
+               action_labels=["go", "mix"], action_mask=action_mask)
 
 
 # --- policy_table --------------------------------------------------------------------------------
