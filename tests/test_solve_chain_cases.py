@@ -57,7 +57,8 @@ def test_iterative_evaluation_returns_the_box_midpoint_its_tol_allows(tol, expec
     """Not the LU solution (3, 2): after one sweep the midpoint (3.5, 2.5) is within tol * 4 = 0.8."""
     V = evaluate_policy(step_then_loop(), ONE, method="iterative", tol=tol)
     np.testing.assert_allclose(V, expected, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(evaluate_policy(step_then_loop(), ONE, method="direct", tol=tol), [3.0, 2.0], rtol=0, atol=1e-15)
+    direct = evaluate_policy(step_then_loop(), ONE, method="direct", tol=tol)
+    np.testing.assert_allclose(direct, [3.0, 2.0], rtol=0, atol=1e-15)
 
 
 def test_iterative_evaluation_at_gamma_one_is_refused_word_for_word():
@@ -83,7 +84,8 @@ def test_auto_solves_directly_up_to_the_threshold_and_sweeps_above_it():
     big = lonely_earner(n + 1)
     policy = np.zeros(n + 1, dtype=np.int64)
     np.testing.assert_allclose(evaluate_policy(big, policy, tol=0.3), midpoint_of_one_sweep(n + 1), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(evaluate_policy(big, policy, method="direct", tol=0.3), exact_lonely(n + 1), rtol=0, atol=1e-15)
+    direct = evaluate_policy(big, policy, method="direct", tol=0.3)
+    np.testing.assert_allclose(direct, exact_lonely(n + 1), rtol=0, atol=1e-15)
 
 
 def test_auto_solves_directly_at_gamma_one_however_many_states():
