@@ -16,9 +16,13 @@ Survivors are sorted by hand: an *equivalent* mutant behaves exactly like the or
 test can tell them apart); its name and the reason are listed in
 ``benchmarks/tools/mutation_equivalent.json``. A *test gap* is a survivor a test could catch but
 none does yet; it is listed with the reason (what it changes, why no test pins it) in
-``benchmarks/tools/mutation_gaps.json``. Every other survivor, and every mutant that no test runs,
-is *missed* and *unsorted*. The score is killed / (mutants run - equivalent): a test gap counts as
-missed.
+``benchmarks/tools/mutation_gaps.json``. A survivor *killed by hand* is one a test fails on when the
+mutant is applied to the current code by hand, where no retest can count it (the test pins a bug
+fixed after the scratch copy was made, so it fails on the copy's code and is left out; or mutmut's
+trampoline hides what it checks: a warning's caller line, a default in a signature); the test
+and the reason are listed in ``benchmarks/tools/mutation_killed_by_hand.json``. Every other
+survivor, and every mutant that no test runs, is *missed* and *unsorted*. The score is
+(killed + killed by hand) / (mutants run - equivalent): a test gap counts as missed.
 
     pip install mutmut   # (3.x; not a dependency of the package)
     python benchmarks/tools/mutation.py [--targets mdp warehouse hide_and_seek motion] [--limit 3600]
@@ -157,6 +161,7 @@ TARGETS = {
 
 EQUIVALENT_FILE = Path(__file__).resolve().with_name("mutation_equivalent.json")
 GAPS_FILE = Path(__file__).resolve().with_name("mutation_gaps.json")
+BY_HAND_FILE = Path(__file__).resolve().with_name("mutation_killed_by_hand.json")
 #: mutmut's progress line: done/total, then killed, no tests, timeout, suspicious, survived, skipped.
 PROGRESS = re.compile(r"(\d+)/(\d+)\s+🎉 (\d+) 🫥 (\d+)\s+⏰ (\d+)\s+🤔 (\d+)\s+🙁 (\d+)\s+🔇 (\d+)")
 KILLED = {"killed", "timeout", "segfault", "caught by type check", "killed by the new tests"}  # segfault: the CPU limit's SIGKILL
@@ -303,8 +308,8 @@ def retest(name: str, folder: Path, tests: list[str], limit: float, only: list[s
     return finished
 
 
-def collect(name: str, folder: Path, equivalent: dict[str, str], gaps: dict[str, str], finished: bool,
-            seconds: float) -> dict:
+def collect(name: str, folder: Path, equivalent: dict[str, str], gaps: dict[str, str], by_hand: dict[str, str],
+            finished: bool, seconds: float) -> dict:
     """Every mutant's verdict from the scratch copy, the survivors' diffs, and the counts."""
     module, tests, *skip = TARGETS[name]
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
@@ -336,27 +341,31 @@ def collect(name: str, folder: Path, equivalent: dict[str, str], gaps: dict[str,
         "retest": {k: v for k, v in retested.items() if k != "verdicts"} | {"retested": len(retested["verdicts"])},
     }
     row["equivalent_but_killed"] = sorted(m for m in equivalent if m.startswith(prefix(module)) and status.get(m) in KILLED)
-    return sort_survivors(row, equivalent, gaps)
+    return sort_survivors(row, equivalent, gaps, by_hand)
 
 
-def sort_survivors(row: dict, equivalent: dict[str, str], gaps: dict[str, str]) -> dict:
-    """Each survivor's verdict from the hand-sorted lists (equivalent, test gap, else unsorted) and the counts
-    that follow. Works on a stored row too, so a target whose scratch copy is gone can be sorted again."""
+def sort_survivors(row: dict, equivalent: dict[str, str], gaps: dict[str, str], by_hand: dict[str, str]) -> dict:
+    """Each survivor's verdict from the hand-sorted lists (equivalent, killed by hand, test gap, else unsorted)
+    and the counts that follow. Works on a stored row too, so a target whose scratch copy is gone can be sorted
+    again."""
     for m, entry in row["survivors"].items():
         entry.pop("reason", None)
         if entry["status"] in ("survived", "no tests") and m in equivalent:  # (equivalent whether a test runs it or not)
             entry.update(verdict="equivalent", reason=equivalent[m])
+        elif m in by_hand:
+            entry.update(verdict="killed by hand", reason=by_hand[m])
         elif m in gaps:
             entry.update(verdict="test gap", reason=gaps[m])
         else:
             entry["verdict"] = "missed"
     verdicts = [e["verdict"] for e in row["survivors"].values()]
     row["equivalent"] = verdicts.count("equivalent")
+    row["killed_by_hand"] = verdicts.count("killed by hand")
     row["test_gaps"] = verdicts.count("test gap")
     row["unsorted"] = verdicts.count("missed")
     row["missed"] = row["test_gaps"] + row["unsorted"]
     judged = row["run"] - row["equivalent"]
-    row["score"] = row["killed"] / judged if judged else None
+    row["score"] = (row["killed"] + row["killed_by_hand"]) / judged if judged else None
     return row
 
 
@@ -391,15 +400,16 @@ def main() -> None:
     workdir = Path(args.workdir)
     equivalent = {m: why for group in json.loads(EQUIVALENT_FILE.read_text()).values() for m, why in group.items()} \
         if EQUIVALENT_FILE.exists() else {}
-    gaps = {m: why for group in json.loads(GAPS_FILE.read_text()).values() for m, why in group.items()} \
-        if GAPS_FILE.exists() else {}
+    gaps, by_hand = ({m: why for group in json.loads(f.read_text()).values() for m, why in group.items()}
+                     if f.exists() else {} for f in (GAPS_FILE, BY_HAND_FILE))
     previous = json.loads(Path(args.out).read_text()).get("targets", {}) if Path(args.out).exists() else {}
-    rows = {k: sort_survivors(v, equivalent, gaps) for k, v in previous.items()
+    rows = {k: sort_survivors(v, equivalent, gaps, by_hand) for k, v in previous.items()
             if k in TARGETS and k not in args.targets and "equivalent" in v}
     for name in args.targets:
         folder = workdir / name
-        if args.report_only and not (folder / "mutants").is_dir() and "equivalent" in previous.get(name, {}):
-            rows[name] = sort_survivors(previous[name], equivalent, gaps)  # (its scratch copy is gone: sorted again)
+        if args.report_only and not (folder / "mutants").is_dir():  # its scratch copy is gone: the stored row, sorted again
+            if "equivalent" in previous.get(name, {}):
+                rows[name] = sort_survivors(previous[name], equivalent, gaps, by_hand)
             continue
         folder.mkdir(parents=True, exist_ok=True)
         t0, finished = time.perf_counter(), True
@@ -416,7 +426,7 @@ def main() -> None:
         seconds = time.perf_counter() - t0 if not args.report_only else previous.get(name, {}).get("seconds", 0.0)
         if args.retest_with:
             seconds = 0.0  # mutmut's own time only (the retest's is in the log)
-        r = rows[name] = collect(name, folder, equivalent, gaps, finished, seconds)
+        r = rows[name] = collect(name, folder, equivalent, gaps, by_hand, finished, seconds)
         before = previous.get(name, {})
         # the first pass (the run before, unless one is kept already): its survivors, and those killed since
         was = before.get("first_pass") or ({"survivors": sorted(before["survivors"]), "run": before["run"]}
@@ -432,12 +442,12 @@ def main() -> None:
               flush=True)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     write_json(args.out, {"commit": commit, "load_average": os.getloadavg(), "targets": rows})
-    print("\n| module | mutants | killed | equivalent | test gaps | unsorted | score |\n"
-          "| --- | --- | --- | --- | --- | --- | --- |")
+    print("\n| module | mutants | killed | by hand | equivalent | test gaps | unsorted | score |\n"
+          "| --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows.values():
         run = f"{r['run']:,}" if r["finished"] else f"{r['run']:,} of {r['mutants']:,} (stopped)"
         score = "" if r["score"] is None else f"{r['score']:.1%}"
-        print(f"| `{r['module']}` | {run} | {r['killed']:,} | {r['equivalent']} | {r['test_gaps']} | {r['unsorted']} "
+        print(f"| `{r['module']}` | {run} | {r['killed']:,} | {r['killed_by_hand']} | {r['equivalent']} | {r['test_gaps']} | {r['unsorted']} "
               f"| {score} |")
 
 
