@@ -226,6 +226,6 @@ def test_a_lock_prior_makes_the_first_policy_press_lock_that_often_and_nothing_e
     assert lock == pytest.approx([0.8, 0.1, 0.1], abs=0.03)
     assert np.bincount(actions[:, 3], minlength=2) / len(actions) == pytest.approx([0.5, 0.5], abs=0.04)
     even, _ = selfplay_model(hide_and_seek_v2.parallel_env, SelfPlayConfig(n_envs=2, n_steps=96, batch_size=192, net_arch=(16, 16)), seed=0)
-    assert float(even.policy.action_net.bias.abs().max()) == 0.0
+    assert float(even.policy.action_net.bias.detach().abs().max()) == 0.0
     with pytest.raises(ValueError, match="lock_prior"):
         SelfPlayConfig(lock_prior=0.6)
