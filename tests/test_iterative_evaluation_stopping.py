@@ -144,18 +144,21 @@ def test_a_terminal_state_keeps_zero_inside_the_first_box():
     """A terminal state's row is empty, so its d is not bounded by the row sums: with an exit the box of the
     first sweep is stretched to take in 0. State 0 loops earning 1, state 1 is terminal worth 0.9, gamma = 0.5,
     scale = 2, tol = 0.3: sweep 1 gives TV = d = (1, 0.9), lo = min(0.9, 0) = 0, hi = 1, the box [TV, TV + 1]
-    (half-width 0.5 <= 0.6), so V = (1.5, 1.4), each 0.5 from the exact (2, 0.9)."""
+    (half-width 0.5 <= 0.6), so V(0) = 1.5, 0.5 from the exact 2, while the terminal state keeps its exact
+    value 0.9: the box bounds the others, a terminal's value is its reward."""
     mdp = loop_chain((1.0, 0.9), (1.0, 0.0), 0.5, terminal=[False, True])
     np.testing.assert_allclose(evaluate_policy(mdp, np.array([0, 0]), method="direct"), [2.0, 0.9], rtol=1e-12)
     V = evaluate_policy(mdp, np.array([0, 0]), method="iterative", tol=0.3)
-    np.testing.assert_allclose(V, [1.5, 1.4], rtol=1e-12)
+    np.testing.assert_allclose(V, [1.5, 0.9], rtol=1e-12)
+    assert V[1] == 0.9
     assert np.max(np.abs(V - [2.0, 0.9])) <= 0.3 * 2.0
 
 
 def test_a_terminal_state_keeps_zero_inside_the_first_box_for_negative_rewards():
     """The mirror case: state 0 loops earning -1, the terminal state is worth -0.9: hi = max(-0.9, 0) = 0,
-    lo = -1, the box [TV - 1, TV], V = (-1.5, -1.4)."""
+    lo = -1, the box [TV - 1, TV], V = (-1.5, -0.9)."""
     mdp = loop_chain((-1.0, -0.9), (1.0, 0.0), 0.5, terminal=[False, True])
     V = evaluate_policy(mdp, np.array([0, 0]), method="iterative", tol=0.3)
-    np.testing.assert_allclose(V, [-1.5, -1.4], rtol=1e-12)
+    np.testing.assert_allclose(V, [-1.5, -0.9], rtol=1e-12)
+    assert V[1] == -0.9
     assert np.max(np.abs(V - [-2.0, -0.9])) <= 0.3 * 2.0

@@ -138,7 +138,9 @@ def _iterative_evaluation(mdp: MDP, P_pi, R_pi, tol, max_sweeps: int = 100_000) 
         g_hi = gamma * (s_max if hi >= 0 else s_min)
         a, b = lo * g_lo / (1.0 - g_lo), hi * g_hi / (1.0 - g_hi)
         if (b - a) / 2.0 + E <= tol * scale:
-            return TV + (a + b) / 2.0
+            V = TV + (a + b) / 2.0
+            V[mdp.terminal] = TV[mdp.terminal]  # a terminal's value is its reward, exactly: the box is for the others
+            return V
         V = TV
     return None
 
