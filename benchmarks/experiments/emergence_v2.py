@@ -52,10 +52,11 @@ ENV_KWARGS: dict = {}  # hide_and_seek_v2's defaults: the quadrant, 2 v 2, 2 pla
 
 #: The second design's recipe: one rollout is one 96-step episode of 16 arenas; the ladder in place
 #: of the clocked curriculum (clock = agent-steps, used only to start the default-game arenas);
-#: 6 of the 16 arenas (the last curriculum ones) have their seekers played by the pool (three in
-#: four episodes the scripted raiders that go round boxes, the rest past seekers once snapshots
-#: exist: the fourth run's own seekers never learnt to enter the room on the plank rungs, so the
-#: raiders are the pressure the hiders meet there, half the pool's episodes in that run); 2
+#: 10 of the 16 arenas (the last curriculum ones; 6 until the eighth run) have their seekers played
+#: by the pool (three in four episodes the scripted raiders that go round boxes, the rest past
+#: seekers once snapshots exist: the fourth run's own seekers never learnt to enter the room on the
+#: plank rungs, so the raiders are the pressure the hiders meet there, half the pool's episodes in
+#: that run); 2
 #: arenas play the default game from 2M agent-steps on; no hider pool. The pool's script is the
 #: raiders that go round boxes, not the plain raiders: a plank lying in a plain raider's way stops
 #: it, so against them the first run held the three plank rungs in 2.2M agent-steps with forts in
@@ -70,7 +71,7 @@ ENV_KWARGS: dict = {}  # hide_and_seek_v2's defaults: the quadrant, 2 v 2, 2 pla
 RECIPE = SelfPlayConfig(
     n_envs=16, n_steps=96, batch_size=1536, curriculum=(), curriculum_gate=None,
     ladder=tuple(r.to_json() for r in DEFAULT_RUNGS), ladder_gate=(0.7, 0.3, 150),
-    seeker_pool_share=0.375, seeker_pool_scripted=("raiding-around-boxes",), seeker_pool_scripted_share=0.75, net_arch=(64, 64),
+    seeker_pool_share=0.625, seeker_pool_scripted=("raiding-around-boxes",), seeker_pool_scripted_share=0.75, net_arch=(64, 64),
     pool_share=0.0, default_game_share=0.125, default_game_clock=2_000_000, lock_prior=0.1,
 )  # fmt: skip
 

@@ -67,7 +67,7 @@ class Rung:
         return [self.name, [list(pair) for pair in self.knobs]] + ([self.fort_gate] if self.fort_gate else [])
 
 
-def _start(behind: float, distance: float, min_distance: float = 0.12, room: float = 1.0, bonus: float = 10.0, shaping: float = 5.0) -> tuple:
+def _start(behind: float, distance: float, min_distance: float = 0.12, room: float = 1.0, bonus: float = 10.0, shaping: float = 30.0) -> tuple:
     door = (("box_at_door_probability", 1.0), ("box_door_distance", distance), ("box_door_min_distance", min(min_distance, distance)))
     rewards = (("fort_bonus", bonus), ("door_shaping", shaping))
     return (*door, ("hider_behind_box_probability", behind), ("hider_room_probability", room), *rewards)
@@ -76,10 +76,11 @@ def _start(behind: float, distance: float, min_distance: float = 0.12, room: flo
 #: The default ladder (hide_and_seek_v2, the quadrant): a plank one push from the door with a hider
 #: behind it -> beside the door -> 1 m and 1.5 m from it -> anywhere in the room -> the default
 #: game. The rungs before the last pay a fort bonus of 10 (a fifth of the 48 play steps' hidden
-#: reward) at the end of preparation and a door shaping of 5 per metre the planks come closer to
+#: reward) at the end of preparation and a door shaping of 30 per metre the planks come closer to
 #: covering the door (potential-based: pushing before locking pays; without it the first runs
-#: learnt to lock a plank where it lay, a lock that then held it 0.5-1 m short of the door);
-#: the default game pays neither. ``box_door_min_distance`` 0.12 m: a plank never starts a lock
+#: learnt to lock a plank where it lay, a lock that then held it 0.5-1 m short of the door; at 5
+#: per metre, about 5 of return against 45 for hiding, runs 4 and 7 stalled at 1-1.5 m; at 30 the
+#: eighth run held the 1 m and 1.5 m rungs); the default game pays neither. ``box_door_min_distance`` 0.12 m: a plank never starts a lock
 #: away from a fort (a plank started across the door taught exactly that lock-at-once habit).
 #: The 1 m rung halves the step from 0.6 m to 1.5 m, where the fourth run stalled (random hiders:
 #: 0.57 hidden at 1 m, 0.43 at 1.5 m, against the raiders round boxes).
@@ -96,7 +97,7 @@ DEFAULT_RUNGS = (
     Rung("beside the door", _start(behind=1.0, distance=0.6), FORT_GATE),
     Rung("a metre from the door", _start(behind=0.75, distance=1.0), FORT_GATE),
     Rung("near the door", _start(behind=0.5, distance=1.5), FORT_GATE),
-    Rung("in the room", (("hider_room_probability", 1.0), ("fort_bonus", 10.0), ("door_shaping", 5.0)), FORT_GATE),
+    Rung("in the room", (("hider_room_probability", 1.0), ("fort_bonus", 10.0), ("door_shaping", 30.0)), FORT_GATE),
     Rung("default game", ()),
 )
 
