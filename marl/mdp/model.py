@@ -121,6 +121,7 @@ class MDP:
         self._check_contraction()
 
     def _check_rows(self) -> None:
+        """Rows sum to 1 (a terminal's: 0) within ROW_SUM_TOL; the same sums give :attr:`row_sum_range`."""
         S, A = self.shape
         sums = row_sums(self.P)
         expected = (np.repeat(~self.terminal, A) & self.action_mask.ravel()).astype(np.float64)
@@ -133,6 +134,12 @@ class MDP:
                 f"P: {kind} within {ROW_SUM_TOL:g}; the row of state {self.state_labels[s]!r}, action "
                 f"{self.action_labels[a]!r} sums to {sums[row]:.12g} ({bad.size} bad rows in all)"
             )
+        active = self.active_rows
+        if not active.any():
+            self._cache["row_sum_range"] = (1.0, 1.0)
+        else:
+            slack = np.diff(self.P.indptr)[active] * UNIT * 1.01
+            self._cache["row_sum_range"] = (float(np.min(sums[active] - slack)), float(np.max(sums[active] + slack)))
 
     def _check_contraction(self) -> None:
         """gamma < 1 needs gamma times every row sum below 1: rows may sum to 1 + ROW_SUM_TOL, and
@@ -181,16 +188,9 @@ class MDP:
         """``(sigma_min, sigma_max)``: proved bounds on the exact row sums of the active rows.
 
         The sums are computed in float64 and widened by the round-off of that summation
-        (``nnz * UNIT`` each), so the exact sum of every active row lies in the range.
+        (``nnz * UNIT`` each), so the exact sum of every active row lies in the range (computed
+        with the rows' check, at construction: the discount's check reads it).
         """
-        if "row_sum_range" not in self._cache:
-            active = self.active_rows
-            if not active.any():
-                self._cache["row_sum_range"] = (1.0, 1.0)
-            else:
-                sums = row_sums(self.P)[active]
-                slack = np.diff(self.P.indptr)[active] * UNIT * 1.01
-                self._cache["row_sum_range"] = (float(np.min(sums - slack)), float(np.max(sums + slack)))
         return self._cache["row_sum_range"]
 
     @property
