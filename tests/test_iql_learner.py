@@ -305,3 +305,14 @@ def test_mismatch_keeps_the_encoders_own_options_and_names_an_env_it_cannot_enco
     assert policy.mismatch(warehouse_v0.parallel_env(layout="tiny", n_robots=2)) is None  # (its occupancy bits kept)
     assert policy.mismatch(UnservedEnv(layout="tiny", n_robots=2)) == (
         "env: no tabular state encoder for 'unserved_v0'; encoders exist for ['hide_and_seek', 'warehouse']")
+
+
+def test_a_vector_step_of_over_1000_slots_is_a_piece_of_its_own(tmp_path):
+    """126 arenas of 8 robots: 1,008 slots; 2,500 agent-steps are two whole steps and the last one cut to 484."""
+    spec = TrainSpec(env="warehouse", env_kwargs={"layout": "tiny", "n_robots": 8, "max_cycles": 50}, algo="iql", seed=4,
+                     steps=2500, algo_config={"n_envs": 126})  # fmt: skip
+    learner, bar = IQLLearner(spec, RunDir(tmp_path), None), Bar()
+    assert learner.venv.num_envs == 1008
+    learner.train_chunk(2500, Curve("warehouse"), bar)
+    assert learner.agent_steps == 2500 and bar.updates == [1008, 1008, 484]
+    learner.close()

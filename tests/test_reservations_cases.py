@@ -1,4 +1,10 @@
-"""policies.warehouse.cooperative_astar: the space-time search against a reservation table, case by case."""
+"""policies.warehouse.cooperative_astar: the space-time search against a reservation table, case by case;
+the distances and value iteration behind the heuristic, and the search where moves are refused, shortest
+paths tie, or a cheaper way to a queued node turns up.
+
+Hand-solved cases on tiny floor plans (cells are ``row * width + col``; moves are tried stay, north,
+south, west, east).
+"""
 
 from __future__ import annotations
 
@@ -125,3 +131,69 @@ def test_a_reserved_robot_beside_a_move_adds_its_slip_price():
     g = grid(["...", "..."], slip=0.1, robot_weight=30.0)
     assert search(g, 0, goal_at(g, 2), table={2 * 6 + 4: 1}).cells == [0, 0, 0, 1, 2]
     assert search(g, 0, goal_at(g, 2), table={2 * 6 + 4: 0}).cells == [0, 1, 2]
+
+
+def test_two_goals_give_each_cell_its_nearer_one_even_cells_at_one_distance_side_by_side():
+    """Goals 0 and 3 of a 5-cell corridor: cells 1 and 2 (neighbours) both enter a goal in one move; a goal
+    cell itself needs two (out and back in)."""
+    g = grid(["....."])
+    np.testing.assert_array_equal(g._deterministic_distance(goal_at(g, 0, 3)), [2, 1, 1, 2, 1])
+    # One value-iteration sweep from those distances (slip 0.1: a blocked slip costs 2 and stays put):
+    # cell 2 tries east: 0.8 * 1 + 2 * 0.1 * (2 + 1) = 1.4; cell 3 tries a side: 0.8 * (1 + 1) + 0.2 * (2 + 2) = 2.4.
+    slipping = grid(["....."], slip=0.1)
+    np.testing.assert_allclose(slipping.expected_cost_to_enter(goal_at(slipping, 0, 3), tol=1e9),
+                               [2.4, 1.4, 1.4, 2.4, 1.4], atol=1e-12)  # fmt: skip
+
+
+def test_value_iteration_stops_at_the_first_sweep_that_changes_less_than_tol():
+    """The corridor's first sweep changes the distances [2, 1, 2] by 0.4: tol 1 stops there, although the
+    costs themselves are above 1; tol 1e-9 goes on to J* = [3, 1.5, 3]."""
+    g = grid(["..."], slip=0.1)
+    goal = goal_at(g, 2)
+    np.testing.assert_allclose(g.expected_cost_to_enter(goal, tol=1.0), [2.4, 1.4, 2.4], atol=1e-12)
+    np.testing.assert_allclose(g.expected_cost_to_enter(goal, tol=0.5), [2.4, 1.4, 2.4], atol=1e-12)
+    np.testing.assert_allclose(g.expected_cost_to_enter(goal, tol=1e-9), [3.0, 1.5, 3.0], atol=1e-8)
+
+
+def test_a_forbidden_follow_leaves_the_robots_other_moves_open():
+    """Robot 1 leaves cell 0 for cell 4 at step 1; robot 0 on cell 1 may not follow it into 0 (tried before
+    east), and still heads east at once to its goal 3."""
+    g = grid(["....", "...."])
+    table = {0 * 8 + 0: 1, 0 * 8 + 1: 0} | {t * 8 + 4: 1 for t in range(1, 12)}
+    forbidden = search(g, 1, goal_at(g, 3), table=table, allow_following=False)
+    assert forbidden.cells == [1, 2, 3] and forbidden.goal_step == 2
+    assert search(g, 1, goal_at(g, 3), table=table, allow_following=True).cells == [1, 2, 3]
+
+
+def test_a_refused_swap_leaves_the_robots_other_moves_open():
+    """Robot 1 moves from cell 0 into robot 0's cell 1 at step 1 and stays: robot 0 must leave, never
+    through robot 1 (west, tried before east), and takes the short way east."""
+    g = grid(["....", "...."])
+    table = {0 * 8 + 0: 1, 0 * 8 + 1: 0} | {t * 8 + 1: 1 for t in range(1, 12)}
+    result = search(g, 1, goal_at(g, 3), table=table, allow_following=True)
+    assert result.cells == [1, 2, 3] and result.goal_step == 2
+
+
+def test_tied_shortest_paths_expand_only_the_one_found():
+    """2x2 grid, 0 to the opposite corner 3, exact heuristic: south-then-east and east-then-south tie. The
+    deeper node (the goal entered) goes first among equal estimates: two expansions, the first path queued."""
+    g = grid(["..", ".."])
+    goal = goal_at(g, 3)
+    h = list(g.expected_cost_to_enter(goal))
+    assert h == [2.0, 1.0, 1.0, 2.0]
+    assert search(g, 0, goal, heuristic=h) == SearchResult([0, 2, 3], 2, 2)
+    assert search(g, 0, goal, heuristic=h, max_expansions=2) == SearchResult([0, 2, 3], 2, 2)
+
+
+def test_a_node_queued_twice_is_expanded_once_at_its_cheaper_price():
+    """Corridor of two cells, no goal entered, window 3, no heuristic; prices: on cell 0 stay 1 and move 1,
+    on cell 1 stay 2 and move 3. From cell 1, (step 2, cell 0) is first queued at 2 + 3 = 5 (stay, move),
+    then at 3 + 1 = 4 (move, stay): the entry at 5 is dropped unexpanded. Expanded: (0, 1), (1, 1), (1, 0),
+    (2, 1), (2, 0); the cheapest window is [1, 0, 0, 0] at 3 + 1 + 1 = 5."""
+    g = grid([".."])
+    costs = [[1.0, 1.0], [2.0, 3.0]]
+    assert [v for _, v, _ in g.moves[0]] == [0, 1] and [v for _, v, _ in g.moves[1]] == [1, 0]
+    expected = SearchResult([1, 0, 0, 0], None, 5)
+    assert search(g, 1, goal_at(g), window=3, costs=costs) == expected
+    assert search(g, 1, goal_at(g), window=3, costs=costs, max_expansions=5) == expected
+    assert search(g, 1, goal_at(g), window=3, costs=costs, max_expansions=4) is None

@@ -144,9 +144,8 @@ TARGETS = {
     "vector": ("envs/vector.py", [
         "tests/test_vector_env.py", "tests/test_env_contract.py", "tests/test_sb3_vec_env.py",
     ]),
-    "iql": ("policies/iql.py", ["tests/test_iql.py", "tests/test_iql_learner.py", "tests/test_iql_learner_wide_pieces.py"]),
-    "reservations": ("policies/warehouse/cooperative_astar.py", ["tests/test_fleet_planner.py", "tests/test_reservations_cases.py",
-                                                                  "tests/test_space_time_search_ties.py"]),
+    "iql": ("policies/iql.py", ["tests/test_iql.py", "tests/test_iql_learner.py"]),
+    "reservations": ("policies/warehouse/cooperative_astar.py", ["tests/test_fleet_planner.py", "tests/test_reservations_cases.py"]),
     "mdp_structure": ("marl/mdp/structure.py", [
         "tests/test_mdp_total.py", "tests/test_mdp.py", "tests/test_mdp_float.py", "tests/test_gridworld.py",
         "tests/test_mdp_evaluation.py", "tests/test_mdp_toolkit.py",
