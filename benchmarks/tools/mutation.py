@@ -263,14 +263,17 @@ for f in local:
 """
 
 
-def retest(name: str, folder: Path, tests: list[str], limit: float, only: list[str] | None = None) -> bool:
+def retest(name: str, folder: Path, tests: list[str], limit: float, only: list[str] | None = None,
+           fresh: bool = False) -> bool:
     """Run ``tests`` (this tree's files) against every open survivor of the scratch copy not retested yet
-    (``only``: those matching these names or fnmatch patterns); the verdicts go to
-    ``<workdir>/<name>.retest.json``. True if every survivor got its verdict."""
+    (``only``: those matching these names or fnmatch patterns; ``fresh``: each in a fresh interpreter, not a
+    fork); the verdicts go to ``<workdir>/<name>.retest.json``. True if every survivor got its verdict."""
     record = folder.parent / f"{name}.retest.json"
     digest = hashlib.sha256(b"".join((ROOT / t).read_bytes() for t in tests)).hexdigest()
     done = json.loads(record.read_text()) if record.exists() else {"tests": tests, "verdicts": {}, "tests_sha256": digest}
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    if fresh:
+        env["RETEST_FRESH"] = "1"  # read by RETEST_SCRIPT
     mutmut = str(Path(sys.executable).with_name("mutmut"))
     listing = subprocess.run([mutmut, "results"], cwd=folder, env=env, capture_output=True, text=True, check=True).stdout
     todo = [line.strip().rsplit(": ", 1)[0] for line in listing.splitlines()
@@ -368,6 +371,11 @@ def sort_survivors(row: dict, equivalent: dict[str, str], gaps: dict[str, str], 
     return row
 
 
+def read_verdicts(path: Path) -> dict[str, str]:
+    """A hand-sorted list (``{target: {mutant: reason}}``) as one ``{mutant: reason}``; {} if it is not there."""
+    return {m: why for group in json.loads(path.read_text()).values() for m, why in group.items()} if path.exists() else {}
+
+
 def prefix(module: str) -> str:
     """The start of the mutant names of a module or package (``marl/mdp`` -> ``marl.mdp.``)."""
     return module.removesuffix(".py").replace("/", ".") + "."
@@ -397,10 +405,7 @@ def main() -> None:
         if gone:  # a test file renamed or folded since TARGETS was written: mutmut would fail on it, mutant by mutant
             parser.error(f"TARGETS lists test files that are not there: {', '.join(gone)}")
     workdir = Path(args.workdir)
-    equivalent = {m: why for group in json.loads(EQUIVALENT_FILE.read_text()).values() for m, why in group.items()} \
-        if EQUIVALENT_FILE.exists() else {}
-    gaps, by_hand = ({m: why for group in json.loads(f.read_text()).values() for m, why in group.items()}
-                     if f.exists() else {} for f in (GAPS_FILE, BY_HAND_FILE))
+    equivalent, gaps, by_hand = (read_verdicts(f) for f in (EQUIVALENT_FILE, GAPS_FILE, BY_HAND_FILE))
     previous = json.loads(Path(args.out).read_text()).get("targets", {}) if Path(args.out).exists() else {}
     rows = {k: sort_survivors(v, equivalent, gaps, by_hand) for k, v in previous.items()
             if k in TARGETS and k not in args.targets and "equivalent" in v}
@@ -413,9 +418,7 @@ def main() -> None:
         folder.mkdir(parents=True, exist_ok=True)
         t0, finished = time.perf_counter(), True
         if args.retest_with:
-            if args.fresh:
-                os.environ["RETEST_FRESH"] = "1"
-            finished = retest(name, folder, args.retest_with, args.limit, args.only) and previous.get(name, {}).get("finished", False)
+            finished = retest(name, folder, args.retest_with, args.limit, args.only, args.fresh) and previous.get(name, {}).get("finished", False)
         elif args.report_only:
             finished = previous.get(name, {}).get("finished", False)  # as the last run left it
         else:
