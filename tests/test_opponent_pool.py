@@ -112,6 +112,27 @@ def test_a_past_self_is_frozen_and_taken_up_when_the_episode_ends():
     assert inner._actions[[4, 5]].tolist() == expected.tolist() and not inner._actions[[0, 1, 2, 3, 6, 7]].any()
 
 
+def test_arenas_playing_one_past_self_share_its_forward_pass():
+    """Two pool arenas with the same snapshot get their hiders' actions from one batch: the
+    frozen policy's own sampling over both arenas' rows (SB3's ``predict``, one call)."""
+    config = SelfPlayConfig(n_envs=2, n_steps=20, batch_size=40, n_epochs=1, net_arch=(8,), default_game_share=0.5)
+    model, _ = selfplay_model(env_fn, config, seed=0)
+    arenas = state_vector_env(env_fn, 3)
+    inner = SB3VectorEnv(arenas, truncation_is_terminal=True)
+    inner.seed(0)
+    pool = HiderPool(inner, arenas.envs[0], [0, 2], random_share=0.0, seed=5)
+    pool.snapshot(model)
+    frozen = pool.snapshots[0]
+    observations = pool.reset()
+    pool.playing = {0: (PAST, frozen), 2: (PAST, frozen)}
+    torch.manual_seed(11)
+    pool.step_async(np.zeros((12, 5), dtype=np.int64))
+    torch.manual_seed(11)
+    expected, _ = frozen.predict(observations[[0, 1, 8, 9]], deterministic=False)
+    assert inner._actions[[0, 1, 8, 9]].tolist() == expected.tolist()
+    assert not inner._actions[[2, 3, 4, 5, 6, 7, 10, 11]].any()
+
+
 def test_the_buffer_yields_only_the_steps_kept_for_training():
     buffer = PoolRolloutBuffer(3, spaces.Box(-10, 10, (2,)), spaces.Discrete(2), n_envs=2)
     buffer.reset()

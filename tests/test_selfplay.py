@@ -418,3 +418,14 @@ def test_team_networks_run_each_teams_layers_on_its_own_rows_with_the_masked_sum
     only_hiders = x.clone()
     only_hiders[:, 3] = 1.0  # a batch of one team: the other's layers see no row
     assert torch.equal(mlp.forward_actor(only_hiders)[:, 16:], torch.zeros(50, 16))
+    only_seekers = x.clone()
+    only_seekers[:, 3] = 0.0
+    for batch in (only_hiders, only_seekers):  # one team's batch takes the path that gathers no rows
+        flag = batch[:, 3:4]
+        expected = torch.cat([flag * mlp.teams[0].forward_actor(batch), (1.0 - flag) * mlp.teams[1].forward_actor(batch)], dim=1)
+        assert torch.equal(mlp.forward_actor(batch), expected)
+    critic_inputs = x + 0.5 * torch.randn(50, 12)
+    critic_inputs[:, 3] = x[:, 3]  # the critic's inputs carry the actor's team flags
+    both = mlp.forward_both(x, critic_inputs)
+    assert torch.equal(both[0], mlp.forward_actor(x)) and torch.equal(both[1], mlp.forward_critic(critic_inputs))
+    assert all(torch.equal(a, b) for a, b in zip(mlp(x), routed))

@@ -156,6 +156,7 @@ class TeamPool(VecEnvWrapper):
     def step_async(self, actions) -> None:
         actions = np.array(actions, copy=True)
         self.replaced[:] = False
+        past: dict[int, list] = {}  # per snapshot played (by id): its slots in every arena it plays
         for k, (kind, frozen) in self.playing.items():
             slots = self._slots(k)
             if kind in self.scripted_players and self.team == "seeker" and self._episode_step[k] < self._prep_steps:
@@ -165,8 +166,10 @@ class TeamPool(VecEnvWrapper):
                 chosen = player.act({agent: None for agent in self.members})
                 actions[slots] = np.stack([chosen[agent] for agent in self.members])
             else:
-                actions[slots], _ = frozen.predict(self._observations[slots], deterministic=False)
+                past.setdefault(id(frozen), [frozen, []])[1].extend(slots)
             self.replaced[slots] = True
+        for frozen, slots in past.values():  # one forward pass per snapshot, however many arenas it plays
+            actions[slots] = _sample(frozen, self._observations[slots])
         self.venv.step_async(actions)
 
     def step_wait(self):
@@ -180,6 +183,16 @@ class TeamPool(VecEnvWrapper):
                 self._episode_step[k] = 0
         return observations, rewards, dones, infos
 
+
+
+def _sample(policy, observations: np.ndarray) -> np.ndarray:
+    """Actions sampled from a frozen ``policy`` (in eval mode since it was kept) for a batch of
+    ``observations``: what SB3's ``predict(..., deterministic=False)`` returns for discrete
+    actions, without its per-call mode switch and conversions (a tenth of the emergence recipe's
+    CPU when every pool arena called it); inference mode, whose tensors track no versions, costs
+    less per operation than ``no_grad`` on these small batches."""
+    with torch.inference_mode():
+        return policy._predict(torch.as_tensor(observations, device=policy.device), deterministic=False).cpu().numpy()
 
 
 class HiderPool(TeamPool):

@@ -109,6 +109,12 @@ def _state_critic_policy_class():
                 self.features_dim, self.net_arch, self.activation_fn, self.device, self.team_feature
             )
 
+        def _latents(self, obs):
+            if self.team_feature is None:
+                return super()._latents(obs)
+            pi_features, vf_features = self.extract_features(obs)
+            return self.mlp_extractor.forward_both(pi_features, vf_features)  # the team rows read once for both
+
         def make_features_extractor(self):
             # The first call builds the actor's extractor, the second the critic's.
             if not hasattr(self, "_built_actor_extractor"):

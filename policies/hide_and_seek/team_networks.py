@@ -40,27 +40,53 @@ def team_split_mlp_class():
             self.latent_dim_pi = 2 * self.teams[0].latent_dim_pi
             self.latent_dim_vf = 2 * self.teams[0].latent_dim_vf
 
-        def _split(self, features, forward):
-            """[flag * forward(hiders' layers), (1 - flag) * forward(seekers' layers)], each team's
-            layers run on its own rows only (the masked half is 0 either way)."""
+        def rows(self, features):
+            """Where each team's rows are: ``(team, None, its weights)`` for a batch of one team
+            alone (an opponent's or an evaluation's: its layers read the batch as it is, nothing
+            gathered), else ``(None, each team's row indices, each team's weights)``; the weights
+            are the flag and 1 - flag."""
             flag = features[:, self.team_feature : self.team_feature + 1]
             hider = flag[:, 0] > 0.5
-            rows = (hider.nonzero(as_tuple=True)[0], (~hider).nonzero(as_tuple=True)[0])
-            weights = (flag, 1.0 - flag)
-            parts = [forward(team, features[r]) * w[r] for team, r, w in zip(self.teams, rows, weights)]
-            width = parts[0].shape[1]
+            hiders = int(hider.sum())
+            if hiders in (0, len(features)):
+                team = 0 if hiders else 1
+                return team, None, flag if hiders else 1.0 - flag
+            return None, (hider.nonzero(as_tuple=True)[0], (~hider).nonzero(as_tuple=True)[0]), (flag, 1.0 - flag)
+
+        def _split(self, features, forward, rows=None):
+            """[flag * forward(hiders' layers), (1 - flag) * forward(seekers' layers)], each team's
+            layers run on its own rows only (the masked half is 0 either way); ``rows``: what
+            :meth:`rows` gave for these features' flags (read again if None)."""
+            team, index, weights = self.rows(features) if rows is None else rows
+            width = self.latent_dim_pi // 2 if forward is _actor else self.latent_dim_vf // 2
             latent = features.new_zeros((len(features), 2 * width))
-            latent[rows[0], :width] = parts[0]
-            latent[rows[1], width:] = parts[1]
+            if index is None:  # one team's batch: its half is its layers on every row
+                latent[:, team * width : (team + 1) * width] = forward(self.teams[team], features) * weights
+                return latent
+            for team, (r, w) in enumerate(zip(index, weights)):
+                latent[r, team * width : (team + 1) * width] = forward(self.teams[team], features[r]) * w[r]
             return latent
 
         def forward(self, features):
-            return self.forward_actor(features), self.forward_critic(features)
+            rows = self.rows(features)
+            return self._split(features, _actor, rows), self._split(features, _critic, rows)
 
         def forward_actor(self, features):
-            return self._split(features, lambda team, x: team.forward_actor(x))
+            return self._split(features, _actor)
 
         def forward_critic(self, features):
-            return self._split(features, lambda team, x: team.forward_critic(x))
+            return self._split(features, _critic)
+
+        def forward_both(self, pi_features, vf_features):
+            """The actor's latent of ``pi_features`` and the critic's of ``vf_features``, whose team
+            flags are the same (the actor's inputs are the critic's first ones): rows read once."""
+            rows = self.rows(pi_features)
+            return self._split(pi_features, _actor, rows), self._split(vf_features, _critic, rows)
+
+    def _actor(team, x):
+        return team.forward_actor(x)
+
+    def _critic(team, x):
+        return team.forward_critic(x)
 
     return TeamSplitMlp
