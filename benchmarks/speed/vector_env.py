@@ -20,7 +20,9 @@ Env alone (seeded random actions, what a learner sees through SB3's ``VecEnv``):
 Training (``--train``): the README's main job (PPO, garment, 4 robots), IQL on the same env
 and hide-and-seek PPO (``marl train``), each for ``--train-steps`` agent-steps on the batched
 env, and the self-play recipe of :mod:`policies.hide_and_seek.selfplay` (state critic, 128 x 128 networks,
-the emergence benchmark's settings); CPU time of the whole learner, and the env's share of
+the first emergence design's settings) and the second design's recipe (``emergence_v2.RECIPE``
+on hide_and_seek_v2, through its own training loop: the ladder, the seekers' pool and the
+raiders round boxes); CPU time of the whole learner, and the env's share of
 it (the env alone's CPU time per agent-step times the agent-steps trained, over the training
 CPU time). Every figure is CPU time of this process (``time.process_time``), so other load
 on a shared machine does not enter it.
@@ -41,7 +43,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from envs import hide_and_seek_v0, hide_and_seek_v1, warehouse_v0
+from envs import hide_and_seek_v0, hide_and_seek_v1, hide_and_seek_v2, warehouse_v0
 from marl import chipmunk_helper
 from marl.files import write_atomic
 from physics_floor import measure as measure_floor  # a sibling: the script's folder is on sys.path
@@ -117,6 +119,24 @@ def selfplay_rate(steps: int) -> dict:
             "train_cpu_s": seconds, "agent_steps_per_cpu_s": model.num_timesteps / seconds}  # fmt: skip
 
 
+def selfplay_v2_rate(steps: int) -> dict:
+    """Agent-steps per CPU-second of the emergence benchmark's second design (``emergence_v2.RECIPE`` on
+    hide_and_seek_v2: the ladder, the seekers' pool with the raiders round boxes) from scratch,
+    through its own training loop (:func:`policies.hide_and_seek.emergence.train`)."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repository, for benchmarks.experiments
+    from benchmarks.experiments.emergence_v2 import RECIPE, env_fn
+    from policies.hide_and_seek.emergence import train
+
+    with tempfile.TemporaryDirectory(prefix="bench-") as folder:
+        train(folder, RECIPE, env_fn=env_fn, steps=steps, chunk=steps, seed=0)
+        progress = json.loads((Path(folder) / "progress.json").read_text())
+    case = f"emergence recipe, second design (emergence_v2.RECIPE), hide_and_seek_v2 2v2, {RECIPE.n_envs} arenas x {RECIPE.n_steps} steps"
+    return {"case": case, "arenas": RECIPE.n_envs, "agent_steps": int(progress["agent_steps"]),
+            "train_cpu_s": progress["train_cpu_seconds"], "agent_steps_per_cpu_s": progress["agent_steps"] / progress["train_cpu_seconds"]}  # fmt: skip
+
+
 def train_rate(name: str, env: str, env_kwargs: dict, algo: str, steps: int, overrides: dict) -> dict:
     from marl.app.training import train
     from policies.training import TrainSpec
@@ -179,11 +199,12 @@ def main(argv: list[str] | None = None) -> int:
             result["env_share"] = min(1.0, result["agent_steps"] / env_only / result["train_cpu_s"])
             training.append(result)
             print(f"{name:48s} {result['agent_steps_per_cpu_s']:>9,.0f} agent-steps / CPU-s, env {100 * result['env_share']:.0f}% of it")
-        result = selfplay_rate(args.train_steps)
-        env_only = max(env_rate(hide_and_seek_v1, {}, result["arenas"], "batched", 200) for _ in range(args.repeats))
-        result["env_share"] = min(1.0, result["agent_steps"] / env_only / result["train_cpu_s"])
-        training.append(result)
-        print(f"{result['case']:48s} {result['agent_steps_per_cpu_s']:>9,.0f} agent-steps / CPU-s, env {100 * result['env_share']:.0f}% of it")
+        for rate, module in ((selfplay_rate, hide_and_seek_v1), (selfplay_v2_rate, hide_and_seek_v2)):
+            result = rate(args.train_steps)
+            env_only = max(env_rate(module, {}, result["arenas"], "batched", 200) for _ in range(args.repeats))
+            result["env_share"] = min(1.0, result["agent_steps"] / env_only / result["train_cpu_s"])
+            training.append(result)
+            print(f"{result['case']:48s} {result['agent_steps_per_cpu_s']:>9,.0f} agent-steps / CPU-s, env {100 * result['env_share']:.0f}% of it")
     def of_floor(r, kind):
         return f" ({r['of_floor'][kind]:.2f})" if "of_floor" in r else ""
 
