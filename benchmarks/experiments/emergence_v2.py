@@ -20,7 +20,9 @@ off, targets over training, curves, phase GIFs, the scripted table) and the ladd
 - ``evaluation_check_only.*``: the trained hiders against seekers written for the check only
   (:mod:`benchmarks.experiments.check_seekers`), which no training ever met;
 - ``ladder_end.gif`` / ``.png``: an episode of the trained hiders on the rung where the ladder
-  ended, against the raiders that go round boxes (where it stalled, what they do there).
+  ended, against the raiders that go round boxes (where it stalled, what they do there);
+- ``preparation_end.*``: how those hiders leave the door at the end of preparation, there, on the
+  rung below and on the default game (door covered by any plank, fort, the nearest plank's gap).
 
 ``--report-only`` writes the run folder from ``--work`` without training; ``--rungs-only`` checks
 each rung with scripted players before any training (``rungs.md`` / ``.json``: fort builders,
@@ -272,6 +274,51 @@ def write_rung_frames(out: Path, work: Path, seed: int = 60_000) -> None:
     plt.close(fig)
 
 
+def preparation_end(out: Path, work: Path, episodes: int, seed: int = 70_000) -> dict:
+    """How the trained hiders leave the door at the end of preparation, against the raiders that go
+    round boxes, on the rung where the ladder ended, the rung below it and the default game
+    (``preparation_end.json`` / ``.md``): the door covered by any plank (locked or not), a fort
+    (covered by hider-locked planks), the plank nearest each door's covering pose (metres; the
+    worst door), and the hidden fraction over play, with the door covered and without."""
+    from envs.hide_and_seek import forts
+    from marl.evaluate import TeamPolicy
+    from policies.hide_and_seek.scripted import RaidingAroundBoxes
+    from policies.ppo import SharedPPO
+
+    state = read_json(work / "progress.json", "progress").get("ladder")
+    if state is None:
+        return {}
+    trained, env = SharedPPO.load(out / "policy.zip"), env_fn()
+    wall, dims = env.config.wall_thickness, env.config.box_dimensions
+    rungs = [Rung.from_json(state["rungs"][k]) for k in sorted({max(state["position"] - 1, 0), state["position"]})]
+    table = {}
+    for rung in rungs + ([] if not rungs[-1].values() else [Rung("default game", ())]):
+        rows = []
+        for episode in range(episodes):
+            team = TeamPolicy({a: trained if a.startswith("hider") else RaidingAroundBoxes(env, seed=seed + episode) for a in env.possible_agents})
+            observations, _ = env.reset(seed=seed + episode, options=rung.values())
+            for step in range(env.config.max_cycles):
+                observations, _, _, _, infos = env.step(team.act(observations, deterministic=False))
+                if step + 1 == env.config.prep_steps:
+                    covered = all(forts.door_covered(door, wall, env.box_positions, env.box_angles, env.arena.box_half_extents,
+                                                     env.arena.static_boxes) for door in env.room.doors)  # fmt: skip
+                    gaps = [float(np.min(np.hypot(*(env.box_positions - forts.covering_pose(door, wall, dims)[0]).T))) for door in env.room.doors]
+                    row = {"covered": covered, "fort": bool(infos[env.possible_agents[0]]["fort"]), "plank_to_pose": max(gaps)}
+            rows.append({**row, "hidden": infos[env.possible_agents[0]]["hidden_fraction"]})
+        hidden = {flag: [r["hidden"] for r in rows if r["covered"] == flag] for flag in (True, False)}
+        table[rung.name] = {**{key: float(np.mean([r[key] for r in rows])) for key in ("covered", "fort", "plank_to_pose", "hidden")},
+                            "hidden_if_covered": float(np.mean(hidden[True])) if hidden[True] else None,
+                            "hidden_if_not": float(np.mean(hidden[False])) if hidden[False] else None, "episodes": episodes}  # fmt: skip
+    write_json(out / "preparation_end.json", table)
+    cell = lambda v: "" if v is None else f"{v:.2f}"  # noqa: E731
+    lines = ["| start | door covered (any plank) | fort | nearest plank to the covering pose (m) | hidden over play | hidden, door covered | hidden, not covered |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]  # fmt: skip
+    lines += [f"| {name} | {cell(r['covered'])} | {cell(r['fort'])} | {cell(r['plank_to_pose'])} | {cell(r['hidden'])} | "
+              f"{cell(r['hidden_if_covered'])} | {cell(r['hidden_if_not'])} |" for name, r in table.items()]  # fmt: skip
+    write_text(out / "preparation_end.md", "\n".join(lines) + f"\n\n(the trained hiders vs the raiders round boxes, {episodes} stochastic episodes each, seeds {seed} on)\n")
+    return table
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     first_design.run_arguments(parser, "emergence_v2", steps=80_000_000, target_checkpoints=8, target_episodes=40, scripted_episodes=60)
@@ -296,6 +343,7 @@ def main(argv=None) -> int:
     first_design.write(args, config, env_fn, ENV_KWARGS, env_name=ENV_NAME)
     write_check_only(Path(args.out), args.eval_episodes)
     write_rung_frames(Path(args.out), Path(args.work))
+    preparation_end(Path(args.out), Path(args.work), min(args.eval_episodes, 40))
     return 0
 
 
