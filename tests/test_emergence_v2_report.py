@@ -38,7 +38,7 @@ def test_preparation_end_reads_the_ladders_rung_the_rung_below_and_the_default_g
     assert (out / "preparation_end.md").read_text().count("\n| ") == 4  # the header's rule and a row per start
 
 
-def test_preparation_end_adds_no_second_default_game_when_the_ladder_ends_there(tmp_path):
+def test_preparation_end_adds_no_second_default_game_when_the_ladder_ends_there(tmp_path, monkeypatch):
     out, work = tmp_path / "out", tmp_path / "work"
     out.mkdir()
     work.mkdir()
@@ -46,4 +46,21 @@ def test_preparation_end_adds_no_second_default_game_when_the_ladder_ends_there(
     ladder = json.loads((COMMITTED / "ladder.json").read_text())
     ladder["position"] = len(ladder["rungs"]) - 1  # the last rung: the default game itself
     (work / "progress.json").write_text(json.dumps({"ladder": ladder}))
-    assert list(emergence_v2.preparation_end(out, work, episodes=1)) == [ladder["rungs"][-2][0], ladder["rungs"][-1][0]]
+    starts = []  # every episode's reset options: one episode per start, none played twice
+    make = emergence_v2.env_fn
+
+    def counting_env_fn(**extra):
+        env = make(**extra)
+        reset = env.reset
+
+        def counted(*args, **kwargs):
+            starts.append(dict(kwargs.get("options") or {}))
+            return reset(*args, **kwargs)
+
+        env.reset = counted
+        return env
+
+    monkeypatch.setattr(emergence_v2, "env_fn", counting_env_fn)
+    table = emergence_v2.preparation_end(out, work, episodes=1)
+    assert list(table) == [ladder["rungs"][-2][0], ladder["rungs"][-1][0]]
+    assert len(starts) == 2

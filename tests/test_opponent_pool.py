@@ -161,3 +161,15 @@ def test_bad_pool_settings_are_refused_by_name():
     arenas = state_vector_env(env_fn, 2)
     with pytest.raises(ValueError, match=r"arenas: must lie in \[0, 2\), got \[2\]"):
         HiderPool(SB3VectorEnv(arenas), arenas.envs[0], [2], 0.5)
+
+
+def test_a_pool_refuses_to_keep_a_past_self_that_does_not_act_discretely():
+    """The pool samples its past selves' discrete actions itself (no clipping or unscaling as SB3's
+    predict gives Box actions), so a model with Box actions is refused when it is kept."""
+    config = SelfPlayConfig(n_envs=2, n_steps=20, batch_size=40, n_epochs=1, net_arch=(8,), default_game_share=0.5)
+    model, _ = selfplay_model(env_fn, config, seed=0)
+    pool, _, _ = pool_over_two_arenas(random_share=0.0)
+    model.action_space = spaces.Box(-1.0, 1.0, (2,))
+    with pytest.raises(ValueError, match="discrete"):
+        pool.snapshot(model)
+    assert pool.snapshots == []

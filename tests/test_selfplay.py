@@ -429,3 +429,28 @@ def test_team_networks_run_each_teams_layers_on_its_own_rows_with_the_masked_sum
     both = mlp.forward_both(x, critic_inputs)
     assert torch.equal(both[0], mlp.forward_actor(x)) and torch.equal(both[1], mlp.forward_critic(critic_inputs))
     assert all(torch.equal(a, b) for a, b in zip(mlp(x), routed))
+
+
+def test_the_state_critic_reads_the_actors_and_the_critics_own_inputs_with_the_team_rows_read_once():
+    """The policy's latents are the team networks' actor on the masked actor inputs and critic on
+    the whole state, as two separate calls give them (actor and critic are the same width, so a
+    swap would not show in the shapes)."""
+    model, vec = selfplay_model(env_fn, replace(CONFIG, net_arch=(16, 16)), seed=0)
+    policy = model.policy
+    obs = torch.as_tensor(vec.reset())
+    with torch.no_grad():
+        pi_features, vf_features = policy.extract_features(obs)
+        assert not torch.equal(pi_features, vf_features)  # the actor's inputs are masked
+        latent_pi, latent_vf = policy._latents(obs)
+        assert torch.equal(latent_pi, policy.mlp_extractor.forward_actor(pi_features))
+        assert torch.equal(latent_vf, policy.mlp_extractor.forward_critic(vf_features))
+        assert not torch.equal(latent_pi, latent_vf)
+
+
+def test_a_team_feature_outside_the_actors_inputs_is_refused_by_name():
+    from policies.hide_and_seek.selfplay import StateCriticPolicy
+
+    model, _ = selfplay_model(env_fn, CONFIG, seed=0)
+    kwargs = {**model.policy_kwargs, "team_feature": model.policy_kwargs["actor_size"]}
+    with pytest.raises(ValueError, match="team_feature"):
+        StateCriticPolicy(model.observation_space, model.action_space, lambda _: 0.0, **kwargs)

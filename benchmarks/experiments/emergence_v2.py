@@ -292,10 +292,11 @@ def preparation_end(out: Path, work: Path, episodes: int, seed: int = 70_000) ->
     wall, dims = env.config.wall_thickness, env.config.box_dimensions
     rungs = [Rung.from_json(state["rungs"][k]) for k in sorted({max(state["position"] - 1, 0), state["position"]})]
     table = {}
-    for rung in rungs + ([] if not rungs[-1].values() else [Rung("default game", ())]):
+    for rung in rungs + ([] if not rungs[-1].knobs else [Rung("default game", ())]):  # (the default game: no knobs)
         rows = []
         for episode in range(episodes):
-            team = TeamPolicy({a: trained if a.startswith("hider") else RaidingAroundBoxes(env, seed=seed + episode) for a in env.possible_agents})
+            seekers = RaidingAroundBoxes(env, seed=seed + episode)  # one team player for both seekers
+            team = TeamPolicy({a: trained if a.startswith("hider") else seekers for a in env.possible_agents})
             observations, _ = env.reset(seed=seed + episode, options=rung.values())
             for step in range(env.config.max_cycles):
                 observations, _, _, _, infos = env.step(team.act(observations, deterministic=False))

@@ -21,8 +21,10 @@ Training (``--train``): the README's main job (PPO, garment, 4 robots), IQL on t
 and hide-and-seek PPO (``marl train``), each for ``--train-steps`` agent-steps on the batched
 env, and the self-play recipe of :mod:`policies.hide_and_seek.selfplay` (state critic, 128 x 128 networks,
 the first emergence design's settings) and the second design's recipe (``emergence_v2.RECIPE``
-on hide_and_seek_v2, through its own training loop: the ladder, the seekers' pool and the
-raiders round boxes); CPU time of the whole learner, and the env's share of
+on hide_and_seek_v2, through its own training loop: the ladder and the seekers' pool, whose
+raiders round boxes play from the start; its past seekers join only from the first snapshot at
+2M agent-steps, so a shorter measurement does not include them); CPU time of the whole learner,
+and the env's share of
 it (the env alone's CPU time per agent-step times the agent-steps trained, over the training
 CPU time). Every figure is CPU time of this process (``time.process_time``), so other load
 on a shared machine does not enter it.
@@ -122,7 +124,8 @@ def selfplay_rate(steps: int) -> dict:
 def selfplay_v2_rate(steps: int) -> dict:
     """Agent-steps per CPU-second of the emergence benchmark's second design (``emergence_v2.RECIPE`` on
     hide_and_seek_v2: the ladder, the seekers' pool with the raiders round boxes) from scratch,
-    through its own training loop (:func:`policies.hide_and_seek.emergence.train`)."""
+    through its own training loop (:func:`policies.hide_and_seek.emergence.train`). Below the
+    pool's first snapshot (``pool_snapshot_every``, 2M agent-steps) no past seeker plays."""
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repository, for benchmarks.experiments

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
@@ -97,6 +98,8 @@ class TeamPool(VecEnvWrapper):
 
     def _keep(self, model, state_dict: dict, agent_steps: int) -> None:
         # A fresh policy of model's class and spaces holding a copy of those weights (no optimiser steps: rate 0).
+        if not isinstance(model.action_space, (spaces.Discrete, spaces.MultiDiscrete)):
+            raise ValueError(f"model: the pool's past selves act in discrete action spaces only (they are sampled as such), got {model.action_space}")
         frozen = model.policy_class(model.observation_space, model.action_space, lambda _: 0.0, **model.policy_kwargs)
         frozen.load_state_dict(state_dict)
         frozen.set_training_mode(False)

@@ -96,6 +96,9 @@ def _state_critic_policy_class():
 
         def __init__(self, *args, actor_size: int, team_feature: int | None = None, **kwargs):
             self.actor_input_size = int(actor_size)
+            if team_feature is not None and not 0 <= int(team_feature) < self.actor_input_size:
+                # The team rows are read off the actor's inputs for both actor and critic (_latents).
+                raise ValueError(f"team_feature: must lie in the actor's inputs [0, {self.actor_input_size}), got {team_feature!r}")
             self.team_feature = team_feature
             kwargs["share_features_extractor"] = False
             super().__init__(*args, **kwargs)
