@@ -148,6 +148,14 @@ def write_ladder(work: Path, out: Path) -> None:
     print(ladder_markdown(state))
 
 
+def rung_env(rung: Rung):
+    """A game whose every reset plays ``rung``'s start (its knobs set on the env itself)."""
+    env = env_fn()
+    for knob, value in rung.values().items():
+        setattr(env, knob, value)
+    return env
+
+
 def rung_table(episodes: int, seed: int = 4000) -> dict:
     """Each rung checked with scripted players before any training: the fort builders, the hiders
     that only hide, and random hiders, against the raiders and the raiders that go round boxes,
@@ -165,14 +173,8 @@ def rung_table(episodes: int, seed: int = 4000) -> dict:
                     h, s = hf(e), sf(e)
                     return TeamPolicy({a: h if a.startswith("hider") else s for a in e.possible_agents})
 
-                # The rung's knobs are set on the env itself, so every reset of the run plays the rung's start.
-                def rung_env(rung=rung):
-                    env = env_fn()
-                    for knob, value in rung.values().items():
-                        setattr(env, knob, value)
-                    return env
-
-                infos = [r["final_infos"]["hider_0"] for r in run_episodes(make, rung_env, episodes, seed, desc=f"rung {i} {hn} vs {sn}")]
+                runs = run_episodes(make, lambda rung=rung: rung_env(rung), episodes, seed, desc=f"rung {i} {hn} vs {sn}")
+                infos = [r["final_infos"]["hider_0"] for r in runs]
                 rows.append({"rung": i, "name": rung.name, "hiders": hn, "seekers": sn, "episodes": episodes,
                              "hidden_fraction": float(np.mean([x["hidden_fraction"] for x in infos])),
                              "fort_rate": float(np.mean([x["fort"] for x in infos]))})  # fmt: skip
@@ -274,38 +276,61 @@ def write_rung_frames(out: Path, work: Path, seed: int = 60_000) -> None:
     plt.close(fig)
 
 
+class _DoorAtPreparationEnd:
+    """A :func:`marl.evaluate.run_episodes` recorder: the door as the last step of preparation leaves
+    it, in the env the episodes run in (``env``, set when it is made): covered by any plank (locked
+    or not), a fort (hider-locked planks), and the plank nearest each door's covering pose (the worst door)."""
+
+    def __init__(self):
+        self.env, self.rows, self._step = None, [], 0
+
+    def begin(self, infos) -> None:
+        self._step = 0
+
+    def record(self, infos) -> None:
+        from envs.hide_and_seek import forts
+
+        self._step += 1
+        env = self.env
+        if self._step != env.config.prep_steps:
+            return
+        wall, dims, doors = env.config.wall_thickness, env.config.box_dimensions, env.room.doors
+        covered = all(forts.door_covered(door, wall, env.box_positions, env.box_angles, env.arena.box_half_extents,
+                                         env.arena.static_boxes) for door in doors)  # fmt: skip
+        gaps = [float(np.min(np.hypot(*(env.box_positions - forts.covering_pose(door, wall, dims)[0]).T))) for door in doors]
+        self.rows.append({"covered": covered, "fort": bool(infos["hider_0"]["fort"]), "plank_to_pose": max(gaps)})
+
+
 def preparation_end(out: Path, work: Path, episodes: int, seed: int = 70_000) -> dict:
     """How the trained hiders leave the door at the end of preparation, against the raiders that go
     round boxes, on the rung where the ladder ended, the rung below it and the default game
     (``preparation_end.json`` / ``.md``): the door covered by any plank (locked or not), a fort
     (covered by hider-locked planks), the plank nearest each door's covering pose (metres; the
     worst door), and the hidden fraction over play, with the door covered and without."""
-    from envs.hide_and_seek import forts
-    from marl.evaluate import TeamPolicy
+    from marl.evaluate import TeamPolicy, run_episodes
     from policies.hide_and_seek.scripted import RaidingAroundBoxes
     from policies.ppo import SharedPPO
 
     state = read_json(work / "progress.json", "progress").get("ladder")
     if state is None:
         return {}
-    trained, env = SharedPPO.load(out / "policy.zip"), env_fn()
-    wall, dims = env.config.wall_thickness, env.config.box_dimensions
+    trained = SharedPPO.load(out / "policy.zip")
+
+    def against_raiders(env):
+        seekers = RaidingAroundBoxes(env)  # one team player for both seekers
+        return TeamPolicy({a: trained if a.startswith("hider") else seekers for a in env.possible_agents})
+
     rungs = [Rung.from_json(state["rungs"][k]) for k in sorted({max(state["position"] - 1, 0), state["position"]})]
     table = {}
     for rung in rungs + ([] if not rungs[-1].knobs else [Rung("default game", ())]):  # (the default game: no knobs)
-        rows = []
-        for episode in range(episodes):
-            seekers = RaidingAroundBoxes(env, seed=seed + episode)  # one team player for both seekers
-            team = TeamPolicy({a: trained if a.startswith("hider") else seekers for a in env.possible_agents})
-            observations, _ = env.reset(seed=seed + episode, options=rung.values())
-            for step in range(env.config.max_cycles):
-                observations, _, _, _, infos = env.step(team.act(observations, deterministic=False))
-                if step + 1 == env.config.prep_steps:
-                    covered = all(forts.door_covered(door, wall, env.box_positions, env.box_angles, env.arena.box_half_extents,
-                                                     env.arena.static_boxes) for door in env.room.doors)  # fmt: skip
-                    gaps = [float(np.min(np.hypot(*(env.box_positions - forts.covering_pose(door, wall, dims)[0]).T))) for door in env.room.doors]
-                    row = {"covered": covered, "fort": bool(infos[env.possible_agents[0]]["fort"]), "plank_to_pose": max(gaps)}
-            rows.append({**row, "hidden": infos[env.possible_agents[0]]["hidden_fraction"]})
+        door = _DoorAtPreparationEnd()
+
+        def make_env(rung=rung):
+            door.env = rung_env(rung)
+            return door.env
+
+        runs = run_episodes(against_raiders, make_env, episodes, seed, deterministic=False, recorder=door)
+        rows = [{**row, "hidden": run["final_infos"]["hider_0"]["hidden_fraction"]} for row, run in zip(door.rows, runs)]
         hidden = {flag: [r["hidden"] for r in rows if r["covered"] == flag] for flag in (True, False)}
         table[rung.name] = {**{key: float(np.mean([r[key] for r in rows])) for key in ("covered", "fort", "plank_to_pose", "hidden")},
                             "hidden_if_covered": float(np.mean(hidden[True])) if hidden[True] else None,

@@ -58,18 +58,18 @@ def team_split_mlp_class():
             layers run on its own rows only (the masked half is 0 either way); ``rows``: what
             :meth:`rows` gave for these features' flags (read again if None)."""
             team, index, weights = self.rows(features) if rows is None else rows
-            width = self.latent_dim_pi // 2 if forward is _actor else self.latent_dim_vf // 2
-            latent = features.new_zeros((len(features), 2 * width))
             if index is None:  # one team's batch: its half is its layers on every row
-                latent[:, team * width : (team + 1) * width] = forward(self.teams[team], features) * weights
-                return latent
-            for team, (r, w) in enumerate(zip(index, weights)):
-                latent[r, team * width : (team + 1) * width] = forward(self.teams[team], features[r]) * w[r]
+                parts = {team: forward(self.teams[team], features) * weights}
+            else:
+                parts = {t: forward(self.teams[t], features[r]) * w[r] for t, (r, w) in enumerate(zip(index, weights))}
+            width = next(iter(parts.values())).shape[1]
+            latent = features.new_zeros((len(features), 2 * width))
+            for t, part in parts.items():
+                latent[slice(None) if index is None else index[t], t * width : (t + 1) * width] = part
             return latent
 
         def forward(self, features):
-            rows = self.rows(features)
-            return self._split(features, _actor, rows), self._split(features, _critic, rows)
+            return self.forward_both(features, features)
 
         def forward_actor(self, features):
             return self._split(features, _actor)
