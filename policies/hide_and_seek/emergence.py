@@ -215,6 +215,20 @@ def binned(records: list[dict], size: int) -> list[dict]:
     return out
 
 
+def mark_phases(axes, marks: dict[str, int], linestyle: str) -> None:
+    """The phase ends (``marks``: name -> agent-steps) as vertical lines on every panel, each named
+    on the top one ("end of chasing", ...): red, the last checkpoint's grey ("final checkpoint")."""
+    for ax in axes:
+        for name, step in marks.items():
+            ax.axvline(step, color="#cc0000" if name != "final" else "#555555", ls=linestyle, lw=1.0)
+    names: dict[int, list[str]] = {}  # marks at the same agent-step share one label
+    for name, step in marks.items():
+        names.setdefault(step, []).append("final checkpoint" if name == "final" else f"end of {name}")
+    for step, labels in names.items():
+        axes[0].annotate(", ".join(labels), (step, 0.97), xycoords=("data", "axes fraction"), xytext=(-2, 0), textcoords="offset points",
+                         fontsize=7, va="top", ha="right", bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.8})  # fmt: skip
+
+
 def plot_curves(path: Path, records: list[dict], marks: dict[str, int], window: int, env_name: str = "hide_and_seek_v1") -> Path:
     import matplotlib
 
@@ -231,12 +245,9 @@ def plot_curves(path: Path, records: list[dict], marks: dict[str, int], window: 
         for name, group in groups.items():
             xs, ys = [r["agent_steps"] for r in group], [r.get(key, np.nan) for r in group]
             ax.plot(xs, smooth(ys, windows[name]), color=colours[name], lw=1.8, label=f"{name} (mean of {windows[name]} episodes)")
-        for name, step in marks.items():
-            ax.axvline(step, color="#cc0000" if name != "final" else "#555555", ls="--", lw=1.0)
         ax.set_ylabel(label, fontsize=8)
         ax.grid(alpha=0.3)
-    for name, step in marks.items():
-        axes[0].annotate(f"end of {name}", (step, 1.0), xycoords=("data", "axes fraction"), fontsize=7, rotation=90, va="top", ha="right")
+    mark_phases(axes, marks, "--")
     axes[0].legend(loc="lower right", fontsize=7)
     axes[-1].set_xlabel("agent-steps")
     axes[0].set_title(f"PPO self-play on {env_name} (quadrant, 2 v 2, 2 planks)")
@@ -305,13 +316,12 @@ def plot_targets(path: Path, points: list[dict], marks: dict[str, int]) -> Path:
         ys = [p[matchup][key] for p in points]
         ax.errorbar(xs, ys, yerr=[p[matchup][f"{key}_se"] for p in points], marker="o", ms=3, lw=1.5, color="#204a87", capsize=2)
         ax.axhline(bound, color="#4e9a06", ls="--", lw=1.0, label=f"target {sense} {bound}")
-        for name, step in marks.items():
-            ax.axvline(step, color="#cc0000" if name != "final" else "#555555", ls=":", lw=1.0)
         ax.set_ylim(-0.02, 1.02)
         ax.set_ylabel(FIGURE_LABELS[key], fontsize=8)
         ax.set_title(label, fontsize=9, loc="left")
-        ax.legend(loc="upper right", fontsize=7)
+        ax.legend(loc="center right", fontsize=7)  # (the top right holds the phase ends' names)
         ax.grid(alpha=0.3)
+    mark_phases(axes, marks, ":")
     axes[-1].set_xlabel("agent-steps (checkpoints; the default game, stochastic play)")
     fig.tight_layout()
     try:
