@@ -64,3 +64,22 @@ def test_preparation_end_adds_no_second_default_game_when_the_ladder_ends_there(
     table = emergence_v2.preparation_end(out, work, episodes=1)
     assert list(table) == [ladder["rungs"][-2][0], ladder["rungs"][-1][0]]
     assert len(starts) == 2
+
+
+def test_the_rungs_check_plays_the_ladder_it_is_given_from_each_rungs_start(tmp_path):
+    from policies.hide_and_seek.ladder import Rung
+
+    near = Rung("planks near the door, hiders anywhere", (("box_at_door_probability", 1.0), ("box_door_distance", 1.5)))
+    rungs = (near, Rung("default game", ()))
+
+    table = emergence_v2.rung_table(1, rungs=rungs)
+
+    cells = {(r["name"], r["hiders"], r["seekers"]) for r in table["rows"]}
+    assert cells == {(rung.name, h, s) for rung in rungs for h in ("fort-building", "hiding", "random")
+                     for s in ("raiding", "raiding-around-boxes")}  # fmt: skip
+    assert all(r["episodes"] == 1 and 0.0 <= r["hidden_fraction"] <= 1.0 for r in table["rows"])
+    markdown = emergence_v2.rung_markdown(table)
+    assert markdown.count(f"| 0. {near.name} |") == 3 and markdown.count("| 1. default game |") == 3
+
+    path = emergence_v2.rung_frames(tmp_path / "rungs.png", rungs=rungs[:1])  # one rung: one panel
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -156,8 +156,8 @@ def rung_env(rung: Rung):
     return env
 
 
-def rung_table(episodes: int, seed: int = 4000) -> dict:
-    """Each rung checked with scripted players before any training: the fort builders, the hiders
+def rung_table(episodes: int, seed: int = 4000, rungs=DEFAULT_RUNGS) -> dict:
+    """Each of ``rungs`` checked with scripted players before any training: the fort builders, the hiders
     that only hide, and random hiders, against the raiders and the raiders that go round boxes,
     ``episodes`` seeded episodes per cell from the rung's start (hidden fraction, fort rate)."""
     from policies.hide_and_seek.emergence import RandomPolicy, TeamPolicy, run_episodes
@@ -166,7 +166,7 @@ def rung_table(episodes: int, seed: int = 4000) -> dict:
     hiders = {"fort-building": FortBuildingHiders, "hiding": HidingHiders, "random": lambda e: RandomPolicy(e, 1)}
     seekers = {"raiding": RaidingSeekers, "raiding-around-boxes": RaidingAroundBoxes}
     rows = []
-    for i, rung in enumerate(DEFAULT_RUNGS):
+    for i, rung in enumerate(rungs):
         for hn, hf in hiders.items():
             for sn, sf in seekers.items():
                 def make(e, hf=hf, sf=sf):
@@ -190,15 +190,15 @@ def rung_markdown(table: dict) -> str:
     return "\n".join(lines)
 
 
-def rung_frames(path: Path, seed: int = 4000) -> Path:
-    """One frame per rung: the start of an episode from its knobs (seed ``seed``)."""
+def rung_frames(path: Path, seed: int = 4000, rungs=DEFAULT_RUNGS) -> Path:
+    """One frame per rung of ``rungs``: the start of an episode from its knobs (seed ``seed``)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(DEFAULT_RUNGS), figsize=(3.0 * len(DEFAULT_RUNGS), 3.4))
-    for ax, (i, rung) in zip(axes, enumerate(DEFAULT_RUNGS)):
+    fig, axes = plt.subplots(1, len(rungs), figsize=(3.0 * len(rungs), 3.4), squeeze=False)
+    for ax, (i, rung) in zip(axes[0], enumerate(rungs)):
         env = env_fn(render_mode="rgb_array")
         env.reset(seed=seed, options=rung.values())
         ax.imshow(env.render())
