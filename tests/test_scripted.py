@@ -245,3 +245,50 @@ def test_no_spot_in_the_room_hides_a_still_hider_from_either_raider():
                 if not env.sees_agents[1, 0]:
                     blind.append((round(float(x), 2), round(float(y), 2)))
         assert blind == [], (raiders.__name__, blind)
+
+
+
+def test_frozen_seekers_make_no_plan_and_their_episodes_stay_the_same(monkeypatch):
+    """In preparation the env idles every seeker whatever it asks, so the scripted seekers return
+    IDLE without a path search; a team that plans through preparation (as before) asks for moves
+    there, and still plays the same episode to the bit."""
+    from envs import hide_and_seek_v2
+    from policies.hide_and_seek import box_paths
+
+    searches = {"preparation": 0}
+    search = box_paths.dijkstra
+
+    def counted(*args, **kwargs):
+        searches["preparation"] += env.in_preparation
+        return search(*args, **kwargs)
+
+    monkeypatch.setattr(box_paths, "dijkstra", counted)
+
+    def episode(plan_in_preparation):
+        seekers, rng, trace, moves_asked = RaidingAroundBoxes(env), np.random.default_rng(3), [], 0
+        env.reset(seed=3)
+        index = {a: i for i, a in enumerate(env.possible_agents)}
+        while env.agents:
+            actions = {a: rng.integers(0, [3, 3, 3, 2, 2]) for a in env.agents if a.startswith("hider")}
+            mine = {a: None for a in env.agents if a.startswith("seeker")}
+            if env.in_preparation and plan_in_preparation:
+                seekers._begin(mine)
+                planned = {a: seekers._action(a, index[a]) for a in mine}
+                moves_asked += sum(not np.array_equal(p, IDLE) for p in planned.values())
+                actions.update(planned)
+            else:
+                chosen = seekers.act(mine)
+                if env.in_preparation:
+                    assert all(np.array_equal(a, IDLE) for a in chosen.values())
+                actions.update(chosen)
+            env.step(actions)
+            trace.append(np.concatenate([env.agent_positions.ravel(), env.agent_headings, env.box_positions.ravel()]))
+        return np.array(trace), moves_asked
+
+    env = hide_and_seek_v2.parallel_env(hider_room_probability=1.0)
+    planned, moves_asked = episode(plan_in_preparation=True)
+    assert moves_asked > 0 and searches["preparation"] > 0  # the old way planned moves the env dropped
+    searches["preparation"] = 0
+    idle, _ = episode(plan_in_preparation=False)
+    assert searches["preparation"] == 0
+    assert planned.shape == idle.shape and np.array_equal(planned, idle)

@@ -38,6 +38,7 @@ from marl.floorplan import cell_centre
 from marl.geometry import point_rectangle_distances
 
 from envs.hide_and_seek import forts
+from envs.hide_and_seek.actions import IDLE
 from policies.hide_and_seek import box_paths, plank_handling
 from policies.hide_and_seek.plank_carrying import WeldCarrying
 
@@ -72,6 +73,10 @@ class _Team:
 
     def act(self, observations, deterministic: bool = True):
         env = self.env
+        if self.team == "seeker" and env.in_preparation:
+            # Frozen: the env idles a seeker's drive and tools in preparation whatever it asks, so
+            # no plan is made (a raider's path searches were a seventh of its CPU there, for nothing).
+            return {agent: IDLE.copy() for agent in self._mine(observations)}
         if self._plan_rows != env.plan.rows:
             self._maps, self._plan_rows = {}, env.plan.rows
         self._begin(observations)
