@@ -2,7 +2,7 @@
 success against every group of seekers, never on time; and the seekers' opponent pool it reads."""
 
 import json
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 import numpy as np
 import pytest
@@ -229,3 +229,39 @@ def test_a_lock_prior_makes_the_first_policy_press_lock_that_often_and_nothing_e
     assert float(even.policy.action_net.bias.detach().abs().max()) == 0.0
     with pytest.raises(ValueError, match="lock_prior"):
         SelfPlayConfig(lock_prior=0.6)
+
+
+def test_a_resume_with_a_changed_ladder_plays_the_new_rungs_from_the_rung_it_stood_on(tmp_path):
+    """A resume whose recipe inserts a rung after the one the training stands on ("far") keeps that
+    rung, its windows (the rung is unchanged), held rungs and moves, then climbs the new ladder; a
+    ladder without the current rung is refused, naming ``ladder``."""
+    args = dict(work=str(tmp_path), chunk=384, seed=0, minutes=10.0)
+    emergence.train(config=CONFIG, env_fn=env_fn, steps=384, **args)
+    saved = json.loads((tmp_path / "progress.json").read_text())
+    assert saved["ladder"]["position"] == 1 and saved["ladder"]["rungs"][1][0] == "far"
+    between = Rung("farther", (("box_at_door_probability", 1.0), ("hider_room_probability", 0.5)))
+    rungs = [Rung.from_json(r) for r in CONFIG.ladder]
+    changed = replace(CONFIG, ladder=tuple(r.to_json() for r in (rungs[0], rungs[1], between, *rungs[2:])))
+
+    emergence.train(config=changed, env_fn=env_fn, steps=768, **args)
+
+    again = json.loads((tmp_path / "progress.json").read_text())
+    assert [r[0] for r in again["ladder"]["rungs"]] == ["near", "far", "farther", *[r[0] for r in CONFIG.ladder[2:]]]
+    assert again["ladder"]["events"][0] == saved["ladder"]["events"][0]
+    assert [e["to"] for e in again["ladder"]["events"]] == [1, 2] and set(again["ladder"]["held"]) == {"near", "far"}
+    assert again["ladder"]["position"] == 2 and again["configs"][-1]["selfplay"]["ladder"][2][0] == "farther"
+    ladder = Ladder([Rung.from_json(r) for r in saved["ladder"]["rungs"]], position=1)
+    with pytest.raises(ValueError, match="ladder.*'far'"):
+        ladder.with_rungs([rungs[0]], 0.7, 0.3, 150)
+
+
+def test_a_changed_ladder_keeps_the_current_rungs_windows_only_while_that_rung_is_the_same():
+    ladder = Ladder(RUNGS, advance=0.9, retreat=0.1, episodes=4, position=1)
+    feed(ladder, LEARNER_SEEKERS, [0.5, 0.5], rung=1)
+    same = ladder.with_rungs((RUNGS[1], RUNGS[2]), 0.9, 0.1, 4)
+    assert same.position == 0 and list(same.windows[LEARNER_SEEKERS]) == [0.5, 0.5] and len(same.forts) == 2
+    moved = Rung("far", (("hider_room_probability", 0.5),))  # the same name, another start
+    other = ladder.with_rungs((RUNGS[0], moved, RUNGS[2]), 0.9, 0.1, 4)
+    assert other.position == 1 and not other.windows and not other.forts
+    longer = ladder.with_rungs(RUNGS, 0.9, 0.1, 8)  # another window length: the means would mix lengths
+    assert not longer.windows and longer.episodes == 8

@@ -34,7 +34,7 @@ from marl import render as rendering
 from marl.evaluate import TeamPolicy, run_episodes
 from marl.files import read_json, write_atomic, write_json
 from policies.hide_and_seek.opponent_pool import LEARNER, PAST, RANDOM
-from policies.hide_and_seek.ladder import Ladder
+from policies.hide_and_seek.ladder import Ladder, Rung
 from policies.hide_and_seek.schedules import schedules
 from policies.hide_and_seek.selfplay import SelfPlayConfig, base_envs, hider_pool, seeker_pool, selfplay_model
 from policies.ppo import SharedPPO
@@ -116,6 +116,10 @@ def train(work: Path | str, config: SelfPlayConfig, env_fn=default_env, steps: i
     if latest and seekers is not None:
         seekers.load(pool_folder, saved_seekers.get("snapshots", []), model)
     ladder = Ladder.from_state(saved["ladder"]) if latest and saved.get("ladder") else None
+    if ladder is not None and config.ladder:  # a recipe changed on resume brings its own ladder and gate
+        rungs = [Rung.from_json(r) for r in config.ladder]
+        if list(ladder.rungs) != rungs or (ladder.advance, ladder.retreat, ladder.episodes) != tuple(config.ladder_gate):
+            ladder = ladder.with_rungs(rungs, *config.ladder_gate)
     records = [r for r in records if r["agent_steps"] <= model.num_timesteps]
     envs = base_envs(vec)
     t0 = time.perf_counter()

@@ -19,7 +19,8 @@ moves them only on their success, never on time:
 
 Every move is an event (agent-steps, CPU seconds, from, to, the means that decided it) and the first
 time each rung is held is kept (``held``): the ladder's measured rungs, which the emergence benchmark
-writes into its run folder. :meth:`Ladder.state` / :meth:`Ladder.from_state` carry it across a resume.
+writes into its run folder. :meth:`Ladder.state` / :meth:`Ladder.from_state` carry it across a resume,
+and :meth:`Ladder.with_rungs` gives it the rungs of a recipe changed on resume.
 """
 
 from __future__ import annotations
@@ -176,6 +177,25 @@ class Ladder:
                 "episodes": self.episodes, "groups": None if self.groups is None else list(self.groups), "position": self.position,
                 "windows": {g: list(w) for g, w in self.windows.items()}, "forts": list(self.forts), "held": self.held,
                 "events": self.events}  # fmt: skip
+
+    def with_rungs(self, rungs, advance: float, retreat: float, episodes: int) -> "Ladder":
+        """This ladder with other rungs and gate (a resume whose recipe changed its ladder): it stays
+        on the rung of the same name, keeps its held rungs and moves, and keeps that rung's windows
+        only where the rung and the window length are unchanged (else they measured another start);
+        a ValueError, naming ``ladder``, when the current rung is not among ``rungs``."""
+        rungs = tuple(rungs)
+        names = [r.name for r in rungs]
+        if self.rung.name not in names:
+            raise ValueError(f"ladder: the resumed training stands on rung {self.rung.name!r}, which the new ladder "
+                             f"lacks; allowed: a ladder that keeps it (its rungs: {names})")  # fmt: skip
+        position = names.index(self.rung.name)
+        moved = Ladder(rungs, advance, retreat, episodes, self.groups, position)
+        if rungs[position] == self.rung and moved.episodes == self.episodes:
+            for group, window in self.windows.items():
+                moved.windows.setdefault(group, deque(maxlen=moved.episodes)).extend(window)
+            moved.forts.extend(self.forts)
+        moved.held, moved.events = dict(self.held), list(self.events)
+        return moved
 
     @classmethod
     def from_state(cls, state: dict) -> "Ladder":
