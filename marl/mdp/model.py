@@ -55,7 +55,10 @@ class MDP:
 
     P: transitions, sparse of shape (S*A, S); row ``s*A + a`` is P(. | s, a). Stored as
        canonical CSR (sorted indices, duplicates summed). Rows of terminal states and of
-       masked actions are empty; all other rows sum to 1 within ``ROW_SUM_TOL``.
+       masked actions are empty; all other rows sum to 1 within ``ROW_SUM_TOL``. A P that is
+       already canonical float64 CSR with no explicit zeros is kept, not copied (a large model
+       is not held twice): the MDP then shares its arrays, so change neither after building it
+       (the checks ran on what it held then); ``terminal`` likewise.
     R: expected reward R(s, a), shape (S, A). For a terminal state it is the terminal reward.
        Entries of masked actions are ignored (stored as 0).
     gamma: discount in [0, 1]. gamma = 1 is solved as a total-reward problem
