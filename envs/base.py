@@ -187,6 +187,36 @@ class SharedSpacesEnv(ParallelEnv):
         return self._action_space
 
 
+class BatchSlot:
+    """An env that is one arena of a batch: slot ``_slot`` of ``_batch`` (the warehouse's
+    :class:`envs.warehouse.fleet.WarehouseFleet`, hide-and-seek's
+    :class:`envs.hide_and_seek.arenas.HideAndSeekArenas`), whose arrays hold every arena's state
+    with the arena as their first dimension, so one step pipeline serves the parallel env (a batch
+    of one, made at ``__init__``) and the vector env (K envs joined into one batch by the batch's
+    ``join``). The batch keeps each slot's Pymunk arena in ``arenas``; ``_started`` says whether
+    this env's slot has an episode (reset, not yet closed). Put it before :class:`ArenaEnv` in the
+    bases: its ``arena`` is the batch's."""
+
+    _started = False
+
+    def attach(self, batch, k: int) -> None:
+        """Be arena ``k`` of ``batch`` from now on (the batch's ``join``, before any reset)."""
+        if self._started:
+            raise ValueError("batch: an env joins a batch before its first reset")
+        self._batch, self._slot = batch, k
+
+    @property
+    def arena(self):
+        """This env's Pymunk arena (None before reset and after close)."""
+        return self._batch.arenas[self._slot] if self._started else None
+
+    @arena.setter
+    def arena(self, value) -> None:
+        if value is not None:
+            raise ValueError("arena: an env builds its own arena at reset; it can only be closed (set to None)")
+        self._started = False
+
+
 class ArenaEnv(SharedSpacesEnv):
     """The step skeleton of an env on a :class:`marl.arena.Arena` (see the module docstring).
 

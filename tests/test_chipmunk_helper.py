@@ -78,7 +78,7 @@ def test_the_batch_physics_plays_the_arena_apis_trajectory_to_the_bit():
     runs = {}
     for compiled in (True, False):
         vec = warehouse_v0.vector_env(num_envs=3, layout="garment", n_robots=6, max_cycles=40)
-        fleet = vec.envs[0]._fleet
+        fleet = vec.envs[0]._batch
         fleet.physics.compiled = compiled and chipmunk_helper.available()
         vec.reset(seed=11)
         rng = np.random.default_rng(11)

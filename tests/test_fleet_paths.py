@@ -12,7 +12,7 @@ from envs import warehouse_v0
 
 def play(use_compiled: bool, steps: int = 70, **kwargs):
     vec = warehouse_v0.vector_env(num_envs=3, max_cycles=25, **kwargs)
-    fleet = vec.envs[0]._fleet
+    fleet = vec.envs[0]._batch
     fleet.use_compiled = use_compiled
     obs, _ = vec.reset(seed=21)
     rng = np.random.default_rng(21)

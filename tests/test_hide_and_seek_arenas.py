@@ -264,9 +264,9 @@ def test_box_gaps_are_the_per_arena_rules_gaps_to_the_bit_and_the_pre_check_miss
 
 def test_the_parallel_env_is_a_batch_of_one_and_an_arena_of_a_vector_env_steps_with_it():
     env = hide_and_seek_v1.parallel_env(max_cycles=6)
-    assert env._arenas.n_arenas == 1
+    assert env._batch.n_arenas == 1
     vec = hide_and_seek_v1.vector_env(num_envs=3, max_cycles=6)
-    assert all(e._arenas is vec._batch for e in vec.envs) and [e._slot for e in vec.envs] == [0, 1, 2]
+    assert all(e._batch is vec._batch for e in vec.envs) and [e._slot for e in vec.envs] == [0, 1, 2]
     vec.reset(seed=0)
     with pytest.raises(ValueError, match="step the vector env"):
         vec.envs[1].step({a: np.array([1, 1, 1, 0, 0]) for a in vec.possible_agents})

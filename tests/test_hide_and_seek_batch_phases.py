@@ -89,7 +89,7 @@ def test_an_arena_restarted_mid_episode_prepares_while_the_others_play(module, o
 def test_the_preparation_flag_of_state_and_infos_ends_with_the_preparation_steps():
     env = hide_and_seek_v1.parallel_env(max_cycles=10, prep_fraction=0.3)
     env.reset(seed=0)
-    prep = env._arenas.prep_steps
+    prep = env._batch.prep_steps
     flags = [(bool(env.state()[0]), env._infos()["hider_0"]["preparation"])]
     for _ in range(5):
         env.step({a: np.array([1, 1, 1, 0, 0]) for a in env.agents})
@@ -130,7 +130,7 @@ def test_an_arena_must_have_the_configs_boxes():
     env.reset(seed=0)
     other = hide_and_seek_v1.parallel_env(n_boxes=3)
     other.reset(seed=0)
-    batch = env._arenas
+    batch = env._batch
     with pytest.raises(ValueError, match=r"^arena: must have 2 boxes, got 3$"):
         batch.start(0, other.arena, None, np.zeros(batch.n_agents), 0.0, 0.0)
 
@@ -162,7 +162,7 @@ def test_a_plan_without_a_room_is_never_a_fort():
 
 def test_an_agent_on_the_play_areas_edge_is_inside_it():
     env = hide_and_seek_v1.parallel_env()
-    width, height = env._arenas.scale_xy.tolist()
+    width, height = env._batch.scale_xy.tolist()
     edges = {"hider_0": (0.0, 6.5), "hider_1": (width, 6.5), "seeker_0": (6.5, 0.0), "seeker_1": (-1e-9, 6.5)}
     _, infos = env.reset(seed=0, options={"agent_positions": edges})
     assert [infos[a]["out_of_play_area"] for a in edges] == [False, False, False, True]

@@ -23,7 +23,7 @@ def test_a_box_exactly_at_grab_reach_is_within_reach():
         place = {"hider_0": (x, 8.5), "hider_1": (1.5, 1.5), "seeker_0": (10.5, 1.5), "seeker_1": (2.5, 11.5)}
         env.reset(seed=0, options={"agent_positions": place, "agent_headings": {"hider_0": math.pi},
                                    "box_positions": [(8.5, 8.5), (3.5, 3.5)], "box_angles": [0.0, 0.0]})  # fmt: skip
-        assert env._arenas.half_extents[0].tolist() == [0.25, 0.25]
+        assert env._batch.half_extents[0].tolist() == [0.25, 0.25]
         _, _, _, _, infos = env.step(_act(env, hider_0=(1, 0)))
         assert infos["hider_0"]["holding"] == holding
 
@@ -48,7 +48,7 @@ def test_a_box_locked_this_step_is_not_unlocked_in_it():
         info = infos["hider_0"]
         seen.append((env.box_locks[0], info["locks_hider"], info["unlocks_hider"]))
     assert seen == [("hider", 1, 0), ("hider", 1, 0), (None, 1, 1), ("hider", 2, 1)]
-    assert env._arenas.unlock_progress[0, 1] == 2  # hider_1's count ran on, to no effect this step
+    assert env._batch.unlock_progress[0, 1] == 2  # hider_1's count ran on, to no effect this step
     # the step after it unlocks the box, and hider_2's lock that step comes too late for it
     _, _, _, _, infos = env.step(_act(env, hider_1=UNLOCK, hider_2=LOCK))
     assert (env.box_locks[0], infos["hider_0"]["locks_hider"], infos["hider_0"]["unlocks_hider"]) == (None, 2, 2)

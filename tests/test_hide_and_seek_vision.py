@@ -212,6 +212,6 @@ def test_use_compiled_is_the_senses_switch():
     if not env.use_compiled:
         pytest.skip("numba is not installed: the compiled senses are off")
     env.use_compiled = False
-    assert env.use_compiled is False and env._arenas.senses.use_compiled is False
+    assert env.use_compiled is False and env._batch.senses.use_compiled is False
     env.use_compiled = True
-    assert env._arenas.senses.use_compiled is True
+    assert env._batch.senses.use_compiled is True

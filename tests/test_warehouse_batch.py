@@ -66,7 +66,7 @@ def test_scarce_parts_go_to_the_lower_robot_index_in_both_kernels():
     outcomes = []
     for use_compiled in (True, False):
         env.reset(seed=0, options={"start_cells": [(0, 1), (1, 1)]})
-        fleet = env._fleet  # the env's fleet of one
+        fleet = env._batch  # the env's fleet of one
         fleet.use_compiled = use_compiled
         fleet.positions[:] = [[0.5, 0.5], [0.5, 1.5]]  # both enter Cutting in the same step
         fleet.steps[0] = 3

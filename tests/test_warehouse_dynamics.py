@@ -195,7 +195,7 @@ def test_compiled_neighbour_features_match_numpy():
     env.reset(seed=4)
     rng = np.random.default_rng(4)
 
-    fleet = env._fleet  # the env's fleet of one holds the step's tables and twins
+    fleet = env._batch  # the env's fleet of one holds the step's tables and twins
 
     def compiled(pos):
         return kernels.nearest_neighbours(pos, env.config.n_neighbours, fleet.span)

@@ -101,7 +101,7 @@ def test_arrivals_kernel_matches_the_twin_on_cell_borders_and_off_the_plan():
     outcomes = {}
     for use_compiled in (True, False):
         env.reset(seed=0, options=start)
-        fleet = env._fleet  # the env's fleet of one: put its robots where the case says, at step 7
+        fleet = env._batch  # the env's fleet of one: put its robots where the case says, at step 7
         fleet.use_compiled = use_compiled
         fleet.steps[0] = 7
         fleet.positions[:] = centres

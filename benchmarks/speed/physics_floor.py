@@ -48,7 +48,7 @@ def record(kwargs: dict, arenas: int, steps: int, seed: int = 0):
     raised to fit), so each arena's replay is one episode from its start.
     """
     vec = warehouse_v0.vector_env(num_envs=arenas, **{**kwargs, "max_cycles": steps + 1})
-    fleet = vec.envs[0]._fleet
+    fleet = vec.envs[0]._batch
     phases = []
     original = BatchPhysics.drive_to
 

@@ -167,7 +167,7 @@ from marl.arena import Arena
 from marl.validation import check_finite_array
 from marl.floorplan import thin_wall_rectangles
 
-from envs.base import ArenaEnv, ObservationLayout, aec
+from envs.base import ArenaEnv, BatchSlot, ObservationLayout, aec
 from envs.vector import ArenaVectorEnv
 from envs.vector import vector_env as batched
 from envs.hide_and_seek import drawing, layouts, spawns
@@ -189,7 +189,7 @@ def _knob(name: str, doc: str) -> property:
     return property(get, set, doc=f"{doc}; set it between episodes, it applies from the next reset.")
 
 
-class HideAndSeekEnv(PublicState, ArenaEnv):
+class HideAndSeekEnv(PublicState, BatchSlot, ArenaEnv):
     """Hiders vs seekers, v1. Build it with :func:`parallel_env` / :func:`env`.
 
     The episode's state and its step live in a :class:`envs.hide_and_seek.arenas.HideAndSeekArenas`:
@@ -219,56 +219,39 @@ class HideAndSeekEnv(PublicState, ArenaEnv):
         self.room = self._plan_room
         self.render_mode = cfg.render_mode
         self._set_agents([f"hider_{i}" for i in range(cfg.n_hiders)] + [f"seeker_{i}" for i in range(cfg.n_seekers)])
-        self._arenas, self._slot = HideAndSeekArenas(cfg), 0  # a batch of one arena until a vector env joins it
+        self._batch, self._slot = HideAndSeekArenas(cfg), 0  # a batch of one arena until a vector env joins it
         self._started = False  # an episode started (reset) in this env's arena
-        self._observation_space = self._arenas.observer.space
-        self.state_space = self._arenas.state_space
+        self._observation_space = self._batch.observer.space
+        self.state_space = self._batch.state_space
         self._nvec = action_nvec(cfg.lock_rule)
         self._action_space = spaces.MultiDiscrete(self._nvec)
         self._floor_cache: tuple | None = None
         self._knob_values = {knob: float(getattr(cfg, knob)) for knob in CURRICULUM_KNOBS}
 
-    def attach(self, arenas: HideAndSeekArenas, k: int) -> None:
-        """Be arena ``k`` of ``arenas`` from now on (:meth:`HideAndSeekArenas.join`, before any reset)."""
-        if self._started:
-            raise ValueError("arenas: an env joins a batch before its first reset")
-        self._arenas, self._slot = arenas, k
-
-    @property
-    def arena(self) -> Arena | None:
-        """This env's Pymunk arena (None before reset and after close)."""
-        return self._arenas.arenas[self._slot] if self._started else None
-
-    @arena.setter
-    def arena(self, value) -> None:
-        if value is not None:
-            raise ValueError("arena: an env builds its own arena at reset; it can only be closed (set to None)")
-        self._started = False
-
     @property
     def _step_count(self) -> int:
-        return int(self._arenas.step_count[self._slot])
+        return int(self._batch.step_count[self._slot])
 
     @property
     def use_compiled(self) -> bool:
         """Sense and observe through the compiled kernels (on whenever numba imports; :attr:`marl.sensing.Senses.use_compiled`,
         :data:`envs.hide_and_seek.kernels.observations`); off, through their numpy twins."""
-        return self._arenas.use_compiled
+        return self._batch.use_compiled
 
     @use_compiled.setter
     def use_compiled(self, value: bool) -> None:
-        self._arenas.use_compiled = value
+        self._batch.use_compiled = value
 
     # --- spaces ----------------------------------------------------------------------
 
     @property
     def obs_size(self) -> int:
-        return self._arenas.observer.layout.size
+        return self._batch.observer.layout.size
 
     @property
     def observation_layout(self) -> ObservationLayout:
         """The observation's fields by name (the table of the module docstring)."""
-        return self._arenas.observer.layout
+        return self._batch.observer.layout
 
     def _checked_knob(self, name: str, value) -> float:
         """``value`` for the knob ``name``, checked as its setter checks it (a ValueError naming it)."""
@@ -324,7 +307,7 @@ class HideAndSeekEnv(PublicState, ArenaEnv):
         for xy, angle in zip(box_xy.tolist(), box_angles.tolist()):
             arena.add_box(tuple(xy), cfg.box_spec, angle)
         knobs = self._knob_values
-        self._arenas.start(self._slot, arena, self.room, headings, knobs["fort_bonus"], knobs["door_shaping"])
+        self._batch.start(self._slot, arena, self.room, headings, knobs["fort_bonus"], knobs["door_shaping"])
         self._started = True
         self.agents = list(self.possible_agents)
         return self._observe(), self._infos()
@@ -355,9 +338,9 @@ class HideAndSeekEnv(PublicState, ArenaEnv):
     def _advance(self, commands: np.ndarray) -> np.ndarray:
         """One env step of this env's batch of one (:meth:`HideAndSeekArenas.advance`): actions, the
         physics substeps, the preparation bookkeeping, senses, rewards."""
-        if self._arenas.n_arenas != 1:
+        if self._batch.n_arenas != 1:
             raise ValueError("step: this env is an arena of a vector env; step the vector env")
-        return self._arenas.advance(commands)
+        return self._batch.advance(commands)
 
     def _parse_actions(self, actions: dict) -> np.ndarray:
         """Validate the action dict; one row of 5 integers per agent (in agent order)."""
@@ -370,17 +353,17 @@ class HideAndSeekEnv(PublicState, ArenaEnv):
     # --- observations and infos ----------------------------------------------------------
 
     def _observe_array(self, out: np.ndarray | None = None) -> np.ndarray:
-        obs = np.empty((self._arenas.n_agents, self.obs_size), dtype=np.float32) if out is None else out
-        self._arenas.observe(obs, self._slot)
+        obs = np.empty((self._batch.n_agents, self.obs_size), dtype=np.float32) if out is None else out
+        self._batch.observe(obs, self._slot)
         return obs
 
     def state(self) -> np.ndarray:
         """The full unmasked state (``state_space``), for a centralised critic; see the module docstring."""
         self._require_reset("state()")
-        return self._arenas.states(self._slot)[0]
+        return self._batch.states(self._slot)[0]
 
     def _infos(self) -> dict[str, dict]:
-        a, k = self._arenas, self._slot
+        a, k = self._batch, self._slot
         play, hidden_steps = int(a.play_steps[k]), int(a.hidden_steps[k])
         hidden = hidden_steps / play if play else 0.0
         chase = (play - hidden_steps) / play if play else 0.0
@@ -408,13 +391,13 @@ class HideAndSeekEnv(PublicState, ArenaEnv):
     def fort_now(self) -> bool:
         """Every door of the hiders' room is covered by a hider-locked box now (:mod:`envs.hide_and_seek.forts`)."""
         self._require_reset("fort_now")
-        return self._arenas.fort_now(self._slot)
+        return self._batch.fort_now(self._slot)
 
     @property
     def shapes_preparation(self) -> bool:
         """This episode has a preparation-shaping knob on (``fort_bonus``, ``door_shaping``, as at its reset)."""
         self._require_reset("shapes_preparation")
-        return self._arenas.shapes_preparation(self._slot)
+        return self._batch.shapes_preparation(self._slot)
 
     # --- rendering -------------------------------------------------------------------
 

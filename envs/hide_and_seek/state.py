@@ -21,25 +21,25 @@ class PublicState:
     def agent_positions(self) -> np.ndarray:
         """(N, 2) agent centres in metres, a copy."""
         self._require_reset("agent_positions")
-        return self._arenas.agent_state[self._slot, :, :2].copy()
+        return self._batch.agent_state[self._slot, :, :2].copy()
 
     @property
     def agent_headings(self) -> np.ndarray:
         """(N,) headings in radians (from east towards north on the page), a copy."""
         self._require_reset("agent_headings")
-        return self._arenas.headings[self._slot].copy()
+        return self._batch.headings[self._slot].copy()
 
     @property
     def box_positions(self) -> np.ndarray:
         """(B, 2) box centres in metres, a copy."""
         self._require_reset("box_positions")
-        return self._arenas.box_state[self._slot, :, :2].copy()
+        return self._batch.box_state[self._slot, :, :2].copy()
 
     @property
     def box_angles(self) -> np.ndarray:
         """(B,) box angles in radians (Pymunk body angles), a copy."""
         self._require_reset("box_angles")
-        return self._arenas.box_state[self._slot, :, 4].copy()
+        return self._batch.box_state[self._slot, :, 4].copy()
 
     @property
     def box_half_extents(self) -> np.ndarray:
@@ -50,7 +50,7 @@ class PublicState:
     @property
     def is_hider(self) -> np.ndarray:
         """(N,) bool in agent order: True for hiders, a copy."""
-        return self._arenas.is_hider.copy()
+        return self._batch.is_hider.copy()
 
     @property
     def step_count(self) -> int:
@@ -61,40 +61,40 @@ class PublicState:
     @property
     def prep_steps(self) -> int:
         """Steps of the preparation phase (seekers frozen)."""
-        return self._arenas.prep_steps
+        return self._batch.prep_steps
 
     @property
     def box_locks(self) -> list[str | None]:
         """Per box: the team that locked it (``"hider"`` / ``"seeker"``) or None."""
         self._require_reset("box_locks")
-        return [TEAMS[t] if t >= 0 else None for t in self._arenas.lock_team[self._slot].tolist()]
+        return [TEAMS[t] if t >= 0 else None for t in self._batch.lock_team[self._slot].tolist()]
 
     @property
     def holding(self) -> dict[str, int]:
         """Per agent: the index of the box it holds, -1 for none."""
         self._require_reset("holding")
-        return dict(zip(self.possible_agents, self._arenas.holding[self._slot].tolist()))
+        return dict(zip(self.possible_agents, self._batch.holding[self._slot].tolist()))
 
     @property
     def sees_agents(self) -> np.ndarray:
         """(N, N) bool: ``[i, j]`` is True when agent i sees agent j now, a copy."""
         self._require_reset("sees_agents")
-        return self._arenas.sees_agents[self._arenas.rows(self._slot)].copy()
+        return self._batch.sees_agents[self._batch.rows(self._slot)].copy()
 
     @property
     def sees_boxes(self) -> np.ndarray:
         """(N, B) bool: ``[i, b]`` is True when agent i sees box b now, a copy."""
         self._require_reset("sees_boxes")
-        return self._arenas.sees_boxes[self._arenas.rows(self._slot)].copy()
+        return self._batch.sees_boxes[self._batch.rows(self._slot)].copy()
 
     @property
     def rays(self) -> np.ndarray:
         """(N, n_rays) range-finder distances in metres (ray k at the heading + 2 pi k / n_rays), a copy."""
         self._require_reset("rays")
-        return self._arenas.rays[self._arenas.rows(self._slot)].copy()
+        return self._batch.rays[self._batch.rows(self._slot)].copy()
 
     @property
     def in_preparation(self) -> bool:
         """True while the next step is in the preparation phase."""
         self._require_reset("in_preparation")
-        return self._step_count < self._arenas.prep_steps
+        return self._step_count < self._batch.prep_steps

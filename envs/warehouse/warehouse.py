@@ -95,7 +95,7 @@ from gymnasium import spaces
 from marl.arena import Arena
 from marl.floorplan import cell_centre
 
-from envs.base import ArenaEnv, ObservationLayout, aec, needs_reset
+from envs.base import ArenaEnv, BatchSlot, ObservationLayout, aec, needs_reset
 from envs.vector import ArenaVectorEnv
 from envs.vector import vector_env as batched
 from envs.warehouse import drawing
@@ -105,7 +105,7 @@ from envs.warehouse.fleet import WarehouseFleet
 from envs.warehouse.start_state import check_start_options, start_state
 
 
-class WarehouseEnv(ArenaEnv):
+class WarehouseEnv(BatchSlot, ArenaEnv):
     """The garment-factory fleet. Build it with :func:`parallel_env` / :func:`env` / :func:`vector_env`."""
 
     #: How :class:`envs.vector.ArenaVectorEnv` steps many of these at once: one fleet of K arenas.
@@ -127,7 +127,7 @@ class WarehouseEnv(ArenaEnv):
         self.plan = cfg.plan
         self.render_mode = cfg.render_mode
         self._set_agents([f"robot_{i}" for i in range(cfg.n_robots)])
-        self._fleet, self._slot = WarehouseFleet(cfg), 0  # a fleet of one arena until a vector env joins it
+        self._batch, self._slot = WarehouseFleet(cfg), 0  # a fleet of one arena until a vector env joins it
         self._layout = self._build_layout()
         self._observation_space = self._build_observation_space()
         if cfg.continuous:
@@ -137,30 +137,13 @@ class WarehouseEnv(ArenaEnv):
         self._floor_image = None
         self._started = False  # an episode started (reset) in this env's arena
 
-    def attach(self, fleet: WarehouseFleet, k: int) -> None:
-        """Be arena ``k`` of ``fleet`` from now on (:meth:`WarehouseFleet.join`, before any reset)."""
-        if self._started:
-            raise ValueError("fleet: an env joins a fleet before its first reset")
-        self._fleet, self._slot = fleet, k
-
     @property
     def _rows(self) -> slice:
-        return self._fleet.rows(self._slot)
-
-    @property
-    def arena(self) -> Arena | None:
-        """This env's Pymunk arena (None before reset and after close)."""
-        return self._fleet.arenas[self._slot] if self._started else None
-
-    @arena.setter
-    def arena(self, value) -> None:
-        if value is not None:
-            raise ValueError("arena: an env builds its own arena at reset; it can only be closed (set to None)")
-        self._started = False
+        return self._batch.rows(self._slot)
 
     @property
     def _step_count(self) -> int:
-        return int(self._fleet.steps[self._slot])
+        return int(self._batch.steps[self._slot])
 
     @property
     def use_compiled(self) -> bool:
@@ -169,7 +152,7 @@ class WarehouseEnv(ArenaEnv):
         The numpy twins are the reference: tests and the benchmark switch this
         off to compare. It cannot be switched on without numba.
         """
-        return self._fleet.use_compiled
+        return self._batch.use_compiled
 
     @use_compiled.setter
     def use_compiled(self, value: bool) -> None:
@@ -177,7 +160,7 @@ class WarehouseEnv(ArenaEnv):
             raise ValueError(f"use_compiled: must be True or False, got {value!r}")
         if value and step_kernels.arrivals is None:
             raise ValueError("use_compiled: the compiled kernels need numba, which cannot be imported here")
-        self._fleet.use_compiled = value
+        self._batch.use_compiled = value
 
     # --- spaces ----------------------------------------------------------------------
 
@@ -230,7 +213,7 @@ class WarehouseEnv(ArenaEnv):
         arena = Arena(self.plan, dt=cfg.dt, record_contacts=self.render_mode is not None)
         for cell in cells:
             arena.add_agent(cell_centre(cell), cfg.agent_spec)
-        self._fleet.start(self._slot, arena, cells, loaded, waiting, self._rng)
+        self._batch.start(self._slot, arena, cells, loaded, waiting, self._rng)
         self._started = True
         self.agents = list(self.possible_agents)
         observations = self._observe()
@@ -257,10 +240,10 @@ class WarehouseEnv(ArenaEnv):
 
     def _advance(self, commands: np.ndarray) -> np.ndarray:
         """One env step of this env's fleet of one (:meth:`WarehouseFleet.advance`)."""
-        if self._fleet.n_arenas != 1:
+        if self._batch.n_arenas != 1:
             raise ValueError("step: this env is an arena of a vector env; step the vector env")
         self.arena.clear_events()
-        return self._fleet.advance(commands)
+        return self._batch.advance(commands)
 
     def _parse_actions(self, actions: dict) -> np.ndarray:
         """Validate the action dict and return one row per robot (in agent order)."""
@@ -289,19 +272,19 @@ class WarehouseEnv(ArenaEnv):
 
     def _terminated(self) -> bool:
         """The batch task ends at the step that delivers its last part."""
-        return bool(self._fleet.terminated()[self._slot])
+        return bool(self._batch.terminated()[self._slot])
 
     # --- observations and infos ----------------------------------------------------------
 
     def _observe_array(self, out: np.ndarray | None = None) -> np.ndarray:
         obs = np.empty((self.config.n_robots, self.obs_size), dtype=np.float32) if out is None else out
-        self._fleet.observe(obs, self._slot)
+        self._batch.observe(obs, self._slot)
         return obs
 
     def _infos(self) -> dict[str, dict]:
         # The same numeric keys at reset and every step (TorchRL builds its spec from the reset's).
         # tolist() turns whole arrays into Python ints and bools at once.
-        fleet, s = self._fleet, self._rows
+        fleet, s = self._batch, self._rows
         rows = zip(fleet.deliveries[s].tolist(), fleet.collisions[s].tolist(), fleet.loaded[s].tolist(), fleet.cells[s].tolist())
         return {
             agent: {"deliveries": deliveries, "collisions": collisions, "loaded": loaded, "cell_row": row, "cell_col": col}
@@ -314,36 +297,36 @@ class WarehouseEnv(ArenaEnv):
     @needs_reset
     def robot_cells(self) -> list[tuple[int, int]]:
         """Each robot's current cell (row, col)."""
-        return [(int(r), int(c)) for r, c in self._fleet.cells[self._rows]]
+        return [(int(r), int(c)) for r, c in self._batch.cells[self._rows]]
 
     @property
     @needs_reset
     def robot_positions(self) -> np.ndarray:
         """(N, 2) robot centres in metres, a copy."""
-        return self._fleet.positions[self._rows].copy()
+        return self._batch.positions[self._rows].copy()
 
     @property
     @needs_reset
     def loaded(self) -> list[bool]:
-        return [bool(v) for v in self._fleet.loaded[self._rows]]
+        return [bool(v) for v in self._batch.loaded[self._rows]]
 
     @property
     @needs_reset
     def delivery_times(self) -> list[int]:
         """Each delivery's env steps from pickup to delivery this episode, in delivery order (a copy)."""
-        return list(self._fleet.delivery_times[self._slot])
+        return list(self._batch.delivery_times[self._slot])
 
     @property
     @needs_reset
     def parts_picked(self) -> int:
         """Parts picked up this episode (robots that started loaded count theirs): always delivered + carried."""
-        return int(self._fleet.picked[self._rows].sum())
+        return int(self._batch.picked[self._rows].sum())
 
     @property
     @needs_reset
     def parts_waiting(self) -> int | None:
         """Parts still waiting in Cutting in the batch task; None in the continuing task (they never run out)."""
-        waiting = int(self._fleet.waiting[self._slot])
+        waiting = int(self._batch.waiting[self._slot])
         return None if waiting < 0 else waiting
 
     @needs_reset
@@ -357,7 +340,7 @@ class WarehouseEnv(ArenaEnv):
         The batch task adds parts_waiting (still in Cutting) and makespan (the step of
         the last delivery; None while parts remain).
         """
-        fleet, s = self._fleet, self._rows
+        fleet, s = self._batch, self._rows
         deliveries = int(fleet.deliveries[s].sum())
         times = fleet.delivery_times[self._slot]
         out = {
@@ -377,7 +360,7 @@ class WarehouseEnv(ArenaEnv):
     def _draw(self) -> np.ndarray:
         if self._floor_image is None:
             self._floor_image = drawing.floor(self.plan)
-        fleet, s = self._fleet, self._rows
+        fleet, s = self._batch, self._rows
         return drawing.frame(self._floor_image, fleet.positions[s], self.arena.radii, fleet.loaded[s], self.arena.contact_points,
                              self._step_count, self.config.max_cycles, self.kpis())  # fmt: skip
 
