@@ -33,7 +33,7 @@ def test_options_place_agents_and_boxes_and_set_the_curriculum():
     ("x", "options: must be a dict (or None), got str 'x'"),
     ({"box_at_door_probabilty": 0.5}, "options: 'box_at_door_probabilty' is not an option of this env; its options are "
      "['agent_positions', 'agent_headings', 'box_positions', 'box_angles', 'box_at_door_probability', 'hider_room_probability', "
-     "'fort_bonus', 'box_door_distance', 'box_door_min_distance', 'door_shaping', 'hider_behind_box_probability']"),
+     "'fort_bonus', 'box_door_distance', 'box_door_min_distance', 'door_shaping', 'hider_behind_box_probability', 'room_shaping']"),
     ({"agent_positions": 3}, "options['agent_positions']: must be a dict from agent name to a value, got 3"),
     ({"agent_headings": [0.0]}, "options['agent_headings']: must be a dict from agent name to a value, got [0.0]"),
     ({"agent_positions": {"nobody": (1, 1)}}, "options['agent_positions']: unknown agent 'nobody'; agents are ['hider_0', 'seeker_0']"),

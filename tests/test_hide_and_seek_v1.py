@@ -172,6 +172,27 @@ def test_door_shaping_pays_the_hiders_for_bringing_a_plank_to_the_door_and_sums_
     assert rewards["hider_0"] in (-1.0, 1.0)  # play: no shaping
 
 
+def test_room_shaping_pays_the_hiders_as_their_share_in_the_room_grows_and_only_in_preparation():
+    """hider_0 walks west through the door while hider_1 waits inside: the share in the room goes
+    0.5 -> 1.0 on the step hider_0 enters a room cell, which pays both hiders 3.0 x 0.5; play pays
+    no shaping, and the team return counts it."""
+    scene = {"agent_positions": {"hider_0": (6.5, 2.5), "hider_1": (1.5, 1.5)}, "agent_headings": {"hider_0": WEST},
+             "box_positions": [(1.0, 4.3), (3.0, 4.3)], "box_angles": [0.0, 0.0]}  # fmt: skip
+    env = hide_and_seek_v1.parallel_env(hider_spawn="room", max_cycles=20, prep_fraction=0.5, room_shaping=3.0)
+    env.reset(seed=0, options=scene)
+    paid = []
+    for _ in range(10):
+        _, rewards, _, _, infos = env.step({**{a: IDLE for a in env.agents}, "hider_0": act(drive_x=0)})
+        paid.append(rewards["hider_0"])
+        assert rewards["hider_0"] == rewards["hider_1"] and rewards["seeker_0"] == 0.0
+    assert env.room.contains(env.agent_positions[:2]).all()
+    assert sorted(paid) == [0.0] * 9 + [1.5] and infos["hider_0"]["team_return_hider"] == 1.5
+    _, rewards, *_ = env.step({a: IDLE for a in env.agents})
+    assert rewards["hider_0"] in (-1.0, 1.0)  # play: no shaping
+    with pytest.raises(ValueError, match="room_shaping"):
+        env.room_shaping = -1.0
+
+
 # --- locks ---------------------------------------------------------------------------------------
 
 

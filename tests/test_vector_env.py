@@ -138,12 +138,13 @@ def test_knobs_are_set_per_arena_and_apply_from_the_next_episode():
         *_, infos = vec.step(np.zeros((12, 5), dtype=np.int64) + [1, 1, 1, 0, 0])
     # The episode that just ended was played with the knobs of its start; the next has the new ones.
     assert infos["final_info"][0]["knobs"] == {"box_at_door_probability": 0.0, "hider_room_probability": 0.0, "fort_bonus": 0.0, "box_door_distance": 0.0,
-                                                "box_door_min_distance": 0.0, "door_shaping": 0.0, "hider_behind_box_probability": 0.0}
+                                                "box_door_min_distance": 0.0, "door_shaping": 0.0, "hider_behind_box_probability": 0.0,
+                                                "room_shaping": 0.0}
     assert np.allclose(vec.envs[0].box_positions[0], pose, atol=1e-6)  # arena 0's next episode: a plank across the door
     assert not np.allclose(vec.envs[1].box_positions[0], pose, atol=1e-6)
     room = layouts.find_room(vec.envs[1].plan)
     assert all(room.contains(env.agent_positions[:2]).all() for env in vec.envs)  # every arena's hiders in their room
-    with pytest.raises(ValueError, match=r"knobs: 'gravity' is not a knob of this env; its knobs are \['box_at_door_probability', 'hider_room_probability', 'fort_bonus', 'box_door_distance', 'box_door_min_distance', 'door_shaping', 'hider_behind_box_probability'\]"):
+    with pytest.raises(ValueError, match=r"knobs: 'gravity' is not a knob of this env; its knobs are \['box_at_door_probability', 'hider_room_probability', 'fort_bonus', 'box_door_distance', 'box_door_min_distance', 'door_shaping', 'hider_behind_box_probability', 'room_shaping'\]"):
         vec.set_knobs({"gravity": 1.0})
     with pytest.raises(ValueError, match=r"knobs\['box_at_door_probability'\]: need one value per arena chosen \(3\), got 2"):
         vec.set_knobs({"box_at_door_probability": [0.1, 0.2]})
@@ -233,7 +234,7 @@ def test_knob_and_option_errors_and_one_arena_options():
     with pytest.raises(ValueError) as error:
         vec.knob_values("gravity")
     assert str(error.value) == ("name: 'gravity' is not a knob of this env; its knobs are ['box_at_door_probability', 'hider_room_probability', "
-                                "'fort_bonus', 'box_door_distance', 'box_door_min_distance', 'door_shaping', 'hider_behind_box_probability']")
+                                "'fort_bonus', 'box_door_distance', 'box_door_min_distance', 'door_shaping', 'hider_behind_box_probability', 'room_shaping']")
     vec.set_knobs({"fort_bonus": 0.25, "door_shaping": [0.5, 0.75]})
     assert vec.knob_values("fort_bonus") == [0.25, 0.25] and vec.knob_values("door_shaping") == [0.5, 0.75]
     with pytest.raises(ValueError) as error:

@@ -90,8 +90,8 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
         self.unlocks = np.zeros((K, 2), dtype=np.int64)
         self.last_prep = np.zeros(K, dtype=bool)
         self.fort = np.zeros(K, dtype=bool)  # the room was a fort at the end of preparation
-        self.shaping = np.zeros((K, 2))  # fort_bonus, door_shaping of each arena's episode
-        self.potential = np.zeros(K)
+        self.shaping = np.zeros((K, 3))  # fort_bonus, door_shaping, room_shaping of each arena's episode
+        self.potential = np.zeros((K, 2))  # the door's and the room's potential at the last step
         self.radii = np.full(K * N, self.spec.radius)
         self.half_extents = np.zeros((K * B, 2))
         self._fort_cache: list = [None] * K  # (hider-locked boxes' poses, fort_now) of each episode
@@ -155,7 +155,8 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
 
     # --- episodes ------------------------------------------------------------------------
 
-    def start(self, k: int, arena: Arena, room, headings: np.ndarray, fort_bonus: float, door_shaping: float) -> None:
+    def start(self, k: int, arena: Arena, room, headings: np.ndarray, fort_bonus: float, door_shaping: float,
+              room_shaping: float = 0.0) -> None:  # fmt: skip
         """Arena k starts an episode in ``arena`` (its agents and boxes added), with the hiders'
         ``room`` (None: none), the agents' ``headings`` and the episode's shaping knobs."""
         N, B = self.n_agents, self.n_boxes
@@ -183,7 +184,7 @@ class HideAndSeekArenas(BoxTools, PreparationShaping):
             self._static_start[1:] = np.cumsum([len(walls) for walls in self._walls])
         states = self.physics.read_arena(k)
         self.agent_state[k], self.box_state[k] = states[:N], states[N:]
-        self.start_shaping(k, fort_bonus, door_shaping)
+        self.start_shaping(k, fort_bonus, door_shaping, room_shaping)
         self.sense(k)
         self.last_prep[k] = self.prep_steps > 0
 

@@ -61,16 +61,16 @@ LOCK_RULES = ("toggle", "hold_to_unlock")
 #: How a grab holds a box: at a point it turns freely about, or at a fixed angle to the holder's heading.
 GRAB_JOINTS = ("pivot", "weld")
 #: The curriculum knobs, settable between episodes, and the values each may take: three
-#: probabilities, the fort bonus (a reward), the door distances (metres) and the door shaping
-#: (a reward per metre).
+#: probabilities, the fort bonus (a reward), the door distances (metres), the door shaping
+#: (a reward per metre) and the room shaping (a reward for the hiders' share in their room).
 KNOB_RANGES = {"box_at_door_probability": (0.0, 1.0), "hider_room_probability": (0.0, 1.0), "fort_bonus": (0.0, 1000.0),
                "box_door_distance": (0.0, 100.0), "box_door_min_distance": (0.0, 100.0), "door_shaping": (0.0, 100.0),
-               "hider_behind_box_probability": (0.0, 1.0)}
+               "hider_behind_box_probability": (0.0, 1.0), "room_shaping": (0.0, 100.0)}
 #: The knobs that place things by v1's spawns, so a value above 0 needs ``box_spawn="room"``.
 ROOM_SPAWN_KNOBS = ("hider_room_probability", "hider_behind_box_probability")
 CURRICULUM_KNOBS = tuple(KNOB_RANGES)
 #: The knobs that pay a reward; the others (SPAWN_KNOBS) say where things start.
-REWARD_KNOBS = ("fort_bonus", "door_shaping")
+REWARD_KNOBS = ("fort_bonus", "door_shaping", "room_shaping")
 SPAWN_KNOBS = tuple(knob for knob in KNOB_RANGES if knob not in REWARD_KNOBS)
 
 
@@ -137,6 +137,13 @@ class HideAndSeekConfig:
         step the hiders get this times the change of :func:`envs.hide_and_seek.forts.door_potential`
         (a potential-based shaping: over preparation it sums to this times how much closer
         the planks came to covering the doors); 0 (the default) is v1's game.
+    room_shaping: a knob too, potential-based like the door shaping: in every preparation step
+        the hiders get this times the change of the share of hiders standing in their room
+        (:meth:`envs.hide_and_seek.layouts.Room.contains`), so over preparation it sums to this
+        times how much that share grew. The door shaping and the fort bonus pay for a covered
+        door whoever is inside; with the hiders starting outside, a policy trained on them
+        covered the door with a hider locked out in 5 of 16 covered episodes (hidden 0.01 in
+        those, 0.98 with both in). 0 (the default) is v1's game.
     lock_rule: one of LOCK_RULES; unlock_steps: steps the unlock must be held (hold_to_unlock).
     grab_joint: one of GRAB_JOINTS: ``"pivot"`` pins the box to the agent's centre and lets it
         turn freely about that point (a pushed plank swings round); ``"weld"`` also holds the
@@ -197,6 +204,7 @@ class HideAndSeekConfig:
     box_door_min_distance: float = 0.0
     door_shaping: float = 0.0
     hider_behind_box_probability: float = 0.0
+    room_shaping: float = 0.0
     lock_rule: str = "hold_to_unlock"
     unlock_steps: int = 5
     rigid_locks: bool = True

@@ -108,7 +108,7 @@ Rewards
     ``out_of_area_penalty`` (-10) per step. During preparation every reward is 0,
     except for the curriculum's shaping knobs (0 by default): ``fort_bonus`` on the
     step preparation ends if the hiders' room is a fort then, ``door_shaping`` as the
-    planks come closer to covering the doors.
+    planks come closer to covering the doors, ``room_shaping`` as more hiders stand in their room.
 
 Episode End
     No terminal state: the game runs for ``max_cycles`` steps, which truncates
@@ -139,7 +139,7 @@ Arguments
     name to (x, y) / radians), ``box_positions`` / ``box_angles`` (one entry
     per box); any of the curriculum knobs (``knobs``: ``box_at_door_probability``,
     ``hider_room_probability``, ``fort_bonus``, ``box_door_distance``,
-    ``box_door_min_distance``, ``door_shaping``, ``hider_behind_box_probability``) sets it from this episode on; unnamed
+    ``box_door_min_distance``, ``door_shaping``, ``hider_behind_box_probability``, ``room_shaping``) sets it from this episode on; unnamed
     things keep their seeded random start; any other key is refused, naming the
     options there are (PettingZoo's API-test probe ``"options"`` aside).
 
@@ -149,7 +149,7 @@ Version History
         random doors and the door curriculum, ``state()``, fort and chase statistics;
         later the curriculum knobs ``hider_room_probability``, ``fort_bonus``,
         ``box_door_distance``, ``box_door_min_distance``, ``door_shaping`` and
-        ``hider_behind_box_probability`` (0 by default: v1's episodes unchanged).
+        ``hider_behind_box_probability``, and ``room_shaping`` (0 by default: v1's episodes unchanged).
     v0: initial release; later, locks and frozen seekers made rigid (a locked box
         yielded up to 1.8 cm to pushing: issue 12), ``rigid_locks=False`` for the old ones.
     Both: infos hold only numbers (``team`` 0 / 1, the per-team dicts flattened into
@@ -264,6 +264,7 @@ class HideAndSeekEnv(PublicState, BatchSlot, ArenaEnv):
     box_door_min_distance = _knob("box_door_min_distance", "How far in front of the door a door-start box lies at least (see the config)")
     door_shaping = _knob("door_shaping", "The hiders' reward per metre the planks come closer to the doors in preparation (see the config)")
     hider_behind_box_probability = _knob("hider_behind_box_probability", "The chance that a hider starts behind the door-start box (see the config)")
+    room_shaping = _knob("room_shaping", "The hiders' reward for their share in the room growing in preparation (see the config)")
 
     # --- reset -------------------------------------------------------------------------
 
@@ -307,7 +308,7 @@ class HideAndSeekEnv(PublicState, BatchSlot, ArenaEnv):
         for xy, angle in zip(box_xy.tolist(), box_angles.tolist()):
             arena.add_box(tuple(xy), cfg.box_spec, angle)
         knobs = self._knob_values
-        self._batch.start(self._slot, arena, self.room, headings, knobs["fort_bonus"], knobs["door_shaping"])
+        self._batch.start(self._slot, arena, self.room, headings, knobs["fort_bonus"], knobs["door_shaping"], knobs["room_shaping"])
         self._started = True
         self.agents = list(self.possible_agents)
         return self._observe(), self._infos()

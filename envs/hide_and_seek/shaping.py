@@ -1,12 +1,14 @@
 """The curriculum's rewards of hide-and-seek's preparation phase (off by default: v1's game has none).
 
-Two knobs of the env (:mod:`envs.hide_and_seek.config`) shape the hiders' reward while the
+Three knobs of the env (:mod:`envs.hide_and_seek.config`) shape the hiders' reward while the
 seekers are frozen, to make a fort worth learning before the seekers can punish an open door:
-``fort_bonus``, paid once on the step preparation ends if the room is a fort then, and
-``door_shaping``, a potential-based shaping (Ng, Harada and Russell 1999): each preparation
-step pays that weight times the change of :func:`envs.hide_and_seek.forts.door_potential`,
-so over preparation it sums to the weight times how much closer the planks came to covering
-the doors. Both are read at reset, as every knob applies from the next episode.
+``fort_bonus``, paid once on the step preparation ends if the room is a fort then, and two
+potential-based shapings (Ng, Harada and Russell 1999): each preparation step pays the weight
+times the change of a potential, so over preparation it sums to the weight times how much the
+potential grew. ``door_shaping``'s potential is :func:`envs.hide_and_seek.forts.door_potential`
+(how close the planks are to covering the doors), ``room_shaping``'s the share of hiders in
+their room (a covered door pays the first whoever is inside). All are read at reset, as every
+knob applies from the next episode.
 """
 
 from __future__ import annotations
@@ -20,28 +22,36 @@ class PreparationShaping:
     """Mixin of :class:`envs.hide_and_seek.arenas.HideAndSeekArenas`: the preparation rewards above,
     arena by arena (only arenas whose episode has a knob on pay them)."""
 
-    def start_shaping(self, k: int, fort_bonus: float, door_shaping: float) -> None:
-        """Arena k's episode pays ``fort_bonus`` and ``door_shaping`` (the knobs at its reset)."""
-        self.shaping[k] = (fort_bonus, door_shaping)
-        self.potential[k] = self.door_potential(k) if door_shaping else 0.0
+    def start_shaping(self, k: int, fort_bonus: float, door_shaping: float, room_shaping: float = 0.0) -> None:
+        """Arena k's episode pays ``fort_bonus``, ``door_shaping`` and ``room_shaping`` (the knobs at its reset)."""
+        self.shaping[k] = (fort_bonus, door_shaping, room_shaping)
+        self.potential[k] = (self.door_potential(k) if door_shaping else 0.0, self.room_potential(k) if room_shaping else 0.0)
 
     def door_potential(self, k: int) -> float:
         cfg = self.config
         box = self.box_state[k]
         return forts.door_potential(self.rooms[k], cfg.wall_thickness, box[:, :2], box[:, 4], cfg.box_dimensions)
 
+    def room_potential(self, k: int) -> float:
+        """The share of arena k's hiders standing in their room (0 without a room)."""
+        room = self.rooms[k]
+        return float(room.contains(self.agent_state[k, self.is_hider, :2]).mean()) if room is not None else 0.0
+
     def shapes_preparation(self, k: int) -> bool:
-        """Arena k's episode has a preparation-shaping knob on (``fort_bonus``, ``door_shaping``, as at its reset)."""
+        """Arena k's episode has a preparation-shaping knob on (``fort_bonus``, ``door_shaping``, ``room_shaping``, as at its reset)."""
         return bool(self.shaping[k].any())
 
     def shape_preparation(self, k: int, rewards: np.ndarray, ended: bool) -> None:
         """The curriculum's rewards of arena k's preparation step (``ended``: its last), into its
-        hiders' ``rewards`` (N,) and return: ``door_shaping`` times the change of the door potential,
-        and ``fort_bonus`` on the step preparation ends if the room is a fort then."""
-        (bonus, shaping), gain = self.shaping[k].tolist(), 0.0
+        hiders' ``rewards`` (N,) and return: ``door_shaping`` and ``room_shaping`` times the change of
+        their potentials, and ``fort_bonus`` on the step preparation ends if the room is a fort then."""
+        (bonus, shaping, room), gain = self.shaping[k].tolist(), 0.0
         if shaping:
             potential = self.door_potential(k)
-            gain, self.potential[k] = shaping * (potential - float(self.potential[k])), potential
+            gain, self.potential[k, 0] = shaping * (potential - float(self.potential[k, 0])), potential
+        if room:
+            potential = self.room_potential(k)
+            gain, self.potential[k, 1] = gain + room * (potential - float(self.potential[k, 1])), potential
         if ended and self.fort[k]:
             gain += bonus
         if gain:

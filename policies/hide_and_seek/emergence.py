@@ -67,6 +67,7 @@ PANELS = (
     ("hider_behind_box_probability", "curriculum: P(hider behind plank)"),
     ("fort_bonus", "curriculum: fort bonus"),
     ("door_shaping", "curriculum: door shaping"),
+    ("room_shaping", "curriculum: room shaping"),
 )
 
 
