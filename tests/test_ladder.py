@@ -251,17 +251,26 @@ def test_a_resume_with_a_changed_ladder_plays_the_new_rungs_from_the_rung_it_sto
     assert [e["to"] for e in again["ladder"]["events"]] == [1, 2] and set(again["ladder"]["held"]) == {"near", "far"}
     assert again["ladder"]["position"] == 2 and again["configs"][-1]["selfplay"]["ladder"][2][0] == "farther"
     ladder = Ladder([Rung.from_json(r) for r in saved["ladder"]["rungs"]], position=1)
-    with pytest.raises(ValueError, match="ladder.*'far'"):
+    with pytest.raises(ValueError, match="ladder.*'far'"):  # the rung it stands on is gone
         ladder.with_rungs([rungs[0]], 0.7, 0.3, 150)
+    with pytest.raises(ValueError, match="ladder.*'far'"):  # a rung inserted before it: the moves' positions would lie
+        ladder.with_rungs([rungs[0], between, rungs[1]], 0.7, 0.3, 150)
+    with pytest.raises(ValueError, match="ladder: this training folder trained on a ladder"):
+        emergence.train(config=replace(CONFIG, ladder=None), env_fn=env_fn, steps=1152, **args)
 
 
 def test_a_changed_ladder_keeps_the_current_rungs_windows_only_while_that_rung_is_the_same():
     ladder = Ladder(RUNGS, advance=0.9, retreat=0.1, episodes=4, position=1)
     feed(ladder, LEARNER_SEEKERS, [0.5, 0.5], rung=1)
-    same = ladder.with_rungs((RUNGS[1], RUNGS[2]), 0.9, 0.1, 4)
-    assert same.position == 0 and list(same.windows[LEARNER_SEEKERS]) == [0.5, 0.5] and len(same.forts) == 2
+    same = ladder.with_rungs((RUNGS[0], RUNGS[1], Rung("last", (("fort_bonus", 1.0),))), 0.9, 0.1, 4)  # a later rung changed
+    assert same.position == 1 and list(same.windows[LEARNER_SEEKERS]) == [0.5, 0.5] and len(same.forts) == 2
     moved = Rung("far", (("hider_room_probability", 0.5),))  # the same name, another start
     other = ladder.with_rungs((RUNGS[0], moved, RUNGS[2]), 0.9, 0.1, 4)
     assert other.position == 1 and not other.windows and not other.forts
     longer = ladder.with_rungs(RUNGS, 0.9, 0.1, 8)  # another window length: the means would mix lengths
     assert not longer.windows and longer.episodes == 8
+
+
+def test_rung_names_are_unique():
+    with pytest.raises(ValueError, match="rungs: every rung needs its own name"):
+        Ladder((RUNGS[0], RUNGS[0]))

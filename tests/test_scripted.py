@@ -264,17 +264,17 @@ def test_frozen_seekers_make_no_plan_and_their_episodes_stay_the_same(monkeypatc
 
     monkeypatch.setattr(box_paths, "dijkstra", counted)
 
-    def episode(plan_in_preparation):
+    def episode(plan_in_preparation):  # True: the old act(), planning every step
         seekers, rng, trace, moves_asked = RaidingAroundBoxes(env), np.random.default_rng(3), [], 0
         env.reset(seed=3)
         index = {a: i for i, a in enumerate(env.possible_agents)}
         while env.agents:
             actions = {a: rng.integers(0, [3, 3, 3, 2, 2]) for a in env.agents if a.startswith("hider")}
             mine = {a: None for a in env.agents if a.startswith("seeker")}
-            if env.in_preparation and plan_in_preparation:
+            if plan_in_preparation:  # what act() did before, every step: plan (and the env drops it in preparation)
                 seekers._begin(mine)
                 planned = {a: seekers._action(a, index[a]) for a in mine}
-                moves_asked += sum(not np.array_equal(p, IDLE) for p in planned.values())
+                moves_asked += env.in_preparation and sum(not np.array_equal(p, IDLE) for p in planned.values())
                 actions.update(planned)
             else:
                 chosen = seekers.act(mine)

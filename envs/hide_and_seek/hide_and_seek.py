@@ -396,7 +396,7 @@ class HideAndSeekEnv(PublicState, BatchSlot, ArenaEnv):
 
     @property
     def shapes_preparation(self) -> bool:
-        """This episode has a preparation-shaping knob on (``fort_bonus``, ``door_shaping``, as at its reset)."""
+        """This episode has a preparation-shaping knob on (``fort_bonus``, ``door_shaping``, ``room_shaping``, as at its reset)."""
         self._require_reset("shapes_preparation")
         return self._batch.shapes_preparation(self._slot)
 

@@ -117,7 +117,10 @@ def train(work: Path | str, config: SelfPlayConfig, env_fn=default_env, steps: i
     if latest and seekers is not None:
         seekers.load(pool_folder, saved_seekers.get("snapshots", []), model)
     ladder = Ladder.from_state(saved["ladder"]) if latest and saved.get("ladder") else None
-    if ladder is not None and config.ladder:  # a recipe changed on resume brings its own ladder and gate
+    if ladder is not None and not config.ladder:
+        raise ValueError("ladder: this training folder trained on a ladder of rungs; allowed: a resume whose recipe has one too "
+                         "(config.ladder, e.g. the saved rungs of progress.json), not None")  # fmt: skip
+    if ladder is not None:  # a recipe changed on resume brings its own ladder and gate
         rungs = [Rung.from_json(r) for r in config.ladder]
         if list(ladder.rungs) != rungs or (ladder.advance, ladder.retreat, ladder.episodes) != tuple(config.ladder_gate):
             ladder = ladder.with_rungs(rungs, *config.ladder_gate)

@@ -50,7 +50,11 @@ def collect_demonstrations(env_fn, episodes: int, seed: int, gamma: float, hider
 
     ``learner`` (a policy, e.g. the model being cloned): it plays the hiders, stochastically, while
     the scripted hiders still say what they would do at every step (their action is the label kept):
-    DAgger's rounds, which teach the learner to recover from the states its own mistakes lead to."""
+    DAgger's rounds, which teach the learner to recover from the states its own mistakes lead to.
+
+    The scripted seekers' label in preparation is the idle action (frozen, they make no plan: the
+    env drops a frozen seeker's action). ``benchmarks/results/imitation.json`` was made before that,
+    when those labels were the raiders' planned moves; the episodes played are the same."""
     from policies.hide_and_seek.scripted import FortBuildingHiders, RaidingSeekers
     from policies.hide_and_seek.selfplay import StateObservations
 

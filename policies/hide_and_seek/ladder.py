@@ -111,6 +111,9 @@ class Ladder:
         self.rungs = tuple(rungs)
         if not self.rungs:
             raise ValueError("rungs: the ladder needs at least one rung")
+        names = [r.name for r in self.rungs]
+        if len(set(names)) != len(names):  # held rungs are kept by name
+            raise ValueError(f"rungs: every rung needs its own name, got {names}")
         check_number("advance", advance, 0.0, 1.0)
         check_number("retreat", retreat, 0.0, advance)
         check_number("episodes", episodes, 1, 10**6, integer=True)
@@ -179,18 +182,20 @@ class Ladder:
                 "events": self.events}  # fmt: skip
 
     def with_rungs(self, rungs, advance: float, retreat: float, episodes: int) -> "Ladder":
-        """This ladder with other rungs and gate (a resume whose recipe changed its ladder): it stays
-        on the rung of the same name, keeps its held rungs and moves, and keeps that rung's windows
-        only where the rung and the window length are unchanged (else they measured another start);
-        a ValueError, naming ``ladder``, when the current rung is not among ``rungs``."""
+        """This ladder with other rungs and gate (a resume whose recipe changed its ladder): the rungs
+        up to the one it stands on keep their names and order (so the moves and held rungs, which
+        name positions, stay true), that rung may change its knobs and every later rung may change;
+        it keeps its held rungs and moves, and the current rung's windows only where that rung and
+        the window length are unchanged (else they measured another start). Anything else is a
+        ValueError naming ``ladder``."""
         rungs = tuple(rungs)
-        names = [r.name for r in rungs]
-        if self.rung.name not in names:
-            raise ValueError(f"ladder: the resumed training stands on rung {self.rung.name!r}, which the new ladder "
-                             f"lacks; allowed: a ladder that keeps it (its rungs: {names})")  # fmt: skip
-        position = names.index(self.rung.name)
-        moved = Ladder(rungs, advance, retreat, episodes, self.groups, position)
-        if rungs[position] == self.rung and moved.episodes == self.episodes:
+        names, kept = [r.name for r in rungs], [r.name for r in self.rungs[: self.position + 1]]
+        if names[: self.position + 1] != kept:
+            raise ValueError(f"ladder: the resumed training stands on rung {self.rung.name!r} (position {self.position}); "
+                             f"allowed: a ladder that starts with the same rungs up to it, {kept}, and changes only "
+                             f"that rung's knobs or later rungs (got {names})")  # fmt: skip
+        moved = Ladder(rungs, advance, retreat, episodes, self.groups, self.position)
+        if rungs[self.position] == self.rung and moved.episodes == self.episodes:
             for group, window in self.windows.items():
                 moved.windows.setdefault(group, deque(maxlen=moved.episodes)).extend(window)
             moved.forts.extend(self.forts)
