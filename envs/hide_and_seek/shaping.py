@@ -25,7 +25,11 @@ class PreparationShaping:
     def start_shaping(self, k: int, fort_bonus: float, door_shaping: float, room_shaping: float = 0.0) -> None:
         """Arena k's episode pays ``fort_bonus``, ``door_shaping`` and ``room_shaping`` (the knobs at its reset)."""
         self.shaping[k] = (fort_bonus, door_shaping, room_shaping)
-        self.potential[k] = (self.door_potential(k) if door_shaping else 0.0, self.room_potential(k) if room_shaping else 0.0)
+        self.potential[k] = [potential(k) if weight else 0.0 for weight, potential in self._shapings(k)]
+
+    def _shapings(self, k: int) -> tuple:
+        """Arena k's potential-based shapings: (weight, potential function), in ``potential``'s column order."""
+        return (self.shaping[k, 1], self.door_potential), (self.shaping[k, 2], self.room_potential)
 
     def door_potential(self, k: int) -> float:
         cfg = self.config
@@ -45,15 +49,13 @@ class PreparationShaping:
         """The curriculum's rewards of arena k's preparation step (``ended``: its last), into its
         hiders' ``rewards`` (N,) and return: ``door_shaping`` and ``room_shaping`` times the change of
         their potentials, and ``fort_bonus`` on the step preparation ends if the room is a fort then."""
-        (bonus, shaping, room), gain = self.shaping[k].tolist(), 0.0
-        if shaping:
-            potential = self.door_potential(k)
-            gain, self.potential[k, 0] = shaping * (potential - float(self.potential[k, 0])), potential
-        if room:
-            potential = self.room_potential(k)
-            gain, self.potential[k, 1] = gain + room * (potential - float(self.potential[k, 1])), potential
+        gain = 0.0
+        for j, (weight, potential_of) in enumerate(self._shapings(k)):
+            if weight:
+                potential = potential_of(k)
+                gain, self.potential[k, j] = gain + float(weight) * (potential - float(self.potential[k, j])), potential
         if ended and self.fort[k]:
-            gain += bonus
+            gain += float(self.shaping[k, 0])
         if gain:
             rewards[self.is_hider] += gain
             self.team_return[k, 0] += gain  # the hiders' entry

@@ -120,10 +120,8 @@ def train(work: Path | str, config: SelfPlayConfig, env_fn=default_env, steps: i
     if ladder is not None and not config.ladder:
         raise ValueError("ladder: this training folder trained on a ladder of rungs; allowed: a resume whose recipe has one too "
                          "(config.ladder, e.g. the saved rungs of progress.json), not None")  # fmt: skip
-    if ladder is not None:  # a recipe changed on resume brings its own ladder and gate
-        rungs = [Rung.from_json(r) for r in config.ladder]
-        if list(ladder.rungs) != rungs or (ladder.advance, ladder.retreat, ladder.episodes) != tuple(config.ladder_gate):
-            ladder = ladder.with_rungs(rungs, *config.ladder_gate)
+    if ladder is not None:  # the recipe's rungs and gate (the saved ones unless it changed them on resume)
+        ladder = ladder.with_rungs([Rung.from_json(r) for r in config.ladder], *config.ladder_gate)
     records = [r for r in records if r["agent_steps"] <= model.num_timesteps]
     envs = base_envs(vec)
     t0 = time.perf_counter()

@@ -186,8 +186,8 @@ class Ladder:
         up to the one it stands on keep their names and order (so the moves and held rungs, which
         name positions, stay true), that rung may change its knobs and every later rung may change;
         it keeps its held rungs and moves, and the current rung's windows only where that rung and
-        the window length are unchanged (else they measured another start). Anything else is a
-        ValueError naming ``ladder``."""
+        the window length are unchanged (else they measured another start); the same rungs and gate
+        give the same ladder. Anything else is a ValueError naming ``ladder``."""
         rungs = tuple(rungs)
         names, kept = [r.name for r in rungs], [r.name for r in self.rungs[: self.position + 1]]
         if names[: self.position + 1] != kept:
